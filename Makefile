@@ -32,8 +32,10 @@ run: $(STAMP)
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest; rc=$$?; if [ $$rc = 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
+## Every benchmark script in tests/bench (or one: make bench BENCH=sim runs tests/bench/bench_sim.py).
+BENCH ?= *
 bench: $(STAMP)
-	$(BIN)/python -m tests.bench
+	for f in tests/bench/bench_$(BENCH).py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .
