@@ -1,15 +1,304 @@
-"""The `hcsf` command line: the composition root; nothing else imports it."""
+"""The `hcsf` command line: the composition root; nothing else imports it.
+
+Each command parses its arguments, opens what it needs and calls one function of
+the packages. Every error is one line on stderr with exit code 2, and a command
+that fails changes nothing in the database (one transaction per command).
+"""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import typer
+from sqlalchemy import Engine, select
+from sqlalchemy.exc import OperationalError
 
 from hcsf import __version__
+from hcsf.errors import HcsfError
+from hcsf.protocol import Protocol, load_protocol
+from hcsf.settings import Settings
+from hcsf.store import migrate
+from hcsf.store.db import make_engine, read_only, transaction
+from hcsf.store.export import export_study
+from hcsf.store.models import AuditLog, Participant, Study
+from hcsf.store.participants import add_participant, current_arms, list_participants
+from hcsf.store.studies import ensure_study
+from hcsf.study.assignment import assign, override, verify_allocations
+from hcsf.study.balance import balance_table, format_balance
 
-app = typer.Typer(no_args_is_help=True, add_completion=False, help="HCSF Study platform.")
+try:  # typer ≥ 0.20 carries its own copy of click
+    from typer._click import exceptions as click_exceptions
+except ImportError:  # pragma: no cover - older typer on plain click
+    from click import exceptions as click_exceptions
+
+app = typer.Typer(
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="HCSF Study: run the human-centered safety filter user study end to end.",
+)
+db_app = typer.Typer(no_args_is_help=True, help="Create, upgrade and inspect the study database.")
+participant_app = typer.Typer(no_args_is_help=True, help="Register and list participants.")
+protocol_app = typer.Typer(no_args_is_help=True, help="Validate and show the study protocol.")
+audit_app = typer.Typer(no_args_is_help=True, help="Read and verify the audit trail.")
+app.add_typer(db_app, name="db")
+app.add_typer(participant_app, name="participant")
+app.add_typer(protocol_app, name="protocol")
+app.add_typer(audit_app, name="audit")
+
+
+class Context:
+    """What the global options chose: settings and, lazily, the protocol and the engine."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self._protocol: Protocol | None = None
+        self._engine: Engine | None = None
+
+    @property
+    def protocol(self) -> Protocol:
+        if self._protocol is None:
+            self._protocol = load_protocol(self.settings.protocol_dir)
+        return self._protocol
+
+    @property
+    def engine(self) -> Engine:
+        if self._engine is None:
+            self._engine = make_engine(self.settings.url)
+        return self._engine
+
+    def ready_engine(self) -> Engine:
+        """The engine of a database at the newest revision (else a clear error)."""
+        migrate.require_head(self.engine)
+        return self.engine
+
+
+_STATE: list[Context] = []
+
+
+def _ctx() -> Context:
+    """The Context the global options set up for this invocation."""
+    return _STATE[-1]
+
+
+@app.callback()
+def main_options(
+    database_url: str = typer.Option(
+        None,
+        "--db",
+        envvar="HCSF_DATABASE_URL",
+        help="Database URL (default: SQLite in the data dir).",
+    ),
+    protocol_dir: Path = typer.Option(
+        None, "--protocol", envvar="HCSF_PROTOCOL_DIR", help="Folder holding protocol.toml."
+    ),
+    operator: str = typer.Option(None, "--operator", envvar="HCSF_OPERATOR", help="Who is acting."),
+) -> None:
+    """HCSF Study platform."""
+    settings = Settings()
+    updates = {"database_url": database_url, "protocol_dir": protocol_dir, "operator": operator}
+    settings = settings.model_copy(update={k: v for k, v in updates.items() if v is not None})
+    _STATE.clear()
+    _STATE.append(Context(settings))
 
 
 @app.command()
 def version() -> None:
     """Print the installed version."""
     typer.echo(__version__)
+
+
+# --- database ---------------------------------------------------------------------------------
+
+
+@db_app.command("upgrade")
+def db_upgrade(revision: str = typer.Argument("head", help="Target revision.")) -> None:
+    """Create the database or upgrade it to REVISION, keeping every row."""
+    c = _ctx()
+    before = migrate.current_revision(c.engine)
+    migrate.upgrade(c.engine, revision)
+    after = migrate.current_revision(c.engine)
+    typer.echo(f"database {c.engine.url.render_as_string(hide_password=True)}: {before} -> {after}")
+
+
+@db_app.command("downgrade")
+def db_downgrade(
+    revision: str = typer.Argument("-1", help="Target revision ('base' empties it)."),
+) -> None:
+    """Step the schema down to REVISION (a SQLite file is backed up first)."""
+    c = _ctx()
+    before = migrate.current_revision(c.engine)
+    backup = migrate.downgrade(c.engine, revision)
+    after = migrate.current_revision(c.engine)
+    typer.echo(f"database: {before} -> {after}" + (f" (backup: {backup})" if backup else ""))
+
+
+@db_app.command("current")
+def db_current() -> None:
+    """Print the database's revision and the newest one this version knows."""
+    c = _ctx()
+    typer.echo(f"current: {migrate.current_revision(c.engine)}  head: {migrate.head_revision()}")
+
+
+# --- protocol ---------------------------------------------------------------------------------
+
+
+@protocol_app.command("check")
+def protocol_check() -> None:
+    """Load and validate the protocol; print a one-line summary."""
+    p = _ctx().protocol
+    sessions = ", ".join(f"{s.number}: {s.duration_min:g} min {s.condition}" for s in p.sessions)
+    typer.echo(
+        f"protocol {p.study.id} ok: conditions {', '.join(p.condition_codes)}; sessions {sessions}; "
+        f"{len(p.questionnaire.items)} items"
+    )
+
+
+@protocol_app.command("show")
+def protocol_show() -> None:
+    """Print the loaded protocol as JSON."""
+    import json
+
+    typer.echo(json.dumps(_ctx().protocol.to_json(), indent=2))
+
+
+# --- participants and assignment --------------------------------------------------------------
+
+
+@participant_app.command("add")
+def participant_add(
+    code: str = typer.Argument(..., help="Pseudonymous code, e.g. P001."),
+    skill: int = typer.Option(..., "--skill", help="Driving experience, 1–5 (paper's scale)."),
+) -> None:
+    """Register a participant with a pseudonymous CODE and a skill level."""
+    c = _ctx()
+    engine = c.ready_engine()
+    with transaction(engine) as s:
+        study = ensure_study(s, c.protocol, c.settings.operator)
+        add_participant(s, study.id, code, skill, c.settings.operator)
+    typer.echo(f"registered {code} (skill {skill}) in study {c.protocol.study.id}")
+
+
+@participant_app.command("list")
+def participant_list() -> None:
+    """List participants with their skill and group."""
+    c = _ctx()
+    with read_only(c.ready_engine()) as s:
+        rows = list_participants(s, c.protocol.study.id)
+    typer.echo(f"{'code':<12}{'skill':>6}  {'group':<12}registered")
+    for r in rows:
+        typer.echo(f"{r.code:<12}{r.skill:>6}  {r.group or '-':<12}{r.registered_at}")
+    typer.echo(f"{len(rows)} participants")
+
+
+@app.command("assign")
+def assign_command(
+    code: str = typer.Argument(..., help="The participant's code."),
+    override_arm: str = typer.Option(None, "--override", help="Put the participant in this group."),
+    reason: str = typer.Option(None, "--reason", help="Why (required with --override)."),
+) -> None:
+    """Allocate participant CODE to a group (concealed minimization), or override by hand."""
+    c = _ctx()
+    engine = c.ready_engine()
+    with transaction(engine) as s:
+        study = ensure_study(s, c.protocol, c.settings.operator)
+        if override_arm is None:
+            if reason is not None:
+                raise HcsfError("--reason applies only with --override")
+            row = assign(s, c.protocol, study, code, c.settings.operator)
+        else:
+            row = override(
+                s, c.protocol, study, code, override_arm, reason or "", c.settings.operator
+            )
+    label = c.protocol.condition(row.arm).label
+    typer.echo(f"{code} -> {row.arm} ({label})" + (" [override]" if row.kind == "override" else ""))
+
+
+@app.command("balance")
+def balance_command() -> None:
+    """Print the paper's Table I: n and skill per group, one-way ANOVA and Tukey HSD."""
+    c = _ctx()
+    p = c.protocol
+    with read_only(c.ready_engine()) as s:
+        arms = current_arms(s, p.study.id)
+        skills = dict(
+            s.execute(
+                select(Participant.id, Participant.skill).where(Participant.study_id == p.study.id)
+            )
+            .tuples()
+            .all()
+        )
+    by_group: dict[str, list[int]] = {code: [] for code in p.condition_codes}
+    for pid, arm in arms.items():
+        by_group.setdefault(arm, []).append(skills[pid])
+    labels = {cond.code: cond.label for cond in p.conditions}
+    typer.echo(format_balance(balance_table(by_group), labels))
+
+
+# --- audit and export -------------------------------------------------------------------------
+
+
+@audit_app.command("log")
+def audit_log(limit: int = typer.Option(50, help="How many of the newest rows.")) -> None:
+    """Print the newest audit rows."""
+    c = _ctx()
+    with read_only(c.ready_engine()) as s:
+        rows = s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(limit)).all()
+    for r in reversed(rows):
+        typer.echo(
+            f"{r.id:>6} {r.at.isoformat(timespec='seconds')} {r.actor:<14} {r.action:<20} {r.detail}"
+        )
+
+
+@audit_app.command("verify")
+def audit_verify() -> None:
+    """Replay every allocation from the stored seed and report any disagreement."""
+    c = _ctx()
+    with read_only(c.ready_engine()) as s:
+        study = s.get(Study, c.protocol.study.id)
+        problems = verify_allocations(s, c.protocol, study) if study else []
+    if problems:
+        raise HcsfError(f"{len(problems)} allocations do not replay: {problems[0]}")
+    typer.echo("every allocation replays from the stored seed")
+
+
+@app.command("export")
+def export_command(directory: Path = typer.Argument(..., help="A new folder to write.")) -> None:
+    """Write the study to DIRECTORY in the export format (docs/data-format.md)."""
+    c = _ctx()
+    summary = export_study(c.ready_engine(), c.protocol.study.id, directory, c.settings.operator)
+    typer.echo(
+        f"exported {summary.participants} participants, {summary.sessions} sessions, "
+        f"{summary.steps} steps, {summary.events} events, {summary.responses} responses to {summary.path}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app; report any error as one line with exit code 2."""
+    command = typer.main.get_command(app)
+    try:
+        result = command.main(args=argv, prog_name="hcsf", standalone_mode=False)
+    except typer.Exit as e:
+        return e.exit_code
+    except click_exceptions.NoArgsIsHelpError as e:
+        typer.echo(e.ctx.get_help() if e.ctx else e.format_message())
+        return 0
+    except click_exceptions.ClickException as e:
+        typer.echo(f"error: {e.format_message()}", err=True)
+        return 2
+    except typer.Abort:
+        typer.echo("error: aborted", err=True)
+        return 2
+    except HcsfError as e:
+        typer.echo(f"error: {e}", err=True)
+        return 2
+    except OperationalError as e:
+        typer.echo(f"error: database: {str(e.orig).splitlines()[0]}", err=True)
+        return 2
+    return result if isinstance(result, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,302 @@
+"""Load and validate the study protocol (study_protocol/*.toml) into typed objects.
+
+The protocol is data: a lab changes durations, conditions or questionnaire items
+by editing TOML, never code. Anything malformed or inconsistent is refused at
+load with a `ProtocolError` naming the file, the key and the problem.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from hcsf.errors import HcsfError
+
+NA_LIKE = {"", "none", "na", "n/a", "nan", "null", "nil", "<na>", "-nan"}
+"""Strings that pandas reads as missing by default: never allowed as codes."""
+
+ASSIGNED = "assigned"
+PROTOCOL_FILES = ("protocol.toml", "questionnaire.toml", "skill_scale.toml")
+
+
+class ProtocolError(HcsfError):
+    """The study protocol is malformed or inconsistent."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+Code = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]*$", max_length=40)]
+
+
+class StudyInfo(_Strict):
+    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=64)]
+    title: str = ""
+    control_rate_hz: Annotated[float, Field(gt=0, le=1000)]
+    allocation_seed: Annotated[int, Field(ge=0)] = 0
+
+
+class AssignmentSpec(_Strict):
+    method: Literal["minimization", "permuted_block"] = "minimization"
+    covariate: Literal["skill"] = "skill"
+    p_best: Annotated[float, Field(gt=1 / 3, le=1.0)] = 0.8
+    block_size: Annotated[int, Field(ge=1)] = 6
+
+
+class Condition(_Strict):
+    code: Code
+    label: Annotated[str, Field(min_length=1)]
+    filter: Literal["hcsf", "lrsf", "none"]
+    gamma: Annotated[float, Field(ge=0, le=1)] | None = None
+    candidates: Annotated[int, Field(ge=2)] | None = None
+    threshold: float | None = None
+
+    @model_validator(mode="after")
+    def _parameters_fit_filter(self) -> Condition:
+        if self.code.lower() in NA_LIKE or self.label.strip().lower() in {"", "nan", "null"}:
+            raise ValueError(f"code {self.code!r} reads as missing in pandas; choose another")
+        if self.filter == "hcsf" and (self.gamma is None or self.candidates is None):
+            raise ValueError("an hcsf condition needs gamma and candidates")
+        if self.filter != "hcsf" and (self.gamma is not None or self.candidates is not None):
+            raise ValueError(f"gamma and candidates apply to hcsf only, not {self.filter}")
+        if self.filter != "lrsf" and self.threshold is not None:
+            raise ValueError(f"threshold applies to lrsf only, not {self.filter}")
+        return self
+
+
+class Session(_Strict):
+    number: Annotated[int, Field(ge=1)]
+    duration_min: Annotated[float, Field(gt=0)]
+    condition: str
+    briefing: str = ""
+    questionnaire: list[str] = []
+
+    @property
+    def duration_s(self) -> float:
+        return self.duration_min * 60.0
+
+
+class Metric(_Strict):
+    id: Code
+    label: str
+    group: Code
+
+
+class Item(_Strict):
+    id: Code
+    metric: Code
+    polarity: Literal["affirmative", "negated"]
+    text: Annotated[str, Field(min_length=1)]
+
+
+class Scale(_Strict):
+    points: Literal[5] = 5
+    labels: list[str]
+
+    @model_validator(mode="after")
+    def _one_label_per_point(self) -> Scale:
+        if len(self.labels) != self.points:
+            raise ValueError(
+                f"{self.points} points need {self.points} labels, got {len(self.labels)}"
+            )
+        return self
+
+
+class Questionnaire(_Strict):
+    scale: Scale
+    metrics: list[Metric]
+    items: list[Item]
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Questionnaire:
+        _no_duplicates("metrics", [m.id for m in self.metrics])
+        _no_duplicates("items", [i.id for i in self.items])
+        known = {m.id for m in self.metrics}
+        for k, item in enumerate(self.items):
+            if item.metric not in known:
+                raise ValueError(f"items[{k}] ({item.id}): unknown metric {item.metric!r}")
+        for metric in self.metrics:
+            polarities = sorted(i.polarity for i in self.items if i.metric == metric.id)
+            if polarities != ["affirmative", "negated"]:
+                raise ValueError(
+                    f"metric {metric.id!r} needs exactly one affirmative and one negated item, "
+                    f"has {polarities or 'none'}"
+                )
+        return self
+
+    def items_for(self, groups: list[str]) -> list[Item]:
+        """The items asked for the given metric groups, in file order."""
+        metrics = {m.id for m in self.metrics if m.group in groups}
+        return [i for i in self.items if i.metric in metrics]
+
+
+class SkillLevel(_Strict):
+    level: Annotated[int, Field(ge=1, le=5)]
+    text: Annotated[str, Field(min_length=1)]
+
+
+class SkillScale(_Strict):
+    levels: list[SkillLevel]
+
+    @model_validator(mode="after")
+    def _levels_one_to_five(self) -> SkillScale:
+        got = [lv.level for lv in self.levels]
+        if got != [1, 2, 3, 4, 5]:
+            raise ValueError(f"levels must be 1, 2, 3, 4, 5 in order, got {got}")
+        return self
+
+
+class StudyFile(_Strict):
+    study: StudyInfo
+    assignment: AssignmentSpec = AssignmentSpec()
+    conditions: list[Condition]
+    sessions: list[Session]
+
+
+class Protocol(_Strict):
+    """The whole study protocol: study, conditions, sessions, questionnaire, skill scale."""
+
+    study: StudyInfo
+    assignment: AssignmentSpec
+    conditions: list[Condition]
+    sessions: list[Session]
+    questionnaire: Questionnaire
+    skill_scale: SkillScale
+
+    @property
+    def condition_codes(self) -> list[str]:
+        return [c.code for c in self.conditions]
+
+    @property
+    def session_numbers(self) -> list[int]:
+        return [s.number for s in self.sessions]
+
+    def condition(self, code: str) -> Condition:
+        for c in self.conditions:
+            if c.code == code:
+                return c
+        raise ProtocolError(f"unknown condition {code!r}; known: {', '.join(self.condition_codes)}")
+
+    def session(self, number: int) -> Session:
+        for s in self.sessions:
+            if s.number == number:
+                return s
+        raise ProtocolError(f"unknown session {number}; known: {self.session_numbers}")
+
+    def condition_for(self, session: int, group: str) -> str:
+        """The condition code a participant of `group` drives in `session`."""
+        rule = self.session(session).condition
+        return group if rule == ASSIGNED else rule
+
+    def to_json(self) -> dict:
+        return self.model_dump(mode="json")
+
+    def sha256(self) -> str:
+        """A fingerprint of the protocol's content, stored with the study."""
+        text = json.dumps(self.to_json(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _no_duplicates(key: str, ids: list) -> None:
+    seen: set = set()
+    for k, value in enumerate(ids):
+        if value in seen:
+            raise ValueError(f"{key}[{k}]: duplicate id {value!r}")
+        seen.add(value)
+
+
+def default_protocol_dir() -> Path:
+    """HCSF_PROTOCOL_DIR, else ./study_protocol, else the repository's study_protocol/."""
+    env = os.environ.get("HCSF_PROTOCOL_DIR")
+    if env:
+        return Path(env)
+    local = Path.cwd() / "study_protocol"
+    if (local / "protocol.toml").exists():
+        return local
+    return Path(__file__).resolve().parents[2] / "study_protocol"
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ProtocolError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ProtocolError(f"{path}: not valid TOML: {e}") from None
+
+
+def _parse(model: type[BaseModel], path: Path, data: dict) -> BaseModel:
+    try:
+        return model.model_validate(data)
+    except ValidationError as e:
+        err = e.errors()[0]
+        loc = _format_loc(err["loc"]) or "(top level)"
+        msg = err["msg"].removeprefix("Value error, ")
+        raise ProtocolError(f"{path}: {loc}: {msg}") from None
+
+
+def _format_loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _check_cross_file(path: Path, study: StudyFile, questionnaire: Questionnaire) -> None:
+    """Consistency between protocol.toml and questionnaire.toml."""
+    _wrap(
+        path, "conditions", lambda: _no_duplicates("conditions", [c.code for c in study.conditions])
+    )
+    _wrap(path, "sessions", lambda: _no_duplicates("sessions", [s.number for s in study.sessions]))
+    if not study.conditions:
+        raise ProtocolError(f"{path}: conditions: at least one condition is needed")
+    if not study.sessions:
+        raise ProtocolError(f"{path}: sessions: at least one session is needed")
+    numbers = sorted(s.number for s in study.sessions)
+    if numbers != list(range(1, len(numbers) + 1)):
+        raise ProtocolError(f"{path}: sessions: numbers must run 1..{len(numbers)}, got {numbers}")
+    codes = {c.code for c in study.conditions}
+    groups = {m.group for m in questionnaire.metrics}
+    for k, s in enumerate(study.sessions):
+        if s.condition != ASSIGNED and s.condition not in codes:
+            raise ProtocolError(
+                f"{path}: sessions[{k}].condition: refers to missing condition {s.condition!r}"
+            )
+        for group in s.questionnaire:
+            if group not in groups:
+                raise ProtocolError(
+                    f"{path}: sessions[{k}].questionnaire: unknown metric group {group!r}"
+                )
+
+
+def _wrap(path: Path, key: str, check) -> None:
+    try:
+        check()
+    except ValueError as e:
+        raise ProtocolError(f"{path}: {e}") from None
+
+
+def load_protocol(directory: Path | str | None = None) -> Protocol:
+    """Load protocol.toml, questionnaire.toml and skill_scale.toml from `directory`."""
+    root = Path(directory) if directory is not None else default_protocol_dir()
+    paths = [root / name for name in PROTOCOL_FILES]
+    study = _parse(StudyFile, paths[0], _read_toml(paths[0]))
+    questionnaire = _parse(Questionnaire, paths[1], _read_toml(paths[1]))
+    skill_scale = _parse(SkillScale, paths[2], _read_toml(paths[2]))
+    _check_cross_file(paths[0], study, questionnaire)
+    return Protocol(
+        study=study.study,
+        assignment=study.assignment,
+        conditions=study.conditions,
+        sessions=sorted(study.sessions, key=lambda s: s.number),
+        questionnaire=questionnaire,
+        skill_scale=skill_scale,
+    )

@@ -1,0 +1,1 @@
+"""The study database: engine, models, migrations, writers, queries and export."""

@@ -1,0 +1,268 @@
+"""Write a study to an export folder (docs/data-format.md), the contract with the analysis.
+
+The folder is built beside its destination and renamed into place at the end,
+so a crash never leaves a half-written export where a finished one is expected.
+Every file is written, with its header, even when it has no rows yet.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import platform
+import shutil
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+from sqlalchemy import Engine, select
+from sqlalchemy.orm import Session
+
+from hcsf.errors import HcsfError
+from hcsf.store import audit
+from hcsf.store.db import read_only, transaction
+from hcsf.store.models import (
+    Assignment,
+    Event,
+    Participant,
+    QuestionnaireItem,
+    QuestionnaireResponse,
+    SessionRun,
+    Step,
+    Study,
+)
+from hcsf.store.participants import current_arms
+
+PARTICIPANT_COLUMNS = ("participant", "group", "skill", "assigned_at")
+SESSION_COLUMNS = (
+    "participant", "session", "condition", "status", "started_at", "ended_at", "duration_s",
+)  # fmt: skip
+EVENT_COLUMNS = ("participant", "session", "t", "kind", "value")
+RESPONSE_COLUMNS = ("participant", "session", "item", "metric", "polarity", "rating", "answered_at")
+STEP_SCHEMA = pa.schema(
+    [("participant", pa.string()), ("session", pa.int64()), ("step", pa.int64())]
+    + [
+        (name, pa.float64())
+        for name in (
+            "t",
+            "human_steer",
+            "human_throttle",
+            "human_brake",
+            "steer",
+            "throttle",
+            "brake",
+        )
+    ]
+    + [("intervened", pa.bool_())]
+    + [(name, pa.float64()) for name in ("q_human", "v", "lam", "latency_ms")]
+    + [(name, pa.float64()) for name in ("margin", "x", "y", "z", "speed", "opponent_distance")]
+    + [("lap", pa.int64())]
+)
+STEP_BATCH = 200_000
+SOFTWARE = ("numpy", "pandas", "pyarrow", "sqlalchemy", "torch", "scipy")
+
+
+class ExportError(HcsfError):
+    """The export cannot be written where asked."""
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    path: Path
+    participants: int
+    sessions: int
+    steps: int
+    events: int
+    responses: int
+
+
+def iso(moment: datetime | None) -> str:
+    """ISO 8601 in UTC with a Z, or '' for no time (SQLite hands back naive UTC datetimes)."""
+    if moment is None:
+        return ""
+    if moment.tzinfo is None:
+        moment = moment.replace(tzinfo=UTC)
+    return moment.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def _software() -> dict[str, str]:
+    out = {"hcsf": _version("hcsf-study"), "python": platform.python_version()}
+    for name in SOFTWARE:
+        out[name] = _version(name)
+    return out
+
+
+def _version(name: str) -> str:
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return ""
+
+
+def _write_csv(path: Path, columns: tuple[str, ...], rows: list[tuple]) -> None:
+    with path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(columns)
+        writer.writerows(rows)
+
+
+def _fmt(value: object) -> object:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return ""
+    return value
+
+
+def export_study(engine: Engine, study_id: str, target: Path, actor: str) -> ExportSummary:
+    """Write study `study_id` to folder `target`, which must not exist yet or be empty.
+
+    The data are read from one snapshot that never blocks a session being recorded;
+    the export's audit row is written afterwards in its own short transaction.
+    """
+    target = Path(target)
+    if target.exists() and (not target.is_dir() or any(target.iterdir())):
+        raise ExportError(f"{target} already exists and is not an empty folder; choose a new one")
+    staging = target.with_name(f".{target.name}.partial")
+    if staging.exists():
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    try:
+        with read_only(engine) as session:
+            study = session.get(Study, study_id)
+            if study is None:
+                raise ExportError(f"no study {study_id!r} in the database")
+            counts = _write_all(session, study, staging)
+        if target.exists():
+            target.rmdir()
+        staging.rename(target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    summary = ExportSummary(target, *counts)
+    with transaction(engine) as session:
+        audit.record(
+            session,
+            "export",
+            actor,
+            study_id=study_id,
+            path=str(target.resolve()),
+            participants=summary.participants,
+            sessions=summary.sessions,
+            steps=summary.steps,
+            events=summary.events,
+            responses=summary.responses,
+        )
+    return summary
+
+
+def _write_all(session: Session, study: Study, out: Path) -> tuple[int, ...]:
+    arms = current_arms(session, study.id)
+    people = session.scalars(
+        select(Participant).where(Participant.study_id == study.id).order_by(Participant.id)
+    ).all()
+    codes = {p.id: p.code for p in people}
+    assigned_at = dict(
+        session.execute(
+            select(Assignment.participant_id, Assignment.created_at)
+            .where(Assignment.study_id == study.id)
+            .order_by(Assignment.sequence)
+        )
+        .tuples()
+        .all()
+    )
+    participants = [
+        (p.code, arms[p.id], p.skill, iso(assigned_at[p.id])) for p in people if p.id in arms
+    ]
+    _write_csv(out / "participants.csv", PARTICIPANT_COLUMNS, participants)
+
+    runs = session.scalars(
+        select(SessionRun).where(SessionRun.study_id == study.id).order_by(SessionRun.id)
+    ).all()
+    _write_csv(
+        out / "sessions.csv",
+        SESSION_COLUMNS,
+        [
+            (
+                codes[r.participant_id],
+                r.session,
+                r.condition,
+                r.status,
+                iso(r.started_at),
+                iso(r.ended_at),
+                _fmt(r.duration_s),
+            )
+            for r in runs
+        ],
+    )
+    run_keys = {r.id: (codes[r.participant_id], r.session) for r in runs}
+    events = session.execute(
+        select(Event.session_run_id, Event.t, Event.kind, Event.value)
+        .where(Event.session_run_id.in_(run_keys))
+        .order_by(Event.session_run_id, Event.t, Event.id)
+    ).tuples()
+    event_rows = [(*run_keys[rid], t, kind, _fmt(value)) for rid, t, kind, value in events]
+    _write_csv(out / "events.csv", EVENT_COLUMNS, event_rows)
+
+    responses = session.execute(
+        select(
+            QuestionnaireResponse.participant_id,
+            QuestionnaireResponse.session,
+            QuestionnaireResponse.item_id,
+            QuestionnaireItem.metric,
+            QuestionnaireItem.polarity,
+            QuestionnaireResponse.rating,
+            QuestionnaireResponse.answered_at,
+        )
+        .join(
+            QuestionnaireItem,
+            (QuestionnaireItem.study_id == QuestionnaireResponse.study_id)
+            & (QuestionnaireItem.item_id == QuestionnaireResponse.item_id),
+        )
+        .where(QuestionnaireResponse.study_id == study.id)
+        .order_by(
+            QuestionnaireResponse.participant_id,
+            QuestionnaireResponse.session,
+            QuestionnaireResponse.id,
+        )
+    ).tuples()
+    response_rows = [(codes[p], s, i, m, pol, r, iso(at)) for p, s, i, m, pol, r, at in responses]
+    _write_csv(out / "responses.csv", RESPONSE_COLUMNS, response_rows)
+
+    steps = _write_steps(session, run_keys, out / "steps.parquet")
+    meta = {
+        "study": study.id,
+        "title": study.title,
+        "exported_at": iso(datetime.now(UTC)),
+        "protocol": study.protocol,
+        "software": _software(),
+        "unassigned_participants": len(people) - len(participants),
+    }
+    (out / "study.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    return len(participants), len(runs), steps, len(event_rows), len(response_rows)
+
+
+def _write_steps(session: Session, run_keys: dict[int, tuple[str, int]], path: Path) -> int:
+    """Stream steps run by run into one Parquet file, in row groups of at most STEP_BATCH."""
+    value_columns = [c for c in STEP_SCHEMA.names if c not in ("participant", "session")]
+    total = 0
+    with pq.ParquetWriter(path, STEP_SCHEMA, compression="zstd") as writer:
+        for run_id, (code, number) in run_keys.items():
+            query = (
+                select(*(getattr(Step, c) for c in value_columns))
+                .where(Step.session_run_id == run_id)
+                .order_by(Step.step)
+            )
+            result = session.execute(query, execution_options={"yield_per": STEP_BATCH})
+            for chunk in result.tuples().partitions(STEP_BATCH):
+                columns = list(zip(*chunk, strict=True))
+                n = len(chunk)
+                arrays = [pa.array([code] * n, pa.string()), pa.array([number] * n, pa.int64())]
+                for name, values in zip(value_columns, columns, strict=True):
+                    arrays.append(pa.array(values, STEP_SCHEMA.field(name).type, from_pandas=True))
+                writer.write_table(pa.Table.from_arrays(arrays, schema=STEP_SCHEMA))
+                total += n
+    return total

@@ -1,0 +1,280 @@
+"""SQLAlchemy models of the study database.
+
+The schema is changed only by Alembic revisions in migrations/; the test suite
+checks that these models and the migrated schema agree. Constraints live here
+*and* in the schema: ranges as CHECKs, session numbers, conditions and items
+as foreign keys into the protocol tables that a study's protocol fills in.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    ForeignKeyConstraint,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+NAMING = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_N_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+SESSION_STATUSES = ("running", "completed", "aborted", "interrupted")
+EVENT_KINDS = ("out_of_track", "collision", "reset", "lap")
+ASSIGNMENT_KINDS = ("allocation", "override")
+APPEND_ONLY_TABLES = ("assignment", "audit_log")
+
+
+def utcnow() -> datetime:
+    """Now, in UTC, timezone-aware."""
+    return datetime.now(UTC)
+
+
+def _in(column: str, values: tuple[str, ...]) -> str:
+    return f"{column} IN ({', '.join(repr(v) for v in values)})"
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING)
+
+
+class Study(Base):
+    """One study: its id and the protocol it was created with."""
+
+    __tablename__ = "study"
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    title: Mapped[str] = mapped_column(Text, default="")
+    protocol: Mapped[dict] = mapped_column(JSON)
+    protocol_sha256: Mapped[str] = mapped_column(String(64))
+    allocation_seed: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class ProtocolSession(Base):
+    """A session number the study's protocol defines (the target of session FKs)."""
+
+    __tablename__ = "protocol_session"
+    __table_args__ = (
+        CheckConstraint("number >= 1", name="number_positive"),
+        CheckConstraint("duration_s > 0", name="duration_positive"),
+    )
+    study_id: Mapped[str] = mapped_column(ForeignKey("study.id"), primary_key=True)
+    number: Mapped[int] = mapped_column(Integer, primary_key=True)
+    duration_s: Mapped[float] = mapped_column(Float)
+    condition_rule: Mapped[str] = mapped_column(String(40))
+
+
+class Condition(Base):
+    """A condition code the study's protocol defines (the target of arm FKs)."""
+
+    __tablename__ = "condition"
+    __table_args__ = (
+        CheckConstraint("lower(code) NOT IN ('none', 'na', 'nan', 'null', '')", name="not_na"),
+    )
+    study_id: Mapped[str] = mapped_column(ForeignKey("study.id"), primary_key=True)
+    code: Mapped[str] = mapped_column(String(40), primary_key=True)
+    label: Mapped[str] = mapped_column(String(80))
+    filter: Mapped[str] = mapped_column(String(16))
+
+
+class QuestionnaireItem(Base):
+    """A questionnaire item the study's protocol defines (the target of response FKs)."""
+
+    __tablename__ = "questionnaire_item"
+    __table_args__ = (
+        CheckConstraint(_in("polarity", ("affirmative", "negated")), name="polarity"),
+    )
+    study_id: Mapped[str] = mapped_column(ForeignKey("study.id"), primary_key=True)
+    item_id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    metric: Mapped[str] = mapped_column(String(40))
+    polarity: Mapped[str] = mapped_column(String(16))
+    text: Mapped[str] = mapped_column(Text)
+
+
+class Participant(Base):
+    """A pseudonymous participant with a self-reported skill level."""
+
+    __tablename__ = "participant"
+    __table_args__ = (
+        UniqueConstraint("study_id", "code"),
+        UniqueConstraint("id", "study_id"),
+        CheckConstraint("skill BETWEEN 1 AND 5", name="skill_range"),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    study_id: Mapped[str] = mapped_column(ForeignKey("study.id"))
+    code: Mapped[str] = mapped_column(String(40))
+    skill: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Assignment(Base):
+    """One allocation or override: append-only; a participant's arm is their latest row."""
+
+    __tablename__ = "assignment"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(["study_id", "arm"], ["condition.study_id", "condition.code"]),
+        UniqueConstraint("study_id", "sequence"),
+        CheckConstraint(_in("kind", ASSIGNMENT_KINDS), name="kind"),
+        CheckConstraint("kind = 'allocation' OR reason IS NOT NULL", name="override_reason"),
+        CheckConstraint(
+            "probability IS NULL OR (probability >= 0 AND probability <= 1)",
+            name="probability_range",
+        ),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer)
+    sequence: Mapped[int] = mapped_column(Integer)
+    kind: Mapped[str] = mapped_column(String(16))
+    arm: Mapped[str] = mapped_column(String(40))
+    algorithm: Mapped[str] = mapped_column(String(40))
+    algorithm_version: Mapped[str] = mapped_column(String(16))
+    seed: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    covariate: Mapped[str | None] = mapped_column(String(40), nullable=True)
+    covariate_value: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    imbalance: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    probability: Mapped[float | None] = mapped_column(Float, nullable=True)
+    draw: Mapped[float | None] = mapped_column(Float, nullable=True)
+    reason: Mapped[str | None] = mapped_column(Text, nullable=True)
+    operator: Mapped[str] = mapped_column(String(80))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class SessionRun(Base):
+    """One driven session of one participant; never re-run."""
+
+    __tablename__ = "session_run"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+        ForeignKeyConstraint(["study_id", "condition"], ["condition.study_id", "condition.code"]),
+        UniqueConstraint("participant_id", "session"),
+        CheckConstraint(_in("status", SESSION_STATUSES), name="status"),
+        CheckConstraint("duration_s IS NULL OR duration_s >= 0", name="duration"),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer)
+    session: Mapped[int] = mapped_column(Integer)
+    condition: Mapped[str] = mapped_column(String(40))
+    status: Mapped[str] = mapped_column(String(16), default="running")
+    rig: Mapped[str] = mapped_column(String(80), default="")
+    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+class Step(Base):
+    """One 30 Hz control tick: the driver's input, the applied input, the filter's view."""
+
+    __tablename__ = "step"
+    __table_args__ = {"sqlite_with_rowid": False}  # noqa: RUF012
+    session_run_id: Mapped[int] = mapped_column(ForeignKey("session_run.id"), primary_key=True)
+    step: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    t: Mapped[float] = mapped_column(Float)
+    human_steer: Mapped[float] = mapped_column(Float)
+    human_throttle: Mapped[float] = mapped_column(Float)
+    human_brake: Mapped[float] = mapped_column(Float)
+    steer: Mapped[float] = mapped_column(Float)
+    throttle: Mapped[float] = mapped_column(Float)
+    brake: Mapped[float] = mapped_column(Float)
+    intervened: Mapped[bool] = mapped_column(Boolean)
+    q_human: Mapped[float | None] = mapped_column(Float, nullable=True)
+    v: Mapped[float | None] = mapped_column(Float, nullable=True)
+    lam: Mapped[float | None] = mapped_column(Float, nullable=True)
+    latency_ms: Mapped[float | None] = mapped_column(Float, nullable=True)
+    margin: Mapped[float] = mapped_column(Float)
+    x: Mapped[float] = mapped_column(Float)
+    y: Mapped[float] = mapped_column(Float)
+    z: Mapped[float] = mapped_column(Float)
+    speed: Mapped[float] = mapped_column(Float)
+    opponent_distance: Mapped[float | None] = mapped_column(Float, nullable=True)
+    lap: Mapped[int] = mapped_column(Integer)
+
+
+STEP_COLUMNS: tuple[str, ...] = tuple(c.name for c in Step.__table__.columns)
+
+
+class Event(Base):
+    """Something that happened in a session: a failure, a reset, a completed lap."""
+
+    __tablename__ = "event"
+    __table_args__ = (CheckConstraint(_in("kind", EVENT_KINDS), name="kind"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    session_run_id: Mapped[int] = mapped_column(ForeignKey("session_run.id"), index=True)
+    t: Mapped[float] = mapped_column(Float)
+    kind: Mapped[str] = mapped_column(String(16))
+    value: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+class QuestionnaireResponse(Base):
+    """One answered item: one per (participant, session, item), rating 1–5 as given."""
+
+    __tablename__ = "questionnaire_response"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
+        ),
+        UniqueConstraint("participant_id", "session", "item_id"),
+        CheckConstraint("rating BETWEEN 1 AND 5", name="rating_range"),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer)
+    session: Mapped[int] = mapped_column(Integer)
+    item_id: Mapped[str] = mapped_column(String(40))
+    rating: Mapped[int] = mapped_column(Integer)
+    answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Experimenter(Base):
+    """An experimenter account (for the dashboard and the audit trail)."""
+
+    __tablename__ = "experimenter"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    username: Mapped[str] = mapped_column(String(80), unique=True)
+    display_name: Mapped[str] = mapped_column(String(120), default="")
+    password_hash: Mapped[str | None] = mapped_column(String(255), nullable=True)
+    active: Mapped[bool] = mapped_column(Boolean, default=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class AuditLog(Base):
+    """Append-only record of every assignment, override, session start/stop and export."""
+
+    __tablename__ = "audit_log"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    actor: Mapped[str] = mapped_column(String(80))
+    action: Mapped[str] = mapped_column(String(40), index=True)
+    study_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    participant_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    detail: Mapped[dict] = mapped_column(JSON, default=dict)

@@ -1,0 +1,1 @@
+"""Running the study: assignment to groups, balance, and (next) the session runner."""

@@ -1,0 +1,198 @@
+"""Concealed, balanced assignment of participants to groups, with an append-only audit trail.
+
+Nothing here previews an allocation: the next arm exists only once `assign`
+has stored it. Every allocation and override is one row of the append-only
+`assignment` table plus an `audit_log` row, in the same transaction.
+"""
+
+from __future__ import annotations
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from hcsf.errors import HcsfError
+from hcsf.protocol import ASSIGNED, Protocol
+from hcsf.store import audit
+from hcsf.store.models import Assignment, Participant, SessionRun, Study
+from hcsf.store.participants import current_arms, get_participant
+from hcsf.study.randomization import ALGORITHMS, allocate, draw_for
+
+
+class AssignmentError(HcsfError):
+    """An assignment or override is refused."""
+
+
+def _history(session: Session, study_id: str) -> list[tuple[str, int]]:
+    """(current arm, skill) of every assigned participant, in order of first assignment."""
+    arms = current_arms(session, study_id)
+    first = (
+        select(Assignment.participant_id, func.min(Assignment.sequence).label("seq"))
+        .where(Assignment.study_id == study_id)
+        .group_by(Assignment.participant_id)
+        .subquery()
+    )
+    rows = session.execute(
+        select(Participant.id, Participant.skill)
+        .join(first, first.c.participant_id == Participant.id)
+        .order_by(first.c.seq)
+    ).tuples()
+    return [(arms[pid], skill) for pid, skill in rows]
+
+
+def _next_sequence(session: Session, study_id: str) -> int:
+    last = session.scalar(
+        select(func.max(Assignment.sequence)).where(Assignment.study_id == study_id)
+    )
+    return (last or 0) + 1
+
+
+def _allocations_so_far(session: Session, study_id: str) -> int:
+    return (
+        session.scalar(
+            select(func.count()).where(
+                Assignment.study_id == study_id, Assignment.kind == "allocation"
+            )
+        )
+        or 0
+    )
+
+
+def assign(session: Session, protocol: Protocol, study: Study, code: str, actor: str) -> Assignment:
+    """Allocate participant `code` to an arm by the protocol's method; refuse a second allocation."""
+    participant = get_participant(session, study.id, code)
+    existing = current_arms(session, study.id).get(participant.id)
+    if existing is not None:
+        raise AssignmentError(f"participant {code!r} is already assigned to {existing!r}")
+    spec = protocol.assignment
+    history = _history(session, study.id)
+    k = _allocations_so_far(session, study.id)
+    draw = draw_for(study.allocation_seed, k)
+    result = allocate(
+        spec.method,
+        protocol.condition_codes,
+        history,
+        participant.skill,
+        draw,
+        p_best=spec.p_best,
+        block_size=spec.block_size,
+    )
+    row = Assignment(
+        study_id=study.id,
+        participant_id=participant.id,
+        sequence=_next_sequence(session, study.id),
+        kind="allocation",
+        arm=result.arm,
+        algorithm=spec.method,
+        algorithm_version=ALGORITHMS[spec.method][1],
+        seed=study.allocation_seed,
+        covariate=spec.covariate,
+        covariate_value=participant.skill,
+        imbalance=result.imbalance,
+        probability=result.probability,
+        draw=result.draw,
+        operator=actor,
+    )
+    session.add(row)
+    session.flush()
+    audit.record(
+        session,
+        "assignment",
+        actor,
+        study_id=study.id,
+        participant_id=participant.id,
+        assignment_id=row.id,
+        arm=row.arm,
+        allocation_number=k,
+        probabilities=result.probabilities,
+    )
+    return row
+
+
+def override(
+    session: Session, protocol: Protocol, study: Study, code: str, arm: str, reason: str, actor: str
+) -> Assignment:
+    """Put participant `code` in `arm` by hand, with a reason; refused once they drove that arm."""
+    if not reason.strip():
+        raise AssignmentError("an override needs a reason (--reason)")
+    protocol.condition(arm)
+    participant = get_participant(session, study.id, code)
+    previous = current_arms(session, study.id).get(participant.id)
+    if previous == arm:
+        raise AssignmentError(f"participant {code!r} is already in {arm!r}")
+    assigned_sessions = [s.number for s in protocol.sessions if s.condition == ASSIGNED]
+    started = session.scalar(
+        select(func.count()).where(
+            SessionRun.participant_id == participant.id, SessionRun.session.in_(assigned_sessions)
+        )
+    )
+    if started:
+        raise AssignmentError(
+            f"participant {code!r} has already driven an assisted session; the group cannot change"
+        )
+    row = Assignment(
+        study_id=study.id,
+        participant_id=participant.id,
+        sequence=_next_sequence(session, study.id),
+        kind="override",
+        arm=arm,
+        algorithm="manual",
+        algorithm_version="1",
+        covariate=protocol.assignment.covariate,
+        covariate_value=participant.skill,
+        reason=reason.strip(),
+        operator=actor,
+    )
+    session.add(row)
+    session.flush()
+    audit.record(
+        session,
+        "assignment_override",
+        actor,
+        study_id=study.id,
+        participant_id=participant.id,
+        assignment_id=row.id,
+        previous_arm=previous,
+        arm=arm,
+        reason=reason.strip(),
+    )
+    return row
+
+
+def verify_allocations(session: Session, protocol: Protocol, study: Study) -> list[str]:
+    """Replay every stored allocation from the seed; return one line per disagreement."""
+    rows = session.scalars(
+        select(Assignment).where(Assignment.study_id == study.id).order_by(Assignment.sequence)
+    ).all()
+    skills = dict(
+        session.execute(
+            select(Participant.id, Participant.skill).where(Participant.study_id == study.id)
+        )
+        .tuples()
+        .all()
+    )
+    order: list[int] = []
+    arms: dict[int, str] = {}
+    problems: list[str] = []
+    k = 0
+    for row in rows:
+        if row.kind == "allocation":
+            history = [(arms[p], skills[p]) for p in order]
+            draw = draw_for(row.seed, k)
+            again = allocate(
+                row.algorithm,
+                protocol.condition_codes,
+                history,
+                skills[row.participant_id],
+                draw,
+                p_best=protocol.assignment.p_best,
+                block_size=protocol.assignment.block_size,
+            )
+            if again.arm != row.arm or abs(draw - (row.draw or 0.0)) > 1e-12:
+                problems.append(
+                    f"allocation {row.sequence}: stored {row.arm!r}, replay gives {again.arm!r}"
+                )
+            k += 1
+        if row.participant_id not in arms:
+            order.append(row.participant_id)
+        arms[row.participant_id] = row.arm
+    return problems
