@@ -226,9 +226,7 @@ def balance_command() -> None:
         skills = dict(
             s.execute(
                 select(Participant.id, Participant.skill).where(Participant.study_id == p.study.id)
-            )
-            .tuples()
-            .all()
+            ).all()
         )
     by_group: dict[str, list[int]] = {code: [] for code in p.condition_codes}
     for pid, arm in arms.items():

@@ -170,9 +170,7 @@ def _write_all(session: Session, study: Study, out: Path) -> tuple[int, ...]:
             select(Assignment.participant_id, Assignment.created_at)
             .where(Assignment.study_id == study.id)
             .order_by(Assignment.sequence)
-        )
-        .tuples()
-        .all()
+        ).all()
     )
     participants = [
         (p.code, arms[p.id], p.skill, iso(assigned_at[p.id])) for p in people if p.id in arms
@@ -203,7 +201,7 @@ def _write_all(session: Session, study: Study, out: Path) -> tuple[int, ...]:
         select(Event.session_run_id, Event.t, Event.kind, Event.value)
         .where(Event.session_run_id.in_(run_keys))
         .order_by(Event.session_run_id, Event.t, Event.id)
-    ).tuples()
+    )
     event_rows = [(*run_keys[rid], t, kind, _fmt(value)) for rid, t, kind, value in events]
     _write_csv(out / "events.csv", EVENT_COLUMNS, event_rows)
 
@@ -228,7 +226,7 @@ def _write_all(session: Session, study: Study, out: Path) -> tuple[int, ...]:
             QuestionnaireResponse.session,
             QuestionnaireResponse.id,
         )
-    ).tuples()
+    )
     response_rows = [(codes[p], s, i, m, pol, r, iso(at)) for p, s, i, m, pol, r, at in responses]
     _write_csv(out / "responses.csv", RESPONSE_COLUMNS, response_rows)
 
@@ -257,7 +255,7 @@ def _write_steps(session: Session, run_keys: dict[int, tuple[str, int]], path: P
                 .order_by(Step.step)
             )
             result = session.execute(query, execution_options={"yield_per": STEP_BATCH})
-            for chunk in result.tuples().partitions(STEP_BATCH):
+            for chunk in result.partitions(STEP_BATCH):
                 columns = list(zip(*chunk, strict=True))
                 n = len(chunk)
                 arrays = [pa.array([code] * n, pa.string()), pa.array([number] * n, pa.int64())]

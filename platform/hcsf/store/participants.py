@@ -103,7 +103,7 @@ def current_arms(session: Session, study_id: str) -> dict[int, str]:
         )
         .where(Assignment.study_id == study_id)
     )
-    return dict(rows.tuples().all())
+    return dict(rows.all())
 
 
 def list_participants(session: Session, study_id: str) -> list[ParticipantRow]:

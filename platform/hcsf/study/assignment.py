@@ -35,7 +35,7 @@ def _history(session: Session, study_id: str) -> list[tuple[str, int]]:
         select(Participant.id, Participant.skill)
         .join(first, first.c.participant_id == Participant.id)
         .order_by(first.c.seq)
-    ).tuples()
+    )
     return [(arms[pid], skill) for pid, skill in rows]
 
 
@@ -166,9 +166,7 @@ def verify_allocations(session: Session, protocol: Protocol, study: Study) -> li
     skills = dict(
         session.execute(
             select(Participant.id, Participant.skill).where(Participant.study_id == study.id)
-        )
-        .tuples()
-        .all()
+        ).all()
     )
     order: list[int] = []
     arms: dict[int, str] = {}

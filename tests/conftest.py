@@ -1,0 +1,148 @@
+"""Shared fixtures: the default protocol, real SQLite files, and a throw-away PostgreSQL 15 server."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import pwd
+import shutil
+import socket
+import subprocess
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from sqlalchemy import Engine, text
+
+from hcsf.protocol import Protocol, load_protocol
+from hcsf.store import migrate
+from hcsf.store.db import make_engine
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED_DIR = Path(os.environ.get("HCSF_SHARED_DIR", REPO_ROOT.parent / "shared"))
+PG_BIN = Path(os.environ.get("HCSF_PG_BIN", "/usr/lib/postgresql/15/bin"))
+
+
+@pytest.fixture(scope="session")
+def protocol() -> Protocol:
+    return load_protocol(REPO_ROOT / "study_protocol")
+
+
+@pytest.fixture
+def protocol_dir(tmp_path: Path) -> Path:
+    """A private copy of study_protocol/ that a test may edit."""
+    target = tmp_path / "study_protocol"
+    shutil.copytree(REPO_ROOT / "study_protocol", target)
+    return target
+
+
+@pytest.fixture
+def sqlite_url(tmp_path: Path) -> str:
+    return f"sqlite:///{tmp_path / 'study.sqlite'}"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _as_postgres_user(cmd: list[str], user: str | None) -> list[str]:
+    return ["runuser", "-u", user, "--", *cmd] if user else cmd
+
+
+@pytest.fixture(scope="session")
+def postgres_server() -> Iterator[str]:
+    """A PostgreSQL 15 cluster in a temporary folder on a loopback port; yields its base URL.
+
+    As root the server runs as the `postgres` user (PostgreSQL refuses root).
+    """
+    initdb = PG_BIN / "initdb"
+    if not initdb.exists():
+        pytest.fail(f"PostgreSQL server binaries not found at {PG_BIN}; run `make test` as root")
+    user = None
+    if os.getuid() == 0:
+        user = "postgres"
+        try:
+            pwd.getpwnam(user)
+        except KeyError:
+            subprocess.run(["useradd", "--system", "--no-create-home", user], check=True)
+    root = Path(tempfile.mkdtemp(prefix="hcsf-pg-"))
+    data = root / "data"
+    if user:
+        shutil.chown(root, user)
+    port = _free_port()
+    run = lambda cmd: subprocess.run(  # noqa: E731
+        _as_postgres_user(cmd, user), check=True, capture_output=True, text=True
+    )
+    run([str(initdb), "-A", "trust", "-U", "postgres", "-D", str(data)])
+    options = f"-p {port} -k {root} -c listen_addresses=127.0.0.1 -c fsync=off"
+    run(
+        [
+            str(PG_BIN / "pg_ctl"),
+            "-D",
+            str(data),
+            "-o",
+            options,
+            "-l",
+            str(root / "log"),
+            "-w",
+            "start",
+        ]
+    )
+    try:
+        yield f"postgresql+psycopg://postgres@127.0.0.1:{port}"
+    finally:
+        subprocess.run(
+            _as_postgres_user(
+                [str(PG_BIN / "pg_ctl"), "-D", str(data), "-m", "fast", "-w", "stop"], user
+            ),
+            capture_output=True,
+        )
+        shutil.rmtree(root, ignore_errors=True)
+
+
+_databases = itertools.count()
+
+
+@pytest.fixture
+def postgres_url(postgres_server: str) -> Iterator[str]:
+    """A fresh, empty database on the throw-away server."""
+    name = f"hcsf_test_{os.getpid()}_{next(_databases)}"
+    admin = make_engine(f"{postgres_server}/postgres").execution_options(
+        isolation_level="AUTOCOMMIT"
+    )
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    yield f"{postgres_server}/{name}"
+    with admin.connect() as conn:
+        conn.execute(text(f'DROP DATABASE "{name}" WITH (FORCE)'))
+    admin.dispose()
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def db_url(request: pytest.FixtureRequest) -> str:
+    """Each test that takes it runs once on a SQLite file and once on PostgreSQL."""
+    if request.param == "sqlite":
+        return request.getfixturevalue("sqlite_url")
+    return request.getfixturevalue("postgres_url")
+
+
+@pytest.fixture
+def engine(db_url: str) -> Iterator[Engine]:
+    """An engine on a database migrated to the newest revision."""
+    eng = make_engine(db_url)
+    migrate.upgrade(eng)
+    yield eng
+    eng.dispose()
+
+
+@pytest.fixture
+def study_id(engine: Engine, protocol: Protocol) -> str:
+    """The default protocol's study, created in the test database."""
+    from hcsf.store.db import transaction
+    from hcsf.store.studies import ensure_study
+
+    with transaction(engine) as s:
+        return ensure_study(s, protocol, "tester").id

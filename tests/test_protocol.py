@@ -1,0 +1,114 @@
+"""The study protocol loads into typed objects and refuses anything malformed, naming file and key."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from hcsf.protocol import ProtocolError, load_protocol
+
+PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper" / "safety-with-agency.tex"
+
+
+def test_default_protocol_is_the_papers_study(protocol):
+    assert protocol.study.control_rate_hz == 30
+    assert [(s.number, s.duration_min) for s in protocol.sessions] == [(1, 5), (2, 10), (3, 5)]
+    assert [protocol.condition_for(n, "lrsf") for n in (1, 2, 3)] == [
+        "unassisted",
+        "lrsf",
+        "unassisted",
+    ]
+    hcsf = protocol.condition("hcsf")
+    assert (hcsf.gamma, hcsf.candidates) == (0.7, 2000)
+    assert protocol.condition("unassisted").label == "None"
+    assert "may receive AI assistance" in protocol.session(2).briefing
+    assert "No assistance" in protocol.session(1).briefing
+
+
+def test_questionnaire_has_the_papers_sixteen_items(protocol):
+    q = protocol.questionnaire
+    assert len(q.items) == 16
+    after = {s.number: {i.metric for i in q.items_for(s.questionnaire)} for s in protocol.sessions}
+    core = {"robustness", "agency", "comfort", "satisfaction"}
+    specific = {"trustworthiness", "predictability", "interpretability", "competence"}
+    assert after == {1: core, 2: core | specific, 3: core}
+    assert q.scale.points == 5 and len(q.scale.labels) == 5
+
+
+@pytest.mark.skipif(not PAPER.exists(), reason="the paper is in shared/ beside the repository")
+def test_items_are_verbatim_from_the_paper(protocol):
+    tex = PAPER.read_text(encoding="utf-8")
+    statements = re.findall(
+        r"\\textbf\{(?:affirmative|negated)\}: (.+?)(?:\s*\\newline|\s*\\\\)", tex
+    )
+    assert len(statements) == 16
+    assert [i.text for i in protocol.questionnaire.items] == [s.strip() for s in statements]
+
+
+def test_skill_scale_has_five_levels(protocol):
+    levels = protocol.skill_scale.levels
+    assert [lv.level for lv in levels] == [1, 2, 3, 4, 5]
+    assert levels[0].text.startswith("I have no experience")
+
+
+def _edit(directory: Path, name: str, old: str, new: str) -> None:
+    path = directory / name
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+@pytest.mark.parametrize(
+    ("name", "old", "new", "message"),
+    [
+        ("questionnaire.toml", 'metric = "agency"\npolarity = "affirmative"',
+         'metric = "bravery"\npolarity = "affirmative"', "unknown metric 'bravery'"),
+        ("questionnaire.toml", 'id = "comfort_neg"\nmetric = "comfort"\npolarity = "negated"',
+         'id = "comfort_neg"\nmetric = "comfort"\npolarity = "affirmative"',
+         "metric 'comfort' needs exactly one affirmative and one negated item"),
+        ("questionnaire.toml", 'id = "agency_neg"', 'id = "agency_aff"', "duplicate id 'agency_aff'"),
+        ("protocol.toml", 'condition = "assigned"', 'condition = "placebo"',
+         "sessions[1].condition: refers to missing condition 'placebo'"),
+        ("protocol.toml", "duration_min = 10", "duration_min = 0", "sessions[1].duration_min"),
+        ("protocol.toml", "duration_min = 5", "duration_min = -5", "sessions[0].duration_min"),
+        ("protocol.toml", 'code = "lrsf"', 'code = "hcsf"', "conditions[1]: duplicate id 'hcsf'"),
+        ("protocol.toml", "number = 3", "number = 2", "duplicate id 2"),
+        ("protocol.toml", 'code = "unassisted"', 'code = "none"', "reads as missing in pandas"),
+        ("protocol.toml", "control_rate_hz = 30", "control_rate_hz = 30\nrate = 2", "study.rate"),
+        ("protocol.toml", 'questionnaire = ["core", "filter"]', 'questionnaire = ["core", "ai"]',
+         "unknown metric group 'ai'"),
+        ("protocol.toml", "gamma = 0.7", "gamma = 1.7", "conditions[0].gamma"),
+        ("skill_scale.toml", "level = 5", "level = 6", "levels[4].level"),
+    ],
+)  # fmt: skip
+def test_malformed_protocol_is_refused_naming_file_and_key(protocol_dir, name, old, new, message):
+    _edit(protocol_dir, name, old, new)
+    with pytest.raises(ProtocolError) as err:
+        load_protocol(protocol_dir)
+    assert str(err.value).startswith(str(protocol_dir / name))
+    assert message in str(err.value)
+
+
+def test_broken_toml_is_named(protocol_dir):
+    (protocol_dir / "protocol.toml").write_text("[study\n")
+    with pytest.raises(ProtocolError, match=r"protocol\.toml: not valid TOML"):
+        load_protocol(protocol_dir)
+
+
+def test_a_missing_file_is_named(protocol_dir):
+    (protocol_dir / "skill_scale.toml").unlink()
+    with pytest.raises(ProtocolError, match=r"skill_scale\.toml: file not found"):
+        load_protocol(protocol_dir)
+
+
+def test_a_lab_changes_durations_without_code(protocol_dir):
+    _edit(protocol_dir, "protocol.toml", "duration_min = 10", "duration_min = 12.5")
+    assert load_protocol(protocol_dir).session(2).duration_s == 750
+
+
+def test_fingerprint_follows_content(protocol, protocol_dir):
+    assert load_protocol(protocol_dir).sha256() == protocol.sha256()
+    _edit(protocol_dir, "protocol.toml", "duration_min = 10", "duration_min = 11")
+    assert load_protocol(protocol_dir).sha256() != protocol.sha256()
