@@ -47,6 +47,9 @@ class AssignmentSpec(_Strict):
     method: Literal["minimization", "permuted_block"] = "minimization"
     covariate: Literal["skill"] = "skill"
     p_best: Annotated[float, Field(gt=1 / 3, le=1.0)] = 0.8
+    size_cap: Annotated[int, Field(ge=1)] = 2
+    mean_skill_cap: Annotated[float, Field(gt=0)] = 0.10
+    cap_after: Annotated[int, Field(ge=0)] = 8
     block_size: Annotated[int, Field(ge=1)] = 6
 
 

@@ -15,7 +15,7 @@ from hcsf.protocol import ASSIGNED, Protocol
 from hcsf.store import audit
 from hcsf.store.models import Assignment, Participant, SessionRun, Study
 from hcsf.store.participants import current_arms, get_participant
-from hcsf.study.randomization import ALGORITHMS, allocate, draw_for
+from hcsf.study.randomization import ALGORITHMS, Caps, allocate, draw_for
 
 
 class AssignmentError(HcsfError):
@@ -46,6 +46,12 @@ def _next_sequence(session: Session, study_id: str) -> int:
     return (last or 0) + 1
 
 
+def caps_of(protocol: Protocol) -> Caps:
+    """The minimization caps the protocol sets."""
+    spec = protocol.assignment
+    return Caps(size=spec.size_cap, mean_skill=spec.mean_skill_cap, after=spec.cap_after)
+
+
 def _allocations_so_far(session: Session, study_id: str) -> int:
     return (
         session.scalar(
@@ -74,6 +80,7 @@ def assign(session: Session, protocol: Protocol, study: Study, code: str, actor:
         participant.skill,
         draw,
         p_best=spec.p_best,
+        caps=caps_of(protocol),
         block_size=spec.block_size,
     )
     row = Assignment(
@@ -183,6 +190,7 @@ def verify_allocations(session: Session, protocol: Protocol, study: Study) -> li
                 skills[row.participant_id],
                 draw,
                 p_best=protocol.assignment.p_best,
+                caps=caps_of(protocol),
                 block_size=protocol.assignment.block_size,
             )
             if again.arm != row.arm or abs(draw - (row.draw or 0.0)) > 1e-12:

@@ -1,4 +1,4 @@
-"""Allocation algorithms: Pocock–Simon minimization with a biased coin, and stratified permuted blocks.
+"""Allocation algorithms: capped Pocock–Simon minimization with a biased coin; stratified permuted blocks.
 
 Both are pure functions of the allocation history, the new participant's skill
 and one uniform draw, so an allocation can be replayed and audited from the
@@ -18,9 +18,13 @@ MINIMIZATION_VERSION = "1"
 PERMUTED_BLOCK_VERSION = "1"
 SKILL_LEVELS = (1, 2, 3, 4, 5)
 STRATUM_WEIGHT = 1.0
-"""Weight of the imbalance within the new participant's skill level."""
-TOTAL_WEIGHT = 0.5
+"""Weight of the count imbalance within the new participant's skill level."""
+SIZE_WEIGHT = 1.0
 """Weight of the imbalance of overall group sizes."""
+MEAN_WEIGHT = 10.0
+"""Weight of the range of group mean skill (one skill level ≈ ten participants' worth)."""
+PRIOR_MEAN_SKILL = 2.2
+"""Stands in for the mean skill of a still-empty group."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +38,20 @@ class Allocation:
     probabilities: dict[str, float]
 
 
+@dataclass(frozen=True)
+class Caps:
+    """The big-stick bounds of minimization: arms that would break them are not drawn.
+
+    An arm is excluded when joining it would make the range of group sizes exceed
+    `size`, or, once every group holds at least `after` participants, the range of
+    group mean skill exceed `mean_skill`, unless every arm would.
+    """
+
+    size: int = 2
+    mean_skill: float = 0.10
+    after: int = 8
+
+
 def draw_for(seed: int, sequence: int) -> float:
     """The uniform draw in [0, 1) used for allocation number `sequence` of a study seeded `seed`."""
     return float(np.random.default_rng([seed, sequence]).random())
@@ -45,11 +63,12 @@ def _pick(arms: Sequence[str], probabilities: dict[str, float], draw: float) -> 
         edge += probabilities[arm]
         if draw < edge:
             return arm
-    return arms[-1]
+    return [a for a in arms if probabilities[a] > 0][-1]
 
 
-def _range(counts: dict[str, int]) -> int:
-    return max(counts.values()) - min(counts.values())
+def _range(values) -> float:
+    values = list(values)
+    return max(values) - min(values)
 
 
 def minimization(
@@ -58,40 +77,58 @@ def minimization(
     skill: int,
     draw: float,
     p_best: float = 0.8,
+    caps: Caps = Caps(),
 ) -> Allocation:
-    """Pocock–Simon minimization on skill level, with the overall group size as a second factor.
+    """Pocock–Simon minimization on skill with a biased coin and big-stick caps.
 
     For each arm, the imbalance if the new participant joined it is
     STRATUM_WEIGHT · range of counts within their skill level
-    + TOTAL_WEIGHT · range of the group sizes. The least-imbalanced arms share
-    probability `p_best`, the others share the rest; if all tie, each gets 1/k.
+    + SIZE_WEIGHT · range of group sizes + MEAN_WEIGHT · range of group mean skill.
+    Among the arms the caps allow, the least-imbalanced share probability `p_best`
+    and the others share the rest; when all allowed arms tie, each gets an equal share.
+    The caps make the final groups meet the paper's balance (sizes 25–29, mean skill
+    within 0.15) in nearly every recruitment, where the plain biased coin drifts.
 
     Examples
     --------
     >>> minimization(["a", "b", "c"], [("a", 2), ("b", 2)], skill=2, draw=0.5).arm
     'c'
     """
-    totals = {a: 0 for a in arms}
-    stratum = {a: 0 for a in arms}
+    sizes = dict.fromkeys(arms, 0)
+    stratum = dict.fromkeys(arms, 0)
+    sums = dict.fromkeys(arms, 0.0)
     for arm, level in history:
-        totals[arm] += 1
-        if level == skill:
-            stratum[arm] += 1
+        sizes[arm] += 1
+        sums[arm] += level
+        stratum[arm] += level == skill
     imbalance: dict[str, float] = {}
+    allowed: list[str] = []
     for arm in arms:
-        s, t = dict(stratum), dict(totals)
-        s[arm] += 1
-        t[arm] += 1
-        imbalance[arm] = STRATUM_WEIGHT * _range(s) + TOTAL_WEIGHT * _range(t)
-    best = min(imbalance.values())
-    winners = [a for a in arms if imbalance[a] == best]
-    if len(winners) == len(arms):
-        probabilities = {a: 1.0 / len(arms) for a in arms}
-    else:
-        losers = len(arms) - len(winners)
-        probabilities = {
-            a: p_best / len(winners) if a in winners else (1.0 - p_best) / losers for a in arms
-        }
+        n = {a: sizes[a] + (a == arm) for a in arms}
+        total = {a: sums[a] + (skill if a == arm else 0) for a in arms}
+        means = [total[a] / n[a] if n[a] else PRIOR_MEAN_SKILL for a in arms]
+        in_stratum = [stratum[a] + (a == arm) for a in arms]
+        size_range, mean_range = _range(n.values()), _range(means)
+        imbalance[arm] = (
+            STRATUM_WEIGHT * _range(in_stratum)
+            + SIZE_WEIGHT * size_range
+            + MEAN_WEIGHT * mean_range
+        )
+        mean_ok = min(n.values()) < caps.after or mean_range <= caps.mean_skill
+        if size_range <= caps.size and mean_ok:
+            allowed.append(arm)
+    candidates = allowed or list(arms)
+    best = min(imbalance[a] for a in candidates)
+    winners = [a for a in candidates if imbalance[a] == best]
+    others = [a for a in candidates if a not in winners]
+    probabilities = {}
+    for arm in arms:
+        if arm in winners:
+            probabilities[arm] = (p_best if others else 1.0) / len(winners)
+        elif arm in others:
+            probabilities[arm] = (1.0 - p_best) / len(others)
+        else:
+            probabilities[arm] = 0.0
     arm = _pick(arms, probabilities, draw)
     return Allocation(arm, probabilities[arm], draw, imbalance, probabilities)
 
@@ -137,11 +174,12 @@ def allocate(
     draw: float,
     *,
     p_best: float = 0.8,
+    caps: Caps = Caps(),
     block_size: int = 6,
 ) -> Allocation:
     """Dispatch to the named algorithm with its parameters."""
     if method == "minimization":
-        return minimization(arms, history, skill, draw, p_best)
+        return minimization(arms, history, skill, draw, p_best, caps)
     if method == "permuted_block":
         return permuted_block(arms, history, skill, draw, block_size)
     raise ValueError(f"unknown allocation method {method!r}")

@@ -1,0 +1,153 @@
+"""Benchmark: assignment balance over 1,000 simulated recruitments, and bulk step writes into SQLite.
+
+Run with `make bench BENCH=store`. Prints a table and writes out/bench/store.json.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sqlite3
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from hcsf.store import migrate
+from hcsf.store.db import make_engine
+from hcsf.store.steps import VALUE_COLUMNS, StepWriter
+from hcsf.study.randomization import allocate, draw_for
+
+ARMS = ("hcsf", "lrsf", "unassisted")
+RECRUITMENTS = 1_000
+PARTICIPANTS = 83
+STEPS = 1_000_000
+
+
+def paper_like_skills(rng: np.random.Generator, n: int) -> list[int]:
+    """Skills on levels 1–5 with mean ≈ 2.2 and sd ≈ 0.7, like the paper's groups."""
+    return np.clip(np.rint(rng.normal(2.2, 0.7, size=n)), 1, 5).astype(int).tolist()
+
+
+def recruit(method: str, skills: list[int], seed: int) -> tuple[list[tuple[str, int]], int]:
+    history: list[tuple[str, int]] = []
+    forced = 0
+    for k, skill in enumerate(skills):
+        result = allocate(method, ARMS, history, skill, draw_for(seed, k))
+        forced += result.probability == 1.0
+        history.append((result.arm, skill))
+    return history, forced
+
+
+def balance() -> dict:
+    out = {}
+    for method in ("minimization", "permuted_block"):
+        sizes_ok = means_ok = forced = 0
+        worst_mean_gap = 0.0
+        start = time.perf_counter()
+        for run in range(RECRUITMENTS):
+            skills = paper_like_skills(np.random.default_rng(run), PARTICIPANTS)
+            history, f = recruit(method, skills, seed=10_000 + run)
+            sizes = [sum(arm == a for arm, _ in history) for a in ARMS]
+            means = [np.mean([s for arm, s in history if arm == a]) for a in ARMS]
+            gap = max(means) - min(means)
+            sizes_ok += min(sizes) >= 25 and max(sizes) <= 29
+            means_ok += gap <= 0.15
+            forced += f
+            worst_mean_gap = max(worst_mean_gap, gap)
+        out[method] = {
+            "sizes_within_25_29": sizes_ok / RECRUITMENTS,
+            "mean_skill_gap_le_0.15": means_ok / RECRUITMENTS,
+            "worst_mean_skill_gap": round(worst_mean_gap, 3),
+            "deterministic_allocations": forced / (RECRUITMENTS * PARTICIPANTS),
+            "seconds": round(time.perf_counter() - start, 2),
+        }
+    return out
+
+
+def _rows(n: int, rng: np.random.Generator) -> list[dict]:
+    values = rng.random((n, 12))
+    return [
+        dict(step=i, t=i / 30, human_steer=v[0], human_throttle=v[1], human_brake=v[2], steer=v[3],
+             throttle=v[4], brake=v[5], intervened=bool(v[6] > 0.7), q_human=v[7], v=v[8], lam=v[9],
+             latency_ms=0.1, margin=v[10] * 5, x=i * 0.5, y=v[11] * 100, z=0.0, speed=40.0,
+             opponent_distance=20.0, lap=i // 3000)
+        for i, v in enumerate(values)
+    ]  # fmt: skip
+
+
+def _prepare(path: Path):
+    engine = make_engine(f"sqlite:///{path}")
+    migrate.upgrade(engine)
+    with engine.begin() as conn:
+        conn.exec_driver_sql("INSERT INTO study VALUES ('b', '', '{}', '', 1, '2026-01-01')")
+        conn.exec_driver_sql("INSERT INTO protocol_session VALUES ('b', 1, 300, 'unassisted')")
+        conn.exec_driver_sql("INSERT INTO condition VALUES ('b', 'unassisted', 'None', 'none')")
+        conn.exec_driver_sql(
+            "INSERT INTO participant (study_id, code, skill, created_at) VALUES ('b', 'P1', 2, '2026')"
+        )
+        conn.exec_driver_sql(
+            "INSERT INTO session_run (study_id, participant_id, session, condition, status, rig, started_at)"
+            " VALUES ('b', 1, 1, 'unassisted', 'running', 'bench', '2026')"
+        )
+    return engine
+
+
+def bulk_writes() -> dict:
+    rows = _rows(STEPS, np.random.default_rng(0))
+    with tempfile.TemporaryDirectory() as tmp:
+        engine = _prepare(Path(tmp) / "writer.sqlite")
+        start = time.perf_counter()
+        with StepWriter(engine, 1) as writer:
+            for row in rows:
+                writer.append(row)
+        writer_s = time.perf_counter() - start
+        engine.dispose()
+        with sqlite3.connect(Path(tmp) / "writer.sqlite") as conn:
+            conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+            conn.execute("VACUUM")
+        size = (Path(tmp) / "writer.sqlite").stat().st_size
+
+        # Baseline in the same run: plain sqlite3 executemany of the same tuples, same pragmas.
+        engine = _prepare(Path(tmp) / "raw.sqlite")
+        engine.dispose()
+        tuples = [(1, *(r[c] for c in VALUE_COLUMNS)) for r in rows]
+        marks = ", ".join("?" for _ in range(len(VALUE_COLUMNS) + 1))
+        conn = sqlite3.connect(Path(tmp) / "raw.sqlite", isolation_level=None)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=FULL")
+        start = time.perf_counter()
+        for i in range(0, len(tuples), 1024):
+            conn.execute("BEGIN")
+            conn.executemany(f"INSERT INTO step VALUES ({marks})", tuples[i : i + 1024])
+            conn.execute("COMMIT")
+        raw_s = time.perf_counter() - start
+        conn.close()
+    return {
+        "steps": STEPS,
+        "writer_rows_per_s": round(STEPS / writer_s),
+        "raw_sqlite3_rows_per_s": round(STEPS / raw_s),
+        "writer_vs_raw": round(raw_s / writer_s, 3),
+        "bytes_per_step": round(size / STEPS, 1),
+    }
+
+
+def main() -> None:
+    results = {
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "balance": balance(),
+        "bulk_writes": bulk_writes(),
+    }
+    print(json.dumps(results, indent=2))
+    out = Path("out/bench")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "store.json").write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

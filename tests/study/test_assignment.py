@@ -1,0 +1,112 @@
+"""Assignment in the database: concealed, audited, overridable with a reason, replayable."""
+
+from __future__ import annotations
+
+import pytest
+from sqlalchemy import select
+
+from hcsf.store.db import transaction
+from hcsf.store.models import Assignment, AuditLog, SessionRun
+from hcsf.store.participants import add_participant, get_participant, list_participants
+from hcsf.store.studies import ensure_study
+from hcsf.study.assignment import AssignmentError, assign, override, verify_allocations
+
+
+@pytest.fixture
+def registered(engine, protocol):
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "tester")
+        for i, skill in enumerate([1, 2, 2, 3, 2, 1, 2, 4, 2, 3, 2, 1], start=1):
+            add_participant(s, study.id, f"P{i:03d}", skill, "tester")
+    return study.id
+
+
+def test_each_allocation_is_an_audited_row(engine, protocol, registered):
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        row = assign(s, protocol, study, "P001", "op")
+    with transaction(engine) as s:
+        stored = s.scalars(select(Assignment)).one()
+        audit = s.scalars(select(AuditLog).where(AuditLog.action == "assignment")).one()
+    assert stored.arm == row.arm in protocol.condition_codes
+    assert (stored.kind, stored.algorithm, stored.covariate, stored.covariate_value) == (
+        "allocation", "minimization", "skill", 1)  # fmt: skip
+    assert stored.seed == study.allocation_seed and 0 <= stored.draw < 1
+    assert stored.probability == pytest.approx(1 / 3) and set(stored.imbalance) == set(
+        protocol.condition_codes
+    )
+    assert stored.operator == "op" and stored.created_at is not None
+    assert (
+        audit.detail["assignment_id"] == stored.id and audit.participant_id == stored.participant_id
+    )
+
+
+def test_a_second_allocation_is_refused_and_changes_nothing(engine, protocol, registered):
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        first = assign(s, protocol, study, "P001", "op").arm
+    with (
+        pytest.raises(AssignmentError, match=f"already assigned to '{first}'"),
+        transaction(engine) as s,
+    ):
+        assign(s, protocol, ensure_study(s, protocol, "op"), "P001", "op")
+    with transaction(engine) as s:
+        assert len(s.scalars(select(Assignment)).all()) == 1
+
+
+def test_override_needs_a_reason_and_is_audited(engine, protocol, registered):
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        arm = assign(s, protocol, study, "P002", "op").arm
+        other = next(c for c in protocol.condition_codes if c != arm)
+        with pytest.raises(AssignmentError, match="needs a reason"):
+            override(s, protocol, study, "P002", other, "  ", "op")
+        override(s, protocol, study, "P002", other, "came with a friend in that group", "lead")
+    with transaction(engine) as s:
+        rows = list_participants(s, registered)
+        audit = s.scalars(select(AuditLog).where(AuditLog.action == "assignment_override")).one()
+    assert next(r.group for r in rows if r.code == "P002") == other
+    assert audit.detail == {"assignment_id": 2, "previous_arm": arm, "arm": other,
+                            "reason": "came with a friend in that group"}  # fmt: skip
+
+
+def test_no_override_after_the_assisted_session_started(engine, protocol, registered):
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        arm = assign(s, protocol, study, "P003", "op").arm
+        p = get_participant(s, study.id, "P003")
+        s.add(
+            SessionRun(
+                study_id=study.id, participant_id=p.id, session=2, condition=arm, rig="embedded"
+            )
+        )
+    other = next(c for c in protocol.condition_codes if c != arm)
+    with (
+        pytest.raises(AssignmentError, match="already driven an assisted session"),
+        transaction(engine) as s,
+    ):
+        override(s, protocol, ensure_study(s, protocol, "op"), "P003", other, "mistake", "op")
+
+
+def test_every_allocation_replays_from_the_stored_seed(engine, protocol, registered):
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        for i in range(1, 13):
+            assign(s, protocol, study, f"P{i:03d}", "op")
+            if i == 6:
+                arm = list_participants(s, study.id)[0].group
+                other = next(c for c in protocol.condition_codes if c != arm)
+                override(s, protocol, study, "P001", other, "protocol deviation", "op")
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        assert verify_allocations(s, protocol, study) == []
+        sizes = [
+            sum(1 for r in list_participants(s, study.id) if r.group == c)
+            for c in protocol.condition_codes
+        ]
+    assert sum(sizes) == 12 and max(sizes) - min(sizes) <= 2
+
+
+def test_assigning_an_unknown_participant_names_them(engine, protocol, registered):
+    with pytest.raises(Exception, match="no participant 'P999'"), transaction(engine) as s:
+        assign(s, protocol, ensure_study(s, protocol, "op"), "P999", "op")
