@@ -273,6 +273,29 @@ def export_command(directory: Path = typer.Argument(..., help="A new folder to w
     )
 
 
+@app.command("demo")
+def demo_command(
+    participants: int = typer.Option(83, help="How many participants to register."),
+    seed: int = typer.Option(0, help="Seed of the simulated skill levels."),
+) -> None:
+    """Run a demo study on a fresh database of its own: register, assign, balance, export."""
+    from datetime import UTC, datetime
+
+    from hcsf.study.demo import run_demo
+
+    c = _ctx()
+    folder = c.settings.data_dir / "demo" / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    engine = make_engine(f"sqlite:///{folder / 'study.sqlite'}")
+    result = run_demo(engine, c.protocol, folder / "export", n=participants, seed=seed)
+    labels = {cond.code: cond.label for cond in c.protocol.conditions}
+    typer.echo(f"demo study database: {folder / 'study.sqlite'}")
+    typer.echo(format_balance(result.balance, labels))
+    typer.echo(f"export: {result.export.path} ({result.export.participants} participants)")
+    typer.echo(
+        f"inspect it with: HCSF_DATABASE_URL=sqlite:///{folder / 'study.sqlite'} hcsf participant list"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app; report any error as one line with exit code 2."""
     command = typer.main.get_command(app)
