@@ -70,7 +70,7 @@ def balance() -> dict:
 
 
 def _rows(n: int, rng: np.random.Generator) -> list[dict]:
-    values = rng.random((n, 12))
+    values = rng.random((n, 12)).tolist()  # Python floats, as the runner hands them over
     return [
         dict(step=i, t=i / 30, human_steer=v[0], human_throttle=v[1], human_brake=v[2], steer=v[3],
              throttle=v[4], brake=v[5], intervened=bool(v[6] > 0.7), q_human=v[7], v=v[8], lam=v[9],

@@ -14,12 +14,20 @@ from hcsf.store.models import STEP_COLUMNS
 
 VALUE_COLUMNS = STEP_COLUMNS[1:]
 """The columns a caller supplies; the writer adds session_run_id."""
-NULLABLE = frozenset({"q_human", "v", "lam", "latency_ms", "opponent_distance"})
-_INSERT = (
-    f"INSERT INTO step ({', '.join(STEP_COLUMNS)}) VALUES ({', '.join('?' for _ in STEP_COLUMNS)})"
-)
+NULLABLE = ("q_human", "v", "lam", "latency_ms", "opponent_distance")
 REQUIRED = tuple(c for c in VALUE_COLUMNS if c not in NULLABLE)
-_COPY = f"COPY step ({', '.join(STEP_COLUMNS)}) FROM STDIN"
+_ORDER = REQUIRED + NULLABLE
+"""Insert order: required columns first, so one sum over a slice checks them all."""
+
+
+def _insert_sql(session_run_id: int) -> str:
+    return (
+        f"INSERT INTO step (session_run_id, {', '.join(_ORDER)}) "
+        f"VALUES ({int(session_run_id)}, {', '.join('?' for _ in _ORDER)})"
+    )
+
+
+_COPY = f"COPY step ({', '.join(('session_run_id', *_ORDER))}) FROM STDIN"
 
 
 class StepWriteError(HcsfError):
@@ -51,22 +59,23 @@ class StepWriter:
         self.rows_written = 0
         self._buffer: list[tuple] = []
         self._oldest: float | None = None
-        self._getter = itemgetter(*VALUE_COLUMNS)
-        self._required = itemgetter(*REQUIRED)
+        self._getter = itemgetter(*_ORDER)
+        self._required = len(REQUIRED)
+        self._insert = _insert_sql(session_run_id)
         self._postgres = engine.dialect.name == "postgresql"
 
     def append(self, step: Mapping[str, object]) -> None:
-        """Add one step (a mapping of every VALUE_COLUMNS entry); a malformed one is refused."""
+        """Add one step (a mapping of every VALUE_COLUMNS entry, Python numbers); a malformed one is refused."""
         try:
             values = self._getter(step)
-            total = sum(self._required(step))
+            total = sum(values[: self._required])
         except KeyError as e:
             raise StepWriteError(f"step row lacks column {e.args[0]!r}") from None
         except TypeError:
             total = math.nan
         if not math.isfinite(total):  # a NaN, an infinity or a non-number in a required column
             raise StepWriteError(_describe_bad(step))
-        self._buffer.append((self.session_run_id, *values))
+        self._buffer.append(values)
         if self._oldest is None:
             self._oldest = self.clock()
         if len(self._buffer) >= self.batch_rows or self.clock() - self._oldest >= self.max_age_s:
@@ -85,9 +94,9 @@ class StepWriter:
             if self._postgres:
                 with conn.connection.driver_connection.cursor() as cur, cur.copy(_COPY) as copy:
                     for row in batch:
-                        copy.write_row(row)
+                        copy.write_row((self.session_run_id, *row))
             else:
-                conn.connection.driver_connection.executemany(_INSERT, batch)
+                conn.connection.driver_connection.executemany(self._insert, batch)
         self.rows_written += len(batch)
         self._buffer = []
         self._oldest = None
