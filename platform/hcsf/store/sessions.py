@@ -1,0 +1,158 @@
+"""Session runs, their events and questionnaire answers: the interface the live runner and tablet use.
+
+A session can never be re-run: one run per (participant, session), started only
+for an assigned participant with the condition the protocol gives their group,
+and every start and stop is an audit row. Answers are idempotent: submitting
+the same rating twice is a no-op, a different one is refused, never overwritten.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from datetime import datetime
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from hcsf.errors import HcsfError
+from hcsf.protocol import Protocol
+from hcsf.store import audit
+from hcsf.store.models import (
+    EVENT_KINDS,
+    Event,
+    QuestionnaireResponse,
+    SessionRun,
+    Study,
+    utcnow,
+)
+from hcsf.store.participants import current_arms, get_participant
+
+FINAL_STATUSES = ("completed", "aborted", "interrupted")
+
+
+class SessionError(HcsfError):
+    """A session run, event or answer is refused."""
+
+
+def start_session(
+    session: Session, protocol: Protocol, study: Study, code: str, number: int, rig: str, actor: str
+) -> SessionRun:
+    """Open session `number` of participant `code` with the condition their group gets."""
+    protocol.session(number)
+    participant = get_participant(session, study.id, code)
+    group = current_arms(session, study.id).get(participant.id)
+    if group is None:
+        raise SessionError(f"participant {code!r} has no group yet; run `hcsf assign {code}` first")
+    existing = session.scalar(
+        select(SessionRun).where(
+            SessionRun.participant_id == participant.id, SessionRun.session == number
+        )
+    )
+    if existing is not None:
+        raise SessionError(
+            f"session {number} of {code!r} was already started ({existing.status}); a session is never re-run"
+        )
+    earlier = [s.number for s in protocol.sessions if s.number < number]
+    done = set(
+        session.scalars(
+            select(SessionRun.session).where(
+                SessionRun.participant_id == participant.id, SessionRun.status != "running"
+            )
+        )
+    )
+    missing = [n for n in earlier if n not in done]
+    if missing:
+        raise SessionError(
+            f"session {number} of {code!r} comes after session {missing[0]}, not yet driven"
+        )
+    condition = protocol.condition_for(number, group)
+    run = SessionRun(study_id=study.id, participant_id=participant.id, session=number,
+                     condition=condition, rig=rig, status="running")  # fmt: skip
+    session.add(run)
+    session.flush()
+    audit.record(session, "session_start", actor, study_id=study.id, participant_id=participant.id,
+                 session_run_id=run.id, session_number=number, condition=condition, rig=rig)  # fmt: skip
+    return run
+
+
+def finish_session(
+    session: Session,
+    run_id: int,
+    status: str,
+    duration_s: float,
+    actor: str,
+    *,
+    ended_at: datetime | None = None,
+) -> SessionRun:
+    """Close a running session as completed, aborted or interrupted, with its driven time."""
+    if status not in FINAL_STATUSES:
+        raise SessionError(f"status {status!r} is not one of {', '.join(FINAL_STATUSES)}")
+    if not duration_s >= 0:
+        raise SessionError(f"driven time {duration_s!r} must be a non-negative number of seconds")
+    run = session.get(SessionRun, run_id)
+    if run is None:
+        raise SessionError(f"no session run {run_id}")
+    if run.status != "running":
+        raise SessionError(f"session run {run_id} is already {run.status}")
+    run.status, run.duration_s, run.ended_at = status, float(duration_s), ended_at or utcnow()
+    audit.record(session, "session_stop", actor, study_id=run.study_id, participant_id=run.participant_id,
+                 session_run_id=run.id, status=status, duration_s=float(duration_s))  # fmt: skip
+    return run
+
+
+def record_events(
+    session: Session, run_id: int, events: Iterable[tuple[float, str, float | None]]
+) -> int:
+    """Add (t, kind, value) events to a session run; an unknown kind is refused, naming it."""
+    rows = []
+    for t, kind, value in events:
+        if kind not in EVENT_KINDS:
+            raise SessionError(f"event kind {kind!r} is not one of {', '.join(EVENT_KINDS)}")
+        rows.append(Event(session_run_id=run_id, t=float(t), kind=kind, value=value))
+    session.add_all(rows)
+    return len(rows)
+
+
+def record_answers(
+    session: Session,
+    protocol: Protocol,
+    study: Study,
+    code: str,
+    number: int,
+    ratings: dict[str, int],
+) -> int:
+    """Store a questionnaire page's answers; returns how many were new.
+
+    Items must belong to the questionnaire asked after session `number`, ratings
+    must be 1–5. Re-sending an identical answer (a double submit, a reload) is a
+    no-op; a different rating for an answered item is refused.
+    """
+    asked = {i.id for i in protocol.questionnaire.items_for(protocol.session(number).questionnaire)}
+    participant = get_participant(session, study.id, code)
+    for item, rating in ratings.items():
+        if item not in asked:
+            raise SessionError(f"item {item!r} is not asked after session {number}")
+        if not isinstance(rating, int) or isinstance(rating, bool) or not 1 <= rating <= 5:
+            raise SessionError(f"rating {rating!r} for item {item!r} must be an integer 1–5")
+    stored = {
+        r.item_id: r.rating
+        for r in session.scalars(
+            select(QuestionnaireResponse).where(
+                QuestionnaireResponse.participant_id == participant.id,
+                QuestionnaireResponse.session == number,
+            )
+        )
+    }
+    new = 0
+    for item, rating in ratings.items():
+        if item in stored:
+            if stored[item] != rating:
+                raise SessionError(
+                    f"item {item!r} of session {number} was already answered {stored[item]}; answers are not changed"
+                )
+            continue
+        session.add(QuestionnaireResponse(study_id=study.id, participant_id=participant.id,
+                                          session=number, item_id=item, rating=rating))  # fmt: skip
+        new += 1
+    session.flush()
+    return new
