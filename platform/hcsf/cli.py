@@ -12,7 +12,7 @@ from pathlib import Path
 
 import typer
 from sqlalchemy import Engine, select
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import IntegrityError, OperationalError
 
 from hcsf import __version__
 from hcsf.errors import HcsfError
@@ -314,6 +314,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except HcsfError as e:
         typer.echo(f"error: {e}", err=True)
+        return 2
+    except IntegrityError as e:
+        typer.echo(
+            f"error: the database refused the change: {str(e.orig).splitlines()[0]}", err=True
+        )
         return 2
     except OperationalError as e:
         typer.echo(f"error: database: {str(e.orig).splitlines()[0]}", err=True)

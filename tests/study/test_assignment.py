@@ -110,3 +110,33 @@ def test_every_allocation_replays_from_the_stored_seed(engine, protocol, registe
 def test_assigning_an_unknown_participant_names_them(engine, protocol, registered):
     with pytest.raises(Exception, match="no participant 'P999'"), transaction(engine) as s:
         assign(s, protocol, ensure_study(s, protocol, "op"), "P999", "op")
+
+
+def test_concurrent_assignments_queue_and_stay_consistent(engine, protocol, registered):
+    """Two rigs assigning at once: each allocation sees the other's; sequences stay unique."""
+    import threading
+
+    errors: list[BaseException] = []
+
+    def worker(codes: list[str]) -> None:
+        try:
+            for code in codes:
+                with transaction(engine) as s:
+                    assign(s, protocol, ensure_study(s, protocol, "op"), code, "op")
+        except BaseException as e:  # pragma: no cover - reported below
+            errors.append(e)
+
+    threads = [
+        threading.Thread(target=worker, args=([f"P{i:03d}" for i in range(k, 13, 2)],))
+        for k in (1, 2)
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    with transaction(engine) as s:
+        rows = s.scalars(select(Assignment).order_by(Assignment.sequence)).all()
+        study = ensure_study(s, protocol, "op")
+        assert [r.sequence for r in rows] == list(range(1, 13))
+        assert verify_allocations(s, protocol, study) == []

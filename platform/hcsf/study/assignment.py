@@ -22,6 +22,11 @@ class AssignmentError(HcsfError):
     """An assignment or override is refused."""
 
 
+def _lock_study(session: Session, study: Study) -> None:
+    """Serialise assignments of one study (PostgreSQL row lock; SQLite's BEGIN IMMEDIATE already does)."""
+    session.get(Study, study.id, with_for_update=True, populate_existing=True)
+
+
 def _history(session: Session, study_id: str) -> list[tuple[str, int]]:
     """(current arm, skill) of every assigned participant, in order of first assignment."""
     arms = current_arms(session, study_id)
@@ -65,6 +70,7 @@ def _allocations_so_far(session: Session, study_id: str) -> int:
 
 def assign(session: Session, protocol: Protocol, study: Study, code: str, actor: str) -> Assignment:
     """Allocate participant `code` to an arm by the protocol's method; refuse a second allocation."""
+    _lock_study(session, study)
     participant = get_participant(session, study.id, code)
     existing = current_arms(session, study.id).get(participant.id)
     if existing is not None:
@@ -121,6 +127,7 @@ def override(
     """Put participant `code` in `arm` by hand, with a reason; refused once they drove that arm."""
     if not reason.strip():
         raise AssignmentError("an override needs a reason (--reason)")
+    _lock_study(session, study)
     protocol.condition(arm)
     participant = get_participant(session, study.id, code)
     previous = current_arms(session, study.id).get(participant.id)
