@@ -1,0 +1,341 @@
+"""Load a study export folder into validated, tidy frames (`StudyData`).
+
+Every file is optional: a missing file gives an empty frame and a note. A file that is
+present must follow docs/data-format.md; bad values raise `ExportError` naming the file,
+column and line/row. Extra columns are tolerated. String columns are read with
+``keep_default_na=False`` so that no label ever turns into NaN.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from hcsf_analysis.labels import GROUPS
+from hcsf_analysis.schema import FILES, Column
+
+__all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
+
+
+class ExportError(ValueError):
+    """An export file is malformed; the message names the file, column and line or row."""
+
+
+@dataclass
+class StudyData:
+    """Everything the analysis reads, whatever the source (export folder or database).
+
+    Attributes
+    ----------
+    study : dict
+        Contents of study.json (empty when absent).
+    participants, sessions, steps, events, responses, ablation : pandas.DataFrame
+        One frame per export file, typed as in ``hcsf_analysis.schema``; empty (with the
+        documented columns) when the file was absent.
+    notes : list of str
+        What was missing or inferred while loading, for the report.
+    """
+
+    study: dict[str, Any]
+    participants: pd.DataFrame
+    sessions: pd.DataFrame
+    steps: pd.DataFrame
+    events: pd.DataFrame
+    responses: pd.DataFrame
+    ablation: pd.DataFrame
+    notes: list[str] = field(default_factory=list)
+
+    def group_of(self) -> pd.Series:
+        """Participant code → group code."""
+        return self.participants.set_index("participant")["group"]
+
+
+_DTYPES = {"str": "str", "int": "int64", "float": "float64", "bool": "bool"}
+
+
+def empty_frame(file: str) -> pd.DataFrame:
+    """An empty frame with the documented columns and dtypes of ``file``."""
+    cols = FILES[file]
+    return pd.DataFrame({c.name: pd.Series(dtype=_nullable_dtype(c)) for c in cols})
+
+
+def _nullable_dtype(col: Column) -> str:
+    if col.kind == "int" and col.nullable:
+        return "Int64"
+    return _DTYPES[col.kind]
+
+
+def _where(file: str, index: int) -> str:
+    """Human position of data row ``index``: a line number for CSV (header = line 1)."""
+    return f"line {index + 2}" if file.endswith(".csv") else f"row {index}"
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar as its Python value, so messages read 1 rather than np.int64(1)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _fail(file: str, col: str, mask: np.ndarray, values: pd.Series, problem: str) -> None:
+    idx = int(np.flatnonzero(mask)[0])
+    count = int(mask.sum())
+    more = f" ({count - 1} more such rows)" if count > 1 else ""
+    got = _plain(values.iloc[idx])
+    raise ExportError(f"{file}: column '{col}', {_where(file, idx)}: {problem} (got {got!r}){more}")
+
+
+def _is_blank(values: pd.Series) -> np.ndarray:
+    if values.dtype.kind in "biufc":
+        return values.isna().to_numpy()
+    text = values.astype("str")
+    return (values.isna() | (text.str.strip() == "")).to_numpy()
+
+
+def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
+    """Convert one column to its documented type and check its range or allowed values."""
+    values = values.reset_index(drop=True)
+    blank = _is_blank(values)
+    if blank.any() and not col.nullable:
+        _fail(file, col.name, blank, values, "empty value")
+    if col.kind == "str":
+        out = values.astype("str").str.strip()
+        out[blank] = ""
+        if col.choices:
+            bad = ~out.isin(col.choices).to_numpy() & ~blank
+            if bad.any():
+                hint = (
+                    " (the no-filter code is 'unassisted', not 'None')"
+                    if "None" in set(out[bad])
+                    else ""
+                )
+                _fail(file, col.name, bad, values, f"not one of {list(col.choices)}{hint}")
+        return out
+    if col.kind == "bool":
+        if values.dtype == bool:
+            return values
+        text = values.astype("str").str.strip().str.lower()
+        mapping = {"true": True, "false": False, "1": True, "0": False}
+        bad = ~text.isin(list(mapping)).to_numpy()
+        if bad.any():
+            _fail(file, col.name, bad, values, "not a boolean (true/false)")
+        return text.map(mapping).astype(bool)
+    if values.dtype.kind in "biuf":
+        numbers = values.astype("float64")
+    else:
+        numbers = pd.to_numeric(
+            values.astype("str").str.strip().replace("", np.nan), errors="coerce"
+        )
+    bad = numbers.isna().to_numpy() & ~blank
+    if bad.any():
+        _fail(file, col.name, bad, values, f"not a number ({col.kind})")
+    valid = ~numbers.isna().to_numpy()
+    if not col.nullable and (~valid).any():
+        _fail(file, col.name, ~valid, values, "missing value")
+    arr = numbers.to_numpy(dtype="float64")
+    if col.kind == "int":
+        frac = valid & (np.floor(np.where(valid, arr, 0.0)) != np.where(valid, arr, 0.0))
+        if frac.any():
+            _fail(file, col.name, frac, values, "not an integer")
+    with np.errstate(invalid="ignore"):
+        if col.lo is not None and (low := valid & (arr < col.lo)).any():
+            _fail(file, col.name, low, values, f"below the minimum {col.lo:g}")
+        if col.hi is not None and (high := valid & (arr > col.hi)).any():
+            _fail(file, col.name, high, values, f"above the maximum {col.hi:g}")
+    if col.kind == "int":
+        return numbers.astype("Int64" if col.nullable else "int64")
+    return numbers.astype("float64")
+
+
+def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
+    """Type-check every documented column of ``raw``; keep extra columns untouched."""
+    spec = FILES[file]
+    missing = [c.name for c in spec if c.required and c.name not in raw.columns]
+    if missing:
+        raise ExportError(f"{file}: missing required column(s) {missing}")
+    out = raw.reset_index(drop=True).copy()
+    for col in spec:
+        if col.name in out.columns:
+            out[col.name] = _coerce(out[col.name], col, file)
+        else:
+            out[col.name] = pd.Series(np.nan, index=out.index).astype(_nullable_dtype(col))
+    return out
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(
+            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8"
+        )
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise ExportError(f"{path.name}: cannot be read as UTF-8 CSV: {exc}") from exc
+
+
+def _read_steps(path: Path) -> pd.DataFrame:
+    """Read only the documented columns of steps.parquet (it can hold millions of rows)."""
+    try:
+        names = set(pq.read_schema(path).names)
+        wanted = [c.name for c in FILES["steps.parquet"] if c.name in names]
+        table = pq.read_table(path, columns=wanted)
+    except Exception as exc:  # pyarrow raises several unrelated types for a corrupt file
+        raise ExportError(f"steps.parquet: cannot be read as Parquet: {exc}") from exc
+    return table.to_pandas()
+
+
+def _read_study(path: Path, notes: list[str]) -> dict[str, Any]:
+    if not path.exists():
+        notes.append("study.json is missing: no study name or protocol in the report.")
+        return {}
+    try:
+        study = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ExportError(f"study.json: not valid JSON: {exc}") from exc
+    if not isinstance(study, dict):
+        raise ExportError("study.json: the top level must be an object")
+    return study
+
+
+def _load_file(folder: Path, file: str, notes: list[str]) -> pd.DataFrame:
+    path = folder / file
+    if not path.exists():
+        notes.append(f"{file} is missing: the analyses that need it are skipped.")
+        return empty_frame(file)
+    raw = _read_steps(path) if file.endswith(".parquet") else _read_csv(path)
+    return _validate(raw, file)
+
+
+def _check_unique(frame: pd.DataFrame, keys: list[str], file: str) -> None:
+    dup = frame.duplicated(keys).to_numpy()
+    if dup.any():
+        idx = int(np.flatnonzero(dup)[0])
+        row = frame.iloc[idx]
+        what = ", ".join(f"{k}={_plain(row[k])!r}" for k in keys)
+        raise ExportError(f"{file}: {_where(file, idx)}: duplicate {what}")
+
+
+def _check_known(frame: pd.DataFrame, keys: list[str], known: pd.DataFrame, file: str, ref: str):
+    """Every key combination of ``frame`` must appear in ``known`` (the referenced file)."""
+    if frame.empty:
+        return
+    merged = frame[keys].merge(known[keys].drop_duplicates(), on=keys, how="left", indicator=True)
+    bad = (merged["_merge"] == "left_only").to_numpy()
+    if bad.any():
+        idx = int(np.flatnonzero(bad)[0])
+        what = ", ".join(f"{k} {_plain(frame[k].iloc[idx])!r}" for k in keys)
+        raise ExportError(f"{file}: {_where(file, idx)}: {what} is not in {ref}")
+
+
+def _infer_participants(sessions: pd.DataFrame, notes: list[str]) -> pd.DataFrame:
+    """Without participants.csv, a participant's group is the filter of their assisted session."""
+    rows = []
+    for code, conds in sessions.groupby("participant", sort=True)["condition"]:
+        filters = sorted(set(conds) - {"unassisted"})
+        if len(filters) > 1:
+            raise ExportError(
+                f"sessions.csv: participant {code!r} drove with several filters {filters}; "
+                "cannot infer the group without participants.csv"
+            )
+        rows.append({"participant": code, "group": filters[0] if filters else "unassisted"})
+    notes.append(
+        "participants.csv is missing: groups inferred from sessions.csv conditions; no skill table."
+    )
+    out = empty_frame("participants.csv")
+    inferred = pd.DataFrame(rows, columns=["participant", "group"])
+    return pd.concat([out.drop(columns=["participant", "group"]), inferred], axis=0)[
+        out.columns
+    ].reset_index(drop=True)
+
+
+def _check_links(data: StudyData) -> None:
+    """Cross-file consistency: unique keys and no rows for unknown participants or sessions."""
+    _check_unique(data.participants, ["participant"], "participants.csv")
+    _check_unique(data.sessions, ["participant", "session"], "sessions.csv")
+    people = data.participants[["participant"]]
+    known_people = not data.participants.empty
+    if known_people:
+        _check_known(data.sessions, ["participant"], people, "sessions.csv", "participants.csv")
+    for file, frame in (
+        ("events.csv", data.events),
+        ("responses.csv", data.responses),
+        ("steps.parquet", data.steps),
+    ):
+        if not data.sessions.empty:
+            _check_known(frame, ["participant", "session"], data.sessions, file, "sessions.csv")
+        elif known_people:
+            _check_known(frame, ["participant"], people, file, "participants.csv")
+
+
+def _tidy_steps(steps: pd.DataFrame) -> pd.DataFrame:
+    """Sort by participant, session, step; reject repeated ticks; store codes compactly."""
+    steps = steps.sort_values(["participant", "session", "step"], kind="stable")
+    steps = steps.reset_index(drop=True)
+    key = steps[["participant", "session", "step"]]
+    dup = (key == key.shift()).all(axis=1).to_numpy()
+    if dup.any():
+        idx = int(np.flatnonzero(dup)[0])
+        raise ExportError(
+            f"steps.parquet: participant {steps['participant'].iloc[idx]!r} session "
+            f"{steps['session'].iloc[idx]} repeats step {steps['step'].iloc[idx]}"
+        )
+    steps["participant"] = steps["participant"].astype("category")
+    return steps
+
+
+def load_export(path: str | Path) -> StudyData:
+    """Load and validate an export folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        Folder written by ``hcsf export`` (or built by hand to docs/data-format.md).
+
+    Returns
+    -------
+    StudyData
+        Typed frames; ``notes`` lists every missing file and inference made.
+
+    Raises
+    ------
+    ExportError
+        The folder does not exist, or a file has a bad type, range, unknown label,
+        duplicate key or a row for an unknown participant/session.
+
+    Examples
+    --------
+    >>> data = load_export("export/")            # doctest: +SKIP
+    >>> data.participants.groupby("group").size()  # doctest: +SKIP
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise ExportError(f"{folder}: not a folder")
+    notes: list[str] = []
+    study = _read_study(folder / "study.json", notes)
+    frames = {name: _load_file(folder, name, notes) for name in FILES if name != "ablation.csv"}
+    ablation_path = folder / "ablation.csv"
+    ablation = (
+        _validate(_read_csv(ablation_path), "ablation.csv")
+        if ablation_path.exists()
+        else empty_frame("ablation.csv")
+    )
+    data = StudyData(
+        study=study,
+        participants=frames["participants.csv"],
+        sessions=frames["sessions.csv"],
+        steps=frames["steps.parquet"],
+        events=frames["events.csv"],
+        responses=frames["responses.csv"],
+        ablation=ablation,
+        notes=notes,
+    )
+    if data.participants.empty and not data.sessions.empty:
+        data.participants = _infer_participants(data.sessions, notes)
+    _check_links(data)
+    data.steps = _tidy_steps(data.steps)
+    unknown = set(data.participants["group"]) - set(GROUPS)
+    if unknown:  # pragma: no cover - _coerce already rejects these
+        raise ExportError(f"participants.csv: unknown groups {sorted(unknown)}")
+    return data

@@ -1,0 +1,105 @@
+"""The export format's columns as data: type, range, allowed values, required or not.
+
+One place that says what `load.py` checks; it mirrors docs/data-format.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from hcsf_analysis.labels import EVENT_KINDS, GROUPS, LIKERT_METRICS, POLARITIES, SESSION_STATUSES
+
+Kind = Literal["str", "int", "float", "bool"]
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of an export file and what a valid value looks like."""
+
+    name: str
+    kind: Kind
+    required: bool = True
+    nullable: bool = False
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+
+
+def _inputs(prefix: str) -> tuple[Column, ...]:
+    return tuple(
+        Column(f"{prefix}{c}", "float", lo=-1.0, hi=1.0) for c in ("steer", "throttle", "brake")
+    )
+
+
+PARTICIPANTS: tuple[Column, ...] = (
+    Column("participant", "str"),
+    Column("group", "str", choices=GROUPS),
+    Column("skill", "int", lo=1, hi=5),
+    Column("assigned_at", "str", required=False, nullable=True),
+)
+
+SESSIONS: tuple[Column, ...] = (
+    Column("participant", "str"),
+    Column("session", "int", lo=1, hi=3),
+    Column("condition", "str", choices=GROUPS),
+    Column("status", "str", choices=SESSION_STATUSES),
+    Column("started_at", "str", required=False, nullable=True),
+    Column("ended_at", "str", required=False, nullable=True),
+    Column("duration_s", "float", lo=0.0),
+)
+
+STEPS: tuple[Column, ...] = (
+    Column("participant", "str"),
+    Column("session", "int", lo=1, hi=3),
+    Column("step", "int", lo=0),
+    Column("t", "float", lo=0.0),
+    *_inputs("human_"),
+    *_inputs(""),
+    Column("intervened", "bool"),
+    Column("q_human", "float", required=False, nullable=True),
+    Column("v", "float", required=False, nullable=True),
+    Column("margin", "float", required=False, nullable=True),
+    Column("x", "float"),
+    Column("y", "float"),
+    Column("z", "float"),
+    Column("speed", "float", required=False, nullable=True, lo=0.0),
+    Column("opponent_distance", "float", nullable=True, lo=0.0),
+    Column("lap", "int", required=False, nullable=True, lo=0),
+)
+
+EVENTS: tuple[Column, ...] = (
+    Column("participant", "str"),
+    Column("session", "int", lo=1, hi=3),
+    Column("t", "float", lo=0.0),
+    Column("kind", "str", choices=EVENT_KINDS),
+    Column("value", "float", nullable=True, lo=0.0),
+)
+
+RESPONSES: tuple[Column, ...] = (
+    Column("participant", "str"),
+    Column("session", "int", lo=1, hi=3),
+    Column("item", "str", required=False, nullable=True),
+    Column("metric", "str", choices=LIKERT_METRICS),
+    Column("polarity", "str", choices=POLARITIES),
+    Column("rating", "int", lo=1, hi=5),
+    Column("answered_at", "str", required=False, nullable=True),
+)
+
+# Optional extension (not in the platform's export): the γ ablation of the paper's appendix,
+# one row per evaluation run of the HCSF with a given γ.
+ABLATION: tuple[Column, ...] = (
+    Column("gamma", "float", lo=0.0, hi=1.0),
+    Column("im_mean", "float", lo=0.0),
+    Column("id_mean", "float", lo=0.0),
+    Column("jerk_mean", "float", lo=0.0),
+)
+
+FILES: dict[str, tuple[Column, ...]] = {
+    "participants.csv": PARTICIPANTS,
+    "sessions.csv": SESSIONS,
+    "steps.parquet": STEPS,
+    "events.csv": EVENTS,
+    "responses.csv": RESPONSES,
+    "ablation.csv": ABLATION,
+}
