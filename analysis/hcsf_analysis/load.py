@@ -40,6 +40,8 @@ class StudyData:
         documented columns) when the file was absent.
     notes : list of str
         What was missing or inferred while loading, for the report.
+    present : set of str
+        Names of the files that were found (e.g. ``"events.csv"``).
     """
 
     study: dict[str, Any]
@@ -50,6 +52,11 @@ class StudyData:
     responses: pd.DataFrame
     ablation: pd.DataFrame
     notes: list[str] = field(default_factory=list)
+    present: set[str] = field(default_factory=set)
+
+    def has(self, file: str) -> bool:
+        """Whether ``file`` (e.g. ``"steps.parquet"``) was part of the export."""
+        return file in self.present
 
     def group_of(self) -> pd.Series:
         """Participant code → group code."""
@@ -330,6 +337,7 @@ def load_export(path: str | Path) -> StudyData:
         responses=frames["responses.csv"],
         ablation=ablation,
         notes=notes,
+        present={name for name in (*FILES, "study.json") if (folder / name).exists()},
     )
     if data.participants.empty and not data.sessions.empty:
         data.participants = _infer_participants(data.sessions, notes)
