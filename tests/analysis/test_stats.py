@@ -1,0 +1,188 @@
+"""Each test against published values or an independent implementation (pingouin, scipy,
+statsmodels: the same numbers SPSS, JASP and R report)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pingouin as pg
+import pytest
+import statsmodels.api as sm
+import statsmodels.formula.api as smf
+from hcsf_analysis.stats import (
+    cronbach_alpha,
+    mixed_anova,
+    one_way_anova,
+    simple_main_effects,
+    tukey_hsd,
+)
+from scipy import stats as sps
+from statsmodels.stats.multicomp import pairwise_tukeyhsd
+
+pytestmark = pytest.mark.filterwarnings("ignore")
+
+
+@pytest.fixture(scope="module")
+def hair() -> pd.DataFrame:
+    """Pain threshold per hair colour (McClave & Dietrich 1991), unequal n (5, 5, 5, 4)."""
+    return pg.read_dataset("anova")
+
+
+def test_one_way_anova_matches_the_textbook(hair: pd.DataFrame) -> None:
+    r = one_way_anova(hair["Pain threshold"], hair["Hair color"])
+    # published: F(3, 15) = 6.79, p = .0041
+    assert (r["df1"], r["df2"]) == (3, 15)
+    assert r["F"] == pytest.approx(6.791407, abs=1e-6)
+    assert r["p"] == pytest.approx(0.004114, abs=1e-6)
+    assert r["np2"] == pytest.approx(0.575962, abs=1e-6)
+    groups = [g["Pain threshold"].to_numpy() for _, g in hair.groupby("Hair color")]
+    f, p = sps.f_oneway(*groups)
+    assert r["F"] == pytest.approx(f) and r["p"] == pytest.approx(p)
+
+
+def test_one_way_anova_degenerate_cases() -> None:
+    assert np.isnan(one_way_anova([1.0, 2.0], ["a", "a"])["F"])  # one group
+    assert np.isnan(one_way_anova([1.0, 1.0, 1.0, 1.0], ["a", "a", "b", "b"])["p"])  # constant
+    r = one_way_anova([1.0, 1.0, 2.0, 2.0], ["a", "a", "b", "b"])  # no within variance
+    assert r["F"] == np.inf and r["p"] == 0.0
+
+
+def test_tukey_kramer_matches_pingouin_statsmodels_and_scipy(hair: pd.DataFrame) -> None:
+    ours = tukey_hsd(hair["Pain threshold"], hair["Hair color"])
+    ping = pg.pairwise_tukey(hair, dv="Pain threshold", between="Hair color")
+    np.testing.assert_allclose(ours["diff"], ping["diff"])
+    np.testing.assert_allclose(ours["se"], ping["se"])
+    np.testing.assert_allclose(ours["p"], ping["p_tukey"], atol=1e-6)
+    sm_res = pairwise_tukeyhsd(hair["Pain threshold"], hair["Hair color"])
+    np.testing.assert_allclose(ours["p"], sm_res.pvalues, atol=1e-3)  # statsmodels rounds
+    # statsmodels reports meandiff = mean_b − mean_a
+    np.testing.assert_allclose(ours["diff"], -sm_res.meandiffs)
+    levels = sorted(hair["Hair color"].unique())
+    sp = sps.tukey_hsd(*[hair.loc[hair["Hair color"] == g, "Pain threshold"] for g in levels])
+    pairs = [(levels.index(a), levels.index(b)) for a, b in zip(ours["a"], ours["b"], strict=True)]
+    np.testing.assert_allclose(ours["p"], [sp.pvalue[i, j] for i, j in pairs], atol=1e-6)
+
+
+def test_tukey_pair_order_follows_the_given_order() -> None:
+    t = tukey_hsd([1, 2, 3, 4, 5, 6], ["lrsf", "lrsf", "hcsf", "hcsf", "x", "x"], ("hcsf", "lrsf"))
+    assert list(zip(t["a"], t["b"], strict=True)) == [
+        ("hcsf", "lrsf"),
+        ("hcsf", "x"),
+        ("lrsf", "x"),
+    ]
+    assert t["diff"].iloc[0] == pytest.approx(2.0)
+
+
+@pytest.fixture(scope="module")
+def balanced() -> pd.DataFrame:
+    """pingouin's memory scores, two groups of 30, first two time points."""
+    return pg.read_dataset("mixed_anova").query("Time != 'June'")
+
+
+@pytest.fixture(scope="module")
+def unbalanced() -> pd.DataFrame:
+    """pingouin's unbalanced memory scores: groups of 7, 10 and 9, time points T0 and T1."""
+    return pg.read_dataset("mixed_anova_unbalanced").query("Time in ['T0', 'T1']")
+
+
+def _pingouin(data: pd.DataFrame) -> pd.DataFrame:
+    return pg.mixed_anova(data, dv="Scores", within="Time", subject="Subject", between="Group")
+
+
+@pytest.mark.parametrize("ss_type", [2, 3])
+def test_mixed_anova_on_balanced_data_matches_pingouin(
+    balanced: pd.DataFrame, ss_type: int
+) -> None:
+    ours = mixed_anova(balanced, "Scores", "Time", "Subject", "Group", ss_type=ss_type)
+    ref = _pingouin(balanced)
+    assert ours["effect"].tolist() == ["group", "session", "interaction"]
+    np.testing.assert_allclose(ours["F"], ref["F"], rtol=1e-9)
+    np.testing.assert_allclose(ours["p"], ref["p_unc"], rtol=1e-9)
+    np.testing.assert_allclose(ours["np2"], ref["np2"], rtol=1e-9)
+    np.testing.assert_allclose(ours["ss"], ref["SS"], rtol=1e-9)
+    assert ours["df2"].tolist() == [58, 58, 58]
+
+
+def test_mixed_anova_type2_on_unbalanced_data_is_pingouin(unbalanced: pd.DataFrame) -> None:
+    ours = mixed_anova(unbalanced, "Scores", "Time", "Subject", "Group", ss_type=2)
+    ref = _pingouin(unbalanced)
+    np.testing.assert_allclose(ours["F"], ref["F"], rtol=1e-9)
+    np.testing.assert_allclose(ours["p"], ref["p_unc"], rtol=1e-9)
+
+
+def test_mixed_anova_type3_on_unbalanced_data_matches_a_type3_regression(
+    unbalanced: pd.DataFrame,
+) -> None:
+    """Type III (afex/SPSS) from an independent fit: the session effect is the intercept of
+    d ~ group with sum-to-zero contrasts (car::Anova(type = 3)); group and interaction
+    equal pingouin's."""
+    ours = mixed_anova(unbalanced, "Scores", "Time", "Subject", "Group", ss_type=3)
+    ours = ours.set_index("effect")
+    wide = unbalanced.pivot_table(index=["Subject", "Group"], columns="Time", values="Scores")
+    wide = wide.reset_index()
+    wide["d"] = wide["T1"] - wide["T0"]
+    fit = smf.ols("d ~ C(Group, Sum)", data=wide).fit()
+    table = sm.stats.anova_lm(fit, typ=3)
+    assert ours.loc["session", "F"] == pytest.approx(table.loc["Intercept", "F"], rel=1e-9)
+    assert ours.loc["session", "p"] == pytest.approx(table.loc["Intercept", "PR(>F)"], rel=1e-9)
+    assert ours.loc["interaction", "F"] == pytest.approx(table.loc["C(Group, Sum)", "F"], rel=1e-9)
+    ref = _pingouin(unbalanced).set_index("Source")
+    assert ours.loc["group", "F"] == pytest.approx(ref.loc["Group", "F"], rel=1e-9)
+    assert ours.loc["interaction", "p"] == pytest.approx(ref.loc["Interaction", "p_unc"], rel=1e-9)
+    # Type II and III differ in the session effect when the groups are unequal
+    assert ours.loc["session", "F"] != pytest.approx(ref.loc["Time", "F"], rel=1e-3)
+
+
+def test_mixed_anova_type3_by_hand_on_a_tiny_unbalanced_design() -> None:
+    """Groups of 2 and 3 with change scores (1, 3) and (0, 0, 3): the unweighted mean of the
+    group means is (2 + 1) / 2 = 1.5, MSE_d = (2 + 6) / 3, Σ1/n / k² = (1/2 + 1/3) / 4,
+    so F = 1.5² / (8/3 · 5/24) = 4.05 on (1, 3)."""
+    rows = []
+    for subject, (group, d) in enumerate([("a", 1), ("a", 3), ("b", 0), ("b", 0), ("b", 3)]):
+        rows += [(subject, group, 1, 10.0), (subject, group, 2, 10.0 + d)]
+    data = pd.DataFrame(rows, columns=["participant", "group", "session", "y"])
+    r = mixed_anova(data, "y").set_index("effect")
+    assert r.loc["session", "F"] == pytest.approx(4.05)
+    assert (r.loc["session", "df1"], r.loc["session", "df2"]) == (1, 3)
+    assert r.loc["session", "p"] == pytest.approx(sps.f.sf(4.05, 1, 3))
+
+
+def test_mixed_anova_uses_complete_subjects_only(balanced: pd.DataFrame) -> None:
+    dropped = balanced[~((balanced["Subject"] == 0) & (balanced["Time"] == "August"))]
+    r = mixed_anova(dropped, "Scores", "Time", "Subject", "Group")
+    assert r["n"].iloc[0] == 59 and r["df2"].iloc[0] == 57
+    with pytest.raises(ValueError, match="exactly 2 levels"):
+        mixed_anova(pg.read_dataset("mixed_anova"), "Scores", "Time", "Subject", "Group")
+
+
+def test_simple_main_effects_are_one_way_anovas_per_session(unbalanced: pd.DataFrame) -> None:
+    sme = simple_main_effects(unbalanced, "Scores", "Time", "Subject", "Group")
+    for _, row in sme.iterrows():
+        ref = pg.anova(unbalanced[unbalanced["Time"] == row["Time"]], dv="Scores", between="Group")
+        assert row["F"] == pytest.approx(ref["F"].iloc[0])
+        assert row["p"] == pytest.approx(ref["p_unc"].iloc[0])
+        assert row["df2"] == 26 - 3  # N − k
+
+
+def test_cronbach_alpha_matches_the_formula_and_feldt_interval() -> None:
+    rng = np.random.default_rng(3)
+    latent = rng.normal(size=60)
+    items = pd.DataFrame({"a": latent + rng.normal(size=60), "b": latent + rng.normal(size=60)})
+    alpha, ci = cronbach_alpha(items)
+    k, n = 2, len(items)
+    by_hand = k / (k - 1) * (1 - items.var(ddof=1).sum() / items.sum(axis=1).var(ddof=1))
+    assert alpha == pytest.approx(by_hand)
+    df1, df2 = n - 1, (n - 1) * (k - 1)
+    lower = 1 - (1 - by_hand) * sps.f.isf(0.025, df1, df2)
+    upper = 1 - (1 - by_hand) * sps.f.isf(0.975, df1, df2)
+    np.testing.assert_allclose(ci, [lower, upper], atol=5e-4)  # pingouin rounds to 3 places
+
+
+def test_cronbach_alpha_drops_incomplete_rows_like_r_psych() -> None:
+    """R: psych::alpha(data, use = "complete.obs") gives 0.8017 on this dataset
+    (quoted in pingouin's documentation); Feldt interval [0.581, 0.933]."""
+    data = pg.read_dataset("cronbach_wide_missing")
+    alpha, ci = cronbach_alpha(data)
+    assert alpha == pytest.approx(0.801695, abs=1e-6)
+    assert ci.tolist() == pytest.approx([0.581, 0.933], abs=1e-3)
+    assert np.isnan(cronbach_alpha(data.dropna().iloc[:2])[0])
