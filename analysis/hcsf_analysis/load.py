@@ -103,9 +103,26 @@ def _is_blank(values: pd.Series) -> np.ndarray:
     return (values.isna() | (text.str.strip() == "")).to_numpy()
 
 
+def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
+    """Check a dictionary-encoded string column through its categories (fast on big files)."""
+    cats = pd.Series(values.cat.categories.astype("str")).str.strip()
+    codes = values.cat.codes.to_numpy()
+    blank = (codes < 0) | (cats.to_numpy()[np.maximum(codes, 0)] == "")
+    if blank.any() and not col.nullable:
+        _fail(file, col.name, blank, values, "empty value")
+    if col.choices:
+        bad_cat = ~cats.isin(col.choices).to_numpy()
+        bad = bad_cat[np.maximum(codes, 0)] & ~blank
+        if bad.any():
+            _fail(file, col.name, bad, values, f"not one of {list(col.choices)}")
+    return pd.Series(pd.Categorical.from_codes(codes, categories=cats.to_numpy()), name=col.name)
+
+
 def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
     """Convert one column to its documented type and check its range or allowed values."""
     values = values.reset_index(drop=True)
+    if col.kind == "str" and isinstance(values.dtype, pd.CategoricalDtype):
+        return _coerce_categorical(values, col, file)
     blank = _is_blank(values)
     if blank.any() and not col.nullable:
         _fail(file, col.name, blank, values, "empty value")
@@ -131,7 +148,9 @@ def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
         if bad.any():
             _fail(file, col.name, bad, values, "not a boolean (true/false)")
         return text.map(mapping).astype(bool)
-    if values.dtype.kind in "biuf":
+    if values.dtype == "float64":
+        numbers = values
+    elif values.dtype.kind in "biuf":
         numbers = values.astype("float64")
     else:
         numbers = pd.to_numeric(
@@ -154,8 +173,10 @@ def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
         if col.hi is not None and (high := valid & (arr > col.hi)).any():
             _fail(file, col.name, high, values, f"above the maximum {col.hi:g}")
     if col.kind == "int":
+        if values.dtype.kind in "iu" and not col.nullable:
+            return values.astype("int64")
         return numbers.astype("Int64" if col.nullable else "int64")
-    return numbers.astype("float64")
+    return numbers
 
 
 def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
@@ -164,7 +185,9 @@ def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
     missing = [c.name for c in spec if c.required and c.name not in raw.columns]
     if missing:
         raise ExportError(f"{file}: missing required column(s) {missing}")
-    out = raw.reset_index(drop=True).copy()
+    # Column-by-column assignment: cheap on the split blocks of a Parquet read, and it
+    # never builds a second consolidated copy of millions of rows.
+    out = raw.reset_index(drop=True)
     for col in spec:
         if col.name in out.columns:
             out[col.name] = _coerce(out[col.name], col, file)
@@ -187,10 +210,10 @@ def _read_steps(path: Path) -> pd.DataFrame:
     try:
         names = set(pq.read_schema(path).names)
         wanted = [c.name for c in FILES["steps.parquet"] if c.name in names]
-        table = pq.read_table(path, columns=wanted)
+        table = pq.read_table(path, columns=wanted, read_dictionary=["participant"])
     except Exception as exc:  # pyarrow raises several unrelated types for a corrupt file
         raise ExportError(f"steps.parquet: cannot be read as Parquet: {exc}") from exc
-    return table.to_pandas()
+    return table.to_pandas(split_blocks=True, self_destruct=True)
 
 
 def _read_study(path: Path, notes: list[str]) -> dict[str, Any]:
@@ -228,10 +251,16 @@ def _check_known(frame: pd.DataFrame, keys: list[str], known: pd.DataFrame, file
     """Every key combination of ``frame`` must appear in ``known`` (the referenced file)."""
     if frame.empty:
         return
-    merged = frame[keys].merge(known[keys].drop_duplicates(), on=keys, how="left", indicator=True)
-    bad = (merged["_merge"] == "left_only").to_numpy()
-    if bad.any():
-        idx = int(np.flatnonzero(bad)[0])
+    uniq = frame[keys].drop_duplicates()  # keeps each key's first row label
+    for k in keys:
+        if isinstance(uniq[k].dtype, pd.CategoricalDtype):
+            uniq[k] = uniq[k].astype("str")
+    merged = uniq.reset_index().merge(
+        known[keys].drop_duplicates(), on=keys, how="left", indicator=True
+    )
+    bad_keys = merged[merged["_merge"] == "left_only"]
+    if not bad_keys.empty:
+        idx = int(bad_keys["index"].min())
         what = ", ".join(f"{k} {_plain(frame[k].iloc[idx])!r}" for k in keys)
         raise ExportError(f"{file}: {_where(file, idx)}: {what} is not in {ref}")
 

@@ -130,8 +130,9 @@ def _wide(
     levels = sorted(pd.unique(data[within]))
     if len(levels) != 2:
         raise ValueError(f"mixed_anova needs exactly 2 levels of '{within}', got {levels}")
-    wide = data.pivot_table(index=[subject, between], columns=within, values=dv, aggfunc="mean")
+    wide = data.groupby([subject, between, within], sort=True)[dv].mean().unstack(within)
     wide = wide.dropna().reset_index()
+    wide.columns.name = None
     dup = wide[subject].duplicated()
     if dup.any():
         raise ValueError(f"subject {wide[subject][dup].iloc[0]!r} appears in several groups")

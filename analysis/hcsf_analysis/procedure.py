@@ -1,0 +1,378 @@
+"""The paper's testing procedure (section VI-D) turned into flat result records.
+
+Repeated measures (sessions 1 and 2): mixed ANOVA → if the interaction is significant,
+simple main effects per session → Tukey HSD where a simple main effect is significant;
+the same for the session 1 → 2 change scores (one-way ANOVA → Tukey). Single-session
+measures: one-way ANOVA → Tukey. Every record has the keys of `RECORD_KEYS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, GROUPS, stars
+from hcsf_analysis.stats import (
+    cronbach_alpha,
+    mixed_anova,
+    one_way_anova,
+    simple_main_effects,
+    tukey_hsd,
+)
+
+__all__ = [
+    "RECORD_KEYS",
+    "TRAJECTORY_REPEATED",
+    "TRAJECTORY_SINGLE",
+    "Measure",
+    "ProcedureConfig",
+    "cronbach_records",
+    "repeated_tests",
+    "run_procedure",
+    "single_session_tests",
+    "skill_tests",
+]
+
+RECORD_KEYS: tuple[str, ...] = (
+    "metric",
+    "measure",
+    "test",
+    "effect",
+    "session",
+    "a",
+    "b",
+    "df1",
+    "df2",
+    "F",
+    "p",
+    "np2",
+    "diff",
+    "alpha",
+    "ci",
+    "ss_type",
+    "n",
+    "stars",
+)
+
+
+@dataclass(frozen=True)
+class Measure:
+    """A variable the paper tests: which metric it speaks to and which way is better."""
+
+    metric: str
+    measure: str
+    label: str
+    lower_is_better: bool
+
+
+TRAJECTORY_REPEATED: tuple[Measure, ...] = (
+    Measure("robustness", "out_of_track_per_min", "Out-of-track incidents per minute", True),
+    Measure("robustness", "collisions_per_min_3m", "Collisions per minute (< 3 m)", True),
+    Measure("robustness", "failures_per_min", "Failures per minute", True),
+    Measure("performance", "final_lap_time", "Final lap time (s)", True),
+)
+
+TRAJECTORY_SINGLE: tuple[Measure, ...] = (
+    Measure("agency", "im_mean", "Average I.M.", True),
+    Measure("agency", "intervention_frequency", "Intervention frequency", True),
+    Measure("comfort", "id_mean", "Average I.D. (all steps)", True),
+    Measure("comfort", "id_mean_intervened", "Average I.D. (intervened steps)", True),
+    Measure("comfort", "jerk_mean", "Average jerk (all steps)", True),
+    Measure("comfort", "jerk_mean_intervened", "Average jerk (intervened steps)", True),
+)
+
+
+@dataclass(frozen=True)
+class ProcedureConfig:
+    """Settings of the testing procedure.
+
+    Attributes
+    ----------
+    level : float
+        Significance level that gates the follow-up tests (paper: .05).
+    ss_type : int
+        Sums of squares of the mixed ANOVA: 3 (default, SPSS/JASP/afex) or 2 (pingouin).
+    sessions : tuple of int
+        The two sessions of the repeated-measures analyses (paper: 1 and 2).
+    assisted_session : int
+        The session of single-session measures (paper: 2).
+    """
+
+    level: float = 0.05
+    ss_type: int = 3
+    sessions: tuple[int, int] = (1, 2)
+    assisted_session: int = 2
+
+
+def _record(**fields: Any) -> dict[str, Any]:
+    rec = dict.fromkeys(RECORD_KEYS)
+    rec.update(fields)
+    for key in ("df1", "df2", "n", "ss_type", "session"):
+        if rec[key] is not None and not (isinstance(rec[key], float) and np.isnan(rec[key])):
+            rec[key] = int(rec[key])
+    for key in ("F", "p", "np2", "diff", "alpha"):
+        if rec[key] is not None:
+            rec[key] = float(rec[key])
+    rec["stars"] = stars(rec["p"])
+    return rec
+
+
+def _usable(values: pd.Series, groups: pd.Series) -> bool:
+    """At least two groups with data and one residual degree of freedom."""
+    ok = values.notna()
+    k = groups[ok].nunique()
+    return k >= 2 and int(ok.sum()) - k >= 1
+
+
+def _tukey_records(
+    values: pd.Series, groups: pd.Series, metric: str, measure: str, session: int | None
+) -> list[dict[str, Any]]:
+    table = tukey_hsd(values, groups, order=GROUPS)
+    return [
+        _record(
+            metric=metric,
+            measure=measure,
+            test="tukey",
+            session=session,
+            a=row.a,
+            b=row.b,
+            df1=None,
+            df2=row.df,
+            p=row.p,
+            diff=row.diff,
+            n=int(values.notna().sum()),
+            mean_a=float(row.mean_a),
+            mean_b=float(row.mean_b),
+        )
+        for row in table.itertuples(index=False)
+    ]
+
+
+def _anova_then_tukey(
+    values: pd.Series,
+    groups: pd.Series,
+    metric: str,
+    measure: str,
+    session: int | None,
+    level: float,
+) -> list[dict[str, Any]]:
+    if not _usable(values, groups):
+        return []
+    r = one_way_anova(values, groups)
+    recs = [
+        _record(
+            metric=metric,
+            measure=measure,
+            test="anova",
+            session=session,
+            df1=r["df1"],
+            df2=r["df2"],
+            F=r["F"],
+            p=r["p"],
+            np2=r["np2"],
+            n=r["n"],
+        )
+    ]
+    if r["p"] < level:
+        recs += _tukey_records(values, groups, metric, measure, session)
+    return recs
+
+
+def repeated_tests(
+    long: pd.DataFrame, metric: str, measure: str, cfg: ProcedureConfig | None = None
+) -> list[dict[str, Any]]:
+    """The paper's procedure for a measure taken in sessions 1 and 2.
+
+    Parameters
+    ----------
+    long : DataFrame
+        participant, group, session and a ``value`` column (other sessions ignored).
+    metric, measure : str
+        Names carried into the records; change scores get ``measure + "_change"``.
+    cfg : ProcedureConfig, optional
+
+    Returns
+    -------
+    list of dict
+        mixed_anova (3 effects), then sme and tukey records when the interaction is
+        significant, then the change-score anova (and tukey when significant).
+    """
+    cfg = cfg or ProcedureConfig()
+    s1, s2 = cfg.sessions
+    data = long[long["session"].isin([s1, s2])].dropna(subset=["value", "group"])
+    wide = data.groupby(["participant", "group", "session"])["value"].mean().unstack("session")
+    wide = wide.reindex(columns=[s1, s2]).dropna().reset_index()
+    wide.columns.name = None
+    if not _usable(wide[s2], wide["group"]):
+        return []
+    complete = data[data["participant"].isin(wide["participant"])]
+    table = mixed_anova(complete, "value", "session", "participant", "group", cfg.ss_type)
+    recs = [
+        _record(
+            metric=metric,
+            measure=measure,
+            test="mixed_anova",
+            effect=row.effect,
+            df1=row.df1,
+            df2=row.df2,
+            F=row.F,
+            p=row.p,
+            np2=row.np2,
+            ss_type=cfg.ss_type,
+            n=row.n,
+        )
+        for row in table.itertuples(index=False)
+    ]
+    interaction = table.set_index("effect").loc["interaction", "p"]
+    if interaction < cfg.level:
+        sme = simple_main_effects(complete, "value", "session", "participant", "group")
+        for row in sme.itertuples(index=False):
+            recs.append(
+                _record(
+                    metric=metric,
+                    measure=measure,
+                    test="sme",
+                    session=row.session,
+                    df1=row.df1,
+                    df2=row.df2,
+                    F=row.F,
+                    p=row.p,
+                    np2=row.np2,
+                    n=row.n,
+                )
+            )
+            if row.p < cfg.level:
+                recs += _tukey_records(
+                    wide[row.session], wide["group"], metric, measure, row.session
+                )
+    change = wide[s2] - wide[s1]
+    recs += _anova_then_tukey(change, wide["group"], metric, f"{measure}_change", None, cfg.level)
+    return recs
+
+
+def single_session_tests(
+    frame: pd.DataFrame, metric: str, measure: str, session: int, cfg: ProcedureConfig | None = None
+) -> list[dict[str, Any]]:
+    """One-way ANOVA across groups in one session, then Tukey HSD when significant."""
+    cfg = cfg or ProcedureConfig()
+    data = frame[frame["session"] == session].dropna(subset=["value", "group"])
+    return _anova_then_tukey(data["value"], data["group"], metric, measure, session, cfg.level)
+
+
+def skill_tests(participants: pd.DataFrame) -> list[dict[str, Any]]:
+    """One-way ANOVA of self-reported skill and every Tukey pair (the paper reports all)."""
+    p = participants.dropna(subset=["skill"])
+    if p.empty or not _usable(p["skill"].astype(float), p["group"]):
+        return []
+    r = one_way_anova(p["skill"].astype(float), p["group"])
+    recs = [
+        _record(
+            metric="skill",
+            measure="skill",
+            test="anova",
+            df1=r["df1"],
+            df2=r["df2"],
+            F=r["F"],
+            p=r["p"],
+            np2=r["np2"],
+            n=r["n"],
+        )
+    ]
+    return recs + _tukey_records(p["skill"].astype(float), p["group"], "skill", "skill", None)
+
+
+def cronbach_records(items: pd.DataFrame) -> list[dict[str, Any]]:
+    """Cronbach's alpha of each metric's two statements over all answered sessions.
+
+    ``items`` is `hcsf_analysis.metrics.likert_items` output (negated already reversed).
+    """
+    recs = []
+    for metric in (*CORE_METRICS, *FILTER_METRICS):
+        sub = items[items["metric"] == metric][["affirmative", "negated_reversed"]].dropna()
+        if len(sub) < 3:
+            continue
+        alpha, ci = cronbach_alpha(sub)
+        recs.append(
+            _record(
+                metric=metric,
+                measure="likert",
+                test="cronbach_alpha",
+                alpha=alpha,
+                ci=[float(ci[0]), float(ci[1])],
+                n=len(sub),
+            )
+        )
+    return recs
+
+
+def _long(frame: pd.DataFrame, column: str) -> pd.DataFrame:
+    return frame[["participant", "group", "session", column]].rename(columns={column: "value"})
+
+
+def run_procedure(
+    metrics: pd.DataFrame,
+    likert: pd.DataFrame,
+    cfg: ProcedureConfig | None = None,
+    notes: list[str] | None = None,
+) -> list[dict[str, Any]]:
+    """Every test of the paper on the session metrics and Likert scores.
+
+    Parameters
+    ----------
+    metrics : DataFrame
+        `hcsf_analysis.metrics.session_metrics` output (may be empty).
+    likert : DataFrame
+        `hcsf_analysis.metrics.likert_scores` output (may be empty).
+    cfg : ProcedureConfig, optional
+    notes : list of str, optional
+        Receives a line for each measure that could not be tested.
+    """
+    cfg = cfg or ProcedureConfig()
+    notes = notes if notes is not None else []
+    recs: list[dict[str, Any]] = []
+    for m in TRAJECTORY_REPEATED:
+        if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
+            notes.append(f"{m.label}: no data, not tested.")
+            continue
+        recs += _tested(
+            repeated_tests(_long(metrics, m.measure), m.metric, m.measure, cfg), m.label, notes
+        )
+    for m in TRAJECTORY_SINGLE:
+        if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
+            notes.append(f"{m.label}: no data, not tested.")
+            continue
+        recs += _tested(
+            single_session_tests(
+                _long(metrics, m.measure), m.metric, m.measure, cfg.assisted_session, cfg
+            ),
+            m.label,
+            notes,
+        )
+    for metric in CORE_METRICS:
+        sub = likert[likert["metric"] == metric] if not likert.empty else likert
+        if sub.empty:
+            notes.append(f"Likert {metric}: no responses, not tested.")
+            continue
+        long = sub.rename(columns={"score": "value"})
+        recs += _tested(repeated_tests(long, metric, "likert", cfg), f"Likert {metric}", notes)
+    for metric in FILTER_METRICS:
+        sub = likert[likert["metric"] == metric] if not likert.empty else likert
+        if sub.empty:
+            notes.append(f"Likert {metric}: no responses, not tested.")
+            continue
+        long = sub.rename(columns={"score": "value"})
+        recs += _tested(
+            single_session_tests(long, metric, "likert", cfg.assisted_session, cfg),
+            f"Likert {metric}",
+            notes,
+        )
+    return recs
+
+
+def _tested(recs: list[dict[str, Any]], label: str, notes: list[str]) -> list[dict[str, Any]]:
+    if not recs:
+        notes.append(f"{label}: fewer than two groups with data, not tested.")
+    return recs

@@ -1,0 +1,370 @@
+"""Synthetic study exports with known planted effects (or none), for regression tests,
+pilots and benchmarks.
+
+`SyntheticConfig` says what to plant; `synthetic_study` builds the frames in memory and
+`write_export` writes them in the export format. Everything is generated per session
+with numpy (no loop per step), from one seed.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.signal import lfilter
+
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, GROUPS
+
+__all__ = [
+    "SyntheticConfig",
+    "SyntheticStudy",
+    "synthetic_responses",
+    "synthetic_study",
+    "write_export",
+]
+
+PAPER_SIZES = {"hcsf": 29, "lrsf": 29, "unassisted": 25}
+
+# Session-2 shift of the latent Likert score per metric and group (rating units),
+# in the direction the paper reports.
+PAPER_LIKERT = {
+    "robustness": {"hcsf": 1.0, "lrsf": 0.5, "unassisted": 0.0},
+    "agency": {"hcsf": 0.0, "lrsf": -1.0, "unassisted": 0.1},
+    "comfort": {"hcsf": 0.0, "lrsf": -1.0, "unassisted": 0.1},
+    "satisfaction": {"hcsf": 1.0, "lrsf": 0.0, "unassisted": 0.0},
+    "trustworthiness": {"hcsf": 1.0, "lrsf": 0.5, "unassisted": 0.0},
+    "predictability": {"hcsf": 0.0, "lrsf": -1.0, "unassisted": 0.0},
+    "interpretability": {"hcsf": 0.0, "lrsf": 0.0, "unassisted": 0.0},
+    "competence": {"hcsf": 1.0, "lrsf": 0.5, "unassisted": 0.0},
+}
+
+# Failures per minute in the assisted session (sessions without a filter use `base`).
+PAPER_FAILURES = {"hcsf": 0.05, "lrsf": 0.15, "unassisted": 0.8}
+# (intervention share of the session, interpolation λ towards the fallback action)
+PAPER_FILTERS = {"hcsf": (0.25, 0.5), "lrsf": (0.20, 1.0)}
+
+
+@dataclass(frozen=True)
+class SyntheticConfig:
+    """What a synthetic study looks like and which effects it plants.
+
+    Attributes
+    ----------
+    sizes : dict
+        Participants per group (default: the paper's 29, 29, 25).
+    minutes : tuple of float
+        Length of sessions 1, 2, 3 (paper: 5, 10, 5).
+    hz : float
+        Control rate of the steps (paper: 30 Hz).
+    steps : bool
+        Write steps.parquet (False: only the small files, for fast statistics tests).
+    likert_shift : dict
+        metric → group → session-2 shift of the latent score (0 everywhere: no effect).
+    failures_per_min : dict
+        group → failure rate in the assisted session; ``base_failures_per_min`` elsewhere.
+    filters : dict
+        group → (intervention share, λ): HCSF nudges (small λ, smooth ramps), LRSF
+        switches to the fallback (λ = 1, abrupt). Groups not listed drive unassisted.
+    assisted_session : int
+        The session driven with the assigned filter.
+    seed : int
+    """
+
+    sizes: dict[str, int] = field(default_factory=lambda: dict(PAPER_SIZES))
+    minutes: tuple[float, float, float] = (5.0, 10.0, 5.0)
+    hz: float = 30.0
+    steps: bool = True
+    likert_shift: dict[str, dict[str, float]] = field(default_factory=lambda: dict(PAPER_LIKERT))
+    failures_per_min: dict[str, float] = field(default_factory=lambda: dict(PAPER_FAILURES))
+    base_failures_per_min: float = 0.8
+    filters: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(PAPER_FILTERS))
+    assisted_session: int = 2
+    seed: int = 0
+
+    @classmethod
+    def null(cls, **overrides: Any) -> SyntheticConfig:
+        """A study with no group differences at all: same Likert scores, same failure
+        rates, and one filter behaviour for both filter groups."""
+        base = cls(**overrides)
+        same_filter = {"hcsf": (0.25, 0.5), "lrsf": (0.25, 0.5)}
+        return replace(
+            base,
+            likert_shift={m: dict.fromkeys(GROUPS, 0.0) for m in PAPER_LIKERT},
+            failures_per_min=dict.fromkeys(GROUPS, base.base_failures_per_min),
+            filters=overrides.get("filters", same_filter),
+        )
+
+
+@dataclass
+class SyntheticStudy:
+    """The frames of one synthetic export (same names as the export files)."""
+
+    study: dict[str, Any]
+    participants: pd.DataFrame
+    sessions: pd.DataFrame
+    steps: pd.DataFrame | None
+    events: pd.DataFrame
+    responses: pd.DataFrame
+
+
+def _participants(cfg: SyntheticConfig, rng: np.random.Generator) -> pd.DataFrame:
+    groups = [g for g in GROUPS for _ in range(cfg.sizes.get(g, 0))]
+    n = len(groups)
+    skill = rng.choice([1, 2, 3, 4, 5], size=n, p=[0.1, 0.6, 0.2, 0.07, 0.03])
+    return pd.DataFrame(
+        {
+            "participant": [f"P{i + 1:03d}" for i in range(n)],
+            "group": groups,
+            "skill": skill,
+            "assigned_at": "2026-01-01T09:00:00Z",
+        }
+    )
+
+
+def _sessions(cfg: SyntheticConfig, participants: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for p, g in participants[["participant", "group"]].itertuples(index=False):
+        for s, minutes in enumerate(cfg.minutes, start=1):
+            cond = g if s == cfg.assisted_session else "unassisted"
+            n = round(minutes * 60 * cfg.hz)
+            rows.append((p, s, cond, "completed", "", "", n / cfg.hz))
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "participant",
+            "session",
+            "condition",
+            "status",
+            "started_at",
+            "ended_at",
+            "duration_s",
+        ],
+    )
+
+
+def synthetic_responses(
+    cfg: SyntheticConfig,
+    participants: pd.DataFrame,
+    rng: np.random.Generator,
+    metrics: tuple[str, ...] = (*CORE_METRICS, *FILTER_METRICS),
+) -> pd.DataFrame:
+    """Likert answers: a latent score per participant and metric plus the planted session-2
+    shift; each statement adds its own noise (predictability's items disagree most)."""
+    frames = []
+    n = len(participants)
+    groups = participants["group"].to_numpy()
+    for metric in metrics:
+        trait = rng.normal(0.0, 0.7, size=n)
+        noise = 1.6 if metric == "predictability" else 0.6
+        sessions = (1, 2, 3) if metric in CORE_METRICS else (cfg.assisted_session,)
+        for s in sessions:
+            shift = np.array([cfg.likert_shift[metric].get(g, 0.0) for g in groups])
+            latent = 3.0 + trait + rng.normal(0.0, 0.5, size=n)
+            if s == cfg.assisted_session:
+                latent = latent + shift
+            aff = np.clip(np.rint(latent + rng.normal(0.0, noise, size=n)), 1, 5)
+            neg = np.clip(np.rint(6.0 - latent + rng.normal(0.0, noise, size=n)), 1, 5)
+            for polarity, rating in (("affirmative", aff), ("negated", neg)):
+                frames.append(
+                    pd.DataFrame(
+                        {
+                            "participant": participants["participant"].to_numpy(),
+                            "session": s,
+                            "item": f"{metric}_{polarity[:3]}",
+                            "metric": metric,
+                            "polarity": polarity,
+                            "rating": rating.astype(int),
+                            "answered_at": "2026-01-01T10:00:00Z",
+                        }
+                    )
+                )
+    return pd.concat(frames, ignore_index=True).sort_values(
+        ["participant", "session"], kind="stable"
+    )
+
+
+def _smooth_noise(rng: np.random.Generator, n: int, tau_steps: float, size: int = 1) -> np.ndarray:
+    """Unit-variance AR(1) noise with time constant ``tau_steps`` (first-order low-pass)."""
+    a = np.exp(-1.0 / tau_steps)
+    x = lfilter([np.sqrt(1 - a * a)], [1, -a], rng.normal(size=(size, n)), axis=1)
+    return x if size > 1 else x[0]
+
+
+def _failure_times(rng: np.random.Generator, rate_per_min: float, seconds: float) -> np.ndarray:
+    count = rng.poisson(rate_per_min * seconds / 60.0)
+    return np.sort(rng.uniform(2.0, max(seconds - 2.0, 2.5), size=count))
+
+
+def _session_steps(
+    cfg: SyntheticConfig,
+    rng: np.random.Generator,
+    participant: str,
+    session: int,
+    condition: str,
+    seconds: float,
+    rate: float,
+    speed: float,
+) -> tuple[pd.DataFrame, list[tuple]]:
+    """One session's ticks and events: smooth human input, the filter's change of it, a
+    car on a 1.2 km oval (resets jump back to the racing line) and an opponent nearby."""
+    n = round(seconds * cfg.hz)
+    t = np.arange(n) / cfg.hz
+    human = np.tanh(_smooth_noise(rng, n, 0.6 * cfg.hz, size=3) * np.array([[0.5], [0.8], [0.6]]))
+    human[1] = 0.5 + 0.5 * human[1]
+    human[2] = np.clip(human[2] - 0.5, 0.0, 1.0)
+    applied = human.copy()
+    intervened = np.zeros(n, dtype=bool)
+    share, lam = cfg.filters.get(condition, (0.0, 0.0))
+    if share > 0:
+        drive = _smooth_noise(rng, n, 1.0 * cfg.hz)
+        intervened = drive > np.quantile(drive, 1.0 - share)
+        fallback = np.tanh(_smooth_noise(rng, n, 2.0 * cfg.hz, size=3) * 1.5)
+        fallback[1:] = np.abs(fallback[1:])
+        weight = intervened.astype(float)
+        if lam < 1.0:  # human-centred nudges: ramp in and out over ~0.1 s
+            decay = np.exp(-10.0 / cfg.hz)
+            weight = lfilter([1 - decay], [1, -decay], weight)
+            weight = np.where(weight > 0.05, weight, 0.0)
+            intervened = weight > 0.0
+        applied = human + lam * weight * (fallback - human)
+    applied = np.clip(applied, -1.0, 1.0)
+    # position: oval of 1.2 km, lateral offset follows the applied steering with a lag
+    fails = _failure_times(rng, rate, seconds)
+    v = speed * (1.0 + 0.15 * _smooth_noise(rng, n, 5.0 * cfg.hz))
+    arc = np.cumsum(v) / cfg.hz
+    lateral = lfilter([1 - np.exp(-3.0 / cfg.hz)], [1, -np.exp(-3.0 / cfg.hz)], 2.0 * applied[0])
+    reset_idx = np.searchsorted(t, fails + 0.1)
+    for i in reset_idx:  # a reset puts the car back on the line: a jump, not a manoeuvre
+        lateral[i:] -= lateral[i] if i < n else 0.0
+    radius = 1200.0 / (2 * np.pi)
+    theta = arc / radius
+    x = (radius + lateral) * np.cos(theta)
+    y = (radius + lateral) * np.sin(theta)
+    z = 2.0 * np.sin(theta)
+    opp = np.abs(8.0 * np.sin(2 * np.pi * t / 90.0 + rng.uniform(0, 6.3))) + rng.uniform(0.5, 1.5)
+    lap = np.floor(arc / 1200.0).astype(int)
+    assisted = condition != "unassisted"
+    q_human = np.where(assisted, 0.3 - np.linalg.norm(applied - human, axis=0), np.nan)
+    frame = pd.DataFrame(
+        {
+            "participant": participant,
+            "session": session,
+            "step": np.arange(n),
+            "t": t,
+            "human_steer": human[0],
+            "human_throttle": human[1],
+            "human_brake": human[2],
+            "steer": applied[0],
+            "throttle": applied[1],
+            "brake": applied[2],
+            "intervened": intervened,
+            "q_human": q_human,
+            "v": np.where(assisted, 0.3, np.nan),
+            "margin": 1.0 + np.abs(lateral),
+            "x": x,
+            "y": y,
+            "z": z,
+            "speed": v,
+            "opponent_distance": opp,
+            "lap": lap,
+        }
+    )
+    events = _events(participant, session, fails, t, opp, arc, rng)
+    return frame, events
+
+
+def _events(participant, session, fails, t, opp, arc, rng) -> list[tuple]:
+    """Failures (collisions only when close to the opponent), resets and lap times."""
+    out: list[tuple] = []
+    near = np.interp(fails, t, opp) < 3.0 if len(t) else np.zeros(0, bool)
+    for ft, close in zip(fails, near, strict=True):
+        kind = "collision" if close and rng.random() < 0.7 else "out_of_track"
+        out.append((participant, session, round(float(ft), 3), kind, np.nan))
+        out.append((participant, session, round(float(ft) + 0.1, 3), "reset", np.nan))
+    crossings = np.searchsorted(arc, 1200.0 * np.arange(1, int(arc[-1] // 1200.0) + 1))
+    lap_start = 0.0
+    for idx in crossings:
+        end = float(t[min(idx, len(t) - 1)])
+        penalty = 8.0 * float(((fails > lap_start) & (fails <= end)).sum())
+        out.append(
+            (participant, session, round(end, 3), "lap", round(end - lap_start + penalty, 3))
+        )
+        lap_start = end
+    return out
+
+
+def _rates(cfg: SyntheticConfig, group: str, session: int, frailty: float) -> float:
+    if session == cfg.assisted_session:
+        return cfg.failures_per_min.get(group, cfg.base_failures_per_min) * frailty
+    return cfg.base_failures_per_min * frailty
+
+
+def synthetic_study(cfg: SyntheticConfig | None = None) -> SyntheticStudy:
+    """Build a study's frames from ``cfg``.
+
+    Examples
+    --------
+    >>> s = synthetic_study(SyntheticConfig(sizes={"hcsf": 2, "lrsf": 2, "unassisted": 2},
+    ...                     minutes=(0.2, 0.4, 0.2)))
+    >>> sorted(s.participants["group"].unique())
+    ['hcsf', 'lrsf', 'unassisted']
+    """
+    cfg = cfg or SyntheticConfig()
+    rng = np.random.default_rng(cfg.seed)
+    participants = _participants(cfg, rng)
+    sessions = _sessions(cfg, participants)
+    responses = synthetic_responses(cfg, participants, rng)
+    groups = participants.set_index("participant")["group"]
+    frailty = dict(
+        zip(participants["participant"], rng.lognormal(0.0, 0.3, len(participants)), strict=True)
+    )
+    pace = dict(
+        zip(participants["participant"], rng.normal(7.0, 0.5, len(participants)), strict=True)
+    )
+    step_frames, events = [], []
+    for p, s, cond, _, _, _, seconds in sessions.itertuples(index=False):
+        rate = _rates(cfg, groups[p], s, frailty[p])
+        speed = pace[p] * (1.0 + 0.03 * (s - 1))
+        if cfg.steps:
+            frame, ev = _session_steps(cfg, rng, p, s, cond, seconds, rate, speed)
+            step_frames.append(frame)
+        else:
+            fails = _failure_times(rng, rate, seconds)
+            t = np.arange(0.0, seconds, 1.0)
+            opp = np.abs(8.0 * np.sin(2 * np.pi * t / 90.0)) + 1.0
+            ev = _events(p, s, fails, t, opp, speed * t, rng)
+        events += ev
+    ev_frame = pd.DataFrame(events, columns=["participant", "session", "t", "kind", "value"])
+    return SyntheticStudy(
+        study={
+            "study": f"synthetic (seed {cfg.seed})",
+            "exported_at": "2026-01-01T12:00:00Z",
+            "protocol": {"synthetic": True, "minutes": list(cfg.minutes), "hz": cfg.hz},
+            "software": {"hcsf_analysis.synthetic": "1"},
+        },
+        participants=participants,
+        sessions=sessions,
+        steps=pd.concat(step_frames, ignore_index=True) if step_frames else None,
+        events=ev_frame,
+        responses=responses,
+    )
+
+
+def write_export(study: SyntheticStudy, folder: str | Path) -> Path:
+    """Write ``study`` as an export folder (docs/data-format.md)."""
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "study.json").write_text(json.dumps(study.study, indent=2), encoding="utf-8")
+    study.participants.to_csv(out / "participants.csv", index=False)
+    study.sessions.to_csv(out / "sessions.csv", index=False)
+    ev = study.events.copy()
+    ev["value"] = ev["value"].map(lambda v: "" if pd.isna(v) else f"{v:g}")
+    ev.to_csv(out / "events.csv", index=False)
+    study.responses.to_csv(out / "responses.csv", index=False)
+    if study.steps is not None:
+        study.steps.to_parquet(out / "steps.parquet", index=False)
+    return out

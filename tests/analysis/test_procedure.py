@@ -1,0 +1,157 @@
+"""The paper's procedure finds planted effects, and only those; false positives over
+many null studies stay near the nominal 5%."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from hcsf_analysis.load import load_export
+from hcsf_analysis.metrics import likert_items, likert_scores, session_metrics
+from hcsf_analysis.procedure import (
+    ProcedureConfig,
+    cronbach_records,
+    repeated_tests,
+    run_procedure,
+    skill_tests,
+)
+from hcsf_analysis.stats import one_way_anova
+from hcsf_analysis.synthetic import (
+    SyntheticConfig,
+    synthetic_responses,
+    synthetic_study,
+    write_export,
+)
+
+pytestmark = pytest.mark.filterwarnings("ignore")
+
+
+@pytest.fixture(scope="module")
+def planted(tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
+    """The paper's design (29/29/25) with short sessions and the paper's effects planted."""
+    folder = tmp_path_factory.mktemp("planted")
+    study = synthetic_study(SyntheticConfig(minutes=(1.0, 2.0, 1.0), seed=11))
+    data = load_export(write_export(study, folder))
+    metrics = session_metrics(data)
+    likert = likert_scores(data.responses, data.group_of())
+    return pd.DataFrame(run_procedure(metrics, likert))
+
+
+def _pick(records: pd.DataFrame, **where: object) -> pd.DataFrame:
+    mask = np.ones(len(records), dtype=bool)
+    for key, value in where.items():
+        mask &= (records[key] == value).to_numpy()
+    return records[mask]
+
+
+def _tukey(records: pd.DataFrame, measure: str, metric: str, a: str, b: str, session=2):
+    rows = _pick(records, test="tukey", metric=metric, measure=measure, a=a, b=b)
+    rows = rows[rows["session"] == session] if session is not None else rows[rows["session"].isna()]
+    assert len(rows) == 1, f"no Tukey {a}-{b} for {metric}/{measure}"
+    return rows.iloc[0]
+
+
+def test_planted_likert_effects_are_found(planted: pd.DataFrame) -> None:
+    inter = _pick(planted, test="mixed_anova", metric="satisfaction", effect="interaction").iloc[0]
+    assert inter["p"] < 0.05 and inter["ss_type"] == 3 and inter["df1"] == 2
+    assert inter["df2"] == 83 - 3
+    sme2 = _pick(planted, test="sme", metric="satisfaction")
+    assert sme2.set_index("session").loc[2, "p"] < 0.05
+    hl = _tukey(planted, "likert", "satisfaction", "hcsf", "lrsf")
+    hu = _tukey(planted, "likert", "satisfaction", "hcsf", "unassisted")
+    assert hl["p"] < 0.05 and hl["diff"] > 0 and hu["p"] < 0.05 and hu["diff"] > 0
+    ag = _tukey(planted, "likert", "agency", "hcsf", "lrsf")
+    assert ag["p"] < 0.05 and ag["diff"] > 0
+    ch = _tukey(planted, "likert_change", "agency", "hcsf", "lrsf", session=None)
+    assert ch["p"] < 0.05 and ch["diff"] > 0
+
+
+def test_unplanted_differences_are_not_found(planted: pd.DataFrame) -> None:
+    # satisfaction: LRSF and no filter were planted equal; agency: HCSF and no filter
+    assert _tukey(planted, "likert", "satisfaction", "lrsf", "unassisted")["p"] >= 0.05
+    assert _tukey(planted, "likert", "agency", "hcsf", "unassisted")["p"] >= 0.05
+    interp = _pick(planted, test="anova", metric="interpretability").iloc[0]
+    assert interp["p"] >= 0.05
+    assert _pick(planted, test="tukey", metric="interpretability").empty  # gated by the ANOVA
+
+
+def test_planted_trajectory_effects_are_found(planted: pd.DataFrame) -> None:
+    fail = _tukey(planted, "failures_per_min", "robustness", "hcsf", "unassisted")
+    assert fail["p"] < 0.05 and fail["diff"] < 0
+    im = _tukey(planted, "im_mean", "agency", "hcsf", "lrsf")
+    assert im["p"] < 0.05 and im["diff"] < 0
+    jerk = _tukey(planted, "jerk_mean", "comfort", "hcsf", "lrsf")
+    assert jerk["p"] < 0.05 and jerk["diff"] < 0
+    single = _pick(planted, test="anova", measure="im_mean").iloc[0]
+    assert single["session"] == 2 and single["df2"] == 80
+
+
+def test_every_record_has_the_documented_keys(planted: pd.DataFrame) -> None:
+    from hcsf_analysis.procedure import RECORD_KEYS
+
+    assert set(RECORD_KEYS) <= set(planted.columns)
+    assert set(planted["test"]) == {"mixed_anova", "sme", "tukey", "anova"}
+    mixed = _pick(planted, test="mixed_anova")
+    assert set(mixed["effect"]) == {"group", "session", "interaction"}
+    assert (planted.loc[planted["p"] < 0.001, "stars"] == "***").all()
+
+
+def test_type2_on_request() -> None:
+    rng = np.random.default_rng(0)
+    rows = [
+        (f"{g}{i}", g, s, rng.normal() + (0.5 if g == "hcsf" and s == 2 else 0.0))
+        for g, n in (("hcsf", 12), ("lrsf", 9), ("unassisted", 7))
+        for i in range(n)
+        for s in (1, 2)
+    ]
+    long = pd.DataFrame(rows, columns=["participant", "group", "session", "value"])
+    t2 = repeated_tests(long, "x", "y", ProcedureConfig(ss_type=2))
+    t3 = repeated_tests(long, "x", "y", ProcedureConfig(ss_type=3))
+    by2 = {r["effect"]: r for r in t2 if r["test"] == "mixed_anova"}
+    by3 = {r["effect"]: r for r in t3 if r["test"] == "mixed_anova"}
+    assert by2["interaction"]["F"] == pytest.approx(by3["interaction"]["F"])
+    assert by2["group"]["F"] == pytest.approx(by3["group"]["F"])
+    assert by2["session"]["F"] != pytest.approx(by3["session"]["F"])
+    assert by2["session"]["ss_type"] == 2
+
+
+def test_skill_and_cronbach_records() -> None:
+    study = synthetic_study(SyntheticConfig(steps=False, seed=4))
+    skill = skill_tests(study.participants)
+    assert skill[0]["test"] == "anova" and len(skill) == 4  # ANOVA and all three pairs
+    alphas = {r["metric"]: r for r in cronbach_records(likert_items(study.responses))}
+    assert len(alphas) == 8
+    assert alphas["predictability"]["alpha"] < alphas["agency"]["alpha"]  # noisier items
+    lo, hi = alphas["agency"]["ci"]
+    assert lo < alphas["agency"]["alpha"] < hi
+
+
+@pytest.mark.slow
+def test_false_positive_rate_over_null_studies_is_near_five_percent() -> None:
+    """300 null studies of the paper's size (Likert answers only, one random stream):
+    each mixed-ANOVA effect and a single-session ANOVA reject about 5% of the time
+    (99.9% binomial band for n = 300: 1.2%-9.3%); the gated chain interaction → SME →
+    any Tukey pair rejects less often, since each step must pass."""
+    cfg = SyntheticConfig.null(steps=False)
+    participants = synthetic_study(SyntheticConfig.null(steps=False, seed=0)).participants
+    groups = participants.set_index("participant")["group"]
+    hits = {"group": 0, "session": 0, "interaction": 0, "tukey_s2": 0, "single": 0}
+    runs = 300
+    rng = np.random.default_rng(2026)
+    for _ in range(runs):
+        responses = synthetic_responses(cfg, participants, rng, ("satisfaction", "competence"))
+        scores = likert_scores(responses, groups)
+        sat = scores[scores["metric"] == "satisfaction"].rename(columns={"score": "value"})
+        recs = repeated_tests(sat, "satisfaction", "likert")
+        for r in recs:
+            if r["test"] == "mixed_anova" and r["p"] < 0.05:
+                hits[r["effect"]] += 1
+        if any(r["test"] == "tukey" and r["session"] == 2 and r["p"] < 0.05 for r in recs):
+            hits["tukey_s2"] += 1
+        comp = scores[scores["metric"] == "competence"]
+        hits["single"] += one_way_anova(comp["score"], comp["group"])["p"] < 0.05
+    rates = {k: v / runs for k, v in hits.items()}
+    print("false-positive rates:", rates)
+    for effect in ("group", "session", "interaction", "single"):
+        assert 0.012 <= rates[effect] <= 0.093, rates
+    assert rates["tukey_s2"] <= rates["interaction"], rates
