@@ -71,6 +71,8 @@ class SyntheticConfig:
         switches to the fallback (λ = 1, abrupt). Groups not listed drive unassisted.
     assisted_session : int
         The session driven with the assigned filter.
+    lap_m : float
+        Length of the oval track (shorter: laps complete in short test sessions).
     seed : int
     """
 
@@ -83,6 +85,7 @@ class SyntheticConfig:
     base_failures_per_min: float = 0.8
     filters: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(PAPER_FILTERS))
     assisted_session: int = 2
+    lap_m: float = 1200.0
     seed: int = 0
 
     @classmethod
@@ -210,7 +213,7 @@ def _session_steps(
     speed: float,
 ) -> tuple[pd.DataFrame, list[tuple]]:
     """One session's ticks and events: smooth human input, the filter's change of it, a
-    car on a 1.2 km oval (resets jump back to the racing line) and an opponent nearby."""
+    car on an oval of ``lap_m`` (resets jump back to the racing line) and an opponent nearby."""
     n = round(seconds * cfg.hz)
     t = np.arange(n) / cfg.hz
     human = np.tanh(_smooth_noise(rng, n, 0.6 * cfg.hz, size=3) * np.array([[0.5], [0.8], [0.6]]))
@@ -240,13 +243,13 @@ def _session_steps(
     reset_idx = np.searchsorted(t, fails + 0.1)
     for i in reset_idx:  # a reset puts the car back on the line: a jump, not a manoeuvre
         lateral[i:] -= lateral[i] if i < n else 0.0
-    radius = 1200.0 / (2 * np.pi)
+    radius = cfg.lap_m / (2 * np.pi)
     theta = arc / radius
     x = (radius + lateral) * np.cos(theta)
     y = (radius + lateral) * np.sin(theta)
     z = 2.0 * np.sin(theta)
     opp = np.abs(8.0 * np.sin(2 * np.pi * t / 90.0 + rng.uniform(0, 6.3))) + rng.uniform(0.5, 1.5)
-    lap = np.floor(arc / 1200.0).astype(int)
+    lap = np.floor(arc / cfg.lap_m).astype(int)
     assisted = condition != "unassisted"
     q_human = np.where(assisted, 0.3 - np.linalg.norm(applied - human, axis=0), np.nan)
     frame = pd.DataFrame(
@@ -273,11 +276,11 @@ def _session_steps(
             "lap": lap,
         }
     )
-    events = _events(participant, session, fails, t, opp, arc, rng)
+    events = _events(participant, session, fails, t, opp, arc, cfg.lap_m, rng)
     return frame, events
 
 
-def _events(participant, session, fails, t, opp, arc, rng) -> list[tuple]:
+def _events(participant, session, fails, t, opp, arc, lap_m, rng) -> list[tuple]:
     """Failures (collisions only when close to the opponent), resets and lap times."""
     out: list[tuple] = []
     near = np.interp(fails, t, opp) < 3.0 if len(t) else np.zeros(0, bool)
@@ -285,7 +288,7 @@ def _events(participant, session, fails, t, opp, arc, rng) -> list[tuple]:
         kind = "collision" if close and rng.random() < 0.7 else "out_of_track"
         out.append((participant, session, round(float(ft), 3), kind, np.nan))
         out.append((participant, session, round(float(ft) + 0.1, 3), "reset", np.nan))
-    crossings = np.searchsorted(arc, 1200.0 * np.arange(1, int(arc[-1] // 1200.0) + 1))
+    crossings = np.searchsorted(arc, lap_m * np.arange(1, int(arc[-1] // lap_m) + 1))
     lap_start = 0.0
     for idx in crossings:
         end = float(t[min(idx, len(t) - 1)])
@@ -336,7 +339,7 @@ def synthetic_study(cfg: SyntheticConfig | None = None) -> SyntheticStudy:
             fails = _failure_times(rng, rate, seconds)
             t = np.arange(0.0, seconds, 1.0)
             opp = np.abs(8.0 * np.sin(2 * np.pi * t / 90.0)) + 1.0
-            ev = _events(p, s, fails, t, opp, speed * t, rng)
+            ev = _events(p, s, fails, t, opp, speed * t, cfg.lap_m, rng)
         events += ev
     ev_frame = pd.DataFrame(events, columns=["participant", "session", "t", "kind", "value"])
     return SyntheticStudy(

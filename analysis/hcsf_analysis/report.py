@@ -1,0 +1,365 @@
+"""The whole analysis of one study: metrics → tests → tables → figures → index.html.
+
+`build_report` takes a `StudyData` (from an export folder or, later, a database) and
+writes the report folder; whatever the data lacks is skipped with a note.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import plotly.graph_objects as go
+from tqdm.auto import tqdm
+
+from hcsf_analysis import __version__
+from hcsf_analysis import figures as F
+from hcsf_analysis.hypotheses import evaluate, summary
+from hcsf_analysis.labels import GROUPS
+from hcsf_analysis.load import StudyData, load_export
+from hcsf_analysis.metrics import (
+    MetricConfig,
+    likert_items,
+    likert_scores,
+    session_metrics,
+    step_measures,
+)
+from hcsf_analysis.procedure import (
+    ProcedureConfig,
+    cronbach_records,
+    run_procedure,
+    skill_tests,
+)
+from hcsf_analysis.tables import cronbach_table, group_table, results_table, write_table
+
+__all__ = ["ReportConfig", "ReportResult", "analyze", "build_report"]
+
+CHROMIUM = "/usr/bin/chromium"
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """What the report contains and how it is made.
+
+    Attributes
+    ----------
+    static : bool
+        Also export every figure as PNG and SVG (kaleido + Chromium).
+    progress : bool
+        Show a progress bar on stderr.
+    procedure : ProcedureConfig
+        Significance level, sums-of-squares type, sessions.
+    metrics : MetricConfig
+        Metric definitions (proximity, jerk smoothing, …).
+    """
+
+    static: bool = True
+    progress: bool = True
+    procedure: ProcedureConfig = field(default_factory=ProcedureConfig)
+    metrics: MetricConfig = field(default_factory=MetricConfig)
+
+
+@dataclass
+class ReportResult:
+    """What `build_report` wrote and what it had to skip."""
+
+    folder: Path
+    records: list[dict[str, Any]]
+    figures: list[str]
+    tables: list[str]
+    notes: list[str]
+    hypotheses: dict[str, str]
+    seconds: dict[str, float]
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe value: NaN/inf become null, numpy scalars plain numbers."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, str):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _write_stats(records: list[dict[str, Any]], out: Path) -> Path:
+    path = out / "stats.json"
+    path.write_text(json.dumps(_clean(records), indent=1), encoding="utf-8")
+    return path
+
+
+def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes: list[str]):
+    written: list[str] = []
+    if not data.participants.empty and data.participants["skill"].notna().any():
+        numeric, display = group_table(data.participants)
+        numeric.to_csv(folder / "group_sizes.csv", index=False)
+        written += [
+            p.name
+            for p in write_table(
+                display,
+                folder,
+                "group_sizes_display",
+                "Participants and average initial skill per group",
+            )
+        ]
+        written.append("group_sizes.csv")
+    else:
+        notes.append("No participant skill data: group-size and skill table skipped.")
+    numeric, display = cronbach_table(records)
+    if len(numeric):
+        numeric.to_csv(folder / "cronbach_alpha.csv", index=False)
+        written += [
+            p.name
+            for p in write_table(
+                display, folder, "cronbach_alpha_display", "Cronbach's alpha per metric"
+            )
+        ]
+        written.append("cronbach_alpha.csv")
+    else:
+        notes.append("No Likert responses: Cronbach's alpha table skipped.")
+    numeric, display = results_table(records)
+    if len(numeric):
+        numeric.to_csv(folder / "results.csv", index=False)
+        written.append("results.csv")
+        for metric, part in display.groupby("Metric", sort=False):
+            name = f"results_{metric}"
+            written += [p.name for p in write_table(part, folder, name, f"Results: {metric}")]
+    return written
+
+
+def _figures(
+    metrics: pd.DataFrame,
+    likert: pd.DataFrame,
+    measures: pd.DataFrame | None,
+    data: StudyData,
+    records: list[dict[str, Any]],
+    session: int,
+    notes: list[str],
+) -> dict[str, go.Figure]:
+    figs: dict[str, go.Figure] = {}
+    figs.update(F.robustness_figures(metrics, records))
+    if not likert.empty:
+        figs.update(F.core_likert_figures(likert, records))
+        fig = F.filter_specific_figure(likert, records, session)
+        if fig is not None:
+            figs["filter_specific"] = fig
+    else:
+        notes.append("No Likert responses: Likert figures skipped.")
+    if measures is not None:
+        groups = data.group_of()
+        codes = measures["participant"].cat.categories.astype(str)
+        lookup = groups.reindex(codes).to_numpy()
+        steps = measures.assign(group=lookup[measures["participant"].cat.codes.to_numpy()])
+        figs.update(F.distribution_figures(steps, session))
+        for column, name, title, unit in (
+            ("im_mean", "im_box", "Average I.M. per participant", "I.M."),
+            ("id_mean", "id_box", "Average I.D. per participant", "I.D."),
+            ("jerk_mean", "jerk_box", "Average jerk per participant", "m/s³"),
+        ):
+            fig = F.box_figure(
+                metrics, column, records, f"{title} (session {session})", unit, session
+            )
+            if fig is not None:
+                figs[name] = fig
+    else:
+        notes.append("No steps: I.M., I.D. and jerk figures skipped.")
+    fig = F.lap_time_figure(metrics) if not metrics.empty else None
+    if fig is not None:
+        figs["final_lap_time"] = fig
+    else:
+        notes.append("No lap events: final lap time figure skipped.")
+    if data.ablation.empty:
+        notes.append("No ablation.csv: γ ablation and combined-metric figures skipped.")
+    else:
+        figs.update(F.ablation_figures(data.ablation))
+    return figs
+
+
+def _write_static(figs: dict[str, go.Figure], folder: Path, notes: list[str]) -> list[str]:
+    """PNG and SVG of every figure in one browser start (plotly.io.write_images)."""
+    import plotly.io as pio
+
+    if not figs:
+        return []
+    if (
+        not os.environ.get("BROWSER_PATH")
+        and not Path(CHROMIUM).exists()
+        and not shutil.which("chromium")
+    ):
+        notes.append(f"Static images skipped: no Chromium at {CHROMIUM} (set BROWSER_PATH).")
+        return []
+    names = list(figs)
+    files = [folder / f"{n}.{ext}" for ext in ("png", "svg") for n in names]
+    try:
+        pio.write_images([figs[n] for n in names] * 2, files)
+    except Exception as exc:  # kaleido reports browser problems with many exception types
+        notes.append(f"Static images skipped: kaleido failed ({type(exc).__name__}: {exc}).")
+        return []
+    return [f.name for f in files]
+
+
+def _index_html(
+    out: Path,
+    data: StudyData,
+    result: ReportResult,
+    verdicts: list[dict[str, Any]],
+    static: list[str],
+    cfg: ReportConfig,
+) -> Path:
+    """One page linking every output, with the hypotheses summary and the notes."""
+    esc = html.escape
+    title = esc(str(data.study.get("study", "HCSF study")))
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>Analysis: {title}</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
+        "td,th{padding:2px 8px;text-align:left;}img{max-width:340px;border:1px solid #ddd;}"
+        ".fig{display:inline-block;margin:6px;vertical-align:top;}</style></head><body>",
+        f"<h1>Analysis of {title}</h1>",
+        f"<p>hcsf_analysis {__version__}. Participants per group: "
+        + ", ".join(f"{g}: {int((data.participants['group'] == g).sum())}" for g in GROUPS)
+        + ".</p>",
+        "<h2>Hypotheses</h2><ul>",
+    ]
+    for h, verdict in result.hypotheses.items():
+        parts.append(f"<li><b>{h}</b>: {esc(verdict)}</li>")
+    parts.append(
+        "</ul><table><tr><th>Hypothesis</th><th>Claim</th><th>Verdict</th><th>Evidence</th></tr>"
+    )
+    for v in verdicts:
+        parts.append(
+            f"<tr><td>{v['hypothesis']}</td><td>{esc(v['claim'])}</td>"
+            f"<td>{esc(v['verdict'])}</td><td>{esc(v['evidence'])}</td></tr>"
+        )
+    p = cfg.procedure
+    parts += [
+        "</table>",
+        "<h2>Method</h2><p>",
+        f"Mixed ANOVA (within: session {p.sessions[0]} vs {p.sessions[1]}; between: group) "
+        f"with Type {'III' if p.ss_type == 3 else 'II'} sums of squares. When the interaction "
+        f"is significant (p &lt; {p.level}), simple main effects are one-way ANOVAs per session "
+        "(error df N − k, the afex/emmeans default), followed by Tukey HSD (Tukey–Kramer) "
+        "where significant. Change scores (session 2 − 1) and single-session measures: "
+        "one-way ANOVA, then Tukey HSD. Stars: * p &lt; .05, ** p &lt; .01, *** p &lt; .001.",
+        "</p><h2>Figures</h2>",
+    ]
+    for name in result.figures:
+        links = [f"<a href='figures/{name}.html'>interactive</a>"]
+        img = ""
+        if f"{name}.png" in static:
+            links += [
+                f"<a href='figures/{name}.png'>PNG</a>",
+                f"<a href='figures/{name}.svg'>SVG</a>",
+            ]
+            img = f"<br><img src='figures/{name}.png' alt='{name}'>"
+        parts.append(f"<div class='fig'><b>{name}</b> ({' · '.join(links)}){img}</div>")
+    parts.append(
+        "<h2>Tables and data</h2><ul><li><a href='stats.json'>stats.json</a> "
+        "(one record per test)</li>"
+    )
+    for name in result.tables:
+        parts.append(f"<li><a href='tables/{name}'>{name}</a></li>")
+    parts.append("</ul><h2>Notes</h2><ul>")
+    parts += [f"<li>{esc(n)}</li>" for n in result.notes] or ["<li>none</li>"]
+    parts.append("</ul></body></html>")
+    path = out / "index.html"
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path
+
+
+def build_report(data: StudyData, out: str | Path, cfg: ReportConfig | None = None) -> ReportResult:
+    """Analyse ``data`` and write the report folder ``out``.
+
+    Parameters
+    ----------
+    data : StudyData
+    out : str or Path
+        Created if needed: stats.json, tables/, figures/, index.html and the tidy
+        per-session metrics (tables/session_metrics.csv, tables/likert_scores.csv) so
+        that every test can be re-run elsewhere.
+    cfg : ReportConfig, optional
+
+    Returns
+    -------
+    ReportResult
+    """
+    cfg = cfg or ReportConfig()
+    out = Path(out)
+    tables_dir, figures_dir = out / "tables", out / "figures"
+    tables_dir.mkdir(parents=True, exist_ok=True)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    notes = list(data.notes)
+    seconds: dict[str, float] = {}
+    stages = ["metrics", "statistics", "tables", "figures"] + (
+        ["static images"] if cfg.static else []
+    )
+    bar = tqdm(total=len(stages), desc="analysis", disable=not cfg.progress, unit="stage")
+
+    def stage(name: str) -> float:
+        bar.set_postfix_str(name)
+        return time.perf_counter()
+
+    t = stage("metrics")
+    measures = None
+    if not data.steps.empty:
+        measures = step_measures(data.steps, data.events, cfg.metrics)
+    metrics = session_metrics(data, measures, cfg.metrics, notes)
+    likert = likert_scores(data.responses, data.group_of(), notes)
+    if not metrics.empty:
+        metrics.to_csv(tables_dir / "session_metrics.csv", index=False)
+    if not likert.empty:
+        likert.to_csv(tables_dir / "likert_scores.csv", index=False)
+    seconds["metrics"] = time.perf_counter() - t
+    bar.update()
+
+    t = stage("statistics")
+    records = skill_tests(data.participants) if data.participants["skill"].notna().any() else []
+    records += run_procedure(metrics, likert, cfg.procedure, notes)
+    records += cronbach_records(likert_items(data.responses))
+    _write_stats(records, out)
+    verdicts = evaluate(records)
+    seconds["statistics"] = time.perf_counter() - t
+    bar.update()
+
+    t = stage("tables")
+    tables = _tables(data, records, tables_dir, notes)
+    tables += [n for n in ("session_metrics.csv", "likert_scores.csv") if (tables_dir / n).exists()]
+    seconds["tables"] = time.perf_counter() - t
+    bar.update()
+
+    t = stage("figures")
+    figs = _figures(metrics, likert, measures, data, records, cfg.procedure.assisted_session, notes)
+    for name, fig in figs.items():
+        fig.write_html(figures_dir / f"{name}.html", include_plotlyjs=True, full_html=True)
+    seconds["figures"] = time.perf_counter() - t
+    bar.update()
+
+    static: list[str] = []
+    if cfg.static:
+        t = stage("static images")
+        static = _write_static(figs, figures_dir, notes)
+        seconds["static"] = time.perf_counter() - t
+        bar.update()
+    bar.close()
+
+    result = ReportResult(out, records, list(figs), tables, notes, summary(verdicts), seconds)
+    _index_html(out, data, result, verdicts, static, cfg)
+    return result
+
+
+def analyze(
+    export_dir: str | Path, out: str | Path, cfg: ReportConfig | None = None
+) -> ReportResult:
+    """Load an export folder and write its report (what ``hcsf analyze`` runs)."""
+    return build_report(load_export(export_dir), out, cfg)

@@ -1,0 +1,123 @@
+"""The whole report from export folders: complete, partial and empty ones."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from hcsf_analysis.load import load_export
+from hcsf_analysis.procedure import RECORD_KEYS
+from hcsf_analysis.report import ReportConfig, analyze, build_report
+from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study, write_export
+
+pytestmark = pytest.mark.filterwarnings("ignore")
+
+SMALL = {"hcsf": 8, "lrsf": 8, "unassisted": 7}
+CHROMIUM = Path("/usr/bin/chromium")
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    study = synthetic_study(
+        SyntheticConfig(sizes=SMALL, minutes=(1.0, 2.0, 1.0), lap_m=200.0, seed=3)
+    )
+    return write_export(study, tmp_path_factory.mktemp("export"))
+
+
+def _links(index: Path) -> list[str]:
+    return re.findall(r"(?:href|src)='([^']+)'", index.read_text(encoding="utf-8"))
+
+
+def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None:
+    result = analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
+    stats = json.loads((tmp_path / "r" / "stats.json").read_text())
+    assert len(stats) == len(result.records) > 50
+    assert all(set(RECORD_KEYS) <= set(r) for r in stats)
+    assert {r["test"] for r in stats} >= {"mixed_anova", "anova", "cronbach_alpha"}
+    assert {r["ss_type"] for r in stats if r["test"] == "mixed_anova"} == {3}
+    expected = {
+        "out_of_track_per_min",
+        "collisions_per_min_3m",
+        "failures_per_min",
+        "likert_robustness",
+        "likert_agency",
+        "likert_comfort",
+        "likert_satisfaction",
+        "filter_specific",
+        "im_histogram",
+        "im_ecdf",
+        "id_ecdf",
+        "jerk_ecdf",
+        "im_box",
+        "id_box",
+        "jerk_box",
+        "final_lap_time",
+    }
+    assert expected <= set(result.figures)
+    for link in _links(tmp_path / "r" / "index.html"):
+        assert (tmp_path / "r" / link).is_file(), link
+    html = (tmp_path / "r" / "figures" / "im_box.html").read_text()
+    assert "plotly.js" in html.lower() or "plotly" in html[:5000]  # self-contained
+    assert '<script src="http' not in html
+    tables = tmp_path / "r" / "tables"
+    for name in (
+        "group_sizes.csv",
+        "group_sizes_display.tex",
+        "cronbach_alpha.csv",
+        "cronbach_alpha_display.tex",
+        "results.csv",
+        "results_agency.tex",
+        "session_metrics.csv",
+        "likert_scores.csv",
+    ):
+        assert (tables / name).is_file(), name
+    assert "\\begin{tabular}" in (tables / "cronbach_alpha_display.tex").read_text()
+    assert set(result.hypotheses) == {"H1", "H2"}
+    index = (tmp_path / "r" / "index.html").read_text()
+    assert "H1" in index and "Type III" in index
+    assert any("ablation.csv" in n for n in result.notes)
+
+
+def test_type2_on_request_is_recorded(export: Path, tmp_path: Path) -> None:
+    from hcsf_analysis.procedure import ProcedureConfig
+
+    cfg = ReportConfig(static=False, progress=False, procedure=ProcedureConfig(ss_type=2))
+    result = analyze(export, tmp_path / "r", cfg)
+    assert {r["ss_type"] for r in result.records if r["test"] == "mixed_anova"} == {2}
+
+
+def test_partial_export_is_skipped_with_notes(export: Path, tmp_path: Path) -> None:
+    part = tmp_path / "part"
+    part.mkdir()
+    for name in ("participants.csv", "sessions.csv", "events.csv"):
+        (part / name).write_bytes((export / name).read_bytes())
+    result = analyze(part, tmp_path / "r", ReportConfig(static=False, progress=False))
+    assert any("steps.parquet is missing" in n for n in result.notes)
+    assert any("No Likert responses" in n for n in result.notes)
+    assert "failures_per_min" in result.figures and "im_box" not in result.figures
+    assert "likert_agency" not in result.figures
+    assert "not" in " ".join(result.hypotheses.values())  # some claims not testable
+
+
+def test_empty_export_writes_a_report_of_notes(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    result = build_report(
+        load_export(tmp_path / "empty"), tmp_path / "r", ReportConfig(static=False, progress=False)
+    )
+    assert result.records == [] and result.figures == []
+    assert json.loads((tmp_path / "r" / "stats.json").read_text()) == []
+    assert "steps.parquet is missing" in (tmp_path / "r" / "index.html").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed yet")
+def test_static_png_and_svg_through_chromium(export: Path, tmp_path: Path) -> None:
+    result = analyze(export, tmp_path / "r", ReportConfig(static=True, progress=False))
+    figures = tmp_path / "r" / "figures"
+    assert not [n for n in result.notes if "Static images skipped" in n]
+    for name in result.figures:
+        assert (figures / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert b"<svg" in (figures / f"{name}.svg").read_bytes()[:2000]
+    assert "figures/im_box.png" in _links(tmp_path / "r" / "index.html")
