@@ -1,0 +1,136 @@
+"""Figure builders: the paper's box whiskers, significance brackets, reduced distributions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from hcsf_analysis.figures import (
+    ECDF_POINTS,
+    _box_stats,
+    ablation_figures,
+    box_figure,
+    distribution_figures,
+    lap_time_figure,
+    likert_figure,
+)
+from hcsf_analysis.procedure import _record
+
+
+def test_whiskers_reach_the_furthest_point_within_one_and_a_half_sd() -> None:
+    values = np.array([1.0, 2.0, 2.0, 3.0, 3.0, 3.0, 4.0, 4.0, 5.0, 30.0])
+    st = _box_stats(values)
+    q1, q3 = np.quantile(values, [0.25, 0.75])
+    sd = values.std(ddof=1)
+    assert st["q1"] == q1 and st["q3"] == q3
+    assert st["upperfence"] == values[values <= q3 + 1.5 * sd].max()
+    assert st["upperfence"] < 30.0  # the outlier lies beyond the whisker
+    assert st["lowerfence"] == 1.0
+
+
+def _frame() -> pd.DataFrame:
+    rng = np.random.default_rng(0)
+    rows = [
+        {"participant": f"{g}{i}", "group": g, "session": 2, "im_mean": rng.normal(m, 0.1)}
+        for g, m in (("hcsf", 0.2), ("lrsf", 0.6), ("unassisted", 0.0))
+        for i in range(10)
+    ]
+    return pd.DataFrame(rows)
+
+
+def test_box_figure_draws_one_bracket_per_significant_pair() -> None:
+    records = [
+        _record(
+            metric="agency",
+            measure="im_mean",
+            test="tukey",
+            session=2,
+            a="hcsf",
+            b="lrsf",
+            p=0.004,
+            diff=-0.4,
+        ),
+        _record(
+            metric="agency",
+            measure="im_mean",
+            test="tukey",
+            session=2,
+            a="hcsf",
+            b="unassisted",
+            p=0.3,
+            diff=0.2,
+        ),
+    ]
+    fig = box_figure(_frame(), "im_mean", records, "I.M.", "I.M.")
+    assert len(fig.layout.shapes) == 3  # one bracket: two ticks and a bar
+    assert [a.text for a in fig.layout.annotations] == ["**"]
+    assert [t.name for t in fig.data if t.type == "box"] == ["HCSF", "LRSF", "None"]
+    assert box_figure(_frame(), "im_mean", records, "x", "y", session=1) is None
+
+
+def test_distributions_are_reduced_whatever_the_number_of_steps() -> None:
+    n = 20_000
+    rng = np.random.default_rng(1)
+    steps = pd.DataFrame(
+        {
+            "participant": np.repeat(["a", "b"], n // 2),
+            "group": np.repeat(["hcsf", "lrsf"], n // 2),
+            "session": 2,
+            "intervened": rng.random(n) < 0.3,
+            "im": np.abs(rng.normal(size=n)),
+            "id": rng.random(n),
+            "jerk": rng.random(n) + 0.1,
+        }
+    )
+    figs = distribution_figures(steps)
+    assert set(figs) == {"im_histogram", "im_ecdf", "id_ecdf", "jerk_ecdf"}
+    assert all(len(t.x) == ECDF_POINTS for t in figs["im_ecdf"].data)
+    assert sum(len(t.x) for t in figs["im_histogram"].data) == 2 * 40
+    assert figs["im_ecdf"].data[0].y[-1] == 1.0
+    assert distribution_figures(steps.assign(session=1)) == {}
+
+
+def test_likert_figure_has_sessions_and_change() -> None:
+    rows = [
+        {
+            "participant": f"{g}{i}",
+            "group": g,
+            "session": s,
+            "metric": "agency",
+            "score": 3.0 + s * (g == "hcsf") + 0.1 * i,
+        }
+        for g in ("hcsf", "lrsf", "unassisted")
+        for i in range(4)
+        for s in (1, 2)
+    ]
+    fig = likert_figure(pd.DataFrame(rows), "agency", [])
+    assert [a.text for a in fig.layout.annotations] == ["Session 1", "Session 2", "Change (2 − 1)"]
+    assert likert_figure(pd.DataFrame(rows), "comfort", []) is None
+
+
+def test_ablation_combined_metric_is_the_sum_of_normalised_measures() -> None:
+    ablation = pd.DataFrame(
+        {
+            "gamma": [0.0, 0.5, 0.9],
+            "im_mean": [0.1, 0.2, 0.3],
+            "id_mean": [0.3, 0.2, 0.1],
+            "jerk_mean": [9.0, 5.0, 1.0],
+        }
+    )
+    figs = ablation_figures(ablation)
+    combined = figs["gamma_combined"].data[0]
+    np.testing.assert_allclose(combined.y, [2.0, 1.5, 1.0])  # (0+1+1), (.5+.5+.5), (1+0+0)
+    assert ablation_figures(ablation.iloc[:0]) == {}
+
+
+def test_lap_time_figure_covers_three_sessions() -> None:
+    metrics = pd.DataFrame(
+        {
+            "group": ["hcsf"] * 3 + ["lrsf"] * 3,
+            "session": [1, 2, 3] * 2,
+            "final_lap_time": [190.0, 170.0, 180.0, 192.0, 175.0, 181.0],
+        }
+    )
+    fig = lap_time_figure(metrics)
+    assert list(fig.data[0].x) == ["Session 1", "Session 2", "Session 3"]
+    assert fig.data[1].y[1] == pytest.approx(175.0)

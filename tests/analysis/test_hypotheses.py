@@ -1,0 +1,57 @@
+"""H1/H2 verdicts from test records."""
+
+from __future__ import annotations
+
+from hcsf_analysis.hypotheses import evaluate, summary
+from hcsf_analysis.procedure import _record
+
+
+def _tukey(metric: str, measure: str, b: str, diff: float, p: float, session=2) -> dict:
+    return _record(
+        metric=metric, measure=measure, test="tukey", session=session, a="hcsf", b=b, diff=diff, p=p
+    )
+
+
+def _tested(metric: str, measure: str) -> dict:
+    return _record(metric=metric, measure=measure, test="anova", p=0.01)
+
+
+def _verdict(verdicts: list[dict], claim_start: str) -> dict:
+    return next(v for v in verdicts if v["claim"].startswith(claim_start))
+
+
+def test_improvement_needs_a_significant_pair_in_hcsfs_favour() -> None:
+    recs = [
+        _tested("robustness", "failures_per_min"),
+        _tukey("robustness", "failures_per_min", "unassisted", diff=-0.7, p=0.0005),
+        _tested("satisfaction", "likert"),
+        _tukey("satisfaction", "likert", "unassisted", diff=-0.5, p=0.01),  # worse: no
+    ]
+    v = evaluate(recs)
+    assert _verdict(v, "HCSF improves safety")["verdict"] == "supported"
+    assert "p = 0.0005***" in _verdict(v, "HCSF improves safety")["evidence"]
+    assert _verdict(v, "HCSF improves satisfaction compared with no")["verdict"] == "not supported"
+
+
+def test_not_compromised_fails_only_on_a_significant_pair_against_hcsf() -> None:
+    recs = [
+        _tested("agency", "likert"),
+        _tukey("agency", "likert", "unassisted", diff=-0.2, p=0.4),
+        _tested("robustness", "failures_per_min"),
+        _tukey("robustness", "failures_per_min", "lrsf", diff=0.3, p=0.02),  # more failures
+    ]
+    v = evaluate(recs)
+    agency = _verdict(v, "HCSF does not compromise agency")
+    assert agency["verdict"] == "supported" and "not a test of equivalence" in agency["evidence"]
+    assert _verdict(v, "HCSF does not compromise robustness")["verdict"] == "not supported"
+
+
+def test_change_scores_count_and_missing_measures_are_not_testable() -> None:
+    recs = [
+        _tested("agency", "likert_change"),
+        _tukey("agency", "likert_change", "lrsf", diff=1.1, p=0.0001, session=None),
+    ]
+    v = evaluate(recs)
+    assert _verdict(v, "HCSF improves agency")["verdict"] == "supported"
+    assert _verdict(v, "HCSF improves comfort")["verdict"] == "not testable"
+    assert summary(v)["H2"] == "not fully testable with this export"

@@ -1,0 +1,79 @@
+"""Tables: the paper's group and Cronbach tables, results, and their LaTeX."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+from hcsf_analysis.procedure import _record
+from hcsf_analysis.tables import cronbach_table, group_table, results_table, to_latex, write_table
+
+
+def test_group_table_counts_and_skill() -> None:
+    participants = pd.DataFrame(
+        {
+            "participant": list("abcde"),
+            "group": ["hcsf", "hcsf", "lrsf", "lrsf", "unassisted"],
+            "skill": [2, 4, 1, 3, 2],
+        }
+    )
+    numeric, display = group_table(participants)
+    assert numeric["n"].tolist() == [2, 2, 1]
+    assert numeric["skill_mean"].tolist() == [3.0, 2.0, 2.0]
+    assert list(display.columns) == ["", "HCSF", "LRSF", "None"]
+    assert display["HCSF"].tolist() == ["2", "3.00 ± 1.41"]
+    assert display["None"].tolist() == ["1", "2.00 ± 0.00"]
+
+
+def test_latex_escapes_and_compiles_as_a_tabular(tmp_path: Path) -> None:
+    frame = pd.DataFrame({"Metric": ["out_of_track & co"], "p": ["< .001"], "x": [None]})
+    tex = to_latex(frame, "Rates in %", "tab:r")
+    assert r"out\_of\_track \& co" in tex and r"Rates in \%" in tex
+    assert r"\begin{tabular}{lcc}" in tex and tex.count(r"\\") == 2
+    written = write_table(frame, tmp_path, "rates", "Rates")
+    assert [p.name for p in written] == ["rates.csv", "rates.tex"]
+
+
+def test_cronbach_and_results_display() -> None:
+    recs = [
+        _record(
+            metric="agency",
+            measure="likert",
+            test="cronbach_alpha",
+            alpha=0.716,
+            ci=[0.6, 0.8],
+            n=166,
+        ),
+        _record(
+            metric="agency",
+            measure="likert",
+            test="mixed_anova",
+            effect="interaction",
+            df1=2,
+            df2=80,
+            F=5.123,
+            p=0.008,
+            np2=0.11,
+            ss_type=3,
+            n=83,
+        ),
+        _record(
+            metric="agency",
+            measure="likert",
+            test="tukey",
+            session=2,
+            a="hcsf",
+            b="lrsf",
+            df2=80,
+            p=0.0004,
+            diff=0.8,
+        ),
+    ]
+    numeric, display = cronbach_table(recs)
+    assert display.iloc[0].tolist() == ["Agency", "0.716", "[0.600, 0.800]", "166"]
+    numeric, display = results_table(recs)
+    assert len(numeric) == 2
+    assert display.iloc[0]["Statistic"] == "F(2, 80) = 5.12"
+    assert display.iloc[0][""] == "**"
+    assert display.iloc[1]["Effect / pair"] == "HCSF − LRSF"
+    assert display.iloc[1]["p"] == "< .001" and display.iloc[1]["Where"] == "S2"
