@@ -121,3 +121,28 @@ def test_static_png_and_svg_through_chromium(export: Path, tmp_path: Path) -> No
         assert (figures / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert b"<svg" in (figures / f"{name}.svg").read_bytes()[:2000]
     assert "figures/im_box.png" in _links(tmp_path / "r" / "index.html")
+
+
+def test_gamma_ablation_figures_when_ablation_csv_is_present(export: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "with_ablation"
+    folder.mkdir()
+    for name in ("participants.csv", "sessions.csv", "responses.csv"):
+        (folder / name).write_bytes((export / name).read_bytes())
+    rows = ["gamma,im_mean,id_mean,jerk_mean"]
+    rows += [
+        f"{g / 10:.1f},{0.05 + g * 0.02:.3f},{0.2 - g * 0.015:.3f},{9 - g * 0.5:.2f}"
+        for g in range(10)
+    ]
+    (folder / "ablation.csv").write_text("\n".join(rows) + "\n")
+    result = analyze(folder, tmp_path / "r", ReportConfig(static=False, progress=False))
+    assert {"gamma_metrics", "gamma_combined"} <= set(result.figures)
+    assert not any("ablation" in n for n in result.notes)
+
+
+def test_bad_ablation_file_is_rejected(tmp_path: Path) -> None:
+    from hcsf_analysis.load import ExportError
+
+    (tmp_path / "e").mkdir()
+    (tmp_path / "e" / "ablation.csv").write_text("gamma,im_mean,id_mean,jerk_mean\n1.5,0.1,0.1,1\n")
+    with pytest.raises(ExportError, match=r"ablation\.csv: column 'gamma', line 2: above"):
+        load_export(tmp_path / "e")
