@@ -191,9 +191,13 @@ def synthetic_responses(
 
 
 def _smooth_noise(rng: np.random.Generator, n: int, tau_steps: float, size: int = 1) -> np.ndarray:
-    """Unit-variance AR(1) noise with time constant ``tau_steps`` (first-order low-pass)."""
+    """Unit-variance smooth noise: white noise through two first-order low-passes with
+    time constant ``tau_steps`` (smooth enough that its third derivative stays small)."""
     a = np.exp(-1.0 / tau_steps)
-    x = lfilter([np.sqrt(1 - a * a)], [1, -a], rng.normal(size=(size, n)), axis=1)
+    x = rng.normal(size=(size, n))
+    for _ in range(3):
+        x = lfilter([1 - a], [1, -a], x, axis=1)
+    x /= max(float(x.std()), 1e-12)
     return x if size > 1 else x[0]
 
 
@@ -228,9 +232,10 @@ def _session_steps(
         fallback = np.tanh(_smooth_noise(rng, n, 2.0 * cfg.hz, size=3) * 1.5)
         fallback[1:] = np.abs(fallback[1:])
         weight = intervened.astype(float)
-        if lam < 1.0:  # human-centred nudges: ramp in and out over ~0.1 s
-            decay = np.exp(-10.0 / cfg.hz)
-            weight = lfilter([1 - decay], [1, -decay], weight)
+        if lam < 1.0:  # human-centred nudges: ramp in and out smoothly (~0.3 s)
+            decay = np.exp(-3.0 / cfg.hz)
+            for _ in range(2):
+                weight = lfilter([1 - decay], [1, -decay], weight)
             weight = np.where(weight > 0.05, weight, 0.0)
             intervened = weight > 0.0
         applied = human + lam * weight * (fallback - human)
