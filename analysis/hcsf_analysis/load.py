@@ -305,6 +305,23 @@ def _check_links(data: StudyData) -> None:
             _check_known(frame, ["participant"], people, file, "participants.csv")
 
 
+def _note_condition_mismatches(data: StudyData, notes: list[str]) -> None:
+    """Note sessions driven with a filter other than the participant's group (the analysis
+    compares groups, as assigned)."""
+    if data.sessions.empty:
+        return
+    merged = data.sessions.merge(data.participants[["participant", "group"]], on="participant")
+    odd = merged[(merged["condition"] != "unassisted") & (merged["condition"] != merged["group"])]
+    if len(odd):
+        listed = ", ".join(
+            f"{p} s{s} ran {c} (group {g})"
+            for p, s, c, g in odd[["participant", "session", "condition", "group"]].itertuples(
+                index=False
+            )
+        )
+        notes.append(f"Sessions whose filter differs from the participant's group: {listed}.")
+
+
 def _tidy_steps(steps: pd.DataFrame) -> pd.DataFrame:
     """Sort by participant, session, step; reject repeated ticks; store codes compactly."""
     steps = steps.sort_values(["participant", "session", "step"], kind="stable")
@@ -371,6 +388,7 @@ def load_export(path: str | Path) -> StudyData:
     if data.participants.empty and not data.sessions.empty:
         data.participants = _infer_participants(data.sessions, notes)
     _check_links(data)
+    _note_condition_mismatches(data, notes)
     data.steps = _tidy_steps(data.steps)
     unknown = set(data.participants["group"]) - set(GROUPS)
     if unknown:  # pragma: no cover - _coerce already rejects these

@@ -131,3 +131,9 @@ def test_bad_steps_name_column_and_row(tmp_path: Path) -> None:
 def test_not_a_folder(tmp_path: Path) -> None:
     with pytest.raises(ExportError, match="not a folder"):
         load_export(tmp_path / "nowhere")
+
+
+def test_a_session_driven_with_another_groups_filter_is_noted(tmp_path: Path) -> None:
+    text = sessions_csv().replace("P01,2,hcsf", "P01,2,lrsf")
+    data = load_export(write_export(tmp_path / "e", sessions_csv=text))
+    assert any("P01 s2 ran lrsf (group hcsf)" in n for n in data.notes)

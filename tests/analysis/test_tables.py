@@ -77,3 +77,8 @@ def test_cronbach_and_results_display() -> None:
     assert display.iloc[0][""] == "**"
     assert display.iloc[1]["Effect / pair"] == "HCSF − LRSF"
     assert display.iloc[1]["p"] == "< .001" and display.iloc[1]["Where"] == "S2"
+
+
+def test_latex_maps_unicode_symbols_to_commands() -> None:
+    tex = to_latex(pd.DataFrame({"a": ["2.17 ± 0.54"], "b": ["HCSF − LRSF"]}), "c", "t")
+    assert r"2.17 $\pm$ 0.54" in tex and "HCSF -- LRSF" in tex
