@@ -43,6 +43,9 @@ def analyze(
     except ExportError as exc:
         typer.echo(str(exc), err=True)
         raise typer.Exit(2) from exc
+    except OSError as exc:  # e.g. the report folder cannot be written
+        typer.echo(f"{exc.filename or out}: {exc.strerror or exc}", err=True)
+        raise typer.Exit(2) from exc
     for hypothesis, verdict in result.hypotheses.items():
         typer.echo(f"{hypothesis}: {verdict}")
     typer.echo(

@@ -34,3 +34,13 @@ def test_bad_export_is_one_line_and_exit_2(tmp_path: Path) -> None:
         app, ["analyze", str(tmp_path / "e"), "--out", str(tmp_path / "r"), "--ss-type", "1"]
     )
     assert bad_type.exit_code == 2
+
+
+def test_unwritable_report_folder_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    (tmp_path / "e").mkdir()
+    (tmp_path / "blocker").write_text("a file where the report folder should go")
+    result = CliRunner().invoke(
+        app, ["analyze", str(tmp_path / "e"), "--out", str(tmp_path / "blocker"), "--quiet"]
+    )
+    assert result.exit_code == 2
+    assert "blocker" in result.output
