@@ -44,7 +44,7 @@ def _layout(fig: go.Figure, title: str, ytitle: str | None = None) -> go.Figure:
         margin={"t": 70, "l": 70, "r": 20, "b": 80},
     )
     if ytitle:
-        fig.update_yaxes(title_text=ytitle)
+        fig.layout.yaxis.title.text = ytitle  # the first (left) axis only
     return fig
 
 

@@ -17,7 +17,6 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from hcsf_analysis.labels import GROUPS
 from hcsf_analysis.schema import FILES, Column
 
 __all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
@@ -198,11 +197,13 @@ def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
 
 def _read_csv(path: Path) -> pd.DataFrame:
     try:
-        return pd.read_csv(
-            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8"
+        frame = pd.read_csv(
+            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8-sig"
         )
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise ExportError(f"{path.name}: cannot be read as UTF-8 CSV: {exc}") from exc
+    frame.columns = [str(c).strip() for c in frame.columns]  # spreadsheets pad headers
+    return frame
 
 
 def _read_steps(path: Path) -> pd.DataFrame:
@@ -323,19 +324,39 @@ def _note_condition_mismatches(data: StudyData, notes: list[str]) -> None:
 
 
 def _tidy_steps(steps: pd.DataFrame) -> pd.DataFrame:
-    """Sort by participant, session, step; reject repeated ticks; store codes compactly."""
-    steps = steps.sort_values(["participant", "session", "step"], kind="stable")
-    steps = steps.reset_index(drop=True)
-    key = steps[["participant", "session", "step"]]
-    dup = (key == key.shift()).all(axis=1).to_numpy()
+    """Sort by participant, session, step (unless already so); reject repeated ticks; store
+    participant codes as a categorical."""
+    if not isinstance(steps["participant"].dtype, pd.CategoricalDtype):
+        steps["participant"] = steps["participant"].astype("category")
+    steps["participant"] = steps["participant"].cat.reorder_categories(
+        sorted(steps["participant"].cat.categories)
+    )
+    if not _is_sorted(steps):
+        steps = steps.sort_values(["participant", "session", "step"], kind="stable")
+        steps = steps.reset_index(drop=True)
+    dup = np.zeros(len(steps), dtype=bool)
+    if len(steps) > 1:
+        p = steps["participant"].cat.codes.to_numpy()
+        s, k = steps["session"].to_numpy(), steps["step"].to_numpy()
+        dup[1:] = (p[1:] == p[:-1]) & (s[1:] == s[:-1]) & (k[1:] == k[:-1])
     if dup.any():
         idx = int(np.flatnonzero(dup)[0])
         raise ExportError(
             f"steps.parquet: participant {steps['participant'].iloc[idx]!r} session "
             f"{steps['session'].iloc[idx]} repeats step {steps['step'].iloc[idx]}"
         )
-    steps["participant"] = steps["participant"].astype("category")
     return steps
+
+
+def _is_sorted(steps: pd.DataFrame) -> bool:
+    """Whether (participant code, session, step) never decreases from one row to the next."""
+    if len(steps) < 2:
+        return True
+    p = steps["participant"].cat.codes.to_numpy()
+    s = steps["session"].to_numpy()
+    k = steps["step"].to_numpy()
+    dp, ds, dk = np.diff(p), np.diff(s), np.diff(k)
+    return bool(np.all((dp > 0) | ((dp == 0) & ((ds > 0) | ((ds == 0) & (dk >= 0))))))
 
 
 def load_export(path: str | Path) -> StudyData:
@@ -390,7 +411,4 @@ def load_export(path: str | Path) -> StudyData:
     _check_links(data)
     _note_condition_mismatches(data, notes)
     data.steps = _tidy_steps(data.steps)
-    unknown = set(data.participants["group"]) - set(GROUPS)
-    if unknown:  # pragma: no cover - _coerce already rejects these
-        raise ExportError(f"participants.csv: unknown groups {sorted(unknown)}")
     return data

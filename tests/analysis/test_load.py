@@ -137,3 +137,19 @@ def test_a_session_driven_with_another_groups_filter_is_noted(tmp_path: Path) ->
     text = sessions_csv().replace("P01,2,hcsf", "P01,2,lrsf")
     data = load_export(write_export(tmp_path / "e", sessions_csv=text))
     assert any("P01 s2 ran lrsf (group hcsf)" in n for n in data.notes)
+
+
+def test_spreadsheet_quirks_bom_and_padded_headers(tmp_path: Path) -> None:
+    folder = write_export(tmp_path / "e")
+    text = (folder / "participants.csv").read_text(encoding="utf-8")
+    padded = text.replace("participant,group,skill", "participant , group,skill", 1)
+    (folder / "participants.csv").write_bytes(b"\xef\xbb\xbf" + padded.encode("utf-8"))
+    data = load_export(folder)
+    assert data.participants["participant"].tolist() == ["P01", "P02", "P03"]
+
+
+def test_unsorted_steps_are_sorted(tmp_path: Path) -> None:
+    steps = steps_frame().sample(frac=1.0, random_state=0)
+    data = load_export(write_export(tmp_path / "e", **{"steps.parquet": steps}))
+    assert data.steps["session"].is_monotonic_increasing
+    assert (data.steps.groupby("session")["step"].diff().dropna() == 1).all()
