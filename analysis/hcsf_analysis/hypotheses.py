@@ -187,3 +187,31 @@ def summary(verdicts: list[dict[str, Any]]) -> dict[str, str]:
             n = sum(v["verdict"] == "supported" for v in claims)
             out[h] = f"partly supported ({n} of {len(claims)} claims)"
     return out
+
+
+_NAMES = {"H1": "H1 (HCSF against no filter)", "H2": "H2 (HCSF against LRSF)"}
+
+
+def prose(verdicts: list[dict[str, Any]]) -> list[str]:
+    """One short paragraph per hypothesis saying which of its claims the data support."""
+    out = []
+    for h, overall in summary(verdicts).items():
+        claims = [v for v in verdicts if v["hypothesis"] == h]
+        held = [v["claim"].removeprefix("HCSF ") for v in claims if v["verdict"] == "supported"]
+        failed = [v for v in claims if v["verdict"] == "not supported"]
+        untested = [
+            v["claim"].removeprefix("HCSF ") for v in claims if v["verdict"] == "not testable"
+        ]
+        text = f"{_NAMES.get(h, h)} is {overall}."
+        if held:
+            text += " The data support that HCSF " + "; ".join(held) + "."
+        if failed:
+            text += (
+                " They do not support that HCSF "
+                + "; ".join(f"{v['claim'].removeprefix('HCSF ')} ({v['evidence']})" for v in failed)
+                + "."
+            )
+        if untested:
+            text += " Not testable with this export: " + "; ".join(untested) + "."
+        out.append(text)
+    return out

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
-from hcsf_analysis.hypotheses import evaluate, summary
+from hcsf_analysis.hypotheses import evaluate, prose, summary
 from hcsf_analysis.labels import GROUPS
 from hcsf_analysis.load import StudyData, load_export
 from hcsf_analysis.metrics import (
@@ -230,12 +230,11 @@ def _index_html(
         f"<p>hcsf_analysis {__version__}. Participants per group: "
         + ", ".join(f"{g}: {int((data.participants['group'] == g).sum())}" for g in GROUPS)
         + ".</p>",
-        "<h2>Hypotheses</h2><ul>",
+        "<h2>Hypotheses</h2>",
     ]
-    for h, verdict in result.hypotheses.items():
-        parts.append(f"<li><b>{h}</b>: {esc(verdict)}</li>")
+    parts += [f"<p>{esc(text)}</p>" for text in prose(verdicts)]
     parts.append(
-        "</ul><table><tr><th>Hypothesis</th><th>Claim</th><th>Verdict</th><th>Evidence</th></tr>"
+        "<table><tr><th>Hypothesis</th><th>Claim</th><th>Verdict</th><th>Evidence</th></tr>"
     )
     for v in verdicts:
         parts.append(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hcsf_analysis.hypotheses import evaluate, summary
+from hcsf_analysis.hypotheses import evaluate, prose, summary
 from hcsf_analysis.procedure import _record
 
 
@@ -55,3 +55,17 @@ def test_change_scores_count_and_missing_measures_are_not_testable() -> None:
     assert _verdict(v, "HCSF improves agency")["verdict"] == "supported"
     assert _verdict(v, "HCSF improves comfort")["verdict"] == "not testable"
     assert summary(v)["H2"] == "not fully testable with this export"
+
+
+def test_prose_names_supported_failed_and_untested_claims() -> None:
+    recs = [
+        _tested("agency", "likert"),
+        _tukey("agency", "likert", "lrsf", diff=0.9, p=0.002),
+        _tested("robustness", "failures_per_min"),
+        _tukey("robustness", "failures_per_min", "lrsf", diff=0.3, p=0.02),
+    ]
+    text = prose(evaluate(recs))
+    h2 = next(t for t in text if t.startswith("H2"))
+    assert "support that HCSF improves agency compared with LRSF" in h2
+    assert "do not support that HCSF does not compromise robustness" in h2
+    assert "Not testable with this export: improves comfort" in h2

@@ -76,7 +76,7 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert "\\begin{tabular}" in (tables / "cronbach_alpha_display.tex").read_text()
     assert set(result.hypotheses) == {"H1", "H2"}
     index = (tmp_path / "r" / "index.html").read_text()
-    assert "H1" in index and "Type III" in index
+    assert "H1 (HCSF against no filter) is" in index and "Type III" in index
     assert any("ablation.csv" in n for n in result.notes)
 
 
