@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import PARTICIPANTS, sessions_csv, steps_frame, write_export
 from hcsf_analysis.load import ExportError, load_export
+
+from .exports import PARTICIPANTS, sessions_csv, steps_frame, write_export
 
 
 def test_loads_every_file_with_documented_types(tiny_export: Path) -> None:
@@ -95,7 +96,7 @@ def test_bad_session_condition_and_unknown_participant(tmp_path: Path) -> None:
 
 
 def test_bad_event_kind_and_rows_for_unknown_sessions(tmp_path: Path) -> None:
-    from conftest import EVENTS
+    from .exports import EVENTS
 
     with pytest.raises(ExportError, match=r"events.csv: column 'kind', line 2"):
         load_export(

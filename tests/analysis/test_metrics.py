@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import steps_frame, write_export
 from hcsf_analysis.load import load_export
 from hcsf_analysis.metrics import (
     MetricConfig,
@@ -16,6 +15,8 @@ from hcsf_analysis.metrics import (
     session_metrics,
     step_measures,
 )
+
+from .exports import steps_frame, write_export
 
 
 def _row(frame: pd.DataFrame, participant: str, session: int) -> pd.Series:
@@ -165,7 +166,7 @@ def test_missing_steps_and_events_leave_nan_and_notes(tmp_path: Path) -> None:
 
 
 def test_sessions_not_completed_are_excluded(tmp_path: Path) -> None:
-    from conftest import sessions_csv
+    from .exports import sessions_csv
 
     text = sessions_csv().replace("P02,2,lrsf,completed", "P02,2,lrsf,aborted")
     notes: list[str] = []
