@@ -18,6 +18,7 @@ import pandas as pd
 from scipy.signal import lfilter
 
 from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, GROUPS
+from hcsf_analysis.load import StudyData, empty_frame
 
 __all__ = [
     "SyntheticConfig",
@@ -112,6 +113,24 @@ class SyntheticStudy:
     steps: pd.DataFrame | None
     events: pd.DataFrame
     responses: pd.DataFrame
+
+    def to_study_data(self) -> StudyData:
+        """The same study as `load_export` would return it, without writing files."""
+        steps = self.steps if self.steps is not None else empty_frame("steps.parquet")
+        steps = steps.assign(participant=steps["participant"].astype("category"))
+        present = {"study.json", "participants.csv", "sessions.csv", "events.csv", "responses.csv"}
+        if self.steps is not None:
+            present.add("steps.parquet")
+        return StudyData(
+            study=self.study,
+            participants=self.participants,
+            sessions=self.sessions,
+            steps=steps,
+            events=self.events,
+            responses=self.responses,
+            ablation=empty_frame("ablation.csv"),
+            present=present,
+        )
 
 
 def _participants(cfg: SyntheticConfig, rng: np.random.Generator) -> pd.DataFrame:

@@ -155,3 +155,25 @@ def test_false_positive_rate_over_null_studies_is_near_five_percent() -> None:
     for effect in ("group", "session", "interaction", "single"):
         assert 0.012 <= rates[effect] <= 0.093, rates
     assert rates["tukey_s2"] <= rates["interaction"], rates
+
+
+@pytest.mark.slow
+def test_false_positive_rate_of_failure_rates_over_null_studies() -> None:
+    """150 null studies (events only, Poisson failures, equal rates in every group) through
+    session_metrics and the mixed ANOVA of failures per minute (rates per session minute are
+    skewed counts, so this checks the F tests away from normality): each effect rejects about
+    5% of the time (99.9% binomial band for n = 150: 0.7%-11%)."""
+    hits = {"group": 0, "session": 0, "interaction": 0}
+    runs = 150
+    for seed in range(runs):
+        data = synthetic_study(SyntheticConfig.null(steps=False, seed=500 + seed)).to_study_data()
+        metrics = session_metrics(data)
+        long = metrics[["participant", "group", "session", "failures_per_min"]].rename(
+            columns={"failures_per_min": "value"}
+        )
+        for r in repeated_tests(long, "robustness", "failures_per_min"):
+            if r["test"] == "mixed_anova" and r["effect"] in hits and r["p"] < 0.05:
+                hits[r["effect"]] += 1
+    rates = {k: v / runs for k, v in hits.items()}
+    print("false-positive rates (failures):", rates)
+    assert all(0.007 <= r <= 0.11 for r in rates.values()), rates

@@ -50,3 +50,12 @@ def test_null_config_plants_nothing() -> None:
     assert len(set(cfg.failures_per_min.values())) == 1
     assert cfg.filters["hcsf"] == cfg.filters["lrsf"]
     assert synthetic_study(SyntheticConfig.null(sizes=SMALL, steps=False)).steps is None
+
+
+def test_in_memory_study_data_matches_the_written_export(tmp_path: Path) -> None:
+    from hcsf_analysis.metrics import session_metrics
+
+    study = synthetic_study(SyntheticConfig(sizes=SMALL, minutes=(0.2, 0.4, 0.2), seed=8))
+    loaded = session_metrics(load_export(write_export(study, tmp_path / "e")))
+    direct = session_metrics(study.to_study_data())
+    pd.testing.assert_frame_equal(loaded, direct, check_dtype=False, check_categorical=False)
