@@ -308,7 +308,10 @@ def session_metrics(
         base = base.merge(_step_summary(measures), on=["participant", "session"], how="left")
         within = base["minutes_within"].where(base["minutes_within"] > 0)
         base["collisions_per_min_3m"] = base["collision"] / within if has_events else np.nan
-        no_time = int((base["minutes_within"].fillna(0) <= 0).sum())
+        no_steps = int(base["steps"].isna().sum())
+        if no_steps:
+            notes.append(f"{no_steps} session(s) have no steps: their step metrics are missing.")
+        no_time = int((base["minutes_within"] == 0).sum())
         if no_time:
             notes.append(
                 f"{no_time} session(s) never came within {cfg.proximity_m:g} m of the "

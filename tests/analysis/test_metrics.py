@@ -173,3 +173,14 @@ def test_sessions_not_completed_are_excluded(tmp_path: Path) -> None:
     m = session_metrics(load_export(write_export(tmp_path / "e", sessions_csv=text)), notes=notes)
     assert len(m) == 8
     assert "P02 s2 (aborted)" in notes[0]
+
+
+def test_sessions_without_steps_are_noted_apart_from_never_near(tmp_path: Path) -> None:
+    steps = steps_frame(n=60)
+    steps = steps[steps["session"] != 3]  # P01 drove session 3 without recorded steps
+    data = load_export(write_export(tmp_path / "e", **{"steps.parquet": steps}))
+    notes: list[str] = []
+    m = session_metrics(data, notes=notes)
+    assert np.isnan(_row(m, "P01", 3)["im_mean"])
+    assert any(n.startswith("7 session(s) have no steps") for n in notes)  # 9 minus 2
+    assert any(n.startswith("2 session(s) never came within 3 m") for n in notes)
