@@ -112,8 +112,8 @@ def test_empty_export_writes_a_report_of_notes(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed yet")
 def test_static_png_and_svg_through_chromium(export: Path, tmp_path: Path) -> None:
+    assert CHROMIUM.exists(), "Debian's chromium is needed (make system-deps installs it)"
     result = analyze(export, tmp_path / "r", ReportConfig(static=True, progress=False))
     figures = tmp_path / "r" / "figures"
     assert not [n for n in result.notes if "Static images skipped" in n]
