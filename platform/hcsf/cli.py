@@ -273,6 +273,47 @@ def export_command(directory: Path = typer.Argument(..., help="A new folder to w
     )
 
 
+@app.command("analyze")
+def analyze_command(
+    export_dir: Path = typer.Argument(None, help="Export folder (docs/data-format.md)."),
+    out: Path = typer.Option(..., "--out", help="Report folder to write."),
+    from_db: bool = typer.Option(False, "--from-db", help="Analyse the study database instead."),
+    no_static: bool = typer.Option(False, "--no-static", help="Skip PNG/SVG export."),
+    ss_type: int = typer.Option(3, "--ss-type", help="Mixed ANOVA sums of squares: 3 or 2."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Analyse a study: statistics, tables, figures and index.html (docs/analysis.md)."""
+    import tempfile
+
+    from hcsf_analysis.load import ExportError
+    from hcsf_analysis.procedure import ProcedureConfig
+    from hcsf_analysis.report import ReportConfig
+    from hcsf_analysis.report import analyze as run_analysis
+
+    if ss_type not in (2, 3):
+        raise HcsfError(f"--ss-type must be 2 or 3, got {ss_type}")
+    if (export_dir is None) == (not from_db):
+        raise HcsfError("give either EXPORT_DIR or --from-db")
+    cfg = ReportConfig(
+        static=not no_static, progress=not quiet, procedure=ProcedureConfig(ss_type=ss_type)
+    )
+    with tempfile.TemporaryDirectory(prefix="hcsf-analyze-") as tmp:
+        if from_db:
+            c = _ctx()
+            export_dir = export_study(c.ready_engine(), c.protocol.study.id, Path(tmp) / "export",
+                                      c.settings.operator).path  # fmt: skip
+        try:
+            result = run_analysis(export_dir, out, cfg)
+        except ExportError as e:
+            raise HcsfError(str(e)) from None
+    for hypothesis, verdict in result.hypotheses.items():
+        typer.echo(f"{hypothesis}: {verdict}")
+    typer.echo(
+        f"{len(result.records)} tests, {len(result.figures)} figures, "
+        f"{len(result.notes)} notes -> {result.folder / 'index.html'}"
+    )
+
+
 @app.command("demo")
 def demo_command(
     participants: int = typer.Option(83, help="How many participants to register."),
@@ -322,6 +363,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except OperationalError as e:
         typer.echo(f"error: database: {str(e.orig).splitlines()[0]}", err=True)
+        return 2
+    except OSError as e:
+        typer.echo(f"error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), err=True)
         return 2
     return result if isinstance(result, int) else 0
 

@@ -1,0 +1,414 @@
+"""Load a study export folder into validated, tidy frames (`StudyData`).
+
+Every file is optional: a missing file gives an empty frame and a note. A file that is
+present must follow docs/data-format.md; bad values raise `ExportError` naming the file,
+column and line/row. Extra columns are tolerated. String columns are read with
+``keep_default_na=False`` so that no label ever turns into NaN.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from hcsf_analysis.schema import FILES, Column
+
+__all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
+
+
+class ExportError(ValueError):
+    """An export file is malformed; the message names the file, column and line or row."""
+
+
+@dataclass
+class StudyData:
+    """Everything the analysis reads, whatever the source (export folder or database).
+
+    Attributes
+    ----------
+    study : dict
+        Contents of study.json (empty when absent).
+    participants, sessions, steps, events, responses, ablation : pandas.DataFrame
+        One frame per export file, typed as in ``hcsf_analysis.schema``; empty (with the
+        documented columns) when the file was absent.
+    notes : list of str
+        What was missing or inferred while loading, for the report.
+    present : set of str
+        Names of the files that were found (e.g. ``"events.csv"``).
+    """
+
+    study: dict[str, Any]
+    participants: pd.DataFrame
+    sessions: pd.DataFrame
+    steps: pd.DataFrame
+    events: pd.DataFrame
+    responses: pd.DataFrame
+    ablation: pd.DataFrame
+    notes: list[str] = field(default_factory=list)
+    present: set[str] = field(default_factory=set)
+
+    def has(self, file: str) -> bool:
+        """Whether ``file`` (e.g. ``"steps.parquet"``) was part of the export."""
+        return file in self.present
+
+    def group_of(self) -> pd.Series:
+        """Participant code → group code."""
+        return self.participants.set_index("participant")["group"]
+
+
+_DTYPES = {"str": "str", "int": "int64", "float": "float64", "bool": "bool"}
+
+
+def empty_frame(file: str) -> pd.DataFrame:
+    """An empty frame with the documented columns and dtypes of ``file``."""
+    cols = FILES[file]
+    return pd.DataFrame({c.name: pd.Series(dtype=_nullable_dtype(c)) for c in cols})
+
+
+def _nullable_dtype(col: Column) -> str:
+    if col.kind == "int" and col.nullable:
+        return "Int64"
+    return _DTYPES[col.kind]
+
+
+def _where(file: str, index: int) -> str:
+    """Human position of data row ``index``: a line number for CSV (header = line 1)."""
+    return f"line {index + 2}" if file.endswith(".csv") else f"row {index}"
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar as its Python value, so messages read 1 rather than np.int64(1)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _fail(file: str, col: str, mask: np.ndarray, values: pd.Series, problem: str) -> None:
+    idx = int(np.flatnonzero(mask)[0])
+    count = int(mask.sum())
+    more = f" ({count - 1} more such rows)" if count > 1 else ""
+    got = _plain(values.iloc[idx])
+    raise ExportError(f"{file}: column '{col}', {_where(file, idx)}: {problem} (got {got!r}){more}")
+
+
+def _is_blank(values: pd.Series) -> np.ndarray:
+    if values.dtype.kind in "biufc":
+        return values.isna().to_numpy()
+    text = values.astype("str")
+    return (values.isna() | (text.str.strip() == "")).to_numpy()
+
+
+def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
+    """Check a dictionary-encoded string column through its categories (fast on big files)."""
+    cats = pd.Series(values.cat.categories.astype("str")).str.strip()
+    codes = values.cat.codes.to_numpy()
+    blank = (codes < 0) | (cats.to_numpy()[np.maximum(codes, 0)] == "")
+    if blank.any() and not col.nullable:
+        _fail(file, col.name, blank, values, "empty value")
+    if col.choices:
+        bad_cat = ~cats.isin(col.choices).to_numpy()
+        bad = bad_cat[np.maximum(codes, 0)] & ~blank
+        if bad.any():
+            _fail(file, col.name, bad, values, f"not one of {list(col.choices)}")
+    return pd.Series(pd.Categorical.from_codes(codes, categories=cats.to_numpy()), name=col.name)
+
+
+def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
+    """Convert one column to its documented type and check its range or allowed values."""
+    values = values.reset_index(drop=True)
+    if col.kind == "str" and isinstance(values.dtype, pd.CategoricalDtype):
+        return _coerce_categorical(values, col, file)
+    blank = _is_blank(values)
+    if blank.any() and not col.nullable:
+        _fail(file, col.name, blank, values, "empty value")
+    if col.kind == "str":
+        out = values.astype("str").str.strip()
+        out[blank] = ""
+        if col.choices:
+            bad = ~out.isin(col.choices).to_numpy() & ~blank
+            if bad.any():
+                hint = (
+                    " (the no-filter code is 'unassisted', not 'None')"
+                    if "None" in set(out[bad])
+                    else ""
+                )
+                _fail(file, col.name, bad, values, f"not one of {list(col.choices)}{hint}")
+        return out
+    if col.kind == "bool":
+        if values.dtype == bool:
+            return values
+        text = values.astype("str").str.strip().str.lower()
+        mapping = {"true": True, "false": False, "1": True, "0": False}
+        bad = ~text.isin(list(mapping)).to_numpy()
+        if bad.any():
+            _fail(file, col.name, bad, values, "not a boolean (true/false)")
+        return text.map(mapping).astype(bool)
+    if values.dtype == "float64":
+        numbers = values
+    elif values.dtype.kind in "biuf":
+        numbers = values.astype("float64")
+    else:
+        numbers = pd.to_numeric(
+            values.astype("str").str.strip().replace("", np.nan), errors="coerce"
+        )
+    bad = numbers.isna().to_numpy() & ~blank
+    if bad.any():
+        _fail(file, col.name, bad, values, f"not a number ({col.kind})")
+    valid = ~numbers.isna().to_numpy()
+    if not col.nullable and (~valid).any():
+        _fail(file, col.name, ~valid, values, "missing value")
+    arr = numbers.to_numpy(dtype="float64")
+    if col.kind == "int":
+        frac = valid & (np.floor(np.where(valid, arr, 0.0)) != np.where(valid, arr, 0.0))
+        if frac.any():
+            _fail(file, col.name, frac, values, "not an integer")
+    with np.errstate(invalid="ignore"):
+        if col.lo is not None and (low := valid & (arr < col.lo)).any():
+            _fail(file, col.name, low, values, f"below the minimum {col.lo:g}")
+        if col.hi is not None and (high := valid & (arr > col.hi)).any():
+            _fail(file, col.name, high, values, f"above the maximum {col.hi:g}")
+    if col.kind == "int":
+        if values.dtype.kind in "iu" and not col.nullable:
+            return values.astype("int64")
+        return numbers.astype("Int64" if col.nullable else "int64")
+    return numbers
+
+
+def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
+    """Type-check every documented column of ``raw``; keep extra columns untouched."""
+    spec = FILES[file]
+    missing = [c.name for c in spec if c.required and c.name not in raw.columns]
+    if missing:
+        raise ExportError(f"{file}: missing required column(s) {missing}")
+    # Column-by-column assignment: cheap on the split blocks of a Parquet read, and it
+    # never builds a second consolidated copy of millions of rows.
+    out = raw.reset_index(drop=True)
+    for col in spec:
+        if col.name in out.columns:
+            out[col.name] = _coerce(out[col.name], col, file)
+        else:
+            out[col.name] = pd.Series(np.nan, index=out.index).astype(_nullable_dtype(col))
+    return out
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        frame = pd.read_csv(
+            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8-sig"
+        )
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise ExportError(f"{path.name}: cannot be read as UTF-8 CSV: {exc}") from exc
+    frame.columns = [str(c).strip() for c in frame.columns]  # spreadsheets pad headers
+    return frame
+
+
+def _read_steps(path: Path) -> pd.DataFrame:
+    """Read only the documented columns of steps.parquet (it can hold millions of rows)."""
+    try:
+        names = set(pq.read_schema(path).names)
+        wanted = [c.name for c in FILES["steps.parquet"] if c.name in names]
+        table = pq.read_table(path, columns=wanted, read_dictionary=["participant"])
+    except Exception as exc:  # pyarrow raises several unrelated types for a corrupt file
+        raise ExportError(f"steps.parquet: cannot be read as Parquet: {exc}") from exc
+    return table.to_pandas(split_blocks=True, self_destruct=True)
+
+
+def _read_study(path: Path, notes: list[str]) -> dict[str, Any]:
+    if not path.exists():
+        notes.append("study.json is missing: no study name or protocol in the report.")
+        return {}
+    try:
+        study = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ExportError(f"study.json: not valid JSON: {exc}") from exc
+    if not isinstance(study, dict):
+        raise ExportError("study.json: the top level must be an object")
+    return study
+
+
+def _load_file(folder: Path, file: str, notes: list[str]) -> pd.DataFrame:
+    path = folder / file
+    if not path.exists():
+        notes.append(f"{file} is missing: the analyses that need it are skipped.")
+        return empty_frame(file)
+    raw = _read_steps(path) if file.endswith(".parquet") else _read_csv(path)
+    return _validate(raw, file)
+
+
+def _check_unique(frame: pd.DataFrame, keys: list[str], file: str) -> None:
+    dup = frame.duplicated(keys).to_numpy()
+    if dup.any():
+        idx = int(np.flatnonzero(dup)[0])
+        row = frame.iloc[idx]
+        what = ", ".join(f"{k}={_plain(row[k])!r}" for k in keys)
+        raise ExportError(f"{file}: {_where(file, idx)}: duplicate {what}")
+
+
+def _check_known(frame: pd.DataFrame, keys: list[str], known: pd.DataFrame, file: str, ref: str):
+    """Every key combination of ``frame`` must appear in ``known`` (the referenced file)."""
+    if frame.empty:
+        return
+    uniq = frame[keys].drop_duplicates()  # keeps each key's first row label
+    for k in keys:
+        if isinstance(uniq[k].dtype, pd.CategoricalDtype):
+            uniq[k] = uniq[k].astype("str")
+    merged = uniq.reset_index().merge(
+        known[keys].drop_duplicates(), on=keys, how="left", indicator=True
+    )
+    bad_keys = merged[merged["_merge"] == "left_only"]
+    if not bad_keys.empty:
+        idx = int(bad_keys["index"].min())
+        what = ", ".join(f"{k} {_plain(frame[k].iloc[idx])!r}" for k in keys)
+        raise ExportError(f"{file}: {_where(file, idx)}: {what} is not in {ref}")
+
+
+def _infer_participants(sessions: pd.DataFrame, notes: list[str]) -> pd.DataFrame:
+    """Without participants.csv, a participant's group is the filter of their assisted session."""
+    rows = []
+    for code, conds in sessions.groupby("participant", sort=True)["condition"]:
+        filters = sorted(set(conds) - {"unassisted"})
+        if len(filters) > 1:
+            raise ExportError(
+                f"sessions.csv: participant {code!r} drove with several filters {filters}; "
+                "cannot infer the group without participants.csv"
+            )
+        rows.append({"participant": code, "group": filters[0] if filters else "unassisted"})
+    notes.append(
+        "participants.csv is missing: groups inferred from sessions.csv conditions; no skill table."
+    )
+    out = empty_frame("participants.csv")
+    inferred = pd.DataFrame(rows, columns=["participant", "group"])
+    return pd.concat([out.drop(columns=["participant", "group"]), inferred], axis=0)[
+        out.columns
+    ].reset_index(drop=True)
+
+
+def _check_links(data: StudyData) -> None:
+    """Cross-file consistency: unique keys and no rows for unknown participants or sessions."""
+    _check_unique(data.participants, ["participant"], "participants.csv")
+    _check_unique(data.sessions, ["participant", "session"], "sessions.csv")
+    people = data.participants[["participant"]]
+    known_people = not data.participants.empty
+    if known_people:
+        _check_known(data.sessions, ["participant"], people, "sessions.csv", "participants.csv")
+    for file, frame in (
+        ("events.csv", data.events),
+        ("responses.csv", data.responses),
+        ("steps.parquet", data.steps),
+    ):
+        if not data.sessions.empty:
+            _check_known(frame, ["participant", "session"], data.sessions, file, "sessions.csv")
+        elif known_people:
+            _check_known(frame, ["participant"], people, file, "participants.csv")
+
+
+def _note_condition_mismatches(data: StudyData, notes: list[str]) -> None:
+    """Note sessions driven with a filter other than the participant's group (the analysis
+    compares groups, as assigned)."""
+    if data.sessions.empty:
+        return
+    merged = data.sessions.merge(data.participants[["participant", "group"]], on="participant")
+    odd = merged[(merged["condition"] != "unassisted") & (merged["condition"] != merged["group"])]
+    if len(odd):
+        listed = ", ".join(
+            f"{p} s{s} ran {c} (group {g})"
+            for p, s, c, g in odd[["participant", "session", "condition", "group"]].itertuples(
+                index=False
+            )
+        )
+        notes.append(f"Sessions whose filter differs from the participant's group: {listed}.")
+
+
+def _tidy_steps(steps: pd.DataFrame) -> pd.DataFrame:
+    """Sort by participant, session, step (unless already so); reject repeated ticks; store
+    participant codes as a categorical."""
+    if not isinstance(steps["participant"].dtype, pd.CategoricalDtype):
+        steps["participant"] = steps["participant"].astype("category")
+    steps["participant"] = steps["participant"].cat.reorder_categories(
+        sorted(steps["participant"].cat.categories)
+    )
+    if not _is_sorted(steps):
+        steps = steps.sort_values(["participant", "session", "step"], kind="stable")
+        steps = steps.reset_index(drop=True)
+    dup = np.zeros(len(steps), dtype=bool)
+    if len(steps) > 1:
+        p = steps["participant"].cat.codes.to_numpy()
+        s, k = steps["session"].to_numpy(), steps["step"].to_numpy()
+        dup[1:] = (p[1:] == p[:-1]) & (s[1:] == s[:-1]) & (k[1:] == k[:-1])
+    if dup.any():
+        idx = int(np.flatnonzero(dup)[0])
+        raise ExportError(
+            f"steps.parquet: participant {steps['participant'].iloc[idx]!r} session "
+            f"{steps['session'].iloc[idx]} repeats step {steps['step'].iloc[idx]}"
+        )
+    return steps
+
+
+def _is_sorted(steps: pd.DataFrame) -> bool:
+    """Whether (participant code, session, step) never decreases from one row to the next."""
+    if len(steps) < 2:
+        return True
+    p = steps["participant"].cat.codes.to_numpy()
+    s = steps["session"].to_numpy()
+    k = steps["step"].to_numpy()
+    dp, ds, dk = np.diff(p), np.diff(s), np.diff(k)
+    return bool(np.all((dp > 0) | ((dp == 0) & ((ds > 0) | ((ds == 0) & (dk >= 0))))))
+
+
+def load_export(path: str | Path) -> StudyData:
+    """Load and validate an export folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        Folder written by ``hcsf export`` (or built by hand to docs/data-format.md).
+
+    Returns
+    -------
+    StudyData
+        Typed frames; ``notes`` lists every missing file and inference made.
+
+    Raises
+    ------
+    ExportError
+        The folder does not exist, or a file has a bad type, range, unknown label,
+        duplicate key or a row for an unknown participant/session.
+
+    Examples
+    --------
+    >>> data = load_export("export/")            # doctest: +SKIP
+    >>> data.participants.groupby("group").size()  # doctest: +SKIP
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise ExportError(f"{folder}: not a folder")
+    notes: list[str] = []
+    study = _read_study(folder / "study.json", notes)
+    frames = {name: _load_file(folder, name, notes) for name in FILES if name != "ablation.csv"}
+    ablation_path = folder / "ablation.csv"
+    ablation = (
+        _validate(_read_csv(ablation_path), "ablation.csv")
+        if ablation_path.exists()
+        else empty_frame("ablation.csv")
+    )
+    data = StudyData(
+        study=study,
+        participants=frames["participants.csv"],
+        sessions=frames["sessions.csv"],
+        steps=frames["steps.parquet"],
+        events=frames["events.csv"],
+        responses=frames["responses.csv"],
+        ablation=ablation,
+        notes=notes,
+        present={name for name in (*FILES, "study.json") if (folder / name).exists()},
+    )
+    if data.participants.empty and not data.sessions.empty:
+        data.participants = _infer_participants(data.sessions, notes)
+    _check_links(data)
+    _note_condition_mismatches(data, notes)
+    data.steps = _tidy_steps(data.steps)
+    return data
