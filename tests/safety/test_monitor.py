@@ -115,11 +115,14 @@ def test_truncated_files_are_refused(paper_monitor: SafetyMonitor, tmp_path: Pat
             SafetyMonitor.load(bad)
 
 
-def test_any_flipped_bit_is_refused(paper_monitor: SafetyMonitor, tmp_path: Path) -> None:
-    data = paper_monitor.save(tmp_path / "monitor.safetensors").read_bytes()
+@pytest.mark.parametrize(("hidden", "flips"), [((256, 256, 256), 20), ((8, 8, 8), 200)])
+def test_any_flipped_bit_is_refused(tmp_path: Path, hidden: tuple[int, ...], flips: int) -> None:
+    monitor = SafetyMonitor.initialised(make_info(hidden=hidden), seed=0)
+    data = monitor.save(tmp_path / "monitor.safetensors").read_bytes()
     header_len = int.from_bytes(data[:8], "little")
     rng = np.random.default_rng(1)
-    positions = list(rng.integers(0, 8 + header_len, 120)) + list(rng.integers(0, len(data), 120))
+    positions = list(rng.integers(0, 8 + header_len, flips // 2))
+    positions += list(rng.integers(0, len(data), flips // 2))
     bad = tmp_path / "bad.safetensors"
     for pos in positions:
         corrupt = bytearray(data)

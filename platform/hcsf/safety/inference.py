@@ -6,14 +6,12 @@ about one microsecond. These classes hold weights exported from the torch module
 the same functions (checked equal to torch within float32 tolerance in the tests).
 
 The critic's first layer is split into an observation part, computed once per state, and an
-action part, applied per candidate action with elementwise operations only. Every candidate's
-value therefore depends only on that candidate's row and on the shape of the block it is
-evaluated in, which is what lets the fast HCSF reproduce the dense one bit for bit.
+action part. On the HCSF segment the first layer is affine in λ, so a block of candidates is
+evaluated from λ alone; each candidate's value then depends only on its λ and on the block's
+shape, which is what lets the fast HCSF reproduce the dense one bit for bit.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,65 +33,71 @@ def _linear_layers(seq: object) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-@dataclass(frozen=True)
-class CriticArrays:
-    """One critic's weights: first layer split into observation and action parts."""
-
-    w_obs: np.ndarray  # (obs_dim, H1)
-    w_act: tuple[np.ndarray, ...]  # action_dim rows, each (H1,)
-    b1: np.ndarray  # (H1,)
-    hidden: tuple[tuple[np.ndarray, np.ndarray], ...]  # (W^T, b) for the hidden-to-hidden layers
-    w_out: np.ndarray  # (H_last,)
-    b_out: F32
-
-
 class ExportedCritic:
-    """Numpy twin critic: ``base`` once per state, then ``rows`` for blocks of actions."""
+    """Numpy twin critic, both twins stacked on a leading axis of 2.
+
+    ``base`` computes the observation part of the first layer once per state; ``q_pair``
+    evaluates actions directly; ``segment`` and ``block`` evaluate candidates on the segment
+    u(λ) = (1 − λ)·u_a + λ·u_b, whose first-layer pre-activation is c0 + λ·c1.
+    """
 
     def __init__(self, critic: TwinQNetwork) -> None:
         obs_dim = critic.shape.obs_dim
-        self.twins: tuple[CriticArrays, ...] = tuple(
-            self._export(q.net, obs_dim) for q in (critic.q1, critic.q2)
-        )
+        twins = [_linear_layers(q.net) for q in (critic.q1, critic.q2)]
+        first = [layers[0] for layers in twins]
+        self.w_obs = np.ascontiguousarray(np.concatenate([w[:obs_dim] for w, _ in first], axis=1))
+        self.h1 = first[0][0].shape[1]
+        self.b1 = np.stack([b for _, b in first])  # (2, H1)
+        self.w_act = np.stack([w[obs_dim:] for w, _ in first])  # (2, A, H1)
+        self.hidden = tuple(
+            (np.stack([t[i][0] for t in twins]), np.stack([t[i][1] for t in twins])[:, None, :])
+            for i in range(1, len(twins[0]) - 1)
+        )  # ((2, H, H'), (2, 1, H')) per hidden-to-hidden layer
+        self.w_out = np.stack([t[-1][0] for t in twins])  # (2, H, 1)
+        self.b_out = np.stack([t[-1][1] for t in twins])  # (2, 1)
+        self.w_out_vec = np.ascontiguousarray(self.w_out[:, :, 0])  # (2, H)
 
-    @staticmethod
-    def _export(seq: object, obs_dim: int) -> CriticArrays:
-        layers = _linear_layers(seq)
-        w1, b1 = layers[0]
-        w_out, b_out = layers[-1]
-        return CriticArrays(
-            w_obs=np.ascontiguousarray(w1[:obs_dim]),
-            w_act=tuple(np.ascontiguousarray(row) for row in w1[obs_dim:]),
-            b1=b1,
-            hidden=tuple(layers[1:-1]),
-            w_out=np.ascontiguousarray(w_out[:, 0]),
-            b_out=F32(b_out[0]),
-        )
+    def base(self, obs: np.ndarray) -> np.ndarray:
+        """Both twins' first-layer pre-activation from the observation alone, (2, H1) float32."""
+        return (obs @ self.w_obs).reshape(2, self.h1) + self.b1
 
-    def base(self, obs: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Each twin's first-layer pre-activation from the observation alone, (H1,) float32."""
-        return tuple(obs @ t.w_obs + t.b1 for t in self.twins)
-
-    def rows(self, twin: int, base: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """One twin's Q for each row of ``actions`` (M, A) float32, given ``base``; returns (M,).
-
-        Row i's result depends only on row i and on M (BLAS may pick another kernel for
-        another M), never on the other rows' values.
-        """
-        t = self.twins[twin]
-        z = base + actions[:, 0:1] * t.w_act[0]
-        for j in range(1, len(t.w_act)):
-            z += actions[:, j : j + 1] * t.w_act[j]
+    def q_pair(self, base: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Both twins' Q for each row of ``actions`` (M, A) float32; returns (2, M)."""
+        z = actions @ self.w_act  # (2, M, H1)
+        z += base[:, None, :]
         h = np.maximum(z, F32(0.0), out=z)
-        for w, b in t.hidden:
+        for w, b in self.hidden:
             z = h @ w
             z += b
             h = np.maximum(z, F32(0.0), out=z)
-        return h @ t.w_out + t.b_out
+        return (h @ self.w_out)[:, :, 0] + self.b_out
 
-    def min_rows(self, base: tuple[np.ndarray, ...], actions: np.ndarray) -> np.ndarray:
-        """min over twins of Q for each row of ``actions``, (M,)."""
-        return np.minimum(self.rows(0, base[0], actions), self.rows(1, base[1], actions))
+    def min_rows(self, base: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Q = min over twins for each row of ``actions``, (M,)."""
+        q = self.q_pair(base, actions)
+        return np.minimum(q[0], q[1])
+
+    def segment(
+        self, base: np.ndarray, u_a: np.ndarray, u_b: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(c0, c1), each (2, H1): first-layer pre-activation c0 + λ·c1 at (1 − λ)·u_a + λ·u_b."""
+        ends = np.stack([u_a, u_b]) @ self.w_act  # (2, 2, H1)
+        return base + ends[:, 0], ends[:, 1] - ends[:, 0]
+
+    def block(self, twin: int, c0: np.ndarray, c1: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """One twin's Q at the λ values of the column ``lam`` (B, 1) float32; returns (B,).
+
+        Row i's result depends only on λ_i and on B (BLAS may pick another kernel for another
+        B), never on the other rows: callers that compare results use one fixed B.
+        """
+        z = lam * c1[twin]
+        z += c0[twin]
+        h = np.maximum(z, F32(0.0), out=z)
+        for w, b in self.hidden:
+            z = h @ w[twin]
+            z += b[twin]
+            h = np.maximum(z, F32(0.0), out=z)
+        return h @ self.w_out_vec[twin] + self.b_out[twin, 0]
 
 
 class ExportedPolicy:

@@ -310,7 +310,7 @@ def _parse(data: bytes, path: Path) -> tuple[MonitorInfo, dict[str, torch.Tensor
     if meta.get("format") != FORMAT_NAME:
         raise MonitorFileError(f"{path}: not a safety monitor (format={meta.get('format')!r})")
     for name, t in tensors.items():
-        if t.dtype != torch.float32 or not torch.isfinite(t).all():
+        if t.dtype != torch.float32 or not np.isfinite(t.numpy()).all():
             raise MonitorFileError(f"{path}: tensor {name!r} is not finite float32")
     if meta.get("content_sha256") != _content_digest(meta, tensors):
         raise MonitorFileError(f"{path}: checksum mismatch (file is corrupt)")

@@ -1,0 +1,103 @@
+"""The fast HCSF is exact: the same candidate index as the dense oracle, state for state.
+
+Both searches evaluate every candidate with the same call on the same block shape, so they see
+the same float32 bits; these tests check that over 10,000 random states and human inputs on a
+random-initialised monitor and on one built so that the feasibility boundary often falls in
+the middle of the segment.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hcsf.safety.filters import CandidateGrid, FilterParams, HCSFFilter, make_filter
+from hcsf.safety.monitor import SafetyMonitor
+
+from .conftest import interesting_monitor, make_info
+
+
+def _compare(hcsf: HCSFFilter, n_states: int, seed: int) -> np.ndarray:
+    """Check fast == dense on random inputs; return the chosen indices."""
+    rng = np.random.default_rng(seed)
+    indices = np.empty(n_states, dtype=np.int64)
+    for s in range(n_states):
+        x = rng.normal(0.0, rng.uniform(0.2, 3.0), hcsf.obs_dim).astype(np.float32)
+        u_h = rng.uniform(-1.0, 1.0, hcsf.action_dim).astype(np.float32)
+        probe = hcsf.probe(x, u_h)
+        fast, dense = hcsf.fast_index(probe, u_h), hcsf.dense_index(probe, u_h)
+        assert fast == dense, f"state {s} (seed {seed}): fast {fast} != dense {dense}"
+        indices[s] = fast[0]
+    return indices
+
+
+@pytest.mark.slow
+def test_fast_equals_dense_on_10000_states() -> None:
+    n = 2000
+    monitors = {
+        "random": SafetyMonitor.initialised(make_info(hidden=(16, 16, 16)), seed=3),
+        "interesting": interesting_monitor(hidden=(16, 16, 16), seed=1, gain=20.0, bias=0.0),
+    }
+    for name, monitor in monitors.items():
+        hcsf = make_filter("hcsf", monitor, FilterParams(n_candidates=n, block_size=256))
+        assert isinstance(hcsf, HCSFFilter)
+        idx = _compare(hcsf, 5000, seed=11)
+        interior = (idx > 0) & (idx < n - 1)
+        if name == "interesting":
+            # the boundary falls mid-segment often, and anywhere along it
+            assert interior.mean() > 0.15, interior.mean()
+            assert np.ptp(idx[interior]) > n // 2
+            assert (idx == 0).mean() > 0.2
+
+
+def test_fast_equals_dense_at_paper_size_and_block_shapes() -> None:
+    """Paper-sized networks, N = 2000, with several block sizes (including ragged ones)."""
+    monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=4.0, bias=0.05)
+    for block in (64, 37):
+        hcsf = make_filter("hcsf", monitor, FilterParams(block_size=block))
+        idx = _compare(hcsf, 40, seed=block)  # type: ignore[arg-type]
+        assert ((idx > 0) & (idx < 1999)).any()
+
+
+def test_decide_matches_between_fast_and_dense_filters() -> None:
+    monitor = interesting_monitor(hidden=(32, 32, 32), seed=5, gain=8.0, bias=0.05)
+    fast = make_filter("hcsf", monitor)
+    dense = make_filter("hcsf", monitor, {"search": "dense"})
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x = rng.normal(0, 1, 133).astype(np.float32)
+        u = rng.uniform(-1, 1, 3).astype(np.float32)
+        a, b = fast.decide(x, u), dense.decide(x, u)
+        assert (a.candidate_index, a.constraint_met) == (b.candidate_index, b.constraint_met)
+        assert np.array_equal(a.u, b.u)
+
+
+def test_grid_covers_every_interior_index_once() -> None:
+    for n, block in [(2000, 64), (2000, 256), (10, 3), (3, 5), (2, 4)]:
+        grid = CandidateGrid.build(n, block)
+        seen = np.unique(grid.blocks[: grid.n_blocks]) if grid.n_blocks else np.array([])
+        assert seen.tolist() == list(range(1, n - 1))
+        assert grid.lambdas[0] == 0.0 and grid.lambdas[-1] == 1.0
+        for k in range(grid.n_blocks):
+            # blocks ascend in λ, so the first feasible block holds the smallest feasible λ
+            assert np.all(np.diff(grid.blocks[k]) >= 0)
+            if k:
+                assert grid.blocks[k].min() > grid.blocks[k - 1].max()
+
+
+def test_block_rows_do_not_depend_on_their_neighbours() -> None:
+    """The property the exactness rests on: a row's bits depend on its λ, not on other rows."""
+    monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=4.0)
+    critic = monitor.np_critic
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=133).astype(np.float32)
+    base = critic.base(x)
+    c0, c1 = critic.segment(base, rng.uniform(-1, 1, 3).astype(np.float32), np.zeros(3, np.float32))
+    lam = rng.uniform(0, 1, (64, 1)).astype(np.float32)
+    shuffled = rng.permutation(64)
+    for twin in (0, 1):
+        q = critic.block(twin, c0, c1, lam)
+        q_perm = critic.block(twin, c0, c1, lam[shuffled])
+        assert np.array_equal(q[shuffled], q_perm)
+        other = lam.copy()
+        other[1:] = rng.uniform(0, 1, (63, 1))
+        assert critic.block(twin, c0, c1, other)[0] == q[0]
