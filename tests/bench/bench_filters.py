@@ -1,0 +1,221 @@
+"""HCSF decision latency at N = 2000: the fast search against the dense ones, in one run.
+
+For each random state and human input, on a paper-sized monitor (133 inputs, 3x256 hidden,
+twin critics), the script times, side by side:
+
+- ``fast``: HCSFFilter.decide with the early-stopping search (the deployed path);
+- ``dense oracle``: HCSFFilter.decide with search="dense" (every candidate, same blocks);
+- ``dense numpy``: the paper's method, all N candidates in one numpy batch;
+- ``dense torch``: the paper's method in torch, all N candidates in one batch;
+
+and checks that fast and the oracle return the same candidate index for every state (and
+counts agreement with the one-batch versions). The monitor is random-initialised, with its
+critics' action weights scaled and output biases raised so that the human input is infeasible
+for a realistic share of states (the paper's HCSF intervened 30.3% of the time).
+
+Run: ``make bench BENCH=filters`` or
+``PYTHONPATH=platform python tests/bench/bench_filters.py --states 400``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+import torch
+from hcsf.safety.filters import FilterParams, HCSFFilter, make_filter, one_batch_index
+from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
+from threadpoolctl import threadpool_limits
+
+
+def realistic_monitor(gain: float, bias: float, seed: int = 2) -> SafetyMonitor:
+    """Paper-sized random monitor with action weights x gain and output bias + bias."""
+    info = MonitorInfo("bench-133", "sha256:bench", "bench-car", "bench-track")
+    monitor = SafetyMonitor.initialised(info, seed=seed)
+    with torch.no_grad():
+        for q in (monitor.critic.q1, monitor.critic.q2):
+            q.net[0].weight[:, monitor.obs_dim :] *= gain
+            q.net[-1].bias += bias
+    monitor.refresh()
+    return monitor
+
+
+def states(n: int, seed: int, obs_dim: int = 133) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Random observations (per-state scale) and uniform human inputs."""
+    rng = np.random.default_rng(seed)
+    return [
+        (
+            rng.normal(0.0, rng.uniform(0.2, 2.0), obs_dim).astype(np.float32),
+            rng.uniform(-1.0, 1.0, 3).astype(np.float32),
+        )
+        for _ in range(n)
+    ]
+
+
+@torch.inference_mode()
+def torch_dense_index(
+    monitor: SafetyMonitor, x: np.ndarray, u: np.ndarray, gamma: float, n: int
+) -> int:
+    """The paper's dense HCSF in torch: one batch of all n candidates."""
+    obs = torch.from_numpy(x)[None]
+    u_fb = monitor.policy.deterministic(obs)
+    lam = torch.linspace(0.0, 1.0, n)[:, None]
+    acts = (1.0 - lam) * torch.from_numpy(u)[None] + lam * u_fb
+    q = monitor.critic.min_q(obs.expand(n, -1), acts)
+    ok = q >= gamma * q[-1]
+    return int(torch.argmax(ok.to(torch.uint8))) if bool(ok.any()) else n - 1
+
+
+def timed(fn, *args) -> tuple[object, float]:
+    start = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - start
+
+
+def pct(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values) * 1e3, q))
+
+
+def best_torch_threads(monitor: SafetyMonitor, cases, gamma: float, n: int) -> tuple[int, dict]:
+    """Median torch dense latency for each thread count; returns the fastest and all medians."""
+    medians = {}
+    for threads in sorted({1, 2, os.cpu_count() or 1}):
+        torch.set_num_threads(threads)
+        times = [timed(torch_dense_index, monitor, x, u, gamma, n)[1] for x, u in cases]
+        medians[threads] = statistics.median(times) * 1e3
+    best = min(medians, key=medians.get)
+    torch.set_num_threads(best)
+    return best, medians
+
+
+def best_blas_threads(monitor: SafetyMonitor, cases, block: int) -> tuple[int, dict]:
+    """Mean fast-HCSF latency per BLAS thread count (mean, since the tail matters)."""
+    means = {}
+    for threads in sorted({1, 2, os.cpu_count() or 1}):
+        f = make_filter("hcsf", monitor, FilterParams(block_size=block, blas_threads=threads))
+        means[threads] = statistics.fmean(f.decide(x, u).latency_s for x, u in cases) * 1e3
+    best = min(means, key=means.get)
+    threadpool_limits(best, user_api="blas")
+    return best, means
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--states", type=int, default=400)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--gain", type=float, default=8.0)
+    parser.add_argument("--bias", type=float, default=0.05)
+    parser.add_argument("--blocks", default="64,32,128", help="block sizes; the first is checked")
+    args = parser.parse_args()
+    n, gamma = 2000, 0.7
+    monitor = realistic_monitor(args.gain, args.bias)
+    cases = states(args.states, args.seed)
+    warm = states(30, args.seed + 1)
+
+    torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
+    blocks = [int(b) for b in args.blocks.split(",")]
+    blas_threads, blas_means = best_blas_threads(monitor, warm, blocks[0])
+
+    fast = {
+        b: make_filter("hcsf", monitor, FilterParams(block_size=b, blas_threads=blas_threads))
+        for b in blocks
+    }
+    oracle = make_filter(
+        "hcsf",
+        monitor,
+        FilterParams(block_size=blocks[0], search="dense", blas_threads=blas_threads),
+    )
+    assert isinstance(oracle, HCSFFilter)
+    for x, u in warm:  # warm caches and allocators
+        for f in fast.values():
+            f.decide(x, u)
+
+    lat: dict[str, list[float]] = {f"fast B={b}": [] for b in blocks}
+    lat |= {"dense oracle": [], "dense numpy (one batch)": [], "dense torch (one batch)": []}
+    agree = {"oracle": 0, "numpy": 0, "torch": 0}
+    mismatched_blocks = 0
+    chosen = []
+    for x, u in cases:
+        ref = oracle.decide(x, u)
+        lat["dense oracle"].append(ref.latency_s)
+        for b, f in fast.items():
+            d = f.decide(x, u)
+            lat[f"fast B={b}"].append(d.latency_s)
+            if b == blocks[0]:
+                agree["oracle"] += d.candidate_index == ref.candidate_index
+                chosen.append(d.candidate_index)
+            elif d.candidate_index != ref.candidate_index:
+                mismatched_blocks += 1
+        (i_np, _), t_np = timed(one_batch_index, monitor, x, u, gamma, n)
+        lat["dense numpy (one batch)"].append(t_np)
+        agree["numpy"] += i_np == ref.candidate_index
+        i_t, t_t = timed(torch_dense_index, monitor, x, u, gamma, n)
+        lat["dense torch (one batch)"].append(t_t)
+        agree["torch"] += i_t == ref.candidate_index
+
+    idx = np.asarray(chosen)
+    interior = (idx > 0) & (idx < n - 1)
+    dense_names = ("dense numpy (one batch)", "dense torch (one batch)")
+    baseline = min(dense_names, key=lambda k: statistics.median(lat[k]))
+    paper = statistics.median(lat[baseline])
+    print(f"## HCSF decision latency, N = {n}, gamma = {gamma}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {len(cases)} states"
+    )
+    print(f"torch threads (best of {torch_medians} ms median dense): {torch_threads}")
+    print(f"numpy BLAS threads (best of {blas_means} ms mean fast): {blas_threads}")
+    print(
+        f"human input infeasible: {np.mean(idx != 0):.1%} of states "
+        f"(interior λ {interior.mean():.1%}, fallback {np.mean(idx == n - 1):.1%}; "
+        f"median interior λ {np.median(idx[interior] / (n - 1)) if interior.any() else 0:.2f})"
+    )
+    print()
+    print(f"baseline for the speed-up: the faster one-batch dense, {baseline}")
+    print("| method | median ms | p90 ms | p99 ms | max ms | median speed-up vs baseline |")
+    print("|---|---|---|---|---|---|")
+    for name, values in lat.items():
+        med = statistics.median(values) * 1e3
+        print(
+            f"| {name} | {med:.3f} | {pct(values, 90):.3f} | {pct(values, 99):.3f} | "
+            f"{max(values) * 1e3:.3f} | {paper * 1e3 / med:.1f}x |"
+        )
+    print()
+    main_fast = np.asarray(lat[f"fast B={blocks[0]}"]) * 1e3
+    print(f"fast B={blocks[0]} by outcome (ms): ", end="")
+    parts = []
+    for label, mask in (
+        ("human input kept", idx == 0),
+        ("interior λ", interior),
+        ("fallback", idx == n - 1),
+    ):
+        if mask.any():
+            parts.append(
+                f"{label}: n={mask.sum()}, median {np.median(main_fast[mask]):.3f}, "
+                f"max {main_fast[mask].max():.3f}"
+            )
+    print("; ".join(parts))
+    if interior.any():
+        lam_i = idx[interior] / (n - 1)
+        slope, intercept = np.polyfit(lam_i, main_fast[interior], 1)
+        print(f"interior latency ≈ {intercept:.3f} + {slope:.3f}·λ ms (least squares)")
+    print()
+    print(
+        f"fast (B={blocks[0]}) = dense oracle: {agree['oracle']}/{len(cases)} decisions; "
+        f"other block sizes (other float32 bits, not guaranteed) differing: {mismatched_blocks}"
+    )
+    print(
+        f"fast = one-batch numpy: {agree['numpy']}/{len(cases)}; "
+        f"fast = one-batch torch: {agree['torch']}/{len(cases)} "
+        "(other arithmetic: may differ in the last bit at the boundary)"
+    )
+    if agree["oracle"] != len(cases):
+        raise SystemExit("fast HCSF disagreed with the dense oracle")
+
+
+if __name__ == "__main__":
+    main()
