@@ -84,20 +84,30 @@ def test_grid_covers_every_interior_index_once() -> None:
                 assert grid.blocks[k].min() > grid.blocks[k - 1].max()
 
 
-def test_block_rows_do_not_depend_on_their_neighbours() -> None:
-    """The property the exactness rests on: a row's bits depend on its λ, not on other rows."""
+def test_block_evaluation_is_deterministic_and_equals_torch() -> None:
+    """The block routine is a pure function of its arguments, and it computes the network."""
+    import torch
+
     monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=4.0)
     critic = monitor.np_critic
+    grid = CandidateGrid.build(2000, 64)
     rng = np.random.default_rng(1)
-    x = rng.normal(size=133).astype(np.float32)
-    base = critic.base(x)
-    c0, c1 = critic.segment(base, rng.uniform(-1, 1, 3).astype(np.float32), np.zeros(3, np.float32))
-    lam = rng.uniform(0, 1, (64, 1)).astype(np.float32)
-    shuffled = rng.permutation(64)
-    for twin in (0, 1):
-        q = critic.block(twin, c0, c1, lam)
-        q_perm = critic.block(twin, c0, c1, lam[shuffled])
-        assert np.array_equal(q[shuffled], q_perm)
-        other = lam.copy()
-        other[1:] = rng.uniform(0, 1, (63, 1))
-        assert critic.block(twin, c0, c1, other)[0] == q[0]
+    for _ in range(5):
+        x = rng.normal(size=133).astype(np.float32)
+        u_h = rng.uniform(-1, 1, 3).astype(np.float32)
+        u_fb = monitor.fallback_action(x)
+        c0, c1 = critic.segment(critic.base(x), u_h, u_fb)
+        for k in (0, 7, grid.n_blocks - 1):
+            lam1 = grid.lam1[k]
+            for twin, net in ((0, monitor.critic.q1), (1, monitor.critic.q2)):
+                q = critic.block(twin, c0, c1, lam1)
+                # equal arguments in other memory give equal bits
+                again = critic.block(twin, c0.copy(), c1.copy(), lam1.copy())
+                assert np.array_equal(q, again)
+                acts = (1 - lam1[:, :1]) * u_h + lam1[:, :1] * u_fb
+                with torch.no_grad():
+                    expected = net(
+                        torch.from_numpy(np.repeat(x[None], 64, 0)), torch.from_numpy(acts)
+                    )
+                scale = float(np.abs(expected.numpy()).max()) + 1e-3
+                np.testing.assert_allclose(q, expected.numpy(), atol=2e-5 * scale, rtol=1e-4)

@@ -312,15 +312,15 @@ class LRSFFilter(SafetyFilter):
 class CandidateGrid:
     """HCSF's λ grid split for evaluation: index 0 and N−1 go in the probe, the rest in blocks.
 
-    ``blocks[k]`` holds candidate indices (the last block padded by repeating N−2); ``lam`` and
-    ``one_minus`` hold λ and 1−λ per block slot as float32 columns (B, 1).
+    ``blocks[k]`` holds candidate indices (the last block padded by repeating N−2); ``lam1[k]``
+    holds the rows [λ, 1] of block k (B, 2) in float32, ``one_minus`` 1−λ per slot (B, 1).
     """
 
     n: int
     block_size: int
     lambdas: np.ndarray = field(repr=False)
     blocks: np.ndarray = field(repr=False)
-    lam: np.ndarray = field(repr=False)
+    lam1: np.ndarray = field(repr=False)
     one_minus: np.ndarray = field(repr=False)
 
     @classmethod
@@ -332,9 +332,10 @@ class CandidateGrid:
         padded = np.full(n_blocks * block_size, max(n - 2, 0), dtype=np.int64)
         padded[: interior.size] = interior
         blocks = padded.reshape(n_blocks, block_size)
-        lam = lambdas[blocks].astype(F32)[..., None]
+        lam = lambdas[blocks].astype(F32)
+        lam1 = np.ascontiguousarray(np.stack([lam, np.ones_like(lam)], axis=-1))
         one_minus = (1.0 - lambdas[blocks]).astype(F32)[..., None]
-        return cls(n, block_size, lambdas, blocks, lam, one_minus)
+        return cls(n, block_size, lambdas, blocks, lam1, one_minus)
 
     @property
     def n_blocks(self) -> int:
@@ -343,7 +344,7 @@ class CandidateGrid:
     def candidate(self, index: int, u_human: np.ndarray, u_fb: np.ndarray) -> np.ndarray:
         """Candidate ``index`` (interior), (1 − λ)·u_human + λ·u_fb, (A,) float32."""
         k, j = divmod(index - 1, self.block_size)
-        return self.one_minus[k, j] * u_human + self.lam[k, j] * u_fb
+        return self.one_minus[k, j] * u_human + self.lam1[k, j, 0] * u_fb
 
 
 class HCSFFilter(SafetyFilter):
@@ -394,11 +395,11 @@ class HCSFFilter(SafetyFilter):
         critic = self.monitor.np_critic  # type: ignore[union-attr]
         c0, c1 = critic.segment(probe.base, u_human, probe.u_fb)
         for k in range(self.grid.n_blocks):
-            lam = self.grid.lam[k]
-            ok = critic.block(0, c0, c1, lam) >= threshold
+            lam1 = self.grid.lam1[k]
+            ok = critic.block(0, c0, c1, lam1) >= threshold
             if not ok.any():
                 continue  # min(Q1, Q2) <= Q1 < threshold for the whole block
-            ok &= critic.block(1, c0, c1, lam) >= threshold
+            ok &= critic.block(1, c0, c1, lam1) >= threshold
             if ok.any():
                 return int(self.grid.blocks[k, int(np.argmax(ok))]), True
         return self.grid.n - 1, probe.v >= threshold
@@ -418,9 +419,9 @@ class HCSFFilter(SafetyFilter):
         q[0], q[-1] = probe.q_human, probe.v
         c0, c1 = critic.segment(probe.base, u_human, probe.u_fb)
         for k in range(self.grid.n_blocks):
-            lam = self.grid.lam[k]
+            lam1 = self.grid.lam1[k]
             q[self.grid.blocks[k]] = np.minimum(
-                critic.block(0, c0, c1, lam), critic.block(1, c0, c1, lam)
+                critic.block(0, c0, c1, lam1), critic.block(1, c0, c1, lam1)
             )
         return q
 

@@ -84,17 +84,61 @@ class ExportedCritic:
         ends = np.stack([u_a, u_b]) @ self.w_act  # (2, 2, H1)
         return base + ends[:, 0], ends[:, 1] - ends[:, 0]
 
-    def block(self, twin: int, c0: np.ndarray, c1: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """One twin's Q at the λ values of the column ``lam`` (B, 1) float32; returns (B,).
+    def block(self, twin: int, c0: np.ndarray, c1: np.ndarray, lam1: np.ndarray) -> np.ndarray:
+        """One twin's Q at ascending λ values; ``lam1`` is (B, 2) with rows [λ, 1]; returns (B,).
 
-        Row i's result depends only on λ_i and on B (BLAS may pick another kernel for another
-        B), never on the other rows: callers that compare results use one fixed B.
+        Exploits the structure of a short stretch of the segment. The first layer's
+        pre-activation c0 + λ·c1 is affine in λ. Units positive at both ends of the block are
+        active throughout, so their contribution to the next layer is an affine P + λ·R (two
+        vectors per block, applied as the product [λ, 1]·[R; P]). Units changing sign inside
+        the block are evaluated row by row. The second layer repeats this: units positive in
+        every row pass their affine part on as two more vectors, and only the units active in
+        some rows but not others go through a row-by-row product. Every step is an exact
+        identity of the network's function; only the float32 rounding differs from a plain
+        forward pass (tests compare with torch).
+
+        The result is a deterministic function of (c0, c1, lam1): equal arguments give equal
+        bits, which is what makes the fast HCSF match the dense one.
         """
-        z = lam * c1[twin]
-        z += c0[twin]
-        h = np.maximum(z, F32(0.0), out=z)
-        for w, b in self.hidden:
-            z = h @ w[twin]
+        c0t, c1t = c0[twin], c1[twin]
+        if not self.hidden:
+            h = np.maximum(lam1 @ np.stack([c1t, c0t]), F32(0.0))
+            return h @ self.w_out_vec[twin] + self.b_out[twin, 0]
+        # layer 1 -> 2
+        z_lo = c0t + lam1[0, 0] * c1t
+        z_hi = c0t + lam1[-1, 0] * c1t
+        on1 = (z_lo > 0) & (z_hi > 0)
+        cross1 = np.flatnonzero(~on1 & ((z_lo > 0) | (z_hi > 0)))
+        w2, b2 = self.hidden[0][0][twin], self.hidden[0][1][twin, 0]
+        ends = np.zeros((2, c0t.size), dtype=F32)
+        np.copyto(ends[0], c1t, where=on1)
+        np.copyto(ends[1], c0t, where=on1)
+        coef2 = ends @ w2  # rows [R, P]
+        coef2[1] += b2
+        z2 = lam1 @ coef2
+        hc = None
+        if cross1.size:
+            hc = np.maximum(lam1 @ np.stack([c1t[cross1], c0t[cross1]]), F32(0.0))
+            z2 += hc @ w2[cross1]
+        if len(self.hidden) == 1:
+            h = np.maximum(z2, F32(0.0), out=z2)
+            return h @ self.w_out_vec[twin] + self.b_out[twin, 0]
+        # layer 2 -> 3
+        positive = z2 > 0
+        on2 = positive.all(axis=0)
+        part2 = np.flatnonzero(positive.any(axis=0) & ~on2)
+        w3, b3 = self.hidden[1][0][twin], self.hidden[1][1][twin, 0]
+        coef3 = (coef2 * on2) @ w3
+        coef3[1] += b3
+        z3 = lam1 @ coef3
+        if hc is not None:
+            z3 += hc @ ((w2[cross1] * on2) @ w3)
+        if part2.size:
+            z3 += np.maximum(z2[:, part2], F32(0.0)) @ w3[part2]
+        h = np.maximum(z3, F32(0.0), out=z3)
+        for w, b in self.hidden[2:]:
+            live = np.flatnonzero(h.any(axis=0))
+            z = h[:, live] @ w[twin][live]
             z += b[twin]
             h = np.maximum(z, F32(0.0), out=z)
         return h @ self.w_out_vec[twin] + self.b_out[twin, 0]
