@@ -80,25 +80,36 @@ def pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values) * 1e3, q))
 
 
+def thread_counts() -> list[int]:
+    return sorted({1, 2, os.cpu_count() or 1})
+
+
 def best_torch_threads(monitor: SafetyMonitor, cases, gamma: float, n: int) -> tuple[int, dict]:
-    """Median torch dense latency for each thread count; returns the fastest and all medians."""
-    medians = {}
-    for threads in sorted({1, 2, os.cpu_count() or 1}):
-        torch.set_num_threads(threads)
-        times = [timed(torch_dense_index, monitor, x, u, gamma, n)[1] for x, u in cases]
-        medians[threads] = statistics.median(times) * 1e3
+    """Median torch dense latency per thread count, interleaved state by state."""
+    times: dict[int, list[float]] = {t: [] for t in thread_counts()}
+    for x, u in cases:
+        for threads in times:
+            torch.set_num_threads(threads)
+            times[threads].append(timed(torch_dense_index, monitor, x, u, gamma, n)[1])
+    medians = {t: round(statistics.median(v) * 1e3, 3) for t, v in times.items()}
     best = min(medians, key=medians.get)
     torch.set_num_threads(best)
     return best, medians
 
 
 def best_blas_threads(monitor: SafetyMonitor, cases, block: int) -> tuple[int, dict]:
-    """Mean fast-HCSF latency per BLAS thread count (mean, since the tail matters)."""
-    means = {}
-    for threads in sorted({1, 2, os.cpu_count() or 1}):
-        f = make_filter("hcsf", monitor, FilterParams(block_size=block, blas_threads=threads))
-        means[threads] = statistics.fmean(f.decide(x, u).latency_s for x, u in cases) * 1e3
-    best = min(means, key=means.get)
+    """Mean fast-HCSF latency per BLAS thread count, interleaved; more threads must win by 10%."""
+    f = make_filter("hcsf", monitor, FilterParams(block_size=block, blas_threads=None))
+    times: dict[int, list[float]] = {t: [] for t in thread_counts()}
+    for x, u in cases:
+        for threads in times:
+            threadpool_limits(threads, user_api="blas")
+            times[threads].append(f.decide(x, u).latency_s)
+    means = {t: round(statistics.fmean(v) * 1e3, 3) for t, v in times.items()}
+    best = 1
+    for t in sorted(means):
+        if means[t] < 0.9 * means[best]:
+            best = t
     threadpool_limits(best, user_api="blas")
     return best, means
 
@@ -112,13 +123,14 @@ def main() -> None:
     parser.add_argument("--blocks", default="64,32,128", help="block sizes; the first is checked")
     args = parser.parse_args()
     n, gamma = 2000, 0.7
+    load_before = " ".join(f"{v:.2f}" for v in os.getloadavg())
     monitor = realistic_monitor(args.gain, args.bias)
     cases = states(args.states, args.seed)
-    warm = states(30, args.seed + 1)
+    warm = states(40, args.seed + 1)
 
-    torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
     blocks = [int(b) for b in args.blocks.split(",")]
     blas_threads, blas_means = best_blas_threads(monitor, warm, blocks[0])
+    torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
 
     fast = {
         b: make_filter("hcsf", monitor, FilterParams(block_size=b, blas_threads=blas_threads))
@@ -165,7 +177,8 @@ def main() -> None:
     print(f"## HCSF decision latency, N = {n}, gamma = {gamma}")
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {len(cases)} states"
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {len(cases)} states; "
+        f"load average before/after {load_before} / {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     )
     print(f"torch threads (best of {torch_medians} ms median dense): {torch_threads}")
     print(f"numpy BLAS threads (best of {blas_means} ms mean fast): {blas_threads}")
