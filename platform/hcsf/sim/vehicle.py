@@ -1,0 +1,313 @@
+"""Dynamic single-track vehicle model, batched over cars.
+
+Tyres: Pacejka magic formula for lateral force, with combined slip limited by a
+friction ellipse. Longitudinal load transfer, aerodynamic drag and downforce, an
+engine torque curve with an automatic gearbox, brakes with a front bias, ABS and
+traction control as force limits, and a kinematic blend at low speed so that the
+model stays finite at rest and at full lock. All functions take arrays of shape
+(K,) for K cars; nothing loops over cars.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+GRAVITY = 9.81
+AIR_DENSITY = 1.2
+#: Normalised engine torque curve shared by all cars: (rpm / redline, torque / peak).
+TORQUE_RPM = np.array([0.0, 0.15, 0.4, 0.7, 0.9, 1.0, 1.03])
+TORQUE_FRAC = np.array([0.55, 0.62, 0.92, 1.0, 0.93, 0.85, 0.0])
+#: Speeds (m/s) between which the model blends from kinematic to dynamic.
+BLEND_LOW, BLEND_HIGH = 1.5, 4.0
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Physical parameters of one car (SI units)."""
+
+    name: str
+    mass: float  # kg, with driver
+    yaw_inertia: float  # kg m^2
+    lf: float  # centre of gravity to front axle (m)
+    lr: float  # centre of gravity to rear axle (m)
+    cg_height: float  # m
+    track_width: float  # m, between wheel centres
+    body_length: float  # m, for collisions
+    body_width: float  # m
+    mu: float  # tyre friction coefficient
+    b_front: float  # Pacejka stiffness factors
+    b_rear: float
+    c_shape: float
+    e_curv: float
+    max_steer: float  # road-wheel angle at full lock (rad)
+    torque_peak: float  # N m
+    redline: float  # rpm
+    gears: tuple[float, ...]
+    final_drive: float
+    wheel_radius: float  # m
+    driveline_eff: float
+    brake_force: float  # N, all wheels, pedal fully pressed
+    brake_bias: float  # front share
+    cda: float  # drag coefficient x area (m^2)
+    cla: float  # downforce coefficient x area (m^2)
+    aero_balance: float  # front share of downforce
+    rolling: float  # rolling resistance coefficient
+    abs_limit: float  # braking force cap as a share of mu Fz (ABS), >1 = off
+    tc_limit: float  # drive force cap as a share of mu Fz (traction control), >1 = off
+
+    @property
+    def wheelbase(self) -> float:
+        """Axle-to-axle distance (m)."""
+        return self.lf + self.lr
+
+
+GT3 = VehicleParams(
+    name="gt3",
+    mass=1320.0,
+    yaw_inertia=2000.0,
+    lf=1.32,
+    lr=1.20,
+    cg_height=0.42,
+    track_width=1.65,
+    body_length=4.6,
+    body_width=2.0,
+    mu=1.5,
+    b_front=13.0,
+    b_rear=15.0,
+    c_shape=1.45,
+    e_curv=0.1,
+    max_steer=0.42,
+    torque_peak=520.0,
+    redline=7800.0,
+    gears=(3.2, 2.35, 1.85, 1.5, 1.25, 1.07),
+    final_drive=3.3,
+    wheel_radius=0.34,
+    driveline_eff=0.9,
+    brake_force=2.2 * 1320.0 * GRAVITY,
+    brake_bias=0.6,
+    cda=0.95,
+    cla=2.6,
+    aero_balance=0.42,
+    rolling=0.015,
+    abs_limit=0.92,
+    tc_limit=0.95,
+)
+
+ROADSTER = VehicleParams(
+    name="roadster",
+    mass=1130.0,
+    yaw_inertia=1500.0,
+    lf=1.15,
+    lr=1.16,
+    cg_height=0.46,
+    track_width=1.50,
+    body_length=3.95,
+    body_width=1.74,
+    mu=1.1,
+    b_front=11.0,
+    b_rear=12.5,
+    c_shape=1.45,
+    e_curv=0.1,
+    max_steer=0.5,
+    torque_peak=205.0,
+    redline=7500.0,
+    gears=(5.09, 2.99, 2.04, 1.58, 1.28, 1.0),
+    final_drive=2.87,
+    wheel_radius=0.31,
+    driveline_eff=0.9,
+    brake_force=1.6 * 1130.0 * GRAVITY,
+    brake_bias=0.62,
+    cda=0.62,
+    cla=0.0,
+    aero_balance=0.5,
+    rolling=0.015,
+    abs_limit=0.92,
+    tc_limit=0.95,
+)
+
+
+class ParamTable:
+    """Parameters of K cars as arrays of shape (K,), gear ratios as (K, G)."""
+
+    def __init__(self, cars: list[VehicleParams]) -> None:
+        if not cars:
+            raise ValueError("at least one car is needed")
+        n_gears = {len(c.gears) for c in cars}
+        if len(n_gears) != 1:
+            raise ValueError("all cars in one batch need the same number of gears")
+        for f in fields(VehicleParams):
+            if f.name not in ("name", "gears"):
+                setattr(self, f.name, np.array([getattr(c, f.name) for c in cars], float))
+        self.gears = np.array([c.gears for c in cars], float)
+        self.n_gears = n_gears.pop()
+        self.names = [c.name for c in cars]
+        self.wheelbase = self.lf + self.lr
+        self.drag_k = 0.5 * AIR_DENSITY * self.cda
+        self.down_k = 0.5 * AIR_DENSITY * self.cla
+        self.rpm_per_ms = self.final_drive / self.wheel_radius * 60.0 / (2.0 * np.pi)
+        self.force_k = self.torque_peak * self.final_drive * self.driveline_eff / self.wheel_radius
+        self.weight = self.mass * GRAVITY
+
+
+class VehicleState:
+    """Dynamic state of K cars (SI units, body-frame velocities)."""
+
+    names = ("x", "y", "yaw", "vx", "vy", "r", "gear", "ax", "ay", "fy_front", "rpm")
+
+    def __init__(self, k: int) -> None:
+        for name in self.names:
+            setattr(self, name, np.zeros(k))
+        self.gear = np.ones(k)
+
+    def copy(self) -> VehicleState:
+        """A deep copy (arrays copied)."""
+        out = VehicleState.__new__(VehicleState)
+        for name in self.names:
+            setattr(out, name, getattr(self, name).copy())
+        return out
+
+    def place(self, rows: NDArray[np.int64], x: Array, y: Array, yaw: Array) -> None:
+        """Put cars ``rows`` at rest at the given poses (first gear)."""
+        for name in self.names:
+            getattr(self, name)[rows] = 0.0
+        self.x[rows], self.y[rows], self.yaw[rows] = x, y, yaw
+        self.gear[rows] = 1.0
+
+    @property
+    def speed(self) -> Array:
+        """Ground speed (m/s)."""
+        return np.hypot(self.vx, self.vy)
+
+
+def _pacejka(alpha: Array, b: Array, c: Array, e: Array) -> Array:
+    """Normalised magic-formula lateral force in [-1, 1]."""
+    ba = b * alpha
+    return np.sin(c * np.arctan(ba - e * (ba - np.arctan(ba))))
+
+
+def engine_torque_fraction(rpm_ratio: Array) -> Array:
+    """Share of peak torque at ``rpm / redline`` (zero past the limiter)."""
+    return np.interp(rpm_ratio, TORQUE_RPM, TORQUE_FRAC)
+
+
+def substep(
+    st: VehicleState,
+    p: ParamTable,
+    steer: Array,
+    throttle: Array,
+    brake: Array,
+    dt: float,
+) -> None:
+    """Advance all cars by ``dt`` seconds in place.
+
+    Parameters
+    ----------
+    st : state, modified in place.
+    p : parameters, one row per car.
+    steer : normalised steering in [-1, 1] (+1 = full lock left).
+    throttle, brake : pedal positions in [0, 1].
+    dt : step (s); 1/120 s or less.
+    """
+    delta = steer * p.max_steer
+    vx, vy, r = st.vx, st.vy, st.r
+    cd, sd = np.cos(delta), np.sin(delta)
+    # Gearbox: shift on rpm with hysteresis, one gear per substep at most.
+    ratio = np.take_along_axis(p.gears, (st.gear[:, None] - 1).astype(np.int64), 1)[:, 0]
+    rpm = vx * p.rpm_per_ms * ratio
+    up = (rpm > 0.96 * p.redline) & (st.gear < p.n_gears)
+    down = (rpm < 0.55 * p.redline) & (st.gear > 1)
+    st.gear = st.gear + up - down
+    ratio = np.take_along_axis(p.gears, (st.gear[:, None] - 1).astype(np.int64), 1)[:, 0]
+    rpm = np.maximum(vx * p.rpm_per_ms * ratio, 0.15 * p.redline)
+    st.rpm = rpm
+    drive = throttle * engine_torque_fraction(rpm / p.redline) * p.force_k * ratio
+    # Vertical loads with longitudinal transfer (from last substep's acceleration).
+    v2 = vx * vx
+    down_force = p.down_k * v2
+    transfer = p.mass * st.ax * p.cg_height / p.wheelbase
+    fz_f = np.maximum(p.weight * p.lr / p.wheelbase - transfer + down_force * p.aero_balance, 50.0)
+    fz_r = np.maximum(
+        p.weight * p.lf / p.wheelbase + transfer + down_force * (1.0 - p.aero_balance), 50.0
+    )
+    cap_f, cap_r = p.mu * fz_f, p.mu * fz_r
+    # Longitudinal forces, limited by ABS / traction control and by adhesion.
+    moving = np.minimum(vx * 2.0, 1.0)  # brakes hold, never push backwards
+    brake_total = brake * p.brake_force * moving
+    fx_f = -np.minimum(brake_total * p.brake_bias, np.minimum(p.abs_limit, 1.0) * cap_f)
+    fx_r = np.minimum(drive, np.minimum(p.tc_limit, 1.0) * cap_r) - np.minimum(
+        brake_total * (1.0 - p.brake_bias), np.minimum(p.abs_limit, 1.0) * cap_r
+    )
+    # Friction ellipse: what longitudinal force uses is lost laterally.
+    lat_f = cap_f * np.sqrt(np.maximum(1.0 - (fx_f / cap_f) ** 2, 0.0))
+    lat_r = cap_r * np.sqrt(np.maximum(1.0 - (fx_r / cap_r) ** 2, 0.0))
+    vxs = np.maximum(vx, 1.0)
+    alpha_f = delta - np.arctan2(vy + p.lf * r, vxs)
+    alpha_r = -np.arctan2(vy - p.lr * r, vxs)
+    fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_shape, p.e_curv)
+    fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_shape, p.e_curv)
+    resist = p.drag_k * v2 + p.rolling * p.weight * np.minimum(vx, 1.0)
+    ax = (fx_r + fx_f * cd - fy_f * sd - resist) / p.mass
+    ay_body = (fy_r + fy_f * cd + fx_f * sd) / p.mass
+    r_dot = (p.lf * (fy_f * cd + fx_f * sd) - p.lr * fy_r) / p.yaw_inertia
+    vx_new = np.maximum(vx + (ax + vy * r) * dt, 0.0)
+    vy_dyn = vy + (ay_body - vx * r) * dt
+    r_dyn = r + r_dot * dt
+    # Kinematic blend at low speed: slip-free bicycle kinematics.
+    w = np.minimum(np.maximum((vx_new - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW), 0.0), 1.0)
+    tan_d = sd / cd
+    r_kin = vx_new * tan_d / p.wheelbase
+    vy_kin = r_kin * p.lr
+    st.vy = w * vy_dyn + (1.0 - w) * vy_kin
+    st.r = w * r_dyn + (1.0 - w) * r_kin
+    st.vx = vx_new
+    cy, sy = np.cos(st.yaw), np.sin(st.yaw)
+    st.x = st.x + (vx_new * cy - st.vy * sy) * dt
+    st.y = st.y + (vx_new * sy + st.vy * cy) * dt
+    st.yaw = st.yaw + st.r * dt
+    st.ax = ax
+    st.ay = ay_body
+    st.fy_front = fy_f / cap_f
+
+
+def wheel_slip_angles(st: VehicleState, p: ParamTable, steer: Array) -> Array:
+    """Slip angles (rad) of the four wheels, columns fl, fr, rl, rr."""
+    delta = steer * p.max_steer
+    vxs = np.maximum(st.vx, 1.0)
+    half = 0.5 * p.track_width * st.r
+    front_vy = st.vy + p.lf * st.r
+    rear_vy = st.vy - p.lr * st.r
+    return np.column_stack(
+        [
+            delta - np.arctan2(front_vy, vxs - half),
+            delta - np.arctan2(front_vy, vxs + half),
+            -np.arctan2(rear_vy, vxs - half),
+            -np.arctan2(rear_vy, vxs + half),
+        ]
+    )
+
+
+def grip_limits(p: VehicleParams, speed: Array) -> tuple[Array, Array]:
+    """Peak lateral acceleration and braking deceleration (m/s^2) at ``speed``."""
+    down = 0.5 * AIR_DENSITY * p.cla * speed**2
+    a = p.mu * (GRAVITY + down / p.mass)
+    return a, a * min(p.abs_limit, 1.0) + 0.5 * AIR_DENSITY * p.cda * speed**2 / p.mass
+
+
+def drive_acceleration(p: VehicleParams, speed: Array) -> Array:
+    """Longitudinal acceleration (m/s^2) at full throttle in the best gear, minus resistance."""
+    speed = np.asarray(speed, float)
+    ratios = np.array(p.gears)
+    rpm = speed[:, None] * p.final_drive / p.wheel_radius * 60 / (2 * np.pi) * ratios[None, :]
+    rpm_c = np.maximum(rpm, 0.15 * p.redline)
+    frac = engine_torque_fraction(rpm_c / p.redline)
+    frac = np.where(rpm > 0.985 * p.redline, 0.0, frac)
+    force = (frac * ratios).max(axis=1) * p.torque_peak * p.final_drive * p.driveline_eff
+    force = force / p.wheel_radius
+    rear = p.mu * (p.mass * GRAVITY * p.lf / p.wheelbase) * min(p.tc_limit, 1.0)
+    resist = 0.5 * AIR_DENSITY * p.cda * speed**2 + p.rolling * p.mass * GRAVITY
+    return (np.minimum(force, rear) - resist) / p.mass
