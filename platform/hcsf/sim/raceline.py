@@ -87,9 +87,8 @@ def min_curvature_offsets(track: Track, margin: float, spacing: float = 5.0) -> 
     Minimises the summed squared second difference of the line's points over
     lateral offsets, as a bounded linear least-squares problem.
     """
-    step = max(round(spacing / track.ds), 1)
-    idx = np.arange(0, track.n_points, step)
-    m = idx.size
+    m = max(round(track.length / spacing), 10)
+    idx = np.round(np.linspace(0, track.n_points, m, endpoint=False)).astype(np.int64)
     px, py = track.cx[idx], track.cy[idx]
     nx, ny = -np.sin(track.heading[idx]), np.cos(track.heading[idx])
     lo = -track.wr[idx] + margin
@@ -179,11 +178,14 @@ def compute_racing_line(
     grip : share of the tyre limit the profile uses (below 1 leaves a reserve).
     edge_margin : closest approach of the line's centre to an edge (m).
     """
-    margin = car.body_width * 0.5 + 0.6 if edge_margin is None else edge_margin
+    margin = car.body_width * 0.5 + 0.2 if edge_margin is None else edge_margin
     if track.reference_xy is not None:
         offset = line_offsets_from_points(track, np.asarray(track.reference_xy, float))
-        lo, hi = -track.wr + 0.3, track.wl - 0.3
-        offset = np.minimum(np.maximum(offset, lo), hi)
+        # Keep the car's body on track: clip to the margin, then round off the kinks.
+        for _ in range(3):
+            offset = np.minimum(np.maximum(offset, -track.wr + margin), track.wl - margin)
+            offset = gaussian_filter1d(offset, sigma=8.0 / track.ds, mode="wrap")
+        offset = np.minimum(np.maximum(offset, -track.wr + margin), track.wl - margin)
     else:
         offset = min_curvature_offsets(track, margin)
     x, y = track.to_xy(track.s, offset)

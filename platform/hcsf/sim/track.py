@@ -22,6 +22,8 @@ TABLE_SPACING = 1.0
 SDF_CELL = 1.0
 #: Default number of table points searched around a car's previous index.
 LOCAL_WINDOW = (-4, 10)
+#: Margin (m) of the signed-distance grid around the track's bounding box.
+SDF_PAD = 120.0
 
 
 class TrackError(ValueError):
@@ -237,17 +239,23 @@ class Track:
         max_range : rays longer than this are reported as ``max_range``.
         """
         grid, x0, y0 = self.signed_distance_grid()
-        ny, nx = grid.shape
+        nx = grid.shape[1]
         flat = grid.ravel()
         ca, sa = np.cos(angles), np.sin(angles)
         d = np.zeros_like(angles)
         ox = (x[:, None] - x0) / SDF_CELL
         oy = (y[:, None] - y0) / SDF_CELL
         inv = 1.0 / SDF_CELL
+        if max_range > SDF_PAD - 5.0:
+            raise ValueError(f"max_range must be below {SDF_PAD - 5.0} m")
+        cx, cy = ca * inv, sa * inv
+        ox, oy = ox + 0.5, oy + 0.5
+        # The grid extends SDF_PAD beyond the track, so ray points never leave it while
+        # the ray origin is within SDF_PAD - max_range of the track.
         for _ in range(iterations):
-            gx = np.minimum(np.maximum((ox + ca * d * inv + 0.5).astype(np.int64), 0), nx - 1)
-            gy = np.minimum(np.maximum((oy + sa * d * inv + 0.5).astype(np.int64), 0), ny - 1)
-            f = flat[gy * nx + gx]
+            gx = (ox + cx * d).astype(np.int64)
+            gy = (oy + cy * d).astype(np.int64)
+            f = flat[np.minimum(np.maximum(gy * nx + gx, 0), flat.size - 1)]
             d = np.minimum(d + np.maximum(f, 0.3) * (f > 0.0), max_range)
         return d
 
@@ -309,7 +317,7 @@ def _build_sdf(track: Track) -> tuple[Array, float, float]:
     """Rasterise the signed edge distance around the track (far cells are -50 m)."""
     lb, rb = track.borders()
     pts = np.vstack([lb, rb])
-    pad = 60.0
+    pad = SDF_PAD
     x0, y0 = pts[:, 0].min() - pad, pts[:, 1].min() - pad
     x1, y1 = pts[:, 0].max() + pad, pts[:, 1].max() + pad
     nx = int(np.ceil((x1 - x0) / SDF_CELL)) + 1

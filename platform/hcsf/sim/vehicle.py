@@ -42,8 +42,11 @@ class VehicleParams:
     mu: float  # tyre friction coefficient
     b_front: float  # Pacejka stiffness factors
     b_rear: float
-    c_shape: float
+    c_front: float  # Pacejka shape factors: a higher front C loses more grip past the peak,
+    c_rear: float  # which makes the car understeer at the limit
     e_curv: float
+    front_grip: float  # front friction as a share of mu (understeer balance)
+    esc_gain: float  # stability control: yaw-rate correction (1/s), 0 = off
     max_steer: float  # road-wheel angle at full lock (rad)
     torque_peak: float  # N m
     redline: float  # rpm
@@ -79,8 +82,11 @@ GT3 = VehicleParams(
     mu=1.5,
     b_front=13.0,
     b_rear=15.0,
-    c_shape=1.45,
+    c_front=1.6,
+    c_rear=1.3,
     e_curv=0.1,
+    front_grip=0.95,
+    esc_gain=6.0,
     max_steer=0.42,
     torque_peak=520.0,
     redline=7800.0,
@@ -89,12 +95,12 @@ GT3 = VehicleParams(
     wheel_radius=0.34,
     driveline_eff=0.9,
     brake_force=2.2 * 1320.0 * GRAVITY,
-    brake_bias=0.6,
+    brake_bias=0.66,
     cda=0.95,
     cla=2.6,
     aero_balance=0.42,
     rolling=0.015,
-    abs_limit=0.92,
+    abs_limit=0.85,
     tc_limit=0.95,
 )
 
@@ -111,8 +117,11 @@ ROADSTER = VehicleParams(
     mu=1.1,
     b_front=11.0,
     b_rear=12.5,
-    c_shape=1.45,
+    c_front=1.6,
+    c_rear=1.3,
     e_curv=0.1,
+    front_grip=0.95,
+    esc_gain=6.0,
     max_steer=0.5,
     torque_peak=205.0,
     redline=7500.0,
@@ -121,12 +130,12 @@ ROADSTER = VehicleParams(
     wheel_radius=0.31,
     driveline_eff=0.9,
     brake_force=1.6 * 1130.0 * GRAVITY,
-    brake_bias=0.62,
-    cda=0.62,
+    brake_bias=0.66,
+    cda=0.74,
     cla=0.0,
     aero_balance=0.5,
     rolling=0.015,
-    abs_limit=0.92,
+    abs_limit=0.85,
     tc_limit=0.95,
 )
 
@@ -145,6 +154,9 @@ class ParamTable:
                 setattr(self, f.name, np.array([getattr(c, f.name) for c in cars], float))
         self.gears = np.array([c.gears for c in cars], float)
         self.n_gears = n_gears.pop()
+        # Flat gear table: ratio of car i in gear g is gear_flat[gear_base[i] + g].
+        self.gear_flat = np.concatenate([[0.0], self.gears.ravel()])
+        self.gear_base = np.arange(len(cars)) * self.n_gears
         self.names = [c.name for c in cars]
         self.wheelbase = self.lf + self.lr
         self.drag_k = 0.5 * AIR_DENSITY * self.cda
@@ -190,6 +202,11 @@ def _pacejka(alpha: Array, b: Array, c: Array, e: Array) -> Array:
     return np.sin(c * np.arctan(ba - e * (ba - np.arctan(ba))))
 
 
+def w_esc(vx: Array) -> Array:
+    """Stability control acts only when moving (fades in from 3 to 8 m/s)."""
+    return np.minimum(np.maximum((vx - 3.0) / 5.0, 0.0), 1.0)
+
+
 def engine_torque_fraction(rpm_ratio: Array) -> Array:
     """Share of peak torque at ``rpm / redline`` (zero past the limiter)."""
     return np.interp(rpm_ratio, TORQUE_RPM, TORQUE_FRAC)
@@ -217,12 +234,12 @@ def substep(
     vx, vy, r = st.vx, st.vy, st.r
     cd, sd = np.cos(delta), np.sin(delta)
     # Gearbox: shift on rpm with hysteresis, one gear per substep at most.
-    ratio = np.take_along_axis(p.gears, (st.gear[:, None] - 1).astype(np.int64), 1)[:, 0]
+    ratio = p.gear_flat[p.gear_base + st.gear.astype(np.int64)]
     rpm = vx * p.rpm_per_ms * ratio
     up = (rpm > 0.96 * p.redline) & (st.gear < p.n_gears)
     down = (rpm < 0.55 * p.redline) & (st.gear > 1)
     st.gear = st.gear + up - down
-    ratio = np.take_along_axis(p.gears, (st.gear[:, None] - 1).astype(np.int64), 1)[:, 0]
+    ratio = p.gear_flat[p.gear_base + st.gear.astype(np.int64)]
     rpm = np.maximum(vx * p.rpm_per_ms * ratio, 0.15 * p.redline)
     st.rpm = rpm
     drive = throttle * engine_torque_fraction(rpm / p.redline) * p.force_k * ratio
@@ -234,7 +251,7 @@ def substep(
     fz_r = np.maximum(
         p.weight * p.lf / p.wheelbase + transfer + down_force * (1.0 - p.aero_balance), 50.0
     )
-    cap_f, cap_r = p.mu * fz_f, p.mu * fz_r
+    cap_f, cap_r = p.mu * p.front_grip * fz_f, p.mu * fz_r
     # Longitudinal forces, limited by ABS / traction control and by adhesion.
     moving = np.minimum(vx * 2.0, 1.0)  # brakes hold, never push backwards
     brake_total = brake * p.brake_force * moving
@@ -248,12 +265,18 @@ def substep(
     vxs = np.maximum(vx, 1.0)
     alpha_f = delta - np.arctan2(vy + p.lf * r, vxs)
     alpha_r = -np.arctan2(vy - p.lr * r, vxs)
-    fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_shape, p.e_curv)
-    fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_shape, p.e_curv)
+    fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_front, p.e_curv)
+    fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_rear, p.e_curv)
     resist = p.drag_k * v2 + p.rolling * p.weight * np.minimum(vx, 1.0)
     ax = (fx_r + fx_f * cd - fy_f * sd - resist) / p.mass
     ay_body = (fy_r + fy_f * cd + fx_f * sd) / p.mass
     r_dot = (p.lf * (fy_f * cd + fx_f * sd) - p.lr * fy_r) / p.yaw_inertia
+    # Stability control: pull the yaw rate back toward what the grip can sustain.
+    r_max = 1.1 * (cap_f + cap_r) / (p.mass * vxs)
+    excess = np.maximum(np.abs(r) - r_max, 0.0) * np.sign(r)
+    beta = vy / vxs
+    slide = np.maximum(np.abs(beta) - 0.05, 0.0) * np.sign(beta)
+    r_dot = r_dot - p.esc_gain * excess + 4.0 * p.esc_gain * slide * w_esc(vx)
     vx_new = np.maximum(vx + (ax + vy * r) * dt, 0.0)
     vy_dyn = vy + (ay_body - vx * r) * dt
     r_dyn = r + r_dot * dt

@@ -1,0 +1,487 @@
+"""The batched simulator core: N environments, each an ego car and M opponents.
+
+One call to ``step`` advances every car by one 30 Hz control step (four 120 Hz
+physics substeps), projects every car on the track, computes the paper's
+observation and safety margin for every ego car, and reports failures. Nothing
+loops over cars in Python; only over substeps, stacked frames and ray-march
+iterations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hcsf.sim import observation as ob
+from hcsf.sim.controls import NEUTRAL, RATE, apply_increment, check_action, pedal_fraction
+from hcsf.sim.follower import CarView
+from hcsf.sim.opponent import OpponentStyle, opponent_inputs
+from hcsf.sim.raceline import RacingLine, compute_racing_line
+from hcsf.sim.track import Array, Track
+from hcsf.sim.vehicle import (
+    GT3,
+    ROADSTER,
+    ParamTable,
+    VehicleParams,
+    VehicleState,
+    substep,
+    wheel_slip_angles,
+)
+
+
+@dataclass(frozen=True)
+class CoreConfig:
+    """Configuration of a batched race (defaults follow the paper's setup)."""
+
+    n_opponents: int = 1
+    ego: VehicleParams = GT3
+    opponent: VehicleParams = ROADSTER
+    opponent_style: OpponentStyle = field(default_factory=OpponentStyle)
+    control_hz: float = 30.0
+    substeps: int = 4  # physics at control_hz * substeps (120 Hz)
+    opponent_start_gap: tuple[float, float] = (40.0, 90.0)  # m ahead of the ego at reset
+    opponent_spacing: float = 35.0  # m between several opponents
+    stationary_speed: float = 1.0  # m/s
+    stationary_seconds: float = 10.0
+    max_episode_steps: int | None = 9000  # 5 minutes; None = never truncate
+    line_grip: float = 0.95  # share of the tyre limit in the racing-line speed profile
+    reward_c1: float = 1.0 / 12.0  # paper's nominal reward v/c2 (1 - c1 d_gap)
+    reward_c2: float = 300.0
+
+    def __post_init__(self) -> None:
+        if self.n_opponents < 0:
+            raise ValueError("n_opponents must be >= 0")
+        if self.control_hz * self.substeps < 120.0:
+            raise ValueError("physics must run at 120 Hz or faster")
+
+
+def racing_line(track: Track, car: VehicleParams, grip: float) -> RacingLine:
+    """Racing line of a car on a track, computed once per (track, car, grip)."""
+    cache = track.__dict__.setdefault("_line_cache", {})
+    key = (car, grip)
+    if key not in cache:
+        cache[key] = compute_racing_line(track, car, grip=grip)
+    return cache[key]
+
+
+def wrap_angle(a: Array) -> Array:
+    """Angle wrapped into [-pi, pi)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class BatchedRaceCore:
+    """N racing environments stepped together.
+
+    Parameters
+    ----------
+    track : the circuit.
+    n_envs : number of environments (ego cars).
+    config : race configuration.
+    seed : seed of the core's random generator (opponent start gaps).
+
+    Examples
+    --------
+    >>> from hcsf.sim.track_io import default_circuit
+    >>> core = BatchedRaceCore(default_circuit(), n_envs=4, seed=0)
+    >>> obs = core.reset()
+    >>> obs.shape
+    (4, 133)
+    >>> obs, reward, terminated, truncated, info = core.step(np.zeros((4, 3)))
+    """
+
+    def __init__(
+        self,
+        track: Track,
+        n_envs: int,
+        config: CoreConfig | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if n_envs < 1:
+            raise ValueError("n_envs must be >= 1")
+        self.track = track
+        self.config = config or CoreConfig()
+        cfg = self.config
+        self.n, self.m = n_envs, cfg.n_opponents
+        self.k = self.n * (1 + self.m)
+        self.params = ParamTable([cfg.ego] * self.n + [cfg.opponent] * (self.n * self.m))
+        self.ego_params = ParamTable([cfg.ego] * self.n)
+        self.line = racing_line(track, cfg.ego, cfg.line_grip)
+        self.opp_line = racing_line(track, cfg.opponent, cfg.line_grip)
+        self.dt = 1.0 / (cfg.control_hz * cfg.substeps)
+        self.rng = np.random.default_rng(seed)
+        self.state = VehicleState(self.k)
+        self.controls = np.tile(NEUTRAL, (self.k, 1))
+        self.idx = np.zeros(self.k, np.int64)
+        self.s = np.zeros(self.k)
+        self.n_lat = np.zeros(self.k)
+        self.history = np.zeros((self.n, ob.N_STACK, ob.FRAME_SIZE))
+        self.steps = np.zeros(self.n, np.int64)
+        self.still = np.zeros(self.n, np.int64)
+        self.lap = np.zeros(self.n, np.int64)
+        self.lap_start = np.zeros(self.n)
+        self.progress = np.zeros(self.n)  # unwrapped distance along the lap since reset (m)
+        self.last_lap_time = np.full(self.n, np.nan)
+        self.lap_failures = np.zeros(self.n, np.int64)
+        self.failures = np.zeros(self.n, np.int64)
+        self.time = np.zeros(self.n)
+        self._ray_angles = np.radians(ob.RAY_ANGLES_DEG)[None, :]
+        self._ego = np.arange(self.n)
+        self._opp = np.arange(self.n, self.k)
+        self._half = np.column_stack([0.5 * self.params.body_length, 0.5 * self.params.body_width])
+        self.last_info: dict[str, np.ndarray] = {}
+
+    # ----------------------------------------------------------------- resets
+    def reset(self, seed: int | None = None, start_s: ArrayLike | None = None) -> Array:
+        """Put every environment at its start: ego at rest on the line, opponents ahead."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        s0 = np.zeros(self.n) if start_s is None else np.broadcast_to(start_s, (self.n,))
+        self.steps[:] = 0
+        self.time[:] = 0.0
+        self.lap[:] = 0
+        self.lap_start[:] = 0.0
+        self.progress[:] = 0.0
+        self.last_lap_time[:] = np.nan
+        self.failures[:] = 0
+        self.lap_failures[:] = 0
+        self._place(self._ego, np.asarray(s0, float), self.line)
+        if self.m:
+            lo, hi = self.config.opponent_start_gap
+            gap = self.rng.uniform(lo, hi, self.n)
+            ahead = gap[:, None] + self.config.opponent_spacing * np.arange(self.m)[None, :]
+            self._place(self._opp, (s0[:, None] + ahead).ravel(), self.opp_line)
+        self._project(global_search=True)
+        frame = self._frame()
+        self.history[:] = frame[:, None, :]
+        self.still[:] = 0
+        return self.observe()
+
+    def reset_envs(self, envs: ArrayLike) -> None:
+        """Reset egos of ``envs`` at rest on the closest point of the reference path.
+
+        Opponents keep driving; if one is within 15 m of that point the ego is put
+        further back so that it does not start in a collision.
+        """
+        envs = np.asarray(envs, np.int64)
+        if envs.size == 0:
+            return
+        s = self.s[envs].copy()
+        if self.m:
+            opp_s = self.s[self.n :].reshape(self.n, self.m)[envs]
+            for _ in range(4):
+                d = (opp_s - s[:, None] + self.track.length / 2) % self.track.length
+                close = np.abs(d - self.track.length / 2) < 15.0
+                s = np.where(close.any(axis=1), s - 20.0, s)
+        old_s = self.s[envs].copy()
+        self._place(envs, self.track.wrap_s(s), self.line)
+        self.progress[envs] += self._wrapped_ds(self.s[envs], old_s)
+        self.idx[envs] = self.track.index_of(self.state_s(envs))
+        self._project()
+        frame = self._frame()
+        self.history[envs] = frame[envs][:, None, :]
+        self.still[envs] = 0
+        self.steps[envs] = 0
+
+    def _wrapped_ds(self, s: Array, prev: Array) -> Array:
+        half = self.track.length / 2
+        return (s - prev + half) % self.track.length - half
+
+    def state_s(self, rows: NDArray[np.int64]) -> Array:
+        """Arc length of cars ``rows`` (from the last projection)."""
+        return self.s[rows]
+
+    def _place(self, rows: NDArray[np.int64], s: Array, line: RacingLine) -> None:
+        """Put cars at rest on a racing line at arc lengths ``s``, heading along it."""
+        s = self.track.wrap_s(s)
+        n = line.offset_at(s)
+        x, y = self.track.to_xy(s, n)
+        yaw = line.heading[self.track.index_of(s)]
+        self.state.place(rows, x, y, yaw)
+        self.controls[rows] = NEUTRAL
+        self.s[rows], self.n_lat[rows] = s, n
+        self.idx[rows] = self.track.index_of(s)
+
+    # ------------------------------------------------------------------- step
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[Array, Array, NDArray[np.bool_], NDArray[np.bool_], dict[str, np.ndarray]]:
+        """Advance all environments by one control step.
+
+        Parameters
+        ----------
+        action : (N, 3) increments of [steer, throttle, brake] in [-1, 1]; values
+            outside are clipped, NaN is refused with ValueError before anything moves.
+
+        Returns
+        -------
+        obs (N, 133), reward (N,), terminated (N,), truncated (N,), info (dict of (N,) arrays).
+        Terminated environments are not reset here: call ``reset_envs``.
+        """
+        a = check_action(action, self.n)
+        self.controls[: self.n] = apply_increment(
+            self.controls[: self.n], a, self.config.control_hz
+        )
+        if self.m:
+            target = opponent_inputs(
+                self.opp_line, self._opponent_view(), self.config.opponent_style
+            )
+            wanted = (target - self.controls[self.n :]) * (self.config.control_hz / RATE)
+            self.controls[self.n :] = apply_increment(
+                self.controls[self.n :], np.clip(wanted, -1.0, 1.0), self.config.control_hz
+            )
+        steer = self.controls[:, 0]
+        throttle = pedal_fraction(self.controls[:, 1])
+        brake = pedal_fraction(self.controls[:, 2])
+        for _ in range(self.config.substeps):
+            substep(self.state, self.params, steer, throttle, brake, self.dt)
+        prev_s = self.s[: self.n].copy()
+        self._project()
+        self.steps += 1
+        self.time += 1.0 / self.config.control_hz
+        self._reset_lost_opponents()
+        frame = self._frame()
+        self.history[:, 1:] = self.history[:, :-1]
+        self.history[:, 0] = frame
+        obs = self.observe()
+        info = self._info(prev_s)
+        speed = info["speed"]
+        self.still = np.where(speed < self.config.stationary_speed, self.still + 1, 0)
+        stationary = self.still >= self.config.stationary_seconds * self.config.control_hz
+        failure = info["margin"] < 0.0
+        self.failures += failure
+        self.lap_failures += failure
+        terminated = failure | stationary
+        limit = self.config.max_episode_steps
+        truncated = (self.steps >= limit) & ~terminated if limit else np.zeros(self.n, bool)
+        info["failure"] = failure
+        info["stationary"] = stationary
+        cfg = self.config
+        gap = np.abs(info["gap_to_reference"])
+        reward = speed / cfg.reward_c2 * (1.0 - cfg.reward_c1 * gap)
+        self.last_info = info
+        return obs, reward, terminated, truncated, info
+
+    # -------------------------------------------------------------- internals
+    def _project(self, global_search: bool = False) -> None:
+        st = self.state
+        p = self.track.project(st.x, st.y, guess=None if global_search else self.idx)
+        self.idx, self.s, self.n_lat = p.index, p.s, p.n
+
+    def _reset_lost_opponents(self) -> None:
+        """An opponent that leaves the track is put back on its line, at rest."""
+        if not self.m:
+            return
+        rows = self._opp
+        edge = self.track.edge_distance(self.s[rows], self.n_lat[rows])
+        lost = rows[edge < -1.0]
+        if lost.size:
+            self._place(lost, self.s[lost], self.opp_line)
+
+    def _frame(self) -> Array:
+        """The 28 per-step values of every ego car, scaled (N, 28)."""
+        n = self.n
+        st = self.state
+        vx, vy = st.vx[:n], st.vy[:n]
+        s, lat = self.s[:n], self.n_lat[:n]
+        rays = self.track.cast_rays(
+            st.x[:n], st.y[:n], st.yaw[:n, None] + self._ray_angles, ob.RAY_RANGE, iterations=16
+        )
+        slips = wheel_slip_angles(_rows(st, n), self.ego_params, self.controls[:n, 0])
+        frame = np.empty((n, ob.FRAME_SIZE))
+        frame[:, 0] = np.hypot(vx, vy)
+        frame[:, 1] = lat - self.line.offset_at(s)
+        frame[:, 2] = st.fy_front[:n]
+        frame[:, 3] = st.rpm[:n]
+        frame[:, 4] = st.ax[:n]
+        frame[:, 5] = st.ay[:n]
+        frame[:, 6] = st.gear[:n]
+        frame[:, 7] = st.r[:n]
+        frame[:, 8] = vx
+        frame[:, 9] = vy
+        frame[:, 10:14] = slips
+        frame[:, 14:25] = rays
+        frame[:, 25:28] = self.controls[:n]
+        return frame / ob.FRAME_SCALE
+
+    def _nearest_opponent(self) -> tuple[Array, NDArray[np.int64]]:
+        """Centre distance (N,) and row of each ego's nearest opponent."""
+        n, m = self.n, self.m
+        st = self.state
+        dx = st.x[n:].reshape(n, m) - st.x[:n, None]
+        dy = st.y[n:].reshape(n, m) - st.y[:n, None]
+        d = np.hypot(dx, dy)
+        j = np.argmin(d, axis=1)
+        return d[np.arange(n), j], n + np.arange(n) * m + j
+
+    def observe(self) -> Array:
+        """The (N, 133) observation of every ego car from the current state and history."""
+        n = self.n
+        st = self.state
+        s = self.s[:n]
+        cur = np.zeros((n, len(ob.CURRENT_SCALE)))
+        cur[:, 0] = self._wheels_out()
+        cur[:, 1:13] = self.track.curvature_at(s[:, None] + ob.CURVATURE_AHEAD[None, :])
+        ref_heading = self.line.heading[self.idx[:n]]
+        cur[:, 13] = wrap_angle(st.yaw[:n] - ref_heading)
+        cur[:, 14] = wrap_angle(st.yaw[:n])
+        if self.m:
+            dist, j = self._nearest_opponent()
+            bearing = np.arctan2(st.y[j] - st.y[:n], st.x[j] - st.x[:n]) - st.yaw[:n]
+            cur[:, 15] = np.minimum(dist, ob.OPPONENT_RANGE)
+            cur[:, 16] = wrap_angle(bearing)
+            cur[:, 17] = np.hypot(st.vx[j], st.vy[j])
+            cur[:, 18] = wrap_angle(st.yaw[j] - st.yaw[:n])
+            cur[:, 19] = wrap_angle(st.yaw[j])
+            cur[:, 20] = pedal_fraction(self.controls[j, 2])
+        else:
+            cur[:, 15] = ob.OPPONENT_RANGE
+        out = np.empty((n, ob.OBS_DIM))
+        out[:, : ob.N_STACK * ob.FRAME_SIZE] = self.history.reshape(n, -1)
+        out[:, ob.N_STACK * ob.FRAME_SIZE :] = cur / ob.CURRENT_SCALE
+        return out
+
+    def _wheels_out(self) -> Array:
+        """Share of each ego's four wheels beyond a track edge."""
+        n = self.n
+        p = self.ego_params
+        err = self.state.yaw[:n] - self.track.heading[self.idx[:n]]
+        c, s = np.cos(err), np.sin(err)
+        lon = np.stack([p.lf, p.lf, -p.lr, -p.lr], axis=1)
+        side = 0.5 * p.track_width[:, None] * np.array([1.0, -1.0, 1.0, -1.0])[None, :]
+        wheel_n = self.n_lat[:n, None] + lon * s[:, None] + side * c[:, None]
+        wl, wr = self.track.widths_at(self.s[:n])
+        out = (wheel_n > wl[:, None]) | (wheel_n < -wr[:, None])
+        return out.mean(axis=1)
+
+    def _opponent_gap(self) -> Array:
+        """Signed separation (m) of each ego's box from the nearest opponent box (N,).
+
+        Separating-axis measure: the largest gap along the four box axes; it is the
+        exact distance for parallel boxes, a lower bound otherwise, and minus the
+        penetration depth when the boxes overlap.
+        """
+        n, m = self.n, self.m
+        st = self.state
+        ex, ey, eyaw = st.x[:n, None], st.y[:n, None], st.yaw[:n, None]
+        ox, oy = st.x[n:].reshape(n, m), st.y[n:].reshape(n, m)
+        oyaw = st.yaw[n:].reshape(n, m)
+        eh = self._half[:n][:, None, :]
+        oh = self._half[n:].reshape(n, m, 2)
+        dx, dy = ox - ex, oy - ey
+        axes = [eyaw, eyaw + np.pi / 2, oyaw, oyaw + np.pi / 2]
+        ce, se = np.cos(eyaw), np.sin(eyaw)
+        co, so = np.cos(oyaw), np.sin(oyaw)
+        gaps = []
+        for ang in axes:
+            ux, uy = np.cos(ang), np.sin(ang)
+            proj_e = eh[..., 0] * np.abs(ce * ux + se * uy) + eh[..., 1] * np.abs(
+                -se * ux + ce * uy
+            )
+            proj_o = oh[..., 0] * np.abs(co * ux + so * uy) + oh[..., 1] * np.abs(
+                -so * ux + co * uy
+            )
+            gaps.append(np.abs(dx * ux + dy * uy) - proj_e - proj_o)
+        return np.max(np.stack(gaps), axis=0).min(axis=1)
+
+    def _info(self, prev_s: Array) -> dict[str, np.ndarray]:
+        n = self.n
+        st = self.state
+        s, lat = self.s[:n], self.n_lat[:n]
+        edge = self.track.edge_distance(s, lat)
+        opp_gap = self._opponent_gap() if self.m else np.full(n, np.inf)
+        margin = np.minimum(edge, opp_gap)
+        length = self.track.length
+        self.progress += self._wrapped_ds(s, prev_s)
+        lap_done = self.progress >= (self.lap + 1) * length
+        self.last_lap_time = np.where(lap_done, self.time - self.lap_start, self.last_lap_time)
+        lap_clean = lap_done & (self.lap_failures == 0)
+        self.lap_start = np.where(lap_done, self.time, self.lap_start)
+        self.lap = self.lap + lap_done
+        info = {
+            "margin": margin,
+            "edge_distance": edge,
+            "opponent_distance": opp_gap,
+            "out_of_track": edge < 0.0,
+            "collision": opp_gap < 0.0,
+            "x": st.x[:n].copy(),
+            "y": st.y[:n].copy(),
+            "z": np.zeros(n),
+            "yaw": st.yaw[:n].copy(),
+            "speed": np.hypot(st.vx[:n], st.vy[:n]),
+            "s": s.copy(),
+            "lateral_offset": lat.copy(),
+            "gap_to_reference": lat - self.line.offset_at(s),
+            "nsp": self.track.normalized_position(s),
+            "lap": self.lap.copy(),
+            "lap_time": self.time - self.lap_start,
+            "lap_completed": lap_done,
+            "lap_clean": lap_clean,
+            "last_lap_time": self.last_lap_time.copy(),
+            "controls": self.controls[:n].copy(),
+            "time": self.time.copy(),
+        }
+        self.lap_failures = np.where(lap_done, 0, self.lap_failures)
+        return info
+
+    # ------------------------------------------------------------------ views
+    def view(self) -> CarView:
+        """What a driver sees of each ego car (and its nearest opponent)."""
+        return self._view(self._ego, self._nearest_rows())
+
+    def _nearest_rows(self) -> NDArray[np.int64] | None:
+        if not self.m:
+            return None
+        return self._nearest_opponent()[1]
+
+    def _opponent_view(self) -> CarView:
+        """What each opponent sees; its "opponent" is its environment's ego car."""
+        ego_rows = np.repeat(self._ego, self.m)
+        return self._view(self._opp, ego_rows)
+
+    def _view(self, rows: NDArray[np.int64], other: NDArray[np.int64] | None) -> CarView:
+        st = self.state
+        p = self.params
+        length = self.track.length
+        if other is None:
+            inf = np.full(rows.size, np.inf)
+            opp_ds, opp_n, opp_v = inf, np.zeros(rows.size), np.zeros(rows.size)
+        else:
+            opp_ds = (self.s[other] - self.s[rows] + length / 2) % length - length / 2
+            opp_n = self.n_lat[other]
+            opp_v = np.hypot(st.vx[other], st.vy[other])
+        env = rows if other is None or rows[0] < self.n else (rows - self.n) // max(self.m, 1)
+        return CarView(
+            x=st.x[rows],
+            y=st.y[rows],
+            yaw=st.yaw[rows],
+            speed=np.hypot(st.vx[rows], st.vy[rows]),
+            vx=st.vx[rows],
+            vy=st.vy[rows],
+            yaw_rate=st.r[rows],
+            s=self.s[rows],
+            n=self.n_lat[rows],
+            heading_error=wrap_angle(st.yaw[rows] - self.track.heading[self.idx[rows]]),
+            steer=self.controls[rows, 0],
+            throttle=self.controls[rows, 1],
+            brake=self.controls[rows, 2],
+            wheelbase=p.wheelbase[rows],
+            max_steer=p.max_steer[rows],
+            time=self.time[env % self.n],
+            opp_ds=opp_ds,
+            opp_n=opp_n,
+            opp_speed=opp_v,
+        )
+
+
+class _RowsView:
+    """The first n rows of a vehicle state, for functions written on whole states."""
+
+    def __init__(self, st: VehicleState, n: int) -> None:
+        for name in VehicleState.names:
+            setattr(self, name, getattr(st, name)[:n])
+
+
+def _rows(st: VehicleState, n: int) -> VehicleState:
+    return _RowsView(st, n)  # type: ignore[return-value]

@@ -1,0 +1,247 @@
+"""Drivers: a scripted expert, an overtaking policy and synthetic humans by skill level.
+
+Every driver works on N cars at once and returns ABSOLUTE inputs (N, 3) of
+[steer, throttle, brake] in [-1, 1], as a person's wheel and pedals would; turn
+them into the environment's action increment with ``Driver.action`` (which uses
+``controls.increment_from_absolute``, the one documented conversion).
+
+Skill follows the paper's 5-level scale: 1 = no driving experience, 2 = driving
+licence, 3 = regular driver with some games, 4 = experienced sim racer,
+5 = real racing experience.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from hcsf.sim.controls import increment_from_absolute
+from hcsf.sim.follower import CarView, FollowerGains, follow
+from hcsf.sim.raceline import BRAKE, RacingLine
+from hcsf.sim.track import Array
+
+
+class Driver:
+    """Base class: ``act(view) -> (N, 3)`` absolute inputs."""
+
+    def act(self, view: CarView) -> Array:  # pragma: no cover - interface
+        """Absolute [steer, throttle, brake] in [-1, 1] for each car."""
+        raise NotImplementedError
+
+    def action(self, view: CarView, controls: Array) -> Array:
+        """The environment action (increment) that moves ``controls`` toward ``act(view)``."""
+        return increment_from_absolute(self.act(view), controls)
+
+    def reset(self, rows: Array | None = None) -> None:
+        """Forget per-car memory (after an environment reset); no-op by default."""
+
+
+def off_line_speed(shift: Array) -> Array:
+    """Share of the line's speed that is safe ``shift`` metres off the racing line."""
+    return np.clip(1.0 - 0.04 * np.abs(shift), 0.75, 1.0)
+
+
+class ExpertDriver(Driver):
+    """A fast, clean performance policy: tracks the racing line at the profile speed.
+
+    It ignores opponents (the paper's nominal warmup policy).
+    """
+
+    def __init__(self, line: RacingLine, speed_scale: float = 1.0) -> None:
+        self.line = line
+        self.speed_scale = speed_scale
+
+    def act(self, view: CarView) -> Array:
+        return follow(self.line, view, 0.0, self.speed_scale)
+
+
+class OvertakingDriver(Driver):
+    """Like the expert, but passes a slower car ahead on the side with more room.
+
+    Within ``engage`` metres behind an opponent it moves to a passing lane
+    ``pass_offset`` metres beside the opponent; where the track has no room for
+    that it follows at a gap instead. Collision avoidance is not guaranteed (as
+    for the paper's overtaking policy).
+    """
+
+    def __init__(
+        self,
+        line: RacingLine,
+        engage: float = 60.0,
+        pass_offset: float = 4.2,
+        follow_gap: float = 10.0,
+    ) -> None:
+        self.line = line
+        self.engage = engage
+        self.pass_offset = pass_offset
+        self.follow_gap = follow_gap
+
+    def passing_offset(self, view: CarView) -> tuple[Array, Array]:
+        """Lateral shift of the line for a pass, and a speed cap while a pass does not fit."""
+        track = self.line.track
+        wl, wr = track.widths_at(view.s)
+        margin = self.line.edge_margin
+        near = (view.opp_ds > -12.0) & (view.opp_ds < self.engage)
+        left = view.opp_n + self.pass_offset
+        right = view.opp_n - self.pass_offset
+        room_left = wl - margin - left
+        room_right = right - (-wr + margin)
+        # Stay on the side the car is already on; otherwise take the roomier side.
+        side = view.n - view.opp_n
+        go_left = np.where(np.abs(side) > 1.0, side > 0.0, room_left >= room_right)
+        lane = np.where(go_left, left, right)
+        fits = np.where(go_left, room_left, room_right) >= 0.0
+        own = self.line.offset_at(view.s)
+        shift = np.where(near & fits, lane - own, 0.0)
+        overlap = np.abs(view.n - view.opp_n) < 2.6
+        behind = (view.opp_ds > 0.0) & (view.opp_ds < 40.0) & overlap
+        cap = np.where(behind, view.opp_speed + 0.4 * (view.opp_ds - self.follow_gap), np.inf)
+        return shift, np.maximum(cap, 0.0)
+
+    def act(self, view: CarView) -> Array:
+        shift, cap = self.passing_offset(view)
+        return follow(self.line, view, shift, off_line_speed(shift), cap)
+
+
+@dataclass(frozen=True)
+class SkillProfile:
+    """Behaviour of a synthetic driver at one skill level (see the module docstring)."""
+
+    reaction_delay: float  # s between seeing and acting
+    speed_scale: float  # share of the racing-line speed aimed for
+    steer_noise: float  # std of the steering wobble (normalised steer)
+    brake_late_mean: float  # m: how late braking points are on average
+    brake_late_std: float  # m: spread of the braking point per corner
+    aggressiveness: float  # 0-1: throttle with lock, early power out of corners
+    odd_overtake_rate: float  # attempts per minute to pass in odd places
+    hand_rate: float  # max steering speed (normalised units per second)
+    foot_rate: float  # max pedal speed (normalised units per second)
+
+
+SKILL_PROFILES: dict[int, SkillProfile] = {
+    1: SkillProfile(0.40, 0.84, 0.06, 26.0, 16.0, 0.8, 1.5, 2.0, 5.0),
+    2: SkillProfile(0.32, 0.88, 0.045, 16.0, 12.0, 0.6, 1.0, 2.3, 6.0),
+    3: SkillProfile(0.26, 0.91, 0.03, 9.0, 8.0, 0.45, 0.6, 2.6, 7.0),
+    4: SkillProfile(0.20, 0.94, 0.02, 4.0, 5.0, 0.3, 0.3, 2.8, 8.0),
+    5: SkillProfile(0.15, 0.97, 0.01, 1.0, 3.0, 0.2, 0.1, 2.8, 10.0),
+}
+#: Share by which errors shrink per completed session (practice effect).
+SESSION_IMPROVEMENT = 0.08
+
+
+def skill_profile(skill: int, session: int = 0) -> SkillProfile:
+    """The profile of a skill level (1-5) in its ``session``-th session (0-based)."""
+    if skill not in SKILL_PROFILES:
+        raise ValueError(f"skill must be 1-5, got {skill}")
+    if session < 0:
+        raise ValueError("session must be >= 0")
+    base = SKILL_PROFILES[skill]
+    k = (1.0 - SESSION_IMPROVEMENT) ** session
+    return replace(
+        base,
+        reaction_delay=base.reaction_delay * (0.5 + 0.5 * k),
+        speed_scale=min(base.speed_scale + 0.01 * session, 0.98),
+        steer_noise=base.steer_noise * k,
+        brake_late_mean=base.brake_late_mean * k,
+        brake_late_std=base.brake_late_std * k,
+        odd_overtake_rate=base.odd_overtake_rate * k,
+    )
+
+
+class SyntheticDriver(Driver):
+    """A synthetic human: line following with delay, noise, late braking and odd passes.
+
+    Parameters
+    ----------
+    line : the racing line the driver follows (the paper's colour-coded reference path).
+    skill : 1 (no driving experience) to 5 (real racing experience).
+    n_cars : how many cars this driver object drives (one person per car).
+    session : 0-based session index; errors shrink a little each session.
+    seed : seed of the driver's randomness.
+    control_hz : the rate ``act`` is called at.
+    """
+
+    def __init__(
+        self,
+        line: RacingLine,
+        skill: int,
+        n_cars: int = 1,
+        session: int = 0,
+        seed: int | None = None,
+        control_hz: float = 30.0,
+    ) -> None:
+        self.line = line
+        self.skill = skill
+        self.profile = skill_profile(skill, session)
+        self.n = n_cars
+        self.dt = 1.0 / control_hz
+        self.rng = np.random.default_rng(seed)
+        p = self.profile
+        self.gains = FollowerGains(
+            lock_throttle=1.3 + 0.7 * p.aggressiveness,
+            drift_lift=0.4 * (1.0 - p.aggressiveness),
+            throttle_gain=0.5 + 0.5 * p.aggressiveness,
+            speed_preview=0.25 + p.reaction_delay,
+            feedforward_time=0.15 + 0.5 * p.reaction_delay,
+        )
+        self.passer = OvertakingDriver(line, engage=45.0)
+        self.delay_steps = max(round(p.reaction_delay / self.dt), 0)
+        self.reset()
+
+    def reset(self, rows: Array | None = None) -> None:
+        """Forget memory of all cars (or of ``rows``) after a reset."""
+        rows = np.arange(self.n) if rows is None else np.asarray(rows)
+        if rows.size == self.n or not hasattr(self, "noise"):
+            self.noise = np.zeros(self.n)
+            self.late = self._draw_late(self.n)
+            self.in_brake = np.zeros(self.n, bool)
+            self.passing = np.zeros(self.n)
+            self.out = np.tile([0.0, -1.0, -1.0], (self.n, 1))
+            self.queue: deque[Array] = deque(maxlen=self.delay_steps + 1)
+            return
+        self.noise[rows] = 0.0
+        self.passing[rows] = 0.0
+        self.out[rows] = [0.0, -1.0, -1.0]
+        for item in self.queue:
+            item[rows] = [0.0, -1.0, -1.0]
+
+    def _draw_late(self, k: int) -> Array:
+        p = self.profile
+        return np.maximum(self.rng.normal(p.brake_late_mean, p.brake_late_std, k), -5.0)
+
+    def act(self, view: CarView) -> Array:
+        p = self.profile
+        # A new late-braking error at the start of every braking zone.
+        braking = self.line.phase[self.line.track.index_of(view.s + 40.0)] == BRAKE
+        new_zone = braking & ~self.in_brake
+        if new_zone.any():
+            self.late = np.where(new_zone, self._draw_late(self.n), self.late)
+        self.in_brake = braking
+        # Odd overtakes: now and then pass a car ahead wherever it is.
+        near = (view.opp_ds > 0.0) & (view.opp_ds < 40.0)
+        start = near & (self.rng.random(self.n) < p.odd_overtake_rate / 60.0 * self.dt)
+        side = np.where(self.rng.random(self.n) < 0.5, -1.0, 1.0)
+        self.passing = np.where(start, side * 4.2, np.where(near, self.passing, 0.0))
+        shift, cap = self.passer.passing_offset(view)
+        odd = view.opp_n + self.passing - self.line.offset_at(view.s)
+        shift = np.where(self.passing != 0.0, odd, shift)
+        cap = np.where(self.passing != 0.0, np.inf, cap)
+        scale = p.speed_scale * off_line_speed(shift)
+        target = follow(self.line, view, shift, scale, cap, self.gains, self.late * braking)
+        # Steering wobble: an Ornstein-Uhlenbeck process with a ~1 s time constant.
+        self.noise += -self.noise * self.dt + p.steer_noise * np.sqrt(2 * self.dt) * (
+            self.rng.standard_normal(self.n)
+        )
+        target[:, 0] = np.clip(target[:, 0] + self.noise, -1.0, 1.0)
+        # Reaction delay on the pedals: braking and throttle answer what was seen
+        # delay_steps ago. Steering is a continuous tracking task that people do by
+        # preview, so it is not delayed (its error shows up as noise and late corrections).
+        self.queue.append(target)
+        delayed = target.copy()
+        delayed[:, 1:] = self.queue[0][:, 1:]
+        # Hands and feet move smoothly and no faster than their rate limits.
+        limit = np.array([p.hand_rate, p.foot_rate, p.foot_rate]) * self.dt
+        self.out = self.out + np.clip(delayed - self.out, -limit, limit)
+        return self.out.copy()
