@@ -61,7 +61,7 @@ def test_leaving_the_track_fails_and_resets_to_the_closest_point(ring: Track) ->
     core = BatchedRaceCore(ring, 1, CoreConfig(n_opponents=0), seed=0)
     core.reset()
     failed = None
-    for k in range(400):  # full throttle with the wheel turned: off the track
+    for _ in range(400):  # full throttle with the wheel turned: off the track
         _, _, term, _, info = core.step(np.array([[1.0, 1.0, -1.0]]))
         assert (info["margin"][0] < 0) == bool(info["failure"][0])
         if term[0]:
@@ -75,19 +75,20 @@ def test_leaving_the_track_fails_and_resets_to_the_closest_point(ring: Track) ->
     assert core.controls[0].tolist() == NEUTRAL.tolist()
     assert abs(core.s[0] - s_fail) < 3.0
     assert abs(core.n_lat[0] - core.line.offset_at(core.s[:1])[0]) < 0.05
-    assert k < 399
 
 
 def test_stationary_too_long_terminates(ring: Track) -> None:
     cfg = CoreConfig(n_opponents=0, stationary_seconds=2.0)
     core = BatchedRaceCore(ring, 1, cfg, seed=0)
     core.reset()
-    for k in range(100):
+    steps = 0
+    while steps < 100:
         _, _, term, _, info = core.step(np.zeros((1, 3)))
+        steps += 1
         if term[0]:
             break
     assert info["stationary"][0] and not info["failure"][0]
-    assert k + 1 == 60
+    assert steps == 60
 
 
 def test_truncation_after_max_steps(ring: Track) -> None:
