@@ -31,6 +31,8 @@ def _scalar_info(info: dict[str, np.ndarray], i: int = 0) -> dict[str, Any]:
     for key, value in info.items():
         item = value[i]
         out[key] = item.copy() if isinstance(item, np.ndarray) else item.item()
+    if out.get("last_lap_time") is not None and np.isnan(out["last_lap_time"]):
+        out["last_lap_time"] = None  # no lap completed yet
     return out
 
 

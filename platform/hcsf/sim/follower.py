@@ -101,6 +101,7 @@ def follow(
     # Feed the throttle in as the wheel straightens: no power oversteer at full lock.
     throttle = throttle * np.clip(gains.lock_throttle - np.abs(steer), 0.15, 1.0)
     # Lift when the car drifts off the line: a wide exit needs grip for turning.
-    throttle = throttle * np.clip(1.0 - gains.drift_lift * np.abs(lateral_err), 0.0, 1.0)
+    lift = gains.drift_lift * np.abs(lateral_err) * np.minimum(v / 20.0, 1.0)
+    throttle = throttle * np.clip(1.0 - lift, 0.0, 1.0)
     brake = np.clip(gains.brake_gain * (-err - gains.brake_deadband), 0.0, 1.0)
     return np.column_stack([np.clip(steer, -1.0, 1.0), 2.0 * throttle - 1.0, 2.0 * brake - 1.0])

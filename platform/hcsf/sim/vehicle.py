@@ -265,8 +265,11 @@ def substep(
     vxs = np.maximum(vx, 1.0)
     alpha_f = delta - np.arctan2(vy + p.lf * r, vxs)
     alpha_r = -np.arctan2(vy - p.lr * r, vxs)
-    fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_front, p.e_curv)
-    fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_rear, p.e_curv)
+    # Below the blend speed slip angles are not defined: the kinematic model takes over
+    # and tyre side forces must not brake a car that is pulling away at full lock.
+    w0 = np.minimum(np.maximum((vx - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW), 0.0), 1.0)
+    fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_front, p.e_curv) * w0
+    fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_rear, p.e_curv) * w0
     resist = p.drag_k * v2 + p.rolling * p.weight * np.minimum(vx, 1.0)
     ax = (fx_r + fx_f * cd - fy_f * sd - resist) / p.mass
     ay_body = (fy_r + fy_f * cd + fx_f * sd) / p.mass

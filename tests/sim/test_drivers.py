@@ -1,0 +1,95 @@
+"""Drivers: expert, overtaking policy, synthetic humans by skill, input conversion."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hcsf.sim.controls import increment_from_absolute
+from hcsf.sim.core import BatchedRaceCore, CoreConfig
+from hcsf.sim.drivers import (
+    SKILL_PROFILES,
+    OvertakingDriver,
+    SyntheticDriver,
+    skill_profile,
+)
+from hcsf.sim.track import Track
+
+
+def test_skill_profiles_grow_worse_as_skill_falls() -> None:
+    for worse, better in zip([1, 2, 3, 4], [2, 3, 4, 5], strict=True):
+        a, b = SKILL_PROFILES[worse], SKILL_PROFILES[better]
+        assert a.reaction_delay > b.reaction_delay
+        assert a.steer_noise > b.steer_noise
+        assert a.brake_late_mean > b.brake_late_mean
+        assert a.speed_scale < b.speed_scale
+    with pytest.raises(ValueError, match="1-5"):
+        skill_profile(6)
+
+
+def test_small_improvement_per_session() -> None:
+    first, third = skill_profile(2, 0), skill_profile(2, 2)
+    assert third.brake_late_mean < first.brake_late_mean
+    assert third.brake_late_mean > 0.8 * first.brake_late_mean
+
+
+def test_inputs_are_absolute_smooth_and_rate_limited(ring: Track) -> None:
+    core = BatchedRaceCore(ring, 4, CoreConfig(n_opponents=0), seed=0)
+    core.reset()
+    driver = SyntheticDriver(core.line, skill=1, n_cars=4, seed=0)
+    previous = None
+    for _ in range(120):
+        u = driver.act(core.view())
+        assert u.shape == (4, 3) and np.all(np.abs(u) <= 1.0)
+        if previous is not None:
+            step = np.abs(u - previous)
+            assert np.all(step[:, 0] <= driver.profile.hand_rate / 30 + 1e-9)
+            assert np.all(step[:, 1:] <= driver.profile.foot_rate / 30 + 1e-9)
+        previous = u
+        core.step(increment_from_absolute(u, core.controls[:4]))
+
+
+def test_seeded_driver_is_deterministic(ring: Track) -> None:
+    def run() -> np.ndarray:
+        core = BatchedRaceCore(ring, 2, seed=1)
+        core.reset()
+        driver = SyntheticDriver(core.line, skill=2, n_cars=2, seed=9)
+        for _ in range(90):
+            core.step(driver.action(core.view(), core.controls[:2]))
+        return core.state.x.copy()
+
+    assert np.array_equal(run(), run())
+
+
+@pytest.mark.slow
+def test_low_skill_fails_more_than_high_skill(ring: Track) -> None:
+    fails = {}
+    for skill in (1, 5):
+        core = BatchedRaceCore(ring, 6, CoreConfig(n_opponents=0), seed=0)
+        core.reset()
+        driver = SyntheticDriver(core.line, skill=skill, n_cars=6, seed=skill)
+        count = 0
+        for _ in range(30 * 120):
+            _, _, term, trunc, info = core.step(driver.action(core.view(), core.controls[:6]))
+            count += int(info["failure"].sum())
+            done = np.flatnonzero(term | trunc)
+            core.reset_envs(done)
+            driver.reset(done)
+        fails[skill] = count / 6 / 2.0  # per driver per minute
+    assert fails[1] >= 1.0  # several failures in five minutes
+    assert fails[5] <= 0.2  # rarely
+
+
+def test_overtaking_policy_passes_the_opponent(ring: Track) -> None:
+    cfg = CoreConfig(opponent_start_gap=(60.0, 60.0))
+    core = BatchedRaceCore(ring, 1, cfg, seed=0)
+    core.reset()
+    driver = OvertakingDriver(core.line)
+    ahead = False
+    for _ in range(30 * 90):
+        _, _, term, _, info = core.step(driver.action(core.view(), core.controls[:1]))
+        assert not info["collision"][0]
+        view = core.view()
+        if view.opp_ds[0] < -20.0:
+            ahead = True
+            break
+    assert ahead
