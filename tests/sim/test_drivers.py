@@ -86,7 +86,7 @@ def test_overtaking_policy_passes_the_opponent(ring: Track) -> None:
     driver = OvertakingDriver(core.line)
     ahead = False
     for _ in range(30 * 90):
-        _, _, term, _, info = core.step(driver.action(core.view(), core.controls[:1]))
+        _, _, _term, _, info = core.step(driver.action(core.view(), core.controls[:1]))
         assert not info["collision"][0]
         view = core.view()
         if view.opp_ds[0] < -20.0:

@@ -71,7 +71,7 @@ def test_vector_env_autoresets_in_the_same_step(ring: Track) -> None:
     actions = np.tile([1.0, 1.0, -1.0], (4, 1))
     actions[1] = [0.0, 0.0, 1.0]  # this one stays parked
     for _ in range(400):
-        obs, reward, terminated, truncated, info = env.step(actions)
+        obs, _reward, terminated, _truncated, info = env.step(actions)
         if terminated.any():
             break
     assert terminated[0] and not terminated[1]
