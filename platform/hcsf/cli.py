@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -21,12 +22,14 @@ def version() -> None:
 
 @track_app.command("info")
 def track_info(
-    file: Path | None = typer.Argument(
-        None, help="Track file (TUMFTM or assetto_corsa_gym CSV); default: the built-in circuit."
-    ),
-    reference: Path | None = typer.Option(
-        None, "--reference", help="Racing-line file (x_m,y_m or pos_x,pos_y) to use as reference."
-    ),
+    file: Annotated[
+        Path | None,
+        typer.Argument(help="TUMFTM or assetto_corsa_gym CSV; default: the built-in circuit."),
+    ] = None,
+    reference: Annotated[
+        Path | None,
+        typer.Option("--reference", help="Racing-line file (x_m,y_m or pos_x,pos_y)."),
+    ] = None,
 ) -> None:
     """Validate a track and print its length, widths, corners and an expert lap."""
     from hcsf.sim.info import describe_track

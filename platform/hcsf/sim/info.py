@@ -92,8 +92,9 @@ def describe_track(track: Track, car: VehicleParams = GT3) -> TrackSummary:
     width = track.wl + track.wr
     kmax = float(np.abs(track.curvature).max())
     lap, failures, problem = None, 0, None
-    if width.min() < car.body_width + 0.5:
-        problem = f"track narrower ({width.min():.1f} m) than the car needs ({car.body_width + 0.5:.1f} m)"
+    need = car.body_width + 0.5
+    if width.min() < need:
+        problem = f"track narrower ({width.min():.1f} m) than the car needs ({need:.1f} m)"
     else:
         lap, failures, problem = expert_lap(track, car)
     return TrackSummary(
