@@ -146,3 +146,16 @@ def study_id(engine: Engine, protocol: Protocol) -> str:
 
     with transaction(engine) as s:
         return ensure_study(s, protocol, "tester").id
+
+
+@pytest.fixture
+def run_cli(capsys):
+    """Run `hcsf ARGS...` through the real entry point; returns (exit code, stdout, stderr)."""
+    from hcsf.cli import main
+
+    def run(*args: str) -> tuple[int, str, str]:
+        code = main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

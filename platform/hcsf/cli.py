@@ -43,10 +43,12 @@ db_app = typer.Typer(no_args_is_help=True, help="Create, upgrade and inspect the
 participant_app = typer.Typer(no_args_is_help=True, help="Register and list participants.")
 protocol_app = typer.Typer(no_args_is_help=True, help="Validate and show the study protocol.")
 audit_app = typer.Typer(no_args_is_help=True, help="Read and verify the audit trail.")
+track_app = typer.Typer(no_args_is_help=True, help="Race tracks: load, validate, summarise.")
 app.add_typer(db_app, name="db")
 app.add_typer(participant_app, name="participant")
 app.add_typer(protocol_app, name="protocol")
 app.add_typer(audit_app, name="audit")
+app.add_typer(track_app, name="track")
 
 
 class Context:
@@ -233,6 +235,30 @@ def balance_command() -> None:
         by_group.setdefault(arm, []).append(skills[pid])
     labels = {cond.code: cond.label for cond in p.conditions}
     typer.echo(format_balance(balance_table(by_group), labels))
+
+
+# --- tracks -----------------------------------------------------------------------------------
+
+
+@track_app.command("info")
+def track_info(
+    file: Path = typer.Argument(
+        None, help="TUMFTM or assetto_corsa_gym CSV; default: the built-in circuit."
+    ),
+    reference: Path = typer.Option(
+        None, "--reference", help="Racing-line file (x_m,y_m or pos_x,pos_y)."
+    ),
+) -> None:
+    """Validate a track and print its length, widths, corners and an expert lap."""
+    from hcsf.sim.info import describe_track
+    from hcsf.sim.track_io import TrackFileError, default_circuit, load_track
+
+    try:
+        track = default_circuit() if file is None else load_track(file, reference)
+    except TrackFileError as e:
+        raise HcsfError(str(e)) from None
+    for line in describe_track(track).lines():
+        typer.echo(line)
 
 
 # --- audit and export -------------------------------------------------------------------------

@@ -27,9 +27,10 @@ import time
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
+
 from hcsf.safety.filters import FilterParams, HCSFFilter, make_filter, one_batch_index
 from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
-from threadpoolctl import threadpool_limits
 
 
 def realistic_monitor(gain: float, bias: float, seed: int = 2) -> SafetyMonitor:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
 
 PAPER_LAYOUT = dict(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from hcsf.safety.filters import CandidateGrid, FilterParams, HCSFFilter, make_filter
 from hcsf.safety.monitor import SafetyMonitor
 

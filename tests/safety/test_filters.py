@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from hcsf.safety.filters import (
     Decision,
     FilterParams,

@@ -6,6 +6,7 @@ import copy
 
 import pytest
 import torch
+
 from hcsf.safety.losses import (
     actor_loss,
     alpha_loss,

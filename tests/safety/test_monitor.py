@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
 from hcsf.safety.monitor import (
     MonitorFileError,
     MonitorMismatchError,

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import pytest
 import torch
+from torch.distributions import Normal, TransformedDistribution
+from torch.distributions.transforms import TanhTransform
+
 from hcsf.safety.networks import (
     NetworkShape,
     QNetwork,
@@ -11,8 +14,6 @@ from hcsf.safety.networks import (
     TwinQNetwork,
     squashed_log_prob,
 )
-from torch.distributions import Normal, TransformedDistribution
-from torch.distributions.transforms import TanhTransform
 
 
 def test_paper_shapes_are_the_defaults() -> None:
