@@ -5,6 +5,7 @@ twin critics), the script times, side by side:
 
 - ``fast``: HCSFFilter.decide with the early-stopping search (the deployed path);
 - ``dense oracle``: HCSFFilter.decide with search="dense" (every candidate, same blocks);
+- ``fast blocks F-L``: the fast search with block sizes doubling from F to L;
 - ``dense numpy``: the paper's method, all N candidates in one numpy batch;
 - ``dense torch``: the paper's method in torch, all N candidates in one batch;
 
@@ -76,6 +77,16 @@ def timed(fn, *args) -> tuple[object, float]:
     return out, time.perf_counter() - start
 
 
+def _decide(f, x: np.ndarray, u: np.ndarray) -> tuple[int, float]:
+    d = f.decide(x, u)
+    return d.candidate_index, d.latency_s
+
+
+def timed_index(fn, *args) -> tuple[int, float]:
+    out, seconds = timed(fn, *args)
+    return (out[0] if isinstance(out, tuple) else out), seconds
+
+
 def pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values) * 1e3, q))
 
@@ -97,9 +108,15 @@ def best_torch_threads(monitor: SafetyMonitor, cases, gamma: float, n: int) -> t
     return best, medians
 
 
-def best_blas_threads(monitor: SafetyMonitor, cases, block: int) -> tuple[int, dict]:
+def schedule_params(schedule: str, **extra: object) -> FilterParams:
+    """FilterParams for a block schedule written FIRST-LARGEST (e.g. 32-256)."""
+    first, largest = (int(v) for v in schedule.split("-"))
+    return FilterParams(block_size=first, max_block_size=largest, **extra)  # type: ignore[arg-type]
+
+
+def best_blas_threads(monitor: SafetyMonitor, cases, schedule: str) -> tuple[int, dict]:
     """Mean fast-HCSF latency per BLAS thread count, interleaved; more threads must win by 10%."""
-    f = make_filter("hcsf", monitor, FilterParams(block_size=block, blas_threads=None))
+    f = make_filter("hcsf", monitor, schedule_params(schedule, blas_threads=None))
     times: dict[int, list[float]] = {t: [] for t in thread_counts()}
     for x, u in cases:
         for threads in times:
@@ -120,7 +137,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--gain", type=float, default=8.0)
     parser.add_argument("--bias", type=float, default=0.05)
-    parser.add_argument("--blocks", default="64,32,128", help="block sizes; the first is checked")
+    parser.add_argument(
+        "--schedules",
+        default="32-256,64-64,128-128,256-256",
+        help="block schedules FIRST-LARGEST (sizes double from FIRST to LARGEST); first is checked",
+    )
     args = parser.parse_args()
     n, gamma = 2000, 0.7
     load_before = " ".join(f"{v:.2f}" for v in os.getloadavg())
@@ -128,46 +149,51 @@ def main() -> None:
     cases = states(args.states, args.seed)
     warm = states(40, args.seed + 1)
 
-    blocks = [int(b) for b in args.blocks.split(",")]
+    blocks = args.schedules.split(",")
     blas_threads, blas_means = best_blas_threads(monitor, warm, blocks[0])
     torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
 
     fast = {
-        b: make_filter("hcsf", monitor, FilterParams(block_size=b, blas_threads=blas_threads))
+        b: make_filter("hcsf", monitor, schedule_params(b, blas_threads=blas_threads))
         for b in blocks
     }
     oracle = make_filter(
         "hcsf",
         monitor,
-        FilterParams(block_size=blocks[0], search="dense", blas_threads=blas_threads),
+        schedule_params(blocks[0], search="dense", blas_threads=blas_threads),
     )
     assert isinstance(oracle, HCSFFilter)
     for x, u in warm:  # warm caches and allocators
         for f in fast.values():
             f.decide(x, u)
 
-    lat: dict[str, list[float]] = {f"fast B={b}": [] for b in blocks}
+    lat: dict[str, list[float]] = {f"fast blocks {b}": [] for b in blocks}
     lat |= {"dense oracle": [], "dense numpy (one batch)": [], "dense torch (one batch)": []}
-    agree = {"oracle": 0, "numpy": 0, "torch": 0}
-    mismatched_blocks = 0
-    chosen = []
-    for x, u in cases:
-        ref = oracle.decide(x, u)
-        lat["dense oracle"].append(ref.latency_s)
-        for b, f in fast.items():
-            d = f.decide(x, u)
-            lat[f"fast B={b}"].append(d.latency_s)
-            if b == blocks[0]:
-                agree["oracle"] += d.candidate_index == ref.candidate_index
-                chosen.append(d.candidate_index)
-            elif d.candidate_index != ref.candidate_index:
-                mismatched_blocks += 1
-        (i_np, _), t_np = timed(one_batch_index, monitor, x, u, gamma, n)
-        lat["dense numpy (one batch)"].append(t_np)
-        agree["numpy"] += i_np == ref.candidate_index
-        i_t, t_t = timed(torch_dense_index, monitor, x, u, gamma, n)
-        lat["dense torch (one batch)"].append(t_t)
-        agree["torch"] += i_t == ref.candidate_index
+    index: dict[str, list[int]] = {name: [] for name in lat}
+    runs = {f"fast blocks {b}": (lambda x, u, f=f: _decide(f, x, u)) for b, f in fast.items()}
+    runs["dense oracle"] = lambda x, u: _decide(oracle, x, u)
+    runs["dense numpy (one batch)"] = lambda x, u: timed_index(
+        one_batch_index, monitor, x, u, gamma, n
+    )
+    runs["dense torch (one batch)"] = lambda x, u: timed_index(
+        torch_dense_index, monitor, x, u, gamma, n
+    )
+    order = np.random.default_rng(args.seed)
+    for x, u in cases:  # every method on every state, in a fresh random order each time
+        for name in order.permutation(list(runs)):
+            i, seconds = runs[name](x, u)
+            lat[name].append(seconds)
+            index[name].append(i)
+    ref = np.asarray(index["dense oracle"])
+    chosen = index[f"fast blocks {blocks[0]}"]
+    agree = {
+        "oracle": int(np.sum(np.asarray(chosen) == ref)),
+        "numpy": int(np.sum(np.asarray(index["dense numpy (one batch)"]) == ref)),
+        "torch": int(np.sum(np.asarray(index["dense torch (one batch)"]) == ref)),
+    }
+    mismatched_blocks = sum(
+        int(np.sum(np.asarray(index[f"fast blocks {b}"]) != ref)) for b in blocks[1:]
+    )
 
     idx = np.asarray(chosen)
     interior = (idx > 0) & (idx < n - 1)
@@ -198,8 +224,8 @@ def main() -> None:
             f"{max(values) * 1e3:.3f} | {paper * 1e3 / med:.1f}x |"
         )
     print()
-    main_fast = np.asarray(lat[f"fast B={blocks[0]}"]) * 1e3
-    print(f"fast B={blocks[0]} by outcome (ms): ", end="")
+    main_fast = np.asarray(lat[f"fast blocks {blocks[0]}"]) * 1e3
+    print(f"fast blocks {blocks[0]} by outcome (ms): ", end="")
     parts = []
     for label, mask in (
         ("human input kept", idx == 0),
@@ -218,8 +244,8 @@ def main() -> None:
         print(f"interior latency ≈ {intercept:.3f} + {slope:.3f}·λ ms (least squares)")
     print()
     print(
-        f"fast (B={blocks[0]}) = dense oracle: {agree['oracle']}/{len(cases)} decisions; "
-        f"other block sizes (other float32 bits, not guaranteed) differing: {mismatched_blocks}"
+        f"fast (blocks {blocks[0]}) = dense oracle: {agree['oracle']}/{len(cases)} decisions; "
+        f"other schedules (other float32 bits, not guaranteed) differing: {mismatched_blocks}"
     )
     print(
         f"fast = one-batch numpy: {agree['numpy']}/{len(cases)}; "

@@ -38,7 +38,8 @@ def test_fast_equals_dense_on_10000_states() -> None:
         "interesting": interesting_monitor(hidden=(16, 16, 16), seed=1, gain=20.0, bias=0.0),
     }
     for name, monitor in monitors.items():
-        hcsf = make_filter("hcsf", monitor, FilterParams(n_candidates=n, block_size=256))
+        params = FilterParams(n_candidates=n, block_size=256, max_block_size=1024)
+        hcsf = make_filter("hcsf", monitor, params)
         assert isinstance(hcsf, HCSFFilter)
         idx = _compare(hcsf, 5000, seed=11)
         interior = (idx > 0) & (idx < n - 1)
@@ -50,11 +51,12 @@ def test_fast_equals_dense_on_10000_states() -> None:
 
 
 def test_fast_equals_dense_at_paper_size_and_block_shapes() -> None:
-    """Paper-sized networks, N = 2000, with several block sizes (including ragged ones)."""
+    """Paper-sized networks, N = 2000, with several block schedules (including ragged ones)."""
     monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=4.0, bias=0.05)
-    for block in (64, 37):
-        hcsf = make_filter("hcsf", monitor, FilterParams(block_size=block))
-        idx = _compare(hcsf, 40, seed=block)  # type: ignore[arg-type]
+    for first, largest in ((32, 256), (64, 64), (37, 37), (1, 8)):
+        params = FilterParams(block_size=first, max_block_size=largest)
+        hcsf = make_filter("hcsf", monitor, params)
+        idx = _compare(hcsf, 25, seed=first)  # type: ignore[arg-type]
         assert ((idx > 0) & (idx < 1999)).any()
 
 
@@ -72,14 +74,16 @@ def test_decide_matches_between_fast_and_dense_filters() -> None:
 
 
 def test_grid_covers_every_interior_index_once() -> None:
-    for n, block in [(2000, 64), (2000, 256), (10, 3), (3, 5), (2, 4)]:
-        grid = CandidateGrid.build(n, block)
-        seen = np.unique(grid.blocks[: grid.n_blocks]) if grid.n_blocks else np.array([])
-        assert seen.tolist() == list(range(1, n - 1))
+    for n, first, largest in [(2000, 32, 256), (2000, 64, 64), (10, 3, 4), (3, 5, 5), (2, 4, 8)]:
+        grid = CandidateGrid.build(n, first, largest)
+        seen = np.concatenate(grid.blocks) if grid.n_blocks else np.array([], dtype=int)
+        assert seen.tolist() == list(range(1, n - 1))  # every interior index once, in order
+        sizes = [b.size for b in grid.blocks]
+        assert all(s <= largest for s in sizes) and (not sizes or sizes[0] <= first)
         assert grid.lambdas[0] == 0.0 and grid.lambdas[-1] == 1.0
         for k in range(grid.n_blocks):
             # blocks ascend in λ, so the first feasible block holds the smallest feasible λ
-            assert np.all(np.diff(grid.blocks[k]) >= 0)
+            assert np.all(np.diff(grid.blocks[k]) == 1)
             if k:
                 assert grid.blocks[k].min() > grid.blocks[k - 1].max()
 
@@ -90,7 +94,7 @@ def test_block_evaluation_is_deterministic_and_equals_torch() -> None:
 
     monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=4.0)
     critic = monitor.np_critic
-    grid = CandidateGrid.build(2000, 64)
+    grid = CandidateGrid.build(2000, 32, 256)
     rng = np.random.default_rng(1)
     for _ in range(5):
         x = rng.normal(size=133).astype(np.float32)
@@ -106,8 +110,7 @@ def test_block_evaluation_is_deterministic_and_equals_torch() -> None:
                 assert np.array_equal(q, again)
                 acts = (1 - lam1[:, :1]) * u_h + lam1[:, :1] * u_fb
                 with torch.no_grad():
-                    expected = net(
-                        torch.from_numpy(np.repeat(x[None], 64, 0)), torch.from_numpy(acts)
-                    )
+                    obs = torch.from_numpy(np.repeat(x[None], len(lam1), 0))
+                    expected = net(obs, torch.from_numpy(acts))
                 scale = float(np.abs(expected.numpy()).max()) + 1e-3
                 np.testing.assert_allclose(q, expected.numpy(), atol=2e-5 * scale, rtol=1e-4)

@@ -55,8 +55,9 @@ class FilterParams:
         Number of HCSF candidates on the segment, >= 2 (paper: 2000).
     threshold : float
         LRSF switches to the fallback when V(x) <= threshold (paper: 0).
-    block_size : int
-        Candidates evaluated per block by the HCSF search, >= 2.
+    block_size, max_block_size : int
+        The HCSF search evaluates candidates in blocks whose sizes start at ``block_size`` and
+        double up to ``max_block_size``.
     search : str
         ``"fast"`` (early stop) or ``"dense"`` (every candidate; the oracle).
     emergency_action : tuple of float
@@ -72,7 +73,8 @@ class FilterParams:
     gamma: float = 0.7
     n_candidates: int = 2000
     threshold: float = 0.0
-    block_size: int = 64
+    block_size: int = 32
+    max_block_size: int = 256
     search: str = "fast"
     emergency_action: tuple[float, ...] = (0.0, -1.0, 1.0)
     obs_dim: int = 133
@@ -84,7 +86,8 @@ class FilterParams:
             ("gamma", 0.0 <= self.gamma < 1.0, "must be in [0, 1)"),
             ("n_candidates", int(self.n_candidates) >= 2, "must be >= 2"),
             ("threshold", math.isfinite(self.threshold), "must be finite"),
-            ("block_size", int(self.block_size) >= 2, "must be >= 2"),
+            ("block_size", int(self.block_size) >= 1, "must be >= 1"),
+            ("max_block_size", self.max_block_size >= self.block_size, "must be >= block_size"),
             ("search", self.search in ("fast", "dense"), "must be 'fast' or 'dense'"),
             ("blas_threads", self.blas_threads is None or self.blas_threads >= 1, "must be >= 1"),
             (
@@ -312,39 +315,42 @@ class LRSFFilter(SafetyFilter):
 class CandidateGrid:
     """HCSF's λ grid split for evaluation: index 0 and N−1 go in the probe, the rest in blocks.
 
-    ``blocks[k]`` holds candidate indices (the last block padded by repeating N−2); ``lam1[k]``
-    holds the rows [λ, 1] of block k (B, 2) in float32, ``one_minus`` 1−λ per slot (B, 1).
+    The interior indices 1 … N−2 are cut into consecutive ascending blocks whose sizes start
+    at ``first`` and double up to ``largest``: a shallow intervention costs one small block, a
+    deep one few large blocks. ``lam1[k]`` holds the rows [λ, 1] of block k, (b_k, 2) float32.
     """
 
     n: int
-    block_size: int
     lambdas: np.ndarray = field(repr=False)
-    blocks: np.ndarray = field(repr=False)
-    lam1: np.ndarray = field(repr=False)
-    one_minus: np.ndarray = field(repr=False)
+    blocks: tuple[np.ndarray, ...] = field(repr=False)
+    lam1: tuple[np.ndarray, ...] = field(repr=False)
 
     @classmethod
-    def build(cls, n: int, block_size: int) -> CandidateGrid:
-        """The grid λ_i = i / (n − 1) with its interior split in blocks of ``block_size``."""
+    def build(cls, n: int, first: int, largest: int | None = None) -> CandidateGrid:
+        """Grid λ_i = i/(n − 1); interior in blocks of ``first``, doubling up to ``largest``."""
+        largest = first if largest is None else largest
         lambdas = np.linspace(0.0, 1.0, n)
-        interior = np.arange(1, n - 1)
-        n_blocks = max(1, -(-interior.size // block_size))
-        padded = np.full(n_blocks * block_size, max(n - 2, 0), dtype=np.int64)
-        padded[: interior.size] = interior
-        blocks = padded.reshape(n_blocks, block_size)
-        lam = lambdas[blocks].astype(F32)
-        lam1 = np.ascontiguousarray(np.stack([lam, np.ones_like(lam)], axis=-1))
-        one_minus = (1.0 - lambdas[blocks]).astype(F32)[..., None]
-        return cls(n, block_size, lambdas, blocks, lam1, one_minus)
+        blocks, size, start = [], first, 1
+        while start < n - 1:
+            stop = min(start + size, n - 1)
+            blocks.append(np.arange(start, stop))
+            start, size = stop, min(2 * size, largest)
+        lam1 = tuple(
+            np.ascontiguousarray(
+                np.stack([lambdas[b].astype(F32), np.ones(b.size, dtype=F32)], axis=1)
+            )
+            for b in blocks
+        )
+        return cls(n, lambdas, tuple(blocks), lam1)
 
     @property
     def n_blocks(self) -> int:
-        return 0 if self.n <= 2 else self.blocks.shape[0]
+        return len(self.blocks)
 
     def candidate(self, index: int, u_human: np.ndarray, u_fb: np.ndarray) -> np.ndarray:
-        """Candidate ``index`` (interior), (1 − λ)·u_human + λ·u_fb, (A,) float32."""
-        k, j = divmod(index - 1, self.block_size)
-        return self.one_minus[k, j] * u_human + self.lam1[k, j, 0] * u_fb
+        """Candidate ``index``, (1 − λ)·u_human + λ·u_fb with λ as the blocks hold it, (A,)."""
+        lam = F32(self.lambdas[index])
+        return F32(1.0 - self.lambdas[index]) * u_human + lam * u_fb
 
 
 class HCSFFilter(SafetyFilter):
@@ -354,7 +360,9 @@ class HCSFFilter(SafetyFilter):
 
     def __init__(self, monitor: SafetyMonitor, params: FilterParams | None = None) -> None:
         super().__init__(monitor, params)
-        self.grid = CandidateGrid.build(self.params.n_candidates, self.params.block_size)
+        self.grid = CandidateGrid.build(
+            self.params.n_candidates, self.params.block_size, self.params.max_block_size
+        )
 
     def _decide(self, obs: np.ndarray, u_human: np.ndarray) -> dict[str, object]:
         probe = self._probe(obs, u_human)
@@ -401,7 +409,7 @@ class HCSFFilter(SafetyFilter):
                 continue  # min(Q1, Q2) <= Q1 < threshold for the whole block
             ok &= critic.block(1, c0, c1, lam1) >= threshold
             if ok.any():
-                return int(self.grid.blocks[k, int(np.argmax(ok))]), True
+                return int(self.grid.blocks[k][int(np.argmax(ok))]), True
         return self.grid.n - 1, probe.v >= threshold
 
     def dense_index(self, probe: _Probe, u_human: np.ndarray) -> tuple[int, bool]:
