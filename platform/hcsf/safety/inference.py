@@ -115,11 +115,12 @@ class ExportedCritic:
         np.copyto(ends[1], c0t, where=on1)
         coef2 = ends @ w2  # rows [R, P]
         coef2[1] += b2
-        z2 = lam1 @ coef2
-        hc = None
+        left, right = [lam1], [coef2]
         if cross1.size:
             hc = np.maximum(lam1 @ np.stack([c1t[cross1], c0t[cross1]]), F32(0.0))
-            z2 += hc @ w2[cross1]
+            left.append(hc)
+            right.append(w2[cross1])
+        z2 = _product(left, right)
         if len(self.hidden) == 1:
             h = np.maximum(z2, F32(0.0), out=z2)
             return h @ self.w_out_vec[twin] + self.b_out[twin, 0]
@@ -130,11 +131,14 @@ class ExportedCritic:
         w3, b3 = self.hidden[1][0][twin], self.hidden[1][1][twin, 0]
         coef3 = (coef2 * on2) @ w3
         coef3[1] += b3
-        z3 = lam1 @ coef3
-        if hc is not None:
-            z3 += hc @ ((w2[cross1] * on2) @ w3)
+        left3, right3 = [lam1], [coef3]
+        if cross1.size:
+            left3.append(left[1])
+            right3.append((right[1] * on2) @ w3)
         if part2.size:
-            z3 += np.maximum(z2[:, part2], F32(0.0)) @ w3[part2]
+            left3.append(np.maximum(z2[:, part2], F32(0.0)))
+            right3.append(w3[part2])
+        z3 = _product(left3, right3)
         h = np.maximum(z3, F32(0.0), out=z3)
         for w, b in self.hidden[2:]:
             live = np.flatnonzero(h.any(axis=0))
@@ -142,6 +146,13 @@ class ExportedCritic:
             z += b[twin]
             h = np.maximum(z, F32(0.0), out=z)
         return h @ self.w_out_vec[twin] + self.b_out[twin, 0]
+
+
+def _product(left: list[np.ndarray], right: list[np.ndarray]) -> np.ndarray:
+    """Σ_k left[k] @ right[k] as one matrix product of the concatenated factors."""
+    if len(left) == 1:
+        return left[0] @ right[0]
+    return np.concatenate(left, axis=1) @ np.concatenate(right, axis=0)
 
 
 class ExportedPolicy:
