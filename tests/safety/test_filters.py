@@ -205,6 +205,17 @@ def test_bad_observation_after_good_ones_reuses_the_last_fallback(monitor: Safet
     assert np.array_equal(d.u_human, u_h)
 
 
+def test_an_observation_that_overflows_the_networks_takes_the_safe_path(
+    monitor: SafetyMonitor,
+) -> None:
+    f = make_filter("hcsf", monitor)
+    huge = np.full(133, 3e38, dtype=np.float32)  # finite, but the products overflow
+    with pytest.raises(NonFiniteInputError, match=r"non-finite|not finite"):
+        f.decide(huge, np.zeros(3))
+    d = f.decide_or_fallback(huge, np.zeros(3))
+    assert np.isfinite(d.u).all() and d.fault is not None
+
+
 def test_no_monitor_and_bad_input_gets_the_emergency_action() -> None:
     f = make_filter("unassisted", None, {"emergency_action": (0.0, -1.0, 0.5)})
     d = f.decide_or_fallback(np.zeros(133), [np.nan, 0.0, 0.0])

@@ -221,7 +221,8 @@ class SafetyFilter(ABC):
         u = self._emergency
         obs = _as_vector(observation, self.obs_dim)
         if self.monitor is not None and obs is not None and np.isfinite(obs).all():
-            candidate = self.monitor.fallback_action(obs)
+            with np.errstate(over="ignore", invalid="ignore"):
+                candidate = self.monitor.fallback_action(obs)
             if np.isfinite(candidate).all():
                 u = candidate
         elif self._last_fallback is not None:
@@ -260,14 +261,18 @@ class SafetyFilter(ABC):
     def _probe(self, obs: np.ndarray, u_human: np.ndarray) -> _Probe:
         """u_fb(x), the critic's per-state layer, and Q at u_human and u_fb in one 2-row block."""
         assert self.monitor is not None
-        u_fb = self.monitor.np_policy.action(obs)
+        with np.errstate(over="ignore", invalid="ignore"):
+            u_fb = self.monitor.np_policy.action(obs)
         if not np.isfinite(u_fb).all():
             raise NonFiniteInputError("the fallback policy returned a non-finite action")
         self._last_fallback = u_fb
         base = self.monitor.np_critic.base(obs)
         pair = self._pair
         pair[0], pair[1] = u_human, u_fb
-        q = self.monitor.np_critic.min_rows(base, pair)
+        with np.errstate(over="ignore", invalid="ignore"):
+            q = self.monitor.np_critic.min_rows(base, pair)
+        if not np.isfinite(q).all():
+            raise NonFiniteInputError("the monitor's Q is not finite for this observation")
         return _Probe(u_fb=u_fb, base=base, q_human=float(q[0]), v=float(q[1]))
 
 
