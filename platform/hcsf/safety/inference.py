@@ -7,8 +7,9 @@ the same functions (checked equal to torch within float32 tolerance in the tests
 
 The critic's first layer is split into an observation part, computed once per state, and an
 action part. On the HCSF segment the first layer is affine in λ, so a block of candidates is
-evaluated from λ alone; each candidate's value then depends only on its λ and on the block's
-shape, which is what lets the fast HCSF reproduce the dense one bit for bit.
+evaluated from its λ values alone (``ExportedCritic.block``), exploiting that structure. The
+block evaluation is a deterministic function of its arguments: the fast and the dense HCSF
+call it on the same blocks with the same arguments, so they see the same bits.
 """
 
 from __future__ import annotations
