@@ -160,6 +160,7 @@ class _Probe:
     base: np.ndarray
     q_human: float
     v: float
+    lower_twin_at_human: int = 0
 
 
 class SafetyFilter(ABC):
@@ -270,10 +271,17 @@ class SafetyFilter(ABC):
         pair = self._pair
         pair[0], pair[1] = u_human, u_fb
         with np.errstate(over="ignore", invalid="ignore"):
-            q = self.monitor.np_critic.min_rows(base, pair)
-        if not np.isfinite(q).all():
+            twins = self.monitor.np_critic.q_pair(base, pair)
+        if not np.isfinite(twins).all():
             raise NonFiniteInputError("the monitor's Q is not finite for this observation")
-        return _Probe(u_fb=u_fb, base=base, q_human=float(q[0]), v=float(q[1]))
+        q = np.minimum(twins[0], twins[1])
+        return _Probe(
+            u_fb=u_fb,
+            base=base,
+            q_human=float(q[0]),
+            v=float(q[1]),
+            lower_twin_at_human=int(twins[1, 0] < twins[0, 0]),
+        )
 
 
 class UnassistedFilter(SafetyFilter):
@@ -407,14 +415,16 @@ class HCSFFilter(SafetyFilter):
             return 0, True
         critic = self.monitor.np_critic  # type: ignore[union-attr]
         c0, c1 = critic.segment(probe.base, u_human, probe.u_fb)
+        first = probe.lower_twin_at_human  # the twin more likely to reject goes first
         for k in range(self.grid.n_blocks):
             lam1 = self.grid.lam1[k]
-            ok = critic.block(0, c0, c1, lam1) >= threshold
+            ok = critic.block(first, c0, c1, lam1) >= threshold
             if not ok.any():
-                continue  # min(Q1, Q2) <= Q1 < threshold for the whole block
-            ok &= critic.block(1, c0, c1, lam1) >= threshold
+                continue  # min(Q1, Q2) <= Q_first < threshold for the whole block
+            ok &= critic.block(1 - first, c0, c1, lam1) >= threshold
             if ok.any():
                 return int(self.grid.blocks[k][int(np.argmax(ok))]), True
+            first = 1 - first  # the other twin rejected this block: try it first next time
         return self.grid.n - 1, probe.v >= threshold
 
     def dense_index(self, probe: _Probe, u_human: np.ndarray) -> tuple[int, bool]:
