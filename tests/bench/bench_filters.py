@@ -135,6 +135,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--states", type=int, default=400)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=3, help="runs per state and method")
     parser.add_argument("--gain", type=float, default=8.0)
     parser.add_argument("--bias", type=float, default=0.05)
     parser.add_argument(
@@ -178,12 +179,21 @@ def main() -> None:
     runs["dense torch (one batch)"] = lambda x, u: timed_index(
         torch_dense_index, monitor, x, u, gamma, n
     )
+    first_shot: dict[str, list[float]] = {name: [] for name in lat}
     order = np.random.default_rng(args.seed)
     for x, u in cases:  # every method on every state, in a fresh random order each time
-        for name in order.permutation(list(runs)):
-            i, seconds = runs[name](x, u)
+        best: dict[str, float] = {}
+        for rep in range(args.repeats):
+            for name in order.permutation(list(runs)):
+                i, seconds = runs[name](x, u)
+                best[name] = min(best.get(name, seconds), seconds)
+                if rep == 0:
+                    first_shot[name].append(seconds)
+                    index[name].append(i)
+                elif i != index[name][-1]:
+                    raise SystemExit(f"{name} is not deterministic")
+        for name, seconds in best.items():
             lat[name].append(seconds)
-            index[name].append(i)
     ref = np.asarray(index["dense oracle"])
     chosen = index[f"fast blocks {blocks[0]}"]
     agree = {
@@ -215,6 +225,7 @@ def main() -> None:
     )
     print()
     print(f"baseline for the speed-up: the faster one-batch dense, {baseline}")
+    print(f"per state: the best of {args.repeats} runs of each method (filters out preemption)")
     print("| method | median ms | p90 ms | p99 ms | max ms | median speed-up vs baseline |")
     print("|---|---|---|---|---|---|")
     for name, values in lat.items():
@@ -223,6 +234,16 @@ def main() -> None:
             f"| {name} | {med:.3f} | {pct(values, 90):.3f} | {pct(values, 99):.3f} | "
             f"{max(values) * 1e3:.3f} | {paper * 1e3 / med:.1f}x |"
         )
+    if args.repeats > 1:
+        print()
+        print(f"single shot (first of the {args.repeats} runs, scheduler noise included):")
+        print("| method | median ms | p90 ms | p99 ms | max ms |")
+        print("|---|---|---|---|---|")
+        for name, values in first_shot.items():
+            print(
+                f"| {name} | {statistics.median(values) * 1e3:.3f} | {pct(values, 90):.3f} | "
+                f"{pct(values, 99):.3f} | {max(values) * 1e3:.3f} |"
+            )
     print()
     main_fast = np.asarray(lat[f"fast blocks {blocks[0]}"]) * 1e3
     print(f"fast blocks {blocks[0]} by outcome (ms): ", end="")
