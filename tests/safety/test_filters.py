@@ -84,6 +84,14 @@ def test_hcsf_is_the_nearest_feasible_candidate(monitor: SafetyMonitor) -> None:
             assert np.array_equal(d.u, u_h)
         kind = "human" if i == 0 else "fallback" if i == n - 1 else "interior"
         outcomes[kind] += 1
+        if kind == "interior":  # cross-check with torch's arithmetic at the boundary it found
+            lam = np.array([[i - 1], [i]]) / (n - 1)
+            acts = ((1 - lam) * u_h + lam * u_fb).astype(np.float32)
+            obs = np.repeat(x[None], 3, 0)
+            q_t = monitor.q_torch(obs, np.vstack([acts, u_fb[None]]))
+            slack = 1e-4 * (abs(q_t[2]) + 1e-3)
+            assert q_t[1] >= gamma * q_t[2] - slack  # the chosen candidate qualifies
+            assert q_t[0] < gamma * q_t[2] + slack  # its nearer neighbour does not
     assert all(count >= 3 for count in outcomes.values()), outcomes
 
 
