@@ -296,3 +296,14 @@ def test_factory_takes_condition_codes_and_parameters_as_data(monitor: SafetyMon
 def test_out_of_range_parameters_are_refused_by_name(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=f"filter parameter {key}="):
         FilterParams.from_mapping({key: value})
+
+
+def test_a_decision_becomes_a_plain_record(monitor: SafetyMonitor) -> None:
+    import json
+
+    f = make_filter("hcsf", monitor)
+    x, u_h = _cases(1, seed=9)[0]
+    record = f.decide(x, u_h).as_record()
+    assert set(record) == {f.name for f in dataclasses.fields(Decision)}
+    assert json.loads(json.dumps(record)) == record
+    assert record["u_human"] == [float(v) for v in u_h]

@@ -151,6 +151,21 @@ class Decision:
     latency_s: float
     fault: str | None = None
 
+    def as_record(self) -> dict[str, object]:
+        """Plain Python values (lists, floats, None) for a recorder or JSON."""
+        return {
+            "u_human": [float(v) for v in self.u_human],
+            "u": [float(v) for v in self.u],
+            "intervened": bool(self.intervened),
+            "q_human": self.q_human,
+            "v": self.v,
+            "lam": float(self.lam),
+            "candidate_index": self.candidate_index,
+            "constraint_met": self.constraint_met,
+            "latency_s": float(self.latency_s),
+            "fault": self.fault,
+        }
+
 
 @dataclass
 class _Probe:
@@ -164,7 +179,11 @@ class _Probe:
 
 
 class SafetyFilter(ABC):
-    """Base of the three filters: input checks, timing, and the always-finite safe path."""
+    """Base of the three filters: input checks, timing, and the always-finite safe path.
+
+    A filter keeps small scratch buffers and the last fallback action: use one filter per
+    control loop (thread).
+    """
 
     condition: ClassVar[str]
 
