@@ -91,6 +91,25 @@ def pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values) * 1e3, q))
 
 
+@torch.inference_mode()
+def torch_probe(monitor: SafetyMonitor, x: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """The per-state probe (u_fb, Q at u_human and at u_fb) through the torch modules."""
+    obs = torch.from_numpy(x)[None]
+    u_fb = monitor.policy.deterministic(obs)
+    q = monitor.critic.min_q(obs.expand(2, -1), torch.cat([torch.from_numpy(u)[None], u_fb]))
+    return float(q[0]), float(q[1])
+
+
+def probe_latency(monitor: SafetyMonitor, cases) -> dict[str, float]:
+    """Median latency of the probe, numpy path against torch modules, interleaved (µs)."""
+    f = make_filter("hcsf", monitor, FilterParams(blas_threads=None))
+    times: dict[str, list[float]] = {"numpy": [], "torch": []}
+    for x, u in cases:
+        times["numpy"].append(timed(f.probe, x, u)[1])
+        times["torch"].append(timed(torch_probe, monitor, x, u)[1])
+    return {k: round(statistics.median(v) * 1e6, 1) for k, v in times.items()}
+
+
 def thread_counts() -> list[int]:
     return sorted({1, 2, os.cpu_count() or 1})
 
@@ -153,6 +172,7 @@ def main() -> None:
     blocks = args.schedules.split(",")
     blas_threads, blas_means = best_blas_threads(monitor, warm, blocks[0])
     torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
+    probe_us = probe_latency(monitor, warm * 5)
 
     fast = {
         b: make_filter("hcsf", monitor, schedule_params(b, blas_threads=blas_threads))
@@ -218,6 +238,7 @@ def main() -> None:
     )
     print(f"torch threads (best of {torch_medians} ms median dense): {torch_threads}")
     print(f"numpy BLAS threads (best of {blas_means} ms mean fast): {blas_threads}")
+    print(f"probe (u_fb, Q at u_human and u_fb), median µs: {probe_us}")
     print(
         f"human input infeasible: {np.mean(idx != 0):.1%} of states "
         f"(interior λ {interior.mean():.1%}, fallback {np.mean(idx == n - 1):.1%}; "
