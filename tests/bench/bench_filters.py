@@ -5,6 +5,7 @@ twin critics), the script times, side by side:
 
 - ``fast``: HCSFFilter.decide with the early-stopping search (the deployed path);
 - ``dense oracle``: HCSFFilter.decide with search="dense" (every candidate, same blocks);
+- ``fast blocks F-L``: the fast search with block sizes doubling from F to L;
 - ``dense numpy``: the paper's method, all N candidates in one numpy batch;
 - ``dense torch``: the paper's method in torch, all N candidates in one batch;
 
@@ -77,8 +78,37 @@ def timed(fn, *args) -> tuple[object, float]:
     return out, time.perf_counter() - start
 
 
+def _decide(f, x: np.ndarray, u: np.ndarray) -> tuple[int, float]:
+    d = f.decide(x, u)
+    return d.candidate_index, d.latency_s
+
+
+def timed_index(fn, *args) -> tuple[int, float]:
+    out, seconds = timed(fn, *args)
+    return (out[0] if isinstance(out, tuple) else out), seconds
+
+
 def pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values) * 1e3, q))
+
+
+@torch.inference_mode()
+def torch_probe(monitor: SafetyMonitor, x: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """The per-state probe (u_fb, Q at u_human and at u_fb) through the torch modules."""
+    obs = torch.from_numpy(x)[None]
+    u_fb = monitor.policy.deterministic(obs)
+    q = monitor.critic.min_q(obs.expand(2, -1), torch.cat([torch.from_numpy(u)[None], u_fb]))
+    return float(q[0]), float(q[1])
+
+
+def probe_latency(monitor: SafetyMonitor, cases) -> dict[str, float]:
+    """Median latency of the probe, numpy path against torch modules, interleaved (µs)."""
+    f = make_filter("hcsf", monitor, FilterParams(blas_threads=None))
+    times: dict[str, list[float]] = {"numpy": [], "torch": []}
+    for x, u in cases:
+        times["numpy"].append(timed(f.probe, x, u)[1])
+        times["torch"].append(timed(torch_probe, monitor, x, u)[1])
+    return {k: round(statistics.median(v) * 1e6, 1) for k, v in times.items()}
 
 
 def thread_counts() -> list[int]:
@@ -98,9 +128,15 @@ def best_torch_threads(monitor: SafetyMonitor, cases, gamma: float, n: int) -> t
     return best, medians
 
 
-def best_blas_threads(monitor: SafetyMonitor, cases, block: int) -> tuple[int, dict]:
+def schedule_params(schedule: str, **extra: object) -> FilterParams:
+    """FilterParams for a block schedule written FIRST-LARGEST (e.g. 32-256)."""
+    first, largest = (int(v) for v in schedule.split("-"))
+    return FilterParams(block_size=first, max_block_size=largest, **extra)  # type: ignore[arg-type]
+
+
+def best_blas_threads(monitor: SafetyMonitor, cases, schedule: str) -> tuple[int, dict]:
     """Mean fast-HCSF latency per BLAS thread count, interleaved; more threads must win by 10%."""
-    f = make_filter("hcsf", monitor, FilterParams(block_size=block, blas_threads=None))
+    f = make_filter("hcsf", monitor, schedule_params(schedule, blas_threads=None))
     times: dict[int, list[float]] = {t: [] for t in thread_counts()}
     for x, u in cases:
         for threads in times:
@@ -119,9 +155,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--states", type=int, default=400)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=3, help="runs per state and method")
     parser.add_argument("--gain", type=float, default=8.0)
     parser.add_argument("--bias", type=float, default=0.05)
-    parser.add_argument("--blocks", default="64,32,128", help="block sizes; the first is checked")
+    parser.add_argument(
+        "--schedules",
+        default="32-256,64-64,128-128,256-256",
+        help="block schedules FIRST-LARGEST (sizes double from FIRST to LARGEST); first is checked",
+    )
     args = parser.parse_args()
     n, gamma = 2000, 0.7
     load_before = " ".join(f"{v:.2f}" for v in os.getloadavg())
@@ -129,46 +170,61 @@ def main() -> None:
     cases = states(args.states, args.seed)
     warm = states(40, args.seed + 1)
 
-    blocks = [int(b) for b in args.blocks.split(",")]
+    blocks = args.schedules.split(",")
     blas_threads, blas_means = best_blas_threads(monitor, warm, blocks[0])
     torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
+    probe_us = probe_latency(monitor, warm * 5)
 
     fast = {
-        b: make_filter("hcsf", monitor, FilterParams(block_size=b, blas_threads=blas_threads))
+        b: make_filter("hcsf", monitor, schedule_params(b, blas_threads=blas_threads))
         for b in blocks
     }
     oracle = make_filter(
         "hcsf",
         monitor,
-        FilterParams(block_size=blocks[0], search="dense", blas_threads=blas_threads),
+        schedule_params(blocks[0], search="dense", blas_threads=blas_threads),
     )
     assert isinstance(oracle, HCSFFilter)
     for x, u in warm:  # warm caches and allocators
         for f in fast.values():
             f.decide(x, u)
 
-    lat: dict[str, list[float]] = {f"fast B={b}": [] for b in blocks}
+    lat: dict[str, list[float]] = {f"fast blocks {b}": [] for b in blocks}
     lat |= {"dense oracle": [], "dense numpy (one batch)": [], "dense torch (one batch)": []}
-    agree = {"oracle": 0, "numpy": 0, "torch": 0}
-    mismatched_blocks = 0
-    chosen = []
-    for x, u in cases:
-        ref = oracle.decide(x, u)
-        lat["dense oracle"].append(ref.latency_s)
-        for b, f in fast.items():
-            d = f.decide(x, u)
-            lat[f"fast B={b}"].append(d.latency_s)
-            if b == blocks[0]:
-                agree["oracle"] += d.candidate_index == ref.candidate_index
-                chosen.append(d.candidate_index)
-            elif d.candidate_index != ref.candidate_index:
-                mismatched_blocks += 1
-        (i_np, _), t_np = timed(one_batch_index, monitor, x, u, gamma, n)
-        lat["dense numpy (one batch)"].append(t_np)
-        agree["numpy"] += i_np == ref.candidate_index
-        i_t, t_t = timed(torch_dense_index, monitor, x, u, gamma, n)
-        lat["dense torch (one batch)"].append(t_t)
-        agree["torch"] += i_t == ref.candidate_index
+    index: dict[str, list[int]] = {name: [] for name in lat}
+    runs = {f"fast blocks {b}": (lambda x, u, f=f: _decide(f, x, u)) for b, f in fast.items()}
+    runs["dense oracle"] = lambda x, u: _decide(oracle, x, u)
+    runs["dense numpy (one batch)"] = lambda x, u: timed_index(
+        one_batch_index, monitor, x, u, gamma, n
+    )
+    runs["dense torch (one batch)"] = lambda x, u: timed_index(
+        torch_dense_index, monitor, x, u, gamma, n
+    )
+    first_shot: dict[str, list[float]] = {name: [] for name in lat}
+    order = np.random.default_rng(args.seed)
+    for x, u in cases:  # every method on every state, in a fresh random order each time
+        best: dict[str, float] = {}
+        for rep in range(args.repeats):
+            for name in order.permutation(list(runs)):
+                i, seconds = runs[name](x, u)
+                best[name] = min(best.get(name, seconds), seconds)
+                if rep == 0:
+                    first_shot[name].append(seconds)
+                    index[name].append(i)
+                elif i != index[name][-1]:
+                    raise SystemExit(f"{name} is not deterministic")
+        for name, seconds in best.items():
+            lat[name].append(seconds)
+    ref = np.asarray(index["dense oracle"])
+    chosen = index[f"fast blocks {blocks[0]}"]
+    agree = {
+        "oracle": int(np.sum(np.asarray(chosen) == ref)),
+        "numpy": int(np.sum(np.asarray(index["dense numpy (one batch)"]) == ref)),
+        "torch": int(np.sum(np.asarray(index["dense torch (one batch)"]) == ref)),
+    }
+    mismatched_blocks = sum(
+        int(np.sum(np.asarray(index[f"fast blocks {b}"]) != ref)) for b in blocks[1:]
+    )
 
     idx = np.asarray(chosen)
     interior = (idx > 0) & (idx < n - 1)
@@ -183,6 +239,7 @@ def main() -> None:
     )
     print(f"torch threads (best of {torch_medians} ms median dense): {torch_threads}")
     print(f"numpy BLAS threads (best of {blas_means} ms mean fast): {blas_threads}")
+    print(f"probe (u_fb, Q at u_human and u_fb), median µs: {probe_us}")
     print(
         f"human input infeasible: {np.mean(idx != 0):.1%} of states "
         f"(interior λ {interior.mean():.1%}, fallback {np.mean(idx == n - 1):.1%}; "
@@ -190,6 +247,7 @@ def main() -> None:
     )
     print()
     print(f"baseline for the speed-up: the faster one-batch dense, {baseline}")
+    print(f"per state: the best of {args.repeats} runs of each method (filters out preemption)")
     print("| method | median ms | p90 ms | p99 ms | max ms | median speed-up vs baseline |")
     print("|---|---|---|---|---|---|")
     for name, values in lat.items():
@@ -198,9 +256,19 @@ def main() -> None:
             f"| {name} | {med:.3f} | {pct(values, 90):.3f} | {pct(values, 99):.3f} | "
             f"{max(values) * 1e3:.3f} | {paper * 1e3 / med:.1f}x |"
         )
+    if args.repeats > 1:
+        print()
+        print(f"single shot (first of the {args.repeats} runs, scheduler noise included):")
+        print("| method | median ms | p90 ms | p99 ms | max ms |")
+        print("|---|---|---|---|---|")
+        for name, values in first_shot.items():
+            print(
+                f"| {name} | {statistics.median(values) * 1e3:.3f} | {pct(values, 90):.3f} | "
+                f"{pct(values, 99):.3f} | {max(values) * 1e3:.3f} |"
+            )
     print()
-    main_fast = np.asarray(lat[f"fast B={blocks[0]}"]) * 1e3
-    print(f"fast B={blocks[0]} by outcome (ms): ", end="")
+    main_fast = np.asarray(lat[f"fast blocks {blocks[0]}"]) * 1e3
+    print(f"fast blocks {blocks[0]} by outcome (ms): ", end="")
     parts = []
     for label, mask in (
         ("human input kept", idx == 0),
@@ -219,8 +287,8 @@ def main() -> None:
         print(f"interior latency ≈ {intercept:.3f} + {slope:.3f}·λ ms (least squares)")
     print()
     print(
-        f"fast (B={blocks[0]}) = dense oracle: {agree['oracle']}/{len(cases)} decisions; "
-        f"other block sizes (other float32 bits, not guaranteed) differing: {mismatched_blocks}"
+        f"fast (blocks {blocks[0]}) = dense oracle: {agree['oracle']}/{len(cases)} decisions; "
+        f"other schedules (other float32 bits, not guaranteed) differing: {mismatched_blocks}"
     )
     print(
         f"fast = one-batch numpy: {agree['numpy']}/{len(cases)}; "

@@ -85,6 +85,14 @@ def test_hcsf_is_the_nearest_feasible_candidate(monitor: SafetyMonitor) -> None:
             assert np.array_equal(d.u, u_h)
         kind = "human" if i == 0 else "fallback" if i == n - 1 else "interior"
         outcomes[kind] += 1
+        if kind == "interior":  # cross-check with torch's arithmetic at the boundary it found
+            lam = np.array([[i - 1], [i]]) / (n - 1)
+            acts = ((1 - lam) * u_h + lam * u_fb).astype(np.float32)
+            obs = np.repeat(x[None], 3, 0)
+            q_t = monitor.q_torch(obs, np.vstack([acts, u_fb[None]]))
+            slack = 1e-4 * (abs(q_t[2]) + 1e-3)
+            assert q_t[1] >= gamma * q_t[2] - slack  # the chosen candidate qualifies
+            assert q_t[0] < gamma * q_t[2] + slack  # its nearer neighbour does not
     assert all(count >= 3 for count in outcomes.values()), outcomes
 
 
@@ -206,6 +214,17 @@ def test_bad_observation_after_good_ones_reuses_the_last_fallback(monitor: Safet
     assert np.array_equal(d.u_human, u_h)
 
 
+def test_an_observation_that_overflows_the_networks_takes_the_safe_path(
+    monitor: SafetyMonitor,
+) -> None:
+    f = make_filter("hcsf", monitor)
+    huge = np.full(133, 3e38, dtype=np.float32)  # finite, but the products overflow
+    with pytest.raises(NonFiniteInputError, match=r"non-finite|not finite"):
+        f.decide(huge, np.zeros(3))
+    d = f.decide_or_fallback(huge, np.zeros(3))
+    assert np.isfinite(d.u).all() and d.fault is not None
+
+
 def test_no_monitor_and_bad_input_gets_the_emergency_action() -> None:
     f = make_filter("unassisted", None, {"emergency_action": (0.0, -1.0, 0.5)})
     d = f.decide_or_fallback(np.zeros(133), [np.nan, 0.0, 0.0])
@@ -269,7 +288,8 @@ def test_factory_takes_condition_codes_and_parameters_as_data(monitor: SafetyMon
         ("gamma", -0.1),
         ("n_candidates", 1),
         ("threshold", float("nan")),
-        ("block_size", 1),
+        ("block_size", 0),
+        ("max_block_size", 8),
         ("search", "clever"),
         ("emergency_action", (0.0, 2.0, 0.0)),
     ],
@@ -277,3 +297,14 @@ def test_factory_takes_condition_codes_and_parameters_as_data(monitor: SafetyMon
 def test_out_of_range_parameters_are_refused_by_name(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=f"filter parameter {key}="):
         FilterParams.from_mapping({key: value})
+
+
+def test_a_decision_becomes_a_plain_record(monitor: SafetyMonitor) -> None:
+    import json
+
+    f = make_filter("hcsf", monitor)
+    x, u_h = _cases(1, seed=9)[0]
+    record = f.decide(x, u_h).as_record()
+    assert set(record) == {f.name for f in dataclasses.fields(Decision)}
+    assert json.loads(json.dumps(record)) == record
+    assert record["u_human"] == [float(v) for v in u_h]
