@@ -97,41 +97,55 @@ def _prepare(path: Path):
     return engine
 
 
-def bulk_writes() -> dict:
+def _write_with_writer(path: Path, rows: list[dict]) -> float:
+    engine = _prepare(path)
+    start = time.perf_counter()
+    with StepWriter(engine, 1) as writer:
+        for row in rows:
+            writer.append(row)
+    seconds = time.perf_counter() - start
+    engine.dispose()
+    return seconds
+
+
+def _write_raw(path: Path, tuples: list[tuple]) -> float:
+    """Baseline: plain sqlite3 executemany of the same tuples, same pragmas and batch size."""
+    _prepare(path).dispose()
+    marks = ", ".join("?" for _ in range(len(VALUE_COLUMNS) + 1))
+    conn = sqlite3.connect(path, isolation_level=None)
+    for pragma in ("PRAGMA journal_mode=WAL", "PRAGMA synchronous=FULL", "PRAGMA foreign_keys=ON"):
+        conn.execute(pragma)
+    start = time.perf_counter()
+    for i in range(0, len(tuples), 1024):
+        conn.execute("BEGIN IMMEDIATE")
+        conn.executemany(f"INSERT INTO step VALUES ({marks})", tuples[i : i + 1024])
+        conn.execute("COMMIT")
+    seconds = time.perf_counter() - start
+    conn.close()
+    return seconds
+
+
+def bulk_writes(repeats: int = 3) -> dict:
+    """Writer and raw baseline alternated `repeats` times on fresh files; best and median of each."""
     rows = _rows(STEPS, np.random.default_rng(0))
+    tuples = [(1, *(r[c] for c in VALUE_COLUMNS)) for r in rows]
+    writer_s, raw_s = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        engine = _prepare(Path(tmp) / "writer.sqlite")
-        start = time.perf_counter()
-        with StepWriter(engine, 1) as writer:
-            for row in rows:
-                writer.append(row)
-        writer_s = time.perf_counter() - start
-        engine.dispose()
-        with sqlite3.connect(Path(tmp) / "writer.sqlite") as conn:
+        for k in range(repeats):
+            writer_s.append(_write_with_writer(Path(tmp) / f"writer{k}.sqlite", rows))
+            raw_s.append(_write_raw(Path(tmp) / f"raw{k}.sqlite", tuples))
+        with sqlite3.connect(Path(tmp) / "writer0.sqlite") as conn:
             conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
             conn.execute("VACUUM")
-        size = (Path(tmp) / "writer.sqlite").stat().st_size
-
-        # Baseline in the same run: plain sqlite3 executemany of the same tuples, same pragmas.
-        engine = _prepare(Path(tmp) / "raw.sqlite")
-        engine.dispose()
-        tuples = [(1, *(r[c] for c in VALUE_COLUMNS)) for r in rows]
-        marks = ", ".join("?" for _ in range(len(VALUE_COLUMNS) + 1))
-        conn = sqlite3.connect(Path(tmp) / "raw.sqlite", isolation_level=None)
-        conn.execute("PRAGMA journal_mode=WAL")
-        conn.execute("PRAGMA synchronous=FULL")
-        start = time.perf_counter()
-        for i in range(0, len(tuples), 1024):
-            conn.execute("BEGIN")
-            conn.executemany(f"INSERT INTO step VALUES ({marks})", tuples[i : i + 1024])
-            conn.execute("COMMIT")
-        raw_s = time.perf_counter() - start
-        conn.close()
+        size = (Path(tmp) / "writer0.sqlite").stat().st_size
     return {
         "steps": STEPS,
-        "writer_rows_per_s": round(STEPS / writer_s),
-        "raw_sqlite3_rows_per_s": round(STEPS / raw_s),
-        "writer_vs_raw": round(raw_s / writer_s, 3),
+        "repeats": repeats,
+        "writer_rows_per_s_best": round(STEPS / min(writer_s)),
+        "writer_rows_per_s_median": round(STEPS / float(np.median(writer_s))),
+        "raw_sqlite3_rows_per_s_best": round(STEPS / min(raw_s)),
+        "raw_sqlite3_rows_per_s_median": round(STEPS / float(np.median(raw_s))),
+        "writer_vs_raw_median": round(float(np.median(raw_s)) / float(np.median(writer_s)), 3),
         "bytes_per_step": round(size / STEPS, 1),
     }
 
@@ -140,6 +154,7 @@ def main() -> None:
     results = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        "load_average_at_start": os.getloadavg()[0],
         "balance": balance(),
         "bulk_writes": bulk_writes(),
     }
