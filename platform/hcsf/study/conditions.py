@@ -1,0 +1,27 @@
+"""From a protocol condition to the safety filter that runs it (the protocol's names → the filter's)."""
+
+from __future__ import annotations
+
+from hcsf.protocol import Condition
+from hcsf.safety.filters import SafetyFilter, make_filter
+from hcsf.safety.monitor import SafetyMonitor
+
+FILTER_CODES = {"hcsf": "hcsf", "lrsf": "lrsf", "none": "unassisted"}
+"""The protocol's `filter` kinds and the filter factory's codes."""
+
+
+def filter_params(condition: Condition) -> dict[str, object]:
+    """The design parameters a protocol condition sets, under the filter's names."""
+    params: dict[str, object] = {}
+    if condition.gamma is not None:
+        params["gamma"] = condition.gamma
+    if condition.candidates is not None:
+        params["n_candidates"] = condition.candidates
+    if condition.threshold is not None:
+        params["threshold"] = condition.threshold
+    return params
+
+
+def filter_for(condition: Condition, monitor: SafetyMonitor | None) -> SafetyFilter:
+    """The filter of `condition`, with its parameters from the protocol."""
+    return make_filter(FILTER_CODES[condition.filter], monitor, filter_params(condition))
