@@ -161,8 +161,8 @@ class BatchedRaceCore:
     def reset_envs(self, envs: ArrayLike) -> None:
         """Reset egos of ``envs`` at rest on the closest point of the reference path.
 
-        Opponents keep driving; if one is within 15 m of that point the ego is put
-        further back so that it does not start in a collision.
+        Opponents keep driving; if one is within 15 m ahead of that point, or behind it
+        within its stopping distance, the ego starts 20 m behind that opponent instead.
         """
         envs = np.asarray(envs, np.int64)
         if envs.size == 0:
@@ -170,10 +170,16 @@ class BatchedRaceCore:
         s = self.s[envs].copy()
         if self.m:
             opp_s = self.s[self.n :].reshape(self.n, self.m)[envs]
-            for _ in range(4):
-                d = (opp_s - s[:, None] + self.track.length / 2) % self.track.length
-                close = np.abs(d - self.track.length / 2) < 15.0
-                s = np.where(close.any(axis=1), s - 20.0, s)
+            opp_v = self.state.speed[self.n :].reshape(self.n, self.m)[envs]
+            # Clear of every opponent: not within 15 m ahead of one, nor inside the
+            # distance it needs to stop behind; otherwise start 20 m behind it.
+            reach = opp_v**2 / (2.0 * 6.0) + 15.0
+            for _ in range(2 * self.m):
+                d = self._wrapped_ds(opp_s, s[:, None])  # + = opponent ahead
+                clash = (d > -reach) & (d < 15.0)
+                j = np.argmax(clash, axis=1)
+                rows = np.arange(envs.size)
+                s = np.where(clash.any(axis=1), opp_s[rows, j] - 20.0, s)
         old_s = self.s[envs].copy()
         self._place(envs, self.track.wrap_s(s), self.line)
         self.progress[envs] += self._wrapped_ds(self.s[envs], old_s)

@@ -38,6 +38,15 @@ class Driver:
         """Forget per-car memory (after an environment reset); no-op by default."""
 
 
+def follow_speed(lead_speed: Array, room: Array, decel: float) -> Array:
+    """Speed that closes ``room`` metres behind a car at ``lead_speed`` braking at ``decel``.
+
+    With negative room (too close) it is below the lead car's speed, to drop back.
+    """
+    ahead = np.sqrt(lead_speed**2 + 2.0 * decel * np.maximum(room, 0.0))
+    return np.where(room > 0.0, ahead, np.maximum(lead_speed + 0.5 * room, 0.0))
+
+
 def off_line_speed(shift: Array) -> Array:
     """Share of the line's speed that is safe ``shift`` metres off the racing line."""
     return np.clip(1.0 - 0.04 * np.abs(shift), 0.75, 1.0)
@@ -72,8 +81,11 @@ class OvertakingDriver(Driver):
         engage: float = 60.0,
         pass_offset: float = 4.2,
         follow_gap: float = 10.0,
+        shift_rate: float = 2.5,
     ) -> None:
         self.line = line
+        self.shift_rate = shift_rate
+        self._shift: Array | None = None
         self.engage = engage
         self.pass_offset = pass_offset
         self.follow_gap = follow_gap
@@ -82,8 +94,13 @@ class OvertakingDriver(Driver):
         """Lateral shift of the line for a pass, and a speed cap while a pass does not fit."""
         track = self.line.track
         wl, wr = track.widths_at(view.s)
-        margin = self.line.edge_margin
+        margin = self.line.edge_margin + 0.8
         near = (view.opp_ds > -12.0) & (view.opp_ds < self.engage)
+        # Pass where the road ahead is nearly straight; in corners wait behind.
+        ahead = view.s[:, None] + np.array([0.0, 30.0, 60.0])[None, :]
+        straight = np.abs(track.curvature_at(ahead)).max(axis=1) < 1.0 / 250.0
+        alongside = (view.opp_ds < 8.0) & (view.opp_ds > -12.0)
+        committed = alongside & (np.abs(view.n - view.opp_n) > 2.6)  # finish the pass
         left = view.opp_n + self.pass_offset
         right = view.opp_n - self.pass_offset
         room_left = wl - margin - left
@@ -92,17 +109,31 @@ class OvertakingDriver(Driver):
         side = view.n - view.opp_n
         go_left = np.where(np.abs(side) > 1.0, side > 0.0, room_left >= room_right)
         lane = np.where(go_left, left, right)
-        fits = np.where(go_left, room_left, room_right) >= 0.0
+        fits = (np.where(go_left, room_left, room_right) >= 0.0) & (straight | committed)
         own = self.line.offset_at(view.s)
         shift = np.where(near & fits, lane - own, 0.0)
         overlap = np.abs(view.n - view.opp_n) < 2.6
-        behind = (view.opp_ds > 0.0) & (view.opp_ds < 40.0) & overlap
-        cap = np.where(behind, view.opp_speed + 0.4 * (view.opp_ds - self.follow_gap), np.inf)
-        return shift, np.maximum(cap, 0.0)
+        behind = (view.opp_ds > 0.0) & (view.opp_ds < 150.0) & overlap
+        # Keep a gap of follow_gap plus a 0.8 s headway; brake in time if it closes.
+        room = view.opp_ds - self.follow_gap - 0.8 * view.speed
+        cap = np.where(behind, follow_speed(view.opp_speed, room, 5.0), np.inf)
+        return shift, cap
 
     def act(self, view: CarView) -> Array:
-        shift, cap = self.passing_offset(view)
-        return follow(self.line, view, shift, off_line_speed(shift), cap)
+        target, cap = self.passing_offset(view)
+        # Move across gradually (at most shift_rate m/s), as a driver sets up a pass.
+        if self._shift is None or self._shift.shape != target.shape:
+            self._shift = np.zeros_like(target)
+        step = self.shift_rate / 30.0
+        self._shift = self._shift + np.clip(target - self._shift, -step, step)
+        return follow(self.line, view, self._shift, off_line_speed(self._shift), cap)
+
+    def reset(self, rows: Array | None = None) -> None:
+        if self._shift is not None:
+            if rows is None:
+                self._shift[:] = 0.0
+            else:
+                self._shift[np.asarray(rows)] = 0.0
 
 
 @dataclass(frozen=True)
@@ -224,9 +255,10 @@ class SyntheticDriver(Driver):
         start = near & (self.rng.random(self.n) < p.odd_overtake_rate / 60.0 * self.dt)
         side = np.where(self.rng.random(self.n) < 0.5, -1.0, 1.0)
         self.passing = np.where(start, side * 4.2, np.where(near, self.passing, 0.0))
-        shift, cap = self.passer.passing_offset(view)
+        # Otherwise a synthetic driver follows a car ahead (people rarely pass well).
+        _, cap = self.passer.passing_offset(view)
         odd = view.opp_n + self.passing - self.line.offset_at(view.s)
-        shift = np.where(self.passing != 0.0, odd, shift)
+        shift = np.where(self.passing != 0.0, odd, 0.0)
         cap = np.where(self.passing != 0.0, np.inf, cap)
         scale = p.speed_scale * off_line_speed(shift)
         target = follow(self.line, view, shift, scale, cap, self.gains, self.late * braking)

@@ -85,7 +85,12 @@ def follow(
     kappa = track.sample(line.curvature, s_ff)
     i = track.index_of(view.s + 0.1 * v)
     heading_err = (line.heading[i] - view.yaw + np.pi) % (2.0 * np.pi) - np.pi
-    lateral_err = line.offset_at(view.s) + offset_delta - view.n
+    # The shifted line is kept inside the edges (less the line's own margin).
+    wl, wr = track.widths_at(view.s)
+    aim = np.clip(
+        line.offset_at(view.s) + offset_delta, -wr + line.edge_margin, wl - line.edge_margin
+    )
+    lateral_err = aim - view.n
     delta = (
         np.arctan(view.wheelbase * kappa)
         + gains.heading_gain * heading_err

@@ -24,7 +24,8 @@ class OpponentStyle:
     strength: float = 0.5
     aggression: float = 0.3
     defend_range: float = 30.0  # m behind the opponent where it starts to defend
-    follow_range: float = 40.0  # m ahead within which it reacts to the ego car
+    follow_range: float = 150.0  # m ahead within which it reacts to the ego car
+    follow_decel: float = 6.0  # m/s^2 it plans to brake with behind the ego car
     follow_gap: float = 12.0  # m it keeps behind an ego car in its lane
 
     def __post_init__(self) -> None:
@@ -53,8 +54,10 @@ def opponent_inputs(line: RacingLine, view: CarView, style: OpponentStyle) -> Ar
     offset = np.where(ego_behind, style.aggression * block, 0.0)
     in_lane = np.abs(view.opp_n - view.n) < 2.6
     ahead = (view.opp_ds > 0.0) & (view.opp_ds < style.follow_range) & in_lane
-    cap = np.where(
-        ahead, np.maximum(view.opp_speed + 0.5 * (view.opp_ds - style.follow_gap), 0.0), np.inf
-    )
+    # Brake in time for a slower (or stopped) ego car in the lane ahead.
+    room = view.opp_ds - style.follow_gap - 0.5 * view.speed
+    lead = np.sqrt(view.opp_speed**2 + 2.0 * style.follow_decel * np.maximum(room, 0.0))
+    cap = np.where(room > 0.0, lead, np.maximum(view.opp_speed + 0.5 * room, 0.0))
+    cap = np.where(ahead, cap, np.inf)
     gains = FollowerGains()
     return follow(line, view, offset, style.speed_scale, cap, gains)

@@ -21,7 +21,7 @@ TABLE_SPACING = 1.0
 #: Resolution of the signed-distance grid used for ray casting (metres).
 SDF_CELL = 1.0
 #: Default number of table points searched around a car's previous index.
-LOCAL_WINDOW = (-4, 10)
+LOCAL_WINDOW = (-2, 6)
 #: Margin (m) of the signed-distance grid around the track's bounding box.
 SDF_PAD = 120.0
 
@@ -241,23 +241,22 @@ class Track:
         grid, x0, y0 = self.signed_distance_grid()
         nx = grid.shape[1]
         flat = grid.ravel()
-        ca, sa = np.cos(angles), np.sin(angles)
-        d = np.zeros_like(angles)
-        ox = (x[:, None] - x0) / SDF_CELL
-        oy = (y[:, None] - y0) / SDF_CELL
-        inv = 1.0 / SDF_CELL
         if max_range > SDF_PAD - 5.0:
             raise ValueError(f"max_range must be below {SDF_PAD - 5.0} m")
-        cx, cy = ca * inv, sa * inv
-        ox, oy = ox + 0.5, oy + 0.5
-        # The grid extends SDF_PAD beyond the track, so ray points never leave it while
-        # the ray origin is within SDF_PAD - max_range of the track.
+        # float32 / int32 halve the memory traffic; the grid itself is only 1 m accurate.
+        f32 = np.float32
+        ca = (np.cos(angles) / SDF_CELL).astype(f32)
+        sa = (np.sin(angles) / SDF_CELL).astype(f32)
+        ox = ((x[:, None] - x0) / SDF_CELL + 0.5).astype(f32) + np.zeros_like(ca)
+        oy = ((y[:, None] - y0) / SDF_CELL + 0.5).astype(f32) + np.zeros_like(ca)
+        d = np.zeros_like(ca)
+        floor, top = f32(0.3), f32(max_range)
+        # The grid extends SDF_PAD beyond the track; points outside it read the edge cells.
         for _ in range(iterations):
-            gx = (ox + cx * d).astype(np.int64)
-            gy = (oy + cy * d).astype(np.int64)
-            f = flat[np.minimum(np.maximum(gy * nx + gx, 0), flat.size - 1)]
-            d = np.minimum(d + np.maximum(f, 0.3) * (f > 0.0), max_range)
-        return d
+            cell = (oy + sa * d).astype(np.int32) * nx + (ox + ca * d).astype(np.int32)
+            f = flat.take(cell, mode="clip")
+            d = np.minimum(d + np.maximum(f, floor) * (f > 0.0), top)
+        return d.astype(np.float64)
 
 
 def _check_outline(x: Array, y: Array, wl: Array, wr: Array) -> None:
@@ -334,4 +333,4 @@ def _build_sdf(track: Track) -> tuple[Array, float, float]:
         i = np.asarray(idx[near], np.int64)
         p = track.project(gx[near], gy[near], guess=i, window=(-2, 2))
         value[near] = track.edge_distance(p.s, p.n)
-    return value.reshape(ny, nx), float(x0), float(y0)
+    return value.reshape(ny, nx).astype(np.float32), float(x0), float(y0)
