@@ -120,13 +120,17 @@ class OvertakingDriver(Driver):
         return shift, cap
 
     def act(self, view: CarView) -> Array:
+        shift, cap = self.smoothed_pass(view)
+        return follow(self.line, view, shift, off_line_speed(shift), cap)
+
+    def smoothed_pass(self, view: CarView) -> tuple[Array, Array]:
+        """Passing shift moved across gradually (at most shift_rate m/s), and speed cap."""
         target, cap = self.passing_offset(view)
-        # Move across gradually (at most shift_rate m/s), as a driver sets up a pass.
         if self._shift is None or self._shift.shape != target.shape:
             self._shift = np.zeros_like(target)
         step = self.shift_rate / 30.0
         self._shift = self._shift + np.clip(target - self._shift, -step, step)
-        return follow(self.line, view, self._shift, off_line_speed(self._shift), cap)
+        return self._shift.copy(), cap
 
     def reset(self, rows: Array | None = None) -> None:
         if self._shift is not None:
@@ -231,9 +235,12 @@ class SyntheticDriver(Driver):
             self.passing = np.zeros(self.n)
             self.out = np.tile([0.0, -1.0, -1.0], (self.n, 1))
             self.queue: deque[Array] = deque(maxlen=self.delay_steps + 1)
+            if hasattr(self, "passer"):
+                self.passer.reset()
             return
         self.noise[rows] = 0.0
         self.passing[rows] = 0.0
+        self.passer.reset(rows)
         self.out[rows] = [0.0, -1.0, -1.0]
         for item in self.queue:
             item[rows] = [0.0, -1.0, -1.0]
@@ -255,10 +262,10 @@ class SyntheticDriver(Driver):
         start = near & (self.rng.random(self.n) < p.odd_overtake_rate / 60.0 * self.dt)
         side = np.where(self.rng.random(self.n) < 0.5, -1.0, 1.0)
         self.passing = np.where(start, side * 4.2, np.where(near, self.passing, 0.0))
-        # Otherwise a synthetic driver follows a car ahead (people rarely pass well).
-        _, cap = self.passer.passing_offset(view)
+        # Otherwise passes are set up where the road is straight, or the driver follows.
+        shift, cap = self.passer.smoothed_pass(view)
         odd = view.opp_n + self.passing - self.line.offset_at(view.s)
-        shift = np.where(self.passing != 0.0, odd, 0.0)
+        shift = np.where(self.passing != 0.0, odd, shift)
         cap = np.where(self.passing != 0.0, np.inf, cap)
         scale = p.speed_scale * off_line_speed(shift)
         target = follow(self.line, view, shift, scale, cap, self.gains, self.late * braking)
