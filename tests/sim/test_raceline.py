@@ -55,3 +55,12 @@ def test_reference_line_from_file(silverstone_ac: Track) -> None:
     order = np.argsort(p.s)
     assert np.median(np.abs(np.interp(ref.s, p.s[order], p.n[order]) - ref.n)) < 0.5
     assert 110.0 < line.lap_time < 140.0  # GT3 lap of Silverstone is about two minutes
+
+
+def test_closest_point_on_the_line(line, ring: Track) -> None:
+    s0 = np.array([500.0, 2500.0])
+    x, y = ring.to_xy(s0, line.offset_at(s0) + 2.0)  # 2 m beside the line
+    s, px, py, heading = line.closest_point(x, y)
+    assert s == pytest.approx(s0, abs=0.5)
+    assert np.hypot(px - x, py - y) == pytest.approx([2.0, 2.0], abs=0.2)
+    assert np.allclose(np.cos(heading), np.cos(line.heading[ring.index_of(s0)]), atol=0.02)

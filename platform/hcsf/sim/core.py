@@ -376,20 +376,19 @@ class BatchedRaceCore:
         eh = self._half[:n][:, None, :]
         oh = self._half[n:].reshape(n, m, 2)
         dx, dy = ox - ex, oy - ey
-        axes = [eyaw, eyaw + np.pi / 2, oyaw, oyaw + np.pi / 2]
         ce, se = np.cos(eyaw), np.sin(eyaw)
         co, so = np.cos(oyaw), np.sin(oyaw)
-        gaps = []
-        for ang in axes:
-            ux, uy = np.cos(ang), np.sin(ang)
-            proj_e = eh[..., 0] * np.abs(ce * ux + se * uy) + eh[..., 1] * np.abs(
-                -se * ux + ce * uy
-            )
-            proj_o = oh[..., 0] * np.abs(co * ux + so * uy) + oh[..., 1] * np.abs(
-                -so * ux + co * uy
-            )
-            gaps.append(np.abs(dx * ux + dy * uy) - proj_e - proj_o)
-        return np.max(np.stack(gaps), axis=0).min(axis=1)
+        # |cos| and |sin| of the angle between the two boxes' long axes.
+        c = np.abs(ce * co + se * so)
+        s = np.abs(se * co - ce * so)
+        el, ew = eh[..., 0], eh[..., 1]
+        ol, ow = oh[..., 0], oh[..., 1]
+        # Separation along each box axis: ego long, ego lateral, opponent long, lateral.
+        g0 = np.abs(dx * ce + dy * se) - el - ol * c - ow * s
+        g1 = np.abs(dy * ce - dx * se) - ew - ol * s - ow * c
+        g2 = np.abs(dx * co + dy * so) - ol - el * c - ew * s
+        g3 = np.abs(dy * co - dx * so) - ow - el * s - ew * c
+        return np.maximum(np.maximum(g0, g1), np.maximum(g2, g3)).min(axis=1)
 
     def _info(self, prev_s: Array) -> dict[str, np.ndarray]:
         n = self.n

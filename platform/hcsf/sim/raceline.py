@@ -70,6 +70,16 @@ class RacingLine:
         """Target speed (m/s) at arc length ``s``."""
         return self.track.sample(self.speed, s)
 
+    def closest_point(self, x: Array, y: Array) -> tuple[Array, Array, Array, Array]:
+        """Closest points of the line to world points: (s, x, y, heading) per point.
+
+        This is where the paper's rig resets a car after a failure.
+        """
+        p = self.track.project(np.atleast_1d(x), np.atleast_1d(y))
+        n = self.offset_at(p.s)
+        px, py = self.track.to_xy(p.s, n)
+        return p.s, px, py, self.heading[self.track.index_of(p.s)]
+
 
 def line_offsets_from_points(track: Track, points: Array) -> Array:
     """Lateral offset on the track grid of a reference polyline given as points."""

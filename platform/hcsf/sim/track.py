@@ -114,6 +114,8 @@ class Track:
         self._cos, self._sin = np.cos(self.heading), np.sin(self.heading)
         self._tree = cKDTree(np.column_stack([self.cx, self.cy]))
         self.n_points = n
+        self._inv_ds = 1.0 / self.ds
+        self._ext_cache: dict[int, tuple[Array, Array]] = {}
 
     # ------------------------------------------------------------------ queries
     def wrap_s(self, s: ArrayLike) -> Array:
@@ -125,11 +127,23 @@ class Track:
         return (self.wrap_s(s) / self.ds).astype(np.int64) % self.n_points
 
     def sample(self, table: Array, s: ArrayLike) -> Array:
-        """Linear interpolation of a per-table-point quantity at arc length ``s``."""
-        u = self.wrap_s(s) / self.ds
-        i = u.astype(np.int64) % self.n_points
-        f = u - np.floor(u)
-        return table[i] * (1.0 - f) + table[(i + 1) % self.n_points] * f
+        """Linear interpolation of a per-table-point quantity at arc length ``s`` (any lap)."""
+        u = np.asarray(s, float) * self._inv_ds
+        i0 = np.floor(u)
+        f = u - i0
+        i = i0.astype(np.int64) % self.n_points
+        ext = self._closed(table)
+        lo = ext[i]
+        return lo + f * (ext[i + 1] - lo)
+
+    def _closed(self, table: Array) -> Array:
+        """``table`` with its first value appended (cached), so index i + 1 never wraps."""
+        key = id(table)
+        hit = self._ext_cache.get(key)
+        if hit is None or hit[0] is not table:
+            hit = (table, np.append(table, table[0]))
+            self._ext_cache[key] = hit
+        return hit[1]
 
     def curvature_at(self, s: ArrayLike) -> Array:
         """Centre-line curvature (1/m, positive turning left) at arc length ``s``."""
