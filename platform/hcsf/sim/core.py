@@ -183,7 +183,6 @@ class BatchedRaceCore:
         old_s = self.s[envs].copy()
         self._place(envs, self.track.wrap_s(s), self.line)
         self.progress[envs] += self._wrapped_ds(self.s[envs], old_s)
-        self.idx[envs] = self.track.index_of(self.state_s(envs))
         self._project()
         frame = self._frame()
         self.history[envs] = frame[envs][:, None, :]
@@ -193,10 +192,6 @@ class BatchedRaceCore:
     def _wrapped_ds(self, s: Array, prev: Array) -> Array:
         half = self.track.length / 2
         return (s - prev + half) % self.track.length - half
-
-    def state_s(self, rows: NDArray[np.int64]) -> Array:
-        """Arc length of cars ``rows`` (from the last projection)."""
-        return self.s[rows]
 
     def _place(self, rows: NDArray[np.int64], s: Array, line: RacingLine) -> None:
         """Put cars at rest on a racing line at arc lengths ``s``, heading along it."""
@@ -294,7 +289,7 @@ class BatchedRaceCore:
         rays = self.track.cast_rays(
             st.x[:n], st.y[:n], st.yaw[:n, None] + self._ray_angles, ob.RAY_RANGE, iterations=16
         )
-        slips = wheel_slip_angles(_rows(st, n), self.ego_params, self.controls[:n, 0])
+        slips = wheel_slip_angles(vx, vy, st.r[:n], self.controls[:n, 0], self.ego_params)
         frame = np.empty((n, ob.FRAME_SIZE))
         frame[:, 0] = np.hypot(vx, vy)
         frame[:, 1] = lat - self.line.offset_at(s)
@@ -433,7 +428,7 @@ class BatchedRaceCore:
     # ------------------------------------------------------------------ views
     def view(self) -> CarView:
         """What a driver sees of each ego car (and its nearest opponent)."""
-        return self._view(self._ego, self._nearest_rows())
+        return self._view(self._ego, self._nearest_rows(), self._ego)
 
     def _nearest_rows(self) -> NDArray[np.int64] | None:
         if not self.m:
@@ -443,9 +438,12 @@ class BatchedRaceCore:
     def _opponent_view(self) -> CarView:
         """What each opponent sees; its "opponent" is its environment's ego car."""
         ego_rows = np.repeat(self._ego, self.m)
-        return self._view(self._opp, ego_rows)
+        return self._view(self._opp, ego_rows, ego_rows)
 
-    def _view(self, rows: NDArray[np.int64], other: NDArray[np.int64] | None) -> CarView:
+    def _view(
+        self, rows: NDArray[np.int64], other: NDArray[np.int64] | None, env: NDArray[np.int64]
+    ) -> CarView:
+        """State of cars ``rows`` with ``other`` as their opponent; ``env`` = their env index."""
         st = self.state
         p = self.params
         length = self.track.length
@@ -456,7 +454,6 @@ class BatchedRaceCore:
             opp_ds = (self.s[other] - self.s[rows] + length / 2) % length - length / 2
             opp_n = self.n_lat[other]
             opp_v = np.hypot(st.vx[other], st.vy[other])
-        env = rows if other is None or rows[0] < self.n else (rows - self.n) // max(self.m, 1)
         return CarView(
             x=st.x[rows],
             y=st.y[rows],
@@ -473,20 +470,8 @@ class BatchedRaceCore:
             brake=self.controls[rows, 2],
             wheelbase=p.wheelbase[rows],
             max_steer=p.max_steer[rows],
-            time=self.time[env % self.n],
+            time=self.time[env],
             opp_ds=opp_ds,
             opp_n=opp_n,
             opp_speed=opp_v,
         )
-
-
-class _RowsView:
-    """The first n rows of a vehicle state, for functions written on whole states."""
-
-    def __init__(self, st: VehicleState, n: int) -> None:
-        for name in VehicleState.names:
-            setattr(self, name, getattr(st, name)[:n])
-
-
-def _rows(st: VehicleState, n: int) -> VehicleState:
-    return _RowsView(st, n)  # type: ignore[return-value]

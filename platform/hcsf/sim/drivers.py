@@ -227,17 +227,16 @@ class SyntheticDriver(Driver):
 
     def reset(self, rows: Array | None = None) -> None:
         """Forget memory of all cars (or of ``rows``) after a reset."""
-        rows = np.arange(self.n) if rows is None else np.asarray(rows)
-        if rows.size == self.n or not hasattr(self, "noise"):
+        if rows is None:
             self.noise = np.zeros(self.n)
             self.late = self._draw_late(self.n)
             self.in_brake = np.zeros(self.n, bool)
             self.passing = np.zeros(self.n)
             self.out = np.tile([0.0, -1.0, -1.0], (self.n, 1))
             self.queue: deque[Array] = deque(maxlen=self.delay_steps + 1)
-            if hasattr(self, "passer"):
-                self.passer.reset()
+            self.passer.reset()
             return
+        rows = np.asarray(rows)
         self.noise[rows] = 0.0
         self.passing[rows] = 0.0
         self.passer.reset(rows)

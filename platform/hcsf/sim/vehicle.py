@@ -300,13 +300,13 @@ def substep(
     st.fy_front = fy_f / cap_f
 
 
-def wheel_slip_angles(st: VehicleState, p: ParamTable, steer: Array) -> Array:
+def wheel_slip_angles(vx: Array, vy: Array, r: Array, steer: Array, p: ParamTable) -> Array:
     """Slip angles (rad) of the four wheels, columns fl, fr, rl, rr."""
     delta = steer * p.max_steer
-    vxs = np.maximum(st.vx, 1.0)
-    half = 0.5 * p.track_width * st.r
-    front_vy = st.vy + p.lf * st.r
-    rear_vy = st.vy - p.lr * st.r
+    vxs = np.maximum(vx, 1.0)
+    half = 0.5 * p.track_width * r
+    front_vy = vy + p.lf * r
+    rear_vy = vy - p.lr * r
     return np.column_stack(
         [
             delta - np.arctan2(front_vy, vxs - half),
