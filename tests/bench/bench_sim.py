@@ -144,13 +144,23 @@ def main() -> None:
     print(f"- date: {datetime.now(UTC):%Y-%m-%d %H:%M} UTC\n")
 
     print("### Batched throughput (default circuit, random actions, resets included)\n")
+    print("Each figure: median (best) of 3 repetitions; the machine is shared, so compare")
+    print("rows of one run, not runs of different days.\n")
     print("| cars | opponents per car | ego car-steps/s | vehicles simulated/s |")
     print("|---|---|---|---|")
     for n, m in ((1024, 1), (1024, 0), (256, 1)):
-        rate = throughput(ring, n, m, steps)
-        print(f"| {n} | {m} | {rate:,.0f} | {rate * (1 + m):,.0f} |")
-    base = looped_baseline(ring, 32, 1, max(steps // 3, 10))
-    print(f"| baseline: 32 single-car cores in a Python loop | 1 | {base:,.0f} | {2 * base:,.0f} |")
+        rates = [throughput(ring, n, m, steps) for _ in range(3)]
+        med, best = float(np.median(rates)), max(rates)
+        print(
+            f"| {n} | {m} | {med:,.0f} ({best:,.0f}) "
+            f"| {med * (1 + m):,.0f} ({best * (1 + m):,.0f}) |"
+        )
+    rates = [looped_baseline(ring, 32, 1, max(steps // 3, 10)) for _ in range(3)]
+    med, best = float(np.median(rates)), max(rates)
+    print(
+        f"| baseline: 32 single-car cores stepped in a Python loop | 1 | {med:,.0f} ({best:,.0f}) "
+        f"| {2 * med:,.0f} ({2 * best:,.0f}) |"
+    )
     print()
 
     print("### Single-car step latency (RaceEnv.step, expert driving)\n")
