@@ -59,11 +59,10 @@ class CoreConfig:
 
 def racing_line(track: Track, car: VehicleParams, grip: float) -> RacingLine:
     """Racing line of a car on a track, computed once per (track, car, grip)."""
-    cache = track.__dict__.setdefault("_line_cache", {})
     key = (car, grip)
-    if key not in cache:
-        cache[key] = compute_racing_line(track, car, grip=grip)
-    return cache[key]
+    if key not in track.line_cache:
+        track.line_cache[key] = compute_racing_line(track, car, grip=grip)
+    return track.line_cache[key]
 
 
 def wrap_angle(a: Array) -> Array:

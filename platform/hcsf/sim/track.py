@@ -116,6 +116,8 @@ class Track:
         self.n_points = n
         self._inv_ds = 1.0 / self.ds
         self._ext_cache: dict[int, tuple[Array, Array]] = {}
+        #: Racing lines computed for this track, by (car, grip); see core.racing_line.
+        self.line_cache: dict[tuple[object, float], object] = {}
 
     # ------------------------------------------------------------------ queries
     def wrap_s(self, s: ArrayLike) -> Array:
