@@ -89,3 +89,23 @@ def test_expert_drives_the_vector_env(ring: Track) -> None:
         _, _, terminated, _, info = env.step(expert.action(env.core.view(), env.core.controls[:2]))
         assert not terminated.any()
     assert np.all(info["speed"] > 30.0)
+
+
+def test_vector_env_is_deterministic(ring: Track) -> None:
+    def run() -> np.ndarray:
+        env = RaceVectorEnv(3, ring, seed=7)
+        env.reset()
+        rng = np.random.default_rng(2)
+        return np.stack([env.step(rng.uniform(-1, 1, (3, 3)))[0] for _ in range(50)])
+
+    assert np.array_equal(run(), run())
+
+
+def test_runs_on_a_real_assetto_corsa_track(silverstone_ac: Track) -> None:
+    env = RaceEnv(silverstone_ac, seed=0)
+    obs, _ = env.reset()
+    expert = ExpertDriver(env.core.line)
+    for _ in range(300):
+        obs, _, terminated, _, info = env.step(expert.action(env.view(), env.core.controls[:1])[0])
+        assert not terminated
+    assert info["speed"] > 30.0 and np.isfinite(obs).all()

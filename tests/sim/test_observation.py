@@ -63,3 +63,21 @@ def test_values_and_stacking(ring: Track) -> None:
     # One opponent ahead, in front of the car.
     assert 30.0 < phys[0, ob.index("opponent_distance")] < 100.0
     assert abs(phys[0, ob.index("opponent_direction")]) < 0.5
+
+
+def test_nearest_of_several_opponents(ring: Track) -> None:
+    from hcsf.sim.core import CoreConfig
+
+    core = BatchedRaceCore(ring, 1, CoreConfig(n_opponents=3), seed=0)
+    obs = core.reset()
+    d = np.hypot(core.state.x[1:] - core.state.x[0], core.state.y[1:] - core.state.y[0])
+    assert ob.physical(obs)[0, ob.index("opponent_distance")] == pytest.approx(d.min())
+
+
+def test_no_opponent_reads_far_away(ring: Track) -> None:
+    from hcsf.sim.core import CoreConfig
+
+    core = BatchedRaceCore(ring, 1, CoreConfig(n_opponents=0), seed=0)
+    phys = ob.physical(core.reset())
+    assert phys[0, ob.index("opponent_distance")] == ob.OPPONENT_RANGE
+    assert phys[0, ob.index("opponent_speed")] == 0.0
