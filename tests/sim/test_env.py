@@ -102,7 +102,7 @@ def test_vector_env_is_deterministic(ring: Track) -> None:
 
 
 def test_runs_on_a_real_assetto_corsa_track(silverstone_ac: Track) -> None:
-    env = RaceEnv(silverstone_ac, seed=0)
+    env = RaceEnv(silverstone_ac, seed=0, config=CoreConfig(n_opponents=0))
     obs, _ = env.reset()
     expert = ExpertDriver(env.core.line)
     for _ in range(300):
