@@ -1,7 +1,7 @@
 """The project's default circuit, authored as straights and arcs.
 
-``python -m hcsf.sim.circuit`` rewrites ``data/hcsf_ring.csv`` (TUMFTM format); a test
-checks that the shipped file matches this layout.
+``python -m hcsf.sim.circuit`` rewrites ``hcsf/data/tracks/hcsf_ring.csv`` (TUMFTM
+format, shipped as package data); a test checks that the file matches this layout.
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ def write_default_circuit(path: Path) -> None:
     path.write_text("# x_m,y_m,w_tr_right_m,w_tr_left_m\n" + "\n".join(rows) + "\n")
 
 
-DATA_FILE = Path(__file__).with_name("data") / "hcsf_ring.csv"
+DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "tracks" / "hcsf_ring.csv"
 
 if __name__ == "__main__":
     DATA_FILE.parent.mkdir(exist_ok=True)

@@ -159,7 +159,7 @@ def load_track(path: Path | str, reference: Path | str | None = None) -> Track:
 
 
 def default_circuit() -> Track:
-    """The project's own circuit, shipped as package data (TUMFTM format)."""
-    ref = resources.files("hcsf.sim").joinpath("data", DEFAULT_CIRCUIT)
+    """The project's own circuit, shipped as package data (hcsf/data/tracks, TUMFTM format)."""
+    ref = resources.files("hcsf").joinpath("data", "tracks", DEFAULT_CIRCUIT)
     with resources.as_file(ref) as path:
         return load_tumftm(path, name="hcsf-ring")
