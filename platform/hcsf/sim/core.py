@@ -268,6 +268,12 @@ class BatchedRaceCore:
         st = self.state
         p = self.track.project(st.x, st.y, guess=None if global_search else self.idx)
         self.idx, self.s, self.n_lat = p.index, p.s, p.n
+        # A car far off the track (stepped on after a failure) may have outrun the
+        # local search: find it again globally.
+        lost = np.flatnonzero(np.abs(p.n) > 40.0)
+        if lost.size and not global_search:
+            q = self.track.project(st.x[lost], st.y[lost])
+            self.idx[lost], self.s[lost], self.n_lat[lost] = q.index, q.s, q.n
 
     def _reset_lost_opponents(self) -> None:
         """An opponent that leaves the track is put back on its line, at rest."""
