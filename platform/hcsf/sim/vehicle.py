@@ -164,6 +164,24 @@ class ParamTable:
         self.rpm_per_ms = self.final_drive / self.wheel_radius * 60.0 / (2.0 * np.pi)
         self.force_k = self.torque_peak * self.final_drive * self.driveline_eff / self.wheel_radius
         self.weight = self.mass * GRAVITY
+        # Per-car constants of the substep, computed once.
+        self.up_rpm = 0.96 * self.redline
+        self.down_rpm = 0.55 * self.redline
+        self.idle_rpm = 0.15 * self.redline
+        self.inv_redline = 1.0 / self.redline
+        self.static_f = self.weight * self.lr / self.wheelbase
+        self.static_r = self.weight * self.lf / self.wheelbase
+        self.transfer_k = self.mass * self.cg_height / self.wheelbase
+        self.down_f = self.down_k * self.aero_balance
+        self.down_r = self.down_k * (1.0 - self.aero_balance)
+        self.mu_f = self.mu * self.front_grip
+        self.abs_cap = np.minimum(self.abs_limit, 1.0)
+        self.tc_cap = np.minimum(self.tc_limit, 1.0)
+        self.brake_f = self.brake_force * self.brake_bias
+        self.brake_r = self.brake_force * (1.0 - self.brake_bias)
+        self.roll_force = self.rolling * self.weight
+        self.inv_mass = 1.0 / self.mass
+        self.inv_inertia = 1.0 / self.yaw_inertia
 
 
 class VehicleState:
@@ -236,32 +254,27 @@ def substep(
     # Gearbox: shift on rpm with hysteresis, one gear per substep at most.
     ratio = p.gear_flat[p.gear_base + st.gear.astype(np.int64)]
     rpm = vx * p.rpm_per_ms * ratio
-    up = (rpm > 0.96 * p.redline) & (st.gear < p.n_gears)
-    down = (rpm < 0.55 * p.redline) & (st.gear > 1)
+    up = (rpm > p.up_rpm) & (st.gear < p.n_gears)
+    down = (rpm < p.down_rpm) & (st.gear > 1)
     st.gear = st.gear + up - down
     ratio = p.gear_flat[p.gear_base + st.gear.astype(np.int64)]
-    rpm = np.maximum(vx * p.rpm_per_ms * ratio, 0.15 * p.redline)
+    rpm = np.maximum(vx * p.rpm_per_ms * ratio, p.idle_rpm)
     st.rpm = rpm
-    drive = throttle * engine_torque_fraction(rpm / p.redline) * p.force_k * ratio
+    drive = throttle * engine_torque_fraction(rpm * p.inv_redline) * p.force_k * ratio
     # Vertical loads with longitudinal transfer (from last substep's acceleration).
     v2 = vx * vx
-    down_force = p.down_k * v2
-    transfer = p.mass * st.ax * p.cg_height / p.wheelbase
-    fz_f = np.maximum(p.weight * p.lr / p.wheelbase - transfer + down_force * p.aero_balance, 50.0)
-    fz_r = np.maximum(
-        p.weight * p.lf / p.wheelbase + transfer + down_force * (1.0 - p.aero_balance), 50.0
-    )
-    cap_f, cap_r = p.mu * p.front_grip * fz_f, p.mu * fz_r
+    transfer = p.transfer_k * st.ax
+    fz_f = np.maximum(p.static_f - transfer + p.down_f * v2, 50.0)
+    fz_r = np.maximum(p.static_r + transfer + p.down_r * v2, 50.0)
+    cap_f, cap_r = p.mu_f * fz_f, p.mu * fz_r
     # Longitudinal forces, limited by ABS / traction control and by adhesion.
-    moving = np.minimum(vx * 2.0, 1.0)  # brakes hold, never push backwards
-    brake_total = brake * p.brake_force * moving
-    fx_f = -np.minimum(brake_total * p.brake_bias, np.minimum(p.abs_limit, 1.0) * cap_f)
-    fx_r = np.minimum(drive, np.minimum(p.tc_limit, 1.0) * cap_r) - np.minimum(
-        brake_total * (1.0 - p.brake_bias), np.minimum(p.abs_limit, 1.0) * cap_r
-    )
+    moving = np.minimum(vx * 2.0, 1.0) * brake  # brakes hold, never push backwards
+    fx_f = -np.minimum(moving * p.brake_f, p.abs_cap * cap_f)
+    fx_r = np.minimum(drive, p.tc_cap * cap_r) - np.minimum(moving * p.brake_r, p.abs_cap * cap_r)
     # Friction ellipse: what longitudinal force uses is lost laterally.
-    lat_f = cap_f * np.sqrt(np.maximum(1.0 - (fx_f / cap_f) ** 2, 0.0))
-    lat_r = cap_r * np.sqrt(np.maximum(1.0 - (fx_r / cap_r) ** 2, 0.0))
+    uf, ur = fx_f / cap_f, fx_r / cap_r
+    lat_f = cap_f * np.sqrt(np.maximum(1.0 - uf * uf, 0.0))
+    lat_r = cap_r * np.sqrt(np.maximum(1.0 - ur * ur, 0.0))
     vxs = np.maximum(vx, 1.0)
     alpha_f = delta - np.arctan2(vy + p.lf * r, vxs)
     alpha_r = -np.arctan2(vy - p.lr * r, vxs)
@@ -270,10 +283,11 @@ def substep(
     w0 = np.minimum(np.maximum((vx - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW), 0.0), 1.0)
     fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_front, p.e_curv) * w0
     fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_rear, p.e_curv) * w0
-    resist = p.drag_k * v2 + p.rolling * p.weight * np.minimum(vx, 1.0)
-    ax = (fx_r + fx_f * cd - fy_f * sd - resist) / p.mass
-    ay_body = (fy_r + fy_f * cd + fx_f * sd) / p.mass
-    r_dot = (p.lf * (fy_f * cd + fx_f * sd) - p.lr * fy_r) / p.yaw_inertia
+    resist = p.drag_k * v2 + p.roll_force * np.minimum(vx, 1.0)
+    front_lat = fy_f * cd + fx_f * sd
+    ax = (fx_r + fx_f * cd - fy_f * sd - resist) * p.inv_mass
+    ay_body = (fy_r + front_lat) * p.inv_mass
+    r_dot = (p.lf * front_lat - p.lr * fy_r) * p.inv_inertia
     # Stability control: pull the yaw rate back toward what the grip can sustain.
     r_max = 1.1 * (cap_f + cap_r) / (p.mass * vxs)
     excess = np.maximum(np.abs(r) - r_max, 0.0) * np.sign(r)
