@@ -11,7 +11,9 @@ from hcsf.sim.env import RaceEnv, RaceVectorEnv
 from hcsf.sim.track import Track
 
 
+@pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is .*infinity")
 def test_passes_the_gymnasium_checker(ring: Track) -> None:
+    # The observation is unbounded on purpose (speeds, distances); the checker only warns.
     check_env(RaceEnv(ring, seed=0), skip_render_check=True)
 
 
