@@ -52,6 +52,10 @@ def off_line_speed(shift: Array) -> Array:
     return np.clip(1.0 - 0.04 * np.abs(shift), 0.75, 1.0)
 
 
+#: Follower tuning of the scripted policies: a short speed preview tracks the profile closely.
+EXPERT_GAINS = FollowerGains(speed_preview=0.1)
+
+
 class ExpertDriver(Driver):
     """A fast, clean performance policy: tracks the racing line at the profile speed.
 
@@ -63,7 +67,7 @@ class ExpertDriver(Driver):
         self.speed_scale = speed_scale
 
     def act(self, view: CarView) -> Array:
-        return follow(self.line, view, 0.0, self.speed_scale)
+        return follow(self.line, view, 0.0, self.speed_scale, None, EXPERT_GAINS)
 
 
 class OvertakingDriver(Driver):
@@ -121,7 +125,7 @@ class OvertakingDriver(Driver):
 
     def act(self, view: CarView) -> Array:
         shift, cap = self.smoothed_pass(view)
-        return follow(self.line, view, shift, off_line_speed(shift), cap)
+        return follow(self.line, view, shift, off_line_speed(shift), cap, EXPERT_GAINS)
 
     def smoothed_pass(self, view: CarView) -> tuple[Array, Array]:
         """Passing shift moved across gradually (at most shift_rate m/s), and speed cap."""
