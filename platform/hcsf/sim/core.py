@@ -59,11 +59,10 @@ class CoreConfig:
 
 def racing_line(track: Track, car: VehicleParams, grip: float) -> RacingLine:
     """Racing line of a car on a track, computed once per (track, car, grip)."""
-    cache = track.__dict__.setdefault("_line_cache", {})
     key = (car, grip)
-    if key not in cache:
-        cache[key] = compute_racing_line(track, car, grip=grip)
-    return cache[key]
+    if key not in track.line_cache:
+        track.line_cache[key] = compute_racing_line(track, car, grip=grip)
+    return track.line_cache[key]
 
 
 def wrap_angle(a: Array) -> Array:
@@ -161,8 +160,8 @@ class BatchedRaceCore:
     def reset_envs(self, envs: ArrayLike) -> None:
         """Reset egos of ``envs`` at rest on the closest point of the reference path.
 
-        Opponents keep driving; if one is within 15 m of that point the ego is put
-        further back so that it does not start in a collision.
+        Opponents keep driving; if one is within 15 m ahead of that point, or behind it
+        within its stopping distance, the ego starts 20 m behind that opponent instead.
         """
         envs = np.asarray(envs, np.int64)
         if envs.size == 0:
@@ -170,14 +169,19 @@ class BatchedRaceCore:
         s = self.s[envs].copy()
         if self.m:
             opp_s = self.s[self.n :].reshape(self.n, self.m)[envs]
-            for _ in range(4):
-                d = (opp_s - s[:, None] + self.track.length / 2) % self.track.length
-                close = np.abs(d - self.track.length / 2) < 15.0
-                s = np.where(close.any(axis=1), s - 20.0, s)
+            opp_v = self.state.speed[self.n :].reshape(self.n, self.m)[envs]
+            # Clear of every opponent: not within 15 m ahead of one, nor inside the
+            # distance it needs to stop behind; otherwise start 20 m behind it.
+            reach = opp_v**2 / (2.0 * 6.0) + 15.0
+            for _ in range(2 * self.m):
+                d = self._wrapped_ds(opp_s, s[:, None])  # + = opponent ahead
+                clash = (d > -reach) & (d < 15.0)
+                j = np.argmax(clash, axis=1)
+                rows = np.arange(envs.size)
+                s = np.where(clash.any(axis=1), opp_s[rows, j] - 20.0, s)
         old_s = self.s[envs].copy()
         self._place(envs, self.track.wrap_s(s), self.line)
         self.progress[envs] += self._wrapped_ds(self.s[envs], old_s)
-        self.idx[envs] = self.track.index_of(self.state_s(envs))
         self._project()
         frame = self._frame()
         self.history[envs] = frame[envs][:, None, :]
@@ -187,10 +191,6 @@ class BatchedRaceCore:
     def _wrapped_ds(self, s: Array, prev: Array) -> Array:
         half = self.track.length / 2
         return (s - prev + half) % self.track.length - half
-
-    def state_s(self, rows: NDArray[np.int64]) -> Array:
-        """Arc length of cars ``rows`` (from the last projection)."""
-        return self.s[rows]
 
     def _place(self, rows: NDArray[np.int64], s: Array, line: RacingLine) -> None:
         """Put cars at rest on a racing line at arc lengths ``s``, heading along it."""
@@ -268,6 +268,12 @@ class BatchedRaceCore:
         st = self.state
         p = self.track.project(st.x, st.y, guess=None if global_search else self.idx)
         self.idx, self.s, self.n_lat = p.index, p.s, p.n
+        # A car far off the track (stepped on after a failure) may have outrun the
+        # local search: find it again globally.
+        lost = np.flatnonzero(np.abs(p.n) > 40.0)
+        if lost.size and not global_search:
+            q = self.track.project(st.x[lost], st.y[lost])
+            self.idx[lost], self.s[lost], self.n_lat[lost] = q.index, q.s, q.n
 
     def _reset_lost_opponents(self) -> None:
         """An opponent that leaves the track is put back on its line, at rest."""
@@ -288,7 +294,7 @@ class BatchedRaceCore:
         rays = self.track.cast_rays(
             st.x[:n], st.y[:n], st.yaw[:n, None] + self._ray_angles, ob.RAY_RANGE, iterations=16
         )
-        slips = wheel_slip_angles(_rows(st, n), self.ego_params, self.controls[:n, 0])
+        slips = wheel_slip_angles(vx, vy, st.r[:n], self.controls[:n, 0], self.ego_params)
         frame = np.empty((n, ob.FRAME_SIZE))
         frame[:, 0] = np.hypot(vx, vy)
         frame[:, 1] = lat - self.line.offset_at(s)
@@ -370,20 +376,19 @@ class BatchedRaceCore:
         eh = self._half[:n][:, None, :]
         oh = self._half[n:].reshape(n, m, 2)
         dx, dy = ox - ex, oy - ey
-        axes = [eyaw, eyaw + np.pi / 2, oyaw, oyaw + np.pi / 2]
         ce, se = np.cos(eyaw), np.sin(eyaw)
         co, so = np.cos(oyaw), np.sin(oyaw)
-        gaps = []
-        for ang in axes:
-            ux, uy = np.cos(ang), np.sin(ang)
-            proj_e = eh[..., 0] * np.abs(ce * ux + se * uy) + eh[..., 1] * np.abs(
-                -se * ux + ce * uy
-            )
-            proj_o = oh[..., 0] * np.abs(co * ux + so * uy) + oh[..., 1] * np.abs(
-                -so * ux + co * uy
-            )
-            gaps.append(np.abs(dx * ux + dy * uy) - proj_e - proj_o)
-        return np.max(np.stack(gaps), axis=0).min(axis=1)
+        # |cos| and |sin| of the angle between the two boxes' long axes.
+        c = np.abs(ce * co + se * so)
+        s = np.abs(se * co - ce * so)
+        el, ew = eh[..., 0], eh[..., 1]
+        ol, ow = oh[..., 0], oh[..., 1]
+        # Separation along each box axis: ego long, ego lateral, opponent long, lateral.
+        g0 = np.abs(dx * ce + dy * se) - el - ol * c - ow * s
+        g1 = np.abs(dy * ce - dx * se) - ew - ol * s - ow * c
+        g2 = np.abs(dx * co + dy * so) - ol - el * c - ew * s
+        g3 = np.abs(dy * co - dx * so) - ow - el * s - ew * c
+        return np.maximum(np.maximum(g0, g1), np.maximum(g2, g3)).min(axis=1)
 
     def _info(self, prev_s: Array) -> dict[str, np.ndarray]:
         n = self.n
@@ -428,7 +433,7 @@ class BatchedRaceCore:
     # ------------------------------------------------------------------ views
     def view(self) -> CarView:
         """What a driver sees of each ego car (and its nearest opponent)."""
-        return self._view(self._ego, self._nearest_rows())
+        return self._view(self._ego, self._nearest_rows(), self._ego)
 
     def _nearest_rows(self) -> NDArray[np.int64] | None:
         if not self.m:
@@ -438,9 +443,12 @@ class BatchedRaceCore:
     def _opponent_view(self) -> CarView:
         """What each opponent sees; its "opponent" is its environment's ego car."""
         ego_rows = np.repeat(self._ego, self.m)
-        return self._view(self._opp, ego_rows)
+        return self._view(self._opp, ego_rows, ego_rows)
 
-    def _view(self, rows: NDArray[np.int64], other: NDArray[np.int64] | None) -> CarView:
+    def _view(
+        self, rows: NDArray[np.int64], other: NDArray[np.int64] | None, env: NDArray[np.int64]
+    ) -> CarView:
+        """State of cars ``rows`` with ``other`` as their opponent; ``env`` = their env index."""
         st = self.state
         p = self.params
         length = self.track.length
@@ -451,7 +459,6 @@ class BatchedRaceCore:
             opp_ds = (self.s[other] - self.s[rows] + length / 2) % length - length / 2
             opp_n = self.n_lat[other]
             opp_v = np.hypot(st.vx[other], st.vy[other])
-        env = rows if other is None or rows[0] < self.n else (rows - self.n) // max(self.m, 1)
         return CarView(
             x=st.x[rows],
             y=st.y[rows],
@@ -468,20 +475,8 @@ class BatchedRaceCore:
             brake=self.controls[rows, 2],
             wheelbase=p.wheelbase[rows],
             max_steer=p.max_steer[rows],
-            time=self.time[env % self.n],
+            time=self.time[env],
             opp_ds=opp_ds,
             opp_n=opp_n,
             opp_speed=opp_v,
         )
-
-
-class _RowsView:
-    """The first n rows of a vehicle state, for functions written on whole states."""
-
-    def __init__(self, st: VehicleState, n: int) -> None:
-        for name in VehicleState.names:
-            setattr(self, name, getattr(st, name)[:n])
-
-
-def _rows(st: VehicleState, n: int) -> VehicleState:
-    return _RowsView(st, n)  # type: ignore[return-value]
