@@ -363,6 +363,27 @@ def demo_command(
     )
 
 
+# --- safety monitor training ------------------------------------------------------------------
+
+
+@app.command("train")
+def train_command(
+    config: Path = typer.Option(
+        None, "--config", help="Training config (TOML); default: the shipped default config."
+    ),
+    out: Path = typer.Option(Path("hcsf-train"), "--out", help="Folder for the run's files."),
+    resume: bool = typer.Option(
+        False, "--resume", help="Continue from the newest good checkpoint in --out."
+    ),
+) -> None:
+    """Train the safety monitor (SAC on the discounted safety Bellman equation)."""
+    from hcsf.safety.training.config import load_config, packaged_config
+    from hcsf.safety.training.sac import train
+
+    cfg = load_config(config if config is not None else packaged_config("default"))
+    train(cfg, out, resume=resume, echo=typer.echo)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app; report any error as one line with exit code 2."""
     command = typer.main.get_command(app)

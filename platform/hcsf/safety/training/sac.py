@@ -1,0 +1,452 @@
+"""SAC on the discounted safety Bellman equation over the batched simulator (CleanRL style).
+
+Read top to bottom: the learner (networks, optimisers, one gradient step), then the training
+loop (``train``): collect one batched step of every car in its phase, store the transitions,
+take gradient steps, log, checkpoint, and at the end save the monitor file.
+
+Conventions (docs/safety.md, docs/training.md):
+
+* paper sign: V > 0 is safe; the critic target is
+  y = (1 − γ)·g' + γ·min(g', min_i Q'_i(x', u')), and y = g' when x' failed (``losses``);
+* g' is the margin of the state the step reached; a failure ends the episode and the car is
+  put back on the reference path at rest; a car that stops for 10 s is reset too, but its last
+  transition bootstraps (it did not fail);
+* γ is annealed from ``discount_start`` to ``discount`` (ISAACS anneals γ as well);
+* transitions of every phase go to the replay buffer (the learning is off-policy, and the
+  warmup and initialization transitions are the "dangerous" data the phases exist for).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from hcsf.safety.losses import actor_loss, alpha_loss, critic_loss, critic_target, soft_update
+from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
+from hcsf.safety.networks import NetworkShape, SquashedGaussianPolicy, TwinQNetwork
+from hcsf.safety.training.buffer import ReplayBuffer
+from hcsf.safety.training.checkpoint import (
+    CheckpointError,
+    list_checkpoints,
+    load_latest_good,
+    save_checkpoint,
+)
+from hcsf.safety.training.config import TrainConfig
+from hcsf.safety.training.logs import CsvLog, write_report
+from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases
+from hcsf.safety.training.setup import OBS_LAYOUT_ID, car_id, obs_layout_hash, open_track
+from hcsf.sim.core import BatchedRaceCore, CoreConfig
+from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
+from hcsf.sim.observation import OBS_DIM
+
+ACTION_DIM = 3
+
+
+def pick_device(name: str) -> torch.device:
+    """``auto`` = CUDA when present, else the CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise CheckpointError("config device = 'cuda' but no CUDA device is present")
+    return torch.device(name)
+
+
+def seed_everything(seed: int, deterministic: bool, threads: int) -> None:
+    """Seed python, numpy and torch; in deterministic mode also force deterministic kernels."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    if deterministic:
+        torch.use_deterministic_algorithms(True)
+
+
+# ---------------------------------------------------------------------------- the learner
+
+
+class SafetySAC:
+    """Twin critics with target copies, the squashed-Gaussian fallback policy and learned α."""
+
+    def __init__(self, cfg: TrainConfig, device: torch.device) -> None:
+        self.cfg = cfg
+        self.device = device
+        shape = NetworkShape(OBS_DIM, ACTION_DIM, cfg.hidden)
+        self.critic = TwinQNetwork(shape).to(device)
+        self.target_critic = TwinQNetwork(shape).to(device)
+        self.target_critic.load_state_dict(self.critic.state_dict())
+        self.policy = SquashedGaussianPolicy(shape).to(device)
+        self.log_alpha = torch.tensor(math.log(cfg.alpha_init), device=device, requires_grad=True)
+        self.q_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.learning_rate)
+        self.pi_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.learning_rate)
+        self.a_opt = torch.optim.Adam([self.log_alpha], lr=cfg.learning_rate)
+        self.log_alpha_min = math.log(cfg.alpha_min) if cfg.alpha_min > 0 else -math.inf
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.detach().exp())
+
+    def update(self, batch: dict[str, np.ndarray], discount: float) -> dict[str, float]:
+        """One gradient step of the critics, the policy and α; soft update of the targets."""
+        t = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
+        obs, act, next_obs = t["obs"], t["action"], t["next_obs"]
+        # Critic: the discounted safety Bellman residual of both twins.
+        y = critic_target(
+            self.target_critic, self.policy, next_obs, t["g_next"], t["failed"], discount
+        )
+        q1, q2 = self.critic(obs, act)
+        q_loss = critic_loss(q1, q2, y)
+        self.q_opt.zero_grad()
+        q_loss.backward()
+        self.q_opt.step()
+        # Actor: maximise the twin minimum minus α·log π.
+        alpha = self.log_alpha.exp().detach()
+        pi, log_pi = self.policy.sample(obs)
+        q1_pi, q2_pi = self.critic(obs, pi)
+        pi_loss = actor_loss(q1_pi, q2_pi, log_pi, alpha)
+        self.pi_opt.zero_grad()
+        pi_loss.backward()
+        self.pi_opt.step()
+        # Temperature: towards the target entropy, clamped below at alpha_min.
+        a_loss = alpha_loss(self.log_alpha, log_pi, self.cfg.target_entropy)
+        self.a_opt.zero_grad()
+        a_loss.backward()
+        self.a_opt.step()
+        with torch.no_grad():
+            self.log_alpha.clamp_(min=self.log_alpha_min)
+        soft_update(self.target_critic, self.critic, self.cfg.tau)
+        return {
+            "critic_loss": float(q_loss.detach()),
+            "actor_loss": float(pi_loss.detach()),
+            "mean_q": float(torch.minimum(q1, q2).detach().mean()),
+        }
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Stochastic policy actions for a batch of observations (training phase)."""
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        return self.policy.sample(o)[0].cpu().numpy().astype(np.float64)
+
+    @torch.no_grad()
+    def q_candidates(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """min-twin Q of k candidate actions per observation: (m, D), (m, k, 3) -> (m, k)."""
+        m, k, _ = actions.shape
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        o = o[:, None, :].expand(m, k, o.shape[-1]).reshape(m * k, -1)
+        a = torch.as_tensor(actions, dtype=torch.float32, device=self.device).reshape(m * k, -1)
+        return self.critic.min_q(o, a).reshape(m, k).cpu().numpy()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "critic": self.critic.state_dict(),
+            "target_critic": self.target_critic.state_dict(),
+            "policy": self.policy.state_dict(),
+            "log_alpha": self.log_alpha.detach().cpu().clone(),
+            "optimizers": {
+                "q": self.q_opt.state_dict(),
+                "pi": self.pi_opt.state_dict(),
+                "alpha": self.a_opt.state_dict(),
+            },
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.critic.load_state_dict(state["critic"])
+        self.target_critic.load_state_dict(state["target_critic"])
+        self.policy.load_state_dict(state["policy"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"].to(self.device))
+        self.q_opt.load_state_dict(state["optimizers"]["q"])
+        self.pi_opt.load_state_dict(state["optimizers"]["pi"])
+        self.a_opt.load_state_dict(state["optimizers"]["alpha"])
+
+
+# ------------------------------------------------------------------------- the training loop
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced."""
+
+    out_dir: Path
+    monitor_path: Path
+    log_path: Path
+    report_path: Path
+    env_steps: int
+    grad_steps: int
+    wall_s: float
+    resumed_from: Path | None
+    refused_checkpoints: list[tuple[Path, str]]
+
+
+class _Window:
+    """Sums over one logging window (losses, failures, timing)."""
+
+    def __init__(self, env_steps: int, grad_steps: int) -> None:
+        self.t0 = time.perf_counter()
+        self.env0, self.grad0 = env_steps, grad_steps
+        self.losses: dict[str, float] = {"critic_loss": 0.0, "actor_loss": 0.0, "mean_q": 0.0}
+        self.n_updates = 0
+        self.train_episodes = 0
+        self.failures = 0
+
+    def add_update(self, stats: dict[str, float]) -> None:
+        for k in self.losses:
+            self.losses[k] += stats[k]
+        self.n_updates += 1
+
+    def mean(self, key: str) -> float:
+        return self.losses[key] / self.n_updates if self.n_updates else float("nan")
+
+
+def _rng_state(gen: np.random.Generator) -> str:
+    return json.dumps(gen.bit_generator.state)
+
+
+def _set_rng_state(gen: np.random.Generator, state: str) -> None:
+    gen.bit_generator.state = json.loads(state)
+
+
+def train(
+    cfg: TrainConfig,
+    out_dir: Path,
+    resume: bool = False,
+    echo: Any = print,
+) -> TrainResult:
+    """Train a safety monitor with ``cfg``, writing everything under ``out_dir``.
+
+    Parameters
+    ----------
+    cfg : TrainConfig
+    out_dir : Path
+        Gets ``config.json``, ``train_log.csv``, ``report.html``, ``checkpoints/`` and
+        ``monitor.safetensors``.
+    resume : bool
+        Continue from the newest good checkpoint in ``out_dir/checkpoints`` (networks,
+        optimisers, α, replay buffer, RNG states, counters). The cars start new episodes.
+    echo : callable
+        Where one-line notices go (refused checkpoints, the final summary).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ckpt_dir = out_dir / "checkpoints"
+    if not resume and list_checkpoints(ckpt_dir):
+        raise CheckpointError(
+            f"{out_dir} already holds a training run; pass --resume or choose another --out"
+        )
+    seed_everything(cfg.seed, cfg.deterministic, cfg.torch_threads)
+    device = pick_device(cfg.device)
+    track = open_track(cfg.track)
+    core_cfg = CoreConfig(n_opponents=cfg.n_opponents, max_episode_steps=None)
+    core = BatchedRaceCore(track, cfg.n_cars, core_cfg, seed=cfg.seed)
+    rng = np.random.default_rng(cfg.seed + 1)  # phases and minibatches
+    agent = SafetySAC(cfg, device)
+    buffer = ReplayBuffer(cfg.replay_size, OBS_DIM, ACTION_DIM)
+    env_steps = grad_steps = 0
+    wall_before = 0.0
+    counters = {"train_episodes": 0, "failures": 0, "episodes": 0}
+    resumed_from, refused = None, []
+
+    if resume:
+        loaded = load_latest_good(ckpt_dir)
+        for path, reason in loaded.refused:
+            echo(f"refused checkpoint {path.name}: {reason}")
+        p = loaded.payload
+        if p["config"] != cfg.to_dict():
+            echo("note: resuming with a config that differs from the checkpoint's")
+        agent.load_state_dict(p)
+        buffer.load_ordered({k: v.numpy() for k, v in p["buffer"].items()})
+        _set_rng_state(rng, p["rng"]["phases"])
+        _set_rng_state(core.rng, p["rng"]["core"])
+        torch.set_rng_state(p["rng"]["torch"])
+        env_steps, grad_steps = int(p["env_steps"]), int(p["grad_steps"])
+        wall_before = float(p["counters"]["wall_s"])
+        counters = {k: int(p["counters"][k]) for k in counters}
+        resumed_from, refused = loaded.path, loaded.refused
+        echo(f"resumed from {loaded.path.name} at {env_steps} environment steps")
+    (out_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1), encoding="utf-8")
+    log = CsvLog(out_dir / "train_log.csv", env_steps if resume else None)
+
+    obs = core.reset(seed=cfg.seed + env_steps).astype(np.float32)
+    phases = Phases(cfg, cfg.n_cars, rng, core_cfg.control_hz)
+    nominal, overtaking = ExpertDriver(core.line), OvertakingDriver(core.line)
+
+    def checkpoint() -> None:
+        payload = agent.state_dict() | {
+            "env_steps": env_steps,
+            "grad_steps": grad_steps,
+            "config": cfg.to_dict(),
+            "buffer": {
+                k: torch.from_numpy(np.ascontiguousarray(v))
+                for k, v in buffer.ordered(cfg.checkpoint_buffer_max).items()
+            },
+            "rng": {
+                "phases": _rng_state(rng),
+                "core": _rng_state(core.rng),
+                "torch": torch.get_rng_state(),
+            },
+            "counters": counters | {"wall_s": wall_before + time.perf_counter() - t_start},
+        }
+        save_checkpoint(ckpt_dir, payload, cfg.checkpoints_kept)
+
+    t_start = time.perf_counter()
+    last_ckpt_t, last_ckpt_steps = t_start, env_steps
+    window = _Window(env_steps, grad_steps)
+    bar = tqdm(
+        total=cfg.total_env_steps,
+        initial=env_steps,
+        disable=not cfg.progress_bar,
+        unit="step",
+        unit_scale=True,
+        smoothing=0.05,
+        mininterval=2.0,
+        desc="train",
+    )
+    n = cfg.n_cars
+    while env_steps < cfg.total_env_steps:
+        # 1. Every car acts according to its phase.
+        action = phases.warmup_actions(core, nominal, overtaking)
+        init_rows, init_act, init_q = phases.init_actions(obs, agent.q_candidates)
+        action[init_rows] = init_act
+        training = phases.phase == TRAIN
+        if training.any():
+            action[training] = agent.act(obs[training])
+        phase_before = phases.phase.copy()
+        # 2. Step the simulator; store (x, u, g', x', failed) for every car.
+        next_obs, _, terminated, _, info = core.step(action)
+        next_obs = next_obs.astype(np.float32)
+        failed = info["failure"]
+        buffer.add(obs, action.astype(np.float32), info["margin"], next_obs, failed)
+        env_steps += n
+        # 3. Phase changes; failed or stopped cars and finished training phases restart.
+        over = phases.advance(info, init_rows, init_q)
+        done = np.union1d(np.flatnonzero(terminated), over)
+        ended_train = done[phase_before[done] == TRAIN]
+        counters["train_episodes"] += ended_train.size
+        counters["failures"] += int(failed[ended_train].sum())
+        counters["episodes"] += done.size
+        window.train_episodes += ended_train.size
+        window.failures += int(failed[ended_train].sum())
+        if done.size:
+            core.reset_envs(done)
+            phases.start(done)
+            next_obs = core.observe().astype(np.float32)
+        obs = next_obs
+        # 4. Learn.
+        if buffer.size >= max(cfg.learning_starts, cfg.batch_size):
+            discount = cfg.discount_at(env_steps)
+            for _ in range(cfg.grad_steps_per_batch_step):
+                window.add_update(agent.update(buffer.sample(cfg.batch_size, rng), discount))
+                grad_steps += 1
+        bar.update(n)
+        # 5. Log, checkpoint, stop on the wall-clock budget.
+        now = time.perf_counter()
+        wall = wall_before + now - t_start
+        out_of_time = cfg.max_wall_seconds > 0 and wall >= cfg.max_wall_seconds
+        if env_steps - window.env0 >= cfg.log_every_env_steps or out_of_time:
+            dt = max(now - window.t0, 1e-9)
+            fr = window.failures / window.train_episodes if window.train_episodes else float("nan")
+            row = {
+                "env_steps": env_steps,
+                "grad_steps": grad_steps,
+                "wall_s": wall,
+                "env_steps_per_s": (env_steps - window.env0) / dt,
+                "grad_steps_per_s": (grad_steps - window.grad0) / dt,
+                "failure_rate": fr,
+                "train_episodes": window.train_episodes,
+                "failures": window.failures,
+                "critic_loss": window.mean("critic_loss"),
+                "actor_loss": window.mean("actor_loss"),
+                "alpha": agent.alpha,
+                "mean_q": window.mean("mean_q"),
+                "discount": cfg.discount_at(env_steps),
+                "buffer_size": buffer.size,
+            }
+            log.write(row)
+            bar.set_postfix(
+                steps_s=f"{row['env_steps_per_s']:.0f}",
+                fail=f"{fr:.2f}",
+                q_loss=f"{row['critic_loss']:.3g}",
+                alpha=f"{row['alpha']:.3g}",
+                refresh=False,
+            )
+            window = _Window(env_steps, grad_steps)
+        by_time = (
+            cfg.checkpoint_every_seconds > 0 and now - last_ckpt_t >= cfg.checkpoint_every_seconds
+        )
+        by_steps = (
+            cfg.checkpoint_every_env_steps > 0
+            and env_steps - last_ckpt_steps >= cfg.checkpoint_every_env_steps
+        )
+        if by_time or by_steps:
+            checkpoint()
+            last_ckpt_t, last_ckpt_steps = time.perf_counter(), env_steps
+        if out_of_time:
+            echo(f"stopping: wall-clock budget of {cfg.max_wall_seconds:g} s reached")
+            break
+    bar.close()
+    checkpoint()
+    wall = wall_before + time.perf_counter() - t_start
+    monitor_path = save_monitor(agent, cfg, track.name, env_steps, grad_steps, wall, out_dir)
+    report = write_report(out_dir / "train_log.csv", out_dir / "report.html")
+    echo(
+        f"trained {env_steps} environment steps, {grad_steps} gradient steps in {wall:.0f} s; "
+        f"monitor: {monitor_path}"
+    )
+    return TrainResult(
+        out_dir,
+        monitor_path,
+        out_dir / "train_log.csv",
+        report,
+        env_steps,
+        grad_steps,
+        wall,
+        resumed_from,
+        refused,
+    )
+
+
+def save_monitor(
+    agent: SafetySAC,
+    cfg: TrainConfig,
+    track_id: str,
+    env_steps: int,
+    grad_steps: int,
+    wall_s: float,
+    out_dir: Path,
+) -> Path:
+    """Write the trained critic and policy as a monitor file with what it was trained for."""
+    import platform
+
+    info = MonitorInfo(
+        obs_layout_id=OBS_LAYOUT_ID,
+        obs_layout_hash=obs_layout_hash(),
+        car_id=car_id(),
+        track_id=track_id,
+        obs_dim=OBS_DIM,
+        action_dim=ACTION_DIM,
+        hidden=cfg.hidden,
+        training={
+            "config": cfg.to_dict(),
+            "env_steps": env_steps,
+            "grad_steps": grad_steps,
+            "wall_s": round(wall_s, 1),
+            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+            "torch": torch.__version__,
+        },
+    )
+    critic = TwinQNetwork(info.shape)
+    policy = SquashedGaussianPolicy(info.shape)
+    critic.load_state_dict({k: v.cpu() for k, v in agent.critic.state_dict().items()})
+    policy.load_state_dict({k: v.cpu() for k, v in agent.policy.state_dict().items()})
+    return SafetyMonitor(critic, policy, info).save(out_dir / "monitor.safetensors")
+
+
+__all__ = ["INIT", "TRAIN", "WARMUP", "SafetySAC", "TrainResult", "save_monitor", "train"]
