@@ -384,6 +384,36 @@ def train_command(
     train(cfg, out, resume=resume, echo=typer.echo)
 
 
+@app.command("evaluate-monitor")
+def evaluate_monitor_command(
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+    out: Path = typer.Option(None, "--out", help="Folder for monitor.json and monitor.html."),
+    states: int = typer.Option(1000, "--states", help="Dangerous start states to draw."),
+    horizon: float = typer.Option(5.0, "--horizon", help="Seconds the fallback must survive."),
+    cars: int = typer.Option(100, "--cars", help="Cars simulated at once."),
+    seed: int = typer.Option(12345, "--seed", help="Seed of the start-state draw."),
+) -> None:
+    """Fallback failure rate and V's sign calibration from dangerous start states."""
+    from hcsf.safety.training.evaluate import (
+        evaluate,
+        format_table,
+        load_monitor,
+        packaged_monitor,
+        write_outputs,
+    )
+    from hcsf.sim.track_io import default_circuit
+
+    track = default_circuit()
+    loaded = load_monitor(monitor if monitor is not None else packaged_monitor(), track)
+    result = evaluate(loaded, track, states=states, horizon_s=horizon, cars=cars, seed=seed)
+    typer.echo(format_table(result))
+    if out is not None:
+        for path in write_outputs(result, out):
+            typer.echo(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app; report any error as one line with exit code 2."""
     command = typer.main.get_command(app)

@@ -1,0 +1,109 @@
+"""SAC training end to end on the smoke configuration: learning signal, determinism, resume."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hcsf.safety.monitor import MonitorMismatchError, SafetyMonitor
+from hcsf.safety.training.checkpoint import list_checkpoints
+from hcsf.safety.training.config import load_config
+from hcsf.safety.training.logs import read_log
+from hcsf.safety.training.sac import train
+from hcsf.safety.training.setup import OBS_LAYOUT_ID, monitor_expectation, obs_layout_hash
+from hcsf.sim.track_io import default_circuit
+
+pytestmark = pytest.mark.slow
+
+
+def test_smoke_run_writes_every_output_and_the_critic_loss_falls(smoke_run: Path) -> None:
+    for name in ("config.json", "train_log.csv", "report.html", "monitor.safetensors"):
+        assert (smoke_run / name).is_file(), name
+    assert "plotly" in (smoke_run / "report.html").read_text(encoding="utf-8")[:200_000].lower()
+    rows = read_log(smoke_run / "train_log.csv")
+    losses = [r["critic_loss"] for r in rows if not np.isnan(r["critic_loss"])]
+    assert len(losses) >= 6
+    assert np.mean(losses[-3:]) < 0.5 * np.mean(losses[:2])
+    assert rows[-1]["env_steps"] == 6000 and rows[-1]["grad_steps"] > 0
+    assert all(r["env_steps_per_s"] > 0 and r["alpha"] > 0 for r in rows)
+    assert list_checkpoints(smoke_run / "checkpoints")
+
+
+def test_final_monitor_loads_with_the_right_metadata(smoke_run: Path) -> None:
+    track = default_circuit()
+    monitor = SafetyMonitor.load(smoke_run / "monitor.safetensors", **monitor_expectation(track))
+    info = monitor.info
+    assert info.obs_layout_id == OBS_LAYOUT_ID and info.obs_layout_hash == obs_layout_hash()
+    assert (info.car_id, info.track_id, info.hidden) == ("gt3", "hcsf-ring", (32, 32))
+    assert info.training["env_steps"] == 6000 and info.training["config"]["n_cars"] == 8
+    assert np.isfinite(monitor.value(np.zeros(133)))
+    with pytest.raises(MonitorMismatchError, match="track_id"):
+        SafetyMonitor.load(smoke_run / "monitor.safetensors", track_id="silverstone_gp")
+
+
+def _table(rows: list[dict[str, float]], skip: tuple[str, ...] = ()) -> np.ndarray:
+    """Log rows as an array (NaN-aware comparisons), leaving out timing columns ``skip``."""
+    return np.array([[v for k, v in r.items() if k not in skip] for r in rows])
+
+
+def _tiny(**overrides):
+    smoke = Path(__file__).resolve().parents[3] / "platform/hcsf/data/safety/train_smoke.toml"
+    values = dict(total_env_steps=1600, learning_starts=400, log_every_env_steps=400)
+    values.update(overrides)
+    return load_config(smoke, **values)
+
+
+def test_same_seed_gives_the_same_losses(tmp_path: Path) -> None:
+    a = train(_tiny(), tmp_path / "a", echo=lambda _: None)
+    b = train(_tiny(), tmp_path / "b", echo=lambda _: None)
+    la, lb = read_log(a.log_path), read_log(b.log_path)
+    keys = ("critic_loss", "actor_loss", "alpha", "mean_q", "failures", "grad_steps")
+    assert [[r[k] for k in keys] for r in la] == [[r[k] for k in keys] for r in lb]
+    c = train(_tiny(seed=7), tmp_path / "c", echo=lambda _: None)
+    assert [r["critic_loss"] for r in read_log(c.log_path)] != [r["critic_loss"] for r in la]
+
+
+def test_resume_continues_the_counters_and_the_log(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    first = train(_tiny(total_env_steps=2400, checkpoint_every_env_steps=800), out, echo=print)
+    before = read_log(first.log_path)
+    notes: list[str] = []
+    second = train(_tiny(total_env_steps=4000), out, resume=True, echo=notes.append)
+    assert second.resumed_from is not None and second.resumed_from.name.endswith("2400.json")
+    after = read_log(second.log_path)
+    # The log continues; nothing before the checkpoint is rewritten.
+    assert np.array_equal(_table(after[: len(before)]), _table(before), equal_nan=True)
+    assert [r["env_steps"] for r in after[len(before) :]] == [2800, 3200, 3600, 4000]
+    assert after[len(before)]["grad_steps"] > before[-1]["grad_steps"]
+    assert not np.isnan(after[len(before)]["critic_loss"])  # learning resumes at once
+    assert second.env_steps == 4000 and second.grad_steps > first.grad_steps
+
+
+def test_resume_skips_a_truncated_checkpoint_and_uses_the_previous(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    train(_tiny(total_env_steps=2400, checkpoint_every_env_steps=800), out, echo=print)
+    newest = out / "checkpoints" / "ckpt-000000002400.pt"
+    newest.write_bytes(newest.read_bytes()[:1000])
+    notes: list[str] = []
+    result = train(_tiny(total_env_steps=3200), out, resume=True, echo=notes.append)
+    assert result.resumed_from is not None and result.resumed_from.name.endswith("1600.json")
+    assert [p.name for p, _ in result.refused_checkpoints] == ["ckpt-000000002400.json"]
+    assert any("refused checkpoint ckpt-000000002400.json" in n for n in notes)
+    assert [r["env_steps"] for r in read_log(result.log_path)][-4:] == [2000, 2400, 2800, 3200]
+
+
+def test_a_run_folder_is_not_overwritten_without_resume(smoke_run: Path, tmp_path: Path, run_cli):
+    copy = tmp_path / "run"
+    shutil.copytree(smoke_run, copy)
+    code, _, err = run_cli("train", "--config", smoke_run / "config.json", "--out", copy)
+    assert code == 2  # config.json is not TOML: refused before anything runs
+    code, _, err = run_cli("train", "--out", copy)
+    assert code == 2 and "--resume" in err
+    assert np.array_equal(
+        _table(read_log(copy / "train_log.csv")),
+        _table(read_log(smoke_run / "train_log.csv")),
+        equal_nan=True,
+    )
