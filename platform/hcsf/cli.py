@@ -396,13 +396,8 @@ def evaluate_monitor_command(
     seed: int = typer.Option(12345, "--seed", help="Seed of the start-state draw."),
 ) -> None:
     """Fallback failure rate and V's sign calibration from dangerous start states."""
-    from hcsf.safety.training.evaluate import (
-        evaluate,
-        format_table,
-        load_monitor,
-        packaged_monitor,
-        write_outputs,
-    )
+    from hcsf.safety.training.evaluate import evaluate, format_table, load_monitor, write_outputs
+    from hcsf.safety.training.setup import packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
     track = default_circuit()

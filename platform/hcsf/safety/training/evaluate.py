@@ -43,14 +43,6 @@ def load_monitor(path: Path, track: Track) -> SafetyMonitor:
         raise EvaluationError(str(exc)) from None
 
 
-def packaged_monitor() -> Path:
-    """The monitor shipped with the package for the default circuit and car."""
-    from importlib import resources
-
-    ref = resources.files("hcsf").joinpath("data", "safety", "monitor_hcsf_ring_gt3.safetensors")
-    return Path(str(ref))
-
-
 @dataclass
 class EvalResult:
     """Figures of one evaluation (all JSON-serialisable); see ``to_json``."""

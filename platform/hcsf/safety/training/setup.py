@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hcsf.errors import HcsfError
+from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim import observation as ob
 from hcsf.sim.track import Track
 from hcsf.sim.track_io import TrackFileError, default_circuit, load_track
@@ -54,3 +55,22 @@ def monitor_expectation(track: Track) -> dict[str, object]:
         "car_id": car_id(),
         "track_id": track.name,
     }
+
+
+def packaged_monitor() -> Path:
+    """The monitor shipped with the package, trained for the default circuit and the GT3."""
+    from importlib import resources
+
+    ref = resources.files("hcsf").joinpath("data", "safety", "monitor_hcsf_ring_gt3.safetensors")
+    return Path(str(ref))
+
+
+def load_default_monitor() -> SafetyMonitor:
+    """The shipped monitor, checked against this simulator's layout, car and the default circuit.
+
+    Raises
+    ------
+    MonitorFileError, MonitorMismatchError
+        As ``SafetyMonitor.load``.
+    """
+    return SafetyMonitor.load(packaged_monitor(), **monitor_expectation(default_circuit()))
