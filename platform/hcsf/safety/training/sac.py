@@ -234,7 +234,16 @@ def train(
     echo : callable
         Where one-line notices go (refused checkpoints, the final summary).
     """
-    out_dir = Path(out_dir)
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    try:
+        return _run(cfg, Path(out_dir), resume, echo)
+    finally:  # leave the process's torch settings as they were
+        torch.set_num_threads(threads)
+        torch.use_deterministic_algorithms(deterministic)
+
+
+def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResult:
+    """The body of ``train`` (which restores torch's global settings around it)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     ckpt_dir = out_dir / "checkpoints"
     if not resume and list_checkpoints(ckpt_dir):
@@ -274,7 +283,7 @@ def train(
     (out_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1), encoding="utf-8")
     log = CsvLog(out_dir / "train_log.csv", env_steps if resume else None)
 
-    obs = core.reset(seed=cfg.seed + env_steps).astype(np.float32)
+    obs = core.reset().astype(np.float32)  # the core's generator: seeded, or restored
     phases = Phases(cfg, cfg.n_cars, rng, core_cfg.control_hz)
     nominal, overtaking = ExpertDriver(core.line), OvertakingDriver(core.line)
 
