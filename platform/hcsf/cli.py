@@ -363,6 +363,52 @@ def demo_command(
     )
 
 
+# --- safety monitor training ------------------------------------------------------------------
+
+
+@app.command("train")
+def train_command(
+    config: Path = typer.Option(
+        None, "--config", help="Training config (TOML); default: the shipped default config."
+    ),
+    out: Path = typer.Option(Path("hcsf-train"), "--out", help="Folder for the run's files."),
+    resume: bool = typer.Option(
+        False, "--resume", help="Continue from the newest good checkpoint in --out."
+    ),
+) -> None:
+    """Train the safety monitor (SAC on the discounted safety Bellman equation)."""
+    from hcsf.safety.training.config import load_config, packaged_config
+    from hcsf.safety.training.sac import train
+
+    cfg = load_config(config if config is not None else packaged_config("default"))
+    train(cfg, out, resume=resume, echo=typer.echo)
+
+
+@app.command("evaluate-monitor")
+def evaluate_monitor_command(
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+    out: Path = typer.Option(None, "--out", help="Folder for monitor.json and monitor.html."),
+    states: int = typer.Option(1000, "--states", help="Dangerous start states to draw."),
+    horizon: float = typer.Option(5.0, "--horizon", help="Seconds the fallback must survive."),
+    cars: int = typer.Option(100, "--cars", help="Cars simulated at once."),
+    seed: int = typer.Option(12345, "--seed", help="Seed of the start-state draw."),
+) -> None:
+    """Fallback failure rate and V's sign calibration from dangerous start states."""
+    from hcsf.safety.training.evaluate import evaluate, format_table, load_monitor, write_outputs
+    from hcsf.safety.training.setup import packaged_monitor
+    from hcsf.sim.track_io import default_circuit
+
+    track = default_circuit()
+    loaded = load_monitor(monitor if monitor is not None else packaged_monitor(), track)
+    result = evaluate(loaded, track, states=states, horizon_s=horizon, cars=cars, seed=seed)
+    typer.echo(format_table(result))
+    if out is not None:
+        for path in write_outputs(result, out):
+            typer.echo(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app; report any error as one line with exit code 2."""
     command = typer.main.get_command(app)
