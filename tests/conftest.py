@@ -159,3 +159,27 @@ def run_cli(capsys):
         return code, out, err
 
     return run
+
+
+@pytest.fixture(scope="session")
+def smoke_config() -> Path:
+    """The shipped smoke training configuration (a tiny monitor in seconds)."""
+    from hcsf.safety.training.config import packaged_config
+
+    return packaged_config("smoke")
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory: pytest.TempPathFactory, smoke_config: Path) -> Path:
+    """Output folder of `hcsf train --config <smoke> --out DIR` (run once per test session)."""
+    from hcsf.cli import main
+
+    out = tmp_path_factory.mktemp("smoke") / "run"
+    assert main(["train", "--config", str(smoke_config), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def smoke_monitor(smoke_run: Path) -> Path:
+    """The tiny monitor the smoke run trained: right layout, car and track, little skill."""
+    return smoke_run / "monitor.safetensors"

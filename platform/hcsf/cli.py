@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from sqlalchemy import Engine, select
@@ -26,6 +27,9 @@ from hcsf.store.participants import add_participant, current_arms, list_particip
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import assign, override, verify_allocations
 from hcsf.study.balance import balance_table, format_balance
+
+if TYPE_CHECKING:
+    from hcsf.safety.monitor import SafetyMonitor
 
 try:  # typer ≥ 0.20 carries its own copy of click
     from typer._click import exceptions as click_exceptions
@@ -401,11 +405,104 @@ def evaluate_monitor_command(
     from hcsf.sim.track_io import default_circuit
 
     track = default_circuit()
-    loaded = load_monitor(monitor if monitor is not None else packaged_monitor(), track)
+    try:
+        loaded = load_monitor(monitor if monitor is not None else packaged_monitor(), track)
+    except ValueError as e:  # MonitorFileError, MonitorMismatchError
+        raise HcsfError(str(e)) from None
     result = evaluate(loaded, track, states=states, horizon_s=horizon, cars=cars, seed=seed)
     typer.echo(format_table(result))
     if out is not None:
         for path in write_outputs(result, out):
+            typer.echo(f"wrote {path}")
+
+
+def _monitor_for(path: Path | None, track_name: str = "default") -> SafetyMonitor:
+    """A monitor file checked against this simulator (default: the shipped monitor)."""
+    from hcsf.safety.monitor import SafetyMonitor
+    from hcsf.safety.training.setup import monitor_expectation, open_track, packaged_monitor
+
+    try:
+        return SafetyMonitor.load(
+            path if path is not None else packaged_monitor(),
+            **monitor_expectation(open_track(track_name)),
+        )
+    except ValueError as e:  # MonitorFileError, MonitorMismatchError
+        raise HcsfError(str(e)) from None
+
+
+def _skills(text: str) -> list[int]:
+    """``"1,3"`` → [1, 3]; each a level of the paper's skill scale."""
+    try:
+        skills = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise HcsfError(f"--skills must be comma-separated integers, got {text!r}") from None
+    bad = [k for k in skills if not 1 <= k <= 5]
+    if not skills or bad:
+        raise HcsfError(f"--skills must name levels 1-5, got {text!r}")
+    return skills
+
+
+@app.command("evaluate-filters")
+def evaluate_filters_command(
+    out: Path = typer.Option(None, "--out", help="Folder for filters.csv, gamma_sweep.csv, pages."),
+    minutes: float = typer.Option(
+        None, "--minutes", help="Minutes per driver; default: the protocol's session 2."
+    ),
+    skills: str = typer.Option("1,2,3,4,5", "--skills", help="Skill levels, e.g. 1,3."),
+    drivers: int = typer.Option(2, "--drivers", help="Synthetic drivers per condition and skill."),
+    seed: int = typer.Option(0, "--seed", help="Seed of drivers and opponents."),
+    gamma_sweep: bool = typer.Option(
+        False, "--gamma-sweep", help="Run the paper's γ ablation instead (overtaking policy)."
+    ),
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+) -> None:
+    """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
+    from hcsf.safety.filters import make_filter
+    from hcsf.sim.track_io import default_circuit
+    from hcsf.study import filter_eval, filter_report
+    from hcsf.study.conditions import filter_for, filter_params
+
+    protocol = _ctx().protocol
+    assisted = next(s for s in protocol.sessions if s.condition == "assigned")
+    minutes = assisted.duration_min if minutes is None else minutes
+    if not minutes > 0:
+        raise HcsfError(f"--minutes must be > 0, got {minutes}")
+    if drivers < 1:
+        raise HcsfError(f"--drivers must be >= 1, got {drivers}")
+    levels = _skills(skills)
+    safety = _monitor_for(monitor)
+    track = default_circuit()
+    meta = {"track": track.name, "minutes per driver": f"{minutes:g}", "seed": str(seed)}
+    table = sweep = None
+    if gamma_sweep:
+        hcsf = next((c for c in protocol.conditions if c.filter == "hcsf"), None)
+        base = filter_params(hcsf) if hcsf is not None else {}
+        sweep = filter_eval.gamma_sweep(
+            track,
+            lambda g: make_filter("hcsf", safety, {**base, "gamma": g}),
+            minutes=minutes,
+            seed=seed,
+        )
+        typer.echo(filter_report.format_table(sweep))
+        typer.echo(filter_report.format_checks(filter_eval.sweep_against_paper(sweep)))
+    else:
+        conditions = {c.code: (lambda c=c: filter_for(c, safety)) for c in protocol.conditions}
+        table = filter_eval.evaluate_filters(
+            track,
+            conditions,
+            skills=levels,
+            minutes=minutes,
+            drivers=drivers,
+            seed=seed,
+            progress=lambda line: typer.echo(line, err=True),
+        )
+        meta.update({"skills": ",".join(map(str, levels)), "drivers per cell": str(drivers)})
+        typer.echo(filter_report.format_table(table))
+        typer.echo(filter_report.format_checks(filter_eval.hcsf_against_paper(table)))
+    if out is not None:
+        for path in filter_report.write_outputs(out, table, sweep, meta):
             typer.echo(f"wrote {path}")
 
 

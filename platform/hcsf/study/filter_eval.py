@@ -1,0 +1,246 @@
+"""The simulated trajectory study: every filter condition against synthetic drivers of each skill.
+
+`evaluate_filters` drives the paper's session 2 (synthetic drivers of skill 1-5, one
+opponent, each condition's filter) and `gamma_sweep` the paper's ablation (the overtaking
+policy through HCSF at γ = 0, 0.1, ..., 0.9). The metrics are the analysis package's
+(``hcsf_analysis.metrics``: the paper's section VI-B definitions), pooled per
+condition × skill: incident counts over minutes driven, step measures over steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from hcsf.safety.filters import SafetyFilter
+from hcsf.sim.core import CoreConfig, racing_line
+from hcsf.sim.drivers import OvertakingDriver, SyntheticDriver
+from hcsf.sim.track import Track
+from hcsf.study.simulated_drive import DriveRecord, drive
+from hcsf_analysis.metrics import MetricConfig, step_measures
+
+FILTER_COLUMNS = (
+    "condition",
+    "skill",
+    "minutes",
+    "failures_per_min",
+    "out_of_track_per_min",
+    "collisions_per_min_3m",
+    "intervention_rate",
+    "im_mean",
+    "id_mean",
+    "jerk_mean",
+)
+SWEEP_COLUMNS = ("gamma", "im_mean", "id_mean", "jerk_mean", "combined")
+#: The paper's γ ablation grid.
+PAPER_GAMMAS = tuple(round(0.1 * k, 1) for k in range(10))
+
+FilterFactory = Callable[[], SafetyFilter]
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Car:
+    """One simulated driver's run: its code in the records and what it stands for."""
+
+    participant: str
+    condition: str
+    skill: int | None = None
+    gamma: float | None = None
+
+
+def _measures(record: DriveRecord) -> pd.DataFrame:
+    """Per-step I.M., I.D., jerk and proximity, by the analysis package's definitions."""
+    steps = record.steps.assign(participant=record.steps["participant"].astype("category"))
+    steps["participant"] = steps["participant"].cat.reorder_categories(
+        sorted(steps["participant"].cat.categories)
+    )
+    steps = steps.sort_values(["participant", "session", "step"], kind="stable")
+    return step_measures(steps.reset_index(drop=True), record.events, MetricConfig())
+
+
+def pooled_metrics(record: DriveRecord, cars: Sequence[Car], by: Sequence[str]) -> pd.DataFrame:
+    """Metrics pooled over the cars sharing the ``by`` attributes of `Car`.
+
+    Rates divide incident counts by the minutes driven (collisions: by the minutes spent
+    within 3 m of the opponent, NaN when never that close); I.M., intervention rate and
+    jerk are means over all steps; ``id_mean`` over intervened steps, ``id_mean_all`` over
+    all steps.
+    """
+    keys = pd.DataFrame(
+        [{"participant": c.participant, **{k: getattr(c, k) for k in by}} for c in cars]
+    )
+    m = _measures(record)
+    m["participant"] = m["participant"].astype(str)
+    m = m.merge(keys, on="participant", how="left")
+    m["id_int"] = m["id"].where(m["intervened"])
+    m["near_min"] = m["dt"].where(m["near"], 0.0) / 60.0
+    m["intervened_f"] = m["intervened"].astype("float64")
+    steps = m.groupby(list(by), sort=True).agg(
+        steps=("im", "size"),
+        minutes_within=("near_min", "sum"),
+        intervention_rate=("intervened_f", "mean"),
+        im_mean=("im", "mean"),
+        id_mean=("id_int", "mean"),
+        id_mean_all=("id", "mean"),
+        jerk_mean=("jerk", "mean"),
+    )
+    ev = record.events.merge(keys, on="participant", how="inner")
+    counts = ev.groupby([*by, "kind"]).size().unstack("kind")
+    counts = counts.reindex(index=steps.index, columns=["out_of_track", "collision"]).fillna(0.0)
+    drivers = keys.groupby(list(by)).size().reindex(steps.index)
+    out = steps.join(counts)
+    out["minutes"] = drivers * record.seconds / 60.0
+    out["failures_per_min"] = (out["out_of_track"] + out["collision"]) / out["minutes"]
+    out["out_of_track_per_min"] = out["out_of_track"] / out["minutes"]
+    within = out["minutes_within"].where(out["minutes_within"] > 0)
+    out["collisions_per_min_3m"] = out["collision"] / within
+    return out.reset_index()
+
+
+def evaluate_filters(
+    track: Track,
+    conditions: dict[str, FilterFactory],
+    *,
+    skills: Iterable[int] = (1, 2, 3, 4, 5),
+    minutes: float = 10.0,
+    drivers: int = 2,
+    seed: int = 0,
+    session_index: int = 1,
+    progress: Progress | None = None,
+) -> pd.DataFrame:
+    """``filters.csv``: one row per condition × skill (columns `FILTER_COLUMNS`).
+
+    For each skill level one batched race holds ``drivers`` synthetic drivers per
+    condition, each behind its own filter, for ``minutes``. ``session_index`` is the
+    drivers' 0-based session (1: the paper's second session, a little practice behind them).
+    """
+    if drivers < 1:
+        raise ValueError("drivers must be >= 1")
+    line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
+    rows = []
+    for skill in skills:
+        cars = [
+            Car(f"{code}-skill{skill}-d{k}", code, skill=skill)
+            for code in conditions
+            for k in range(drivers)
+        ]
+        filters = [conditions[c.condition]() for c in cars]
+        driver = SyntheticDriver(
+            line, skill, n_cars=len(cars), session=session_index, seed=seed * 101 + skill
+        )
+        record = drive(
+            track, driver, filters, [c.participant for c in cars], minutes * 60.0, seed=seed + skill
+        )
+        rows.append(pooled_metrics(record, cars, ("condition", "skill")))
+        if progress is not None:
+            progress(f"skill {skill}: {len(cars)} drivers, {minutes:g} min each")
+    table = pd.concat(rows, ignore_index=True)
+    order = {code: i for i, code in enumerate(conditions)}
+    table = table.sort_values(
+        ["condition", "skill"], key=lambda s: s.map(order) if s.name == "condition" else s
+    )
+    return table[list(FILTER_COLUMNS)].reset_index(drop=True)
+
+
+def combined_metric(
+    table: pd.DataFrame, columns: Sequence[str] = ("im_mean", "id_mean", "jerk_mean")
+) -> pd.Series:
+    """Each column min–max normalised to [0, 1] over the rows, summed with equal weights."""
+    values = table[list(columns)]
+    span = (values.max() - values.min()).replace(0.0, 1.0)
+    return ((values - values.min()) / span).sum(axis=1)
+
+
+def gamma_sweep(
+    track: Track,
+    hcsf_at: Callable[[float], SafetyFilter],
+    *,
+    gammas: Sequence[float] = PAPER_GAMMAS,
+    minutes: float = 10.0,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """``gamma_sweep.csv``: the overtaking policy drives ``minutes`` through HCSF at each γ.
+
+    All γ run side by side in one batched race (one car each, same driver policy). I.D.
+    here is the mean over all steps (as ``ablation.csv`` of the export format defines it).
+    Extra columns: ``intervention_rate``, ``failures_per_min``.
+    """
+    line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
+    cars = [Car(f"hcsf-gamma{g:g}", "hcsf", gamma=float(g)) for g in gammas]
+    filters = [hcsf_at(float(g)) for g in gammas]
+    driver = OvertakingDriver(line)
+    record = drive(track, driver, filters, [c.participant for c in cars], minutes * 60.0, seed=seed)
+    table = pooled_metrics(record, cars, ("gamma",)).sort_values("gamma").reset_index(drop=True)
+    table["id_mean"] = table["id_mean_all"]
+    table["combined"] = combined_metric(table)
+    extra = ["intervention_rate", "failures_per_min"]
+    return table[[*SWEEP_COLUMNS, *extra]]
+
+
+def hcsf_against_paper(table: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
+    """The paper's trajectory findings checked against ``filters.csv``: (claim, met, figures).
+
+    ``met`` is None when the table lacks the conditions or skills a claim needs.
+    """
+    checks: list[tuple[str, bool | None, str]] = []
+    t = table.set_index(["condition", "skill"])
+
+    def pooled(code: str, col: str, skills: Sequence[int] | None = None) -> float:
+        if code not in t.index.get_level_values(0):
+            return np.nan
+        rows = t.loc[code]
+        if skills is not None:
+            rows = rows[rows.index.isin(skills)]
+        return float(rows[col].mean()) if len(rows) else np.nan
+
+    low = [s for s in (1, 2, 3) if s in table["skill"].to_numpy()]
+    h, u = pooled("hcsf", "failures_per_min", low), pooled("unassisted", "failures_per_min", low)
+    cut = 1.0 - h / u if u > 0 else np.nan
+    checks.append(
+        (
+            "HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)",
+            None if np.isnan(cut) else bool(cut >= 0.9),
+            f"HCSF {h:.3f}, unassisted {u:.3f}, cut {cut:.1%}",
+        )
+    )
+    pairs = [
+        ("failures_per_min", "HCSF failures/min <= LRSF's", lambda a, b: a <= b),
+        ("im_mean", "HCSF mean I.M. < LRSF's (paper 0.184 vs 0.305)", lambda a, b: a < b),
+        (
+            "intervention_rate",
+            "HCSF intervenes more often than LRSF (paper 30.3% vs 19.7%)",
+            lambda a, b: a > b,
+        ),
+        ("id_mean", "HCSF mean I.D. < LRSF's", lambda a, b: a < b),
+        ("jerk_mean", "HCSF mean jerk < LRSF's", lambda a, b: a < b),
+    ]
+    for col, claim, ok in pairs:
+        a, b = pooled("hcsf", col), pooled("lrsf", col)
+        met = None if np.isnan(a) or np.isnan(b) else bool(ok(a, b))
+        checks.append((claim, met, f"HCSF {a:.4g}, LRSF {b:.4g}"))
+    return checks
+
+
+def sweep_against_paper(sweep: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
+    """The paper's ablation trend: I.M. rises with γ, I.D. and jerk fall (Spearman's ρ sign)."""
+    from scipy.stats import spearmanr
+
+    out: list[tuple[str, bool | None, str]] = []
+    for col, sign, claim in (
+        ("im_mean", 1, "I.M. rises with γ"),
+        ("id_mean", -1, "I.D. falls with γ"),
+        ("jerk_mean", -1, "jerk falls with γ"),
+    ):
+        if len(sweep) < 3 or sweep[col].isna().any():
+            out.append((claim, None, "too few γ values"))
+            continue
+        if sweep[col].nunique() < 2:
+            out.append((claim, None, "the same value at every γ"))
+            continue
+        rho = float(spearmanr(sweep["gamma"], sweep[col]).statistic)
+        out.append((claim, bool(np.sign(rho) == sign), f"Spearman ρ = {rho:+.2f}"))
+    return out

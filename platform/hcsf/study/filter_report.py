@@ -1,0 +1,101 @@
+"""Files and text of `hcsf evaluate-filters`: the CSV tables, a plotly page, the paper check."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from hcsf.study.filter_eval import hcsf_against_paper, sweep_against_paper
+from hcsf_analysis.figures import ablation_figures
+
+#: What each filters.csv column is called on the page.
+LABELS = {
+    "failures_per_min": "failures / min",
+    "out_of_track_per_min": "out-of-track / min",
+    "collisions_per_min_3m": "collisions / min within 3 m",
+    "intervention_rate": "intervention rate",
+    "im_mean": "mean I.M.",
+    "id_mean": "mean I.D. (intervened steps)",
+    "jerk_mean": "mean jerk (m/s³)",
+}
+
+
+def format_table(table: pd.DataFrame) -> str:
+    """filters.csv as an aligned text table."""
+    return table.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
+
+
+def format_checks(checks: list[tuple[str, bool | None, str]]) -> str:
+    """One line per claim: met / not met / n/a, the claim and its figures."""
+    word = {True: "met", False: "NOT met", None: "n/a"}
+    return "\n".join(f"[{word[met]:>7}] {claim}: {figures}" for claim, met, figures in checks)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def filters_figure(table: pd.DataFrame) -> go.Figure:
+    """One bar panel per metric: skill on x, one bar per condition."""
+    metrics = list(LABELS)
+    fig = make_subplots(rows=len(metrics), cols=1, subplot_titles=[LABELS[m] for m in metrics])
+    for code, rows in table.groupby("condition", sort=False):
+        for r, metric in enumerate(metrics, start=1):
+            fig.add_bar(
+                x=rows["skill"].astype(str),
+                y=rows[metric],
+                name=str(code),
+                legendgroup=str(code),
+                showlegend=r == 1,
+                row=r,
+                col=1,
+            )
+    fig.update_layout(
+        barmode="group", height=260 * len(metrics), title="Simulated session 2 by skill"
+    )
+    fig.update_xaxes(title_text="skill")
+    return fig
+
+
+def write_outputs(
+    out: Path, table: pd.DataFrame | None, sweep: pd.DataFrame | None, meta: dict[str, str]
+) -> list[Path]:
+    """Write filters.csv/.html and gamma_sweep.csv with its two figures; return the paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    header = "".join(f"<li>{k}: {v}</li>" for k, v in meta.items())
+    if table is not None:
+        path = out / "filters.csv"
+        _atomic_write(path, table.to_csv(index=False))
+        written.append(path)
+        checks = format_checks(hcsf_against_paper(table)).replace("\n", "<br>")
+        page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
+        html = (
+            "<!doctype html><html><head><meta charset='utf-8'><title>Filters</title></head>"
+            f"<body><h1>hcsf evaluate-filters</h1><ul>{header}</ul>"
+            f"<h2>Against the paper</h2><p><code>{checks}</code></p>"
+            f"{table.to_html(index=False, float_format=lambda v: f'{v:.4g}', na_rep='-')}"
+            f"{page}</body></html>"
+        )
+        path = out / "filters.html"
+        _atomic_write(path, html)
+        written.append(path)
+    if sweep is not None:
+        path = out / "gamma_sweep.csv"
+        _atomic_write(path, sweep.to_csv(index=False))
+        written.append(path)
+        for name, fig in ablation_figures(sweep).items():
+            path = out / f"{name}.html"
+            fig.write_html(path, include_plotlyjs=True, full_html=True)
+            written.append(path)
+        checks = format_checks(sweep_against_paper(sweep))
+        path = out / "gamma_sweep.txt"
+        _atomic_write(path, checks + "\n")
+        written.append(path)
+    return written

@@ -1,0 +1,154 @@
+"""Simulated sessions: drivers steer ego cars of the embedded simulator through safety filters.
+
+One `drive` runs several cars at once in one batched core (one filter per car, one shared
+driver object for all of them) for a fixed time, and records every control tick and every
+incident in the export format's columns (docs/data-format.md), so that the analysis
+package's metric definitions apply unchanged. Driver inputs are absolute wheel and pedal
+positions; the filter sees and returns action increments (``hcsf.sim.controls``), and the
+recorded ``human_*`` and applied inputs are those increments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from hcsf.safety.filters import SafetyFilter
+from hcsf.sim.controls import increment_from_absolute
+from hcsf.sim.core import BatchedRaceCore, CoreConfig
+from hcsf.sim.drivers import Driver
+from hcsf.sim.track import Track
+
+STEP_COLUMNS = (
+    "human_steer",
+    "human_throttle",
+    "human_brake",
+    "steer",
+    "throttle",
+    "brake",
+    "intervened",
+    "q_human",
+    "v",
+    "lam",
+    "latency_ms",
+    "margin",
+    "x",
+    "y",
+    "z",
+    "speed",
+    "opponent_distance",
+    "lap",
+)
+
+
+@dataclass
+class DriveRecord:
+    """What one `drive` recorded: steps and events of every car, keyed by ``participant``."""
+
+    steps: pd.DataFrame
+    events: pd.DataFrame
+    seconds: float
+
+
+def _nan_if_none(value: float | None) -> float:
+    return np.nan if value is None else float(value)
+
+
+def drive(
+    track: Track,
+    driver: Driver,
+    filters: Sequence[SafetyFilter],
+    participants: Sequence[str],
+    seconds: float,
+    *,
+    session: int = 2,
+    seed: int = 0,
+    n_opponents: int = 1,
+    control_hz: float = 30.0,
+) -> DriveRecord:
+    """Drive ``len(filters)`` cars for ``seconds``: car i through ``filters[i]``.
+
+    ``driver`` must drive as many cars as there are filters. A failure (margin < 0) is
+    recorded as a ``collision`` when the ego touched an opponent, else ``out_of_track``,
+    followed by a ``reset`` at the closest point of the reference path; a car stationary
+    for too long is reset too. Completed laps are ``lap`` events with their time.
+    """
+    n = len(filters)
+    if n == 0 or len(participants) != n:
+        raise ValueError("one participant code per filter, at least one")
+    ticks = round(seconds * control_hz)
+    if ticks < 1:
+        raise ValueError(f"seconds must give at least one tick, got {seconds}")
+    config = CoreConfig(n_opponents=n_opponents, control_hz=control_hz, max_episode_steps=None)
+    core = BatchedRaceCore(track, n, config, seed=seed)
+    obs = core.reset(seed=seed)
+    driver.reset()
+    rec = {c: np.empty((ticks, n)) for c in STEP_COLUMNS}
+    events: list[tuple[str, float, str, float]] = []
+    human, applied = np.empty((n, 3)), np.empty((n, 3))
+    for t in range(ticks):
+        u_human = increment_from_absolute(driver.act(core.view()), core.controls[:n], control_hz)
+        for i, safety_filter in enumerate(filters):
+            d = safety_filter.decide_or_fallback(obs[i], u_human[i])
+            human[i], applied[i] = d.u_human, d.u  # float32 both: equal when passed through
+            rec["intervened"][t, i] = d.intervened
+            rec["q_human"][t, i] = _nan_if_none(d.q_human)
+            rec["v"][t, i] = _nan_if_none(d.v)
+            rec["lam"][t, i] = d.lam
+            rec["latency_ms"][t, i] = d.latency_s * 1e3
+        for k, name in enumerate(("human_steer", "human_throttle", "human_brake")):
+            rec[name][t] = human[:, k]
+        for k, name in enumerate(("steer", "throttle", "brake")):
+            rec[name][t] = applied[:, k]
+        obs, _, terminated, _, info = core.step(applied)
+        for name in ("margin", "x", "y", "z", "speed", "lap"):
+            rec[name][t] = info[name]
+        rec["opponent_distance"][t] = info["opponent_distance"] if n_opponents else np.nan
+        t_next = (t + 1) / control_hz
+        for i in np.flatnonzero(info["lap_completed"]):
+            events.append((participants[i], t_next, "lap", float(info["last_lap_time"][i])))
+        for i in np.flatnonzero(terminated):
+            if info["failure"][i]:
+                kind = "collision" if info["collision"][i] else "out_of_track"
+                events.append((participants[i], t_next, kind, np.nan))
+            events.append((participants[i], t_next, "reset", np.nan))
+        if terminated.any():
+            rows = np.flatnonzero(terminated)
+            core.reset_envs(rows)
+            driver.reset(rows)
+            obs = core.observe()
+    return DriveRecord(
+        _steps_frame(rec, participants, session, control_hz),
+        _events_frame(events, session),
+        ticks / control_hz,
+    )
+
+
+def _steps_frame(
+    rec: dict[str, np.ndarray], participants: Sequence[str], session: int, control_hz: float
+) -> pd.DataFrame:
+    """Ticks × cars arrays as export-format rows, car by car."""
+    ticks, n = rec["x"].shape
+    step = np.tile(np.arange(ticks), n)
+    frame = pd.DataFrame(
+        {
+            "participant": np.repeat(np.asarray(participants, dtype=object), ticks),
+            "session": np.full(ticks * n, session, dtype=np.int64),
+            "step": step,
+            "t": step / control_hz,
+        }
+    )
+    for name in STEP_COLUMNS:
+        frame[name] = rec[name].T.ravel()
+    frame["intervened"] = frame["intervened"].astype(bool)
+    frame["lap"] = frame["lap"].astype(np.int64)
+    return frame
+
+
+def _events_frame(events: list[tuple[str, float, str, float]], session: int) -> pd.DataFrame:
+    frame = pd.DataFrame(events, columns=["participant", "t", "kind", "value"])
+    frame.insert(1, "session", np.full(len(frame), session, dtype=np.int64))
+    return frame.astype({"participant": object, "t": float, "kind": object, "value": float})

@@ -1,0 +1,204 @@
+"""The simulated trajectory study: conditions × skills and the γ ablation, through the CLI too."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hcsf.safety.filters import make_filter
+from hcsf.safety.monitor import SafetyMonitor
+from hcsf.safety.training.setup import monitor_expectation
+from hcsf.sim.track_io import default_circuit
+from hcsf.study.filter_eval import (
+    FILTER_COLUMNS,
+    SWEEP_COLUMNS,
+    Car,
+    combined_metric,
+    evaluate_filters,
+    gamma_sweep,
+    hcsf_against_paper,
+    pooled_metrics,
+    sweep_against_paper,
+)
+from hcsf.study.simulated_drive import STEP_COLUMNS, DriveRecord
+
+
+@pytest.fixture(scope="module")
+def track():
+    return default_circuit()
+
+
+@pytest.fixture(scope="module")
+def monitor(smoke_monitor, track) -> SafetyMonitor:
+    return SafetyMonitor.load(smoke_monitor, **monitor_expectation(track))
+
+
+def _record(ticks: int = 60) -> DriveRecord:
+    """Two cars for 2 s: car a changed by 0.5 on steering every other tick, b untouched."""
+    rows = []
+    for p in ("a", "b"):
+        for k in range(ticks):
+            changed = p == "a" and k % 2 == 1
+            row = dict.fromkeys(STEP_COLUMNS, 0.0)
+            row.update(
+                participant=p,
+                session=2,
+                step=k,
+                t=k / 30.0,
+                human_steer=0.5 if changed else 0.0,
+                intervened=changed,
+                x=10.0 * k / 30.0,
+                opponent_distance=2.0 if k < 30 else 50.0,
+                lap=0,
+            )
+            rows.append(row)
+    steps = pd.DataFrame(rows)
+    events = pd.DataFrame(
+        {
+            "participant": ["a", "a", "b", "b"],
+            "session": [2, 2, 2, 2],
+            "t": [1.0, 1.0, 1.5, 1.5],
+            "kind": ["collision", "reset", "out_of_track", "reset"],
+            "value": [np.nan] * 4,
+        }
+    )
+    return DriveRecord(steps, events, ticks / 30.0)
+
+
+def test_pooled_metrics_follow_the_papers_definitions() -> None:
+    cars = [Car("a", "hcsf", skill=1), Car("b", "hcsf", skill=1)]
+    m = pooled_metrics(_record(), cars, ("condition", "skill")).iloc[0]
+    assert m["minutes"] == pytest.approx(4.0 / 60.0)  # two cars, 2 s each
+    assert m["failures_per_min"] == pytest.approx(2 / (4.0 / 60.0))
+    assert m["out_of_track_per_min"] == pytest.approx(1 / (4.0 / 60.0))
+    # One collision over the 2 x 1 s spent within 3 m of the opponent.
+    assert m["collisions_per_min_3m"] == pytest.approx(1 / (2.0 / 60.0))
+    assert m["intervention_rate"] == pytest.approx(30 / 120)
+    assert m["im_mean"] == pytest.approx(0.5 * 30 / 120)
+    # I.D. on intervened steps: the applied input did not change, so it is 0 there.
+    assert m["id_mean"] == pytest.approx(0.0)
+    assert m["jerk_mean"] == pytest.approx(0.0, abs=1e-6)  # constant speed, straight line
+
+
+def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
+    conditions = {
+        "hcsf": lambda: make_filter("hcsf", monitor, {"n_candidates": 200}),
+        "lrsf": lambda: make_filter("lrsf", monitor),
+        "unassisted": lambda: make_filter("unassisted", monitor),
+    }
+    lines: list[str] = []
+    table = evaluate_filters(
+        track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7, progress=lines.append
+    )
+    assert tuple(table.columns) == FILTER_COLUMNS
+    assert list(zip(table["condition"], table["skill"], strict=True)) == [
+        ("hcsf", 1),
+        ("hcsf", 4),
+        ("lrsf", 1),
+        ("lrsf", 4),
+        ("unassisted", 1),
+        ("unassisted", 4),
+    ]
+    assert table["minutes"].eq(0.25).all()
+    none = table[table["condition"] == "unassisted"]
+    assert none["intervention_rate"].eq(0.0).all() and none["im_mean"].eq(0.0).all()
+    assert none["id_mean"].isna().all()  # no intervened steps to average over
+    assert table["jerk_mean"].gt(0).all()
+    assert len(lines) == 2
+    again = evaluate_filters(track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7)
+    pd.testing.assert_frame_equal(table, again)
+
+
+def test_gamma_sweep_has_one_row_per_gamma_and_the_combined_metric(track, monitor) -> None:
+    sweep = gamma_sweep(
+        track,
+        lambda g: make_filter("hcsf", monitor, {"gamma": g, "n_candidates": 200}),
+        gammas=(0.0, 0.5, 0.9),
+        minutes=0.2,
+    )
+    assert tuple(sweep.columns[: len(SWEEP_COLUMNS)]) == SWEEP_COLUMNS
+    assert sweep["gamma"].tolist() == [0.0, 0.5, 0.9]
+    assert sweep["combined"].between(0.0, 3.0).all()
+    assert [claim for claim, _, _ in sweep_against_paper(sweep)] == [
+        "I.M. rises with γ",
+        "I.D. falls with γ",
+        "jerk falls with γ",
+    ]
+
+
+def test_combined_metric_normalises_each_column_then_sums() -> None:
+    t = pd.DataFrame({"im_mean": [0.0, 1.0, 2.0], "id_mean": [4.0, 2.0, 0.0], "jerk_mean": 1.0})
+    np.testing.assert_allclose(combined_metric(t), [1.0, 1.0, 1.0])
+
+
+def test_the_paper_check_reads_the_table() -> None:
+    rows = []
+    for skill in (1, 2, 3):
+        rows += [
+            dict(condition="hcsf", skill=skill, failures_per_min=0.05, im_mean=0.18,
+                 intervention_rate=0.30, id_mean=0.01, jerk_mean=10.0),
+            dict(condition="lrsf", skill=skill, failures_per_min=0.1, im_mean=0.30,
+                 intervention_rate=0.20, id_mean=0.05, jerk_mean=12.0),
+            dict(condition="unassisted", skill=skill, failures_per_min=1.0, im_mean=0.0,
+                 intervention_rate=0.0, id_mean=np.nan, jerk_mean=11.0),
+        ]  # fmt: skip
+    checks = hcsf_against_paper(pd.DataFrame(rows))
+    assert [met for _, met, _ in checks] == [True, True, True, True, True, True]
+    only_hcsf = pd.DataFrame([r for r in rows if r["condition"] == "hcsf"])
+    assert [met for _, met, _ in hcsf_against_paper(only_hcsf)] == [None] * 6
+
+
+def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> None:
+    out = tmp_path / "eval"
+    code, stdout, err = run_cli(
+        "evaluate-filters", "--monitor", smoke_monitor, "--minutes", "0.1",
+        "--skills", "2", "--drivers", "1", "--out", out,
+    )  # fmt: skip
+    assert code == 0, err
+    with (out / "filters.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0]) == FILTER_COLUMNS
+    assert [r["condition"] for r in rows] == ["hcsf", "lrsf", "unassisted"]
+    assert "plotly" in (out / "filters.html").read_text(encoding="utf-8").lower()
+    assert "Against the paper" in (out / "filters.html").read_text(encoding="utf-8")
+    assert "failures_per_min" in stdout and "skill 2" in err
+
+
+def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -> None:
+    out = tmp_path / "sweep"
+    code, stdout, err = run_cli(
+        "evaluate-filters", "--gamma-sweep", "--monitor", smoke_monitor, "--minutes", "0.05",
+        "--out", out,
+    )  # fmt: skip
+    assert code == 0, err
+    sweep = pd.read_csv(out / "gamma_sweep.csv")
+    assert sweep["gamma"].round(1).tolist() == [round(0.1 * k, 1) for k in range(10)]
+    for name in ("gamma_metrics.html", "gamma_combined.html", "gamma_sweep.txt"):
+        assert (out / name).is_file(), name
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("--skills", "0,9"), "--skills must name levels 1-5"),
+        (("--skills", "one"), "--skills must be comma-separated integers"),
+        (("--minutes", "0"), "--minutes must be > 0"),
+        (("--drivers", "0"), "--drivers must be >= 1"),
+    ],
+)
+def test_cli_refuses_bad_options(run_cli, smoke_monitor, args, message) -> None:
+    code, _, err = run_cli("evaluate-filters", "--monitor", smoke_monitor, *args)
+    assert code == 2
+    assert message in err and err.count("\n") == 1
+
+
+def test_cli_refuses_a_missing_or_foreign_monitor(run_cli, tmp_path) -> None:
+    code, _, err = run_cli("evaluate-filters", "--monitor", tmp_path / "nope.safetensors")
+    assert code == 2 and "cannot read monitor file" in err
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"not a monitor")
+    code, _, err = run_cli("evaluate-filters", "--monitor", bad)
+    assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
