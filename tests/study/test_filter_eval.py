@@ -178,6 +178,7 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
     assert sweep["gamma"].round(1).tolist() == [round(0.1 * k, 1) for k in range(10)]
     for name in ("gamma_metrics.html", "gamma_combined.html", "gamma_sweep.txt"):
         assert (out / name).is_file(), name
+    assert "combined" in stdout and "rises with" in stdout
 
 
 @pytest.mark.parametrize(
