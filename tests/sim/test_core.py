@@ -126,3 +126,34 @@ def test_expert_laps_cleanly(ring: Track) -> None:
             break
     assert info["lap_completed"][0] and info["lap_clean"][0]
     assert 85.0 < info["last_lap_time"][0] < 110.0
+
+
+@pytest.mark.parametrize("opponents", [0, 2])
+def test_a_snapshot_replays_in_another_core(ring: Track, opponents: int) -> None:
+    cfg = CoreConfig(n_opponents=opponents)
+    a = BatchedRaceCore(ring, 4, cfg, seed=1)
+    a.reset(seed=1)
+    driver = ExpertDriver(a.line)
+    for _ in range(60):
+        a.step(driver.action(a.view(), a.controls[:4]))
+    snap = a.snapshot([1, 3])
+    # Into rows 2 and 0 of a core of three environments that drove elsewhere.
+    b = BatchedRaceCore(ring, 3, cfg, seed=9)
+    b.reset(seed=9)
+    b.restore([2, 0], snap)
+    np.testing.assert_array_equal(b.observe()[[2, 0]], a.observe()[[1, 3]])
+    for _ in range(30):
+        act_a = driver.action(a.view(), a.controls[:4])
+        act_b = driver.action(b.view(), b.controls[:3])
+        obs_a, *_ = a.step(act_a)
+        obs_b, *_ = b.step(act_b)
+    np.testing.assert_allclose(obs_b[[2, 0]], obs_a[[1, 3]], rtol=0, atol=1e-9)
+
+
+def test_a_snapshot_of_another_race_layout_is_refused(ring: Track) -> None:
+    a = BatchedRaceCore(ring, 2, CoreConfig(n_opponents=1), seed=0)
+    a.reset()
+    b = BatchedRaceCore(ring, 2, CoreConfig(n_opponents=2), seed=0)
+    b.reset()
+    with pytest.raises(ValueError, match="snapshot holds"):
+        b.restore([0], a.snapshot([0]))

@@ -188,6 +188,55 @@ class BatchedRaceCore:
         self.still[envs] = 0
         self.steps[envs] = 0
 
+    # -------------------------------------------------------------- snapshots
+    #: Per-vehicle arrays (ego and opponents) and per-environment arrays of the race state.
+    _VEHICLE_ARRAYS = ("controls", "idx", "s", "n_lat")
+    _ENV_ARRAYS = (
+        "history",
+        "steps",
+        "still",
+        "lap",
+        "lap_start",
+        "progress",
+        "last_lap_time",
+        "lap_failures",
+        "failures",
+        "time",
+    )
+
+    def _vehicle_rows(self, envs: NDArray[np.int64]) -> NDArray[np.int64]:
+        """(len(envs), 1 + m) rows of each environment's ego and its opponents."""
+        opp = self.n + envs[:, None] * self.m + np.arange(self.m)[None, :]
+        return np.concatenate([envs[:, None], opp], axis=1)
+
+    def snapshot(self, envs: ArrayLike) -> dict[str, np.ndarray]:
+        """Copies of everything that decides how environments ``envs`` go on.
+
+        ``restore`` puts them into any environments of a core on the same track with the
+        same number of opponents, so a state can be replayed under several policies.
+        """
+        envs = np.asarray(envs, np.int64)
+        rows = self._vehicle_rows(envs)
+        snap = {f"state.{k}": getattr(self.state, k)[rows].copy() for k in VehicleState.names}
+        snap.update({k: getattr(self, k)[rows].copy() for k in self._VEHICLE_ARRAYS})
+        snap.update({k: getattr(self, k)[envs].copy() for k in self._ENV_ARRAYS})
+        return snap
+
+    def restore(self, envs: ArrayLike, snap: dict[str, np.ndarray]) -> None:
+        """Put a ``snapshot`` (one entry per environment of ``envs``) into ``envs``."""
+        envs = np.asarray(envs, np.int64)
+        rows = self._vehicle_rows(envs)
+        if snap["s"].shape != rows.shape:
+            raise ValueError(
+                f"snapshot holds {snap['s'].shape} cars, environments need {rows.shape}"
+            )
+        for k in VehicleState.names:
+            getattr(self.state, k)[rows] = snap[f"state.{k}"]
+        for k in self._VEHICLE_ARRAYS:
+            getattr(self, k)[rows] = snap[k]
+        for k in self._ENV_ARRAYS:
+            getattr(self, k)[envs] = snap[k]
+
     def _wrapped_ds(self, s: Array, prev: Array) -> Array:
         half = self.track.length / 2
         return (s - prev + half) % self.track.length - half

@@ -5,10 +5,21 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hcsf.safety.monitor import SafetyMonitor
-from hcsf.safety.training.evaluate import EvaluationError, evaluate, load_monitor
+from hcsf.safety.training.config import TrainConfig
+from hcsf.safety.training.evaluate import (
+    RECOVERY_POLICIES,
+    EvaluationError,
+    StartStates,
+    evaluate,
+    load_monitor,
+    rollout,
+)
+from hcsf.sim.core import BatchedRaceCore
+from hcsf.sim.drivers import ExpertDriver
 from hcsf.sim.track_io import default_circuit
 
 pytestmark = pytest.mark.slow
@@ -55,3 +66,44 @@ def test_a_monitor_for_another_track_is_refused(smoke_run: Path, tmp_path: Path,
     assert code == 2 and "track_id" in err and "silverstone_gp" in err
     with pytest.raises(EvaluationError, match="cannot read"):
         load_monitor(tmp_path / "missing.safetensors", default_circuit())
+
+
+def test_figures_are_over_recoverable_states_and_all_drawn_ones_are_reported(
+    smoke_run: Path,
+) -> None:
+    track = default_circuit()
+    monitor = load_monitor(smoke_run / "monitor.safetensors", track)
+    r = evaluate(monitor, track, states=20, cars=20, seed=5)
+    d = r.drawn
+    assert d["states"] >= 20
+    assert set(d["survival_by_policy"]) == set(RECOVERY_POLICIES)
+    # Recoverable = some policy survived: at least as many as the best single policy.
+    assert d["recoverable_share"] >= max(d["survival_by_policy"].values())
+    # Among all drawn states the fallback fails at least as often as among recoverable ones.
+    assert d["failure_rate"] >= r.failure_rate - 1e-12
+    assert d["failure_rate"] == pytest.approx(1.0 - d["survival_by_policy"]["fallback"])
+
+
+def test_a_start_state_replays_the_same_under_the_same_policy(smoke_run: Path) -> None:
+    track = default_circuit()
+    monitor = load_monitor(smoke_run / "monitor.safetensors", track)
+    search = StartStates(monitor, track, cars=8, n_opponents=2, seed=1, cfg=TrainConfig())
+    snap, g0 = search.take(6, max_steps=50_000)
+    assert snap["s"].shape == (6, 3) and (g0 > 0).all()
+    expert = ExpertDriver(BatchedRaceCore(track, 1).line)
+
+    def policy(core, obs):
+        return expert.action(core.view(), core.controls[: core.n])
+
+    a = rollout(track, snap, policy, horizon=60, n_opponents=2)
+    b = rollout(track, snap, policy, horizon=60, n_opponents=2)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(a[1] < 0, a[0])
+
+
+def test_too_few_recoverable_states_is_an_error_not_a_hang(smoke_run: Path) -> None:
+    track = default_circuit()
+    monitor = load_monitor(smoke_run / "monitor.safetensors", track)
+    with pytest.raises(EvaluationError, match="recoverable start states among"):
+        evaluate(monitor, track, states=50, cars=10, seed=2, max_draws=5)

@@ -3,15 +3,18 @@
 Start states are drawn the way training draws them: each car runs the warmup phase and then
 the initialization phase (with the evaluated monitor's own Q), and the state in which the
 initialization phase ends *because an action's Q fell below the threshold* is a start state
-(dangerous by the paper's criterion, and not failed, since g > 0 there). From each start
-state the monitor's deterministic fallback policy drives for ``horizon_s``; the car either
-fails (g < 0) within the horizon or not. V(x₀) = Q(x₀, u_fb(x₀)) predicts that outcome by its
-sign: V > 0 means "safe". Cars then start a new episode, until ``states`` outcomes are known.
+(dangerous by the paper's criterion, and not failed, since g > 0 there). Each start state is
+kept as a snapshot of the race and replayed, in one batch, under the monitor's deterministic
+fallback policy and under scripted baselines for ``horizon_s``. A state is *recoverable* when
+at least one of them keeps the car out of failure (g ≥ 0) over the horizon; the figures are
+over the recoverable states. V(x₀) = Q(x₀, u_fb(x₀)) predicts the fallback's outcome by its
+sign: V > 0 means "safe".
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,8 +30,6 @@ from hcsf.safety.training.setup import monitor_expectation
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
 from hcsf.sim.track import Track
-
-SEARCHING, ROLLOUT = 0, 1
 
 
 class EvaluationError(HcsfError):
@@ -54,6 +55,7 @@ class EvalResult:
     confusion: dict[str, dict[str, int]]
     margin: dict[str, dict[str, float]]
     value: dict[str, dict[str, float]]
+    drawn: dict[str, Any] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -75,119 +77,141 @@ def _stats(x: np.ndarray) -> dict[str, float]:
     }
 
 
-def evaluate(
-    monitor: SafetyMonitor,
-    track: Track,
-    states: int = 1000,
-    horizon_s: float = 5.0,
-    cars: int = 100,
-    n_opponents: int = 2,
-    seed: int = 12345,
-    phase_config: TrainConfig | None = None,
-) -> EvalResult:
-    """Draw ``states`` dangerous start states and roll the fallback policy out from each.
+#: Policies that may show a start state recoverable (besides the fallback itself): the
+#: scripted expert at full and at 60% of the line's speed, and the overtaking driver.
+RECOVERY_POLICIES = ("fallback", "expert", "expert_slow", "overtaking")
 
-    Parameters
-    ----------
-    monitor : SafetyMonitor
-    track : Track
-    states : int
-        How many start states (outcomes) to collect.
-    horizon_s : float
-        How long the fallback policy must keep the car out of failure (simulated seconds).
-    cars : int
-        Cars simulated at once.
-    n_opponents : int
-        Opponents per car (training uses 2).
-    seed : int
-    phase_config : TrainConfig, optional
-        Warmup/initialization parameters (default: the paper's, as in TrainConfig()).
+Policy = Callable[[BatchedRaceCore, np.ndarray], np.ndarray]
+
+
+class StartStates:
+    """Dangerous start states drawn the way training draws them, as core snapshots.
+
+    Each car runs the warmup and initialization phases with the evaluated monitor's Q; the
+    state in which its initialization phase ends because an action's Q fell below
+    ``init_q_term`` (and the car has not failed) is a start state. The car then starts a new
+    episode. ``take`` continues the same search, so successive calls never repeat a state.
     """
-    if states < 1 or cars < 1 or horizon_s <= 0:
-        raise EvaluationError("states and cars must be >= 1 and the horizon > 0")
-    cfg = phase_config or TrainConfig()
-    core_cfg = CoreConfig(n_opponents=n_opponents, max_episode_steps=None)
-    n = min(cars, states)
-    core = BatchedRaceCore(track, n, core_cfg, seed=seed)
-    rng = np.random.default_rng(seed + 1)
-    phases = Phases(cfg, n, rng, core_cfg.control_hz)
-    nominal, overtaking = ExpertDriver(core.line), OvertakingDriver(core.line)
-    horizon = round(horizon_s * core_cfg.control_hz)
-    critic, policy = monitor.critic.cpu().eval(), monitor.policy.cpu().eval()
+
+    def __init__(
+        self,
+        monitor: SafetyMonitor,
+        track: Track,
+        cars: int,
+        n_opponents: int,
+        seed: int,
+        cfg: TrainConfig,
+    ) -> None:
+        self.cfg = cfg
+        self.core_cfg = CoreConfig(n_opponents=n_opponents, max_episode_steps=None)
+        self.core = BatchedRaceCore(track, cars, self.core_cfg, seed=seed)
+        self.phases = Phases(cfg, cars, np.random.default_rng(seed + 1), self.core_cfg.control_hz)
+        self.nominal = ExpertDriver(self.core.line)
+        self.overtaking = OvertakingDriver(self.core.line)
+        self.critic = monitor.critic.cpu().eval()
+        self.obs = self.core.reset(seed=seed)
+        self.steps = 0
 
     @torch.no_grad()
-    def q_fn(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    def _q(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         m, k, _ = actions.shape
         o = torch.as_tensor(obs, dtype=torch.float32)[:, None, :].expand(m, k, obs.shape[-1])
         a = torch.as_tensor(actions, dtype=torch.float32)
-        return critic.min_q(o.reshape(m * k, -1), a.reshape(m * k, -1)).reshape(m, k).numpy()
+        return self.critic.min_q(o.reshape(m * k, -1), a.reshape(m * k, -1)).reshape(m, k).numpy()
+
+    def take(self, count: int, max_steps: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The next ``count`` start states (snapshots) and their margins g(x₀)."""
+        core, phases, cfg = self.core, self.phases, self.cfg
+        snaps: list[dict[str, np.ndarray]] = []
+        margins: list[np.ndarray] = []
+        found = 0
+        budget = self.steps + max_steps
+        while found < count:
+            self.steps += 1
+            if self.steps > budget:
+                raise EvaluationError(
+                    f"only {found} of {count} start states after {max_steps} simulated steps"
+                )
+            action = phases.warmup_actions(core, self.nominal, self.overtaking)
+            init_rows, init_act, init_q = phases.init_actions(self.obs, self._q)
+            action[init_rows] = init_act
+            before = phases.phase.copy()
+            self.obs, _, terminated, _, info = core.step(action)
+            phases.advance(info, init_rows, init_q)
+            dangerous = np.zeros(core.n, bool)
+            dangerous[init_rows[init_q < cfg.init_q_term]] = True
+            start = (before == INIT) & (phases.phase == TRAIN) & dangerous & ~info["failure"]
+            rows = np.flatnonzero(start)
+            if rows.size:
+                snaps.append(core.snapshot(rows))
+                margins.append(info["margin"][rows])
+                found += rows.size
+            # Every car that is not searching any more starts a new episode.
+            restart = np.flatnonzero(start | terminated | (phases.phase == TRAIN))
+            if restart.size:
+                core.reset_envs(restart)
+                phases.start(restart)
+                self.obs = core.observe()
+        snap = {k: np.concatenate([s[k] for s in snaps])[:count] for k in snaps[0]}
+        return snap, np.concatenate(margins)[:count]
+
+
+def rollout(
+    track: Track,
+    snap: dict[str, np.ndarray],
+    policy: Policy,
+    horizon: int,
+    n_opponents: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Drive every snapshot's car ``horizon`` steps with ``policy`` (all in one batch).
+
+    Returns whether each car failed (g < 0) within the horizon, its smallest margin, and its
+    observation at the start.
+    """
+    k = snap["s"].shape[0]
+    core = BatchedRaceCore(track, k, CoreConfig(n_opponents=n_opponents, max_episode_steps=None))
+    core.reset(seed=0)
+    core.restore(np.arange(k), snap)
+    obs0 = obs = core.observe()
+    failed = np.zeros(k, bool)
+    lowest = np.full(k, np.inf)
+    for _ in range(horizon):
+        obs, _, _, _, info = core.step(policy(core, obs))
+        failed |= info["failure"]
+        lowest = np.minimum(lowest, info["margin"])
+    return failed, lowest, obs0
+
+
+def _policies(monitor: SafetyMonitor, track: Track) -> dict[str, Policy]:
+    """The fallback policy (deterministic) and the scripted recovery baselines."""
+    policy = monitor.policy.cpu().eval()
+    line = BatchedRaceCore(track, 1).line
 
     @torch.no_grad()
-    def fallback(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        o = torch.as_tensor(obs, dtype=torch.float32)
-        u = policy.deterministic(o)
-        return u.numpy().astype(np.float64), critic.min_q(o, u).numpy()
+    def fallback(core: BatchedRaceCore, obs: np.ndarray) -> np.ndarray:
+        return policy.deterministic(torch.as_tensor(obs, dtype=torch.float32)).numpy()
 
-    mode = np.full(n, SEARCHING)
-    t_roll = np.zeros(n, np.int64)
-    min_margin = np.full(n, np.inf)
-    v0, g0 = np.zeros(n), np.zeros(n)
-    rec_v, rec_g, rec_min, rec_failed = [], [], [], []
-    obs = core.reset(seed=seed)
-    margin = np.full(n, np.inf)
-    max_steps = 200 * (cfg.warmup_max_s + cfg.init_max_s + horizon_s) * core_cfg.control_hz
-    steps = 0
-    while len(rec_failed) < states:
-        steps += 1
-        if steps > max_steps:
-            raise EvaluationError(
-                f"only {len(rec_failed)} of {states} start states after {steps} steps"
-            )
-        action = phases.warmup_actions(core, nominal, overtaking)
-        init_rows, init_act, init_q = phases.init_actions(obs, q_fn)
-        action[init_rows] = init_act
-        rolling = mode == ROLLOUT
-        if rolling.any():
-            action[rolling] = fallback(obs[rolling])[0]
-        phase_before = phases.phase.copy()
-        obs, _, terminated, _, info = core.step(action)
-        margin = info["margin"]
-        failed = info["failure"]
-        phases.advance(info, init_rows, init_q)
-        # Searching cars whose initialization ended on a dangerous action start a rollout.
-        dangerous = np.zeros(n, bool)
-        dangerous[init_rows[init_q < cfg.init_q_term]] = True
-        start = (mode == SEARCHING) & (phase_before == INIT) & (phases.phase == TRAIN)
-        start &= dangerous & ~failed
-        # Rollouts: count steps, track the margin, settle the outcome.
-        t_roll[rolling] += 1
-        min_margin[rolling] = np.minimum(min_margin[rolling], margin[rolling])
-        settled = rolling & (failed | (t_roll >= horizon))
-        for i in np.flatnonzero(settled):
-            rec_v.append(v0[i])
-            rec_g.append(g0[i])
-            rec_min.append(min_margin[i])
-            rec_failed.append(bool(failed[i]))
-        if start.any():
-            rows = np.flatnonzero(start)
-            v0[rows] = fallback(obs[rows])[1]
-            g0[rows] = margin[rows]
-            mode[rows], t_roll[rows], min_margin[rows] = ROLLOUT, 0, margin[rows]
-        # New episodes: failures while searching, settled rollouts, stopped cars, timed-out
-        # initialization phases (not dangerous by Q), and training phases not used here.
-        timed_out = (mode == SEARCHING) & (phases.phase == TRAIN) & ~start
-        restart = np.flatnonzero(settled | ((mode == SEARCHING) & terminated) | timed_out)
-        if restart.size:
-            core.reset_envs(restart)
-            phases.start(restart)
-            mode[restart] = SEARCHING
-            obs = core.observe()
-    v = np.array(rec_v[:states])
-    g = np.array(rec_g[:states])
-    mins = np.array(rec_min[:states])
-    fail = np.array(rec_failed[:states])
-    safe = v > 0
-    confusion = {
+    def driving(driver: ExpertDriver | OvertakingDriver) -> Policy:
+        return lambda core, obs: driver.action(core.view(), core.controls[: core.n])
+
+    return {
+        "fallback": fallback,
+        "expert": driving(ExpertDriver(line)),
+        "expert_slow": driving(ExpertDriver(line, speed_scale=0.6)),
+        "overtaking": driving(OvertakingDriver(line)),
+    }
+
+
+@torch.no_grad()
+def _values(monitor: SafetyMonitor, obs: np.ndarray) -> np.ndarray:
+    """V(x) = min-twin Q(x, u_fb(x)) with the deterministic fallback."""
+    o = torch.as_tensor(obs, dtype=torch.float32)
+    critic, policy = monitor.critic.cpu().eval(), monitor.policy.cpu().eval()
+    return critic.min_q(o, policy.deterministic(o)).numpy().astype(np.float64)
+
+
+def _confusion(safe: np.ndarray, fail: np.ndarray) -> dict[str, dict[str, int]]:
+    return {
         "predicted_safe": {
             "survived": int((safe & ~fail).sum()),
             "failed": int((safe & fail).sum()),
@@ -197,12 +221,73 @@ def evaluate(
             "failed": int((~safe & fail).sum()),
         },
     }
+
+
+def evaluate(
+    monitor: SafetyMonitor,
+    track: Track,
+    states: int = 1000,
+    horizon_s: float = 5.0,
+    cars: int = 100,
+    n_opponents: int = 2,
+    seed: int = 12345,
+    phase_config: TrainConfig | None = None,
+    max_draws: int | None = None,
+) -> EvalResult:
+    """Fallback failure rate and V's calibration from ``states`` dangerous-but-recoverable states.
+
+    Start states come from `StartStates`. Each is replayed under the fallback policy and the
+    scripted baselines of `RECOVERY_POLICIES` for ``horizon_s``; it is *recoverable* when at
+    least one of them keeps the car out of failure. States are drawn until ``states``
+    recoverable ones are found (at most ``max_draws`` in all, default 20 × ``states``). The
+    figures (failure rate, sign accuracy, confusion) are over the recoverable states; the
+    failure rate and sign accuracy over every drawn state are reported beside them.
+    """
+    if states < 1 or cars < 1 or horizon_s <= 0:
+        raise EvaluationError("states and cars must be >= 1 and the horizon > 0")
+    cfg = phase_config or TrainConfig()
+    max_draws = max_draws or 20 * states
+    search = StartStates(monitor, track, min(cars, states), n_opponents, seed, cfg)
+    horizon = round(horizon_s * search.core_cfg.control_hz)
+    policies = _policies(monitor, track)
+    step_budget = round(200 * (cfg.warmup_max_s + cfg.init_max_s) * search.core_cfg.control_hz)
+    parts: list[dict[str, np.ndarray]] = []
+    drawn = kept = 0
+    while kept < states:
+        if drawn >= max_draws:
+            raise EvaluationError(
+                f"only {kept} of {states} recoverable start states among {drawn} drawn"
+            )
+        count = min(max(states - kept, 50), max_draws - drawn)
+        snap, g0 = search.take(count, step_budget)
+        outcome = {
+            name: rollout(track, snap, p, horizon, n_opponents) for name, p in policies.items()
+        }
+        failed = np.column_stack([outcome[name][0] for name in RECOVERY_POLICIES])
+        part = {
+            "g0": g0,
+            "v0": _values(monitor, outcome["fallback"][2]),
+            "fail": outcome["fallback"][0],
+            "lowest": outcome["fallback"][1],
+            "recoverable": ~failed.all(axis=1),
+            "survived_by": ~failed,
+        }
+        parts.append(part)
+        drawn += count
+        kept += int(part["recoverable"].sum())
+    every = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    keep = np.flatnonzero(every["recoverable"])[:states]
+    used = int(keep[-1]) + 1  # states drawn up to the last one kept
+    pick = {k: v[keep] for k, v in every.items()}
+    upto = {k: v[:used] for k, v in every.items()}
+    v, g, mins, fail = pick["v0"], pick["g0"], pick["lowest"], pick["fail"]
+    safe = v > 0
     return EvalResult(
         states=int(states),
         horizon_s=float(horizon_s),
         failure_rate=float(fail.mean()),
         sign_accuracy=float((safe == ~fail).mean()),
-        confusion=confusion,
+        confusion=_confusion(safe, fail),
         margin={
             "start": _stats(g),
             "min_over_horizon": _stats(mins),
@@ -213,13 +298,24 @@ def evaluate(
             "survived": _stats(v[~fail]),
             "failed": _stats(v[fail]),
         },
+        drawn={
+            "states": used,
+            "recoverable_share": float(upto["recoverable"].mean()),
+            "failure_rate": float(upto["fail"].mean()),
+            "sign_accuracy": float(((upto["v0"] > 0) == ~upto["fail"]).mean()),
+            "survival_by_policy": {
+                name: float(upto["survived_by"][:, j].mean())
+                for j, name in enumerate(RECOVERY_POLICIES)
+            },
+        },
         settings={
-            "cars": n,
+            "cars": search.core.n,
             "n_opponents": n_opponents,
             "seed": seed,
             "track": track.name,
             "monitor": monitor.info.training.get("config", {}).get("hidden"),
-            "simulated_steps": steps,
+            "recovery_policies": list(RECOVERY_POLICIES),
+            "simulated_search_steps": search.steps,
         },
     )
 
@@ -232,6 +328,17 @@ def format_table(r: EvalResult) -> str:
         f"horizon                    {r.horizon_s:g} s",
         f"fallback failure rate      {r.failure_rate:.1%}",
         f"V sign accuracy            {r.sign_accuracy:.1%}",
+    ]
+    if r.drawn:
+        d = r.drawn
+        by = ", ".join(f"{k} {v:.1%}" for k, v in d["survival_by_policy"].items())
+        lines += [
+            f"dangerous states drawn     {d['states']} ({d['recoverable_share']:.1%} recoverable)",
+            f"  over all drawn: fallback failure rate {d['failure_rate']:.1%}, "
+            f"V sign accuracy {d['sign_accuracy']:.1%}",
+            f"  survived the horizon: {by}",
+        ]
+    lines += [
         "",
         "confusion (rows: sign of V at the start; columns: outcome within the horizon)",
         f"  {'':<18}{'survived':>10}{'failed':>10}",
