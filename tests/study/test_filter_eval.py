@@ -14,6 +14,7 @@ from hcsf.safety.training.setup import monitor_expectation
 from hcsf.sim.track_io import default_circuit
 from hcsf.study.filter_eval import (
     FILTER_COLUMNS,
+    FILTER_EXTRA_COLUMNS,
     SWEEP_COLUMNS,
     Car,
     combined_metric,
@@ -93,7 +94,8 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     table = evaluate_filters(
         track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7, progress=lines.append
     )
-    assert tuple(table.columns) == FILTER_COLUMNS
+    assert tuple(table.columns) == FILTER_COLUMNS + FILTER_EXTRA_COLUMNS
+    assert (table["latency_p99_ms"] >= table["latency_median_ms"]).all()
     assert list(zip(table["condition"], table["skill"], strict=True)) == [
         ("hcsf", 1),
         ("hcsf", 4),
@@ -109,7 +111,8 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     assert table["jerk_mean"].gt(0).all()
     assert len(lines) == 2
     again = evaluate_filters(track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7)
-    pd.testing.assert_frame_equal(table, again)
+    latency = list(FILTER_EXTRA_COLUMNS)  # wall time: the one thing a seed does not fix
+    pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
 
 
 def test_gamma_sweep_has_one_row_per_gamma_and_the_combined_metric(track, monitor) -> None:
@@ -160,7 +163,7 @@ def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> No
     assert code == 0, err
     with (out / "filters.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert tuple(rows[0]) == FILTER_COLUMNS
+    assert tuple(rows[0])[: len(FILTER_COLUMNS)] == FILTER_COLUMNS
     assert [r["condition"] for r in rows] == ["hcsf", "lrsf", "unassisted"]
     assert "plotly" in (out / "filters.html").read_text(encoding="utf-8").lower()
     assert "Against the paper" in (out / "filters.html").read_text(encoding="utf-8")

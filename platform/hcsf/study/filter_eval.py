@@ -34,6 +34,8 @@ FILTER_COLUMNS = (
     "id_mean",
     "jerk_mean",
 )
+#: Written after FILTER_COLUMNS: the filter's decision latency in the closed loop.
+FILTER_EXTRA_COLUMNS = ("latency_median_ms", "latency_p99_ms")
 SWEEP_COLUMNS = ("gamma", "im_mean", "id_mean", "jerk_mean", "combined")
 #: The paper's γ ablation grid.
 PAPER_GAMMAS = tuple(round(0.1 * k, 1) for k in range(10))
@@ -88,6 +90,10 @@ def pooled_metrics(record: DriveRecord, cars: Sequence[Car], by: Sequence[str]) 
         id_mean_all=("id", "mean"),
         jerk_mean=("jerk", "mean"),
     )
+    latency = record.steps[["participant", "latency_ms"]].merge(keys, on="participant")
+    by_latency = latency.groupby(list(by), sort=True)["latency_ms"]
+    steps["latency_median_ms"] = by_latency.median()
+    steps["latency_p99_ms"] = by_latency.quantile(0.99)
     ev = record.events.merge(keys, on="participant", how="inner")
     counts = ev.groupby([*by, "kind"]).size().unstack("kind")
     counts = counts.reindex(index=steps.index, columns=["out_of_track", "collision"]).fillna(0.0)
@@ -112,7 +118,7 @@ def evaluate_filters(
     session_index: int = 1,
     progress: Progress | None = None,
 ) -> pd.DataFrame:
-    """``filters.csv``: one row per condition × skill (columns `FILTER_COLUMNS`).
+    """``filters.csv``: one row per condition × skill (`FILTER_COLUMNS`, `FILTER_EXTRA_COLUMNS`).
 
     For each skill level one batched race holds ``drivers`` synthetic drivers per
     condition, each behind its own filter, for ``minutes``. ``session_index`` is the
@@ -143,7 +149,7 @@ def evaluate_filters(
     table = table.sort_values(
         ["condition", "skill"], key=lambda s: s.map(order) if s.name == "condition" else s
     )
-    return table[list(FILTER_COLUMNS)].reset_index(drop=True)
+    return table[[*FILTER_COLUMNS, *FILTER_EXTRA_COLUMNS]].reset_index(drop=True)
 
 
 def combined_metric(
