@@ -399,35 +399,36 @@ def evaluate_monitor_command(
     cars: int = typer.Option(100, "--cars", help="Cars simulated at once."),
     seed: int = typer.Option(12345, "--seed", help="Seed of the start-state draw."),
 ) -> None:
-    """Fallback failure rate and V's sign calibration from dangerous start states."""
-    from hcsf.safety.training.evaluate import evaluate, format_table, load_monitor, write_outputs
+    """Fallback failure rate and V's sign calibration from dangerous start states.
+
+    With --out: monitor.json, monitor.html and model-card.md (the monitor's card).
+    """
+    from hcsf.safety.training.evaluate import evaluate, format_table, write_outputs
+    from hcsf.safety.training.model_card import render_model_card
     from hcsf.safety.training.setup import packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
-    track = default_circuit()
-    try:
-        loaded = load_monitor(monitor if monitor is not None else packaged_monitor(), track)
-    except ValueError as e:  # MonitorFileError, MonitorMismatchError
-        raise HcsfError(str(e)) from None
-    result = evaluate(loaded, track, states=states, horizon_s=horizon, cars=cars, seed=seed)
+    path = monitor if monitor is not None else packaged_monitor()
+    loaded = _monitor_for(path)
+    result = evaluate(
+        loaded, default_circuit(), states=states, horizon_s=horizon, cars=cars, seed=seed
+    )
     typer.echo(format_table(result))
     if out is not None:
-        for path in write_outputs(result, out):
-            typer.echo(f"wrote {path}")
+        written = [*write_outputs(result, out), out / "model-card.md"]
+        written[-1].write_text(render_model_card(loaded, path, result), encoding="utf-8")
+        for file in written:
+            typer.echo(f"wrote {file}")
 
 
-def _monitor_for(path: Path | None, track_name: str = "default") -> SafetyMonitor:
-    """A monitor file checked against this simulator (default: the shipped monitor)."""
-    from hcsf.safety.monitor import SafetyMonitor
-    from hcsf.safety.training.setup import monitor_expectation, open_track, packaged_monitor
+def _monitor_for(path: Path | None) -> SafetyMonitor:
+    """A monitor file checked against this simulator and the default circuit (default: the
+    shipped monitor); an unreadable or mismatched file is one clear error."""
+    from hcsf.safety.training.evaluate import load_monitor
+    from hcsf.safety.training.setup import packaged_monitor
+    from hcsf.sim.track_io import default_circuit
 
-    try:
-        return SafetyMonitor.load(
-            path if path is not None else packaged_monitor(),
-            **monitor_expectation(open_track(track_name)),
-        )
-    except ValueError as e:  # MonitorFileError, MonitorMismatchError
-        raise HcsfError(str(e)) from None
+    return load_monitor(path if path is not None else packaged_monitor(), default_circuit())
 
 
 def _skills(text: str) -> list[int]:

@@ -48,6 +48,9 @@ def test_cli_writes_monitor_json_consistent_with_its_confusion(
     assert data["sign_accuracy"] == pytest.approx(correct / 40)
     assert data["margin"]["start"]["min"] > 0.0  # start states are not failed
     assert "<pre>" in (out / "monitor.html").read_text(encoding="utf-8")
+    card = (out / "model-card.md").read_text(encoding="utf-8")
+    assert f"fallback failure rate: {data['failure_rate']:.1%}" in card
+    assert "sha256" in card and "`replay_size`" in card and "track `hcsf-ring`" in card
 
 
 def test_evaluation_is_reproducible(smoke_run: Path) -> None:

@@ -197,7 +197,7 @@ DEVIATIONS: dict[str, str] = {
     "grad_steps_per_batch_step": (
         "paper N_UTD = 1 gradient step per environment step; here 2 per batched step of "
         "n_cars = 32 cars (1/16 per environment step): one gradient step of the paper-sized "
-        "networks costs ~30 ms on this shared 2-core CPU, the simulator ~0.1 ms per car step"
+        "networks costs ~18-35 ms on this shared 2-core CPU, the simulator ~0.03 ms per car step"
     ),
     "n_cars": (
         "paper: one Assetto Corsa car in real time; here 32 simulated cars stepped as one batch"

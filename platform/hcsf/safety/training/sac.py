@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import random
 import time
 from dataclasses import dataclass
@@ -447,7 +448,8 @@ def save_monitor(
             "env_steps": env_steps,
             "grad_steps": grad_steps,
             "wall_s": round(wall_s, 1),
-            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+            "machine": f"{platform.machine()} {platform.processor() or ''}".strip()
+            + f", {os.cpu_count()} CPUs, device {agent.device}",
             "torch": torch.__version__,
         },
     )

@@ -1,0 +1,81 @@
+"""The model card of a monitor: what it was trained for and how, and how well it does.
+
+Built from the monitor file's own metadata (config, steps, wall time, machine) and an
+evaluation (`evaluate.EvalResult`), so the card always describes the file it sits beside.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from hcsf.safety.monitor import SafetyMonitor
+from hcsf.safety.training.config import DEVIATIONS
+from hcsf.safety.training.evaluate import EvalResult, format_table
+
+
+def _config_rows(config: dict[str, object]) -> list[str]:
+    return [f"| `{key}` | `{value}` |" for key, value in sorted(config.items())]
+
+
+def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) -> str:
+    """Markdown for the monitor file at ``path`` and its evaluation ``result``."""
+    info = monitor.info
+    t = info.training
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    wall = float(t.get("wall_s", 0.0))
+    env_steps, grad_steps = int(t.get("env_steps", 0)), int(t.get("grad_steps", 0))
+    rate = (
+        f"{env_steps / wall:,.0f} environment steps/s, {grad_steps / wall:,.1f} gradient steps/s"
+        if wall > 0
+        else "throughput unknown (no wall time recorded)"
+    )
+    d = result.drawn
+    lines = [
+        f"# Model card: `{path.name}`",
+        "",
+        "The learned safety monitor (twin safety critics Q(x, u) and the fallback policy)",
+        "that the HCSF and LRSF filters use by default. Method: docs/training.md.",
+        "",
+        "## What it is for",
+        "",
+        f"- car `{info.car_id}`, track `{info.track_id}`, observation layout "
+        f"`{info.obs_layout_id}` (hash `{info.obs_layout_hash[:16]}…`), "
+        f"{info.obs_dim} inputs, {info.action_dim} action channels (increments);",
+        f"- networks: hidden layers {list(info.hidden)} (ReLU) for both twins and the policy;",
+        f"- file: {path.stat().st_size / 1e6:.2f} MB, sha256 `{digest}`.",
+        "",
+        "Loading checks the layout id and hash, the dimensions, the car and the track, and",
+        "refuses any mismatch. On another track or car, train a new monitor.",
+        "",
+        "## Training run",
+        "",
+        f"- environment steps: {env_steps:,}; gradient steps: {grad_steps:,};",
+        f"- wall time: {wall:,.0f} s ({wall / 60:.1f} min), {rate};",
+        f"- machine: {t.get('machine', '?')}; torch {t.get('torch', '?')};",
+        "- command: `hcsf train --out DIR` (the shipped `train_default.toml`).",
+        "",
+        "| key | value |",
+        "|---|---|",
+        *_config_rows(dict(t.get("config", {}))),
+        "",
+        "### Departures from the paper",
+        "",
+        *[f"- `{key}`: {why}." for key, why in DEVIATIONS.items()],
+        "",
+        "## Evaluation (`hcsf evaluate-monitor`)",
+        "",
+        f"From {result.states} dangerous-but-recoverable start states drawn by the",
+        f"initialization phase ({d.get('states', '?')} dangerous states drawn in all), the",
+        f"fallback policy drove {result.horizon_s:g} s from each:",
+        "",
+        f"- **fallback failure rate: {result.failure_rate:.1%}** (goal ≤ 2%);",
+        f"- **V sign accuracy: {result.sign_accuracy:.1%}** (goal ≥ 95%);",
+    ]
+    if d:
+        lines += [
+            f"- over every dangerous state drawn: fallback failure rate {d['failure_rate']:.1%},"
+            f" V sign accuracy {d['sign_accuracy']:.1%}, recoverable {d['recoverable_share']:.1%}.",
+        ]
+    lines += ["", "```", format_table(result), "```", ""]
+    return "\n".join(lines)
