@@ -206,3 +206,12 @@ def test_cli_refuses_a_missing_or_foreign_monitor(run_cli, tmp_path) -> None:
     bad.write_bytes(b"not a monitor")
     code, _, err = run_cli("evaluate-filters", "--monitor", bad)
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
+
+
+def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
+    # With filters that never intervene, every γ row is the same drive.
+    sweep = gamma_sweep(
+        track, lambda g: make_filter("unassisted", None), gammas=(0.1, 0.5, 0.9), minutes=0.3
+    )
+    for col in ("im_mean", "id_mean", "jerk_mean", "failures_per_min"):
+        assert sweep[col].nunique() == 1, col

@@ -171,7 +171,9 @@ def gamma_sweep(
 ) -> pd.DataFrame:
     """``gamma_sweep.csv``: the overtaking policy drives ``minutes`` through HCSF at each γ.
 
-    All γ run side by side in one batched race (one car each, same driver policy). I.D.
+    All γ run side by side in one batched race (one car each, same driver policy, the
+    opponent starting 60 m ahead of every car): where no filter intervenes the cars drive
+    identically, so the rows differ only by what γ changes. I.D.
     here is the mean over all steps (as ``ablation.csv`` of the export format defines it).
     Extra columns: ``intervention_rate``, ``failures_per_min``.
     """
@@ -179,7 +181,8 @@ def gamma_sweep(
     cars = [Car(f"hcsf-gamma{g:g}", "hcsf", gamma=float(g)) for g in gammas]
     filters = [hcsf_at(float(g)) for g in gammas]
     driver = OvertakingDriver(line)
-    record = drive(track, driver, filters, [c.participant for c in cars], minutes * 60.0, seed=seed)
+    codes = [c.participant for c in cars]
+    record = drive(track, driver, filters, codes, minutes * 60.0, seed=seed, opponent_gap=60.0)
     table = pooled_metrics(record, cars, ("gamma",)).sort_values("gamma").reset_index(drop=True)
     table["id_mean"] = table["id_mean_all"]
     table["combined"] = combined_metric(table)

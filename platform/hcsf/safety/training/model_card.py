@@ -53,7 +53,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         f"- environment steps: {env_steps:,}; gradient steps: {grad_steps:,};",
         f"- wall time: {wall:,.0f} s ({wall / 60:.1f} min), {rate};",
         f"- machine: {t.get('machine', '?')}; torch {t.get('torch', '?')};",
-        "- command: `hcsf train --out DIR` (the shipped `train_default.toml`).",
+        "- produced by `hcsf train`, with this configuration (the run's `config.json`):",
         "",
         "| key | value |",
         "|---|---|",
