@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ import torch
 from safetensors.torch import load as st_load
 from safetensors.torch import save as st_save
 
+from hcsf.files import write_atomic
 from hcsf.safety.inference import ExportedCritic, ExportedPolicy
 from hcsf.safety.networks import NetworkShape, SquashedGaussianPolicy, TwinQNetwork
 
@@ -237,13 +237,7 @@ class SafetyMonitor:
         meta = self.info.to_metadata()
         meta["content_sha256"] = _content_digest(meta, tensors)
         data = st_save(tensors, metadata=meta)
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        return path
+        return write_atomic(path, data)
 
     @classmethod
     def load(cls, path: str | Path, **expected: object) -> SafetyMonitor:

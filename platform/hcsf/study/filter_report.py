@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
+from hcsf.files import write_atomic
 from hcsf.study.filter_eval import hcsf_against_paper, sweep_against_paper
 from hcsf_analysis.figures import ablation_figures
 
@@ -33,12 +33,6 @@ def format_checks(checks: list[tuple[str, bool | None, str]]) -> str:
     """One line per claim: met / not met / n/a, the claim and its figures."""
     word = {True: "met", False: "NOT met", None: "n/a"}
     return "\n".join(f"[{word[met]:>7}] {claim}: {figures}" for claim, met, figures in checks)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def filters_figure(table: pd.DataFrame) -> go.Figure:
@@ -72,7 +66,7 @@ def write_outputs(
     header = "".join(f"<li>{k}: {v}</li>" for k, v in meta.items())
     if table is not None:
         path = out / "filters.csv"
-        _atomic_write(path, table.to_csv(index=False))
+        write_atomic(path, table.to_csv(index=False))
         written.append(path)
         checks = format_checks(hcsf_against_paper(table)).replace("\n", "<br>")
         page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
@@ -84,11 +78,11 @@ def write_outputs(
             f"{page}</body></html>"
         )
         path = out / "filters.html"
-        _atomic_write(path, html)
+        write_atomic(path, html)
         written.append(path)
     if sweep is not None:
         path = out / "gamma_sweep.csv"
-        _atomic_write(path, sweep.to_csv(index=False))
+        write_atomic(path, sweep.to_csv(index=False))
         written.append(path)
         for name, fig in ablation_figures(sweep).items():
             path = out / f"{name}.html"
@@ -96,6 +90,6 @@ def write_outputs(
             written.append(path)
         checks = format_checks(sweep_against_paper(sweep))
         path = out / "gamma_sweep.txt"
-        _atomic_write(path, checks + "\n")
+        write_atomic(path, checks + "\n")
         written.append(path)
     return written

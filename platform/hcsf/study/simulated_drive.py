@@ -21,27 +21,10 @@ from hcsf.sim.controls import increment_from_absolute
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import Driver
 from hcsf.sim.track import Track
+from hcsf.store.steps import VALUE_COLUMNS
 
-STEP_COLUMNS = (
-    "human_steer",
-    "human_throttle",
-    "human_brake",
-    "steer",
-    "throttle",
-    "brake",
-    "intervened",
-    "q_human",
-    "v",
-    "lam",
-    "latency_ms",
-    "margin",
-    "x",
-    "y",
-    "z",
-    "speed",
-    "opponent_distance",
-    "lap",
-)
+#: The per-tick values a session stores (the step table's columns after ``step`` and ``t``).
+STEP_COLUMNS = tuple(c for c in VALUE_COLUMNS if c not in ("step", "t"))
 
 
 @dataclass

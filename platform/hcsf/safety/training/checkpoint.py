@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from typing import Any
 import torch
 
 from hcsf.errors import HcsfError
+from hcsf.files import write_atomic
 
 FORMAT = "hcsf-train-checkpoint"
 VERSION = 1
@@ -53,15 +53,6 @@ class LoadResult:
     refused: list[tuple[Path, str]] = field(default_factory=list)
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def save_checkpoint(folder: Path, payload: dict[str, Any], keep: int = 2) -> Path:
     """Write one checkpoint atomically, then delete all but the newest ``keep``."""
     missing = [k for k in REQUIRED_KEYS if k not in payload]
@@ -73,7 +64,7 @@ def save_checkpoint(folder: Path, payload: dict[str, Any], keep: int = 2) -> Pat
     torch.save(payload, buf)
     data = buf.getvalue()
     pt = folder / f"{stem}.pt"
-    _write_atomic(pt, data)
+    write_atomic(pt, data)
     manifest = {
         "format": FORMAT,
         "version": VERSION,
@@ -83,7 +74,7 @@ def save_checkpoint(folder: Path, payload: dict[str, Any], keep: int = 2) -> Pat
         "env_steps": int(payload["env_steps"]),
         "grad_steps": int(payload["grad_steps"]),
     }
-    _write_atomic(folder / f"{stem}.json", json.dumps(manifest, indent=1).encode())
+    write_atomic(folder / f"{stem}.json", json.dumps(manifest, indent=1).encode())
     for old in list_checkpoints(folder)[keep:]:
         old.with_suffix(".pt").unlink(missing_ok=True)
         old.unlink(missing_ok=True)
