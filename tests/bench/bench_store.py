@@ -33,25 +33,37 @@ def paper_like_skills(rng: np.random.Generator, n: int) -> list[int]:
     return np.clip(np.rint(rng.normal(2.2, 0.7, size=n)), 1, 5).astype(int).tolist()
 
 
-def recruit(method: str, skills: list[int], seed: int) -> tuple[list[tuple[str, int]], int]:
+def recruit(
+    method: str, skills: list[int], seed: int, version: str | None = None
+) -> tuple[list[tuple[str, int]], int, int]:
+    """Allocations, how many had probability 1, and the widest size range on the way."""
     history: list[tuple[str, int]] = []
-    forced = 0
+    forced = widest = 0
+    counts = dict.fromkeys(ARMS, 0)
     for k, skill in enumerate(skills):
-        result = allocate(method, ARMS, history, skill, draw_for(seed, k))
+        result = allocate(method, ARMS, history, skill, draw_for(seed, k), version=version)
         forced += result.probability == 1.0
         history.append((result.arm, skill))
-    return history, forced
+        counts[result.arm] += 1
+        widest = max(widest, max(counts.values()) - min(counts.values()))
+    return history, forced, widest
 
 
 def balance() -> dict:
     out = {}
-    for method in ("minimization", "permuted_block"):
-        sizes_ok = means_ok = forced = 0
+    variants = {
+        "minimization": ("minimization", None),
+        "minimization_v1": ("minimization", "1"),  # before the size-cap fallback fix
+        "permuted_block": ("permuted_block", None),
+    }
+    for name, (method, version) in variants.items():
+        sizes_ok = means_ok = forced = cap_held = 0
         worst_mean_gap = 0.0
         start = time.perf_counter()
         for run in range(RECRUITMENTS):
             skills = paper_like_skills(np.random.default_rng(run), PARTICIPANTS)
-            history, f = recruit(method, skills, seed=10_000 + run)
+            history, f, widest = recruit(method, skills, seed=10_000 + run, version=version)
+            cap_held += widest <= 2
             sizes = [sum(arm == a for arm, _ in history) for a in ARMS]
             means = [np.mean([s for arm, s in history if arm == a]) for a in ARMS]
             gap = max(means) - min(means)
@@ -59,8 +71,9 @@ def balance() -> dict:
             means_ok += gap <= 0.15
             forced += f
             worst_mean_gap = max(worst_mean_gap, gap)
-        out[method] = {
+        out[name] = {
             "sizes_within_25_29": sizes_ok / RECRUITMENTS,
+            "size_range_le_2_throughout": cap_held / RECRUITMENTS,
             "mean_skill_gap_le_0.15": means_ok / RECRUITMENTS,
             "worst_mean_skill_gap": round(worst_mean_gap, 3),
             "deterministic_allocations": forced / (RECRUITMENTS * PARTICIPANTS),

@@ -9,7 +9,9 @@ from hcsf.store.db import transaction
 from hcsf.store.models import Assignment, AuditLog, SessionRun
 from hcsf.store.participants import add_participant, get_participant, list_participants
 from hcsf.store.studies import ensure_study
+from hcsf.study import assignment
 from hcsf.study.assignment import AssignmentError, assign, override, verify_allocations
+from hcsf.study.randomization import MINIMIZATION_VERSION, minimization
 
 
 @pytest.fixture
@@ -105,6 +107,28 @@ def test_every_allocation_replays_from_the_stored_seed(engine, protocol, registe
             for c in protocol.condition_codes
         ]
     assert sum(sizes) == 12 and max(sizes) - min(sizes) <= 2
+
+
+def test_stored_allocations_replay_under_their_own_algorithm_version(
+    engine, protocol, registered, monkeypatch
+):
+    def assign_as(version: str, code: str) -> None:
+        # What a build that wrote `version` stored (the table is append-only).
+        monkeypatch.setitem(assignment.ALGORITHMS, "minimization", (minimization, version))
+        with transaction(engine) as s:
+            assign(s, protocol, ensure_study(s, protocol, "op"), code, "op")
+
+    for i in range(1, 5):
+        assign_as("1", f"P{i:03d}")
+    assign_as("9", "P005")
+    monkeypatch.undo()
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        assign(s, protocol, study, "P006", "op")
+        versions = [r.algorithm_version for r in s.scalars(select(Assignment)).all()]
+        problems = verify_allocations(s, protocol, study)
+    assert versions == ["1"] * 4 + ["9", MINIMIZATION_VERSION]
+    assert problems == ["allocation 5: cannot replay: unknown minimization version '9'"]
 
 
 def test_assigning_an_unknown_participant_names_them(engine, protocol, registered):

@@ -73,6 +73,44 @@ def test_minimization_keeps_83_participants_balanced():
     assert max(means.values()) - min(means.values()) <= 0.15
 
 
+def blocked_history() -> list[tuple[str, int]]:
+    """Groups of 10, 10 and 8 of skill 2: a skill-5 participant breaks a cap in every arm."""
+    return [("hcsf", 2)] * 10 + [("lrsf", 2)] * 10 + [("unassisted", 2)] * 8
+
+
+def test_when_the_caps_block_every_arm_the_size_cap_still_decides():
+    result = minimization(ARMS, blocked_history(), skill=5, draw=0.0)
+    assert result.probabilities == {"hcsf": 0.0, "lrsf": 0.0, "unassisted": 1.0}
+    # Version 1 (kept for replaying stored allocations) opened every arm, past the size cap.
+    old = minimization(ARMS, blocked_history(), skill=5, draw=0.0, version="1")
+    assert old.arm == "hcsf" and old.probabilities["hcsf"] > 0
+
+
+def test_the_size_cap_holds_through_every_recruitment():
+    broken = {"1": 0, "2": 0}
+    for seed in range(100):
+        skills = np.clip(np.rint(np.random.default_rng(seed).normal(2.2, 0.9, 30)), 1, 5)
+        for version in broken:
+            history: list[tuple[str, int]] = []
+            for k, skill in enumerate(skills.astype(int).tolist()):
+                draw = draw_for(seed, k)
+                arm = allocate("minimization", ARMS, history, skill, draw, version=version).arm
+                history.append((arm, skill))
+                sizes = [sum(1 for a, _ in history if a == arm) for arm in ARMS]
+                if max(sizes) - min(sizes) > 2:
+                    broken[version] += 1
+                    break
+    assert broken["2"] == 0
+    assert broken["1"] > 10  # the defect version 2 fixes
+
+
+def test_an_unknown_algorithm_version_is_refused():
+    with pytest.raises(ValueError, match="unknown minimization version '9'"):
+        allocate("minimization", ARMS, [], 2, 0.5, version="9")
+    with pytest.raises(ValueError, match="unknown permuted_block version '2'"):
+        allocate("permuted_block", ARMS, [], 2, 0.5, version="2")
+
+
 def test_permuted_blocks_fill_each_block_evenly():
     history = recruit("permuted_block", [2] * 12, seed=5, block_size=6)
     for block in (history[:6], history[6:]):

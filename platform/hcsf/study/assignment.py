@@ -190,20 +190,25 @@ def verify_allocations(session: Session, protocol: Protocol, study: Study) -> li
         if row.kind == "allocation":
             history = [(arms[p], skills[p]) for p in order]
             draw = draw_for(row.seed, k)
-            again = allocate(
-                row.algorithm,
-                protocol.condition_codes,
-                history,
-                skills[row.participant_id],
-                draw,
-                p_best=protocol.assignment.p_best,
-                caps=caps_of(protocol),
-                block_size=protocol.assignment.block_size,
-            )
-            if again.arm != row.arm or abs(draw - (row.draw or 0.0)) > 1e-12:
-                problems.append(
-                    f"allocation {row.sequence}: stored {row.arm!r}, replay gives {again.arm!r}"
+            try:
+                again = allocate(
+                    row.algorithm,
+                    protocol.condition_codes,
+                    history,
+                    skills[row.participant_id],
+                    draw,
+                    p_best=protocol.assignment.p_best,
+                    caps=caps_of(protocol),
+                    block_size=protocol.assignment.block_size,
+                    version=row.algorithm_version,
                 )
+            except ValueError as err:
+                problems.append(f"allocation {row.sequence}: cannot replay: {err}")
+            else:
+                if again.arm != row.arm or abs(draw - (row.draw or 0.0)) > 1e-12:
+                    problems.append(
+                        f"allocation {row.sequence}: stored {row.arm!r}, replay gives {again.arm!r}"
+                    )
             k += 1
         if row.participant_id not in arms:
             order.append(row.participant_id)

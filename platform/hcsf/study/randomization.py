@@ -14,7 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MINIMIZATION_VERSION = "1"
+MINIMIZATION_VERSION = "2"
+"""Version 2: when the caps block every arm, fall back to the arms that keep the size cap.
+Version 1 fell back to all arms, which could break the size cap; stored version-1
+allocations replay under their own rule."""
+MINIMIZATION_VERSIONS = ("1", "2")
 PERMUTED_BLOCK_VERSION = "1"
 SKILL_LEVELS = (1, 2, 3, 4, 5)
 STRATUM_WEIGHT = 1.0
@@ -44,7 +48,8 @@ class Caps:
 
     An arm is excluded when joining it would make the range of group sizes exceed
     `size`, or, once every group holds at least `after` participants, the range of
-    group mean skill exceed `mean_skill`, unless every arm would.
+    group mean skill exceed `mean_skill`. When every arm is excluded, the size cap
+    alone decides (the arm that is smallest now always keeps it).
     """
 
     size: int = 2
@@ -78,6 +83,7 @@ def minimization(
     draw: float,
     p_best: float = 0.8,
     caps: Caps = Caps(),
+    version: str = MINIMIZATION_VERSION,
 ) -> Allocation:
     """Pocock–Simon minimization on skill with a biased coin and big-stick caps.
 
@@ -88,6 +94,8 @@ def minimization(
     and the others share the rest; when all allowed arms tie, each gets an equal share.
     The caps make the final groups meet the paper's balance (sizes 25–29, mean skill
     within 0.15) in nearly every recruitment, where the plain biased coin drifts.
+    `version` selects the fallback when the caps block every arm (see MINIMIZATION_VERSION);
+    only replays of stored allocations pass an older one.
 
     Examples
     --------
@@ -101,8 +109,11 @@ def minimization(
         sizes[arm] += 1
         sums[arm] += level
         stratum[arm] += level == skill
+    if version not in MINIMIZATION_VERSIONS:
+        raise ValueError(f"unknown minimization version {version!r}")
     imbalance: dict[str, float] = {}
     allowed: list[str] = []
+    size_ok: list[str] = []
     for arm in arms:
         n = {a: sizes[a] + (a == arm) for a in arms}
         total = {a: sums[a] + (skill if a == arm else 0) for a in arms}
@@ -115,9 +126,12 @@ def minimization(
             + MEAN_WEIGHT * mean_range
         )
         mean_ok = min(n.values()) < caps.after or mean_range <= caps.mean_skill
-        if size_range <= caps.size and mean_ok:
-            allowed.append(arm)
-    candidates = allowed or list(arms)
+        if size_range <= caps.size:
+            size_ok.append(arm)
+            if mean_ok:
+                allowed.append(arm)
+    fallback = list(arms) if version == "1" else size_ok or list(arms)
+    candidates = allowed or fallback
     best = min(imbalance[a] for a in candidates)
     winners = [a for a in candidates if imbalance[a] == best]
     others = [a for a in candidates if a not in winners]
@@ -176,10 +190,15 @@ def allocate(
     p_best: float = 0.8,
     caps: Caps = Caps(),
     block_size: int = 6,
+    version: str | None = None,
 ) -> Allocation:
-    """Dispatch to the named algorithm with its parameters."""
+    """Dispatch to the named algorithm with its parameters; `version` (default: current) replays."""
     if method == "minimization":
-        return minimization(arms, history, skill, draw, p_best, caps)
+        return minimization(
+            arms, history, skill, draw, p_best, caps, version or MINIMIZATION_VERSION
+        )
     if method == "permuted_block":
+        if version not in (None, PERMUTED_BLOCK_VERSION):
+            raise ValueError(f"unknown permuted_block version {version!r}")
         return permuted_block(arms, history, skill, draw, block_size)
     raise ValueError(f"unknown allocation method {method!r}")
