@@ -3,8 +3,8 @@
 One call to ``step`` advances every car by one 30 Hz control step (four 120 Hz
 physics substeps), projects every car on the track, computes the paper's
 observation and safety margin for every ego car, and reports failures. Nothing
-loops over cars in Python; only over substeps, stacked frames and ray-march
-iterations.
+loops over cars in Python: the rest is vectorised numpy, and the physics, ray
+marching and track lookups are compiled loops (hcsf.sim.kernels).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hcsf.sim import kernels
 from hcsf.sim import observation as ob
 from hcsf.sim.controls import NEUTRAL, RATE, apply_increment, check_action, pedal_fraction
 from hcsf.sim.follower import CarView
@@ -128,7 +129,10 @@ class BatchedRaceCore:
         self._ray_angles = np.radians(ob.RAY_ANGLES_DEG)[None, :]
         self._ego = np.arange(self.n)
         self._opp = np.arange(self.n, self.k)
-        self._half = np.column_stack([0.5 * self.params.body_length, 0.5 * self.params.body_width])
+        self._opp_ego = np.repeat(self._ego, self.m)  # each opponent's ego car
+        self._half = np.ascontiguousarray(
+            np.column_stack([0.5 * self.params.body_length, 0.5 * self.params.body_width])
+        )
         self.last_info: dict[str, np.ndarray] = {}
 
     # ----------------------------------------------------------------- resets
@@ -274,7 +278,7 @@ class BatchedRaceCore:
         )
         if self.m:
             target = opponent_inputs(
-                self.opp_line, self._opponent_view(), self.config.opponent_style
+                self.opp_line, *self._opponent_rows(), self.config.opponent_style
             )
             wanted = (target - self.controls[self.n :]) * (self.config.control_hz / RATE)
             self.controls[self.n :] = apply_increment(
@@ -283,8 +287,7 @@ class BatchedRaceCore:
         steer = self.controls[:, 0]
         throttle = pedal_fraction(self.controls[:, 1])
         brake = pedal_fraction(self.controls[:, 2])
-        for _ in range(self.config.substeps):
-            substep(self.state, self.params, steer, throttle, brake, self.dt)
+        substep(self.state, self.params, steer, throttle, brake, self.dt, self.config.substeps)
         prev_s = self.s[: self.n].copy()
         self._project()
         self.steps += 1
@@ -362,13 +365,13 @@ class BatchedRaceCore:
 
     def _nearest_opponent(self) -> tuple[Array, NDArray[np.int64]]:
         """Centre distance (N,) and row of each ego's nearest opponent."""
-        n, m = self.n, self.m
-        st = self.state
-        dx = st.x[n:].reshape(n, m) - st.x[:n, None]
-        dy = st.y[n:].reshape(n, m) - st.y[:n, None]
-        d = np.hypot(dx, dy)
-        j = np.argmin(d, axis=1)
-        return d[np.arange(n), j], n + np.arange(n) * m + j
+        return self._opponent_relations()[1:]
+
+    def _opponent_relations(self) -> tuple[Array, Array, NDArray[np.int64]]:
+        """Box gap to the nearest opponent box, nearest centre distance and its row (N,)."""
+        gap, dist, row = np.empty(self.n), np.empty(self.n), np.empty(self.n, np.int64)
+        kernels.opponent_relations(self.state.data, self._half, self.n, self.m, gap, dist, row)
+        return gap, dist, row
 
     def observe(self) -> Array:
         """The (N, 133) observation of every ego car from the current state and history."""
@@ -401,43 +404,22 @@ class BatchedRaceCore:
         """Share of each ego's four wheels beyond a track edge."""
         n = self.n
         p = self.ego_params
-        err = self.state.yaw[:n] - self.track.heading[self.idx[:n]]
-        c, s = np.cos(err), np.sin(err)
-        lon = np.stack([p.lf, p.lf, -p.lr, -p.lr], axis=1)
-        side = 0.5 * p.track_width[:, None] * np.array([1.0, -1.0, 1.0, -1.0])[None, :]
-        wheel_n = self.n_lat[:n, None] + lon * s[:, None] + side * c[:, None]
-        wl, wr = self.track.widths_at(self.s[:n])
-        out = (wheel_n > wl[:, None]) | (wheel_n < -wr[:, None])
-        return out.mean(axis=1)
+        out = np.empty(n)
+        kernels.wheels_out(
+            self.state.data, self.n_lat, self.s, self.idx, self.track.heading,
+            self.track.wl, self.track.wr, 1.0 / self.track.ds,
+            p.lf, p.lr, p.track_width, out,
+        )  # fmt: skip
+        return out
 
     def _opponent_gap(self) -> Array:
         """Signed separation (m) of each ego's box from the nearest opponent box (N,).
 
         Separating-axis measure: the largest gap along the four box axes; it is the
         exact distance for parallel boxes, a lower bound otherwise, and minus the
-        penetration depth when the boxes overlap.
+        penetration depth when the boxes overlap (``kernels.opponent_relations``).
         """
-        n, m = self.n, self.m
-        st = self.state
-        ex, ey, eyaw = st.x[:n, None], st.y[:n, None], st.yaw[:n, None]
-        ox, oy = st.x[n:].reshape(n, m), st.y[n:].reshape(n, m)
-        oyaw = st.yaw[n:].reshape(n, m)
-        eh = self._half[:n][:, None, :]
-        oh = self._half[n:].reshape(n, m, 2)
-        dx, dy = ox - ex, oy - ey
-        ce, se = np.cos(eyaw), np.sin(eyaw)
-        co, so = np.cos(oyaw), np.sin(oyaw)
-        # |cos| and |sin| of the angle between the two boxes' long axes.
-        c = np.abs(ce * co + se * so)
-        s = np.abs(se * co - ce * so)
-        el, ew = eh[..., 0], eh[..., 1]
-        ol, ow = oh[..., 0], oh[..., 1]
-        # Separation along each box axis: ego long, ego lateral, opponent long, lateral.
-        g0 = np.abs(dx * ce + dy * se) - el - ol * c - ow * s
-        g1 = np.abs(dy * ce - dx * se) - ew - ol * s - ow * c
-        g2 = np.abs(dx * co + dy * so) - ol - el * c - ew * s
-        g3 = np.abs(dy * co - dx * so) - ow - el * s - ew * c
-        return np.maximum(np.maximum(g0, g1), np.maximum(g2, g3)).min(axis=1)
+        return self._opponent_relations()[0]
 
     def _info(self, prev_s: Array) -> dict[str, np.ndarray]:
         n = self.n
@@ -489,10 +471,19 @@ class BatchedRaceCore:
             return None
         return self._nearest_opponent()[1]
 
-    def _opponent_view(self) -> CarView:
-        """What each opponent sees; its "opponent" is its environment's ego car."""
-        ego_rows = np.repeat(self._ego, self.m)
-        return self._view(self._opp, ego_rows, ego_rows)
+    def _opponent_rows(self) -> tuple[Array, Array]:
+        """What each opponent reads: its line-follower matrix (8, K) and its ego car (3, K)."""
+        st, p = self.state, self.params
+        opp, ego = self._opp, self._opp_ego
+        cars = np.empty((8, opp.size))
+        cars[0], cars[1] = self.s[opp], np.hypot(st.vx[opp], st.vy[opp])
+        cars[2], cars[3], cars[4] = st.yaw[opp], self.n_lat[opp], st.r[opp]
+        cars[5], cars[6], cars[7] = p.wheelbase[opp], p.max_steer[opp], 0.0
+        length = self.track.length
+        rel = np.empty((3, opp.size))
+        rel[0] = (self.s[ego] - cars[0] + length / 2) % length - length / 2
+        rel[1], rel[2] = self.n_lat[ego], np.hypot(st.vx[ego], st.vy[ego])
+        return cars, rel
 
     def _view(
         self, rows: NDArray[np.int64], other: NDArray[np.int64] | None, env: NDArray[np.int64]

@@ -29,8 +29,7 @@ ACTION_SPACE = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
 def _scalar_info(info: dict[str, np.ndarray], i: int = 0) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in info.items():
-        item = value[i]
-        out[key] = item.copy() if isinstance(item, np.ndarray) else item.item()
+        out[key] = value[i].copy() if value.ndim > 1 else value.item(i)
     if out.get("last_lap_time") is not None and np.isnan(out["last_lap_time"]):
         out["last_lap_time"] = None  # no lap completed yet
     return out

@@ -7,9 +7,11 @@ they differ in which offset and speed they aim for and in what they add on top.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
+from hcsf.sim import kernels
 from hcsf.sim.raceline import RacingLine
 from hcsf.sim.track import Array
 
@@ -76,37 +78,56 @@ def follow(
     speed_cap : optional per-car speed ceiling (m/s), e.g. behind a slower car.
     gains : controller tuning.
     brake_late : metres by which the speed target is read late (a missed braking point).
+
+    The law: steering = curvature feedforward read ``feedforward_time`` ahead, plus a
+    Stanley correction of heading and lateral error, less yaw-rate damping; the speed
+    target is the profile read ``speed_preview`` ahead (and ``brake_late`` metres late),
+    scaled and capped; throttle holds and tracks it, is cut above it, fed in as the
+    wheel straightens and lifted when the car drifts off the line; the brake presses
+    in proportion beyond a dead band. The loop over cars is ``kernels.follow_line``.
+    """
+    k = view.s.shape[0]
+    aims = np.empty((4, k))
+    aims[0], aims[1], aims[3] = offset_delta, speed_scale, brake_late
+    aims[2] = np.inf if speed_cap is None else speed_cap
+    return follow_rows(line, car_rows(view), aims, gains)
+
+
+def car_rows(view: CarView) -> Array:
+    """The (8, N) matrix of what the line follower reads (see ``kernels.follow_line``)."""
+    cars = np.empty((8, view.s.shape[0]))
+    cars[0], cars[1], cars[2], cars[3] = view.s, view.speed, view.yaw, view.n
+    cars[4], cars[5], cars[6], cars[7] = view.yaw_rate, view.wheelbase, view.max_steer, 0.0
+    return cars
+
+
+def follow_rows(line: RacingLine, cars: Array, aims: Array, gains: FollowerGains) -> Array:
+    """``follow`` on matrices: ``cars`` (8, N) from ``car_rows``, ``aims`` (4, N).
+
+    Rows of ``aims``: offset shift (m), speed scale, speed cap (m/s, inf = none) and
+    late-braking distance (m).
     """
     track = line.track
-    v = view.speed
-    # Feedforward from the line's curvature a little ahead, plus a Stanley correction
-    # of heading and lateral error (more precise than pure pursuit, which cuts corners).
-    s_ff = view.s + gains.feedforward_time * v
-    kappa = track.sample(line.curvature, s_ff)
-    i = track.index_of(view.s + 0.1 * v)
-    heading_err = (line.heading[i] - view.yaw + np.pi) % (2.0 * np.pi) - np.pi
-    # The shifted line is kept inside the edges (less the line's own margin).
-    wl, wr = track.widths_at(view.s)
-    aim = np.clip(
-        line.offset_at(view.s) + offset_delta, -wr + line.edge_margin, wl - line.edge_margin
+    out = np.empty((cars.shape[1], 3))
+    kernels.follow_line(
+        track._contiguous(line.curvature),
+        track._contiguous(line.heading),
+        track._contiguous(line.offset),
+        track._contiguous(line.speed),
+        track._contiguous(track.wl),
+        track._contiguous(track.wr),
+        track.ds,
+        track.length,
+        line.edge_margin,
+        _gain_vector(gains),
+        cars,
+        aims,
+        out,
     )
-    lateral_err = aim - view.n
-    delta = (
-        np.arctan(view.wheelbase * kappa)
-        + gains.heading_gain * heading_err
-        + np.arctan(gains.lateral_gain * lateral_err / (v + 5.0))
-    )
-    steer = delta / view.max_steer - gains.yaw_damping * (view.yaw_rate - v * kappa)
-    v_target = line.speed_at(view.s + gains.speed_preview * v + 2.0 - brake_late) * speed_scale
-    if speed_cap is not None:
-        v_target = np.minimum(v_target, speed_cap)
-    err = v_target - v
-    throttle = np.clip(gains.throttle_hold + gains.throttle_gain * err, 0.0, 1.0)
-    throttle = np.where(err < -0.3, 0.0, throttle)
-    # Feed the throttle in as the wheel straightens: no power oversteer at full lock.
-    throttle = throttle * np.clip(gains.lock_throttle - np.abs(steer), 0.15, 1.0)
-    # Lift when the car drifts off the line: a wide exit needs grip for turning.
-    lift = gains.drift_lift * np.abs(lateral_err) * np.minimum(v / 20.0, 1.0)
-    throttle = throttle * np.clip(1.0 - lift, 0.0, 1.0)
-    brake = np.clip(gains.brake_gain * (-err - gains.brake_deadband), 0.0, 1.0)
-    return np.column_stack([np.clip(steer, -1.0, 1.0), 2.0 * throttle - 1.0, 2.0 * brake - 1.0])
+    return out
+
+
+@lru_cache(maxsize=32)
+def _gain_vector(gains: FollowerGains) -> Array:
+    """The gains in the order of ``kernels.GAIN_NAMES``."""
+    return np.array([getattr(gains, name) for name in kernels.GAIN_NAMES])

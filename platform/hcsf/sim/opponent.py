@@ -9,10 +9,12 @@ car that is in their way. All opponents of all environments are handled at once.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from hcsf.sim.follower import CarView, FollowerGains, follow
+from hcsf.sim import kernels
+from hcsf.sim.follower import FollowerGains, follow_rows
 from hcsf.sim.raceline import RacingLine
 from hcsf.sim.track import Array
 
@@ -40,24 +42,41 @@ class OpponentStyle:
         return 0.7 + 0.3 * self.strength
 
 
-def opponent_inputs(line: RacingLine, view: CarView, style: OpponentStyle) -> Array:
-    """Absolute inputs (K, 3) for K opponents; ``view.opp_*`` describe the ego car.
+def opponent_inputs(line: RacingLine, cars: Array, ego: Array, style: OpponentStyle) -> Array:
+    """Absolute inputs (K, 3) for K opponents.
 
-    ``view.opp_ds`` is the ego's arc length minus the opponent's (+ = ego ahead).
+    ``cars`` is the (8, K) line-follower matrix of the opponents (``follower.car_rows``);
+    ``ego`` is (3, K): the ego car's arc length minus the opponent's (+ = ego ahead,
+    wrapped to +-L/2), its lateral offset and its speed. An opponent moves a share
+    ``aggression`` of the way across to block an ego car close behind, and caps its
+    speed to stop in time behind a slower ego car in its lane ahead.
     """
     track = line.track
-    own_line = line.offset_at(view.s)
-    ego_behind = (view.opp_ds < 0.0) & (view.opp_ds > -style.defend_range)
-    wl, wr = track.widths_at(view.s)
-    margin = line.edge_margin
-    block = np.clip(view.opp_n, -wr + margin, wl - margin) - own_line
-    offset = np.where(ego_behind, style.aggression * block, 0.0)
-    in_lane = np.abs(view.opp_n - view.n) < 2.6
-    ahead = (view.opp_ds > 0.0) & (view.opp_ds < style.follow_range) & in_lane
-    # Brake in time for a slower (or stopped) ego car in the lane ahead.
-    room = view.opp_ds - style.follow_gap - 0.5 * view.speed
-    lead = np.sqrt(view.opp_speed**2 + 2.0 * style.follow_decel * np.maximum(room, 0.0))
-    cap = np.where(room > 0.0, lead, np.maximum(view.opp_speed + 0.5 * room, 0.0))
-    cap = np.where(ahead, cap, np.inf)
-    gains = FollowerGains()
-    return follow(line, view, offset, style.speed_scale, cap, gains)
+    aims = np.empty((4, cars.shape[1]))
+    kernels.opponent_aims(
+        cars,
+        ego,
+        track._contiguous(line.offset),
+        track._contiguous(track.wl),
+        track._contiguous(track.wr),
+        1.0 / track.ds,
+        line.edge_margin,
+        _style_vector(style),
+        aims,
+    )
+    return follow_rows(line, cars, aims, FollowerGains())
+
+
+@lru_cache(maxsize=32)
+def _style_vector(style: OpponentStyle) -> Array:
+    """The style in the order ``kernels.opponent_aims`` reads it."""
+    return np.array(
+        [
+            style.aggression,
+            style.defend_range,
+            style.follow_range,
+            style.follow_decel,
+            style.follow_gap,
+            style.speed_scale,
+        ]
+    )

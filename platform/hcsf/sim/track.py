@@ -1,7 +1,9 @@
 """A closed race track: centre line, widths, Frenet projection and edge distances.
 
 Every geometric table is precomputed once on a uniform arc-length grid so that
-per-step queries for many cars are a few vectorised numpy operations.
+per-step queries for many cars are a few vectorised numpy operations; the hot
+ones (table sampling, local projection, ray marching) are compiled loops
+(hcsf.sim.kernels).
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
+
+from hcsf.sim import kernels
 
 Array = NDArray[np.float64]
 
@@ -110,7 +114,6 @@ class Track:
         self._dx = np.roll(self.cx, -1) - self.cx
         self._dy = np.roll(self.cy, -1) - self.cy
         self._len2 = self._dx**2 + self._dy**2
-        self._seglen = np.sqrt(self._len2)
         self._cos, self._sin = np.cos(self.heading), np.sin(self.heading)
         self._tree = cKDTree(np.column_stack([self.cx, self.cy]))
         self.n_points = n
@@ -130,20 +133,17 @@ class Track:
 
     def sample(self, table: Array, s: ArrayLike) -> Array:
         """Linear interpolation of a per-table-point quantity at arc length ``s`` (any lap)."""
-        u = np.asarray(s, float) * self._inv_ds
-        i0 = np.floor(u)
-        f = u - i0
-        i = i0.astype(np.int64) % self.n_points
-        ext = self._closed(table)
-        lo = ext[i]
-        return lo + f * (ext[i + 1] - lo)
+        s = np.asarray(s, float)
+        out = np.empty(s.shape)
+        kernels.sample_closed(self._contiguous(table), np.ascontiguousarray(s), self._inv_ds, out)
+        return out if out.ndim else out[()]
 
-    def _closed(self, table: Array) -> Array:
-        """``table`` with its first value appended (cached), so index i + 1 never wraps."""
+    def _contiguous(self, table: Array) -> Array:
+        """``table`` as a contiguous float array (cached by identity: tables are fixed)."""
         key = id(table)
         hit = self._ext_cache.get(key)
         if hit is None or hit[0] is not table:
-            hit = (table, np.append(table, table[0]))
+            hit = (table, np.ascontiguousarray(table, dtype=float))
             self._ext_cache[key] = hit
         return hit[1]
 
@@ -199,18 +199,14 @@ class Track:
         y = np.atleast_1d(np.asarray(y, float))
         if guess is None:
             guess = self.closest_index(x, y)
-        offs = np.arange(window[0], window[1] + 1)
-        idx = (np.asarray(guess, np.int64)[:, None] + offs[None, :]) % self.n_points
-        rx = x[:, None] - self._ax[idx]
-        ry = y[:, None] - self._ay[idx]
-        dx, dy = self._dx[idx], self._dy[idx]
-        t = np.minimum(np.maximum((rx * dx + ry * dy) / self._len2[idx], 0.0), 1.0)
-        ex, ey = rx - t * dx, ry - t * dy
-        k = np.argmin(ex * ex + ey * ey, axis=1)
-        rows = np.arange(x.shape[0])
-        i = idx[rows, k]
-        tk = t[rows, k]
-        n = (dx[rows, k] * ry[rows, k] - dy[rows, k] * rx[rows, k]) / self._seglen[i]
+        guess = np.ascontiguousarray(np.broadcast_to(np.asarray(guess, np.int64), x.shape))
+        i = np.empty(x.shape, np.int64)
+        tk, n = np.empty(x.shape), np.empty(x.shape)
+        kernels.project_local(
+            self._ax, self._ay, self._dx, self._dy, self._len2,
+            np.ascontiguousarray(x), np.ascontiguousarray(y), guess,
+            int(window[0]), int(window[1]), i, tk, n,
+        )  # fmt: skip
         s = self.s[i] + tk * self.ds
         heading = self.heading[i] + self.curvature[i] * tk * self.ds
         return Projection(s=np.mod(s, self.length), n=n, index=i, heading=heading)
@@ -255,24 +251,16 @@ class Track:
         max_range : rays longer than this are reported as ``max_range``.
         """
         grid, x0, y0 = self.signed_distance_grid()
-        nx = grid.shape[1]
-        flat = grid.ravel()
         if max_range > SDF_PAD - 5.0:
             raise ValueError(f"max_range must be below {SDF_PAD - 5.0} m")
-        # float32 / int32 halve the memory traffic; the grid itself is only 1 m accurate.
-        f32 = np.float32
-        ca = (np.cos(angles) / SDF_CELL).astype(f32)
-        sa = (np.sin(angles) / SDF_CELL).astype(f32)
-        ox = ((x[:, None] - x0) / SDF_CELL + 0.5).astype(f32) + np.zeros_like(ca)
-        oy = ((y[:, None] - y0) / SDF_CELL + 0.5).astype(f32) + np.zeros_like(ca)
-        d = np.zeros_like(ca)
-        floor, top = f32(0.3), f32(max_range)
-        # The grid extends SDF_PAD beyond the track; points outside it read the edge cells.
-        for _ in range(iterations):
-            cell = (oy + sa * d).astype(np.int32) * nx + (ox + ca * d).astype(np.int32)
-            f = flat.take(cell, mode="clip")
-            d = np.minimum(d + np.maximum(f, floor) * (f > 0.0), top)
-        return d.astype(np.float64)
+        angles = np.ascontiguousarray(angles, dtype=float)
+        out = np.empty(angles.shape)
+        kernels.march_rays(
+            grid, x0, y0, SDF_CELL,
+            np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float),
+            angles, float(max_range), int(iterations), out,
+        )  # fmt: skip
+        return out
 
 
 def _check_outline(x: Array, y: Array, wl: Array, wr: Array) -> None:

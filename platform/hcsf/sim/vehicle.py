@@ -5,7 +5,7 @@ friction ellipse. Longitudinal load transfer, aerodynamic drag and downforce, an
 engine torque curve with an automatic gearbox, brakes with a front bias, ABS and
 traction control as force limits, and a kinematic blend at low speed so that the
 model stays finite at rest and at full lock. All functions take arrays of shape
-(K,) for K cars; nothing loops over cars.
+(K,) for K cars; the substep's loop over cars is compiled (hcsf.sim.kernels).
 """
 
 from __future__ import annotations
@@ -13,7 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+
+from hcsf.sim import kernels
 
 Array = NDArray[np.float64]
 
@@ -182,23 +184,44 @@ class ParamTable:
         self.roll_force = self.rolling * self.weight
         self.inv_mass = 1.0 / self.mass
         self.inv_inertia = 1.0 / self.yaw_inertia
+        #: (K, P) constants of the compiled substep, columns as kernels.PARAM_COLUMNS.
+        self.kernel_table = np.ascontiguousarray(
+            np.column_stack([getattr(self, c) for c in kernels.PARAM_COLUMNS])
+        )
+        self.gear_base = self.gear_base.astype(np.int64)
+
+
+class _Row:
+    """One named row of ``VehicleState.data``; assigning to it writes into the row."""
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+
+    def __get__(self, st: VehicleState, owner: type | None = None) -> Array:
+        return st.data[self.index]
+
+    def __set__(self, st: VehicleState, value: ArrayLike) -> None:
+        st.data[self.index][...] = value
 
 
 class VehicleState:
-    """Dynamic state of K cars (SI units, body-frame velocities)."""
+    """Dynamic state of K cars (SI units, body-frame velocities).
+
+    All values live in one (11, K) array ``data``, rows in the order of ``names``,
+    which the compiled substep updates in place; each name reads and writes its row.
+    """
 
     names = ("x", "y", "yaw", "vx", "vy", "r", "gear", "ax", "ay", "fy_front", "rpm")
+    x, y, yaw, vx, vy, r, gear, ax, ay, fy_front, rpm = (_Row(i) for i in range(11))
 
     def __init__(self, k: int) -> None:
-        for name in self.names:
-            setattr(self, name, np.zeros(k))
-        self.gear = np.ones(k)
+        self.data = np.zeros((len(self.names), k))
+        self.gear = 1.0
 
     def copy(self) -> VehicleState:
         """A deep copy (arrays copied)."""
         out = VehicleState.__new__(VehicleState)
-        for name in self.names:
-            setattr(out, name, getattr(self, name).copy())
+        out.data = self.data.copy()
         return out
 
     def place(self, rows: NDArray[np.int64], x: Array, y: Array, yaw: Array) -> None:
@@ -214,15 +237,10 @@ class VehicleState:
         return np.hypot(self.vx, self.vy)
 
 
-def _pacejka(alpha: Array, b: Array, c: Array, e: Array) -> Array:
-    """Normalised magic-formula lateral force in [-1, 1]."""
-    ba = b * alpha
-    return np.sin(c * np.arctan(ba - e * (ba - np.arctan(ba))))
-
-
-def w_esc(vx: Array) -> Array:
-    """Stability control acts only when moving (fades in from 3 to 8 m/s)."""
-    return np.minimum(np.maximum((vx - 3.0) / 5.0, 0.0), 1.0)
+def _per_car(value: ArrayLike, k: int) -> Array:
+    """``value`` as a float array of shape (k,) (a scalar is repeated)."""
+    a = np.asarray(value, dtype=float)
+    return a if a.shape == (k,) else np.broadcast_to(a, (k,)).copy()
 
 
 def engine_torque_fraction(rpm_ratio: Array) -> Array:
@@ -237,8 +255,9 @@ def substep(
     throttle: Array,
     brake: Array,
     dt: float,
+    n: int = 1,
 ) -> None:
-    """Advance all cars by ``dt`` seconds in place.
+    """Advance all cars by ``n`` substeps of ``dt`` seconds in place, inputs held.
 
     Parameters
     ----------
@@ -247,88 +266,42 @@ def substep(
     steer : normalised steering in [-1, 1] (+1 = full lock left).
     throttle, brake : pedal positions in [0, 1].
     dt : step (s); 1/120 s or less.
+    n : number of substeps.
+
+    The model, per substep: the gearbox shifts on rpm with hysteresis (one gear at
+    most); vertical loads take the longitudinal transfer of the last substep's
+    acceleration and the downforce; brake and drive forces are capped by ABS and
+    traction control and by adhesion; the friction ellipse gives the lateral force
+    left, shaped by the magic formula of the slip angle; stability control pulls the
+    yaw rate back toward what the grip sustains; below the blend speed slip-free
+    bicycle kinematics take over. The loop is compiled (``kernels.vehicle_substeps``).
     """
-    delta = steer * p.max_steer
-    vx, vy, r = st.vx, st.vy, st.r
-    cd, sd = np.cos(delta), np.sin(delta)
-    # Gearbox: shift on rpm with hysteresis, one gear per substep at most.
-    ratio = p.gear_flat[p.gear_base + st.gear.astype(np.int64)]
-    rpm = vx * p.rpm_per_ms * ratio
-    up = (rpm > p.up_rpm) & (st.gear < p.n_gears)
-    down = (rpm < p.down_rpm) & (st.gear > 1)
-    st.gear = st.gear + up - down
-    ratio = p.gear_flat[p.gear_base + st.gear.astype(np.int64)]
-    rpm = np.maximum(vx * p.rpm_per_ms * ratio, p.idle_rpm)
-    st.rpm = rpm
-    drive = throttle * engine_torque_fraction(rpm * p.inv_redline) * p.force_k * ratio
-    # Vertical loads with longitudinal transfer (from last substep's acceleration).
-    v2 = vx * vx
-    transfer = p.transfer_k * st.ax
-    fz_f = np.maximum(p.static_f - transfer + p.down_f * v2, 50.0)
-    fz_r = np.maximum(p.static_r + transfer + p.down_r * v2, 50.0)
-    cap_f, cap_r = p.mu_f * fz_f, p.mu * fz_r
-    # Longitudinal forces, limited by ABS / traction control and by adhesion.
-    moving = np.minimum(vx * 2.0, 1.0) * brake  # brakes hold, never push backwards
-    fx_f = -np.minimum(moving * p.brake_f, p.abs_cap * cap_f)
-    fx_r = np.minimum(drive, p.tc_cap * cap_r) - np.minimum(moving * p.brake_r, p.abs_cap * cap_r)
-    # Friction ellipse: what longitudinal force uses is lost laterally.
-    uf, ur = fx_f / cap_f, fx_r / cap_r
-    lat_f = cap_f * np.sqrt(np.maximum(1.0 - uf * uf, 0.0))
-    lat_r = cap_r * np.sqrt(np.maximum(1.0 - ur * ur, 0.0))
-    vxs = np.maximum(vx, 1.0)
-    alpha_f = delta - np.arctan2(vy + p.lf * r, vxs)
-    alpha_r = -np.arctan2(vy - p.lr * r, vxs)
-    # Below the blend speed slip angles are not defined: the kinematic model takes over
-    # and tyre side forces must not brake a car that is pulling away at full lock.
-    w0 = np.minimum(np.maximum((vx - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW), 0.0), 1.0)
-    fy_f = lat_f * _pacejka(alpha_f, p.b_front, p.c_front, p.e_curv) * w0
-    fy_r = lat_r * _pacejka(alpha_r, p.b_rear, p.c_rear, p.e_curv) * w0
-    resist = p.drag_k * v2 + p.roll_force * np.minimum(vx, 1.0)
-    front_lat = fy_f * cd + fx_f * sd
-    ax = (fx_r + fx_f * cd - fy_f * sd - resist) * p.inv_mass
-    ay_body = (fy_r + front_lat) * p.inv_mass
-    r_dot = (p.lf * front_lat - p.lr * fy_r) * p.inv_inertia
-    # Stability control: pull the yaw rate back toward what the grip can sustain.
-    r_max = 1.1 * (cap_f + cap_r) / (p.mass * vxs)
-    excess = np.maximum(np.abs(r) - r_max, 0.0) * np.sign(r)
-    beta = vy / vxs
-    slide = np.maximum(np.abs(beta) - 0.05, 0.0) * np.sign(beta)
-    r_dot = r_dot - p.esc_gain * excess + 4.0 * p.esc_gain * slide * w_esc(vx)
-    vx_new = np.maximum(vx + (ax + vy * r) * dt, 0.0)
-    vy_dyn = vy + (ay_body - vx * r) * dt
-    r_dyn = r + r_dot * dt
-    # Kinematic blend at low speed: slip-free bicycle kinematics.
-    w = np.minimum(np.maximum((vx_new - BLEND_LOW) / (BLEND_HIGH - BLEND_LOW), 0.0), 1.0)
-    tan_d = sd / cd
-    r_kin = vx_new * tan_d / p.wheelbase
-    vy_kin = r_kin * p.lr
-    st.vy = w * vy_dyn + (1.0 - w) * vy_kin
-    st.r = w * r_dyn + (1.0 - w) * r_kin
-    st.vx = vx_new
-    cy, sy = np.cos(st.yaw), np.sin(st.yaw)
-    st.x = st.x + (vx_new * cy - st.vy * sy) * dt
-    st.y = st.y + (vx_new * sy + st.vy * cy) * dt
-    st.yaw = st.yaw + st.r * dt
-    st.ax = ax
-    st.ay = ay_body
-    st.fy_front = fy_f / cap_f
+    k = st.data.shape[1]
+    kernels.vehicle_substeps(
+        st.data,
+        p.kernel_table,
+        p.gear_flat,
+        p.gear_base,
+        p.n_gears,
+        _per_car(steer, k),
+        _per_car(throttle, k),
+        _per_car(brake, k),
+        float(dt),
+        int(n),
+        TORQUE_RPM,
+        TORQUE_FRAC,
+        BLEND_LOW,
+        BLEND_HIGH,
+    )
 
 
 def wheel_slip_angles(vx: Array, vy: Array, r: Array, steer: Array, p: ParamTable) -> Array:
     """Slip angles (rad) of the four wheels, columns fl, fr, rl, rr."""
-    delta = steer * p.max_steer
-    vxs = np.maximum(vx, 1.0)
-    half = 0.5 * p.track_width * r
-    front_vy = vy + p.lf * r
-    rear_vy = vy - p.lr * r
-    return np.column_stack(
-        [
-            delta - np.arctan2(front_vy, vxs - half),
-            delta - np.arctan2(front_vy, vxs + half),
-            -np.arctan2(rear_vy, vxs - half),
-            -np.arctan2(rear_vy, vxs + half),
-        ]
-    )
+    out = np.empty((np.shape(vx)[0], 4))
+    kernels.slip_angles(
+        vx, vy, r, steer, p.lf, p.lr, p.track_width, p.max_steer, out
+    )  # fmt: skip
+    return out
 
 
 def grip_limits(p: VehicleParams, speed: Array) -> tuple[Array, Array]:
