@@ -23,6 +23,7 @@ from hcsf.study.filter_eval import (
     hcsf_against_paper,
     pooled_metrics,
     sweep_against_paper,
+    warning_times,
 )
 from hcsf.study.simulated_drive import STEP_COLUMNS, DriveRecord
 
@@ -111,8 +112,29 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     assert table["jerk_mean"].gt(0).all()
     assert len(lines) == 2
     again = evaluate_filters(track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7)
-    latency = list(FILTER_EXTRA_COLUMNS)  # wall time: the one thing a seed does not fix
+    latency = ["latency_median_ms", "latency_p99_ms"]  # wall time: what a seed does not fix
     pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
+
+
+def test_warning_time_is_the_lead_of_the_first_intervention_since_the_last_reset() -> None:
+    t = np.arange(300) / 30.0  # 10 s of one car
+    acted = np.zeros(300, bool)
+    acted[[15, 40, 45, 200]] = True  # at 0.5 s, 1.33 s, 1.5 s and 6.67 s
+    steps = pd.DataFrame({"participant": "a", "t": t, "intervened": acted})
+    events = pd.DataFrame(
+        [
+            ("a", 2.0, "out_of_track"),  # warned 1.5 s ahead (the intervention at 0.5 s)
+            ("a", 2.0, "reset"),
+            ("a", 4.0, "collision"),  # nothing since the reset at 2 s: not warned
+            ("a", 4.0, "reset"),
+            ("a", 7.0, "out_of_track"),  # warned 1/3 s ahead
+            ("a", 7.0, "reset"),
+        ],
+        columns=["participant", "t", "kind"],
+    )
+    warn = warning_times(DriveRecord(steps, events, 10.0))
+    assert warn["warned"].tolist() == [True, False, True]
+    assert warn["warning_s"].tolist() == pytest.approx([1.5, 0.0, 1 / 3])
 
 
 def test_gamma_sweep_has_one_row_per_gamma_and_the_combined_metric(track, monitor) -> None:

@@ -34,8 +34,16 @@ FILTER_COLUMNS = (
     "id_mean",
     "jerk_mean",
 )
-#: Written after FILTER_COLUMNS: the filter's decision latency in the closed loop.
-FILTER_EXTRA_COLUMNS = ("latency_median_ms", "latency_p99_ms")
+#: Written after FILTER_COLUMNS: the filter's decision latency in the closed loop, and how
+#: early it acted before the failures it did not prevent (`warning_times`).
+FILTER_EXTRA_COLUMNS = (
+    "latency_median_ms",
+    "latency_p99_ms",
+    "failures_warned",
+    "warning_median_s",
+)
+#: How far back before a failure `warning_times` looks for the filter's first intervention (s).
+WARNING_WINDOW_S = 5.0
 SWEEP_COLUMNS = ("gamma", "im_mean", "id_mean", "jerk_mean", "combined")
 #: The paper's γ ablation grid.
 PAPER_GAMMAS = tuple(round(0.1 * k, 1) for k in range(10))
@@ -104,7 +112,39 @@ def pooled_metrics(record: DriveRecord, cars: Sequence[Car], by: Sequence[str]) 
     out["out_of_track_per_min"] = out["out_of_track"] / out["minutes"]
     within = out["minutes_within"].where(out["minutes_within"] > 0)
     out["collisions_per_min_3m"] = out["collision"] / within
+    warn = warning_times(record).merge(keys, on="participant", how="inner")
+    by_warning = warn.groupby(list(by), sort=True)
+    out["failures_warned"] = by_warning["warned"].mean().reindex(out.index)
+    out["warning_median_s"] = by_warning["warning_s"].median().reindex(out.index)
     return out.reset_index()
+
+
+def warning_times(record: DriveRecord, window_s: float = WARNING_WINDOW_S) -> pd.DataFrame:
+    """For each failure: how long before it the filter first intervened (0 s: it never did).
+
+    The look-back covers ``window_s`` seconds before the failure, and never reaches past the
+    car's previous reset. A filter that catches a failure at all but only in its last few
+    ticks shows a short warning; one row per failure (``participant, t, warned, warning_s``).
+    """
+    failures = record.events[record.events["kind"].isin(["out_of_track", "collision"])]
+    resets = record.events[record.events["kind"] == "reset"]
+    rows = []
+    for code, steps in record.steps.groupby("participant", sort=False):
+        t_fail = failures.loc[failures["participant"] == code, "t"].to_numpy()
+        if not t_fail.size:
+            continue
+        t_reset = np.sort(resets.loc[resets["participant"] == code, "t"].to_numpy())
+        t_step = steps["t"].to_numpy()
+        acted = steps["intervened"].to_numpy(bool)
+        for tf in t_fail:
+            before = t_reset[t_reset < tf]
+            start = max(tf - window_s, before[-1] if before.size else -np.inf)
+            hit = np.flatnonzero(acted & (t_step >= start) & (t_step < tf))
+            lead = float(tf - t_step[hit[0]]) if hit.size else 0.0
+            rows.append((code, float(tf), bool(hit.size), lead))
+    return pd.DataFrame(rows, columns=["participant", "t", "warned", "warning_s"]).astype(
+        {"participant": object, "t": float, "warned": bool, "warning_s": float}
+    )
 
 
 def evaluate_filters(
