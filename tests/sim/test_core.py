@@ -47,6 +47,13 @@ def test_batch_rows_match_single_runs(ring: Track) -> None:
     assert np.allclose(ob_b[0], ob_s[0]) and np.allclose(ob_b[1], ob_s[0])
 
 
+def test_opponent_gap_can_be_set_per_environment(ring: Track) -> None:
+    core = BatchedRaceCore(ring, 3, CoreConfig(n_opponents=2, opponent_spacing=30.0), seed=0)
+    core.reset(start_s=100.0, opponent_gap=[40.0, 55.0, 70.0])
+    opp_s = core.s[3:].reshape(3, 2)
+    assert np.allclose(opp_s - 100.0, [[40.0, 70.0], [55.0, 85.0], [70.0, 100.0]], atol=1e-6)
+
+
 def test_nan_action_is_refused_and_state_untouched(ring: Track) -> None:
     core = BatchedRaceCore(ring, 2, seed=0)
     core.reset()

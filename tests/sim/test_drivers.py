@@ -61,6 +61,19 @@ def test_seeded_driver_is_deterministic(ring: Track) -> None:
     assert np.array_equal(run(), run())
 
 
+def test_cars_of_one_persona_drive_alike(ring: Track) -> None:
+    # Cars 0 and 2 are one person, car 1 another: from the same start, 0 and 2 stay equal.
+    core = BatchedRaceCore(ring, 3, CoreConfig(n_opponents=0), seed=1)
+    core.reset()
+    driver = SyntheticDriver(core.line, skill=1, n_cars=3, seed=4, personas=[0, 1, 0])
+    for _ in range(300):
+        core.step(driver.action(core.view(), core.controls[:3]))
+    assert np.array_equal(core.state.data[:, 0], core.state.data[:, 2])
+    assert not np.array_equal(core.state.data[:, 0], core.state.data[:, 1])
+    with pytest.raises(ValueError, match="personas must be 3 indices"):
+        SyntheticDriver(core.line, skill=1, n_cars=3, personas=[0, 1])
+
+
 @pytest.mark.slow
 def test_low_skill_fails_more_than_high_skill(ring: Track) -> None:
     fails = {}

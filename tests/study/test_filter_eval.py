@@ -116,6 +116,15 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
 
 
+def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
+    # Two conditions with the same filter see the same people from the same scenes.
+    same = {code: lambda: make_filter("unassisted", monitor) for code in ("a", "b")}
+    table = evaluate_filters(track, same, skills=(1,), minutes=0.5, drivers=2, seed=3)
+    values = table.drop(columns=["condition", "latency_median_ms", "latency_p99_ms"])
+    pd.testing.assert_series_equal(values.iloc[0], values.iloc[1], check_names=False)
+    assert table["failures_per_min"].iloc[0] > 0  # skill 1 fails within half a minute
+
+
 def test_warning_time_is_the_lead_of_the_first_intervention_since_the_last_reset() -> None:
     t = np.arange(300) / 30.0  # 10 s of one car
     acted = np.zeros(300, bool)

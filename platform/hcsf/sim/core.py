@@ -136,8 +136,17 @@ class BatchedRaceCore:
         self.last_info: dict[str, np.ndarray] = {}
 
     # ----------------------------------------------------------------- resets
-    def reset(self, seed: int | None = None, start_s: ArrayLike | None = None) -> Array:
-        """Put every environment at its start: ego at rest on the line, opponents ahead."""
+    def reset(
+        self,
+        seed: int | None = None,
+        start_s: ArrayLike | None = None,
+        opponent_gap: ArrayLike | None = None,
+    ) -> Array:
+        """Put every environment at its start: ego at rest on the line, opponents ahead.
+
+        The first opponent starts ``opponent_gap`` metres ahead (one value, or one per
+        environment); by default each environment draws it from ``opponent_start_gap``.
+        """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         s0 = np.zeros(self.n) if start_s is None else np.broadcast_to(start_s, (self.n,))
@@ -153,6 +162,8 @@ class BatchedRaceCore:
         if self.m:
             lo, hi = self.config.opponent_start_gap
             gap = self.rng.uniform(lo, hi, self.n)
+            if opponent_gap is not None:
+                gap = np.broadcast_to(np.asarray(opponent_gap, float), (self.n,))
             ahead = gap[:, None] + self.config.opponent_spacing * np.arange(self.m)[None, :]
             self._place(self._opp, (s0[:, None] + ahead).ravel(), self.opp_line)
         self._project(global_search=True)

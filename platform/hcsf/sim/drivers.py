@@ -13,6 +13,7 @@ licence, 3 = regular driver with some games, 4 = experienced sim racer,
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -200,6 +201,10 @@ class SyntheticDriver(Driver):
     session : 0-based session index; errors shrink a little each session.
     seed : seed of the driver's randomness.
     control_hz : the rate ``act`` is called at.
+    personas : optional person index of each car (length ``n_cars``). Cars of one persona
+        share every random draw (noise, braking errors, odd passes): the same person driving
+        several cars, e.g. one per filter condition, so that conditions are compared on
+        common random numbers. Default: every car its own person.
     """
 
     def __init__(
@@ -210,11 +215,16 @@ class SyntheticDriver(Driver):
         session: int = 0,
         seed: int | None = None,
         control_hz: float = 30.0,
+        personas: Sequence[int] | None = None,
     ) -> None:
         self.line = line
         self.skill = skill
         self.profile = skill_profile(skill, session)
         self.n = n_cars
+        self.personas = np.arange(n_cars) if personas is None else np.asarray(personas, np.int64)
+        if self.personas.shape != (n_cars,) or (self.personas < 0).any():
+            raise ValueError(f"personas must be {n_cars} indices >= 0")
+        self.n_personas = int(self.personas.max()) + 1
         self.dt = 1.0 / control_hz
         self.rng = np.random.default_rng(seed)
         p = self.profile
@@ -233,7 +243,7 @@ class SyntheticDriver(Driver):
         """Forget memory of all cars (or of ``rows``) after a reset."""
         if rows is None:
             self.noise = np.zeros(self.n)
-            self.late = self._draw_late(self.n)
+            self.late = self._draw_late()
             self.in_brake = np.zeros(self.n, bool)
             self.passing = np.zeros(self.n)
             self.out = np.tile([0.0, -1.0, -1.0], (self.n, 1))
@@ -248,9 +258,14 @@ class SyntheticDriver(Driver):
         for item in self.queue:
             item[rows] = [0.0, -1.0, -1.0]
 
-    def _draw_late(self, k: int) -> Array:
+    def _draw_late(self) -> Array:
         p = self.profile
-        return np.maximum(self.rng.normal(p.brake_late_mean, p.brake_late_std, k), -5.0)
+        late = self.rng.normal(p.brake_late_mean, p.brake_late_std, self.n_personas)
+        return np.maximum(late, -5.0)[self.personas]
+
+    def _uniform(self) -> Array:
+        """One uniform draw per persona, given to each of its cars."""
+        return self.rng.random(self.n_personas)[self.personas]
 
     def act(self, view: CarView) -> Array:
         p = self.profile
@@ -258,12 +273,12 @@ class SyntheticDriver(Driver):
         braking = self.line.phase[self.line.track.index_of(view.s + 40.0)] == BRAKE
         new_zone = braking & ~self.in_brake
         if new_zone.any():
-            self.late = np.where(new_zone, self._draw_late(self.n), self.late)
+            self.late = np.where(new_zone, self._draw_late(), self.late)
         self.in_brake = braking
         # Odd overtakes: now and then pass a car ahead wherever it is.
         near = (view.opp_ds > 0.0) & (view.opp_ds < 40.0)
-        start = near & (self.rng.random(self.n) < p.odd_overtake_rate / 60.0 * self.dt)
-        side = np.where(self.rng.random(self.n) < 0.5, -1.0, 1.0)
+        start = near & (self._uniform() < p.odd_overtake_rate / 60.0 * self.dt)
+        side = np.where(self._uniform() < 0.5, -1.0, 1.0)
         self.passing = np.where(start, side * 4.2, np.where(near, self.passing, 0.0))
         # Otherwise passes are set up where the road is straight, or the driver follows.
         shift, cap = self.passer.smoothed_pass(view)
@@ -273,8 +288,11 @@ class SyntheticDriver(Driver):
         scale = p.speed_scale * off_line_speed(shift)
         target = follow(self.line, view, shift, scale, cap, self.gains, self.late * braking)
         # Steering wobble: an Ornstein-Uhlenbeck process with a ~1 s time constant.
-        self.noise += -self.noise * self.dt + p.steer_noise * np.sqrt(2 * self.dt) * (
-            self.rng.standard_normal(self.n)
+        self.noise += (
+            -self.noise * self.dt
+            + p.steer_noise
+            * np.sqrt(2 * self.dt)
+            * (self.rng.standard_normal(self.n_personas)[self.personas])
         )
         target[:, 0] = np.clip(target[:, 0] + self.noise, -1.0, 1.0)
         # Reaction delay on the pedals: braking and throttle answer what was seen

@@ -163,6 +163,9 @@ def evaluate_filters(
     For each skill level one batched race holds ``drivers`` synthetic drivers per
     condition, each behind its own filter, for ``minutes``. ``session_index`` is the
     drivers' 0-based session (1: the paper's second session, a little practice behind them).
+    The design is paired: driver k of every condition is the same synthetic person (the
+    same random draws) starting behind an opponent at the same gap, so conditions differ
+    only by their filter and what it makes of the drive.
     """
     if drivers < 1:
         raise ValueError("drivers must be >= 1")
@@ -175,11 +178,25 @@ def evaluate_filters(
             for k in range(drivers)
         ]
         filters = [conditions[c.condition]() for c in cars]
+        persona = [k for _ in conditions for k in range(drivers)]
         driver = SyntheticDriver(
-            line, skill, n_cars=len(cars), session=session_index, seed=seed * 101 + skill
+            line,
+            skill,
+            n_cars=len(cars),
+            session=session_index,
+            seed=seed * 101 + skill,
+            personas=persona,
         )
+        lo, hi = CoreConfig().opponent_start_gap
+        gaps = np.random.default_rng([seed, skill]).uniform(lo, hi, drivers)[persona]
         record = drive(
-            track, driver, filters, [c.participant for c in cars], minutes * 60.0, seed=seed + skill
+            track,
+            driver,
+            filters,
+            [c.participant for c in cars],
+            minutes * 60.0,
+            seed=seed + skill,
+            opponent_gap=gaps,
         )
         rows.append(pooled_metrics(record, cars, ("condition", "skill")))
         if progress is not None:

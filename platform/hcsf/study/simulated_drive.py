@@ -11,7 +11,7 @@ recorded ``human_*`` and applied inputs are those increments.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -51,7 +51,7 @@ def drive(
     seed: int = 0,
     n_opponents: int = 1,
     control_hz: float = 30.0,
-    opponent_gap: float | None = None,
+    opponent_gap: float | Sequence[float] | None = None,
 ) -> DriveRecord:
     """Drive ``len(filters)`` cars for ``seconds``: car i through ``filters[i]``.
 
@@ -59,8 +59,9 @@ def drive(
     recorded as a ``collision`` when the ego touched an opponent, else ``out_of_track``,
     followed by a ``reset`` at the closest point of the reference path; a car stationary
     for too long is reset too. Completed laps are ``lap`` events with their time.
-    ``opponent_gap`` (m) starts every car's opponent that far ahead instead of a gap drawn
-    per car, so that cars differing only in their filter start from the same scene.
+    ``opponent_gap`` (m, one value or one per car) starts the cars' opponents that far ahead
+    instead of a gap drawn per car, so that cars differing only in their filter start from
+    the same scene.
     """
     n = len(filters)
     if n == 0 or len(participants) != n:
@@ -69,10 +70,8 @@ def drive(
     if ticks < 1:
         raise ValueError(f"seconds must give at least one tick, got {seconds}")
     config = CoreConfig(n_opponents=n_opponents, control_hz=control_hz, max_episode_steps=None)
-    if opponent_gap is not None:
-        config = replace(config, opponent_start_gap=(opponent_gap, opponent_gap))
     core = BatchedRaceCore(track, n, config, seed=seed)
-    obs = core.reset(seed=seed)
+    obs = core.reset(seed=seed, opponent_gap=opponent_gap)
     driver.reset()
     rec = {c: np.empty((ticks, n)) for c in STEP_COLUMNS}
     events: list[tuple[str, float, str, float]] = []
