@@ -483,13 +483,13 @@ class BatchedRaceCore:
         return self._nearest_opponent()[1]
 
     def _opponent_rows(self) -> tuple[Array, Array]:
-        """What each opponent reads: its line-follower matrix (8, K) and its ego car (3, K)."""
+        """What each opponent reads: its line-follower matrix (7, K) and its ego car (3, K)."""
         st, p = self.state, self.params
         opp, ego = self._opp, self._opp_ego
-        cars = np.empty((8, opp.size))
+        cars = np.empty((7, opp.size))
         cars[0], cars[1] = self.s[opp], np.hypot(st.vx[opp], st.vy[opp])
         cars[2], cars[3], cars[4] = st.yaw[opp], self.n_lat[opp], st.r[opp]
-        cars[5], cars[6], cars[7] = p.wheelbase[opp], p.max_steer[opp], 0.0
+        cars[5], cars[6] = p.wheelbase[opp], p.max_steer[opp]
         length = self.track.length
         rel = np.empty((3, opp.size))
         rel[0] = (self.s[ego] - cars[0] + length / 2) % length - length / 2

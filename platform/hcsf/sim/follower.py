@@ -94,15 +94,15 @@ def follow(
 
 
 def car_rows(view: CarView) -> Array:
-    """The (8, N) matrix of what the line follower reads (see ``kernels.follow_line``)."""
-    cars = np.empty((8, view.s.shape[0]))
+    """The (7, N) matrix of what the line follower reads (see ``kernels.follow_line``)."""
+    cars = np.empty((7, view.s.shape[0]))
     cars[0], cars[1], cars[2], cars[3] = view.s, view.speed, view.yaw, view.n
-    cars[4], cars[5], cars[6], cars[7] = view.yaw_rate, view.wheelbase, view.max_steer, 0.0
+    cars[4], cars[5], cars[6] = view.yaw_rate, view.wheelbase, view.max_steer
     return cars
 
 
 def follow_rows(line: RacingLine, cars: Array, aims: Array, gains: FollowerGains) -> Array:
-    """``follow`` on matrices: ``cars`` (8, N) from ``car_rows``, ``aims`` (4, N).
+    """``follow`` on matrices: ``cars`` (7, N) from ``car_rows``, ``aims`` (4, N).
 
     Rows of ``aims``: offset shift (m), speed scale, speed cap (m/s, inf = none) and
     late-braking distance (m).

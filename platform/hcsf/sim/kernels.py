@@ -1,10 +1,11 @@
-"""Compiled inner loops of the simulator (numba): vehicle physics, ray marching, table lookups.
+"""Compiled inner loops of the simulator (numba): physics, geometry, the line follower.
 
 Each kernel loops over cars in machine code and writes into arrays it is given, so one
 call costs about a microsecond however few cars there are: the single-car step of the
-live loop and the 1,024-car step of training use the same code. The numpy-level API
-(``vehicle.substep``, ``Track.cast_rays``, ``Track.sample``, ``Track.project``) wraps
-these; nothing else calls them. Compiled code is cached next to this file.
+live loop and the 1,024-car step of training use the same code. Only the simulator's own
+functions call them (``vehicle.substep`` and ``wheel_slip_angles``, ``Track.sample``,
+``project`` and ``cast_rays``, ``follower.follow_rows``, ``opponent.opponent_inputs`` and
+the core's box gaps and wheels off track). Compiled code is cached next to this file.
 """
 
 from __future__ import annotations
@@ -315,8 +316,8 @@ def follow_line(
 ) -> None:
     """Line-following inputs (N, 3) into ``out``; see ``follower.follow`` for the law.
 
-    ``cars`` is (8, N): s, speed, yaw, n, yaw rate, wheelbase, max steer (rows in this
-    order, the eighth unused); ``aims`` is (4, N): offset shift, speed scale, speed cap
+    ``cars`` is (7, N): s, speed, yaw, n, yaw rate, wheelbase, max steer (rows in this
+    order); ``aims`` is (4, N): offset shift, speed scale, speed cap
     and late-braking distance.
     """
     inv_ds = 1.0 / ds

@@ -45,7 +45,7 @@ class OpponentStyle:
 def opponent_inputs(line: RacingLine, cars: Array, ego: Array, style: OpponentStyle) -> Array:
     """Absolute inputs (K, 3) for K opponents.
 
-    ``cars`` is the (8, K) line-follower matrix of the opponents (``follower.car_rows``);
+    ``cars`` is the (7, K) line-follower matrix of the opponents (``follower.car_rows``);
     ``ego`` is (3, K): the ego car's arc length minus the opponent's (+ = ego ahead,
     wrapped to +-L/2), its lateral offset and its speed. An opponent moves a share
     ``aggression`` of the way across to block an ego car close behind, and caps its
