@@ -10,7 +10,7 @@ import pytest
 
 from hcsf.safety.filters import make_filter
 from hcsf.safety.monitor import SafetyMonitor
-from hcsf.safety.training.setup import monitor_expectation
+from hcsf.safety.training.setup import load_default_monitor, monitor_expectation
 from hcsf.sim.track_io import default_circuit
 from hcsf.study.filter_eval import (
     FILTER_COLUMNS,
@@ -123,6 +123,24 @@ def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     values = table.drop(columns=["condition", "latency_median_ms", "latency_p99_ms"])
     pd.testing.assert_series_equal(values.iloc[0], values.iloc[1], check_names=False)
     assert table["failures_per_min"].iloc[0] > 0  # skill 1 fails within half a minute
+
+
+def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
+    # The unassisted rows are the same whatever the other condition's filter does (the
+    # shipped monitor: LRSF at a 1 m threshold then changes how its cars drive).
+    shipped = load_default_monitor()
+
+    def table(other: str) -> pd.DataFrame:
+        conditions = {
+            "x": lambda: make_filter(other, shipped, {"threshold": 1.0}),
+            "unassisted": lambda: make_filter("unassisted", shipped),
+        }
+        return evaluate_filters(track, conditions, skills=(2,), minutes=1.0, drivers=2, seed=5)
+
+    with_lrsf, with_none = table("lrsf"), table("unassisted")
+    assert with_lrsf["intervention_rate"].iloc[0] > 0.01  # LRSF at threshold 1 m acts
+    columns = ["failures_per_min", "jerk_mean", "intervention_rate"]
+    pd.testing.assert_frame_equal(with_lrsf[columns].iloc[1:], with_none[columns].iloc[1:])
 
 
 def test_warning_time_is_the_lead_of_the_first_intervention_since_the_last_reset() -> None:

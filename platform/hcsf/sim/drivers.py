@@ -269,11 +269,11 @@ class SyntheticDriver(Driver):
 
     def act(self, view: CarView) -> Array:
         p = self.profile
-        # A new late-braking error at the start of every braking zone.
+        # A new late-braking error at the start of every braking zone. The draw is made
+        # every tick, so that no car's driving changes the random numbers of another.
         braking = self.line.phase[self.line.track.index_of(view.s + 40.0)] == BRAKE
         new_zone = braking & ~self.in_brake
-        if new_zone.any():
-            self.late = np.where(new_zone, self._draw_late(), self.late)
+        self.late = np.where(new_zone, self._draw_late(), self.late)
         self.in_brake = braking
         # Odd overtakes: now and then pass a car ahead wherever it is.
         near = (view.opp_ds > 0.0) & (view.opp_ds < 40.0)
