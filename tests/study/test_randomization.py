@@ -86,6 +86,13 @@ def test_when_the_caps_block_every_arm_the_size_cap_still_decides():
     assert old.arm == "hcsf" and old.probabilities["hcsf"] > 0
 
 
+def test_after_an_override_breaks_the_size_cap_the_smallest_group_fills_first():
+    # An override moved a participant: groups of 4, 2 and 0, a range no arm can keep.
+    history = [("hcsf", 2)] * 4 + [("lrsf", 2)] * 2
+    result = minimization(ARMS, history, skill=2, draw=0.99)
+    assert result.probabilities == {"hcsf": 0.0, "lrsf": 0.0, "unassisted": 1.0}
+
+
 def test_the_size_cap_holds_through_every_recruitment():
     broken = {"1": 0, "2": 0}
     for seed in range(100):

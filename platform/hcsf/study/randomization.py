@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 MINIMIZATION_VERSION = "2"
-"""Version 2: when the caps block every arm, fall back to the arms that keep the size cap.
-Version 1 fell back to all arms, which could break the size cap; stored version-1
-allocations replay under their own rule."""
+"""Version 2: when the caps block every arm, fall back to the arms that keep the size cap
+(or, after an override broke it, to those that narrow the size range most). Version 1 fell
+back to all arms, which could break the size cap; stored version-1 allocations replay under
+their own rule."""
 MINIMIZATION_VERSIONS = ("1", "2")
 PERMUTED_BLOCK_VERSION = "1"
 SKILL_LEVELS = (1, 2, 3, 4, 5)
@@ -49,7 +50,8 @@ class Caps:
     An arm is excluded when joining it would make the range of group sizes exceed
     `size`, or, once every group holds at least `after` participants, the range of
     group mean skill exceed `mean_skill`. When every arm is excluded, the size cap
-    alone decides (the arm that is smallest now always keeps it).
+    alone decides: the arms that keep it (the smallest group always does, unless an
+    override broke the cap; then the arms that narrow the size range most).
     """
 
     size: int = 2
@@ -114,6 +116,7 @@ def minimization(
     imbalance: dict[str, float] = {}
     allowed: list[str] = []
     size_ok: list[str] = []
+    size_after: dict[str, int] = {}
     for arm in arms:
         n = {a: sizes[a] + (a == arm) for a in arms}
         total = {a: sums[a] + (skill if a == arm else 0) for a in arms}
@@ -126,11 +129,13 @@ def minimization(
             + MEAN_WEIGHT * mean_range
         )
         mean_ok = min(n.values()) < caps.after or mean_range <= caps.mean_skill
+        size_after[arm] = size_range
         if size_range <= caps.size:
             size_ok.append(arm)
             if mean_ok:
                 allowed.append(arm)
-    fallback = list(arms) if version == "1" else size_ok or list(arms)
+    narrowest = [a for a in arms if size_after[a] == min(size_after.values())]
+    fallback = list(arms) if version == "1" else size_ok or narrowest
     candidates = allowed or fallback
     best = min(imbalance[a] for a in candidates)
     winners = [a for a in candidates if imbalance[a] == best]
