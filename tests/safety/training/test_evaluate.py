@@ -46,6 +46,11 @@ def test_cli_writes_monitor_json_consistent_with_its_confusion(
     assert data["failure_rate"] == pytest.approx(failed / 40)
     correct = c["predicted_safe"]["survived"] + c["predicted_unsafe"]["failed"]
     assert data["sign_accuracy"] == pytest.approx(correct / 40)
+    if failed:
+        assert data["unsafe_recall"] == pytest.approx(c["predicted_unsafe"]["failed"] / failed)
+    else:
+        assert data["unsafe_recall"] is None
+    assert "failing starts V flags" in stdout
     assert data["margin"]["start"]["min"] > 0.0  # start states are not failed
     assert "<pre>" in (out / "monitor.html").read_text(encoding="utf-8")
     card = (out / "model-card.md").read_text(encoding="utf-8")

@@ -52,6 +52,7 @@ class EvalResult:
     horizon_s: float
     failure_rate: float
     sign_accuracy: float
+    unsafe_recall: float | None  # share of the failing starts V called unsafe; None: no failure
     confusion: dict[str, dict[str, int]]
     margin: dict[str, dict[str, float]]
     value: dict[str, dict[str, float]]
@@ -287,6 +288,7 @@ def evaluate(
         horizon_s=float(horizon_s),
         failure_rate=float(fail.mean()),
         sign_accuracy=float((safe == ~fail).mean()),
+        unsafe_recall=_recall(safe, fail),
         confusion=_confusion(safe, fail),
         margin={
             "start": _stats(g),
@@ -303,6 +305,7 @@ def evaluate(
             "recoverable_share": float(upto["recoverable"].mean()),
             "failure_rate": float(upto["fail"].mean()),
             "sign_accuracy": float(((upto["v0"] > 0) == ~upto["fail"]).mean()),
+            "unsafe_recall": _recall(upto["v0"] > 0, upto["fail"]),
             "survival_by_policy": {
                 name: float(upto["survived_by"][:, j].mean())
                 for j, name in enumerate(RECOVERY_POLICIES)
@@ -320,6 +323,16 @@ def evaluate(
     )
 
 
+def _recall(safe: np.ndarray, fail: np.ndarray) -> float | None:
+    """Share of the failing starts that V called unsafe (None when none failed)."""
+    return float((~safe[fail]).mean()) if fail.any() else None
+
+
+def format_share(x: float | None) -> str:
+    """A share as a percentage, "n/a" when there is none."""
+    return "n/a" if x is None else f"{x:.1%}"
+
+
 def format_table(r: EvalResult) -> str:
     """The figures as a plain-text table."""
     c = r.confusion
@@ -328,6 +341,7 @@ def format_table(r: EvalResult) -> str:
         f"horizon                    {r.horizon_s:g} s",
         f"fallback failure rate      {r.failure_rate:.1%}",
         f"V sign accuracy            {r.sign_accuracy:.1%}",
+        f"failing starts V flags     {format_share(r.unsafe_recall)}",
     ]
     if r.drawn:
         d = r.drawn
@@ -335,7 +349,8 @@ def format_table(r: EvalResult) -> str:
         lines += [
             f"dangerous states drawn     {d['states']} ({d['recoverable_share']:.1%} recoverable)",
             f"  over all drawn: fallback failure rate {d['failure_rate']:.1%}, "
-            f"V sign accuracy {d['sign_accuracy']:.1%}",
+            f"V sign accuracy {d['sign_accuracy']:.1%}, "
+            f"failing starts V flags {format_share(d['unsafe_recall'])}",
             f"  survived the horizon: {by}",
         ]
     lines += [
