@@ -52,6 +52,8 @@ def test_opponent_gap_can_be_set_per_environment(ring: Track) -> None:
     core.reset(start_s=100.0, opponent_gap=[40.0, 55.0, 70.0])
     opp_s = core.s[3:].reshape(3, 2)
     assert np.allclose(opp_s - 100.0, [[40.0, 70.0], [55.0, 85.0], [70.0, 100.0]], atol=1e-6)
+    with pytest.raises(ValueError, match="opponent_gap must be finite"):
+        core.reset(opponent_gap=[40.0, np.nan, 70.0])
 
 
 def test_nan_action_is_refused_and_state_untouched(ring: Track) -> None:

@@ -161,9 +161,11 @@ class BatchedRaceCore:
         self._place(self._ego, np.asarray(s0, float), self.line)
         if self.m:
             lo, hi = self.config.opponent_start_gap
-            gap = self.rng.uniform(lo, hi, self.n)
+            gap = self.rng.uniform(lo, hi, self.n)  # drawn either way: the same stream after
             if opponent_gap is not None:
                 gap = np.broadcast_to(np.asarray(opponent_gap, float), (self.n,))
+                if not (np.isfinite(gap).all() and (gap > 0).all()):
+                    raise ValueError(f"opponent_gap must be finite metres > 0, got {gap}")
             ahead = gap[:, None] + self.config.opponent_spacing * np.arange(self.m)[None, :]
             self._place(self._opp, (s0[:, None] + ahead).ravel(), self.opp_line)
         self._project(global_search=True)

@@ -110,12 +110,12 @@ def follow_rows(line: RacingLine, cars: Array, aims: Array, gains: FollowerGains
     track = line.track
     out = np.empty((cars.shape[1], 3))
     kernels.follow_line(
-        track._contiguous(line.curvature),
-        track._contiguous(line.heading),
-        track._contiguous(line.offset),
-        track._contiguous(line.speed),
-        track._contiguous(track.wl),
-        track._contiguous(track.wr),
+        line.curvature,
+        line.heading,
+        line.offset,
+        line.speed,
+        track.wl,
+        track.wr,
         track.ds,
         track.length,
         line.edge_margin,

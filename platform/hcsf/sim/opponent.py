@@ -56,9 +56,9 @@ def opponent_inputs(line: RacingLine, cars: Array, ego: Array, style: OpponentSt
     kernels.opponent_aims(
         cars,
         ego,
-        track._contiguous(line.offset),
-        track._contiguous(track.wl),
-        track._contiguous(track.wr),
+        line.offset,
+        track.wl,
+        track.wr,
         1.0 / track.ds,
         line.edge_margin,
         _style_vector(style),

@@ -118,7 +118,6 @@ class Track:
         self._tree = cKDTree(np.column_stack([self.cx, self.cy]))
         self.n_points = n
         self._inv_ds = 1.0 / self.ds
-        self._ext_cache: dict[int, tuple[Array, Array]] = {}
         #: Racing lines computed for this track, by (car, grip); see core.racing_line.
         self.line_cache: dict[tuple[object, float], object] = {}
 
@@ -135,17 +134,8 @@ class Track:
         """Linear interpolation of a per-table-point quantity at arc length ``s`` (any lap)."""
         s = np.asarray(s, float)
         out = np.empty(s.shape)
-        kernels.sample_closed(self._contiguous(table), np.ascontiguousarray(s), self._inv_ds, out)
+        kernels.sample_closed(np.asarray(table, float), np.ascontiguousarray(s), self._inv_ds, out)
         return out if out.ndim else out[()]
-
-    def _contiguous(self, table: Array) -> Array:
-        """``table`` as a contiguous float array (cached by identity: tables are fixed)."""
-        key = id(table)
-        hit = self._ext_cache.get(key)
-        if hit is None or hit[0] is not table:
-            hit = (table, np.ascontiguousarray(table, dtype=float))
-            self._ext_cache[key] = hit
-        return hit[1]
 
     def curvature_at(self, s: ArrayLike) -> Array:
         """Centre-line curvature (1/m, positive turning left) at arc length ``s``."""
