@@ -11,13 +11,16 @@ import pytest
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.evaluate import (
+    FAILURE_KINDS,
     RECOVERY_POLICIES,
     EvaluationError,
     StartStates,
     evaluate,
+    failure_kind,
     load_monitor,
     rollout,
 )
+from hcsf.sim import observation as ob
 from hcsf.sim.core import BatchedRaceCore
 from hcsf.sim.drivers import ExpertDriver
 from hcsf.sim.track_io import default_circuit
@@ -51,6 +54,8 @@ def test_cli_writes_monitor_json_consistent_with_its_confusion(
     else:
         assert data["unsafe_recall"] is None
     assert "failing starts V flags" in stdout
+    assert list(data["failure_kinds"]) == list(FAILURE_KINDS[1:])
+    assert sum(data["failure_kinds"].values()) == failed
     assert data["margin"]["start"]["min"] > 0.0  # start states are not failed
     assert "<pre>" in (out / "monitor.html").read_text(encoding="utf-8")
     card = (out / "model-card.md").read_text(encoding="utf-8")
@@ -108,6 +113,25 @@ def test_a_start_state_replays_the_same_under_the_same_policy(smoke_run: Path) -
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
     np.testing.assert_array_equal(a[1] < 0, a[0])
+    np.testing.assert_array_equal(a[3] > 0, a[0])  # a failure kind exactly where it failed
+
+
+def test_a_failure_is_named_by_the_edge_or_the_opponent_bearing() -> None:
+    bearing = ob.index("opponent_direction")
+    obs = np.zeros((5, ob.OBS_DIM))
+    obs[:, bearing] = np.radians([10.0, -170.0, 90.0, 0.0, 0.0]) / ob.OBS_SCALE[bearing]
+    info = {
+        "failure": np.array([True, True, True, True, False]),
+        "out_of_track": np.array([False, False, False, True, False]),
+    }
+    names = [FAILURE_KINDS[k] for k in failure_kind(info, obs)]
+    assert names == [
+        "collision_ahead",
+        "collision_behind",
+        "collision_beside",
+        "out_of_track",
+        "none",
+    ]
 
 
 def test_too_few_recoverable_states_is_an_error_not_a_hang(smoke_run: Path) -> None:

@@ -27,6 +27,7 @@ from hcsf.safety.monitor import MonitorFileError, MonitorMismatchError, SafetyMo
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.phases import INIT, TRAIN, Phases
 from hcsf.safety.training.setup import monitor_expectation
+from hcsf.sim import observation as ob
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
 from hcsf.sim.track import Track
@@ -53,6 +54,7 @@ class EvalResult:
     failure_rate: float
     sign_accuracy: float
     unsafe_recall: float | None  # share of the failing starts V called unsafe; None: no failure
+    failure_kinds: dict[str, int]  # how the fallback failed, counts over the failing starts
     confusion: dict[str, dict[str, int]]
     margin: dict[str, dict[str, float]]
     value: dict[str, dict[str, float]]
@@ -83,6 +85,20 @@ def _stats(x: np.ndarray) -> dict[str, float]:
 RECOVERY_POLICIES = ("fallback", "expert", "expert_slow", "overtaking")
 
 Policy = Callable[[BatchedRaceCore, np.ndarray], np.ndarray]
+
+#: How a rollout's first failure happened (index = code; 0: no failure). A collision is told
+#: apart by the nearest opponent's bearing from the ego's heading at that step: within 45° of
+#: straight ahead the ego ran into it, beyond 135° it was hit from behind, else side by side.
+FAILURE_KINDS = ("none", "out_of_track", "collision_ahead", "collision_beside", "collision_behind")
+_BEARING = ob.index("opponent_direction")
+
+
+def failure_kind(info: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
+    """Code in `FAILURE_KINDS` of each car's failure in this step (0 where it did not fail)."""
+    bearing = np.abs(np.degrees(obs[:, _BEARING] * ob.OBS_SCALE[_BEARING]))
+    collision = np.select([bearing <= 45.0, bearing >= 135.0], [2, 4], 3)
+    kind = np.where(info["out_of_track"], 1, collision)
+    return np.where(info["failure"], kind, 0).astype(np.int64)
 
 
 class StartStates:
@@ -163,11 +179,11 @@ def rollout(
     policy: Policy,
     horizon: int,
     n_opponents: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Drive every snapshot's car ``horizon`` steps with ``policy`` (all in one batch).
 
-    Returns whether each car failed (g < 0) within the horizon, its smallest margin, and its
-    observation at the start.
+    Returns whether each car failed (g < 0) within the horizon, its smallest margin, its
+    observation at the start, and how it first failed (a `FAILURE_KINDS` code, 0: it did not).
     """
     k = snap["s"].shape[0]
     core = BatchedRaceCore(track, k, CoreConfig(n_opponents=n_opponents, max_episode_steps=None))
@@ -176,11 +192,13 @@ def rollout(
     obs0 = obs = core.observe()
     failed = np.zeros(k, bool)
     lowest = np.full(k, np.inf)
+    kind = np.zeros(k, np.int64)
     for _ in range(horizon):
         obs, _, _, _, info = core.step(policy(core, obs))
+        kind = np.where(failed, kind, failure_kind(info, obs))
         failed |= info["failure"]
         lowest = np.minimum(lowest, info["margin"])
-    return failed, lowest, obs0
+    return failed, lowest, obs0, kind
 
 
 def _policies(monitor: SafetyMonitor, track: Track) -> dict[str, Policy]:
@@ -270,6 +288,7 @@ def evaluate(
             "v0": _values(monitor, outcome["fallback"][2]),
             "fail": outcome["fallback"][0],
             "lowest": outcome["fallback"][1],
+            "kind": outcome["fallback"][3],
             "recoverable": ~failed.all(axis=1),
             "survived_by": ~failed,
         }
@@ -289,6 +308,7 @@ def evaluate(
         failure_rate=float(fail.mean()),
         sign_accuracy=float((safe == ~fail).mean()),
         unsafe_recall=_recall(safe, fail),
+        failure_kinds=_kinds(pick["kind"]),
         confusion=_confusion(safe, fail),
         margin={
             "start": _stats(g),
@@ -306,6 +326,7 @@ def evaluate(
             "failure_rate": float(upto["fail"].mean()),
             "sign_accuracy": float(((upto["v0"] > 0) == ~upto["fail"]).mean()),
             "unsafe_recall": _recall(upto["v0"] > 0, upto["fail"]),
+            "failure_kinds": _kinds(upto["kind"]),
             "survival_by_policy": {
                 name: float(upto["survived_by"][:, j].mean())
                 for j, name in enumerate(RECOVERY_POLICIES)
@@ -328,6 +349,16 @@ def _recall(safe: np.ndarray, fail: np.ndarray) -> float | None:
     return float((~safe[fail]).mean()) if fail.any() else None
 
 
+def _kinds(kind: np.ndarray) -> dict[str, int]:
+    """Counts of the failing starts by `FAILURE_KINDS` (without "none")."""
+    return {name: int((kind == code).sum()) for code, name in enumerate(FAILURE_KINDS) if code}
+
+
+def format_kinds(kinds: dict[str, int]) -> str:
+    """The failure counts as one line, e.g. "out_of_track 24, collision_ahead 35, ..."."""
+    return ", ".join(f"{name} {n}" for name, n in kinds.items())
+
+
 def format_share(x: float | None) -> str:
     """A share as a percentage, "n/a" when there is none."""
     return "n/a" if x is None else f"{x:.1%}"
@@ -342,6 +373,7 @@ def format_table(r: EvalResult) -> str:
         f"fallback failure rate      {r.failure_rate:.1%}",
         f"V sign accuracy            {r.sign_accuracy:.1%}",
         f"failing starts V flags     {format_share(r.unsafe_recall)}",
+        f"fallback failures          {format_kinds(r.failure_kinds)}",
     ]
     if r.drawn:
         d = r.drawn
@@ -351,6 +383,7 @@ def format_table(r: EvalResult) -> str:
             f"  over all drawn: fallback failure rate {d['failure_rate']:.1%}, "
             f"V sign accuracy {d['sign_accuracy']:.1%}, "
             f"failing starts V flags {format_share(d['unsafe_recall'])}",
+            f"  fallback failures over all drawn: {format_kinds(d['failure_kinds'])}",
             f"  survived the horizon: {by}",
         ]
     lines += [

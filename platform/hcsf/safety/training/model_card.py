@@ -11,7 +11,7 @@ from pathlib import Path
 
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.safety.training.config import DEVIATIONS
-from hcsf.safety.training.evaluate import EvalResult, format_share, format_table
+from hcsf.safety.training.evaluate import EvalResult, format_kinds, format_share, format_table
 
 
 def _config_rows(config: dict[str, object]) -> list[str]:
@@ -72,6 +72,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         f"- **fallback failure rate: {result.failure_rate:.1%}** (goal ≤ 2%);",
         f"- **V sign accuracy: {result.sign_accuracy:.1%}** (goal ≥ 95%);",
         f"- failing starts that V called unsafe: {format_share(result.unsafe_recall)};",
+        f"- how the fallback failed: {format_kinds(result.failure_kinds)};",
     ]
     if d:
         lines += [
