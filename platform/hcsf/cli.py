@@ -398,11 +398,19 @@ def evaluate_monitor_command(
     horizon: float = typer.Option(5.0, "--horizon", help="Seconds the fallback must survive."),
     cars: int = typer.Option(100, "--cars", help="Cars simulated at once."),
     seed: int = typer.Option(12345, "--seed", help="Seed of the start-state draw."),
+    draw_with: Path = typer.Option(
+        None,
+        "--draw-with",
+        help="Monitor whose Q draws the start states (default: the evaluated one); "
+        "monitors evaluated with the same one and seed share their start states.",
+    ),
 ) -> None:
     """Fallback failure rate and V's sign calibration from dangerous start states.
 
     With --out: monitor.json, monitor.html and model-card.md (the monitor's card).
     """
+    import hashlib
+
     from hcsf.safety.training.evaluate import evaluate, format_table, write_outputs
     from hcsf.safety.training.model_card import render_model_card
     from hcsf.safety.training.setup import packaged_monitor
@@ -410,9 +418,14 @@ def evaluate_monitor_command(
 
     path = monitor if monitor is not None else packaged_monitor()
     loaded = _monitor_for(path)
+    drawer = _monitor_for(draw_with) if draw_with is not None else None
     result = evaluate(
-        loaded, default_circuit(), states=states, horizon_s=horizon, cars=cars, seed=seed
-    )
+        loaded, default_circuit(), states=states, horizon_s=horizon, cars=cars, seed=seed,
+        draw_with=drawer,
+    )  # fmt: skip
+    if draw_with is not None:
+        digest = hashlib.sha256(draw_with.read_bytes()).hexdigest()
+        result.settings["drawn_with"] = f"{draw_with} (sha256 {digest})"
     typer.echo(format_table(result))
     if out is not None:
         written = [*write_outputs(result, out), out / "model-card.md"]

@@ -71,6 +71,28 @@ def test_evaluation_is_reproducible(smoke_run: Path) -> None:
     assert a.to_json() == b.to_json()
 
 
+def test_monitors_drawn_with_the_same_monitor_share_their_start_states(
+    smoke_run: Path, tmp_path: Path, run_cli
+) -> None:
+    track = default_circuit()
+    smoke = load_monitor(smoke_run / "monitor.safetensors", track)
+    other = SafetyMonitor.initialised(smoke.info, seed=7)  # same layout, other weights
+    own = evaluate(other, track, states=15, cars=15, seed=3)
+    shared = evaluate(other, track, states=15, cars=15, seed=3, draw_with=smoke)
+    reference = evaluate(smoke, track, states=15, cars=15, seed=3)
+    # The start states (their margins) are the smoke monitor's, not the other's own draw.
+    assert shared.margin["start"] == reference.margin["start"]
+    assert own.margin["start"] != reference.margin["start"]
+    assert shared.settings["drawn_with"] == "another monitor"
+    path = other.save(tmp_path / "other.safetensors")
+    code, stdout, _ = run_cli(
+        "evaluate-monitor", "--monitor", path, "--draw-with", smoke_run / "monitor.safetensors",
+        "--states", "15", "--cars", "15", "--seed", "3",
+    )  # fmt: skip
+    assert code == 0, stdout
+    assert "start states drawn with" in stdout and "sha256" in stdout
+
+
 def test_a_monitor_for_another_track_is_refused(smoke_run: Path, tmp_path: Path, run_cli):
     monitor = SafetyMonitor.load(smoke_run / "monitor.safetensors")
     info = monitor.info.__class__(**{**monitor.info.__dict__, "track_id": "silverstone_gp"})

@@ -252,6 +252,7 @@ def evaluate(
     seed: int = 12345,
     phase_config: TrainConfig | None = None,
     max_draws: int | None = None,
+    draw_with: SafetyMonitor | None = None,
 ) -> EvalResult:
     """Fallback failure rate and V's calibration from ``states`` dangerous-but-recoverable states.
 
@@ -261,12 +262,17 @@ def evaluate(
     recoverable ones are found (at most ``max_draws`` in all, default 20 × ``states``). The
     figures (failure rate, sign accuracy, confusion) are over the recoverable states; the
     failure rate and sign accuracy over every drawn state are reported beside them.
+
+    The initialization phase steers by a Q, so each monitor draws its own start states. With
+    ``draw_with``, that monitor's Q draws them instead: monitors evaluated with the same
+    ``draw_with`` and seed are compared on the same states.
     """
     if states < 1 or cars < 1 or horizon_s <= 0:
         raise EvaluationError("states and cars must be >= 1 and the horizon > 0")
     cfg = phase_config or TrainConfig()
     max_draws = max_draws or 20 * states
-    search = StartStates(monitor, track, min(cars, states), n_opponents, seed, cfg)
+    drawer = draw_with if draw_with is not None else monitor
+    search = StartStates(drawer, track, min(cars, states), n_opponents, seed, cfg)
     horizon = round(horizon_s * search.core_cfg.control_hz)
     policies = _policies(monitor, track)
     step_budget = round(200 * (cfg.warmup_max_s + cfg.init_max_s) * search.core_cfg.control_hz)
@@ -339,6 +345,7 @@ def evaluate(
             "track": track.name,
             "monitor": monitor.info.training.get("config", {}).get("hidden"),
             "recovery_policies": list(RECOVERY_POLICIES),
+            "drawn_with": "evaluated monitor" if draw_with is None else "another monitor",
             "simulated_search_steps": search.steps,
         },
     )
@@ -375,6 +382,9 @@ def format_table(r: EvalResult) -> str:
         f"failing starts V flags     {format_share(r.unsafe_recall)}",
         f"fallback failures          {format_kinds(r.failure_kinds)}",
     ]
+    drawn_with = r.settings.get("drawn_with", "evaluated monitor")
+    if drawn_with != "evaluated monitor":
+        lines.insert(1, f"start states drawn with    {drawn_with}")
     if r.drawn:
         d = r.drawn
         by = ", ".join(f"{k} {v:.1%}" for k, v in d["survival_by_policy"].items())
