@@ -114,7 +114,8 @@ class SafetySAC:
         q1_pi, q2_pi = self.critic(obs, pi)
         pi_loss = actor_loss(q1_pi, q2_pi, log_pi, alpha)
         self.pi_opt.zero_grad()
-        pi_loss.backward()
+        # Only the policy's gradients: the critics' would be thrown away (skips ~1/6 of the work).
+        pi_loss.backward(inputs=list(self.policy.parameters()))
         self.pi_opt.step()
         # Temperature: towards the target entropy, clamped below at alpha_min.
         a_loss = alpha_loss(self.log_alpha, log_pi, self.cfg.target_entropy)
