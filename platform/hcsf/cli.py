@@ -418,14 +418,16 @@ def evaluate_monitor_command(
 
     path = monitor if monitor is not None else packaged_monitor()
     loaded = _monitor_for(path)
-    drawer = _monitor_for(draw_with) if draw_with is not None else None
+    drawer, drawn_with = None, None
+    if draw_with is not None:  # checked and named before the minutes of evaluation
+        drawer = _monitor_for(draw_with)
+        drawn_with = f"{draw_with} (sha256 {hashlib.sha256(draw_with.read_bytes()).hexdigest()})"
     result = evaluate(
         loaded, default_circuit(), states=states, horizon_s=horizon, cars=cars, seed=seed,
         draw_with=drawer,
     )  # fmt: skip
-    if draw_with is not None:
-        digest = hashlib.sha256(draw_with.read_bytes()).hexdigest()
-        result.settings["drawn_with"] = f"{draw_with} (sha256 {digest})"
+    if drawn_with is not None:
+        result.settings["drawn_with"] = drawn_with
     typer.echo(format_table(result))
     if out is not None:
         written = [*write_outputs(result, out), out / "model-card.md"]

@@ -91,6 +91,8 @@ def test_monitors_drawn_with_the_same_monitor_share_their_start_states(
     )  # fmt: skip
     assert code == 0, stdout
     assert "start states drawn with" in stdout and "sha256" in stdout
+    code, _, err = run_cli("evaluate-monitor", "--draw-with", tmp_path / "missing.safetensors")
+    assert code == 2 and "missing.safetensors" in err
 
 
 def test_a_monitor_for_another_track_is_refused(smoke_run: Path, tmp_path: Path, run_cli):

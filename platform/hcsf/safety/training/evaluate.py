@@ -89,6 +89,7 @@ Policy = Callable[[BatchedRaceCore, np.ndarray], np.ndarray]
 #: How a rollout's first failure happened (index = code; 0: no failure). A collision is told
 #: apart by the nearest opponent's bearing from the ego's heading at that step: within 45° of
 #: straight ahead the ego ran into it, beyond 135° it was hit from behind, else side by side.
+#: A step that both leaves the track and collides counts as out_of_track.
 FAILURE_KINDS = ("none", "out_of_track", "collision_ahead", "collision_beside", "collision_behind")
 _BEARING = ob.index("opponent_direction")
 
