@@ -1,8 +1,13 @@
 """The `hcsf` command line: the composition root; nothing else imports it.
 
-Each command parses its arguments, opens what it needs and calls one function of
-the packages. Every error is one line on stderr with exit code 2, and a command
-that fails changes nothing in the database (one transaction per command).
+Each command parses its arguments, takes settings, protocol and engine from the
+`AppContext` the global options built, calls one function of the packages and prints.
+Every error is one line on stderr with exit code 2, and a command that fails changes
+nothing in the database (one transaction per command).
+
+Each command imports what it uses inside its own body: `hcsf --help` loads typer alone,
+and `hcsf assign` does not pay for the analysis, the simulator or torch
+(docs/benchmarks.md, "CLI start").
 """
 
 from __future__ import annotations
@@ -12,23 +17,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
-from sqlalchemy import Engine, select
-from sqlalchemy.exc import IntegrityError, OperationalError
 
 from hcsf import __version__
 from hcsf.errors import HcsfError
-from hcsf.protocol import Protocol, load_protocol
-from hcsf.settings import Settings
-from hcsf.store import migrate
-from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.export import export_study
-from hcsf.store.models import AuditLog, Participant, Study
-from hcsf.store.participants import add_participant, current_arms, list_participants
-from hcsf.store.studies import ensure_study
-from hcsf.study.assignment import assign, override, verify_allocations
-from hcsf.study.balance import balance_table, format_balance
 
 if TYPE_CHECKING:
+    from hcsf.context import AppContext
     from hcsf.safety.monitor import SafetyMonitor
 
 try:  # typer ≥ 0.20 carries its own copy of click
@@ -55,42 +49,16 @@ app.add_typer(audit_app, name="audit")
 app.add_typer(track_app, name="track")
 
 
-class Context:
-    """What the global options chose: settings and, lazily, the protocol and the engine."""
+def _app(ctx: typer.Context) -> AppContext:
+    """The AppContext the global options built for this invocation."""
+    from hcsf.context import AppContext
 
-    def __init__(self, settings: Settings) -> None:
-        self.settings = settings
-        self._protocol: Protocol | None = None
-        self._engine: Engine | None = None
-
-    @property
-    def protocol(self) -> Protocol:
-        if self._protocol is None:
-            self._protocol = load_protocol(self.settings.protocol_dir)
-        return self._protocol
-
-    @property
-    def engine(self) -> Engine:
-        if self._engine is None:
-            self._engine = make_engine(self.settings.url)
-        return self._engine
-
-    def ready_engine(self) -> Engine:
-        """The engine of a database at the newest revision (else a clear error)."""
-        migrate.require_head(self.engine)
-        return self.engine
-
-
-_STATE: list[Context] = []
-
-
-def _ctx() -> Context:
-    """The Context the global options set up for this invocation."""
-    return _STATE[-1]
+    return ctx.find_object(AppContext)
 
 
 @app.callback()
 def main_options(
+    ctx: typer.Context,
     database_url: str = typer.Option(
         None,
         "--db",
@@ -103,11 +71,10 @@ def main_options(
     operator: str = typer.Option(None, "--operator", envvar="HCSF_OPERATOR", help="Who is acting."),
 ) -> None:
     """HCSF Study platform."""
-    settings = Settings()
-    updates = {"database_url": database_url, "protocol_dir": protocol_dir, "operator": operator}
-    settings = settings.model_copy(update={k: v for k, v in updates.items() if v is not None})
-    _STATE.clear()
-    _STATE.append(Context(settings))
+    from hcsf.context import AppContext, settings_from
+
+    ctx.obj = AppContext(settings_from(database_url, protocol_dir, operator))
+    ctx.call_on_close(ctx.obj.close)
 
 
 @app.command()
@@ -120,9 +87,13 @@ def version() -> None:
 
 
 @db_app.command("upgrade")
-def db_upgrade(revision: str = typer.Argument("head", help="Target revision.")) -> None:
+def db_upgrade(
+    ctx: typer.Context, revision: str = typer.Argument("head", help="Target revision.")
+) -> None:
     """Create the database or upgrade it to REVISION, keeping every row."""
-    c = _ctx()
+    from hcsf.store import migrate
+
+    c = _app(ctx)
     before = migrate.current_revision(c.engine)
     migrate.upgrade(c.engine, revision)
     after = migrate.current_revision(c.engine)
@@ -131,10 +102,13 @@ def db_upgrade(revision: str = typer.Argument("head", help="Target revision.")) 
 
 @db_app.command("downgrade")
 def db_downgrade(
+    ctx: typer.Context,
     revision: str = typer.Argument("-1", help="Target revision ('base' empties it)."),
 ) -> None:
     """Step the schema down to REVISION (a SQLite file is backed up first)."""
-    c = _ctx()
+    from hcsf.store import migrate
+
+    c = _app(ctx)
     before = migrate.current_revision(c.engine)
     backup = migrate.downgrade(c.engine, revision)
     after = migrate.current_revision(c.engine)
@@ -142,9 +116,11 @@ def db_downgrade(
 
 
 @db_app.command("current")
-def db_current() -> None:
+def db_current(ctx: typer.Context) -> None:
     """Print the database's revision and the newest one this version knows."""
-    c = _ctx()
+    from hcsf.store import migrate
+
+    c = _app(ctx)
     typer.echo(f"current: {migrate.current_revision(c.engine)}  head: {migrate.head_revision()}")
 
 
@@ -152,9 +128,9 @@ def db_current() -> None:
 
 
 @protocol_app.command("check")
-def protocol_check() -> None:
+def protocol_check(ctx: typer.Context) -> None:
     """Load and validate the protocol; print a one-line summary."""
-    p = _ctx().protocol
+    p = _app(ctx).protocol
     sessions = ", ".join(f"{s.number}: {s.duration_min:g} min {s.condition}" for s in p.sessions)
     typer.echo(
         f"protocol {p.study.id} ok: conditions {', '.join(p.condition_codes)}; sessions {sessions}; "
@@ -163,11 +139,11 @@ def protocol_check() -> None:
 
 
 @protocol_app.command("show")
-def protocol_show() -> None:
+def protocol_show(ctx: typer.Context) -> None:
     """Print the loaded protocol as JSON."""
     import json
 
-    typer.echo(json.dumps(_ctx().protocol.to_json(), indent=2))
+    typer.echo(json.dumps(_app(ctx).protocol.to_json(), indent=2))
 
 
 # --- participants and assignment --------------------------------------------------------------
@@ -175,11 +151,16 @@ def protocol_show() -> None:
 
 @participant_app.command("add")
 def participant_add(
+    ctx: typer.Context,
     code: str = typer.Argument(..., help="Pseudonymous code, e.g. P001."),
     skill: int = typer.Option(..., "--skill", help="Driving experience, 1–5 (paper's scale)."),
 ) -> None:
     """Register a participant with a pseudonymous CODE and a skill level."""
-    c = _ctx()
+    from hcsf.store.db import transaction
+    from hcsf.store.participants import add_participant
+    from hcsf.store.studies import ensure_study
+
+    c = _app(ctx)
     engine = c.ready_engine()
     with transaction(engine) as s:
         study = ensure_study(s, c.protocol, c.settings.operator)
@@ -188,9 +169,12 @@ def participant_add(
 
 
 @participant_app.command("list")
-def participant_list() -> None:
+def participant_list(ctx: typer.Context) -> None:
     """List participants with their skill and group."""
-    c = _ctx()
+    from hcsf.store.db import read_only
+    from hcsf.store.participants import list_participants
+
+    c = _app(ctx)
     with read_only(c.ready_engine()) as s:
         rows = list_participants(s, c.protocol.study.id)
     typer.echo(f"{'code':<12}{'skill':>6}  {'group':<12}registered")
@@ -201,12 +185,17 @@ def participant_list() -> None:
 
 @app.command("assign")
 def assign_command(
+    ctx: typer.Context,
     code: str = typer.Argument(..., help="The participant's code."),
     override_arm: str = typer.Option(None, "--override", help="Put the participant in this group."),
     reason: str = typer.Option(None, "--reason", help="Why (required with --override)."),
 ) -> None:
     """Allocate participant CODE to a group (concealed minimization), or override by hand."""
-    c = _ctx()
+    from hcsf.store.db import transaction
+    from hcsf.store.studies import ensure_study
+    from hcsf.study.assignment import assign, override
+
+    c = _app(ctx)
     engine = c.ready_engine()
     with transaction(engine) as s:
         study = ensure_study(s, c.protocol, c.settings.operator)
@@ -223,22 +212,15 @@ def assign_command(
 
 
 @app.command("balance")
-def balance_command() -> None:
+def balance_command(ctx: typer.Context) -> None:
     """Print the paper's Table I: n and skill per group, one-way ANOVA and Tukey HSD."""
-    c = _ctx()
-    p = c.protocol
+    from hcsf.store.db import read_only
+    from hcsf.study.balance import balance_labels, format_balance, study_balance
+
+    c = _app(ctx)
     with read_only(c.ready_engine()) as s:
-        arms = current_arms(s, p.study.id)
-        skills = dict(
-            s.execute(
-                select(Participant.id, Participant.skill).where(Participant.study_id == p.study.id)
-            ).all()
-        )
-    by_group: dict[str, list[int]] = {code: [] for code in p.condition_codes}
-    for pid, arm in arms.items():
-        by_group.setdefault(arm, []).append(skills[pid])
-    labels = {cond.code: cond.label for cond in p.conditions}
-    typer.echo(format_balance(balance_table(by_group), labels))
+        table = study_balance(s, c.protocol)
+    typer.echo(format_balance(table, balance_labels(c.protocol)))
 
 
 # --- tracks -----------------------------------------------------------------------------------
@@ -269,9 +251,16 @@ def track_info(
 
 
 @audit_app.command("log")
-def audit_log(limit: int = typer.Option(50, help="How many of the newest rows.")) -> None:
+def audit_log(
+    ctx: typer.Context, limit: int = typer.Option(50, help="How many of the newest rows.")
+) -> None:
     """Print the newest audit rows."""
-    c = _ctx()
+    from sqlalchemy import select
+
+    from hcsf.store.db import read_only
+    from hcsf.store.models import AuditLog
+
+    c = _app(ctx)
     with read_only(c.ready_engine()) as s:
         rows = s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(limit)).all()
     for r in reversed(rows):
@@ -281,9 +270,13 @@ def audit_log(limit: int = typer.Option(50, help="How many of the newest rows.")
 
 
 @audit_app.command("verify")
-def audit_verify() -> None:
+def audit_verify(ctx: typer.Context) -> None:
     """Replay every allocation from the stored seed and report any disagreement."""
-    c = _ctx()
+    from hcsf.store.db import read_only
+    from hcsf.store.models import Study
+    from hcsf.study.assignment import verify_allocations
+
+    c = _app(ctx)
     with read_only(c.ready_engine()) as s:
         study = s.get(Study, c.protocol.study.id)
         problems = verify_allocations(s, c.protocol, study) if study else []
@@ -293,9 +286,13 @@ def audit_verify() -> None:
 
 
 @app.command("export")
-def export_command(directory: Path = typer.Argument(..., help="A new folder to write.")) -> None:
+def export_command(
+    ctx: typer.Context, directory: Path = typer.Argument(..., help="A new folder to write.")
+) -> None:
     """Write the study to DIRECTORY in the export format (docs/data-format.md)."""
-    c = _ctx()
+    from hcsf.store.export import export_study
+
+    c = _app(ctx)
     summary = export_study(c.ready_engine(), c.protocol.study.id, directory, c.settings.operator)
     typer.echo(
         f"exported {summary.participants} participants, {summary.sessions} sessions, "
@@ -305,6 +302,7 @@ def export_command(directory: Path = typer.Argument(..., help="A new folder to w
 
 @app.command("analyze")
 def analyze_command(
+    ctx: typer.Context,
     export_dir: Path = typer.Argument(None, help="Export folder (docs/data-format.md)."),
     out: Path = typer.Option(..., "--out", help="Report folder to write."),
     from_db: bool = typer.Option(False, "--from-db", help="Analyse the study database instead."),
@@ -329,7 +327,9 @@ def analyze_command(
     )
     with tempfile.TemporaryDirectory(prefix="hcsf-analyze-") as tmp:
         if from_db:
-            c = _ctx()
+            from hcsf.store.export import export_study
+
+            c = _app(ctx)
             export_dir = export_study(c.ready_engine(), c.protocol.study.id, Path(tmp) / "export",
                                       c.settings.operator).path  # fmt: skip
         try:
@@ -346,21 +346,23 @@ def analyze_command(
 
 @app.command("demo")
 def demo_command(
+    ctx: typer.Context,
     participants: int = typer.Option(83, help="How many participants to register."),
     seed: int = typer.Option(0, help="Seed of the simulated skill levels."),
 ) -> None:
     """Run a demo study on a fresh database of its own: register, assign, balance, export."""
     from datetime import UTC, datetime
 
+    from hcsf.store.db import make_engine
+    from hcsf.study.balance import balance_labels, format_balance
     from hcsf.study.demo import run_demo
 
-    c = _ctx()
+    c = _app(ctx)
     folder = c.settings.data_dir / "demo" / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     engine = make_engine(f"sqlite:///{folder / 'study.sqlite'}")
     result = run_demo(engine, c.protocol, folder / "export", n=participants, seed=seed)
-    labels = {cond.code: cond.label for cond in c.protocol.conditions}
     typer.echo(f"demo study database: {folder / 'study.sqlite'}")
-    typer.echo(format_balance(result.balance, labels))
+    typer.echo(format_balance(result.balance, balance_labels(c.protocol)))
     typer.echo(f"export: {result.export.path} ({result.export.participants} participants)")
     typer.echo(
         f"inspect it with: HCSF_DATABASE_URL=sqlite:///{folder / 'study.sqlite'} hcsf participant list"
@@ -409,8 +411,6 @@ def evaluate_monitor_command(
 
     With --out: monitor.json, monitor.html and model-card.md (the monitor's card).
     """
-    import hashlib
-
     from hcsf.safety.training.evaluate import evaluate, format_table, write_outputs
     from hcsf.safety.training.model_card import render_model_card
     from hcsf.safety.training.setup import packaged_monitor
@@ -418,16 +418,10 @@ def evaluate_monitor_command(
 
     path = monitor if monitor is not None else packaged_monitor()
     loaded = _monitor_for(path)
-    drawer, drawn_with = None, None
-    if draw_with is not None:  # checked and named before the minutes of evaluation
-        drawer = _monitor_for(draw_with)
-        drawn_with = f"{draw_with} (sha256 {hashlib.sha256(draw_with.read_bytes()).hexdigest()})"
     result = evaluate(
         loaded, default_circuit(), states=states, horizon_s=horizon, cars=cars, seed=seed,
-        draw_with=drawer,
+        draw_with=draw_with,
     )  # fmt: skip
-    if drawn_with is not None:
-        result.settings["drawn_with"] = drawn_with
     typer.echo(format_table(result))
     if out is not None:
         written = [*write_outputs(result, out), out / "model-card.md"]
@@ -460,6 +454,7 @@ def _skills(text: str) -> list[int]:
 
 @app.command("evaluate-filters")
 def evaluate_filters_command(
+    ctx: typer.Context,
     out: Path = typer.Option(None, "--out", help="Folder for filters.csv, gamma_sweep.csv, pages."),
     minutes: float = typer.Option(
         None, "--minutes", help="Minutes per driver; default: the protocol's session 2."
@@ -475,14 +470,11 @@ def evaluate_filters_command(
     ),
 ) -> None:
     """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
-    from hcsf.safety.filters import make_filter
     from hcsf.sim.track_io import default_circuit
     from hcsf.study import filter_eval, filter_report
-    from hcsf.study.conditions import filter_for, filter_params
 
-    protocol = _ctx().protocol
-    assisted = next(s for s in protocol.sessions if s.condition == "assigned")
-    minutes = assisted.duration_min if minutes is None else minutes
+    protocol = _app(ctx).protocol
+    minutes = filter_eval.assisted_minutes(protocol) if minutes is None else minutes
     if not minutes > 0:
         raise HcsfError(f"--minutes must be > 0, got {minutes}")
     if drivers < 1:
@@ -493,21 +485,14 @@ def evaluate_filters_command(
     meta = {"track": track.name, "minutes per driver": f"{minutes:g}", "seed": str(seed)}
     table = sweep = None
     if gamma_sweep:
-        hcsf = next((c for c in protocol.conditions if c.filter == "hcsf"), None)
-        base = filter_params(hcsf) if hcsf is not None else {}
-        sweep = filter_eval.gamma_sweep(
-            track,
-            lambda g: make_filter("hcsf", safety, {**base, "gamma": g}),
-            minutes=minutes,
-            seed=seed,
-        )
+        hcsf_at = filter_eval.protocol_hcsf_at(protocol, safety)
+        sweep = filter_eval.gamma_sweep(track, hcsf_at, minutes=minutes, seed=seed)
         typer.echo(filter_report.format_table(sweep))
         typer.echo(filter_report.format_checks(filter_eval.sweep_against_paper(sweep)))
     else:
-        conditions = {c.code: (lambda c=c: filter_for(c, safety)) for c in protocol.conditions}
         table = filter_eval.evaluate_filters(
             track,
-            conditions,
+            filter_eval.protocol_filters(protocol, safety),
             skills=levels,
             minutes=minutes,
             drivers=drivers,
@@ -541,18 +526,31 @@ def main(argv: list[str] | None = None) -> int:
     except HcsfError as e:
         typer.echo(f"error: {e}", err=True)
         return 2
-    except IntegrityError as e:
-        typer.echo(
-            f"error: the database refused the change: {str(e.orig).splitlines()[0]}", err=True
-        )
-        return 2
-    except OperationalError as e:
-        typer.echo(f"error: database: {str(e.orig).splitlines()[0]}", err=True)
-        return 2
     except OSError as e:
         typer.echo(f"error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), err=True)
         return 2
+    except Exception as e:
+        message = _database_error(e)
+        if message is None:
+            raise
+        typer.echo(f"error: {message}", err=True)
+        return 2
     return result if isinstance(result, int) else 0
+
+
+def _database_error(e: Exception) -> str | None:
+    """The one-line message of a database error, or None when `e` is none.
+
+    Checked without importing SQLAlchemy: a command that never loaded it raised none of its errors.
+    """
+    exc = sys.modules.get("sqlalchemy.exc")
+    if exc is None:
+        return None
+    if isinstance(e, exc.IntegrityError):
+        return f"the database refused the change: {str(e.orig).splitlines()[0]}"
+    if isinstance(e, exc.OperationalError):
+        return f"database: {str(e.orig).splitlines()[0]}"
+    return None
 
 
 if __name__ == "__main__":

@@ -4,9 +4,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import combinations
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import stats
+
+from hcsf.store.participants import list_participants
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session
+
+    from hcsf.protocol import Protocol
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,22 @@ def balance_table(skills_by_group: dict[str, list[int]]) -> BalanceTable:
         for i, j in combinations(range(len(names)), 2)
     }
     return BalanceTable(groups, float(f), float(p), pairs)
+
+
+def study_balance(session: Session, protocol: Protocol) -> BalanceTable:
+    """Table I of the protocol's study as stored: each assigned participant's skill under their
+    current group (an override counts where it put them); every condition is a column, in the
+    protocol's order, even when empty; unassigned participants are left out."""
+    by_group: dict[str, list[int]] = {code: [] for code in protocol.condition_codes}
+    for row in list_participants(session, protocol.study.id):  # registration order
+        if row.group is not None:
+            by_group.setdefault(row.group, []).append(row.skill)
+    return balance_table(by_group)
+
+
+def balance_labels(protocol: Protocol) -> dict[str, str]:
+    """Each condition's display label, by code, for `format_balance`."""
+    return {condition.code: condition.label for condition in protocol.conditions}
 
 
 def format_balance(table: BalanceTable, labels: dict[str, str] | None = None) -> str:

@@ -16,10 +16,10 @@ from hcsf.protocol import Protocol
 from hcsf.store import migrate
 from hcsf.store.db import transaction
 from hcsf.store.export import ExportSummary, export_study
-from hcsf.store.participants import add_participant, list_participants
+from hcsf.store.participants import add_participant
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import assign
-from hcsf.study.balance import BalanceTable, balance_table
+from hcsf.study.balance import BalanceTable, study_balance
 
 
 @dataclass(frozen=True)
@@ -44,9 +44,6 @@ def run_demo(
         for i, skill in enumerate(paper_like_skills(n, seed), start=1):
             add_participant(s, study.id, f"P{i:03d}", skill, "demo")
             assign(s, protocol, study, f"P{i:03d}", "demo")
-        rows = list_participants(s, study.id)
-    by_group: dict[str, list[int]] = {code: [] for code in protocol.condition_codes}
-    for row in rows:
-        by_group[row.group].append(row.skill)
+        balance = study_balance(s, protocol)
     summary = export_study(engine, protocol.study.id, out, "demo")
-    return DemoResult(balance_table(by_group), summary)
+    return DemoResult(balance, summary)

@@ -11,14 +11,18 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import pandas as pd
 
-from hcsf.safety.filters import SafetyFilter
+from hcsf.protocol import ASSIGNED, Protocol
+from hcsf.safety.filters import SafetyFilter, make_filter
+from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.core import CoreConfig, racing_line
 from hcsf.sim.drivers import OvertakingDriver, SyntheticDriver
 from hcsf.sim.track import Track
+from hcsf.study.conditions import filter_for, filter_params
 from hcsf.study.simulated_drive import DriveRecord, drive
 from hcsf_analysis.metrics import MetricConfig, step_measures
 
@@ -60,6 +64,26 @@ class Car:
     condition: str
     skill: int | None = None
     gamma: float | None = None
+
+
+def assisted_minutes(protocol: Protocol) -> float:
+    """How long the protocol's first session with the assigned filter lasts (the paper's
+    session 2): the default minutes per simulated driver."""
+    return next(s.duration_min for s in protocol.sessions if s.condition == ASSIGNED)
+
+
+def protocol_filters(protocol: Protocol, monitor: SafetyMonitor) -> dict[str, FilterFactory]:
+    """A factory of each protocol condition's filter, by code in the protocol's order: what
+    `evaluate_filters` compares."""
+    return {c.code: partial(filter_for, c, monitor) for c in protocol.conditions}
+
+
+def protocol_hcsf_at(protocol: Protocol, monitor: SafetyMonitor) -> Callable[[float], SafetyFilter]:
+    """HCSF at a given γ, its other parameters (candidates) from the protocol's first HCSF
+    condition, or the filter's defaults when it has none: what `gamma_sweep` sweeps."""
+    hcsf = next((c for c in protocol.conditions if c.filter == "hcsf"), None)
+    base = filter_params(hcsf) if hcsf is not None else {}
+    return lambda gamma: make_filter("hcsf", monitor, {**base, "gamma": gamma})
 
 
 def _measures(record: DriveRecord) -> pd.DataFrame:

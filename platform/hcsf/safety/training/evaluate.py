@@ -13,6 +13,7 @@ sign: V > 0 means "safe".
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -253,7 +254,7 @@ def evaluate(
     seed: int = 12345,
     phase_config: TrainConfig | None = None,
     max_draws: int | None = None,
-    draw_with: SafetyMonitor | None = None,
+    draw_with: SafetyMonitor | Path | None = None,
 ) -> EvalResult:
     """Fallback failure rate and V's calibration from ``states`` dangerous-but-recoverable states.
 
@@ -266,13 +267,15 @@ def evaluate(
 
     The initialization phase steers by a Q, so each monitor draws its own start states. With
     ``draw_with``, that monitor's Q draws them instead: monitors evaluated with the same
-    ``draw_with`` and seed are compared on the same states.
+    ``draw_with`` and seed are compared on the same states. A monitor *file* there is loaded
+    (checked like `load_monitor`) and named in ``settings["drawn_with"]`` by its path and
+    sha256, before any state is drawn.
     """
     if states < 1 or cars < 1 or horizon_s <= 0:
         raise EvaluationError("states and cars must be >= 1 and the horizon > 0")
     cfg = phase_config or TrainConfig()
     max_draws = max_draws or 20 * states
-    drawer = draw_with if draw_with is not None else monitor
+    drawer, drawn_with = _drawer(monitor, track, draw_with)
     search = StartStates(drawer, track, min(cars, states), n_opponents, seed, cfg)
     horizon = round(horizon_s * search.core_cfg.control_hz)
     policies = _policies(monitor, track)
@@ -346,10 +349,23 @@ def evaluate(
             "track": track.name,
             "monitor": monitor.info.training.get("config", {}).get("hidden"),
             "recovery_policies": list(RECOVERY_POLICIES),
-            "drawn_with": "evaluated monitor" if draw_with is None else "another monitor",
+            "drawn_with": drawn_with,
             "simulated_search_steps": search.steps,
         },
     )
+
+
+def _drawer(
+    monitor: SafetyMonitor, track: Track, draw_with: SafetyMonitor | Path | None
+) -> tuple[SafetyMonitor, str]:
+    """The monitor whose Q draws the start states, and how ``settings["drawn_with"]`` names it."""
+    if draw_with is None:
+        return monitor, "evaluated monitor"
+    if isinstance(draw_with, SafetyMonitor):
+        return draw_with, "another monitor"
+    path = Path(draw_with)
+    drawer = load_monitor(path, track)
+    return drawer, f"{path} (sha256 {hashlib.sha256(path.read_bytes()).hexdigest()})"
 
 
 def _recall(safe: np.ndarray, fail: np.ndarray) -> float | None:
