@@ -183,3 +183,28 @@ def smoke_run(tmp_path_factory: pytest.TempPathFactory, smoke_config: Path) -> P
 def smoke_monitor(smoke_run: Path) -> Path:
     """The tiny monitor the smoke run trained: right layout, car and track, little skill."""
     return smoke_run / "monitor.safetensors"
+
+
+@pytest.fixture
+def modules_after():
+    """Run Python `code` in a fresh interpreter (this tree's `hcsf` first on the path, the
+    test's environment otherwise) and return the names of the modules it had loaded at exit."""
+    import sys
+
+    import hcsf
+
+    source_root = str(Path(hcsf.__file__).resolve().parents[1])
+
+    def run(code: str, env: dict[str, str] | None = None) -> set[str]:
+        paths = [source_root, *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
+        report = "import sys as _s; print('\\n'.join(sorted(_s.modules)))"
+        done = subprocess.run(
+            [sys.executable, "-c", f"{code}\n{report}"],
+            env={**os.environ, **(env or {}), "PYTHONPATH": os.pathsep.join(paths)},
+            capture_output=True,
+            text=True,
+        )
+        assert done.returncode == 0, done.stderr
+        return set(done.stdout.split())
+
+    return run

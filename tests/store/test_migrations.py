@@ -88,3 +88,41 @@ def test_sqlite_connections_are_safe(sqlite_url):
         "foreign_keys": 1,
         "busy_timeout": 10000,
     }
+
+
+def test_the_cheap_revision_check_agrees_with_alembic(db_url):
+    """`require_head` reads alembic_version and the revision headers without Alembic: the same
+    answers as Alembic's ScriptDirectory and MigrationContext, at every revision."""
+    from alembic.config import Config
+    from alembic.script import ScriptDirectory
+
+    config = Config()
+    config.set_main_option("script_location", str(migrate.migrations_dir()))
+    assert migrate.head_revision() == ScriptDirectory.from_config(config).get_current_head()
+    engine = make_engine(db_url)
+    for revision in ("0001", "head", "base"):
+        if revision == "base":
+            migrate.downgrade(engine, "base")
+        else:
+            migrate.upgrade(engine, revision)
+        with engine.connect() as conn:
+            expected = MigrationContext.configure(conn).get_current_revision()
+        assert migrate.current_revision(engine) == expected
+    assert expected is None
+    engine.dispose()
+
+
+def test_revision_files_with_two_heads_are_refused(tmp_path, monkeypatch):
+    versions = tmp_path / "versions"
+    versions.mkdir()
+    for name in ("0001_core.py", "0002_sessions.py"):
+        (versions / name).write_text(
+            (migrate.migrations_dir() / "versions" / name).read_text(), encoding="utf-8"
+        )
+    (versions / "0003_branch.py").write_text(
+        'revision: str = "0003"\ndown_revision = "0001"\n', encoding="utf-8"
+    )
+    monkeypatch.setattr(migrate, "migrations_dir", lambda: tmp_path)
+    assert migrate.revision_graph() == {"0001": None, "0002": "0001", "0003": "0001"}
+    with pytest.raises(DatabaseError, match=r"2 heads \(0002, 0003\)"):
+        migrate.head_revision()

@@ -44,3 +44,28 @@ def test_format_prints_the_papers_rows():
 def test_too_few_participants_skip_the_tests():
     table = balance_table({"hcsf": [2], "lrsf": [], "unassisted": [3, 3]})
     assert table.anova_p is None and "needs at least two" in format_balance(table)
+
+
+def test_study_balance_reads_each_participants_current_group(engine, protocol, study_id):
+    from hcsf.store.db import read_only, transaction
+    from hcsf.store.models import Study
+    from hcsf.store.participants import add_participant
+    from hcsf.study.assignment import override
+    from hcsf.study.balance import balance_labels, study_balance
+
+    with transaction(engine) as s:
+        study = s.get(Study, study_id)
+        for code, skill, arm in [("P001", 2, "hcsf"), ("P002", 4, "hcsf"), ("P003", 3, "lrsf")]:
+            add_participant(s, study_id, code, skill, "tester")
+            override(s, protocol, study, code, arm, "test", "tester")
+        override(s, protocol, study, "P002", "lrsf", "moved", "tester")  # the latest row counts
+        add_participant(s, study_id, "P004", 5, "tester")  # never assigned: left out
+    with read_only(engine) as s:
+        table = study_balance(s, protocol)
+    assert [(g.group, g.n, g.mean) for g in table.groups] == [
+        ("hcsf", 1, 2.0),
+        ("lrsf", 2, 3.5),
+        ("unassisted", 0, pytest.approx(float("nan"), nan_ok=True)),
+    ]
+    assert table.anova_p is None  # a group of one: no test
+    assert balance_labels(protocol) == {"hcsf": "HCSF", "lrsf": "LRSF", "unassisted": "None"}

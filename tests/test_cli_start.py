@@ -1,0 +1,27 @@
+"""`hcsf` starts fast because each command imports only what it uses (timings: tests/bench/bench_cli.py)."""
+
+from __future__ import annotations
+
+HEAVY = {"torch", "numba", "scipy.stats", "pandas", "plotly"}
+
+
+def test_importing_the_cli_loads_no_heavy_library(modules_after):
+    loaded = modules_after("import hcsf.cli")
+    assert "hcsf.cli" in loaded
+    assert not HEAVY & loaded
+    # Nor the database layer, the protocol's models or Alembic: `hcsf --help` needs none.
+    assert not {"sqlalchemy", "pydantic", "alembic", "numpy", "hcsf.protocol"} & loaded
+
+
+def test_help_loads_only_the_command_line_framework(modules_after):
+    loaded = modules_after("from hcsf.cli import main\nassert main(['--help']) == 0")
+    assert not {"sqlalchemy", "pydantic", "alembic", "numpy"} & loaded
+
+
+def test_registering_and_assigning_load_neither_alembic_nor_the_analysis(modules_after, tmp_path):
+    env = {"HCSF_DATABASE_URL": f"sqlite:///{tmp_path / 'study.sqlite'}", "HCSF_OPERATOR": "t"}
+    modules_after("from hcsf.cli import main\nassert main(['db', 'upgrade']) == 0", env)
+    for command in (["participant", "add", "P001", "--skill", "2"], ["assign", "P001"]):
+        loaded = modules_after(f"from hcsf.cli import main\nassert main({command!r}) == 0", env)
+        assert {"sqlalchemy", "hcsf.protocol"} <= loaded  # it did the work
+        assert not (HEAVY | {"alembic", "scipy", "pyarrow", "hcsf_analysis", "hcsf.sim"}) & loaded
