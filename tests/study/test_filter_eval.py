@@ -264,3 +264,18 @@ def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
     )
     for col in ("im_mean", "id_mean", "jerk_mean", "failures_per_min"):
         assert sweep[col].nunique() == 1, col
+
+
+def test_the_protocol_sets_the_studys_filters_and_defaults(protocol, monitor) -> None:
+    from hcsf.safety.filters import HCSFFilter, LRSFFilter, UnassistedFilter
+    from hcsf.study.filter_eval import assisted_minutes, protocol_filters, protocol_hcsf_at
+
+    assert assisted_minutes(protocol) == 10.0  # session 2, driven with the assigned filter
+    factories = protocol_filters(protocol, monitor)
+    assert list(factories) == protocol.condition_codes
+    built = {code: make() for code, make in factories.items()}
+    assert [type(f) for f in built.values()] == [HCSFFilter, LRSFFilter, UnassistedFilter]
+    assert built["hcsf"] is not factories["hcsf"]()  # a fresh filter per car
+    swept = protocol_hcsf_at(protocol, monitor)(0.3)
+    assert isinstance(swept, HCSFFilter) and swept.params.gamma == 0.3
+    assert swept.params.n_candidates == protocol.condition("hcsf").candidates == 2000

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -79,11 +80,16 @@ def test_monitors_drawn_with_the_same_monitor_share_their_start_states(
     other = SafetyMonitor.initialised(smoke.info, seed=7)  # same layout, other weights
     own = evaluate(other, track, states=15, cars=15, seed=3)
     shared = evaluate(other, track, states=15, cars=15, seed=3, draw_with=smoke)
-    reference = evaluate(smoke, track, states=15, cars=15, seed=3)
+    # A monitor file draws like the loaded monitor, and the result names it by path and digest.
+    smoke_file = smoke_run / "monitor.safetensors"
+    reference = evaluate(smoke, track, states=15, cars=15, seed=3, draw_with=smoke_file)
     # The start states (their margins) are the smoke monitor's, not the other's own draw.
     assert shared.margin["start"] == reference.margin["start"]
     assert own.margin["start"] != reference.margin["start"]
+    assert own.settings["drawn_with"] == "evaluated monitor"
     assert shared.settings["drawn_with"] == "another monitor"
+    digest = hashlib.sha256(smoke_file.read_bytes()).hexdigest()
+    assert reference.settings["drawn_with"] == f"{smoke_file} (sha256 {digest})"
     path = other.save(tmp_path / "other.safetensors")
     code, stdout, _ = run_cli(
         "evaluate-monitor", "--monitor", path, "--draw-with", smoke_run / "monitor.safetensors",
