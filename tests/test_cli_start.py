@@ -24,4 +24,7 @@ def test_registering_and_assigning_load_neither_alembic_nor_the_analysis(modules
     for command in (["participant", "add", "P001", "--skill", "2"], ["assign", "P001"]):
         loaded = modules_after(f"from hcsf.cli import main\nassert main({command!r}) == 0", env)
         assert {"sqlalchemy", "hcsf.protocol"} <= loaded  # it did the work
-        assert not (HEAVY | {"alembic", "scipy", "pyarrow", "hcsf_analysis", "hcsf.sim"}) & loaded
+        assert (
+            not (HEAVY | {"alembic", "scipy", "numpy", "pyarrow", "hcsf_analysis", "hcsf.sim"})
+            & loaded
+        )

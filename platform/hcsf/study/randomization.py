@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
+from hcsf.study.pcg64 import first_random
 
 MINIMIZATION_VERSION = "2"
 """Version 2: when the caps block every arm, fall back to the arms that keep the size cap
@@ -60,8 +60,9 @@ class Caps:
 
 
 def draw_for(seed: int, sequence: int) -> float:
-    """The uniform draw in [0, 1) used for allocation number `sequence` of a study seeded `seed`."""
-    return float(np.random.default_rng([seed, sequence]).random())
+    """The uniform draw in [0, 1) used for allocation number `sequence` of a study seeded `seed`:
+    ``numpy.random.default_rng([seed, sequence]).random()``, computed without NumPy (`pcg64`)."""
+    return first_random((seed, sequence))
 
 
 def _pick(arms: Sequence[str], probabilities: dict[str, float], draw: float) -> str:
