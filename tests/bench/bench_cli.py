@@ -6,7 +6,9 @@ command needs), `hcsf --help`, `hcsf participant add` (a new participant each ro
 `hcsf assign` (that participant), on a fresh SQLite file. Rounds interleave the commands so
 that a busy machine slows them alike; the figures are medians over the rounds. Goals
 (issue 11): `--help` within 0.5 s of `python -c pass`; `participant add` and `assign` within
-0.3 s of the import baseline. Prints a table and writes out/bench/cli.json.
+0.3 s of the import baseline, as wall-clock time; the processes' CPU time is printed beside
+it (on a machine shared with other work it is the steadier figure). Prints a table and
+writes out/bench/cli.json.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-ROUNDS = 10
+ROUNDS = int(os.environ.get("BENCH_ROUNDS", "10"))
 IMPORTS = "import typer, sqlalchemy.orm, pydantic_settings"
 GOALS = {  # command: (baseline, most seconds over its median)
     "hcsf --help": ("python -c pass", 0.5),
@@ -38,14 +40,21 @@ def hcsf_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "hcsf.cli"]
 
 
-def timed(argv: list[str], env: dict[str, str]) -> float:
-    """Wall-clock seconds of one process from start to exit; a failure stops the benchmark."""
-    start = time.perf_counter()
-    done = subprocess.run(argv, env=env, capture_output=True, text=True)
-    elapsed = time.perf_counter() - start
-    if done.returncode != 0:
-        raise SystemExit(f"{' '.join(argv)} failed ({done.returncode}): {done.stderr.strip()}")
-    return elapsed
+def timed(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall-clock and CPU (user + system) seconds of one process from start to exit; a failure
+    stops the benchmark. CPU time moves much less than wall time when other work shares the
+    cores, so both are reported."""
+    with tempfile.TemporaryFile() as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        elapsed = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            err.seek(0)
+            message = err.read().decode(errors="replace").strip()
+            raise SystemExit(f"{' '.join(argv)} failed ({proc.returncode}): {message}")
+    return elapsed, usage.ru_utime + usage.ru_stime
 
 
 def main() -> None:
@@ -56,10 +65,18 @@ def main() -> None:
         "HCSF_DATABASE_URL": f"sqlite:///{folder / 'study.sqlite'}",
         "HCSF_OPERATOR": "bench",
     }
-    subprocess.run([*hcsf, "db", "upgrade"], env=env, check=True, capture_output=True)
+    # As a lab's install runs: byte code cached (pip compiles site-packages; this tree's modules
+    # are compiled by the untimed warm-up below, even where PYTHONDONTWRITEBYTECODE is set).
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    for warm_up in (
+        ["db", "upgrade"],
+        ["participant", "add", "W000", "--skill", "2"],
+        ["assign", "W000"],
+    ):
+        subprocess.run([*hcsf, *warm_up], env=env, check=True, capture_output=True)
     load_before = os.getloadavg()
-    times: dict[str, list[float]] = {name: [] for name in ("python -c pass", *GOALS)}
-    times[f'python -c "{IMPORTS}"'] = []
+    times: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}
     for k in range(1, ROUNDS + 1):
         code, skill = f"B{k:03d}", str(1 + k % 5)
         runs = {
@@ -70,23 +87,38 @@ def main() -> None:
             "hcsf assign": [*hcsf, "assign", code],
         }
         for name, argv in runs.items():
-            times[name].append(timed(argv, env))
+            wall, used = timed(argv, env)
+            times.setdefault(name, []).append(wall)
+            cpu.setdefault(name, []).append(used)
     load_after = os.getloadavg()
     shutil.rmtree(folder)
 
     medians = {name: statistics.median(t) for name, t in times.items()}
-    print(f"{'process':<62}{'median s':>10}{'min s':>8}{'max s':>8}")
+    cpu_medians = {name: statistics.median(t) for name, t in cpu.items()}
+    print(f"{'process':<62}{'wall median s':>14}{'min':>7}{'max':>7}{'CPU median s':>14}")
     for name, t in times.items():
-        print(f"{name:<62}{medians[name]:>10.3f}{min(t):>8.3f}{max(t):>8.3f}")
+        print(
+            f"{name:<62}{medians[name]:>14.3f}{min(t):>7.3f}{max(t):>7.3f}"
+            f"{cpu_medians[name]:>14.3f}"
+        )
     print()
     goals = {}
     for name, (baseline, budget) in GOALS.items():
         over = medians[name] - medians[baseline]
-        met = over <= budget
-        goals[name] = {"baseline": baseline, "over_s": over, "budget_s": budget, "met": met}
+        cpu_over = cpu_medians[name] - cpu_medians[baseline]
+        goals[name] = {
+            "baseline": baseline,
+            "budget_s": budget,
+            "wall_over_s": over,
+            "wall_ratio": medians[name] / medians[baseline],
+            "cpu_over_s": cpu_over,
+            "met_wall": over <= budget,
+            "met_cpu": cpu_over <= budget,
+        }
         print(
-            f"{name:<22} {over:+.3f} s over {baseline} (goal <= {budget:.1f} s): "
-            f"{'met' if met else 'NOT met'}"
+            f"{name:<22} over {baseline} (goal <= {budget:.1f} s): wall {over:+.3f} s "
+            f"({'met' if over <= budget else 'NOT met'}), CPU {cpu_over:+.3f} s "
+            f"({'met' if cpu_over <= budget else 'NOT met'})"
         )
     results = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -94,8 +126,10 @@ def main() -> None:
         "load_average_1min": {"before": load_before[0], "after": load_after[0]},
         "hcsf": " ".join(hcsf),
         "rounds": ROUNDS,
-        "seconds": times,
-        "median_s": medians,
+        "wall_s": times,
+        "cpu_s": cpu,
+        "wall_median_s": medians,
+        "cpu_median_s": cpu_medians,
         "goals": goals,
     }
     print(f"load average (1 min): {load_before[0]:.2f} before, {load_after[0]:.2f} after")
