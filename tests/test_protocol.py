@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 from hcsf.protocol import ProtocolError, load_protocol
-
-PAPER = Path(__file__).resolve().parents[2] / "shared" / "paper" / "safety-with-agency.tex"
+from tests.shared_files import shared_file
 
 
 def test_default_protocol_is_the_papers_study(protocol):
@@ -37,9 +36,8 @@ def test_questionnaire_has_the_papers_sixteen_items(protocol):
     assert q.scale.points == 5 and len(q.scale.labels) == 5
 
 
-@pytest.mark.skipif(not PAPER.exists(), reason="the paper is in shared/ beside the repository")
 def test_items_are_verbatim_from_the_paper(protocol):
-    tex = PAPER.read_text(encoding="utf-8")
+    tex = shared_file("paper/safety-with-agency.tex").read_text(encoding="utf-8")
     statements = re.findall(
         r"\\textbf\{(?:affirmative|negated)\}: (.+?)(?:\s*\\newline|\s*\\\\)", tex
     )

@@ -137,7 +137,10 @@ def main() -> None:
     steps = 30 if args.quick else 150
     minutes = 1.0 if args.quick else 5.0
     ring = default_circuit()
-    silverstone = load_track(SHARED / "tracks" / "tumftm_silverstone.csv")
+    silverstone_file = SHARED / "tracks" / "tumftm_silverstone.csv"
+    tracks = [("default circuit (hcsf-ring)", ring)]
+    if silverstone_file.exists():
+        tracks.append(("TUMFTM Silverstone", load_track(silverstone_file)))
     print("## Simulator (hcsf.sim)\n")
     print(f"- command: `python tests/bench/bench_sim.py{' --quick' if args.quick else ''}`")
     print(f"- machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
@@ -171,7 +174,9 @@ def main() -> None:
         print(f"| {m} | {med:.0f} | {p95:.0f} |")
     print()
 
-    for name, track in (("default circuit (hcsf-ring)", ring), ("TUMFTM Silverstone", silverstone)):
+    if not silverstone_file.exists():
+        print(f"(no Silverstone figures: {silverstone_file} not found; set HCSF_SHARED_DIR)\n")
+    for name, track in tracks:
         first, flying, failures = expert_laps(track)
         print(f"### Lap times on the {name}, {track.length:.0f} m\n")
         print(

@@ -104,8 +104,10 @@ def test_vector_env_is_deterministic(ring: Track) -> None:
     assert np.array_equal(run(), run())
 
 
-def test_runs_on_a_real_assetto_corsa_track(silverstone_ac: Track) -> None:
-    env = RaceEnv(silverstone_ac, seed=0, config=CoreConfig(n_opponents=0))
+@pytest.mark.parametrize("name", ["ring_ac", "silverstone_ac"])
+def test_runs_on_an_assetto_corsa_track_file(name: str, request: pytest.FixtureRequest) -> None:
+    """The default circuit read from its assetto_corsa_gym file, and the real Silverstone file."""
+    env = RaceEnv(request.getfixturevalue(name), seed=0, config=CoreConfig(n_opponents=0))
     obs, _ = env.reset()
     expert = ExpertDriver(env.core.line)
     for _ in range(300):

@@ -36,6 +36,17 @@ def test_default_circuit_report(run_cli) -> None:
 
 
 @pytest.mark.slow
+def test_default_circuit_written_as_files(ring_files, run_cli) -> None:
+    code, out, err = run_cli("track", "info", ring_files["tumftm"])
+    assert code == 0, err
+    assert "track: tumftm_hcsf_ring" in out and "length: 4476" in out
+    assert "reference line: computed" in out and "expert failures over the lap: 0" in out
+    code, out, err = run_cli("track", "info", ring_files["ac"])
+    assert code == 0, err
+    assert "length: 4476" in out and "reference line: from the file" in out
+
+
+@pytest.mark.slow
 def test_real_tumftm_file(tracks_dir: Path, run_cli) -> None:
     code, out, err = run_cli("track", "info", tracks_dir / "tumftm_silverstone.csv")
     assert code == 0, err

@@ -46,6 +46,15 @@ def test_gt3_laps_faster_than_roadster(line, ring: Track) -> None:
     assert 80.0 < line.lap_time < slow.lap_time < 160.0
 
 
+def test_reference_line_from_the_default_circuits_file(ring_ac: Track) -> None:
+    line = compute_racing_line(ring_ac, GT3)
+    p = ring_ac.project(line.x[::50], line.y[::50])
+    ref = ring_ac.project(ring_ac.reference_xy[::50, 0], ring_ac.reference_xy[::50, 1])
+    order = np.argsort(p.s)
+    assert np.median(np.abs(np.interp(ref.s, p.s[order], p.n[order]) - ref.n)) < 0.5
+    assert 80.0 < line.lap_time < 110.0
+
+
 def test_reference_line_from_file(silverstone_ac: Track) -> None:
     line = compute_racing_line(silverstone_ac, GT3)
     p = silverstone_ac.project(line.x[::50], line.y[::50])

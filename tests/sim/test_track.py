@@ -35,8 +35,10 @@ def test_frenet_round_trip() -> None:
     assert np.allclose(q.n, p.n) and np.allclose(q.s, p.s)
 
 
-def test_frenet_round_trip_on_real_track(silverstone_ac: Track) -> None:
-    track = silverstone_ac
+@pytest.mark.parametrize("name", ["ring_ac", "silverstone_ac"])
+def test_frenet_round_trip_on_a_track_file(name: str, request: pytest.FixtureRequest) -> None:
+    """The default circuit read from its assetto_corsa_gym file, and the real Silverstone file."""
+    track: Track = request.getfixturevalue(name)
     s = np.linspace(0, track.length, 300, endpoint=False)
     wl, wr = track.widths_at(s)
     n = 0.8 * np.where(np.arange(300) % 2 == 0, wl, -wr)

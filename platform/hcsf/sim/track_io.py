@@ -4,7 +4,8 @@ TUMFTM: ``x_m,y_m,w_tr_right_m,w_tr_left_m`` (centre line and widths; the header
 ``#`` comment). assetto_corsa_gym: ``left_border_x,left_border_y,right_border_x,
 right_border_y,pos_x,pos_y`` (borders and the racing line). A racing-line file of
 either project (``x_m,y_m`` or ``pos_x,pos_y``) may be given as the reference path.
-Every error names the file and the line.
+Every error names the file and the line. ``write_tumftm``, ``write_ac`` and ``write_line``
+write a track in those formats (the tests write the default circuit in both).
 """
 
 from __future__ import annotations
@@ -156,6 +157,50 @@ def load_track(path: Path | str, reference: Path | str | None = None) -> Track:
     if reference is not None:
         track.reference_xy = load_line(reference)
     return track
+
+
+def write_tumftm(track: Track, path: Path | str) -> Path:
+    """Write a track's centre line and widths (its 1 m table) as a TUMFTM file."""
+    rows = np.column_stack([track.cx, track.cy, track.wr, track.wl])
+    return _write_rows(Path(path), TUMFTM_COLUMNS, rows, comment=True)
+
+
+def write_ac(track: Track, path: Path | str, line: Array | None = None) -> Path:
+    """Write a track as an assetto_corsa_gym file: both borders and a racing line.
+
+    ``line`` (N, 2) is resampled to the border points by arc length; without one the
+    track's ``reference_xy``, else its centre line, is written as the racing line.
+    """
+    left, right = track.borders()
+    if line is None:
+        line = track.reference_xy
+    if line is None:
+        points = np.column_stack([track.cx, track.cy])
+    else:
+        points = _points_at(track, np.asarray(line, float))
+    return _write_rows(Path(path), AC_COLUMNS, np.column_stack([left, right, points]))
+
+
+def write_line(points: Array, path: Path | str, columns: tuple[str, str] = ("x_m", "y_m")) -> Path:
+    """Write a racing line (N, 2) as ``x_m,y_m`` (TUMFTM) or ``pos_x,pos_y`` (assetto_corsa_gym)."""
+    if columns not in LINE_COLUMNS:
+        raise ValueError(f"columns must be one of {LINE_COLUMNS}, got {columns}")
+    return _write_rows(Path(path), columns, np.asarray(points, float), comment=columns[0] == "x_m")
+
+
+def _points_at(track: Track, line: Array) -> Array:
+    """The closed polyline ``line`` resampled at the arc lengths of the track's table points."""
+    closed = np.vstack([line, line[:1]])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
+    at = np.linspace(0.0, s[-1], track.n_points, endpoint=False)
+    return np.column_stack([np.interp(at, s, closed[:, 0]), np.interp(at, s, closed[:, 1])])
+
+
+def _write_rows(path: Path, columns: tuple[str, ...], rows: Array, comment: bool = False) -> Path:
+    header = ("# " if comment else "") + ",".join(columns)
+    body = "\n".join(",".join(f"{v:.6f}" for v in row) for row in rows)
+    path.write_text(f"{header}\n{body}\n", encoding="utf-8")
+    return path
 
 
 def default_circuit() -> Track:
