@@ -15,25 +15,23 @@ from pathlib import Path
 import pytest
 from sqlalchemy import Engine, text
 
-from hcsf.protocol import Protocol, load_protocol
+from hcsf.protocol import Protocol, load_protocol, packaged_protocol_dir
 from hcsf.store import migrate
 from hcsf.store.db import make_engine
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-SHARED_DIR = Path(os.environ.get("HCSF_SHARED_DIR", REPO_ROOT.parent / "shared"))
 PG_BIN = Path(os.environ.get("HCSF_PG_BIN", "/usr/lib/postgresql/15/bin"))
 
 
 @pytest.fixture(scope="session")
 def protocol() -> Protocol:
-    return load_protocol(REPO_ROOT / "study_protocol")
+    return load_protocol(packaged_protocol_dir())
 
 
 @pytest.fixture
 def protocol_dir(tmp_path: Path) -> Path:
     """A private copy of study_protocol/ that a test may edit."""
     target = tmp_path / "study_protocol"
-    shutil.copytree(REPO_ROOT / "study_protocol", target)
+    shutil.copytree(packaged_protocol_dir(), target)
     return target
 
 

@@ -1,5 +1,9 @@
 """Load and validate the study protocol (study_protocol/*.toml) into typed objects.
 
+The default protocol, the paper's study, ships in the package (hcsf/data/study_protocol);
+a lab's own protocol is a copy of that folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR
+or found as ./study_protocol.
+
 The protocol is data: a lab changes durations, conditions or questionnaire items
 by editing TOML, never code. Anything malformed or inconsistent is refused at
 load with a `ProtocolError` naming the file, the key and the problem.
@@ -215,15 +219,20 @@ def _no_duplicates(key: str, ids: list) -> None:
         seen.add(value)
 
 
+def packaged_protocol_dir() -> Path:
+    """The default protocol (the paper's study), shipped as package data."""
+    return Path(__file__).resolve().parent / "data" / "study_protocol"
+
+
 def default_protocol_dir() -> Path:
-    """HCSF_PROTOCOL_DIR, else ./study_protocol, else the repository's study_protocol/."""
+    """HCSF_PROTOCOL_DIR, else ./study_protocol, else the protocol shipped in the package."""
     env = os.environ.get("HCSF_PROTOCOL_DIR")
     if env:
         return Path(env)
     local = Path.cwd() / "study_protocol"
     if (local / "protocol.toml").exists():
         return local
-    return Path(__file__).resolve().parents[2] / "study_protocol"
+    return packaged_protocol_dir()
 
 
 def _read_toml(path: Path) -> dict:

@@ -15,11 +15,14 @@ from sqlalchemy import Engine
 
 from hcsf.store.db import DatabaseError, sqlite_path
 
+#: The Alembic environment and revisions, shipped in the package beside this module.
+PACKAGED_MIGRATIONS = Path(__file__).resolve().with_name("migrations")
+
 
 def migrations_dir() -> Path:
-    """HCSF_MIGRATIONS_DIR, else the repository's migrations/ next to platform/."""
+    """HCSF_MIGRATIONS_DIR, else the migrations shipped in the package (hcsf/store/migrations)."""
     env = os.environ.get("HCSF_MIGRATIONS_DIR")
-    return Path(env) if env else Path(__file__).resolve().parents[3] / "migrations"
+    return Path(env) if env else PACKAGED_MIGRATIONS
 
 
 def _config() -> Config:
@@ -29,7 +32,7 @@ def _config() -> Config:
 
 
 def head_revision() -> str:
-    """The newest revision in migrations/."""
+    """The newest revision in the migrations."""
     return ScriptDirectory.from_config(_config()).get_current_head()
 
 

@@ -1,6 +1,6 @@
 """SQLAlchemy models of the study database.
 
-The schema is changed only by Alembic revisions in migrations/; the test suite
+The schema is changed only by Alembic revisions in hcsf/store/migrations/; the test suite
 checks that these models and the migrated schema agree. Constraints live here
 *and* in the schema: ranges as CHECKs, session numbers, conditions and items
 as foreign keys into the protocol tables that a study's protocol fills in.
