@@ -21,6 +21,9 @@ from hcsf_analysis.schema import FILES, Column
 
 __all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
 
+#: `hcsf export` keeps this file in the folder until the export is finished (docs/data-format.md).
+INCOMPLETE_MARKER = ".hcsf-export-incomplete"
+
 
 class ExportError(ValueError):
     """An export file is malformed; the message names the file, column and line or row."""
@@ -359,6 +362,18 @@ def _is_sorted(steps: pd.DataFrame) -> bool:
     return bool(np.all((dp > 0) | ((dp == 0) & ((ds > 0) | ((ds == 0) & (dk >= 0))))))
 
 
+def _refuse_unfinished(folder: Path) -> None:
+    """An export that was stopped before it finished (or is still being written) is no export."""
+    name = folder.resolve().name
+    if (folder / INCOMPLETE_MARKER).exists() or (
+        name.startswith(".") and name.endswith(".partial")
+    ):
+        raise ExportError(
+            f"{folder}: an unfinished export (its `hcsf export` was stopped before it finished, "
+            "or is still running); export the study again"
+        )
+
+
 def load_export(path: str | Path) -> StudyData:
     """Load and validate an export folder.
 
@@ -375,8 +390,8 @@ def load_export(path: str | Path) -> StudyData:
     Raises
     ------
     ExportError
-        The folder does not exist, or a file has a bad type, range, unknown label,
-        duplicate key or a row for an unknown participant/session.
+        The folder does not exist or is an unfinished export, or a file has a bad type,
+        range, unknown label, duplicate key or a row for an unknown participant/session.
 
     Examples
     --------
@@ -386,6 +401,7 @@ def load_export(path: str | Path) -> StudyData:
     folder = Path(path)
     if not folder.is_dir():
         raise ExportError(f"{folder}: not a folder")
+    _refuse_unfinished(folder)
     notes: list[str] = []
     study = _read_study(folder / "study.json", notes)
     frames = {name: _load_file(folder, name, notes) for name in FILES if name != "ablation.csv"}

@@ -297,6 +297,10 @@ def export_command(directory: Path = typer.Argument(..., help="A new folder to w
     """Write the study to DIRECTORY in the export format (docs/data-format.md)."""
     c = _ctx()
     summary = export_study(c.ready_engine(), c.protocol.study.id, directory, c.settings.operator)
+    for leftover in summary.removed:
+        typer.echo(
+            f"removed {leftover}: an unfinished export, left by an export that was stopped before it finished"
+        )
     typer.echo(
         f"exported {summary.participants} participants, {summary.sessions} sessions, "
         f"{summary.steps} steps, {summary.events} events, {summary.responses} responses to {summary.path}"

@@ -1,14 +1,19 @@
 """Write a study to an export folder (docs/data-format.md), the contract with the analysis.
 
-The folder is built beside its destination and renamed into place at the end,
-so a crash never leaves a half-written export where a finished one is expected.
-Every file is written, with its header, even when it has no rows yet.
+The folder is built beside its destination, as ``.NAME.partial`` holding a locked
+INCOMPLETE_MARKER file, and renamed into place at the end, so a crash never leaves a
+half-written export where a finished one is expected. The lock dies with its process:
+the next export, of any name, in the same folder removes what a killed one left behind
+and leaves one that is still running alone. Every file is written, with its header, even
+when it has no rows yet.
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
+import os
 import platform
 import shutil
 from dataclasses import dataclass
@@ -62,6 +67,12 @@ STEP_SCHEMA = pa.schema(
     + [("lap", pa.int64())]
 )
 STEP_BATCH = 200_000
+EXPORT_FILES = (
+    "participants.csv", "sessions.csv", "events.csv", "responses.csv", "steps.parquet", "study.json",
+)  # fmt: skip
+#: In an export's folder from before its first file until after it is renamed into place:
+#: a folder holding it is an unfinished export (docs/data-format.md).
+INCOMPLETE_MARKER = ".hcsf-export-incomplete"
 SOFTWARE = ("numpy", "pandas", "pyarrow", "sqlalchemy", "torch", "scipy")
 
 
@@ -77,6 +88,8 @@ class ExportSummary:
     steps: int
     events: int
     responses: int
+    #: Unfinished exports (``.NAME.partial``) left by killed exports, removed before this one.
+    removed: tuple[Path, ...] = ()
 
 
 def iso(moment: datetime | None) -> str:
@@ -121,28 +134,33 @@ def export_study(engine: Engine, study_id: str, target: Path, actor: str) -> Exp
     """Write study `study_id` to folder `target`, which must not exist yet or be empty.
 
     The data are read from one snapshot that never blocks a session being recorded;
-    the export's audit row is written afterwards in its own short transaction.
+    the export's audit row is written afterwards in its own short transaction. Unfinished
+    exports that killed exports left in the same folder are removed first.
     """
     target = Path(target)
+    if is_staging_name(target.name):
+        raise ExportError(f"{target}: names .NAME.partial are kept for unfinished exports")
     if target.exists() and (not target.is_dir() or any(target.iterdir())):
         raise ExportError(f"{target} already exists and is not an empty folder; choose a new one")
     staging = target.with_name(f".{target.name}.partial")
-    if staging.exists():
-        shutil.rmtree(staging)
-    staging.mkdir(parents=True)
-    try:
-        with read_only(engine) as session:
-            study = session.get(Study, study_id)
-            if study is None:
-                raise ExportError(f"no study {study_id!r} in the database")
+    with read_only(engine) as session:
+        study = session.get(Study, study_id)
+        if study is None:
+            raise ExportError(f"no study {study_id!r} in the database")
+        removed = tuple(remove_abandoned(target.parent))
+        lock = _start_staging(staging, target)
+        try:
             counts = _write_all(session, study, staging)
-        if target.exists():
-            target.rmdir()
-        staging.rename(target)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    summary = ExportSummary(target, *counts)
+            if target.exists():
+                target.rmdir()
+            staging.rename(target)
+            (target / INCOMPLETE_MARKER).unlink()
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        finally:
+            os.close(lock)
+    summary = ExportSummary(target, *counts, removed=removed)
     with transaction(engine) as session:
         audit.record(
             session,
@@ -157,6 +175,81 @@ def export_study(engine: Engine, study_id: str, target: Path, actor: str) -> Exp
             responses=summary.responses,
         )
     return summary
+
+
+def is_staging_name(name: str) -> bool:
+    """True for ``.NAME.partial``, the name an export is built under."""
+    return name.startswith(".") and name.endswith(".partial") and len(name) > len("..partial")
+
+
+def _start_staging(staging: Path, target: Path) -> int:
+    """Create the staging folder with its marker, locked; returns the lock's file descriptor.
+
+    The marker is locked under a temporary name and then renamed, so that no other export
+    ever sees it unlocked.
+    """
+    try:
+        staging.mkdir(parents=True)
+    except FileExistsError:
+        raise ExportError(
+            f"{staging} exists: another `hcsf export` to {target} is running, "
+            "or the folder is not an export's (move it away)"
+        ) from None
+    except OSError as exc:
+        raise ExportError(f"cannot create {staging}: {exc.strerror}") from None
+    claim = staging / f"{INCOMPLETE_MARKER}.{os.getpid()}"
+    lock = os.open(claim, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.write(lock, f"hcsf export to {target.name} in progress, pid {os.getpid()}\n".encode())
+        claim.rename(staging / INCOMPLETE_MARKER)
+    except BaseException:
+        os.close(lock)
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return lock
+
+
+def remove_abandoned(folder: Path) -> list[Path]:
+    """Remove the unfinished exports (``.NAME.partial``) that killed exports left in `folder`.
+
+    One is abandoned when no process holds the lock on its marker (the lock dies with its
+    process), or, left by a version before the marker, when it holds only export files.
+    An export still running, and any other folder, are left alone. Returns those removed.
+    """
+    if not folder.is_dir():
+        return []
+    removed = []
+    for entry in sorted(folder.iterdir()):
+        staging = is_staging_name(entry.name) and entry.is_dir() and not entry.is_symlink()
+        if staging and _remove_if_abandoned(entry):
+            removed.append(entry)
+    return removed
+
+
+def _remove_if_abandoned(staging: Path) -> bool:
+    """Remove one staging folder if no running export owns it; True if it is gone."""
+    marker = staging / INCOMPLETE_MARKER
+    try:
+        lock = os.open(marker, os.O_RDONLY)
+    except FileNotFoundError:
+        names = {p.name for p in staging.iterdir()}
+        if not names or not names <= set(EXPORT_FILES):
+            return False
+        shutil.rmtree(staging, ignore_errors=True)
+        return not staging.exists()
+    except OSError:
+        return False
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        if not os.path.samestat(os.fstat(lock), os.stat(marker)):
+            return False  # renamed into a finished export while we waited
+        shutil.rmtree(staging, ignore_errors=True)
+        return not staging.exists()
+    except OSError:  # locked by a running export, or the marker went with its folder
+        return False
+    finally:
+        os.close(lock)
 
 
 def _write_all(session: Session, study: Study, out: Path) -> tuple[int, ...]:
