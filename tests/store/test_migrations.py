@@ -26,7 +26,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision() == "0002"
+    assert migrate.current_revision(engine) == migrate.head_revision()
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)
@@ -36,6 +36,8 @@ def test_upgrade_downgrade_round_trip(db_url):
     assert _tables(engine) == TABLES
 
 
+# SQLite cannot reflect the index on lower(code); PostgreSQL compares it (and test_codes checks it).
+@pytest.mark.filterwarnings("ignore:.*expression-based index")
 def test_models_match_the_migrated_schema(engine):
     with engine.connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn), Base.metadata)
@@ -61,7 +63,7 @@ def test_a_sqlite_downgrade_keeps_a_backup(sqlite_url, protocol):
     migrate.upgrade(engine)
     with transaction(engine) as s:
         add_participant(s, ensure_study(s, protocol, "t").id, "P001", 2, "t")
-    backup = migrate.downgrade(engine, "base")
+    backup = migrate.downgrade(engine, "base", confirm=True)
     saved = make_engine(f"sqlite:///{backup}")
     with saved.connect() as conn:
         assert conn.execute(text("SELECT code FROM participant")).scalars().all() == ["P001"]
@@ -70,15 +72,15 @@ def test_a_sqlite_downgrade_keeps_a_backup(sqlite_url, protocol):
 def test_a_missing_or_empty_database_asks_for_upgrade(tmp_path):
     with pytest.raises(DatabaseError, match=r"no study database at .*hcsf db upgrade"):
         migrate.require_head(make_engine(f"sqlite:///{tmp_path / 'absent.sqlite'}"))
+    (tmp_path / "empty.sqlite").touch()
     empty = make_engine(f"sqlite:///{tmp_path / 'empty.sqlite'}")
-    with empty.connect() as conn:
-        conn.execute(text("SELECT 1"))
     with pytest.raises(DatabaseError, match="no schema yet"):
         migrate.require_head(empty)
 
 
 def test_sqlite_connections_are_safe(sqlite_url):
     engine = make_engine(sqlite_url)
+    migrate.upgrade(engine)
     with engine.connect() as conn:
         pragmas = {p: conn.exec_driver_sql(f"PRAGMA {p}").scalar() for p in
                    ("journal_mode", "synchronous", "foreign_keys", "busy_timeout")}  # fmt: skip
@@ -86,5 +88,5 @@ def test_sqlite_connections_are_safe(sqlite_url):
         "journal_mode": "wal",
         "synchronous": 2,
         "foreign_keys": 1,
-        "busy_timeout": 10000,
+        "busy_timeout": 60000,
     }

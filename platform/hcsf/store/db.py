@@ -1,52 +1,103 @@
-"""Engines and sessions: SQLite with safe pragmas on every connection, or PostgreSQL."""
+"""Engines and sessions: SQLite with safe pragmas on every connection, or PostgreSQL.
+
+A SQLite engine never creates a file or a folder: only `hcsf.store.migrate.upgrade` does.
+A file or folder the process cannot write is opened read-only, so listings and exports
+still work; every failure is a DatabaseError naming the file and the cause.
+"""
 
 from __future__ import annotations
 
+import os
+import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from urllib.parse import quote
 
 from sqlalchemy import Connection, Engine, create_engine, event
-from sqlalchemy.engine import make_url
+from sqlalchemy import exc as sa_exc
+from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 from hcsf.errors import HcsfError
 
+BUSY_TIMEOUT_S = 60
+"""How long a writer waits for another writer's lock before giving up (SQLite)."""
+
 SQLITE_PRAGMAS = (
+    f"PRAGMA busy_timeout={BUSY_TIMEOUT_S * 1000}",  # first: the pragmas below may wait for a lock
     "PRAGMA journal_mode=WAL",
     "PRAGMA synchronous=FULL",
     "PRAGMA foreign_keys=ON",
-    "PRAGMA busy_timeout=10000",
 )
+READ_ONLY_PRAGMAS = (
+    f"PRAGMA busy_timeout={BUSY_TIMEOUT_S * 1000}",
+    "PRAGMA foreign_keys=ON",
+    "PRAGMA query_only=ON",
+)
+NOTHING_WRITTEN = "nothing was written, so the command can be rerun"
 
 
 class DatabaseError(HcsfError):
-    """The database is missing, unreachable or at the wrong revision."""
-
-
-def _set_sqlite_pragmas(dbapi_connection, _record) -> None:
-    cursor = dbapi_connection.cursor()
-    for pragma in SQLITE_PRAGMAS:
-        cursor.execute(pragma)
-    cursor.close()
+    """The database is missing, unreachable, read-only, locked or at the wrong revision."""
 
 
 def _sqlite_begin(conn: Connection) -> None:
     # pysqlite defers BEGIN; take the write lock up front so concurrent writers queue on busy_timeout
     # instead of failing on a lock upgrade.
-    # Read-only work (exports, reports) asks for a snapshot instead: read_only(engine).
+    # Read-only work (exports, reports, the revision check) asks for a snapshot: read_only(engine).
     mode = conn.get_execution_options().get("hcsf_begin", "IMMEDIATE")
     conn.exec_driver_sql(f"BEGIN {mode}")
 
 
-def make_engine(url: str, *, create_dir: bool = True) -> Engine:
+def _writable(path: Path) -> bool:
+    return os.access(path, os.W_OK)
+
+
+def sqlite_open_mode(path: Path) -> str:
+    """The sqlite3 URI query that opens `path`: read-write, or read-only when it cannot be written.
+
+    A read-only WAL file whose folder is read-only too and holds no -wal file cannot change
+    under us, and SQLite can read it only as `immutable` (it cannot create the -shm file).
+    """
+    if _writable(path) and _writable(path.parent):
+        return "mode=rw"
+    wal = path.with_name(path.name + "-wal")
+    if not _writable(path.parent) and not wal.exists():
+        return "mode=ro&immutable=1"
+    return "mode=ro"
+
+
+def _sqlite_connector(path: Path):
+    """A DB-API connect function for `path` that never creates the file."""
+
+    def connect() -> sqlite3.Connection:
+        absolute = Path(os.path.abspath(path))
+        mode = sqlite_open_mode(absolute)
+        conn = sqlite3.connect(
+            f"file:{quote(str(absolute))}?{mode}",
+            uri=True,
+            timeout=BUSY_TIMEOUT_S,
+            isolation_level=None,
+            check_same_thread=False,  # the step writer's thread; the pool hands out one at a time
+        )
+        pragmas = SQLITE_PRAGMAS if mode == "mode=rw" else READ_ONLY_PRAGMAS
+        for pragma in pragmas:
+            conn.execute(pragma)
+        return conn
+
+    return connect
+
+
+def make_engine(url: str) -> Engine:
     """An engine for `url`; SQLite gets WAL, synchronous=FULL, foreign keys and a busy timeout."""
     parsed = make_url(url)
     if parsed.get_backend_name() == "sqlite":
-        if parsed.database and parsed.database != ":memory:" and create_dir:
-            Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"isolation_level": None})
-        event.listen(engine, "connect", _set_sqlite_pragmas)
+        path = _file_of(parsed)
+        if path is None:  # in-memory
+            engine = create_engine(url, connect_args={"isolation_level": None})
+        else:
+            engine = create_engine(url, creator=_sqlite_connector(path))
         event.listen(engine, "begin", _sqlite_begin)
         return engine
     if parsed.get_backend_name() == "postgresql":
@@ -56,25 +107,95 @@ def make_engine(url: str, *, create_dir: bool = True) -> Engine:
     raise DatabaseError(f"unsupported database URL {parsed.render_as_string(hide_password=True)!r}")
 
 
+def _file_of(url: URL) -> Path | None:
+    if url.database in (None, "", ":memory:"):
+        return None
+    return Path(url.database)
+
+
 def sqlite_path(engine: Engine) -> Path | None:
     """The file behind a SQLite engine, or None for other databases."""
-    if engine.url.get_backend_name() != "sqlite" or engine.url.database in (None, "", ":memory:"):
+    if engine.url.get_backend_name() != "sqlite":
         return None
-    return Path(engine.url.database)
+    return _file_of(engine.url)
+
+
+def describe(engine: Engine) -> str:
+    """What to call the database in a message: the SQLite file, or the URL without its password."""
+    path = sqlite_path(engine)
+    return str(path) if path is not None else engine.url.render_as_string(hide_password=True)
+
+
+def explain(error: BaseException, engine: Engine) -> str:
+    """One line naming the database and the cause of a driver error (missing, read-only, locked…)."""
+    cause = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
+    path = sqlite_path(engine)
+    if path is None:
+        return f"database {describe(engine)}: {cause}"
+    lowered = cause.lower()
+    if "locked" in lowered or "busy" in lowered:
+        return (
+            f"database {path} is locked: another program held its write lock for over "
+            f"{BUSY_TIMEOUT_S} s; {NOTHING_WRITTEN}"
+        )
+    if "not a database" in lowered:
+        return f"database {path} is not a SQLite database file (or is damaged); {NOTHING_WRITTEN}"
+    if "readonly" in lowered or "read-only" in lowered:
+        return f"database {path} is read-only ({_why_read_only(path)}); {NOTHING_WRITTEN}"
+    if "unable to open" in lowered:
+        return f"database {path} cannot be opened: {_why_unopenable(path)}"
+    return f"database {path}: {cause}"
+
+
+def _why_read_only(path: Path) -> str:
+    if not _writable(path):
+        return "the file is not writable"
+    if not _writable(path.parent):
+        return f"its folder {path.parent} is not writable, and SQLite writes -wal and -shm files there"
+    return "opened read-only"
+
+
+def _why_unopenable(path: Path) -> str:
+    if not path.parent.is_dir():
+        return f"its folder {path.parent} does not exist; run `hcsf db upgrade` to create the database"
+    if not path.exists():
+        return "the file does not exist; run `hcsf db upgrade` to create it"
+    if path.is_dir():
+        return "it is a folder, not a file"
+    if not os.access(path, os.R_OK):
+        return "the file is not readable"
+    if not os.access(path.parent, os.X_OK):
+        return f"its folder {path.parent} cannot be entered"
+    return "the file or its -wal/-shm files cannot be opened"
+
+
+@contextmanager
+def database_errors(engine: Engine) -> Iterator[None]:
+    """Turn driver errors (other than refused rows) into one-line DatabaseErrors naming the cause."""
+    try:
+        yield
+    except sa_exc.IntegrityError:
+        raise
+    except (sa_exc.OperationalError, sa_exc.DatabaseError, sqlite3.Error) as err:
+        raise DatabaseError(explain(err, engine)) from err
 
 
 @contextmanager
 def transaction(engine: Engine) -> Iterator[Session]:
     """One ORM session in one transaction: committed on success, rolled back on any error."""
     factory = sessionmaker(engine, expire_on_commit=False)
-    with factory() as session, session.begin():
+    with database_errors(engine), factory() as session, session.begin():
         yield session
 
 
 @contextmanager
 def read_only(engine: Engine) -> Iterator[Session]:
     """One ORM session on a consistent snapshot that never blocks writers (SQLite: BEGIN DEFERRED)."""
-    snapshot = engine.execution_options(hcsf_begin="DEFERRED")
-    factory = sessionmaker(snapshot, expire_on_commit=False)
-    with factory() as session, session.begin():
+    factory = sessionmaker(snapshot(engine), expire_on_commit=False)
+    with database_errors(engine), factory() as session, session.begin():
         yield session
+
+
+def snapshot(engine: Engine) -> Engine:
+    """The engine whose transactions read a snapshot without taking SQLite's write lock."""
+    return engine.execution_options(hcsf_begin="DEFERRED")

@@ -18,11 +18,14 @@ from sqlalchemy import (
     Float,
     ForeignKey,
     ForeignKeyConstraint,
+    Index,
     Integer,
     MetaData,
     String,
     Text,
     UniqueConstraint,
+    func,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -106,13 +109,17 @@ class QuestionnaireItem(Base):
     text: Mapped[str] = mapped_column(Text)
 
 
+PARTICIPANT_CODE_NOCASE = "uq_participant_study_id_lower_code"
+
+
 class Participant(Base):
-    """A pseudonymous participant with a self-reported skill level."""
+    """A pseudonymous participant with a self-reported skill level; codes unique ignoring case."""
 
     __tablename__ = "participant"
     __table_args__ = (
         UniqueConstraint("study_id", "code"),
         UniqueConstraint("id", "study_id"),
+        Index(PARTICIPANT_CODE_NOCASE, "study_id", func.lower(text("code")), unique=True),
         CheckConstraint("skill BETWEEN 1 AND 5", name="skill_range"),
     )
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)

@@ -12,7 +12,13 @@ from hcsf.errors import HcsfError
 from hcsf.store import audit
 from hcsf.store.models import Assignment, Participant
 
-CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,39}$")
+CODE_MAX_LENGTH = 40
+CODE_CHARS = re.compile(r"[A-Za-z0-9_-]")
+CODE_PATTERN = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_-]{{0,{CODE_MAX_LENGTH - 1}}}")
+CODE_RULE = (
+    f"a code is 1–{CODE_MAX_LENGTH} characters, each an ASCII letter A–Z or a–z, a digit 0–9, "
+    "'-' or '_', and starts with a letter or digit"
+)
 EMAIL_OR_NAME = re.compile(r"@|\s")
 
 
@@ -28,18 +34,37 @@ class ParticipantRow:
     registered_at: str
 
 
+def shown(code: str) -> str:
+    """The code quoted for a message: at most 40 characters of it, and its length if longer."""
+    if len(code) <= CODE_MAX_LENGTH:
+        return repr(code)
+    return f"{code[:CODE_MAX_LENGTH]!r}… ({len(code)} characters)"
+
+
 def check_code(code: str) -> str:
-    """A pseudonymous code: 1–40 letters, digits, '-' or '_'; never an e-mail address or a name."""
+    """A pseudonymous code (CODE_RULE, ASCII only); never an e-mail address or a name.
+
+    ASCII only so that codes compare without case the same way everywhere: SQLite's
+    lower(), which the unique index uses, folds only A–Z.
+    """
     if EMAIL_OR_NAME.search(code):
         raise ParticipantError(
-            f"participant code {code!r} looks like a name or e-mail address; use a pseudonymous code "
-            "such as P001"
+            f"participant code {shown(code)} looks like a name or e-mail address; use a "
+            "pseudonymous code such as P001"
         )
-    if not CODE_PATTERN.match(code):
-        raise ParticipantError(
-            f"participant code {code!r} is not valid: use 1–40 letters, digits, '-' or '_'"
-        )
-    return code
+    if CODE_PATTERN.fullmatch(code):
+        return code
+    if not code:
+        problem = "it is empty"
+    elif len(code) > CODE_MAX_LENGTH:
+        problem = f"it is longer than {CODE_MAX_LENGTH} characters"
+    elif code[0] in "-_":
+        problem = f"it starts with {code[0]!r}"
+    else:
+        at, bad = next((i, ch) for i, ch in enumerate(code) if not CODE_CHARS.fullmatch(ch))
+        kind = " (only the ASCII letters A–Z are accepted)" if bad.isalpha() else ""
+        problem = f"character {at + 1}, {bad!r}, is not allowed{kind}"
+    raise ParticipantError(f"participant code {shown(code)} is not valid: {problem}; {CODE_RULE}")
 
 
 def check_skill(skill: int) -> int:
@@ -56,8 +81,12 @@ def add_participant(
     """Register a participant; a duplicate code in the study is refused."""
     check_code(code)
     check_skill(skill)
-    if find_participant(session, study_id, code) is not None:
-        raise ParticipantError(f"participant {code!r} is already registered in study {study_id!r}")
+    same = find_participant_any_case(session, study_id, code)
+    if same is not None:
+        known = "" if same.code == code else f" as {same.code!r} (codes are unique regardless of case)"
+        raise ParticipantError(
+            f"participant {code!r} is already registered in study {study_id!r}{known}"
+        )
     participant = Participant(study_id=study_id, code=code, skill=skill)
     session.add(participant)
     session.flush()
@@ -79,10 +108,22 @@ def find_participant(session: Session, study_id: str, code: str) -> Participant 
     )
 
 
+def find_participant_any_case(session: Session, study_id: str, code: str) -> Participant | None:
+    """The participant whose code equals `code` ignoring ASCII case (at most one: unique index)."""
+    return session.scalar(
+        select(Participant).where(
+            Participant.study_id == study_id, func.lower(Participant.code) == code.lower()
+        )
+    )
+
+
 def get_participant(session: Session, study_id: str, code: str) -> Participant:
+    """The participant with exactly this code; a code that differs only by case is suggested."""
     participant = find_participant(session, study_id, code)
     if participant is None:
-        raise ParticipantError(f"no participant {code!r} in study {study_id!r}")
+        other = find_participant_any_case(session, study_id, code)
+        hint = f"; did you mean {other.code!r}?" if other is not None else ""
+        raise ParticipantError(f"no participant {shown(code)} in study {study_id!r}{hint}")
     return participant
 
 
