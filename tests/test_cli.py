@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from hcsf.cli import main
+from hcsf.store import migrate
 
 
 @pytest.fixture
@@ -38,7 +39,8 @@ def dump(db: Path) -> list:
 
 def test_first_hour_of_a_lab(hcsf, tmp_path):
     assert hcsf("db", "upgrade")[0] == 0
-    assert hcsf("db", "current")[1].strip() == "current: 0002  head: 0002"
+    head = migrate.head_revision()
+    assert hcsf("db", "current")[1].strip() == f"current: {head}  head: {head}"
     assert "protocol hcsf-racing ok" in hcsf("protocol", "check")[1]
     for i, skill in enumerate([2, 1, 3, 2, 2, 3, 1, 2, 2], start=1):
         assert hcsf("participant", "add", f"P{i:03d}", "--skill", str(skill))[0] == 0
@@ -48,7 +50,9 @@ def test_first_hour_of_a_lab(hcsf, tmp_path):
     assert "9 participants" in listing and "P009" in listing
     table = hcsf("balance")[1]
     assert "Number of participants" in table and "One-way ANOVA on skill" in table
-    assert hcsf("audit", "verify")[1].strip() == "every allocation replays from the stored seed"
+    assert hcsf("audit", "verify")[1].strip() == (
+        "every allocation replays from the stored seed and matches its audit row"
+    )
     code, out, _ = hcsf("export", str(tmp_path / "export"))
     assert code == 0 and "exported 9 participants" in out
     assert (tmp_path / "export" / "steps.parquet").exists()

@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING
 
 import typer
 from sqlalchemy import Engine, select
-from sqlalchemy.exc import IntegrityError, OperationalError
+from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from hcsf import __version__
 from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol, load_protocol
 from hcsf.settings import Settings
 from hcsf.store import migrate
-from hcsf.store.db import make_engine, read_only, transaction
+from hcsf.store.db import explain, make_engine, read_only, transaction
 from hcsf.store.export import export_study
 from hcsf.store.models import AuditLog, Participant, Study
 from hcsf.store.participants import add_participant, current_arms, list_participants
@@ -132,11 +132,16 @@ def db_upgrade(revision: str = typer.Argument("head", help="Target revision.")) 
 @db_app.command("downgrade")
 def db_downgrade(
     revision: str = typer.Argument("-1", help="Target revision ('base' empties it)."),
+    yes: bool = typer.Option(False, "--yes", help="Go ahead even if the step deletes rows."),
 ) -> None:
-    """Step the schema down to REVISION (a SQLite file is backed up first)."""
+    """Step the schema down to REVISION (a SQLite file is backed up first).
+
+    A step that would delete rows is refused without --yes, naming the tables and rows.
+    """
     c = _ctx()
+    migrate.require_exists(c.engine)
     before = migrate.current_revision(c.engine)
-    backup = migrate.downgrade(c.engine, revision)
+    backup = migrate.downgrade(c.engine, revision, confirm=yes)
     after = migrate.current_revision(c.engine)
     typer.echo(f"database: {before} -> {after}" + (f" (backup: {backup})" if backup else ""))
 
@@ -145,6 +150,7 @@ def db_downgrade(
 def db_current() -> None:
     """Print the database's revision and the newest one this version knows."""
     c = _ctx()
+    migrate.require_exists(c.engine)
     typer.echo(f"current: {migrate.current_revision(c.engine)}  head: {migrate.head_revision()}")
 
 
@@ -282,14 +288,17 @@ def audit_log(limit: int = typer.Option(50, help="How many of the newest rows.")
 
 @audit_app.command("verify")
 def audit_verify() -> None:
-    """Replay every allocation from the stored seed and report any disagreement."""
+    """Replay every allocation from the stored seed, match assignments with their audit rows,
+    and report every disagreement."""
     c = _ctx()
     with read_only(c.ready_engine()) as s:
         study = s.get(Study, c.protocol.study.id)
         problems = verify_allocations(s, c.protocol, study) if study else []
+    for problem in problems:
+        typer.echo(problem, err=True)
     if problems:
-        raise HcsfError(f"{len(problems)} allocations do not replay: {problems[0]}")
-    typer.echo("every allocation replays from the stored seed")
+        raise HcsfError(f"audit verify found {len(problems)} problems (listed above)")
+    typer.echo("every allocation replays from the stored seed and matches its audit row")
 
 
 @app.command("export")
@@ -546,8 +555,8 @@ def main(argv: list[str] | None = None) -> int:
             f"error: the database refused the change: {str(e.orig).splitlines()[0]}", err=True
         )
         return 2
-    except OperationalError as e:
-        typer.echo(f"error: database: {str(e.orig).splitlines()[0]}", err=True)
+    except DBAPIError as e:
+        typer.echo(f"error: {explain(e, _ctx().settings.url)}", err=True)
         return 2
     except OSError as e:
         typer.echo(f"error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), err=True)

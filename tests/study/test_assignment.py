@@ -128,7 +128,7 @@ def test_stored_allocations_replay_under_their_own_algorithm_version(
         versions = [r.algorithm_version for r in s.scalars(select(Assignment)).all()]
         problems = verify_allocations(s, protocol, study)
     assert versions == ["1"] * 4 + ["9", MINIMIZATION_VERSION]
-    assert problems == ["allocation 5: cannot replay: unknown minimization version '9'"]
+    assert problems == ["P005: allocation 5: cannot replay: unknown minimization version '9'"]
 
 
 def test_assigning_an_unknown_participant_names_them(engine, protocol, registered):

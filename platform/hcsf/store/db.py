@@ -120,18 +120,26 @@ def sqlite_path(engine: Engine) -> Path | None:
     return _file_of(engine.url)
 
 
-def describe(engine: Engine) -> str:
+def _url_of(where: Engine | URL | str) -> URL:
+    return where.url if isinstance(where, Engine) else make_url(where)
+
+
+def describe(where: Engine | URL | str) -> str:
     """What to call the database in a message: the SQLite file, or the URL without its password."""
-    path = sqlite_path(engine)
-    return str(path) if path is not None else engine.url.render_as_string(hide_password=True)
+    url = _url_of(where)
+    path = _file_of(url) if url.get_backend_name() == "sqlite" else None
+    return str(path) if path is not None else url.render_as_string(hide_password=True)
 
 
-def explain(error: BaseException, engine: Engine) -> str:
+def explain(error: BaseException, where: Engine | URL | str) -> str:
     """One line naming the database and the cause of a driver error (missing, read-only, locked…)."""
-    cause = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
-    path = sqlite_path(engine)
+    cause = (str(getattr(error, "orig", None) or error).strip().splitlines() or ["unknown error"])[
+        0
+    ]
+    url = _url_of(where)
+    path = _file_of(url) if url.get_backend_name() == "sqlite" else None
     if path is None:
-        return f"database {describe(engine)}: {cause}"
+        return f"database {describe(url)}: {cause}"
     lowered = cause.lower()
     if "locked" in lowered or "busy" in lowered:
         return (
@@ -151,13 +159,17 @@ def _why_read_only(path: Path) -> str:
     if not _writable(path):
         return "the file is not writable"
     if not _writable(path.parent):
-        return f"its folder {path.parent} is not writable, and SQLite writes -wal and -shm files there"
+        return (
+            f"its folder {path.parent} is not writable, and SQLite writes -wal and -shm files there"
+        )
     return "opened read-only"
 
 
 def _why_unopenable(path: Path) -> str:
     if not path.parent.is_dir():
-        return f"its folder {path.parent} does not exist; run `hcsf db upgrade` to create the database"
+        return (
+            f"its folder {path.parent} does not exist; run `hcsf db upgrade` to create the database"
+        )
     if not path.exists():
         return "the file does not exist; run `hcsf db upgrade` to create it"
     if path.is_dir():

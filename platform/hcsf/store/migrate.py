@@ -38,7 +38,10 @@ def head_revision() -> str:
 
 
 def current_revision(engine: Engine) -> str | None:
-    """The revision the database is at, or None for an empty database (reads; takes no write lock)."""
+    """The revision the database is at, or None for an empty or missing one (takes no write lock)."""
+    path = sqlite_path(engine)
+    if path is not None and not path.exists():
+        return None
     with database_errors(engine), snapshot(engine).connect() as conn:
         return MigrationContext.configure(conn).get_current_revision()
 
@@ -134,14 +137,21 @@ def backup_sqlite(engine: Engine, tag: str) -> Path | None:
     return target
 
 
-def require_head(engine: Engine) -> None:
-    """Refuse to work on a database that is missing or not at the newest revision."""
+def require_exists(engine: Engine) -> None:
+    """Refuse a SQLite file that does not exist (creating nothing)."""
     path = sqlite_path(engine)
     if path is not None and not path.exists():
         raise DatabaseError(f"no study database at {path}; run `hcsf db upgrade` to create it")
+
+
+def require_head(engine: Engine) -> None:
+    """Refuse to work on a database that is missing or not at the newest revision."""
+    require_exists(engine)
     current, head = current_revision(engine), head_revision()
     if current is None:
-        raise DatabaseError(f"the database {describe(engine)} has no schema yet; run `hcsf db upgrade`")
+        raise DatabaseError(
+            f"the database {describe(engine)} has no schema yet; run `hcsf db upgrade`"
+        )
     if current != head:
         raise DatabaseError(
             f"the database {describe(engine)} is at revision {current}, this version needs {head}; "

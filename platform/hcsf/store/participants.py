@@ -83,7 +83,9 @@ def add_participant(
     check_skill(skill)
     same = find_participant_any_case(session, study_id, code)
     if same is not None:
-        known = "" if same.code == code else f" as {same.code!r} (codes are unique regardless of case)"
+        known = (
+            "" if same.code == code else f" as {same.code!r} (codes are unique regardless of case)"
+        )
         raise ParticipantError(
             f"participant {code!r} is already registered in study {study_id!r}{known}"
         )

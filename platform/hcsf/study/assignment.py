@@ -13,7 +13,7 @@ from sqlalchemy.orm import Session
 from hcsf.errors import HcsfError
 from hcsf.protocol import ASSIGNED, Protocol
 from hcsf.store import audit
-from hcsf.store.models import Assignment, Participant, SessionRun, Study
+from hcsf.store.models import Assignment, AuditLog, Participant, SessionRun, Study
 from hcsf.store.participants import current_arms, get_participant
 from hcsf.study.randomization import ALGORITHMS, Caps, allocate, draw_for
 
@@ -172,16 +172,36 @@ def override(
     return row
 
 
+AUDIT_ACTIONS = {"allocation": "assignment", "override": "assignment_override"}
+"""The audit action that every assignment row of each kind is written with."""
+
+
 def verify_allocations(session: Session, protocol: Protocol, study: Study) -> list[str]:
-    """Replay every stored allocation from the seed; return one line per disagreement."""
+    """Every disagreement, one line each naming the participant: allocations that do not replay
+    from the seed, and assignment rows without their audit row or audit rows without theirs."""
     rows = session.scalars(
         select(Assignment).where(Assignment.study_id == study.id).order_by(Assignment.sequence)
     ).all()
-    skills = dict(
-        session.execute(
-            select(Participant.id, Participant.skill).where(Participant.study_id == study.id)
-        ).all()
+    people = session.execute(
+        select(Participant.id, Participant.code, Participant.skill).where(
+            Participant.study_id == study.id
+        )
+    ).all()
+    codes = {pid: code for pid, code, _ in people}
+    skills = {pid: skill for pid, _, skill in people}
+    return _replay_problems(rows, protocol, skills, codes) + _audit_problems(
+        session, study, rows, codes
     )
+
+
+def _who(codes: dict[int, str], participant_id: int | None) -> str:
+    return codes.get(participant_id, f"participant #{participant_id}")  # type: ignore[arg-type]
+
+
+def _replay_problems(
+    rows: list[Assignment], protocol: Protocol, skills: dict[int, int], codes: dict[int, str]
+) -> list[str]:
+    """One line per stored allocation that the seed and the rows before it do not reproduce."""
     order: list[int] = []
     arms: dict[int, str] = {}
     problems: list[str] = []
@@ -190,6 +210,7 @@ def verify_allocations(session: Session, protocol: Protocol, study: Study) -> li
         if row.kind == "allocation":
             history = [(arms[p], skills[p]) for p in order]
             draw = draw_for(row.seed, k)
+            who = _who(codes, row.participant_id)
             try:
                 again = allocate(
                     row.algorithm,
@@ -202,15 +223,60 @@ def verify_allocations(session: Session, protocol: Protocol, study: Study) -> li
                     block_size=protocol.assignment.block_size,
                     version=row.algorithm_version,
                 )
-            except ValueError as err:
-                problems.append(f"allocation {row.sequence}: cannot replay: {err}")
+            except (ValueError, KeyError) as err:
+                problems.append(f"{who}: allocation {row.sequence}: cannot replay: {err}")
             else:
                 if again.arm != row.arm or abs(draw - (row.draw or 0.0)) > 1e-12:
                     problems.append(
-                        f"allocation {row.sequence}: stored {row.arm!r}, replay gives {again.arm!r}"
+                        f"{who}: allocation {row.sequence}: stored {row.arm!r}, "
+                        f"replay gives {again.arm!r}"
                     )
             k += 1
         if row.participant_id not in arms:
             order.append(row.participant_id)
         arms[row.participant_id] = row.arm
+    return problems
+
+
+def _audit_problems(
+    session: Session, study: Study, rows: list[Assignment], codes: dict[int, str]
+) -> list[str]:
+    """Assignment rows and their audit rows, matched one to one by assignment id."""
+    audits = session.scalars(
+        select(AuditLog)
+        .where(AuditLog.study_id == study.id, AuditLog.action.in_(AUDIT_ACTIONS.values()))
+        .order_by(AuditLog.id)
+    ).all()
+    by_id = {row.id: row for row in rows}
+    problems: list[str] = []
+    seen: set[int] = set()
+    for audit_row in audits:
+        ref = (audit_row.detail or {}).get("assignment_id")
+        who = _who(codes, audit_row.participant_id)
+        row = by_id.get(ref)
+        kind = "allocation" if audit_row.action == "assignment" else "override"
+        if row is None or ref in seen:
+            problems.append(
+                f"{who}: the audit log (row {audit_row.id}) records an {kind} to "
+                f"{(audit_row.detail or {}).get('arm')!r} that the assignment table does not hold "
+                "(deleted?)"
+            )
+            continue
+        seen.add(ref)
+        if (
+            AUDIT_ACTIONS[row.kind] != audit_row.action
+            or row.arm != (audit_row.detail or {}).get("arm")
+            or row.participant_id != audit_row.participant_id
+        ):
+            problems.append(
+                f"{who}: {row.kind} {row.sequence} stores {_who(codes, row.participant_id)} in "
+                f"{row.arm!r}, its audit row {audit_row.id} says {kind} to "
+                f"{(audit_row.detail or {}).get('arm')!r}"
+            )
+    for row in rows:
+        if row.id not in seen:
+            problems.append(
+                f"{_who(codes, row.participant_id)}: {row.kind} {row.sequence} to {row.arm!r} has "
+                "no audit row (added outside hcsf?)"
+            )
     return problems
