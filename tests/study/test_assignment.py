@@ -164,3 +164,58 @@ def test_concurrent_assignments_queue_and_stay_consistent(engine, protocol, regi
         study = ensure_study(s, protocol, "op")
         assert [r.sequence for r in rows] == list(range(1, 13))
         assert verify_allocations(s, protocol, study) == []
+
+
+def _drop_append_only_trigger(engine, verb: str) -> None:
+    """What anyone holding the file (or the database's owner) can do."""
+    with engine.begin() as conn:
+        if engine.dialect.name == "sqlite":
+            conn.exec_driver_sql(f"DROP TRIGGER assignment_no_{verb}")
+        else:
+            conn.exec_driver_sql("DROP TRIGGER assignment_append_only ON assignment")
+
+
+def _assign_all(engine, protocol, codes: list[str]) -> None:
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "op")
+        for code in codes:
+            assign(s, protocol, study, code, "op")
+
+
+def _verify(engine, protocol) -> list[str]:
+    with transaction(engine) as s:
+        return verify_allocations(s, protocol, ensure_study(s, protocol, "op"))
+
+
+def test_verify_reports_a_deleted_allocation_by_participant(engine, protocol, registered):
+    _assign_all(engine, protocol, [f"P{i:03d}" for i in range(1, 7)])
+    _drop_append_only_trigger(engine, "delete")
+    with engine.begin() as conn:
+        conn.exec_driver_sql("DELETE FROM assignment WHERE sequence = 6")
+    problems = _verify(engine, protocol)
+    assert len(problems) == 1
+    assert problems[0].startswith("P006: the audit log (row ")
+    assert "that the assignment table does not hold (deleted?)" in problems[0]
+
+
+def test_verify_reports_an_added_allocation_and_every_one_that_does_not_replay(
+    engine, protocol, registered
+):
+    _assign_all(engine, protocol, [f"P{i:03d}" for i in range(1, 7)])
+    with transaction(engine) as s:  # written straight into the table, not through assign()
+        study = ensure_study(s, protocol, "op")
+        template = s.scalars(select(Assignment).where(Assignment.sequence == 1)).one()
+        for seq, code in ((7, "P007"), (8, "P008")):
+            wrong = next(c for c in protocol.condition_codes if c != template.arm)
+            s.add(Assignment(
+                study_id=study.id, participant_id=get_participant(s, study.id, code).id,
+                sequence=seq, kind="allocation", arm=wrong, algorithm=template.algorithm,
+                algorithm_version=template.algorithm_version, seed=template.seed,
+                covariate="skill", covariate_value=2, draw=0.999, operator="intruder",
+            ))  # fmt: skip
+    problems = _verify(engine, protocol)
+    replay = [p for p in problems if "replay gives" in p]
+    unaudited = [p for p in problems if p.endswith("has no audit row (added outside hcsf?)")]
+    assert [p.split(":")[0] for p in replay] == ["P007", "P008"]  # every one, not only the first
+    assert [p.split(":")[0] for p in unaudited] == ["P007", "P008"]
+    assert len(problems) == 4

@@ -24,17 +24,8 @@ from hcsf.errors import HcsfError
 BUSY_TIMEOUT_S = 60
 """How long a writer waits for another writer's lock before giving up (SQLite)."""
 
-SQLITE_PRAGMAS = (
-    f"PRAGMA busy_timeout={BUSY_TIMEOUT_S * 1000}",  # first: the pragmas below may wait for a lock
-    "PRAGMA journal_mode=WAL",
-    "PRAGMA synchronous=FULL",
-    "PRAGMA foreign_keys=ON",
-)
-READ_ONLY_PRAGMAS = (
-    f"PRAGMA busy_timeout={BUSY_TIMEOUT_S * 1000}",
-    "PRAGMA foreign_keys=ON",
-    "PRAGMA query_only=ON",
-)
+SQLITE_PRAGMAS = ("PRAGMA journal_mode=WAL", "PRAGMA synchronous=FULL", "PRAGMA foreign_keys=ON")
+READ_ONLY_PRAGMAS = ("PRAGMA foreign_keys=ON", "PRAGMA query_only=ON")
 NOTHING_WRITTEN = "nothing was written, so the command can be rerun"
 
 
@@ -81,8 +72,9 @@ def _sqlite_connector(path: Path):
             isolation_level=None,
             check_same_thread=False,  # the step writer's thread; the pool hands out one at a time
         )
-        pragmas = SQLITE_PRAGMAS if mode == "mode=rw" else READ_ONLY_PRAGMAS
-        for pragma in pragmas:
+        # The busy timeout first: switching to WAL may itself wait for another writer.
+        conn.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_S * 1000}")
+        for pragma in SQLITE_PRAGMAS if mode == "mode=rw" else READ_ONLY_PRAGMAS:
             conn.execute(pragma)
         return conn
 

@@ -52,10 +52,9 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
     if path is not None and not path.exists():
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            sqlite3.connect(path).close()
-        except (OSError, sqlite3.Error) as err:
-            cause = getattr(err, "strerror", None) or str(err)
-            raise DatabaseError(f"cannot create the database {path}: {cause}") from err
+            path.touch(exist_ok=False)  # an empty file is an empty SQLite database
+        except OSError as err:
+            raise DatabaseError(f"cannot create the database {path}: {err.strerror}") from err
     config = _config()
     with database_errors(engine), engine.begin() as conn:
         config.attributes["connection"] = conn
