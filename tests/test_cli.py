@@ -112,3 +112,32 @@ def test_a_broken_protocol_is_one_line(hcsf, protocol_dir, monkeypatch):
         and "protocol.toml: sessions[1].duration_min" in err
         and len(err.splitlines()) == 1
     )
+
+
+def test_downgrade_refuses_to_drop_rows_without_yes(hcsf):
+    hcsf("db", "upgrade")
+    hcsf("participant", "add", "P001", "--skill", "2")
+    before = dump(hcsf.db)
+    code, out, err = hcsf("db", "downgrade", "base")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "would delete " in err and "participant (1 rows)" in err and "audit_log (" in err
+    assert f"rerun with --yes to go ahead (the database is first copied to {hcsf.db}." in err
+    assert dump(hcsf.db) == before
+    code, out, _ = hcsf("db", "downgrade", "base", "--yes")
+    assert code == 0 and out.startswith(f"database: {migrate.head_revision()} -> None (backup: ")
+
+
+def test_audit_verify_lists_every_problem_by_participant(hcsf):
+    hcsf("db", "upgrade")
+    for code in ("P001", "P002", "P003"):
+        hcsf("participant", "add", code, "--skill", "2")
+        hcsf("assign", code)
+    with sqlite3.connect(hcsf.db) as conn:  # anyone with the file can drop the trigger
+        conn.execute("DROP TRIGGER assignment_no_delete")
+        conn.execute("DELETE FROM assignment WHERE sequence IN (2, 3)")
+    code, out, err = hcsf("audit", "verify")
+    lines = err.strip().splitlines()
+    assert code == 2 and out == ""
+    assert [line.split(":")[0] for line in lines[:-1]] == ["P002", "P003"]
+    assert all("does not hold (deleted?)" in line for line in lines[:-1])
+    assert lines[-1] == "error: audit verify found 2 problems (listed above)"

@@ -6,9 +6,10 @@ import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect, text
+from sqlalchemy.exc import IntegrityError
 
 from hcsf.store import migrate
-from hcsf.store.db import DatabaseError, make_engine, transaction
+from hcsf.store.db import DatabaseError, make_engine, sqlite_path, transaction
 from hcsf.store.models import Base, Participant
 from hcsf.store.participants import add_participant
 from hcsf.store.studies import ensure_study
@@ -90,3 +91,85 @@ def test_sqlite_connections_are_safe(sqlite_url):
         "foreign_keys": 1,
         "busy_timeout": 60000,
     }
+
+
+def _driven_study(engine, protocol) -> None:
+    """One participant with a session run of 90 steps: rows that 0002's downgrade would drop."""
+    from hcsf.store.steps import StepWriter
+    from tests.store.helpers import make_run, step_row
+
+    with transaction(engine) as s:
+        ensure_study(s, protocol, "t")
+    run = make_run(engine, protocol.study.id)
+    with StepWriter(engine, run) as writer:
+        for i in range(90):
+            writer.append(step_row(i))
+
+
+def test_a_downgrade_that_drops_rows_is_refused_without_confirm(db_url, protocol):
+    engine = make_engine(db_url)
+    migrate.upgrade(engine)
+    _driven_study(engine, protocol)
+    head = migrate.head_revision()
+    with pytest.raises(migrate.DowngradeRefused) as refused:
+        migrate.downgrade(engine, "0001")
+    message = str(refused.value)
+    assert (
+        "to 0001 would delete session_run (1 rows), step (90 rows); nothing was changed" in message
+    )
+    assert "rerun with --yes" in message
+    if engine.dialect.name == "sqlite":
+        assert f"copied to {sqlite_path(engine)}.pre-downgrade-<UTC time>" in message
+        assert (
+            sorted(p.name for p in sqlite_path(engine).parent.iterdir() if "pre-" in p.name) == []
+        )
+    else:
+        assert "no automatic backup of a PostgreSQL database" in message
+    assert migrate.current_revision(engine) == head and {"step", "session_run"} <= _tables(engine)
+    with engine.connect() as conn:
+        assert conn.execute(text("SELECT count(*) FROM step")).scalar() == 90
+
+    backup = migrate.downgrade(engine, "0001", confirm=True)
+    assert migrate.current_revision(engine) == "0001" and "step" not in _tables(engine)
+    if engine.dialect.name == "sqlite":
+        with make_engine(f"sqlite:///{backup}").connect() as conn:
+            assert conn.execute(text("SELECT count(*) FROM step")).scalar() == 90
+    else:
+        assert backup is None
+
+
+def test_a_downgrade_that_loses_nothing_needs_no_confirm(db_url, protocol):
+    engine = make_engine(db_url)
+    migrate.upgrade(engine)
+    with transaction(engine) as s:
+        add_participant(s, ensure_study(s, protocol, "t").id, "P001", 2, "t")
+    migrate.downgrade(engine, "0001")  # drops only empty tables: participant rows stay
+    with transaction(engine) as s:
+        assert [p.code for p in s.query(Participant)] == ["P001"]
+
+
+def _insert_codes(engine, protocol, codes: list[str]) -> None:
+    """Participants written as an older version could (0002 compared codes exactly)."""
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "t")
+        s.add_all(Participant(study_id=study.id, code=c, skill=2) for c in codes)
+
+
+def test_0003_refuses_codes_that_differ_only_by_case_and_lists_them(db_url, protocol):
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, "0002")
+    _insert_codes(engine, protocol, ["P001", "p001", "P002", "x7", "X7", "P003"])
+    with pytest.raises(DatabaseError) as refused:
+        migrate.upgrade(engine)
+    assert "these codes differ only by case: study 'hcsf-racing': P001, p001; study " in str(
+        refused.value
+    )
+    assert "'hcsf-racing': X7, x7. Nothing was changed" in str(refused.value)
+    assert migrate.current_revision(engine) == "0002"
+    with engine.begin() as conn:
+        conn.execute(text("UPDATE participant SET code = 'P101' WHERE code = 'p001'"))
+        conn.execute(text("UPDATE participant SET code = 'X8' WHERE code = 'x7'"))
+    migrate.upgrade(engine)
+    assert migrate.current_revision(engine) == migrate.head_revision()
+    with pytest.raises(IntegrityError), transaction(engine) as s:  # the database itself refuses
+        s.add(Participant(study_id=protocol.study.id, code="p002", skill=2))
