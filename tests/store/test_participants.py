@@ -60,6 +60,6 @@ def test_codes_are_unique_regardless_of_case(engine, study_id):
         "participant 'P001' is already registered in study 'hcsf-racing' as 'p001' "
         "(codes are unique regardless of case)"
     )
-    with pytest.raises(ParticipantError, match=r"no participant 'P001' .*did you mean 'p001'\?"):
-        with transaction(engine) as s:
-            get_participant(s, study_id, "P001")
+    did_you_mean = r"no participant 'P001' .*did you mean 'p001'\?"
+    with pytest.raises(ParticipantError, match=did_you_mean), transaction(engine) as s:
+        get_participant(s, study_id, "P001")
