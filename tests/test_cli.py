@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from hcsf.cli import main
+from hcsf.store import migrate
 
 
 @pytest.fixture
@@ -38,7 +39,8 @@ def dump(db: Path) -> list:
 
 def test_first_hour_of_a_lab(hcsf, tmp_path):
     assert hcsf("db", "upgrade")[0] == 0
-    assert hcsf("db", "current")[1].strip() == "current: 0002  head: 0002"
+    head = migrate.head_revision()
+    assert hcsf("db", "current")[1].strip() == f"current: {head}  head: {head}"
     assert "protocol hcsf-racing ok" in hcsf("protocol", "check")[1]
     for i, skill in enumerate([2, 1, 3, 2, 2, 3, 1, 2, 2], start=1):
         assert hcsf("participant", "add", f"P{i:03d}", "--skill", str(skill))[0] == 0
@@ -48,7 +50,9 @@ def test_first_hour_of_a_lab(hcsf, tmp_path):
     assert "9 participants" in listing and "P009" in listing
     table = hcsf("balance")[1]
     assert "Number of participants" in table and "One-way ANOVA on skill" in table
-    assert hcsf("audit", "verify")[1].strip() == "every allocation replays from the stored seed"
+    assert hcsf("audit", "verify")[1].strip() == (
+        "every allocation replays from the stored seed and matches its audit row"
+    )
     code, out, _ = hcsf("export", str(tmp_path / "export"))
     assert code == 0 and "exported 9 participants" in out
     assert (tmp_path / "export" / "steps.parquet").exists()
@@ -108,3 +112,32 @@ def test_a_broken_protocol_is_one_line(hcsf, protocol_dir, monkeypatch):
         and "protocol.toml: sessions[1].duration_min" in err
         and len(err.splitlines()) == 1
     )
+
+
+def test_downgrade_refuses_to_drop_rows_without_yes(hcsf):
+    hcsf("db", "upgrade")
+    hcsf("participant", "add", "P001", "--skill", "2")
+    before = dump(hcsf.db)
+    code, out, err = hcsf("db", "downgrade", "base")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "would delete " in err and "participant (1 rows)" in err and "audit_log (" in err
+    assert f"rerun with --yes to go ahead (the database is first copied to {hcsf.db}." in err
+    assert dump(hcsf.db) == before
+    code, out, _ = hcsf("db", "downgrade", "base", "--yes")
+    assert code == 0 and out.startswith(f"database: {migrate.head_revision()} -> None (backup: ")
+
+
+def test_audit_verify_lists_every_problem_by_participant(hcsf):
+    hcsf("db", "upgrade")
+    for code in ("P001", "P002", "P003"):
+        hcsf("participant", "add", code, "--skill", "2")
+        hcsf("assign", code)
+    with sqlite3.connect(hcsf.db) as conn:  # anyone with the file can drop the trigger
+        conn.execute("DROP TRIGGER assignment_no_delete")
+        conn.execute("DELETE FROM assignment WHERE sequence IN (2, 3)")
+    code, out, err = hcsf("audit", "verify")
+    lines = err.strip().splitlines()
+    assert code == 2 and out == ""
+    assert [line.split(":")[0] for line in lines[:-1]] == ["P002", "P003"]
+    assert all("does not hold (deleted?)" in line for line in lines[:-1])
+    assert lines[-1] == "error: audit verify found 2 problems (listed above)"
