@@ -49,11 +49,16 @@ app.add_typer(audit_app, name="audit")
 app.add_typer(track_app, name="track")
 
 
+class _Invocation:
+    """One run of the app: the AppContext its global options built (main() reads it back to
+    name the database in an error)."""
+
+    app: AppContext | None = None
+
+
 def _app(ctx: typer.Context) -> AppContext:
     """The AppContext the global options built for this invocation."""
-    from hcsf.context import AppContext
-
-    return ctx.find_object(AppContext)
+    return ctx.ensure_object(_Invocation).app
 
 
 @app.callback()
@@ -73,8 +78,9 @@ def main_options(
     """HCSF Study platform."""
     from hcsf.context import AppContext, settings_from
 
-    ctx.obj = AppContext(settings_from(database_url, protocol_dir, operator))
-    ctx.call_on_close(ctx.obj.close)
+    invocation = ctx.ensure_object(_Invocation)
+    invocation.app = AppContext(settings_from(database_url, protocol_dir, operator))
+    ctx.call_on_close(invocation.app.close)
 
 
 @app.command()
@@ -104,13 +110,18 @@ def db_upgrade(
 def db_downgrade(
     ctx: typer.Context,
     revision: str = typer.Argument("-1", help="Target revision ('base' empties it)."),
+    yes: bool = typer.Option(False, "--yes", help="Go ahead even if the step deletes rows."),
 ) -> None:
-    """Step the schema down to REVISION (a SQLite file is backed up first)."""
+    """Step the schema down to REVISION (a SQLite file is backed up first).
+
+    A step that would delete rows is refused without --yes, naming the tables and rows.
+    """
     from hcsf.store import migrate
 
     c = _app(ctx)
+    migrate.require_exists(c.engine)
     before = migrate.current_revision(c.engine)
-    backup = migrate.downgrade(c.engine, revision)
+    backup = migrate.downgrade(c.engine, revision, confirm=yes)
     after = migrate.current_revision(c.engine)
     typer.echo(f"database: {before} -> {after}" + (f" (backup: {backup})" if backup else ""))
 
@@ -121,6 +132,7 @@ def db_current(ctx: typer.Context) -> None:
     from hcsf.store import migrate
 
     c = _app(ctx)
+    migrate.require_exists(c.engine)
     typer.echo(f"current: {migrate.current_revision(c.engine)}  head: {migrate.head_revision()}")
 
 
@@ -271,7 +283,8 @@ def audit_log(
 
 @audit_app.command("verify")
 def audit_verify(ctx: typer.Context) -> None:
-    """Replay every allocation from the stored seed and report any disagreement."""
+    """Replay every allocation from the stored seed, match assignments with their audit rows,
+    and report every disagreement."""
     from hcsf.store.db import read_only
     from hcsf.store.models import Study
     from hcsf.study.assignment import verify_allocations
@@ -280,9 +293,11 @@ def audit_verify(ctx: typer.Context) -> None:
     with read_only(c.ready_engine()) as s:
         study = s.get(Study, c.protocol.study.id)
         problems = verify_allocations(s, c.protocol, study) if study else []
+    for problem in problems:
+        typer.echo(problem, err=True)
     if problems:
-        raise HcsfError(f"{len(problems)} allocations do not replay: {problems[0]}")
-    typer.echo("every allocation replays from the stored seed")
+        raise HcsfError(f"audit verify found {len(problems)} problems (listed above)")
+    typer.echo("every allocation replays from the stored seed and matches its audit row")
 
 
 @app.command("export")
@@ -294,6 +309,10 @@ def export_command(
 
     c = _app(ctx)
     summary = export_study(c.ready_engine(), c.protocol.study.id, directory, c.settings.operator)
+    for leftover in summary.removed:
+        typer.echo(
+            f"removed {leftover}: an unfinished export, left by an export that was stopped before it finished"
+        )
     typer.echo(
         f"exported {summary.participants} participants, {summary.sessions} sessions, "
         f"{summary.steps} steps, {summary.events} events, {summary.responses} responses to {summary.path}"
@@ -510,8 +529,9 @@ def evaluate_filters_command(
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app; report any error as one line with exit code 2."""
     command = typer.main.get_command(app)
+    invocation = _Invocation()
     try:
-        result = command.main(args=argv, prog_name="hcsf", standalone_mode=False)
+        result = command.main(args=argv, prog_name="hcsf", standalone_mode=False, obj=invocation)
     except typer.Exit as e:
         return e.exit_code
     except click_exceptions.NoArgsIsHelpError as e:
@@ -530,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), err=True)
         return 2
     except Exception as e:
-        message = _database_error(e)
+        message = _database_error(e, invocation.app)
         if message is None:
             raise
         typer.echo(f"error: {message}", err=True)
@@ -538,18 +558,21 @@ def main(argv: list[str] | None = None) -> int:
     return result if isinstance(result, int) else 0
 
 
-def _database_error(e: Exception) -> str | None:
-    """The one-line message of a database error, or None when `e` is none.
-
-    Checked without importing SQLAlchemy: a command that never loaded it raised none of its errors.
-    """
+def _database_error(e: Exception, app_context: AppContext | None) -> str | None:
+    """The one-line message of a database error, naming the database and the cause; None
+    when `e` is none. Checked without importing SQLAlchemy: a command that never loaded it
+    raised none of its errors."""
     exc = sys.modules.get("sqlalchemy.exc")
     if exc is None:
         return None
     if isinstance(e, exc.IntegrityError):
         return f"the database refused the change: {str(e.orig).splitlines()[0]}"
-    if isinstance(e, exc.OperationalError):
-        return f"database: {str(e.orig).splitlines()[0]}"
+    if isinstance(e, exc.DBAPIError):
+        from hcsf.settings import Settings
+        from hcsf.store.db import explain
+
+        settings = app_context.settings if app_context is not None else Settings()
+        return explain(e, settings.url)
     return None
 
 
