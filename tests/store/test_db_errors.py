@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from hcsf.cli import main
+from hcsf.protocol import packaged_protocol_dir
 from hcsf.store import db as store_db
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, transaction
@@ -103,7 +104,7 @@ def _hcsf_process(path: Path, *args: str) -> subprocess.CompletedProcess:
     env = {
         **os.environ,
         "HCSF_DATABASE_URL": f"sqlite:///{path}",
-        "HCSF_PROTOCOL_DIR": str(REPO_ROOT / "study_protocol"),
+        "HCSF_PROTOCOL_DIR": str(packaged_protocol_dir()),
         "PYTHONPATH": os.pathsep.join([str(REPO_ROOT / "platform"), os.environ.get("PYTHONPATH", "")]),
     }  # fmt: skip
     return subprocess.run(

@@ -1,26 +1,39 @@
-"""Schema migrations through Alembic: upgrade, downgrade, and the revision check every command makes."""
+"""Schema migrations through Alembic: upgrade, downgrade, and the revision check every command makes.
+
+Alembic is imported only by the commands that change the schema: the check every command
+makes (`require_head`) reads the `alembic_version` table and the revision files' headers
+directly, which costs milliseconds where importing Alembic costs a good part of a second.
+"""
 
 from __future__ import annotations
 
 import os
+import re
 import sqlite3
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from alembic import command
-from alembic.config import Config
-from alembic.runtime.migration import MigrationContext
-from alembic.script import ScriptDirectory
 from sqlalchemy import Connection, Engine, inspect, text
 
 from hcsf.store.db import DatabaseError, database_errors, describe, snapshot, sqlite_path
 
+if TYPE_CHECKING:
+    from alembic.config import Config
 
-class DowngradeRefused(DatabaseError):
-    """A downgrade would delete rows and was not confirmed."""
+VERSION_TABLE = "alembic_version"
+"""Where Alembic keeps the database's revision (its default name, in the default schema)."""
+
+_ASSIGNMENT = r"^{name}\s*(?::[^=]*)?=\s*(?:None|[\"']([^\"']*)[\"'])\s*$"
+_REVISION = re.compile(_ASSIGNMENT.format(name="revision"), re.MULTILINE)
+_DOWN_REVISION = re.compile(_ASSIGNMENT.format(name="down_revision"), re.MULTILINE)
 
 #: The Alembic environment and revisions, shipped in the package beside this module.
 PACKAGED_MIGRATIONS = Path(__file__).resolve().with_name("migrations")
+
+
+class DowngradeRefused(DatabaseError):
+    """A downgrade would delete rows and was not confirmed."""
 
 
 def migrations_dir() -> Path:
@@ -30,14 +43,39 @@ def migrations_dir() -> Path:
 
 
 def _config() -> Config:
+    from alembic.config import Config
+
     config = Config()
     config.set_main_option("script_location", str(migrations_dir()))
     return config
 
 
+def revision_graph() -> dict[str, str | None]:
+    """Each revision in migrations/versions/ and the one it revises, read from the files' headers.
+
+    The same `revision` / `down_revision` assignments Alembic reads, without importing it
+    (a test checks the head against Alembic's own ScriptDirectory).
+    """
+    graph: dict[str, str | None] = {}
+    for file in sorted((migrations_dir() / "versions").glob("*.py")):
+        source = file.read_text(encoding="utf-8")
+        revision, down = _REVISION.search(source), _DOWN_REVISION.search(source)
+        if revision is None or down is None or not revision.group(1):
+            raise DatabaseError(f"{file}: not a revision file (no `revision` / `down_revision`)")
+        graph[revision.group(1)] = down.group(1)
+    return graph
+
+
 def head_revision() -> str:
-    """The newest revision in the migrations."""
-    return ScriptDirectory.from_config(_config()).get_current_head()
+    """The newest revision in migrations/: the one no other revision revises."""
+    graph = revision_graph()
+    heads = sorted(set(graph) - set(graph.values()))
+    if len(heads) != 1:
+        raise DatabaseError(
+            f"migrations in {migrations_dir()} have {len(heads)} heads ({', '.join(heads) or 'none'})"
+            "; this installation is broken"
+        )
+    return heads[0]
 
 
 def current_revision(engine: Engine) -> str | None:
@@ -46,7 +84,12 @@ def current_revision(engine: Engine) -> str | None:
     if path is not None and not path.exists():
         return None
     with database_errors(engine), snapshot(engine).connect() as conn:
-        return MigrationContext.configure(conn).get_current_revision()
+        if not inspect(conn).has_table(VERSION_TABLE):
+            return None
+        rows = conn.execute(text(f"SELECT version_num FROM {VERSION_TABLE}")).scalars().all()
+    if len(rows) > 1:
+        raise DatabaseError(f"the database records several revisions ({', '.join(sorted(rows))})")
+    return rows[0] if rows else None
 
 
 def upgrade(engine: Engine, revision: str = "head") -> None:
@@ -58,6 +101,8 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
             path.touch(exist_ok=False)  # an empty file is an empty SQLite database
         except OSError as err:
             raise DatabaseError(f"cannot create the database {path}: {err.strerror}") from err
+    from alembic import command
+
     config = _config()
     with database_errors(engine), engine.begin() as conn:
         config.attributes["connection"] = conn
@@ -65,6 +110,8 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
 
 
 def _run_downgrade(conn: Connection, revision: str) -> None:
+    from alembic import command
+
     config = _config()
     config.attributes["connection"] = conn
     command.downgrade(config, revision)
