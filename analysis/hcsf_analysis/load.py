@@ -74,6 +74,8 @@ def empty_frame(file: str) -> pd.DataFrame:
 def _nullable_dtype(col: Column) -> str:
     if col.kind == "int" and col.nullable:
         return "Int64"
+    if col.kind == "bool" and col.nullable:
+        return "boolean"
     return _DTYPES[col.kind]
 
 
@@ -106,7 +108,9 @@ def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
     """Check a dictionary-encoded string column through its categories (fast on big files)."""
     cats = pd.Series(values.cat.categories.astype("str")).str.strip()
     codes = values.cat.codes.to_numpy()
-    blank = (codes < 0) | (cats.to_numpy()[np.maximum(codes, 0)] == "")
+    blank = codes < 0
+    if len(cats):  # a column of nulls only has no categories
+        blank |= cats.to_numpy()[np.maximum(codes, 0)] == ""
     if blank.any() and not col.nullable:
         _fail(file, col.name, blank, values, "empty value")
     if col.choices:
@@ -115,6 +119,24 @@ def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
         if bad.any():
             _fail(file, col.name, bad, values, f"not one of {list(col.choices)}")
     return pd.Series(pd.Categorical.from_codes(codes, categories=cats.to_numpy()), name=col.name)
+
+
+def _coerce_bool(values: pd.Series, col: Column, file: str, blank: np.ndarray) -> pd.Series:
+    """A boolean column: numpy bool as is; a nullable one as pandas' "boolean" (NA if empty)."""
+    if values.dtype == bool:
+        return values.astype("boolean") if col.nullable else values
+    if values.dtype == object and col.nullable:
+        try:  # Parquet booleans with nulls arrive as True/False/None objects
+            return pd.Series(pd.array(values.to_numpy(), dtype="boolean"), name=col.name)
+        except (TypeError, ValueError):
+            pass  # text such as "true": parsed below
+    text = values.astype("str").str.strip().str.lower()
+    mapping = {"true": True, "false": False, "1": True, "0": False}
+    bad = ~text.isin(list(mapping)).to_numpy() & ~blank
+    if bad.any():
+        _fail(file, col.name, bad, values, "not a boolean (true/false)")
+    out = text.map(mapping)
+    return out.astype("boolean") if col.nullable else out.astype(bool)
 
 
 def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
@@ -139,14 +161,7 @@ def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
                 _fail(file, col.name, bad, values, f"not one of {list(col.choices)}{hint}")
         return out
     if col.kind == "bool":
-        if values.dtype == bool:
-            return values
-        text = values.astype("str").str.strip().str.lower()
-        mapping = {"true": True, "false": False, "1": True, "0": False}
-        bad = ~text.isin(list(mapping)).to_numpy()
-        if bad.any():
-            _fail(file, col.name, bad, values, "not a boolean (true/false)")
-        return text.map(mapping).astype(bool)
+        return _coerce_bool(values, col, file, blank)
     if values.dtype == "float64":
         numbers = values
     elif values.dtype.kind in "biuf":
@@ -190,6 +205,8 @@ def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
     for col in spec:
         if col.name in out.columns:
             out[col.name] = _coerce(out[col.name], col, file)
+        elif col.kind == "str":  # an absent text column reads as empty, as an empty cell does
+            out[col.name] = pd.Series("", index=out.index, dtype="str")
         else:
             out[col.name] = pd.Series(np.nan, index=out.index).astype(_nullable_dtype(col))
     return out
@@ -211,7 +228,8 @@ def _read_steps(path: Path) -> pd.DataFrame:
     try:
         names = set(pq.read_schema(path).names)
         wanted = [c.name for c in FILES["steps.parquet"] if c.name in names]
-        table = pq.read_table(path, columns=wanted, read_dictionary=["participant"])
+        text = [c for c in ("participant", "fault") if c in names]  # few distinct values
+        table = pq.read_table(path, columns=wanted, read_dictionary=text)
     except Exception as exc:  # pyarrow raises several unrelated types for a corrupt file
         raise ExportError(f"steps.parquet: cannot be read as Parquet: {exc}") from exc
     return table.to_pandas(split_blocks=True, self_destruct=True)

@@ -49,6 +49,10 @@ SESSIONS: tuple[Column, ...] = (
     Column("duration_s", "float", lo=0.0),
 )
 
+# The platform declares these columns once (hcsf.store.step_columns); this package may not
+# import it, so it keeps its own reading: the same names, types and order, with its own ranges,
+# and columns that an export from another rig may lack marked not required.
+# tests/analysis/test_step_schema.py checks the two agree.
 STEPS: tuple[Column, ...] = (
     Column("participant", "str"),
     Column("session", "int", lo=1, hi=3),
@@ -59,6 +63,8 @@ STEPS: tuple[Column, ...] = (
     Column("intervened", "bool"),
     Column("q_human", "float", required=False, nullable=True),
     Column("v", "float", required=False, nullable=True),
+    Column("lam", "float", required=False, nullable=True, lo=0.0, hi=1.0),
+    Column("latency_ms", "float", required=False, nullable=True, lo=0.0),
     Column("margin", "float", required=False, nullable=True),
     Column("x", "float"),
     Column("y", "float"),
@@ -66,6 +72,9 @@ STEPS: tuple[Column, ...] = (
     Column("speed", "float", required=False, nullable=True, lo=0.0),
     Column("opponent_distance", "float", nullable=True, lo=0.0),
     Column("lap", "int", required=False, nullable=True, lo=0),
+    Column("candidate_index", "int", required=False, nullable=True, lo=0),
+    Column("constraint_met", "bool", required=False, nullable=True),
+    Column("fault", "str", required=False, nullable=True),
 )
 
 EVENTS: tuple[Column, ...] = (

@@ -88,7 +88,8 @@ def _rows(n: int, rng: np.random.Generator) -> list[dict]:
         dict(step=i, t=i / 30, human_steer=v[0], human_throttle=v[1], human_brake=v[2], steer=v[3],
              throttle=v[4], brake=v[5], intervened=bool(v[6] > 0.7), q_human=v[7], v=v[8], lam=v[9],
              latency_ms=0.1, margin=v[10] * 5, x=i * 0.5, y=v[11] * 100, z=0.0, speed=40.0,
-             opponent_distance=20.0, lap=i // 3000)
+             opponent_distance=20.0, lap=i // 3000, candidate_index=int(v[9] * 1999),
+             constraint_met=True, fault=None)
         for i, v in enumerate(values)
     ]  # fmt: skip
 

@@ -29,7 +29,8 @@ def step_row(i: int, **overrides: object) -> dict:
         step=i, t=i / 30, human_steer=0.1, human_throttle=0.8, human_brake=0.0, steer=0.05,
         throttle=0.6, brake=0.0, intervened=i % 3 == 0, q_human=0.4, v=0.9, lam=0.25,
         latency_ms=0.12, margin=3.5, x=10.0 + i, y=-2.0, z=0.5, speed=40.0 + i * 0.01,
-        opponent_distance=25.0, lap=1 + i // 3000,
+        opponent_distance=25.0, lap=1 + i // 3000, candidate_index=500 if i % 3 == 0 else 0,
+        constraint_met=True, fault=None,
     )  # fmt: skip
     row.update(overrides)
     return row

@@ -11,7 +11,9 @@ from hcsf.store import migrate
 from hcsf.store.db import DatabaseError, make_engine, transaction
 from hcsf.store.models import Base, Participant
 from hcsf.store.participants import add_participant
+from hcsf.store.steps import StepWriter
 from hcsf.store.studies import ensure_study
+from tests.store.helpers import make_run, step_row
 
 TABLES = {
     "study", "protocol_session", "condition", "questionnaire_item", "participant", "assignment",
@@ -26,7 +28,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision() == "0002"
+    assert migrate.current_revision(engine) == migrate.head_revision() == "0004"
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)
@@ -54,6 +56,51 @@ def test_an_older_database_is_upgraded_keeping_its_rows(db_url, protocol):
     migrate.require_head(engine)
     with transaction(engine) as s:
         assert [(p.code, p.skill) for p in s.query(Participant)] == [("P001", 3)]
+
+
+DECISION_COLUMNS = ("candidate_index", "constraint_met", "fault")
+OLD_STEP = (
+    "session_run_id, step, t, human_steer, human_throttle, human_brake, steer, throttle, brake, "
+    "intervened, q_human, v, lam, latency_ms, margin, x, y, z, speed, opponent_distance, lap"
+)
+
+
+def _step_columns(engine) -> list[str]:
+    return [c["name"] for c in inspect(engine).get_columns("step")]
+
+
+def test_steps_recorded_before_0004_are_kept_with_empty_decision_fields(db_url, protocol):
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, "0002")
+    with transaction(engine) as s:
+        study_id = ensure_study(s, protocol, "tester").id
+    run_id = make_run(engine, study_id)
+    marks = ", ".join(f":{c}" for c in OLD_STEP.split(", "))
+    with engine.begin() as conn:  # as a 0002 database holds them: without the decision columns
+        conn.execute(
+            text(f"INSERT INTO step ({OLD_STEP}) VALUES ({marks})"),
+            [{**step_row(i), "session_run_id": run_id} for i in range(3)],
+        )
+    assert not set(DECISION_COLUMNS) & set(_step_columns(engine))
+    migrate.upgrade(engine)
+    assert _step_columns(engine)[-3:] == list(DECISION_COLUMNS)
+    with StepWriter(engine, run_id) as writer:
+        writer.append(step_row(3, candidate_index=7, constraint_met=False, fault="overflow"))
+    with engine.connect() as conn:
+        rows = conn.execute(
+            text("SELECT step, lam, candidate_index, constraint_met, fault FROM step ORDER BY step")
+        ).all()
+    assert [tuple(r) for r in rows] == [
+        (0, 0.25, None, None, None),
+        (1, 0.25, None, None, None),
+        (2, 0.25, None, None, None),
+        (3, 0.25, 7, False, "overflow"),
+    ]
+    migrate.downgrade(engine, "0002")
+    assert _step_columns(engine) == OLD_STEP.split(", ")
+    with engine.connect() as conn:
+        kept = conn.execute(text("SELECT step, margin FROM step ORDER BY step")).all()
+    assert [tuple(r) for r in kept] == [(i, 3.5) for i in range(4)]
 
 
 def test_a_sqlite_downgrade_keeps_a_backup(sqlite_url, protocol):

@@ -22,7 +22,7 @@ from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
-from hcsf.store import audit
+from hcsf.store import audit, step_columns
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import (
     Assignment,
@@ -42,25 +42,14 @@ SESSION_COLUMNS = (
 )  # fmt: skip
 EVENT_COLUMNS = ("participant", "session", "t", "kind", "value")
 RESPONSE_COLUMNS = ("participant", "session", "item", "metric", "polarity", "rating", "answered_at")
+_ARROW_TYPES = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "str": pa.string()}
 STEP_SCHEMA = pa.schema(
-    [("participant", pa.string()), ("session", pa.int64()), ("step", pa.int64())]
-    + [
-        (name, pa.float64())
-        for name in (
-            "t",
-            "human_steer",
-            "human_throttle",
-            "human_brake",
-            "steer",
-            "throttle",
-            "brake",
-        )
+    [
+        (c.name, _ARROW_TYPES[c.type])
+        for c in (*step_columns.EXPORT_KEYS, *step_columns.STEP_COLUMNS)
     ]
-    + [("intervened", pa.bool_())]
-    + [(name, pa.float64()) for name in ("q_human", "v", "lam", "latency_ms")]
-    + [(name, pa.float64()) for name in ("margin", "x", "y", "z", "speed", "opponent_distance")]
-    + [("lap", pa.int64())]
 )
+"""steps.parquet: the run's keys, then every declared step column (``hcsf.store.step_columns``)."""
 STEP_BATCH = 200_000
 SOFTWARE = ("numpy", "pandas", "pyarrow", "sqlalchemy", "torch", "scipy")
 

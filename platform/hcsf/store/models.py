@@ -14,6 +14,7 @@ from sqlalchemy import (
     JSON,
     Boolean,
     CheckConstraint,
+    Column,
     DateTime,
     Float,
     ForeignKey,
@@ -21,10 +22,13 @@ from sqlalchemy import (
     Integer,
     MetaData,
     String,
+    Table,
     Text,
     UniqueConstraint,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from hcsf.store import step_columns
 
 NAMING = {
     "ix": "ix_%(column_0_label)s",
@@ -186,32 +190,29 @@ class SessionRun(Base):
     duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
 
 
-class Step(Base):
-    """One 30 Hz control tick: the driver's input, the applied input, the filter's view."""
+_SQL_TYPES = {"int": Integer, "float": Float, "bool": Boolean, "str": Text}
 
-    __tablename__ = "step"
-    __table_args__ = {"sqlite_with_rowid": False}  # noqa: RUF012
-    session_run_id: Mapped[int] = mapped_column(ForeignKey("session_run.id"), primary_key=True)
-    step: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
-    t: Mapped[float] = mapped_column(Float)
-    human_steer: Mapped[float] = mapped_column(Float)
-    human_throttle: Mapped[float] = mapped_column(Float)
-    human_brake: Mapped[float] = mapped_column(Float)
-    steer: Mapped[float] = mapped_column(Float)
-    throttle: Mapped[float] = mapped_column(Float)
-    brake: Mapped[float] = mapped_column(Float)
-    intervened: Mapped[bool] = mapped_column(Boolean)
-    q_human: Mapped[float | None] = mapped_column(Float, nullable=True)
-    v: Mapped[float | None] = mapped_column(Float, nullable=True)
-    lam: Mapped[float | None] = mapped_column(Float, nullable=True)
-    latency_ms: Mapped[float | None] = mapped_column(Float, nullable=True)
-    margin: Mapped[float] = mapped_column(Float)
-    x: Mapped[float] = mapped_column(Float)
-    y: Mapped[float] = mapped_column(Float)
-    z: Mapped[float] = mapped_column(Float)
-    speed: Mapped[float] = mapped_column(Float)
-    opponent_distance: Mapped[float | None] = mapped_column(Float, nullable=True)
-    lap: Mapped[int] = mapped_column(Integer)
+
+def _step_table() -> Table:
+    """The step table: its key (run, tick) and then every declared column, in order."""
+    return Table(
+        "step",
+        Base.metadata,
+        Column("session_run_id", ForeignKey("session_run.id"), primary_key=True),
+        Column("step", Integer, primary_key=True, autoincrement=False),
+        *(
+            Column(c.name, _SQL_TYPES[c.type], nullable=c.nullable)
+            for c in step_columns.STEP_COLUMNS
+            if c.name != "step"
+        ),
+        sqlite_with_rowid=False,
+    )
+
+
+class Step(Base):
+    """One 30 Hz control tick; its columns are declared in ``hcsf.store.step_columns``."""
+
+    __table__ = _step_table()
 
 
 STEP_COLUMNS: tuple[str, ...] = tuple(c.name for c in Step.__table__.columns)

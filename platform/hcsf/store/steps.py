@@ -10,14 +10,13 @@ from operator import itemgetter
 from sqlalchemy import Engine
 
 from hcsf.errors import HcsfError
-from hcsf.store.models import STEP_COLUMNS
+from hcsf.store.step_columns import NAMES, NULLABLE, REQUIRED
 
-VALUE_COLUMNS = STEP_COLUMNS[1:]
-"""The columns a caller supplies; the writer adds session_run_id."""
-NULLABLE = ("q_human", "v", "lam", "latency_ms", "opponent_distance")
-REQUIRED = tuple(c for c in VALUE_COLUMNS if c not in NULLABLE)
+VALUE_COLUMNS = NAMES
+"""The columns a caller supplies (``hcsf.store.step_columns``); the writer adds session_run_id."""
 _ORDER = REQUIRED + NULLABLE
-"""Insert order: required columns first, so one sum over a slice checks them all."""
+"""Insert order: required columns first, so one sum over a slice checks them all (the
+required columns are all numbers or booleans; only nullable ones may be text)."""
 
 
 def _insert_sql(session_run_id: int) -> str:

@@ -2,8 +2,9 @@
 
 One `drive` runs several cars at once in one batched core (one filter per car, one shared
 driver object for all of them) for a fixed time, and records every control tick and every
-incident in the export format's columns (docs/data-format.md), so that the analysis
-package's metric definitions apply unchanged. Driver inputs are absolute wheel and pedal
+incident in the export format's columns (docs/data-format.md), each tick's row made by the
+recorder (``hcsf.study.recorder.step_row``) a session uses, so that the analysis package's
+metric definitions apply unchanged. Driver inputs are absolute wheel and pedal
 positions; the filter sees and returns action increments (``hcsf.sim.controls``), and the
 recorded ``human_*`` and applied inputs are those increments.
 """
@@ -21,10 +22,11 @@ from hcsf.sim.controls import increment_from_absolute
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import Driver
 from hcsf.sim.track import Track
-from hcsf.store.steps import VALUE_COLUMNS
+from hcsf.store.step_columns import NAMES, column
+from hcsf.study.recorder import Tick, step_row
 
 #: The per-tick values a session stores (the step table's columns after ``step`` and ``t``).
-STEP_COLUMNS = tuple(c for c in VALUE_COLUMNS if c not in ("step", "t"))
+STEP_COLUMNS = tuple(c for c in NAMES if c not in ("step", "t"))
 
 
 @dataclass
@@ -36,8 +38,23 @@ class DriveRecord:
     seconds: float
 
 
-def _nan_if_none(value: float | None) -> float:
-    return np.nan if value is None else float(value)
+_DTYPES = {"float": np.float64, "int": np.float64, "bool": object, "str": object}
+"""Recording arrays by column type: ints as floats (a missing one is NaN), the rest as objects."""
+
+
+def _tick(info: dict, i: int, t: int, control_hz: float, n_opponents: int) -> Tick:
+    """Car ``i``'s values after tick ``t`` from the core's ``info``."""
+    return Tick(
+        step=t,
+        t=t / control_hz,
+        margin=info["margin"][i],
+        x=info["x"][i],
+        y=info["y"][i],
+        z=info["z"][i],
+        speed=info["speed"][i],
+        opponent_distance=info["opponent_distance"][i] if n_opponents else None,
+        lap=info["lap"][i],
+    )
 
 
 def drive(
@@ -73,27 +90,19 @@ def drive(
     core = BatchedRaceCore(track, n, config, seed=seed)
     obs = core.reset(seed=seed, opponent_gap=opponent_gap)
     driver.reset()
-    rec = {c: np.empty((ticks, n)) for c in STEP_COLUMNS}
+    rec = {c: np.empty((ticks, n), dtype=_DTYPES[column(c).type]) for c in STEP_COLUMNS}
     events: list[tuple[str, float, str, float]] = []
-    human, applied = np.empty((n, 3)), np.empty((n, 3))
+    applied = np.empty((n, 3))
     for t in range(ticks):
         u_human = increment_from_absolute(driver.act(core.view()), core.controls[:n], control_hz)
-        for i, safety_filter in enumerate(filters):
-            d = safety_filter.decide_or_fallback(obs[i], u_human[i])
-            human[i], applied[i] = d.u_human, d.u  # float32 both: equal when passed through
-            rec["intervened"][t, i] = d.intervened
-            rec["q_human"][t, i] = _nan_if_none(d.q_human)
-            rec["v"][t, i] = _nan_if_none(d.v)
-            rec["lam"][t, i] = d.lam
-            rec["latency_ms"][t, i] = d.latency_s * 1e3
-        for k, name in enumerate(("human_steer", "human_throttle", "human_brake")):
-            rec[name][t] = human[:, k]
-        for k, name in enumerate(("steer", "throttle", "brake")):
-            rec[name][t] = applied[:, k]
+        decisions = [f.decide_or_fallback(obs[i], u_human[i]) for i, f in enumerate(filters)]
+        for i, d in enumerate(decisions):
+            applied[i] = d.u
         obs, _, terminated, _, info = core.step(applied)
-        for name in ("margin", "x", "y", "z", "speed", "lap"):
-            rec[name][t] = info[name]
-        rec["opponent_distance"][t] = info["opponent_distance"] if n_opponents else np.nan
+        for i, d in enumerate(decisions):
+            row = step_row(d, _tick(info, i, t, control_hz, n_opponents))
+            for name in STEP_COLUMNS:
+                rec[name][t, i] = row[name]
         t_next = (t + 1) / control_hz
         for i in np.flatnonzero(info["lap_completed"]):
             events.append((participants[i], t_next, "lap", float(info["last_lap_time"][i])))
@@ -129,9 +138,13 @@ def _steps_frame(
         }
     )
     for name in STEP_COLUMNS:
-        frame[name] = rec[name].T.ravel()
-    frame["intervened"] = frame["intervened"].astype(bool)
-    frame["lap"] = frame["lap"].astype(np.int64)
+        values = rec[name].T.ravel()
+        c = column(name)
+        if c.type == "int":
+            values = pd.array(values, dtype="Int64") if c.nullable else values.astype(np.int64)
+        elif c.type == "bool":
+            values = pd.array(values, dtype="boolean") if c.nullable else values.astype(bool)
+        frame[name] = values
     return frame
 
 

@@ -1,0 +1,86 @@
+"""Decision + tick → step row: the one mapping from a filter's decision to a recorded step.
+
+The row holds every column of ``hcsf.store.step_columns`` as plain Python values (float,
+int, bool, str or None), ready for the store's batch writer (``hcsf.store.steps``) or a
+data frame. Every simulated or live session records its ticks through :func:`step_row`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hcsf.safety.filters import Decision
+
+HUMAN = ("human_steer", "human_throttle", "human_brake")
+APPLIED = ("steer", "throttle", "brake")
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What one control tick observed after the decision was applied, for its step row.
+
+    ``step`` counts ticks from 0 and ``t`` is seconds since the session's start; ``margin``
+    (m) is g(x), ``x, y, z`` (m) the ego position, ``speed`` in m/s, ``opponent_distance``
+    (m) None without an opponent, ``lap`` the lap counter.
+    """
+
+    step: int
+    t: float
+    margin: float
+    x: float
+    y: float
+    z: float
+    speed: float
+    opponent_distance: float | None
+    lap: int
+
+
+def _optional(value: float | None) -> float | None:
+    """A float, or None for a value that is missing or not finite (stored as NULL)."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _human_channel(value: float, applied: float) -> float:
+    """The driver's input on one channel as recorded: clipped to [-1, 1]; the applied value
+    where the input was not a number at all (the decision's ``fault`` says so)."""
+    if not math.isfinite(value):
+        return applied
+    return min(max(value, -1.0), 1.0)
+
+
+def step_row(decision: Decision, tick: Tick) -> dict[str, object]:
+    """The step row of one tick: the decision's fields and the tick's observed values.
+
+    The driver's input is recorded as the filter received it; a refused input (the safe
+    path, ``fault`` set) that held a non-finite value or lay outside [-1, 1] is recorded
+    with those channels as the applied value or clipped, so that the row is always
+    storable and the export always valid, while ``fault`` keeps what was wrong.
+    """
+    applied = [float(v) for v in decision.u]
+    human = [float(v) for v in decision.u_human]  # NaN-filled when a refused one was malformed
+    row: dict[str, object] = {"step": int(tick.step), "t": float(tick.t)}
+    for name, value, u in zip(HUMAN, human, applied, strict=True):
+        row[name] = _human_channel(value, u)
+    row.update(zip(APPLIED, applied, strict=True))
+    row.update(
+        intervened=bool(decision.intervened),
+        q_human=_optional(decision.q_human),
+        v=_optional(decision.v),
+        lam=_optional(decision.lam),
+        latency_ms=float(decision.latency_s) * 1e3,
+        margin=float(tick.margin),
+        x=float(tick.x),
+        y=float(tick.y),
+        z=float(tick.z),
+        speed=float(tick.speed),
+        opponent_distance=_optional(tick.opponent_distance),
+        lap=int(tick.lap),
+        candidate_index=None if decision.candidate_index is None else int(decision.candidate_index),
+        constraint_met=None if decision.constraint_met is None else bool(decision.constraint_met),
+        fault=decision.fault,
+    )
+    return row
