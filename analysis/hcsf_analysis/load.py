@@ -118,7 +118,12 @@ def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
         bad = bad_cat[np.maximum(codes, 0)] & ~blank
         if bad.any():
             _fail(file, col.name, bad, values, f"not one of {list(col.choices)}")
-    return pd.Series(pd.Categorical.from_codes(codes, categories=cats.to_numpy()), name=col.name)
+    names = cats.to_numpy()
+    if (codes < 0).any():  # nulls read as "", as an empty cell does
+        if "" not in set(names):
+            names = np.append(names, "")
+        codes = np.where(codes < 0, int(np.flatnonzero(names == "")[0]), codes)
+    return pd.Series(pd.Categorical.from_codes(codes, categories=names), name=col.name)
 
 
 def _coerce_bool(values: pd.Series, col: Column, file: str, blank: np.ndarray) -> pd.Series:
