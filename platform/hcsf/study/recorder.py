@@ -8,16 +8,12 @@ data frame. Every simulated or live session records its ticks through :func:`ste
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from hcsf.safety.filters import Decision
 
-HUMAN = ("human_steer", "human_throttle", "human_brake")
-APPLIED = ("steer", "throttle", "brake")
 
-
-@dataclass(frozen=True)
-class Tick:
+class Tick(NamedTuple):
     """What one control tick observed after the decision was applied, for its step row.
 
     ``step`` counts ticks from 0 and ``t`` is seconds since the session's start; ``margin``
@@ -60,13 +56,19 @@ def step_row(decision: Decision, tick: Tick) -> dict[str, object]:
     with those channels as the applied value or clipped, so that the row is always
     storable and the export always valid, while ``fault`` keeps what was wrong.
     """
-    applied = [float(v) for v in decision.u]
-    human = [float(v) for v in decision.u_human]  # NaN-filled when a refused one was malformed
-    row: dict[str, object] = {"step": int(tick.step), "t": float(tick.t)}
-    for name, value, u in zip(HUMAN, human, applied, strict=True):
-        row[name] = _human_channel(value, u)
-    row.update(zip(APPLIED, applied, strict=True))
-    row.update(
+    applied = decision.u.tolist()
+    human = decision.u_human.tolist()  # checked by the filter, unless the input was refused
+    if decision.fault is not None:
+        human = [_human_channel(h, u) for h, u in zip(human, applied, strict=True)]
+    return dict(
+        step=int(tick.step),
+        t=float(tick.t),
+        human_steer=human[0],
+        human_throttle=human[1],
+        human_brake=human[2],
+        steer=applied[0],
+        throttle=applied[1],
+        brake=applied[2],
         intervened=bool(decision.intervened),
         q_human=_optional(decision.q_human),
         v=_optional(decision.v),
@@ -83,4 +85,3 @@ def step_row(decision: Decision, tick: Tick) -> dict[str, object]:
         constraint_met=None if decision.constraint_met is None else bool(decision.constraint_met),
         fault=decision.fault,
     )
-    return row

@@ -99,10 +99,11 @@ def drive(
         for i, d in enumerate(decisions):
             applied[i] = d.u
         obs, _, terminated, _, info = core.step(applied)
-        for i, d in enumerate(decisions):
-            row = step_row(d, _tick(info, i, t, control_hz, n_opponents))
-            for name in STEP_COLUMNS:
-                rec[name][t, i] = row[name]
+        ticked = [
+            step_row(d, _tick(info, i, t, control_hz, n_opponents)) for i, d in enumerate(decisions)
+        ]
+        for name in STEP_COLUMNS:
+            rec[name][t] = [row[name] for row in ticked]
         t_next = (t + 1) / control_hz
         for i in np.flatnonzero(info["lap_completed"]):
             events.append((participants[i], t_next, "lap", float(info["last_lap_time"][i])))
