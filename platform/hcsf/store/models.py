@@ -215,9 +215,6 @@ class Step(Base):
     __table__ = _step_table()
 
 
-STEP_COLUMNS: tuple[str, ...] = tuple(c.name for c in Step.__table__.columns)
-
-
 class Event(Base):
     """Something that happened in a session: a failure, a reset, a completed lap."""
 
