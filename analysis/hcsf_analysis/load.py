@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from hcsf_analysis.schema import FILES, Column
@@ -130,6 +132,8 @@ def _coerce_bool(values: pd.Series, col: Column, file: str, blank: np.ndarray) -
     """A boolean column: numpy bool as is; a nullable one as pandas' "boolean" (NA if empty)."""
     if values.dtype == bool:
         return values.astype("boolean") if col.nullable else values
+    if isinstance(values.dtype, pd.BooleanDtype) and col.nullable:
+        return values
     if values.dtype == object and col.nullable:
         try:  # Parquet booleans with nulls arrive as True/False/None objects
             return pd.Series(pd.array(values.to_numpy(), dtype="boolean"), name=col.name)
@@ -237,7 +241,23 @@ def _read_steps(path: Path) -> pd.DataFrame:
         table = pq.read_table(path, columns=wanted, read_dictionary=text)
     except Exception as exc:  # pyarrow raises several unrelated types for a corrupt file
         raise ExportError(f"steps.parquet: cannot be read as Parquet: {exc}") from exc
-    return table.to_pandas(split_blocks=True, self_destruct=True)
+    nullable_bools = {}
+    for col in FILES["steps.parquet"]:
+        if col.kind == "bool" and col.nullable and col.name in names:
+            i = table.schema.get_field_index(col.name)
+            if pa.types.is_boolean(table.schema.field(i).type):
+                nullable_bools[i] = (col.name, _boolean_array(table.column(i)))
+                table = table.remove_column(i)
+    frame = table.to_pandas(split_blocks=True, self_destruct=True)
+    for i, (name, values) in sorted(nullable_bools.items()):
+        frame.insert(i, name, values)
+    return frame
+
+
+def _boolean_array(column: pa.ChunkedArray) -> pd.arrays.BooleanArray:
+    """A Parquet boolean column with nulls as pandas' nullable booleans, without Python objects."""
+    values = pc.fill_null(column, False).to_numpy(zero_copy_only=False)
+    return pd.arrays.BooleanArray(values, pc.is_null(column).to_numpy(zero_copy_only=False))
 
 
 def _read_study(path: Path, notes: list[str]) -> dict[str, Any]:
