@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from hcsf_analysis.schema import FILES, Column
@@ -77,6 +79,8 @@ def empty_frame(file: str) -> pd.DataFrame:
 def _nullable_dtype(col: Column) -> str:
     if col.kind == "int" and col.nullable:
         return "Int64"
+    if col.kind == "bool" and col.nullable:
+        return "boolean"
     return _DTYPES[col.kind]
 
 
@@ -109,7 +113,9 @@ def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
     """Check a dictionary-encoded string column through its categories (fast on big files)."""
     cats = pd.Series(values.cat.categories.astype("str")).str.strip()
     codes = values.cat.codes.to_numpy()
-    blank = (codes < 0) | (cats.to_numpy()[np.maximum(codes, 0)] == "")
+    blank = codes < 0
+    if len(cats):  # a column of nulls only has no categories
+        blank |= cats.to_numpy()[np.maximum(codes, 0)] == ""
     if blank.any() and not col.nullable:
         _fail(file, col.name, blank, values, "empty value")
     if col.choices:
@@ -117,7 +123,32 @@ def _coerce_categorical(values: pd.Series, col: Column, file: str) -> pd.Series:
         bad = bad_cat[np.maximum(codes, 0)] & ~blank
         if bad.any():
             _fail(file, col.name, bad, values, f"not one of {list(col.choices)}")
-    return pd.Series(pd.Categorical.from_codes(codes, categories=cats.to_numpy()), name=col.name)
+    names = cats.to_numpy()
+    if (codes < 0).any():  # nulls read as "", as an empty cell does
+        if "" not in set(names):
+            names = np.append(names, "")
+        codes = np.where(codes < 0, int(np.flatnonzero(names == "")[0]), codes)
+    return pd.Series(pd.Categorical.from_codes(codes, categories=names), name=col.name)
+
+
+def _coerce_bool(values: pd.Series, col: Column, file: str, blank: np.ndarray) -> pd.Series:
+    """A boolean column: numpy bool as is; a nullable one as pandas' "boolean" (NA if empty)."""
+    if values.dtype == bool:
+        return values.astype("boolean") if col.nullable else values
+    if isinstance(values.dtype, pd.BooleanDtype) and col.nullable:
+        return values
+    if values.dtype == object and col.nullable:
+        try:  # Parquet booleans with nulls arrive as True/False/None objects
+            return pd.Series(pd.array(values.to_numpy(), dtype="boolean"), name=col.name)
+        except (TypeError, ValueError):
+            pass  # text such as "true": parsed below
+    text = values.astype("str").str.strip().str.lower()
+    mapping = {"true": True, "false": False, "1": True, "0": False}
+    bad = ~text.isin(list(mapping)).to_numpy() & ~blank
+    if bad.any():
+        _fail(file, col.name, bad, values, "not a boolean (true/false)")
+    out = text.map(mapping)
+    return out.astype("boolean") if col.nullable else out.astype(bool)
 
 
 def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
@@ -142,14 +173,7 @@ def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
                 _fail(file, col.name, bad, values, f"not one of {list(col.choices)}{hint}")
         return out
     if col.kind == "bool":
-        if values.dtype == bool:
-            return values
-        text = values.astype("str").str.strip().str.lower()
-        mapping = {"true": True, "false": False, "1": True, "0": False}
-        bad = ~text.isin(list(mapping)).to_numpy()
-        if bad.any():
-            _fail(file, col.name, bad, values, "not a boolean (true/false)")
-        return text.map(mapping).astype(bool)
+        return _coerce_bool(values, col, file, blank)
     if values.dtype == "float64":
         numbers = values
     elif values.dtype.kind in "biuf":
@@ -193,6 +217,8 @@ def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
     for col in spec:
         if col.name in out.columns:
             out[col.name] = _coerce(out[col.name], col, file)
+        elif col.kind == "str":  # an absent text column reads as empty, as an empty cell does
+            out[col.name] = pd.Series("", index=out.index, dtype="str")
         else:
             out[col.name] = pd.Series(np.nan, index=out.index).astype(_nullable_dtype(col))
     return out
@@ -214,10 +240,27 @@ def _read_steps(path: Path) -> pd.DataFrame:
     try:
         names = set(pq.read_schema(path).names)
         wanted = [c.name for c in FILES["steps.parquet"] if c.name in names]
-        table = pq.read_table(path, columns=wanted, read_dictionary=["participant"])
+        text = [c for c in ("participant", "fault") if c in names]  # few distinct values
+        table = pq.read_table(path, columns=wanted, read_dictionary=text)
     except Exception as exc:  # pyarrow raises several unrelated types for a corrupt file
         raise ExportError(f"steps.parquet: cannot be read as Parquet: {exc}") from exc
-    return table.to_pandas(split_blocks=True, self_destruct=True)
+    nullable_bools = {}
+    for col in FILES["steps.parquet"]:
+        if col.kind == "bool" and col.nullable and col.name in names:
+            i = table.schema.get_field_index(col.name)
+            if pa.types.is_boolean(table.schema.field(i).type):
+                nullable_bools[i] = (col.name, _boolean_array(table.column(i)))
+                table = table.remove_column(i)
+    frame = table.to_pandas(split_blocks=True, self_destruct=True)
+    for i, (name, values) in sorted(nullable_bools.items()):
+        frame.insert(i, name, values)
+    return frame
+
+
+def _boolean_array(column: pa.ChunkedArray) -> pd.arrays.BooleanArray:
+    """A Parquet boolean column with nulls as pandas' nullable booleans, without Python objects."""
+    values = pc.fill_null(column, False).to_numpy(zero_copy_only=False)
+    return pd.arrays.BooleanArray(values, pc.is_null(column).to_numpy(zero_copy_only=False))
 
 
 def _read_study(path: Path, notes: list[str]) -> dict[str, Any]:
