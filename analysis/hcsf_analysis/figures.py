@@ -4,7 +4,8 @@ Every builder returns a `plotly.graph_objects.Figure`, or None when the data it 
 absent. Distributions over millions of steps are reduced before plotting (histogram
 counts, 500-point ECDFs), so the HTML stays small whatever the study size. Box plots
 follow the paper: box = quartiles and median, whiskers reach the furthest point within
-1.5 standard deviations of the box.
+1.5 standard deviations of the box. Groups are drawn in the study's protocol order with the
+labels and colours of ``conditions`` (`hcsf_analysis.conditions`, read from the export).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, GROUP_COLORS, GROUPS, group_label
+from hcsf_analysis.conditions import Conditions
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS
 
 __all__ = [
     "ablation_figures",
@@ -48,9 +50,16 @@ def _layout(fig: go.Figure, title: str, ytitle: str | None = None) -> go.Figure:
     return fig
 
 
-def _present(groups: Iterable[str]) -> list[str]:
-    have = set(groups)
-    return [g for g in GROUPS if g in have]
+def _present(groups: Iterable[str], conditions: Conditions) -> list[str]:
+    return conditions.order(groups)
+
+
+def _ticks(groups: list[str], conditions: Conditions) -> dict[str, list]:
+    """x-axis ticks at 0..k−1 labelled with the groups' display labels."""
+    return {
+        "tickvals": list(range(len(groups))),
+        "ticktext": [conditions.label(g) for g in groups],
+    }
 
 
 def _rgba(hex_color: str, alpha: float) -> str:
@@ -102,13 +111,14 @@ def _session_bars(
     records: list[dict[str, Any]],
     title: str,
     ytitle: str,
+    conditions: Conditions,
     sessions: tuple[int, ...] = (1, 2),
 ) -> go.Figure | None:
     """Group means ± SEM per session side by side, brackets from Tukey per session."""
     data = metrics[metrics["session"].isin(sessions)].dropna(subset=[column])
     if data.empty:
         return None
-    groups = _present(data["group"])
+    groups = _present(data["group"], conditions)
     width = 0.8 / len(sessions)
     fig = go.Figure()
     tops, pairs = [], []
@@ -123,7 +133,7 @@ def _session_bars(
             width=width * 0.95,
             error_y={"type": "data", "array": stats["_sem"].fillna(0.0)},
             name=f"Session {s}",
-            marker_color=[_rgba(GROUP_COLORS[g], SESSION_SHADES.get(s, 1.0)) for g in groups],
+            marker_color=[_rgba(conditions.color(g), SESSION_SHADES.get(s, 1.0)) for g in groups],
             marker_line_color="black",
             marker_line_width=0.5,
         )
@@ -133,12 +143,12 @@ def _session_bars(
                 pairs.append((groups.index(a) + offset, groups.index(b) + offset, text))
     top = max(tops) if tops else 0.0
     _brackets(fig, pairs, top, top)
-    fig.update_xaxes(tickvals=list(range(len(groups))), ticktext=[group_label(g) for g in groups])
+    fig.update_xaxes(**_ticks(groups, conditions))
     return _layout(fig, title, ytitle)
 
 
 def robustness_figures(
-    metrics: pd.DataFrame, records: list[dict[str, Any]]
+    metrics: pd.DataFrame, records: list[dict[str, Any]], *, conditions: Conditions
 ) -> dict[str, go.Figure]:
     """Out-of-track, collision (< 3 m) and failure rates for sessions 1 and 2."""
     out: dict[str, go.Figure] = {}
@@ -148,22 +158,24 @@ def robustness_figures(
         ("out_of_track_per_min", "out_of_track_per_min", "Out-of-track incidents per minute"),
         ("collisions_per_min_3m", "collisions_per_min_3m", "Collisions per minute (< 3 m)"),
     ):
-        fig = _session_bars(metrics, column, records, title, "per minute")
+        fig = _session_bars(metrics, column, records, title, "per minute", conditions)
         if fig is not None:
             out[name] = fig
-    fig = _failure_stack(metrics, records)
+    fig = _failure_stack(metrics, records, conditions)
     if fig is not None:
         out["failures_per_min"] = fig
     return out
 
 
-def _failure_stack(metrics: pd.DataFrame, records: list[dict[str, Any]]) -> go.Figure | None:
+def _failure_stack(
+    metrics: pd.DataFrame, records: list[dict[str, Any]], conditions: Conditions
+) -> go.Figure | None:
     """Failures per minute, stacked as out-of-track + collisions per session minute."""
     data = metrics[metrics["session"].isin([1, 2])].dropna(subset=["failures_per_min"])
     if data.empty:
         return None
     data = data.assign(coll_per_min=data["collision"] / data["minutes"])
-    groups = _present(data["group"])
+    groups = _present(data["group"], conditions)
     fig = go.Figure()
     pairs, tops = [], []
     for j, s in enumerate((1, 2)):
@@ -173,7 +185,7 @@ def _failure_stack(metrics: pd.DataFrame, records: list[dict[str, Any]]) -> go.F
         means = means.reindex(groups)
         sem = sub["failures_per_min"].agg(_sem).reindex(groups).fillna(0.0)
         x = np.arange(len(groups)) + offset
-        colors = [_rgba(GROUP_COLORS[g], SESSION_SHADES[s]) for g in groups]
+        colors = [_rgba(conditions.color(g), SESSION_SHADES[s]) for g in groups]
         fig.add_bar(
             x=x,
             y=means["out_of_track_per_min"],
@@ -199,7 +211,7 @@ def _failure_stack(metrics: pd.DataFrame, records: list[dict[str, Any]]) -> go.F
     fig.update_layout(barmode="relative")
     top = max(tops)
     _brackets(fig, pairs, top, top)
-    fig.update_xaxes(tickvals=list(range(len(groups))), ticktext=[group_label(g) for g in groups])
+    fig.update_xaxes(**_ticks(groups, conditions))
     return _layout(fig, "Failures per minute (sessions 1 and 2)", "per minute")
 
 
@@ -218,6 +230,7 @@ def _add_boxes(
     data: pd.DataFrame,
     column: str,
     groups: list[str],
+    conditions: Conditions,
     row: int | None = None,
     col: int | None = None,
     legend: bool = True,
@@ -239,8 +252,8 @@ def _add_boxes(
                 q3=[st["q3"]],
                 lowerfence=[st["lowerfence"]],
                 upperfence=[st["upperfence"]],
-                name=group_label(g),
-                marker_color=GROUP_COLORS[g],
+                name=conditions.label(g),
+                marker_color=conditions.color(g),
                 width=0.5,
                 showlegend=legend,
                 legendgroup=g,
@@ -254,7 +267,7 @@ def _add_boxes(
                     x=np.full(len(outside), i),
                     y=outside,
                     mode="markers",
-                    marker={"color": GROUP_COLORS[g], "size": 5, "symbol": "circle-open"},
+                    marker={"color": conditions.color(g), "size": 5, "symbol": "circle-open"},
                     showlegend=False,
                     legendgroup=g,
                 ),
@@ -276,14 +289,16 @@ def box_figure(
     ytitle: str,
     session: int = 2,
     measure: str | None = None,
+    *,
+    conditions: Conditions,
 ) -> go.Figure | None:
     """Per-participant values of one session as box plots per group, with Tukey brackets."""
     data = frame[frame["session"] == session].dropna(subset=[column])
     if data.empty:
         return None
-    groups = _present(data["group"])
+    groups = _present(data["group"], conditions)
     fig = go.Figure()
-    top = _add_boxes(fig, data, column, groups)
+    top = _add_boxes(fig, data, column, groups, conditions)
     low = float(data[column].min())
     _brackets(
         fig,
@@ -291,12 +306,12 @@ def box_figure(
         top,
         top - low,
     )
-    fig.update_xaxes(tickvals=list(range(len(groups))), ticktext=[group_label(g) for g in groups])
+    fig.update_xaxes(**_ticks(groups, conditions))
     return _layout(fig, title, ytitle)
 
 
 def likert_figure(
-    likert: pd.DataFrame, metric: str, records: list[dict[str, Any]]
+    likert: pd.DataFrame, metric: str, records: list[dict[str, Any]], *, conditions: Conditions
 ) -> go.Figure | None:
     """Likert scores of one core metric: session 1, session 2 and the change, per group."""
     sub = likert[likert["metric"] == metric]
@@ -313,22 +328,21 @@ def likert_figure(
     fig = make_subplots(rows=1, cols=len(panels), subplot_titles=[p[0] for p in panels])
     for c, (_, data, measure, session) in enumerate(panels, start=1):
         data = data.dropna(subset=["v"])
-        groups = _present(data["group"])
-        top = _add_boxes(fig, data, "v", groups, row=1, col=c, legend=c == 1)
+        groups = _present(data["group"], conditions)
+        top = _add_boxes(fig, data, "v", groups, conditions, row=1, col=c, legend=c == 1)
         low = float(data["v"].min()) if len(data) else 0.0
         sig = _significant_pairs(records, measure, session, metric=metric)
         _brackets(fig, _pairs_at(groups, sig), top, max(top - low, 1.0), row=1, col=c)
-        fig.update_xaxes(
-            tickvals=list(range(len(groups))),
-            ticktext=[group_label(g) for g in groups],
-            row=1,
-            col=c,
-        )
+        fig.update_xaxes(**_ticks(groups, conditions), row=1, col=c)
     return _layout(fig, f"Likert: {metric}", "score (1-5)")
 
 
 def filter_specific_figure(
-    likert: pd.DataFrame, records: list[dict[str, Any]], session: int = 2
+    likert: pd.DataFrame,
+    records: list[dict[str, Any]],
+    session: int = 2,
+    *,
+    conditions: Conditions,
 ) -> go.Figure | None:
     """The four filter-specific metrics in the assisted session, per group."""
     sub = likert[(likert["metric"].isin(FILTER_METRICS)) & (likert["session"] == session)]
@@ -338,8 +352,8 @@ def filter_specific_figure(
     fig = make_subplots(rows=1, cols=len(metrics), subplot_titles=metrics)
     for c, m in enumerate(metrics, start=1):
         data = sub[sub["metric"] == m]
-        groups = _present(data["group"])
-        top = _add_boxes(fig, data, "score", groups, row=1, col=c, legend=c == 1)
+        groups = _present(data["group"], conditions)
+        top = _add_boxes(fig, data, "score", groups, conditions, row=1, col=c, legend=c == 1)
         sig = _significant_pairs(records, "likert", session, metric=m)
         _brackets(
             fig,
@@ -349,16 +363,11 @@ def filter_specific_figure(
             row=1,
             col=c,
         )
-        fig.update_xaxes(
-            tickvals=list(range(len(groups))),
-            ticktext=[group_label(g) for g in groups],
-            row=1,
-            col=c,
-        )
+        fig.update_xaxes(**_ticks(groups, conditions), row=1, col=c)
     return _layout(fig, f"Filter-specific metrics (session {session})", "score (1-5)")
 
 
-def _ecdf_trace(values: np.ndarray, group: str) -> go.Scatter:
+def _ecdf_trace(values: np.ndarray, group: str, conditions: Conditions) -> go.Scatter:
     v = values[np.isfinite(values)]
     probs = np.linspace(0.0, 1.0, ECDF_POINTS)
     xs = np.quantile(v, probs)
@@ -366,22 +375,25 @@ def _ecdf_trace(values: np.ndarray, group: str) -> go.Scatter:
         x=xs,
         y=probs,
         mode="lines",
-        name=group_label(group),
-        line={"color": GROUP_COLORS[group], "shape": "hv"},
+        name=conditions.label(group),
+        line={"color": conditions.color(group), "shape": "hv"},
     )
 
 
-def distribution_figures(steps: pd.DataFrame, session: int = 2) -> dict[str, go.Figure]:
+def distribution_figures(
+    steps: pd.DataFrame, session: int = 2, *, conditions: Conditions
+) -> dict[str, go.Figure]:
     """I.M. histogram and ECDF over all ticks; I.D. and jerk ECDFs over intervened ticks.
 
     ``steps`` is `step_measures` output with a ``group`` column; only the filter groups
-    (which intervene) are drawn.
+    (which intervene: every condition whose filter kind is not ``none``) are drawn.
     """
     out: dict[str, go.Figure] = {}
-    s = steps[(steps["session"] == session) & (steps["group"].isin(["hcsf", "lrsf"]))]
+    filtered = list(conditions.filtered_codes())
+    s = steps[(steps["session"] == session) & (steps["group"].isin(filtered))]
     if s.empty:
         return out
-    groups = _present(s["group"])
+    groups = _present(s["group"], conditions)
     im_max = float(np.nanmax(s["im"])) if len(s) else 1.0
     edges = np.linspace(0.0, max(im_max, 1e-9), 41)
     hist = go.Figure()
@@ -394,11 +406,11 @@ def distribution_figures(steps: pd.DataFrame, session: int = 2) -> dict[str, go.
             x=(edges[:-1] + edges[1:]) / 2,
             y=share,
             width=np.diff(edges),
-            name=group_label(g),
-            marker_color=GROUP_COLORS[g],
+            name=conditions.label(g),
+            marker_color=conditions.color(g),
             opacity=0.6,
         )
-        ecdf.add_trace(_ecdf_trace(im, g))
+        ecdf.add_trace(_ecdf_trace(im, g, conditions))
     hist.update_layout(barmode="overlay")
     hist.update_yaxes(type="log")
     hist.update_xaxes(title_text="I.M. = ||u_human − u||₂")
@@ -408,10 +420,10 @@ def distribution_figures(steps: pd.DataFrame, session: int = 2) -> dict[str, go.
     inter = s[s["intervened"]]
     for column, name, label in (("id", "id_ecdf", "I.D."), ("jerk", "jerk_ecdf", "jerk (m/s³)")):
         fig = go.Figure()
-        for g in _present(inter["group"]):
+        for g in _present(inter["group"], conditions):
             values = inter.loc[inter["group"] == g, column].to_numpy()
             if np.isfinite(values).any():
-                fig.add_trace(_ecdf_trace(values, g))
+                fig.add_trace(_ecdf_trace(values, g, conditions))
         if fig.data:
             fig.update_xaxes(title_text=label, type="log" if column == "jerk" else "linear")
             out[name] = _layout(
@@ -420,21 +432,21 @@ def distribution_figures(steps: pd.DataFrame, session: int = 2) -> dict[str, go.
     return out
 
 
-def lap_time_figure(metrics: pd.DataFrame) -> go.Figure | None:
+def lap_time_figure(metrics: pd.DataFrame, *, conditions: Conditions) -> go.Figure | None:
     """Average final lap time per group over the three sessions (mean ± SEM)."""
     data = metrics.dropna(subset=["final_lap_time"]) if not metrics.empty else metrics
     if data.empty:
         return None
     fig = go.Figure()
     stats = data.groupby(["group", "session"])["final_lap_time"].agg(["mean", _sem]).reset_index()
-    for g in _present(stats["group"]):
+    for g in _present(stats["group"], conditions):
         sub = stats[stats["group"] == g]
         fig.add_bar(
             x=[f"Session {s}" for s in sub["session"]],
             y=sub["mean"],
             error_y={"type": "data", "array": sub["_sem"].fillna(0.0)},
-            name=group_label(g),
-            marker_color=GROUP_COLORS[g],
+            name=conditions.label(g),
+            marker_color=conditions.color(g),
         )
     fig.update_layout(barmode="group")
     return _layout(fig, "Final lap time per session", "seconds")
@@ -468,12 +480,16 @@ def ablation_figures(ablation: pd.DataFrame) -> dict[str, go.Figure]:
 
 
 def core_likert_figures(
-    likert: pd.DataFrame, records: list[dict[str, Any]]
+    likert: pd.DataFrame, records: list[dict[str, Any]], *, conditions: Conditions
 ) -> dict[str, go.Figure]:
     """One Likert figure per core metric that has answers."""
     out = {}
     for metric in CORE_METRICS:
-        fig = likert_figure(likert, metric, records) if not likert.empty else None
+        fig = (
+            likert_figure(likert, metric, records, conditions=conditions)
+            if not likert.empty
+            else None
+        )
         if fig is not None:
             out[f"likert_{metric}"] = fig
     return out

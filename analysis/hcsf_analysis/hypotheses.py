@@ -6,6 +6,15 @@ compromising robustness, compared with LRSF. A claim "improves" needs a signific
 Tukey pair in HCSF's favour on one of its measures (session 2 or the session 1 → 2
 change); "does not compromise" holds when no pair is significant against HCSF — which
 is absence of evidence of harm, not a test of equivalence; the summary says so.
+
+Which groups are "HCSF", "LRSF" and "no filter" is read from the study's conditions by
+their filter kind (``hcsf``, ``lrsf``, ``none``), never by code. With one condition of each
+kind a hypothesis is judged once, under its plain name (``H1``). With several conditions of
+one kind (say HCSF at γ = 0.7 and at γ = 0.9) every claim is judged for every pairing of an
+HCSF condition with a condition of the other kind, and each pairing is its own hypothesis,
+named after the pair's labels (``H1 (HCSF vs None)``, ``H1 (HCSF γ 0.9 vs None)``). Without
+a condition of a kind the claim needs (or when the export declares no kinds) it is "not
+testable".
 """
 
 from __future__ import annotations
@@ -13,7 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["CLAIMS", "Claim", "evaluate"]
+from hcsf_analysis.conditions import Condition, Conditions
+
+__all__ = ["CLAIMS", "SUBJECT_KIND", "Claim", "comparisons", "evaluate", "prose", "summary"]
+
+SUBJECT_KIND = "hcsf"
+"""The filter kind the hypotheses are about (the human-centred filter)."""
 
 # measure → (metric, lower is better); Likert measures: higher is better
 _LOWER = {
@@ -34,7 +48,7 @@ class Claim:
 
     hypothesis: str
     text: str
-    other: str
+    other: str  # the filter kind HCSF is compared with: "none" or "lrsf"
     kind: str  # "improves" or "not_worse"
     measures: tuple[tuple[str, str], ...]  # (metric, measure); change scores end in _change
 
@@ -57,25 +71,25 @@ def _likert(metric: str) -> tuple[tuple[str, str], ...]:
 
 
 CLAIMS: tuple[Claim, ...] = (
-    Claim("H1", "HCSF improves safety compared with no filter", "unassisted", "improves", _SAFETY),
+    Claim("H1", "HCSF improves safety compared with no filter", "none", "improves", _SAFETY),
     Claim(
         "H1",
         "HCSF improves satisfaction compared with no filter",
-        "unassisted",
+        "none",
         "improves",
         _likert("satisfaction"),
     ),
     Claim(
         "H1",
         "HCSF does not compromise agency compared with no filter",
-        "unassisted",
+        "none",
         "not_worse",
         _likert("agency"),
     ),
     Claim(
         "H1",
         "HCSF does not compromise comfort compared with no filter",
-        "unassisted",
+        "none",
         "not_worse",
         (*_likert("comfort"), ("comfort", "id_mean"), ("comfort", "jerk_mean")),
     ),
@@ -112,14 +126,32 @@ CLAIMS: tuple[Claim, ...] = (
 )
 
 
-def _favours_hcsf(rec: dict[str, Any]) -> bool:
-    diff = rec["diff"] if rec["a"] == "hcsf" else -rec["diff"]
+def _favours(rec: dict[str, Any], subject: str) -> bool:
+    diff = rec["diff"] if rec["a"] == subject else -rec["diff"]
     base = rec["measure"].removesuffix("_change")
     return diff < 0 if base in _LOWER else diff > 0
 
 
-def _pairs(records: list[dict[str, Any]], claim: Claim) -> tuple[list[dict], bool]:
-    """Tukey records HCSF vs ``claim.other`` on the claim's measures, and whether any of
+def comparisons(conditions: Conditions, other_kind: str) -> list[tuple[Condition, Condition]]:
+    """Every (HCSF condition, condition of ``other_kind``) pair, in protocol order."""
+    return [
+        (subject, other)
+        for subject in conditions.of_kind(SUBJECT_KIND)
+        for other in conditions.of_kind(other_kind)
+    ]
+
+
+def _untestable_because(conditions: Conditions, claim: Claim) -> str:
+    if not conditions.declared:
+        return "the export does not declare the conditions' filter kinds (study.json)"
+    missing = SUBJECT_KIND if not conditions.of_kind(SUBJECT_KIND) else claim.other
+    return f"no condition with filter kind {missing!r} in the study"
+
+
+def _pairs(
+    records: list[dict[str, Any]], claim: Claim, subject: str, other: str
+) -> tuple[list[dict], bool]:
+    """Tukey records ``subject`` vs ``other`` on the claim's measures, and whether any of
     its measures was tested at all (an ANOVA or mixed ANOVA record exists)."""
     wanted = set(claim.measures)
     tested = any(
@@ -131,7 +163,7 @@ def _pairs(records: list[dict[str, Any]], claim: Claim) -> tuple[list[dict], boo
         for r in records
         if r["test"] == "tukey"
         and (r["metric"], r["measure"]) in wanted
-        and {r["a"], r["b"]} == {"hcsf", claim.other}
+        and {r["a"], r["b"]} == {subject, other}
         and r["session"] in (2, None)
     ]
     return pairs, tested
@@ -142,36 +174,71 @@ def _describe(rec: dict[str, Any]) -> str:
     return f"{rec['metric']} {rec['measure']} ({where}, p = {rec['p']:.3g}{rec['stars']})"
 
 
-def evaluate(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Verdict for each claim: ``supported``, ``not supported`` or ``not testable``, with
-    the evidence (the significant Tukey pairs that decided it)."""
+def _judge(records: list[dict[str, Any]], claim: Claim, subject: str, other: str):
+    """(verdict, evidence) of ``claim`` for the pair ``subject`` vs ``other``."""
+    pairs, tested = _pairs(records, claim, subject, other)
+    sig = [r for r in pairs if r["stars"]]
+    good = [r for r in sig if _favours(r, subject)]
+    bad = [r for r in sig if not _favours(r, subject)]
+    if not tested:
+        return "not testable", "no data for its measures"
+    if claim.kind == "improves":
+        return (
+            "supported" if good else "not supported",
+            "; ".join(map(_describe, good)) or "no significant difference",
+        )
+    if bad:
+        return "not supported", "; ".join(map(_describe, bad))
+    return "supported", "no significant difference against HCSF (not a test of equivalence)"
+
+
+def evaluate(records: list[dict[str, Any]], conditions: Conditions) -> list[dict[str, Any]]:
+    """Verdict for each claim and pairing: ``supported``, ``not supported`` or ``not
+    testable``, with the evidence (the significant Tukey pairs that decided it).
+
+    Parameters
+    ----------
+    records : list of dict
+        `hcsf_analysis.procedure` records.
+    conditions : Conditions
+        The study's conditions; HCSF, LRSF and no filter are found by their filter kind.
+
+    Returns
+    -------
+    list of dict
+        hypothesis (``H1``, or ``H1 (<label> vs <label>)`` when a kind has several
+        conditions), claim, verdict, evidence, subject and other (the pair's codes; None
+        when the claim has no pair to judge).
+    """
     out = []
     for claim in CLAIMS:
-        pairs, tested = _pairs(records, claim)
-        sig = [r for r in pairs if r["stars"]]
-        good = [r for r in sig if _favours_hcsf(r)]
-        bad = [r for r in sig if not _favours_hcsf(r)]
-        if not tested:
-            verdict, evidence = "not testable", "no data for its measures"
-        elif claim.kind == "improves":
-            verdict = "supported" if good else "not supported"
-            evidence = "; ".join(map(_describe, good)) or "no significant difference"
-        else:
-            verdict = "not supported" if bad else "supported"
-            evidence = (
-                "; ".join(map(_describe, bad))
-                if bad
-                else "no significant difference against HCSF (not a test of equivalence)"
+        pairs = comparisons(conditions, claim.other)
+        if not pairs:
+            why = _untestable_because(conditions, claim)
+            out.append(_verdict(claim.hypothesis, claim, "not testable", why, None, None))
+            continue
+        for subject, other in pairs:
+            name = (
+                claim.hypothesis
+                if len(pairs) == 1
+                else f"{claim.hypothesis} ({subject.label} vs {other.label})"
             )
-        out.append(
-            {
-                "hypothesis": claim.hypothesis,
-                "claim": claim.text,
-                "verdict": verdict,
-                "evidence": evidence,
-            }
-        )
+            verdict, evidence = _judge(records, claim, subject.code, other.code)
+            out.append(_verdict(name, claim, verdict, evidence, subject.code, other.code))
     return out
+
+
+def _verdict(
+    name: str, claim: Claim, verdict: str, evidence: str, subject: str | None, other: str | None
+) -> dict[str, Any]:
+    return {
+        "hypothesis": name,
+        "claim": claim.text,
+        "verdict": verdict,
+        "evidence": evidence,
+        "subject": subject,
+        "other": other,
+    }
 
 
 def summary(verdicts: list[dict[str, Any]]) -> dict[str, str]:

@@ -1,14 +1,10 @@
-"""Codes, display labels and metric lists shared by every analysis module.
+"""Metric lists, allowed values and significance stars shared by every analysis module.
 
-Condition codes are never the string ``None``: pandas reads it as missing and the
-whole unassisted group would silently vanish from an ANOVA.
+The study's conditions (codes, labels, colours) are data, read from the export: see
+``hcsf_analysis.conditions``.
 """
 
 from __future__ import annotations
-
-GROUPS: tuple[str, ...] = ("hcsf", "lrsf", "unassisted")
-GROUP_LABELS: dict[str, str] = {"hcsf": "HCSF", "lrsf": "LRSF", "unassisted": "None"}
-GROUP_COLORS: dict[str, str] = {"hcsf": "#1f77b4", "lrsf": "#d62728", "unassisted": "#7f7f7f"}
 
 CORE_METRICS: tuple[str, ...] = ("robustness", "agency", "comfort", "satisfaction")
 FILTER_METRICS: tuple[str, ...] = (
@@ -22,11 +18,6 @@ LIKERT_METRICS: tuple[str, ...] = CORE_METRICS + FILTER_METRICS
 SESSION_STATUSES: tuple[str, ...] = ("completed", "aborted", "interrupted")
 EVENT_KINDS: tuple[str, ...] = ("out_of_track", "collision", "reset", "lap")
 POLARITIES: tuple[str, ...] = ("affirmative", "negated")
-
-
-def group_label(code: str) -> str:
-    """Display label for a condition code (``unassisted`` shows as "None")."""
-    return GROUP_LABELS.get(code, code)
 
 
 def stars(p: float | None) -> str:

@@ -3,7 +3,8 @@
 Every file is optional: a missing file gives an empty frame and a note. A file that is
 present must follow docs/data-format.md; bad values raise `ExportError` naming the file,
 column and line/row. Extra columns are tolerated. String columns are read with
-``keep_default_na=False`` so that no label ever turns into NaN.
+``keep_default_na=False`` so that no label ever turns into NaN. The groups and session
+conditions must be the conditions study.json declares (``hcsf_analysis.conditions``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,14 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from hcsf_analysis.schema import FILES, Column
+from hcsf_analysis.conditions import (
+    Conditions,
+    ConditionsError,
+    declared_conditions,
+    inferred_conditions,
+    is_na_like,
+)
+from hcsf_analysis.schema import CONDITION_COLUMNS, FILES, Column
 
 __all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
 
@@ -37,6 +45,9 @@ class StudyData:
     participants, sessions, steps, events, responses, ablation : pandas.DataFrame
         One frame per export file, typed as in ``hcsf_analysis.schema``; empty (with the
         documented columns) when the file was absent.
+    conditions : Conditions
+        The study's conditions (code, label, filter kind, colour) in protocol order, from
+        study.json; inferred from the codes in the data when study.json declares none.
     notes : list of str
         What was missing or inferred while loading, for the report.
     present : set of str
@@ -50,6 +61,7 @@ class StudyData:
     events: pd.DataFrame
     responses: pd.DataFrame
     ablation: pd.DataFrame
+    conditions: Conditions
     notes: list[str] = field(default_factory=list)
     present: set[str] = field(default_factory=set)
 
@@ -131,12 +143,7 @@ def _coerce(values: pd.Series, col: Column, file: str) -> pd.Series:
         if col.choices:
             bad = ~out.isin(col.choices).to_numpy() & ~blank
             if bad.any():
-                hint = (
-                    " (the no-filter code is 'unassisted', not 'None')"
-                    if "None" in set(out[bad])
-                    else ""
-                )
-                _fail(file, col.name, bad, values, f"not one of {list(col.choices)}{hint}")
+                _fail(file, col.name, bad, values, f"not one of {list(col.choices)}")
         return out
     if col.kind == "bool":
         if values.dtype == bool:
@@ -195,6 +202,43 @@ def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
     return out
 
 
+def _check_condition_codes(frame: pd.DataFrame, file: str, conditions: Conditions | None) -> None:
+    """The file's condition column holds only the study's condition codes (any code that does
+    not read as missing, when study.json declares no conditions)."""
+    name = CONDITION_COLUMNS.get(file)
+    if name is None or frame.empty:
+        return
+    values = frame[name]
+    if conditions is None:
+        bad = values.map(is_na_like).to_numpy(dtype=bool)
+        if bad.any():
+            _fail(file, name, bad, values, "reads as missing in pandas, not a condition code")
+        return
+    bad = ~values.isin(conditions.codes).to_numpy()
+    if bad.any():
+        labels = {c.label: c.code for c in conditions.items if c.label != c.code}
+        got = values[bad].iloc[0]
+        hint = (
+            f"; {got!r} is the label of condition {labels[got]!r}, the files hold codes"
+            if got in labels
+            else ""
+        )
+        _fail(
+            file,
+            name,
+            bad,
+            values,
+            f"not one of the study's conditions {list(conditions.codes)} (study.json){hint}",
+        )
+
+
+def _study_conditions(study: dict[str, Any]) -> Conditions | None:
+    try:
+        return declared_conditions(study)
+    except ConditionsError as exc:
+        raise ExportError(f"study.json: {exc}") from None
+
+
 def _read_csv(path: Path) -> pd.DataFrame:
     try:
         frame = pd.read_csv(
@@ -230,13 +274,17 @@ def _read_study(path: Path, notes: list[str]) -> dict[str, Any]:
     return study
 
 
-def _load_file(folder: Path, file: str, notes: list[str]) -> pd.DataFrame:
+def _load_file(
+    folder: Path, file: str, conditions: Conditions | None, notes: list[str]
+) -> pd.DataFrame:
     path = folder / file
     if not path.exists():
         notes.append(f"{file} is missing: the analyses that need it are skipped.")
         return empty_frame(file)
     raw = _read_steps(path) if file.endswith(".parquet") else _read_csv(path)
-    return _validate(raw, file)
+    frame = _validate(raw, file)
+    _check_condition_codes(frame, file, conditions)
+    return frame
 
 
 def _check_unique(frame: pd.DataFrame, keys: list[str], file: str) -> None:
@@ -266,17 +314,23 @@ def _check_known(frame: pd.DataFrame, keys: list[str], known: pd.DataFrame, file
         raise ExportError(f"{file}: {_where(file, idx)}: {what} is not in {ref}")
 
 
-def _infer_participants(sessions: pd.DataFrame, notes: list[str]) -> pd.DataFrame:
-    """Without participants.csv, a participant's group is the filter of their assisted session."""
+def _infer_participants(
+    sessions: pd.DataFrame, conditions: Conditions, notes: list[str]
+) -> pd.DataFrame:
+    """Without participants.csv, a participant's group is the condition they drove other than
+    the no-filter ones (kind ``none``), or their one no-filter condition."""
+    no_filter = conditions.no_filter_codes()
     rows = []
     for code, conds in sessions.groupby("participant", sort=True)["condition"]:
-        filters = sorted(set(conds) - {"unassisted"})
-        if len(filters) > 1:
+        driven = set(conds)
+        candidates = sorted(driven - no_filter) or sorted(driven)
+        if len(candidates) > 1:
+            why = "" if conditions.declared else " (study.json declares no conditions)"
             raise ExportError(
-                f"sessions.csv: participant {code!r} drove with several filters {filters}; "
-                "cannot infer the group without participants.csv"
+                f"sessions.csv: participant {code!r} drove with several filters {candidates}; "
+                f"cannot infer the group without participants.csv{why}"
             )
-        rows.append({"participant": code, "group": filters[0] if filters else "unassisted"})
+        rows.append({"participant": code, "group": candidates[0]})
     notes.append(
         "participants.csv is missing: groups inferred from sessions.csv conditions; no skill table."
     )
@@ -285,6 +339,18 @@ def _infer_participants(sessions: pd.DataFrame, notes: list[str]) -> pd.DataFram
     return pd.concat([out.drop(columns=["participant", "group"]), inferred], axis=0)[
         out.columns
     ].reset_index(drop=True)
+
+
+def _conditions_from_data(frames: dict[str, pd.DataFrame], notes: list[str]) -> Conditions:
+    """The codes found in participants.csv and sessions.csv, for an export without conditions."""
+    codes = [*frames["participants.csv"]["group"], *frames["sessions.csv"]["condition"]]
+    if codes:
+        notes.append(
+            "study.json declares no conditions (protocol.conditions): the groups are the codes "
+            "found in the data, labelled by their codes, and the hypotheses (which need each "
+            "condition's filter kind) are not testable."
+        )
+    return inferred_conditions(codes)
 
 
 def _check_links(data: StudyData) -> None:
@@ -309,10 +375,11 @@ def _check_links(data: StudyData) -> None:
 def _note_condition_mismatches(data: StudyData, notes: list[str]) -> None:
     """Note sessions driven with a filter other than the participant's group (the analysis
     compares groups, as assigned)."""
-    if data.sessions.empty:
+    if data.sessions.empty or not data.conditions.declared:
         return
     merged = data.sessions.merge(data.participants[["participant", "group"]], on="participant")
-    odd = merged[(merged["condition"] != "unassisted") & (merged["condition"] != merged["group"])]
+    no_filter = list(data.conditions.no_filter_codes())
+    odd = merged[~merged["condition"].isin(no_filter) & (merged["condition"] != merged["group"])]
     if len(odd):
         listed = ", ".join(
             f"{p} s{s} ran {c} (group {g})"
@@ -375,8 +442,9 @@ def load_export(path: str | Path) -> StudyData:
     Raises
     ------
     ExportError
-        The folder does not exist, or a file has a bad type, range, unknown label,
-        duplicate key or a row for an unknown participant/session.
+        The folder does not exist, study.json's conditions are malformed, or a file has a
+        bad type, range, unknown label or condition, duplicate key or a row for an unknown
+        participant/session.
 
     Examples
     --------
@@ -388,7 +456,11 @@ def load_export(path: str | Path) -> StudyData:
         raise ExportError(f"{folder}: not a folder")
     notes: list[str] = []
     study = _read_study(folder / "study.json", notes)
-    frames = {name: _load_file(folder, name, notes) for name in FILES if name != "ablation.csv"}
+    declared = _study_conditions(study)
+    frames = {
+        name: _load_file(folder, name, declared, notes) for name in FILES if name != "ablation.csv"
+    }
+    conditions = declared or _conditions_from_data(frames, notes)
     ablation_path = folder / "ablation.csv"
     ablation = (
         _validate(_read_csv(ablation_path), "ablation.csv")
@@ -403,11 +475,12 @@ def load_export(path: str | Path) -> StudyData:
         events=frames["events.csv"],
         responses=frames["responses.csv"],
         ablation=ablation,
+        conditions=conditions,
         notes=notes,
         present={name for name in (*FILES, "study.json") if (folder / name).exists()},
     )
     if data.participants.empty and not data.sessions.empty:
-        data.participants = _infer_participants(data.sessions, notes)
+        data.participants = _infer_participants(data.sessions, conditions, notes)
     _check_links(data)
     _note_condition_mismatches(data, notes)
     data.steps = _tidy_steps(data.steps)

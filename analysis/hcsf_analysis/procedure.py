@@ -3,18 +3,21 @@
 Repeated measures (sessions 1 and 2): mixed ANOVA → if the interaction is significant,
 simple main effects per session → Tukey HSD where a simple main effect is significant;
 the same for the session 1 → 2 change scores (one-way ANOVA → Tukey). Single-session
-measures: one-way ANOVA → Tukey. Every record has the keys of `RECORD_KEYS`.
+measures: one-way ANOVA → Tukey. Every record has the keys of `RECORD_KEYS`. ``order`` is the
+study's condition codes in protocol order (``StudyData.conditions.codes``): Tukey pairs are
+(a, b) with a before b; without it the codes are sorted.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, GROUPS, stars
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, stars
 from hcsf_analysis.stats import (
     cronbach_alpha,
     mixed_anova,
@@ -128,9 +131,14 @@ def _usable(values: pd.Series, groups: pd.Series) -> bool:
 
 
 def _tukey_records(
-    values: pd.Series, groups: pd.Series, metric: str, measure: str, session: int | None
+    values: pd.Series,
+    groups: pd.Series,
+    metric: str,
+    measure: str,
+    session: int | None,
+    order: Sequence[str] | None,
 ) -> list[dict[str, Any]]:
-    table = tukey_hsd(values, groups, order=GROUPS)
+    table = tukey_hsd(values, groups, order=None if order is None else tuple(order))
     return [
         _record(
             metric=metric,
@@ -158,6 +166,7 @@ def _anova_then_tukey(
     measure: str,
     session: int | None,
     level: float,
+    order: Sequence[str] | None,
 ) -> list[dict[str, Any]]:
     if not _usable(values, groups):
         return []
@@ -177,12 +186,16 @@ def _anova_then_tukey(
         )
     ]
     if r["p"] < level:
-        recs += _tukey_records(values, groups, metric, measure, session)
+        recs += _tukey_records(values, groups, metric, measure, session, order)
     return recs
 
 
 def repeated_tests(
-    long: pd.DataFrame, metric: str, measure: str, cfg: ProcedureConfig | None = None
+    long: pd.DataFrame,
+    metric: str,
+    measure: str,
+    cfg: ProcedureConfig | None = None,
+    order: Sequence[str] | None = None,
 ) -> list[dict[str, Any]]:
     """The paper's procedure for a measure taken in sessions 1 and 2.
 
@@ -193,6 +206,8 @@ def repeated_tests(
     metric, measure : str
         Names carried into the records; change scores get ``measure + "_change"``.
     cfg : ProcedureConfig, optional
+    order : sequence of str, optional
+        Condition codes in protocol order (the order of Tukey pairs).
 
     Returns
     -------
@@ -246,23 +261,34 @@ def repeated_tests(
             )
             if row.p < cfg.level:
                 recs += _tukey_records(
-                    wide[row.session], wide["group"], metric, measure, row.session
+                    wide[row.session], wide["group"], metric, measure, row.session, order
                 )
     change = wide[s2] - wide[s1]
-    recs += _anova_then_tukey(change, wide["group"], metric, f"{measure}_change", None, cfg.level)
+    recs += _anova_then_tukey(
+        change, wide["group"], metric, f"{measure}_change", None, cfg.level, order
+    )
     return recs
 
 
 def single_session_tests(
-    frame: pd.DataFrame, metric: str, measure: str, session: int, cfg: ProcedureConfig | None = None
+    frame: pd.DataFrame,
+    metric: str,
+    measure: str,
+    session: int,
+    cfg: ProcedureConfig | None = None,
+    order: Sequence[str] | None = None,
 ) -> list[dict[str, Any]]:
     """One-way ANOVA across groups in one session, then Tukey HSD when significant."""
     cfg = cfg or ProcedureConfig()
     data = frame[frame["session"] == session].dropna(subset=["value", "group"])
-    return _anova_then_tukey(data["value"], data["group"], metric, measure, session, cfg.level)
+    return _anova_then_tukey(
+        data["value"], data["group"], metric, measure, session, cfg.level, order
+    )
 
 
-def skill_tests(participants: pd.DataFrame) -> list[dict[str, Any]]:
+def skill_tests(
+    participants: pd.DataFrame, order: Sequence[str] | None = None
+) -> list[dict[str, Any]]:
     """One-way ANOVA of self-reported skill and every Tukey pair (the paper reports all)."""
     p = participants.dropna(subset=["skill"])
     if p.empty or not _usable(p["skill"].astype(float), p["group"]):
@@ -281,7 +307,9 @@ def skill_tests(participants: pd.DataFrame) -> list[dict[str, Any]]:
             n=r["n"],
         )
     ]
-    return recs + _tukey_records(p["skill"].astype(float), p["group"], "skill", "skill", None)
+    return recs + _tukey_records(
+        p["skill"].astype(float), p["group"], "skill", "skill", None, order
+    )
 
 
 def cronbach_records(items: pd.DataFrame) -> list[dict[str, Any]]:
@@ -317,6 +345,7 @@ def run_procedure(
     likert: pd.DataFrame,
     cfg: ProcedureConfig | None = None,
     notes: list[str] | None = None,
+    order: Sequence[str] | None = None,
 ) -> list[dict[str, Any]]:
     """Every test of the paper on the session metrics and Likert scores.
 
@@ -329,6 +358,8 @@ def run_procedure(
     cfg : ProcedureConfig, optional
     notes : list of str, optional
         Receives a line for each measure that could not be tested.
+    order : sequence of str, optional
+        Condition codes in protocol order (the order of Tukey pairs).
     """
     cfg = cfg or ProcedureConfig()
     notes = notes if notes is not None else []
@@ -338,7 +369,9 @@ def run_procedure(
             notes.append(f"{m.label}: no data, not tested.")
             continue
         recs += _tested(
-            repeated_tests(_long(metrics, m.measure), m.metric, m.measure, cfg), m.label, notes
+            repeated_tests(_long(metrics, m.measure), m.metric, m.measure, cfg, order),
+            m.label,
+            notes,
         )
     for m in TRAJECTORY_SINGLE:
         if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
@@ -346,7 +379,7 @@ def run_procedure(
             continue
         recs += _tested(
             single_session_tests(
-                _long(metrics, m.measure), m.metric, m.measure, cfg.assisted_session, cfg
+                _long(metrics, m.measure), m.metric, m.measure, cfg.assisted_session, cfg, order
             ),
             m.label,
             notes,
@@ -357,7 +390,9 @@ def run_procedure(
             notes.append(f"Likert {metric}: no responses, not tested.")
             continue
         long = sub.rename(columns={"score": "value"})
-        recs += _tested(repeated_tests(long, metric, "likert", cfg), f"Likert {metric}", notes)
+        recs += _tested(
+            repeated_tests(long, metric, "likert", cfg, order), f"Likert {metric}", notes
+        )
     for metric in FILTER_METRICS:
         sub = likert[likert["metric"] == metric] if not likert.empty else likert
         if sub.empty:
@@ -365,7 +400,7 @@ def run_procedure(
             continue
         long = sub.rename(columns={"score": "value"})
         recs += _tested(
-            single_session_tests(long, metric, "likert", cfg.assisted_session, cfg),
+            single_session_tests(long, metric, "likert", cfg.assisted_session, cfg, order),
             f"Likert {metric}",
             notes,
         )

@@ -23,7 +23,6 @@ from tqdm.auto import tqdm
 from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
 from hcsf_analysis.hypotheses import evaluate, prose, summary
-from hcsf_analysis.labels import GROUPS
 from hcsf_analysis.load import StudyData, load_export
 from hcsf_analysis.metrics import (
     MetricConfig,
@@ -102,7 +101,7 @@ def _write_stats(records: list[dict[str, Any]], out: Path) -> Path:
 def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes: list[str]):
     written: list[str] = []
     if not data.participants.empty and data.participants["skill"].notna().any():
-        numeric, display = group_table(data.participants)
+        numeric, display = group_table(data.participants, conditions=data.conditions)
         numeric.to_csv(folder / "group_sizes.csv", index=False)
         written += [
             p.name
@@ -128,7 +127,7 @@ def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes:
         written.append("cronbach_alpha.csv")
     else:
         notes.append("No Likert responses: Cronbach's alpha table skipped.")
-    numeric, display = results_table(records)
+    numeric, display = results_table(records, conditions=data.conditions)
     if len(numeric):
         numeric.to_csv(folder / "results.csv", index=False)
         written.append("results.csv")
@@ -147,11 +146,12 @@ def _figures(
     session: int,
     notes: list[str],
 ) -> dict[str, go.Figure]:
+    conditions = data.conditions
     figs: dict[str, go.Figure] = {}
-    figs.update(F.robustness_figures(metrics, records))
+    figs.update(F.robustness_figures(metrics, records, conditions=conditions))
     if not likert.empty:
-        figs.update(F.core_likert_figures(likert, records))
-        fig = F.filter_specific_figure(likert, records, session)
+        figs.update(F.core_likert_figures(likert, records, conditions=conditions))
+        fig = F.filter_specific_figure(likert, records, session, conditions=conditions)
         if fig is not None:
             figs["filter_specific"] = fig
     else:
@@ -161,20 +161,26 @@ def _figures(
         codes = measures["participant"].cat.categories.astype(str)
         lookup = groups.reindex(codes).to_numpy()
         steps = measures.assign(group=lookup[measures["participant"].cat.codes.to_numpy()])
-        figs.update(F.distribution_figures(steps, session))
+        figs.update(F.distribution_figures(steps, session, conditions=conditions))
         for column, name, title, unit in (
             ("im_mean", "im_box", "Average I.M. per participant", "I.M."),
             ("id_mean", "id_box", "Average I.D. per participant", "I.D."),
             ("jerk_mean", "jerk_box", "Average jerk per participant", "m/s³"),
         ):
             fig = F.box_figure(
-                metrics, column, records, f"{title} (session {session})", unit, session
+                metrics,
+                column,
+                records,
+                f"{title} (session {session})",
+                unit,
+                session,
+                conditions=conditions,
             )
             if fig is not None:
                 figs[name] = fig
     else:
         notes.append("No steps: I.M., I.D. and jerk figures skipped.")
-    fig = F.lap_time_figure(metrics) if not metrics.empty else None
+    fig = F.lap_time_figure(metrics, conditions=conditions) if not metrics.empty else None
     if fig is not None:
         figs["final_lap_time"] = fig
     else:
@@ -228,7 +234,9 @@ def _index_html(
         ".fig{display:inline-block;margin:6px;vertical-align:top;}</style></head><body>",
         f"<h1>Analysis of {title}</h1>",
         f"<p>hcsf_analysis {__version__}. Participants per group: "
-        + ", ".join(f"{g}: {int((data.participants['group'] == g).sum())}" for g in GROUPS)
+        + ", ".join(
+            f"{g}: {int((data.participants['group'] == g).sum())}" for g in data.conditions.codes
+        )
         + ".</p>",
         "<h2>Hypotheses</h2>",
     ]
@@ -323,11 +331,13 @@ def build_report(data: StudyData, out: str | Path, cfg: ReportConfig | None = No
     bar.update()
 
     t = stage("statistics")
-    records = skill_tests(data.participants) if data.participants["skill"].notna().any() else []
-    records += run_procedure(metrics, likert, cfg.procedure, notes)
+    order = data.conditions.codes
+    has_skill = data.participants["skill"].notna().any()
+    records = skill_tests(data.participants, order) if has_skill else []
+    records += run_procedure(metrics, likert, cfg.procedure, notes, order)
     records += cronbach_records(likert_items(data.responses))
     _write_stats(records, out)
-    verdicts = evaluate(records)
+    verdicts = evaluate(records, data.conditions)
     seconds["statistics"] = time.perf_counter() - t
     bar.update()
 

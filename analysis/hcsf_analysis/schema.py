@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from hcsf_analysis.labels import EVENT_KINDS, GROUPS, LIKERT_METRICS, POLARITIES, SESSION_STATUSES
+from hcsf_analysis.labels import EVENT_KINDS, LIKERT_METRICS, POLARITIES, SESSION_STATUSES
 
 Kind = Literal["str", "int", "float", "bool"]
 
@@ -34,7 +34,7 @@ def _inputs(prefix: str) -> tuple[Column, ...]:
 
 PARTICIPANTS: tuple[Column, ...] = (
     Column("participant", "str"),
-    Column("group", "str", choices=GROUPS),
+    Column("group", "str"),
     Column("skill", "int", lo=1, hi=5),
     Column("assigned_at", "str", required=False, nullable=True),
 )
@@ -42,7 +42,7 @@ PARTICIPANTS: tuple[Column, ...] = (
 SESSIONS: tuple[Column, ...] = (
     Column("participant", "str"),
     Column("session", "int", lo=1, hi=3),
-    Column("condition", "str", choices=GROUPS),
+    Column("condition", "str"),
     Column("status", "str", choices=SESSION_STATUSES),
     Column("started_at", "str", required=False, nullable=True),
     Column("ended_at", "str", required=False, nullable=True),
@@ -94,6 +94,10 @@ ABLATION: tuple[Column, ...] = (
     Column("id_mean", "float", lo=0.0),
     Column("jerk_mean", "float", lo=0.0),
 )
+
+# The columns that hold condition codes: their allowed values are the study's conditions
+# (study.json → protocol.conditions, `hcsf_analysis.conditions`), not a list in this file.
+CONDITION_COLUMNS: dict[str, str] = {"participants.csv": "group", "sessions.csv": "condition"}
 
 FILES: dict[str, tuple[Column, ...]] = {
     "participants.csv": PARTICIPANTS,

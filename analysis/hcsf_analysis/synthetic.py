@@ -3,7 +3,9 @@ pilots and benchmarks.
 
 `SyntheticConfig` says what to plant; `synthetic_study` builds the frames in memory and
 `write_export` writes them in the export format. Everything is generated per session
-with numpy (no loop per step), from one seed.
+with numpy (no loop per step), from one seed. The study's conditions are data too
+(``SyntheticConfig.conditions``, protocol-shaped entries written to study.json); the
+defaults are the paper's three conditions and effects.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import numpy as np
 import pandas as pd
 from scipy.signal import lfilter
 
-from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, GROUPS
+from hcsf_analysis.conditions import Conditions, parse_conditions
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS
 from hcsf_analysis.load import StudyData, empty_frame
 
 __all__ = [
@@ -28,6 +31,12 @@ __all__ = [
     "write_export",
 ]
 
+# The paper's conditions, as the shipped protocol states them (study.json's protocol.conditions).
+PAPER_CONDITIONS: tuple[dict[str, Any], ...] = (
+    {"code": "hcsf", "label": "HCSF", "filter": "hcsf", "gamma": 0.7, "candidates": 2000},
+    {"code": "lrsf", "label": "LRSF", "filter": "lrsf", "threshold": 0.0},
+    {"code": "unassisted", "label": "None", "filter": "none"},
+)
 PAPER_SIZES = {"hcsf": 29, "lrsf": 29, "unassisted": 25}
 
 # Session-2 shift of the latent Likert score per metric and group (rating units),
@@ -55,8 +64,12 @@ class SyntheticConfig:
 
     Attributes
     ----------
+    conditions : tuple of dict
+        The study's conditions as the protocol states them (``code``, ``label``, ``filter``
+        and the filter's parameters), in protocol order; written to study.json. Sessions
+        other than the assisted one are driven with the first condition of filter ``none``.
     sizes : dict
-        Participants per group (default: the paper's 29, 29, 25).
+        Participants per group (condition code; default: the paper's 29, 29, 25).
     minutes : tuple of float
         Length of sessions 1, 2, 3 (paper: 5, 10, 5).
     hz : float
@@ -77,6 +90,7 @@ class SyntheticConfig:
     seed : int
     """
 
+    conditions: tuple[dict[str, Any], ...] = PAPER_CONDITIONS
     sizes: dict[str, int] = field(default_factory=lambda: dict(PAPER_SIZES))
     minutes: tuple[float, float, float] = (5.0, 10.0, 5.0)
     hz: float = 30.0
@@ -94,13 +108,27 @@ class SyntheticConfig:
         """A study with no group differences at all: same Likert scores, same failure
         rates, and one filter behaviour for both filter groups."""
         base = cls(**overrides)
-        same_filter = {"hcsf": (0.25, 0.5), "lrsf": (0.25, 0.5)}
+        codes = base.study_conditions().codes
+        same_filter = {
+            c.code: (0.25, 0.5) for c in base.study_conditions().items if c.kind != "none"
+        }
         return replace(
             base,
-            likert_shift={m: dict.fromkeys(GROUPS, 0.0) for m in PAPER_LIKERT},
-            failures_per_min=dict.fromkeys(GROUPS, base.base_failures_per_min),
+            likert_shift={m: dict.fromkeys(codes, 0.0) for m in PAPER_LIKERT},
+            failures_per_min=dict.fromkeys(codes, base.base_failures_per_min),
             filters=overrides.get("filters", same_filter),
         )
+
+    def study_conditions(self) -> Conditions:
+        """``conditions`` as the analysis reads them from study.json."""
+        return parse_conditions(list(self.conditions))
+
+    def unassisted_code(self) -> str:
+        """The condition of every session but the assisted one: the first of filter ``none``."""
+        none = self.study_conditions().of_kind("none")
+        if not none:
+            raise ValueError("a synthetic study needs a condition with filter 'none'")
+        return none[0].code
 
 
 @dataclass
@@ -121,6 +149,7 @@ class SyntheticStudy:
         present = {"study.json", "participants.csv", "sessions.csv", "events.csv", "responses.csv"}
         if self.steps is not None:
             present.add("steps.parquet")
+        conditions = parse_conditions(self.study["protocol"]["conditions"])
         return StudyData(
             study=self.study,
             participants=self.participants,
@@ -129,12 +158,17 @@ class SyntheticStudy:
             events=self.events,
             responses=self.responses,
             ablation=empty_frame("ablation.csv"),
+            conditions=conditions,
             present=present,
         )
 
 
 def _participants(cfg: SyntheticConfig, rng: np.random.Generator) -> pd.DataFrame:
-    groups = [g for g in GROUPS for _ in range(cfg.sizes.get(g, 0))]
+    codes = cfg.study_conditions().codes
+    unknown = sorted(set(cfg.sizes) - set(codes))
+    if unknown:
+        raise ValueError(f"sizes name groups that are not conditions: {unknown}")
+    groups = [g for g in codes for _ in range(cfg.sizes.get(g, 0))]
     n = len(groups)
     skill = rng.choice([1, 2, 3, 4, 5], size=n, p=[0.1, 0.6, 0.2, 0.07, 0.03])
     return pd.DataFrame(
@@ -149,9 +183,10 @@ def _participants(cfg: SyntheticConfig, rng: np.random.Generator) -> pd.DataFram
 
 def _sessions(cfg: SyntheticConfig, participants: pd.DataFrame) -> pd.DataFrame:
     rows = []
+    unassisted = cfg.unassisted_code()
     for p, g in participants[["participant", "group"]].itertuples(index=False):
         for s, minutes in enumerate(cfg.minutes, start=1):
-            cond = g if s == cfg.assisted_session else "unassisted"
+            cond = g if s == cfg.assisted_session else unassisted
             n = round(minutes * 60 * cfg.hz)
             rows.append((p, s, cond, "completed", "", "", n / cfg.hz))
     return pd.DataFrame(
@@ -274,7 +309,7 @@ def _session_steps(
     z = 2.0 * np.sin(theta)
     opp = np.abs(8.0 * np.sin(2 * np.pi * t / 90.0 + rng.uniform(0, 6.3))) + rng.uniform(0.5, 1.5)
     lap = np.floor(arc / cfg.lap_m).astype(int)
-    assisted = condition != "unassisted"
+    assisted = condition not in cfg.study_conditions().no_filter_codes()
     q_human = np.where(assisted, 0.3 - np.linalg.norm(applied - human, axis=0), np.nan)
     frame = pd.DataFrame(
         {
@@ -370,7 +405,12 @@ def synthetic_study(cfg: SyntheticConfig | None = None) -> SyntheticStudy:
         study={
             "study": f"synthetic (seed {cfg.seed})",
             "exported_at": "2026-01-01T12:00:00Z",
-            "protocol": {"synthetic": True, "minutes": list(cfg.minutes), "hz": cfg.hz},
+            "protocol": {
+                "synthetic": True,
+                "minutes": list(cfg.minutes),
+                "hz": cfg.hz,
+                "conditions": [dict(c) for c in cfg.conditions],
+            },
             "software": {"hcsf_analysis.synthetic": "1"},
         },
         participants=participants,

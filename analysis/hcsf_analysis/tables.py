@@ -1,4 +1,8 @@
-"""The paper's tables as frames, written as CSV and as LaTeX tabulars."""
+"""The paper's tables as frames, written as CSV and as LaTeX tabulars.
+
+Groups appear in the study's protocol order under their display labels (``conditions``,
+`hcsf_analysis.conditions`, read from the export).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hcsf_analysis.labels import GROUPS, group_label
+from hcsf_analysis.conditions import Conditions
 
 __all__ = [
     "cronbach_table",
@@ -72,17 +76,19 @@ def write_table(frame: pd.DataFrame, folder: Path, name: str, caption: str) -> l
     return [csv, tex]
 
 
-def group_table(participants: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+def group_table(
+    participants: pd.DataFrame, *, conditions: Conditions
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The paper's group table: participants and skill (mean ± SD) per group.
 
     Returns the numeric table (CSV) and the display table (LaTeX, groups as columns).
     """
-    present = [g for g in GROUPS if g in set(participants["group"])]
+    present = conditions.order(participants["group"])
     stats = participants.groupby("group")["skill"].agg(["size", "mean", "std"]).reindex(present)
     numeric = pd.DataFrame(
         {
             "group": present,
-            "label": [group_label(g) for g in present],
+            "label": [conditions.label(g) for g in present],
             "n": stats["size"].astype(int).to_numpy(),
             "skill_mean": stats["mean"].to_numpy(),
             "skill_sd": stats["std"].to_numpy(),
@@ -96,7 +102,7 @@ def group_table(participants: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]
     display = pd.DataFrame(
         {
             "": ["Number of participants", "Average initial skill level"],
-            **{group_label(g): [str(int(stats.at[g, "size"])), skill(g)] for g in present},
+            **{conditions.label(g): [str(int(stats.at[g, "size"])), skill(g)] for g in present},
         }
     )
     return numeric, display
@@ -131,7 +137,9 @@ def _fmt_p(p: Any) -> str:
     return "< .001" if p < 0.001 else f"{p:.3f}"
 
 
-def results_table(records: list[dict[str, Any]]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def results_table(
+    records: list[dict[str, Any]], *, conditions: Conditions
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Every test (except Cronbach) with its statistic: numeric and display versions."""
     rows = [r for r in records if r["test"] != "cronbach_alpha"]
     keys = [
@@ -156,7 +164,7 @@ def results_table(records: list[dict[str, Any]]) -> tuple[pd.DataFrame, pd.DataF
     display_rows = []
     for r in rows:
         if r["test"] == "tukey":
-            what = f"{group_label(r['a'])} − {group_label(r['b'])}"
+            what = f"{conditions.label(r['a'])} − {conditions.label(r['b'])}"
             stat = f"diff = {r['diff']:.3g}"
         else:
             what = r["effect"] or ""

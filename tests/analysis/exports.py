@@ -8,6 +8,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from hcsf_analysis.conditions import Conditions, parse_conditions
+
+# The conditions study.json declares (protocol.conditions), as the shipped protocol states them.
+CONDITIONS = [
+    {"code": "hcsf", "label": "HCSF", "filter": "hcsf", "gamma": 0.7, "candidates": 2000},
+    {"code": "lrsf", "label": "LRSF", "filter": "lrsf", "threshold": 0.0},
+    {"code": "unassisted", "label": "None", "filter": "none"},
+]
+
+
+def paper_conditions() -> Conditions:
+    """The three conditions above, as the analysis reads them."""
+    return parse_conditions(CONDITIONS)
+
+
 PARTICIPANTS = """participant,group,skill,assigned_at,notes
 P01,hcsf,2,2026-01-01T10:00:00Z,left-handed
 P02,lrsf,3,2026-01-01T11:00:00Z,
@@ -88,7 +103,9 @@ def write_export(folder: Path, **overrides: str | pd.DataFrame | None) -> Path:
     """Write a small valid export; an override of None leaves that file out."""
     folder.mkdir(parents=True, exist_ok=True)
     files: dict[str, str | pd.DataFrame | None] = {
-        "study.json": json.dumps({"study": "tiny", "protocol": {}, "software": {}}),
+        "study.json": json.dumps(
+            {"study": "tiny", "protocol": {"conditions": CONDITIONS}, "software": {}}
+        ),
         "participants.csv": PARTICIPANTS,
         "sessions.csv": sessions_csv(),
         "events.csv": EVENTS,

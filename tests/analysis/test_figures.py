@@ -17,6 +17,10 @@ from hcsf_analysis.figures import (
 )
 from hcsf_analysis.procedure import _record
 
+from .exports import paper_conditions
+
+PAPER = paper_conditions()
+
 
 def test_whiskers_reach_the_furthest_point_within_one_and_a_half_sd() -> None:
     values = np.array([1.0, 2.0, 2.0, 3.0, 3.0, 3.0, 4.0, 4.0, 5.0, 30.0])
@@ -62,11 +66,11 @@ def test_box_figure_draws_one_bracket_per_significant_pair() -> None:
             diff=0.2,
         ),
     ]
-    fig = box_figure(_frame(), "im_mean", records, "I.M.", "I.M.")
+    fig = box_figure(_frame(), "im_mean", records, "I.M.", "I.M.", conditions=PAPER)
     assert len(fig.layout.shapes) == 3  # one bracket: two ticks and a bar
     assert [a.text for a in fig.layout.annotations] == ["**"]
     assert [t.name for t in fig.data if t.type == "box"] == ["HCSF", "LRSF", "None"]
-    assert box_figure(_frame(), "im_mean", records, "x", "y", session=1) is None
+    assert box_figure(_frame(), "im_mean", records, "x", "y", session=1, conditions=PAPER) is None
 
 
 def test_distributions_are_reduced_whatever_the_number_of_steps() -> None:
@@ -83,12 +87,12 @@ def test_distributions_are_reduced_whatever_the_number_of_steps() -> None:
             "jerk": rng.random(n) + 0.1,
         }
     )
-    figs = distribution_figures(steps)
+    figs = distribution_figures(steps, conditions=PAPER)
     assert set(figs) == {"im_histogram", "im_ecdf", "id_ecdf", "jerk_ecdf"}
     assert all(len(t.x) == ECDF_POINTS for t in figs["im_ecdf"].data)
     assert sum(len(t.x) for t in figs["im_histogram"].data) == 2 * 40
     assert figs["im_ecdf"].data[0].y[-1] == 1.0
-    assert distribution_figures(steps.assign(session=1)) == {}
+    assert distribution_figures(steps.assign(session=1), conditions=PAPER) == {}
 
 
 def test_likert_figure_has_sessions_and_change() -> None:
@@ -104,9 +108,9 @@ def test_likert_figure_has_sessions_and_change() -> None:
         for i in range(4)
         for s in (1, 2)
     ]
-    fig = likert_figure(pd.DataFrame(rows), "agency", [])
+    fig = likert_figure(pd.DataFrame(rows), "agency", [], conditions=PAPER)
     assert [a.text for a in fig.layout.annotations] == ["Session 1", "Session 2", "Change (2 − 1)"]
-    assert likert_figure(pd.DataFrame(rows), "comfort", []) is None
+    assert likert_figure(pd.DataFrame(rows), "comfort", [], conditions=PAPER) is None
 
 
 def test_ablation_combined_metric_is_the_sum_of_normalised_measures() -> None:
@@ -132,6 +136,6 @@ def test_lap_time_figure_covers_three_sessions() -> None:
             "final_lap_time": [190.0, 170.0, 180.0, 192.0, 175.0, 181.0],
         }
     )
-    fig = lap_time_figure(metrics)
+    fig = lap_time_figure(metrics, conditions=PAPER)
     assert list(fig.data[0].x) == ["Session 1", "Session 2", "Session 3"]
     assert fig.data[1].y[1] == pytest.approx(175.0)

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
 
 from hcsf_analysis.load import ExportError, load_export
 
-from .exports import PARTICIPANTS, sessions_csv, steps_frame, write_export
+from .exports import CONDITIONS, PARTICIPANTS, sessions_csv, steps_frame, write_export
+
+G09 = {"code": "hcsf_g09", "label": "HCSF (gamma 0.9)", "filter": "hcsf", "gamma": 0.9}
+
+
+def study_json(conditions: list[dict] | None) -> str:
+    protocol = {} if conditions is None else {"conditions": conditions}
+    return json.dumps({"study": "tiny", "protocol": protocol, "software": {}})
 
 
 def test_loads_every_file_with_documented_types(tiny_export: Path) -> None:
@@ -72,7 +80,11 @@ def test_groups_are_inferred_from_sessions_without_participants(tmp_path: Path) 
             "column 'skill', line 3: above the maximum 5",
         ),
         (PARTICIPANTS.replace("P02,lrsf,3", "P02,lrsf,2.5"), "line 3: not an integer"),
-        (PARTICIPANTS.replace("P03,unassisted", "P03,None"), "not 'None'"),
+        (
+            PARTICIPANTS.replace("P03,unassisted", "P03,None"),
+            "line 4: not one of the study's conditions ['hcsf', 'lrsf', 'unassisted'] "
+            "(study.json); 'None' is the label of condition 'unassisted', the files hold codes",
+        ),
         (PARTICIPANTS.replace("P02,lrsf", "P02,shield"), "column 'group', line 3: not one of"),
         (PARTICIPANTS.replace("P02,lrsf,3", "P02,lrsf,"), "column 'skill', line 3: empty value"),
         (PARTICIPANTS.replace("P02,", "P01,"), "line 3: duplicate participant='P01'"),
@@ -155,3 +167,59 @@ def test_unsorted_steps_are_sorted(tmp_path: Path) -> None:
     data = load_export(write_export(tmp_path / "e", **{"steps.parquet": steps}))
     assert data.steps["session"].is_monotonic_increasing
     assert (data.steps.groupby("session")["step"].diff().dropna() == 1).all()
+
+
+def test_the_groups_are_the_conditions_study_json_declares(tmp_path: Path) -> None:
+    # A lab's fourth condition is a group like any other once its protocol lists it.
+    people = PARTICIPANTS + "P04,hcsf_g09,2,2026-01-01T13:00:00Z,\n"
+    sessions = sessions_csv() + "".join(
+        f"P04,{s},{c},completed,,,{d}\n"
+        for s, c, d in ((1, "unassisted", 300), (2, "hcsf_g09", 600), (3, "unassisted", 300))
+    )
+    four = [*CONDITIONS, G09]
+    data = load_export(
+        write_export(tmp_path / "a", study_json=study_json(four), participants_csv=people,
+                     sessions_csv=sessions)
+    )  # fmt: skip
+    assert data.conditions.codes == ("hcsf", "lrsf", "unassisted", "hcsf_g09")
+    assert data.conditions.label("hcsf_g09") == "HCSF (gamma 0.9)"
+    assert data.group_of()["P04"] == "hcsf_g09"
+    assert not any("differs" in n for n in data.notes)
+    # The same files against the shipped three conditions: the fourth group is refused.
+    with pytest.raises(ExportError, match=r"participants.csv: column 'group', line 5: not one"):
+        load_export(write_export(tmp_path / "b", participants_csv=people, sessions_csv=sessions))
+    # Without participants.csv the group is the condition driven besides the no-filter one.
+    inferred = load_export(
+        write_export(tmp_path / "c", study_json=study_json(four), participants_csv=None,
+                     sessions_csv=sessions)
+    )  # fmt: skip
+    assert inferred.group_of()["P04"] == "hcsf_g09"
+
+
+def test_an_export_without_declared_conditions_takes_its_codes_from_the_data(
+    tmp_path: Path,
+) -> None:
+    data = load_export(write_export(tmp_path / "a", study_json=study_json(None)))
+    assert data.conditions.codes == ("hcsf", "lrsf", "unassisted") and not data.conditions.declared
+    assert data.conditions.label("unassisted") == "unassisted"
+    assert any("declares no conditions" in n for n in data.notes)
+    bad = PARTICIPANTS.replace("P03,unassisted", "P03,NA")
+    with pytest.raises(ExportError, match=r"column 'group', line 4: reads as missing in pandas"):
+        load_export(write_export(tmp_path / "b", study_json=study_json(None), participants_csv=bad))
+
+
+@pytest.mark.parametrize(
+    ("conditions", "message"),
+    [
+        ([{"code": "hcsf", "label": "HCSF"}], r"protocol.conditions\[0\].filter: must be"),
+        ([{"code": "x", "label": "X", "filter": "mpc"}], r"'mpc' is not one of"),
+        ([{"code": "None", "label": "None", "filter": "none"}], "reads as missing in pandas"),
+        ([CONDITIONS[0], CONDITIONS[0]], r"conditions\[1\].code: duplicate code 'hcsf'"),
+        ([], "must be a non-empty list"),
+    ],
+)
+def test_malformed_conditions_in_study_json_are_refused(
+    tmp_path: Path, conditions: list, message: str
+) -> None:
+    with pytest.raises(ExportError, match=rf"^study.json: .*{message}"):
+        load_export(write_export(tmp_path / "e", study_json=study_json(conditions)))

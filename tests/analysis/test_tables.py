@@ -6,8 +6,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from hcsf_analysis.conditions import parse_conditions
 from hcsf_analysis.procedure import _record
 from hcsf_analysis.tables import cronbach_table, group_table, results_table, to_latex, write_table
+
+from .exports import CONDITIONS, paper_conditions
 
 
 def test_group_table_counts_and_skill() -> None:
@@ -18,12 +21,25 @@ def test_group_table_counts_and_skill() -> None:
             "skill": [2, 4, 1, 3, 2],
         }
     )
-    numeric, display = group_table(participants)
+    numeric, display = group_table(participants, conditions=paper_conditions())
     assert numeric["n"].tolist() == [2, 2, 1]
     assert numeric["skill_mean"].tolist() == [3.0, 2.0, 2.0]
     assert list(display.columns) == ["", "HCSF", "LRSF", "None"]
     assert display["HCSF"].tolist() == ["2", "3.00 ± 1.41"]
     assert display["None"].tolist() == ["1", "2.00 ± 0.00"]
+
+
+def test_group_table_follows_the_protocol_order_and_labels_of_the_study() -> None:
+    # A fourth condition listed second in the protocol: second column, under its own label.
+    g09 = {"code": "hcsf_g09", "label": "HCSF (gamma 0.9)", "filter": "hcsf"}
+    conditions = parse_conditions([CONDITIONS[0], g09, *CONDITIONS[1:]])
+    participants = pd.DataFrame(
+        {"participant": list("abcd"), "group": ["unassisted", "hcsf_g09", "lrsf", "hcsf"],
+         "skill": [2, 4, 1, 3]}
+    )  # fmt: skip
+    numeric, display = group_table(participants, conditions=conditions)
+    assert numeric["group"].tolist() == ["hcsf", "hcsf_g09", "lrsf", "unassisted"]
+    assert list(display.columns) == ["", "HCSF", "HCSF (gamma 0.9)", "LRSF", "None"]
 
 
 def test_latex_escapes_and_compiles_as_a_tabular(tmp_path: Path) -> None:
@@ -72,7 +88,7 @@ def test_cronbach_and_results_display() -> None:
     ]
     numeric, display = cronbach_table(recs)
     assert display.iloc[0].tolist() == ["Agency", "0.716", "[0.600, 0.800]", "166"]
-    numeric, display = results_table(recs)
+    numeric, display = results_table(recs, conditions=paper_conditions())
     assert len(numeric) == 2
     assert display.iloc[0]["Statistic"] == "F(2, 80) = 5.12"
     assert display.iloc[0][""] == "**"
