@@ -516,9 +516,13 @@ def evaluate_filters_command(
         )
         meta.update({"skills": ",".join(map(str, levels)), "drivers per cell": str(drivers)})
         typer.echo(filter_report.format_table(table))
-        typer.echo(filter_report.format_checks(filter_eval.hcsf_against_paper(table)))
+        checks = filter_eval.hcsf_against_paper(table, protocol.conditions)
+        typer.echo(filter_report.format_checks(checks))
     if out is not None:
-        for path in filter_report.write_outputs(out, table, sweep, meta):
+        outputs = filter_report.write_outputs(
+            out, table, sweep, meta, conditions=protocol.conditions
+        )
+        for path in outputs:
             typer.echo(f"wrote {path}")
 
 

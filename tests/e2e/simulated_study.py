@@ -69,7 +69,9 @@ def drive_sessions(
             codes = cohort["participant"].tolist()
             with transaction(engine) as s:
                 study = ensure_study(s, protocol, "simulation")
-                runs = [start_session(s, protocol, study, c, number, "embedded", "sim") for c in codes]
+                runs = [
+                    start_session(s, protocol, study, c, number, "embedded", "sim") for c in codes
+                ]
                 opened = [(run.id, run.condition) for run in runs]
             filters = [filter_for(protocol.condition(cond), monitor) for _, cond in opened]
             driver = SyntheticDriver(

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from hcsf.safety.filters import (
+    FILTERS,
+    KINDS,
     Decision,
     FilterParams,
     HCSFFilter,
@@ -158,9 +160,9 @@ def test_lrsf_passes_the_human_input_exactly_when_v_exceeds_the_threshold(
     assert passed and replaced
 
 
-def test_unassisted_never_changes_the_input(monitor: SafetyMonitor) -> None:
-    with_monitor = make_filter("unassisted", monitor)
-    without = make_filter("unassisted", None)
+def test_no_filter_never_changes_the_input(monitor: SafetyMonitor) -> None:
+    with_monitor = make_filter("none", monitor)
+    without = make_filter("none", None)
     assert isinstance(without, UnassistedFilter)
     for x, u_h in _cases(30, seed=5):
         for f in (with_monitor, without):
@@ -173,7 +175,7 @@ def test_unassisted_never_changes_the_input(monitor: SafetyMonitor) -> None:
 # --- bad input and the safe path ------------------------------------------------------------
 
 
-@pytest.mark.parametrize("condition", ["hcsf", "lrsf", "unassisted"])
+@pytest.mark.parametrize("kind", ["hcsf", "lrsf", "none"])
 @pytest.mark.parametrize(
     ("where", "value", "error"),
     [
@@ -186,9 +188,9 @@ def test_unassisted_never_changes_the_input(monitor: SafetyMonitor) -> None:
     ],
 )
 def test_bad_input_is_refused_and_the_rig_gets_a_finite_action(
-    monitor: SafetyMonitor, condition: str, where: str, value: float, error: type
+    monitor: SafetyMonitor, kind: str, where: str, value: float, error: type
 ) -> None:
-    f = make_filter(condition, monitor)
+    f = make_filter(kind, monitor)
     x, u_h = _cases(1, seed=6)[0]
     x_bad, u_bad = x.astype(np.float64), u_h.astype(np.float64)
     (x_bad if where == "observation" else u_bad)[1] = value
@@ -226,7 +228,7 @@ def test_an_observation_that_overflows_the_networks_takes_the_safe_path(
 
 
 def test_no_monitor_and_bad_input_gets_the_emergency_action() -> None:
-    f = make_filter("unassisted", None, {"emergency_action": (0.0, -1.0, 0.5)})
+    f = make_filter("none", None, {"emergency_action": (0.0, -1.0, 0.5)})
     d = f.decide_or_fallback(np.zeros(133), [np.nan, 0.0, 0.0])
     assert d.u.tolist() == [0.0, -1.0, 0.5] and "u_human" in str(d.fault)
 
@@ -250,7 +252,7 @@ def test_wrong_shapes_are_refused(
 
 
 def test_a_rounding_overshoot_of_the_input_is_clipped(monitor: SafetyMonitor) -> None:
-    f = make_filter("unassisted", monitor)
+    f = make_filter("none", monitor)
     d = f.decide(np.zeros(133), [1.0 + 1e-7, -1.0 - 1e-7, 0.0])
     assert d.u.tolist() == [1.0, -1.0, 0.0]
 
@@ -258,9 +260,9 @@ def test_a_rounding_overshoot_of_the_input_is_clipped(monitor: SafetyMonitor) ->
 # --- determinism and the factory -------------------------------------------------------------
 
 
-@pytest.mark.parametrize("condition", ["hcsf", "lrsf", "unassisted"])
-def test_decisions_are_deterministic(monitor: SafetyMonitor, condition: str) -> None:
-    a, b = make_filter(condition, monitor), make_filter(condition, monitor)
+@pytest.mark.parametrize("kind", ["hcsf", "lrsf", "none"])
+def test_decisions_are_deterministic(monitor: SafetyMonitor, kind: str) -> None:
+    a, b = make_filter(kind, monitor), make_filter(kind, monitor)
     cases = _cases(25, seed=8)
     first = [a.decide(x, u) for x, u in cases]
     again = [a.decide(x, u) for x, u in reversed(cases)][::-1]
@@ -268,13 +270,17 @@ def test_decisions_are_deterministic(monitor: SafetyMonitor, condition: str) -> 
     assert all(_same(p, q) and _same(p, r) for p, q, r in zip(first, again, other, strict=True))
 
 
-def test_factory_takes_condition_codes_and_parameters_as_data(monitor: SafetyMonitor) -> None:
+def test_factory_takes_filter_kinds_and_parameters_as_data(monitor: SafetyMonitor) -> None:
     f = make_filter("hcsf", monitor, {"gamma": 0.5, "n_candidates": 500, "block_size": 32})
     assert (f.params.gamma, f.params.n_candidates, f.params.block_size) == (0.5, 500, 32)
-    with pytest.raises(ValueError, match=r"'None'.*unassisted"):
+    assert sorted(FILTERS) == sorted(KINDS) and all(FILTERS[k].kind == k for k in KINDS)
+    with pytest.raises(ValueError, match=r"unknown filter kind 'None'.*'none', lower-case"):
         make_filter("None", monitor)
-    with pytest.raises(ValueError, match="unknown filter condition 'HCSF'"):
+    with pytest.raises(ValueError, match="unknown filter kind 'HCSF'"):
         make_filter("HCSF", monitor)
+    # A condition code is data, not a kind: the protocol's conditions go through filter_for.
+    with pytest.raises(ValueError, match=r"unknown filter kind 'unassisted'.*filter_for"):
+        make_filter("unassisted", monitor)
     with pytest.raises(ValueError, match=r"unknown filter parameter\(s\) \['gama'\]"):
         make_filter("hcsf", monitor, {"gama": 0.7})
     with pytest.raises(ValueError, match="needs a safety monitor"):

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
 import numpy as np
 
+from hcsf.protocol import Condition, load_protocol
+from hcsf.safety.filters import KINDS, HCSFFilter
 from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
 from hcsf.study.conditions import filter_for, filter_params
 
@@ -29,3 +33,17 @@ def test_every_condition_decides(protocol):
         assert np.all(np.isfinite(decision.u)) and decision.u.shape == (3,)
         if condition.filter == "none":
             assert not decision.intervened and np.array_equal(decision.u, u_human)
+
+
+def test_the_protocols_filter_kinds_are_the_filters_kinds():
+    assert set(get_args(Condition.model_fields["filter"].annotation)) == set(KINDS)
+
+
+def test_a_condition_the_lab_adds_builds_its_filter_from_the_protocol(protocol_dir):
+    with (protocol_dir / "protocol.toml").open("a", encoding="utf-8") as f:
+        f.write('\n[[conditions]]\ncode = "hcsf_g09"\nlabel = "HCSF (gamma 0.9)"\n'
+                'filter = "hcsf"\ngamma = 0.9\ncandidates = 500\n')  # fmt: skip
+    protocol = load_protocol(protocol_dir)
+    assert protocol.condition_codes == ["hcsf", "lrsf", "unassisted", "hcsf_g09"]
+    f = filter_for(protocol.condition("hcsf_g09"), small_monitor())
+    assert isinstance(f, HCSFFilter) and (f.params.gamma, f.params.n_candidates) == (0.9, 500)

@@ -89,7 +89,7 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     conditions = {
         "hcsf": lambda: make_filter("hcsf", monitor, {"n_candidates": 200}),
         "lrsf": lambda: make_filter("lrsf", monitor),
-        "unassisted": lambda: make_filter("unassisted", monitor),
+        "unassisted": lambda: make_filter("none", monitor),
     }
     lines: list[str] = []
     table = evaluate_filters(
@@ -118,7 +118,7 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
 
 def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     # Two conditions with the same filter see the same people from the same scenes.
-    same = {code: lambda: make_filter("unassisted", monitor) for code in ("a", "b")}
+    same = {code: lambda: make_filter("none", monitor) for code in ("a", "b")}
     table = evaluate_filters(track, same, skills=(1,), minutes=0.5, drivers=2, seed=3)
     values = table.drop(columns=["condition", "latency_median_ms", "latency_p99_ms"])
     pd.testing.assert_series_equal(values.iloc[0], values.iloc[1], check_names=False)
@@ -133,11 +133,11 @@ def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
     def table(other: str) -> pd.DataFrame:
         conditions = {
             "x": lambda: make_filter(other, shipped, {"threshold": 1.0}),
-            "unassisted": lambda: make_filter("unassisted", shipped),
+            "unassisted": lambda: make_filter("none", shipped),
         }
         return evaluate_filters(track, conditions, skills=(2,), minutes=1.0, drivers=2, seed=5)
 
-    with_lrsf, with_none = table("lrsf"), table("unassisted")
+    with_lrsf, with_none = table("lrsf"), table("none")
     assert with_lrsf["intervention_rate"].iloc[0] > 0.01  # LRSF at threshold 1 m acts
     columns = ["failures_per_min", "jerk_mean", "intervention_rate"]
     pd.testing.assert_frame_equal(with_lrsf[columns].iloc[1:], with_none[columns].iloc[1:])
@@ -186,7 +186,7 @@ def test_combined_metric_normalises_each_column_then_sums() -> None:
     np.testing.assert_allclose(combined_metric(t), [1.0, 1.0, 1.0])
 
 
-def test_the_paper_check_reads_the_table() -> None:
+def test_the_paper_check_reads_the_table(protocol) -> None:
     rows = []
     for skill in (1, 2, 3):
         rows += [
@@ -197,10 +197,20 @@ def test_the_paper_check_reads_the_table() -> None:
             dict(condition="unassisted", skill=skill, failures_per_min=1.0, im_mean=0.0,
                  intervention_rate=0.0, id_mean=np.nan, jerk_mean=11.0),
         ]  # fmt: skip
-    checks = hcsf_against_paper(pd.DataFrame(rows))
+    checks = hcsf_against_paper(pd.DataFrame(rows), protocol.conditions)
     assert [met for _, met, _ in checks] == [True, True, True, True, True, True]
     only_hcsf = pd.DataFrame([r for r in rows if r["condition"] == "hcsf"])
-    assert [met for _, met, _ in hcsf_against_paper(only_hcsf)] == [None] * 6
+    assert [met for _, met, _ in hcsf_against_paper(only_hcsf, protocol.conditions)] == [None] * 6
+    # A lab's second HCSF condition (found by its filter kind) is checked in its own right.
+    g09 = protocol.conditions[0].model_copy(update={"code": "hcsf_g09", "gamma": 0.9})
+    slow = [{**r, "condition": "hcsf_g09", "failures_per_min": 0.5} for r in rows[::3]]
+    four = hcsf_against_paper(pd.DataFrame(rows + slow), [*protocol.conditions, g09])
+    assert len(four) == 12
+    cut = {claim: met for claim, met, _ in four if "cuts failures" in claim}
+    assert cut == {
+        "[hcsf vs unassisted] HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)": True,
+        "[hcsf_g09 vs unassisted] HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)": False,
+    }
 
 
 def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> None:
@@ -260,7 +270,7 @@ def test_cli_refuses_a_missing_or_foreign_monitor(run_cli, tmp_path) -> None:
 def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
     # With filters that never intervene, every γ row is the same drive.
     sweep = gamma_sweep(
-        track, lambda g: make_filter("unassisted", None), gammas=(0.1, 0.5, 0.9), minutes=0.3
+        track, lambda g: make_filter("none", None), gammas=(0.1, 0.5, 0.9), minutes=0.3
     )
     for col in ("im_mean", "id_mean", "jerk_mean", "failures_per_min"):
         assert sweep[col].nunique() == 1, col

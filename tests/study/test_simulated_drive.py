@@ -32,7 +32,7 @@ def monitor(smoke_monitor, track) -> SafetyMonitor:
 
 def test_every_tick_of_every_car_is_recorded_in_export_columns(track, line) -> None:
     driver = SyntheticDriver(line, skill=1, n_cars=2, seed=3)
-    filters = [make_filter("unassisted", None), make_filter("unassisted", None)]
+    filters = [make_filter("none", None), make_filter("none", None)]
     rec = drive(track, driver, filters, ["a", "b"], seconds=20.0, seed=1)
     steps = rec.steps
     assert rec.seconds == pytest.approx(20.0)
@@ -53,7 +53,7 @@ def test_every_tick_of_every_car_is_recorded_in_export_columns(track, line) -> N
 
 def test_each_failure_is_one_incident_then_a_reset(track, line) -> None:
     driver = SyntheticDriver(line, skill=1, n_cars=3, seed=0)
-    filters = [make_filter("unassisted", None) for _ in range(3)]
+    filters = [make_filter("none", None) for _ in range(3)]
     rec = drive(track, driver, filters, ["a", "b", "c"], seconds=120.0, seed=0)
     ev = rec.events
     assert list(ev.columns) == ["participant", "session", "t", "kind", "value"]
@@ -101,6 +101,6 @@ def test_the_same_seed_drives_the_same_session(track, line, monitor) -> None:
 def test_bad_arguments_are_refused(track, line) -> None:
     driver = SyntheticDriver(line, skill=3, n_cars=1)
     with pytest.raises(ValueError, match="one participant code per filter"):
-        drive(track, driver, [make_filter("unassisted", None)], ["a", "b"], seconds=1.0)
+        drive(track, driver, [make_filter("none", None)], ["a", "b"], seconds=1.0)
     with pytest.raises(ValueError, match="at least one tick"):
-        drive(track, driver, [make_filter("unassisted", None)], ["a"], seconds=0.0)
+        drive(track, driver, [make_filter("none", None)], ["a"], seconds=0.0)

@@ -1,6 +1,10 @@
 """The safety filters behind one interface: ``decide(observation, u_human) -> Decision``.
 
-- ``unassisted``: the human input, unchanged.
+The filters are the *kinds* a protocol condition names in its ``filter`` key; the study's
+condition codes and labels are data (study_protocol/), and ``hcsf.study.conditions`` builds a
+condition's filter with its parameters.
+
+- ``none``: the human input, unchanged.
 - ``lrsf`` (least-restrictive, paper eq. LRSF): u_human when V(x) > threshold, else u_fb(x).
 - ``hcsf`` (human-centred, paper Def. HCSF with the Q-CBF constraint): among N candidates
   u(λ) = (1 − λ)·u_human + λ·u_fb(x), λ on an even grid from 0 to 1, the one with the smallest λ
@@ -31,7 +35,8 @@ from threadpoolctl import threadpool_limits
 from hcsf.safety.monitor import SafetyMonitor
 
 F32 = np.float32
-CONDITIONS = ("hcsf", "lrsf", "unassisted")
+KINDS = ("hcsf", "lrsf", "none")
+"""The filter kinds: the values of a protocol condition's ``filter`` key."""
 _RANGE_TOLERANCE = 1e-6
 
 
@@ -185,7 +190,7 @@ class SafetyFilter(ABC):
     control loop (thread).
     """
 
-    condition: ClassVar[str]
+    kind: ClassVar[str]
 
     def __init__(self, monitor: SafetyMonitor | None, params: FilterParams | None = None) -> None:
         self.params = params or FilterParams()
@@ -306,7 +311,7 @@ class SafetyFilter(ABC):
 class UnassistedFilter(SafetyFilter):
     """No filter: the human input is applied unchanged (Q and V logged when a monitor is given)."""
 
-    condition = "unassisted"
+    kind = "none"
 
     def _decide(self, obs: np.ndarray, u_human: np.ndarray) -> dict[str, object]:
         q_h = v = None
@@ -327,7 +332,7 @@ class UnassistedFilter(SafetyFilter):
 class LRSFFilter(SafetyFilter):
     """Least-restrictive filter: u_human while V(x) > threshold, else the fallback action."""
 
-    condition = "lrsf"
+    kind = "lrsf"
 
     def _decide(self, obs: np.ndarray, u_human: np.ndarray) -> dict[str, object]:
         probe = self._probe(obs, u_human)
@@ -388,7 +393,7 @@ class CandidateGrid:
 class HCSFFilter(SafetyFilter):
     """Human-centred filter: the candidate nearest u_human with Q(x, u) ≥ γ·V(x)."""
 
-    condition = "hcsf"
+    kind = "hcsf"
 
     def __init__(self, monitor: SafetyMonitor, params: FilterParams | None = None) -> None:
         super().__init__(monitor, params)
@@ -493,38 +498,38 @@ def one_batch_index(
 
 
 FILTERS: dict[str, type[SafetyFilter]] = {
-    "hcsf": HCSFFilter,
-    "lrsf": LRSFFilter,
-    "unassisted": UnassistedFilter,
+    f.kind: f for f in (HCSFFilter, LRSFFilter, UnassistedFilter)
 }
 
 
 def make_filter(
-    condition: str,
+    kind: str,
     monitor: SafetyMonitor | None,
     params: FilterParams | Mapping[str, object] | None = None,
 ) -> SafetyFilter:
-    """Build the filter of a study condition code (``hcsf``, ``lrsf`` or ``unassisted``).
+    """Build a filter of ``kind`` (``hcsf``, ``lrsf`` or ``none``: a condition's ``filter``).
 
     Parameters
     ----------
-    condition : str
-        The condition code. The display label ``"None"`` is refused: use ``unassisted``.
+    kind : str
+        The filter kind. A condition code is not a kind: build a protocol condition's filter
+        with ``hcsf.study.conditions.filter_for``.
     monitor : SafetyMonitor or None
-        Required for ``hcsf`` and ``lrsf``; optional for ``unassisted`` (logs Q and V).
+        Required for ``hcsf`` and ``lrsf``; optional for ``none`` (logs Q and V).
     params : FilterParams or mapping, optional
         Design parameters (γ, N, threshold, ...); a mapping is checked for unknown keys.
     """
-    if condition not in FILTERS:
-        hint = (
-            " (the label 'None' is displayed for code 'unassisted')" if condition == "None" else ""
+    if kind not in FILTERS:
+        hint = "; the kind without a filter is 'none', lower-case" if kind == "None" else ""
+        raise ValueError(
+            f"unknown filter kind {kind!r}; use one of {KINDS} (a condition's code is not a "
+            f"kind: hcsf.study.conditions.filter_for builds a condition's filter){hint}"
         )
-        raise ValueError(f"unknown filter condition {condition!r}{hint}; use one of {CONDITIONS}")
     if isinstance(params, Mapping):
         params = FilterParams.from_mapping(params)
-    if condition != "unassisted" and monitor is None:
-        raise ValueError(f"filter {condition!r} needs a safety monitor")
-    return FILTERS[condition](monitor, params)  # type: ignore[arg-type]
+    if kind != "none" and monitor is None:
+        raise ValueError(f"filter {kind!r} needs a safety monitor")
+    return FILTERS[kind](monitor, params)  # type: ignore[arg-type]
 
 
 def _as_vector(value: object, size: int) -> np.ndarray | None:

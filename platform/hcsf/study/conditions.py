@@ -1,13 +1,15 @@
-"""From a protocol condition to the safety filter that runs it (the protocol's names → the filter's)."""
+"""From a protocol condition to the safety filter that runs it (the protocol's names → the filter's).
+
+A condition's code and label are data (study_protocol/); its ``filter`` key names the filter
+kind (``hcsf``, ``lrsf``, ``none``: ``hcsf.safety.filters.KINDS``) and its other keys the
+filter's parameters.
+"""
 
 from __future__ import annotations
 
 from hcsf.protocol import Condition
 from hcsf.safety.filters import SafetyFilter, make_filter
 from hcsf.safety.monitor import SafetyMonitor
-
-FILTER_CODES = {"hcsf": "hcsf", "lrsf": "lrsf", "none": "unassisted"}
-"""The protocol's `filter` kinds and the filter factory's codes."""
 
 
 def filter_params(condition: Condition) -> dict[str, object]:
@@ -23,5 +25,5 @@ def filter_params(condition: Condition) -> dict[str, object]:
 
 
 def filter_for(condition: Condition, monitor: SafetyMonitor | None) -> SafetyFilter:
-    """The filter of `condition`, with its parameters from the protocol."""
-    return make_filter(FILTER_CODES[condition.filter], monitor, filter_params(condition))
+    """The filter of `condition`: its kind, with its parameters from the protocol."""
+    return make_filter(condition.filter, monitor, filter_params(condition))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from hcsf.protocol import Condition
 from hcsf.safety.filters import SafetyFilter
 from hcsf.sim.core import CoreConfig, racing_line
 from hcsf.sim.drivers import OvertakingDriver, SyntheticDriver
@@ -247,32 +248,59 @@ def gamma_sweep(
     return table[[*SWEEP_COLUMNS, *extra]]
 
 
-def hcsf_against_paper(table: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
+def hcsf_against_paper(
+    table: pd.DataFrame, conditions: Sequence[Condition]
+) -> list[tuple[str, bool | None, str]]:
     """The paper's trajectory findings checked against ``filters.csv``: (claim, met, figures).
 
+    HCSF, LRSF and no filter are the protocol's ``conditions`` of filter kind ``hcsf``,
+    ``lrsf`` and ``none``. With several conditions of a kind every HCSF condition is checked
+    against every condition of the other kind, each claim prefixed with the pair's codes.
     ``met`` is None when the table lacks the conditions or skills a claim needs.
     """
+    hcsf, lrsf, none = (
+        [c.code for c in conditions if c.filter == kind] for kind in ("hcsf", "lrsf", "none")
+    )
+    against_none = [(h, u) for h in hcsf for u in none]
+    against_lrsf = [(h, lr) for h in hcsf for lr in lrsf]
     checks: list[tuple[str, bool | None, str]] = []
+    for h, u in against_none or [("hcsf", "none")]:
+        prefix = f"[{h} vs {u}] " if len(against_none) > 1 else ""
+        checks += [(prefix + c, met, f) for c, met, f in _against_none(table, h, u)]
+    for h, lr in against_lrsf or [("hcsf", "lrsf")]:
+        prefix = f"[{h} vs {lr}] " if len(against_lrsf) > 1 else ""
+        checks += [(prefix + c, met, f) for c, met, f in _against_lrsf(table, h, lr)]
+    return checks
+
+
+def _pooled(table: pd.DataFrame, code: str, col: str, skills: Sequence[int] | None = None) -> float:
+    """Mean of ``col`` over the rows of condition ``code`` (and ``skills``); NaN without rows."""
     t = table.set_index(["condition", "skill"])
+    if code not in t.index.get_level_values(0):
+        return np.nan
+    rows = t.loc[code]
+    if skills is not None:
+        rows = rows[rows.index.isin(skills)]
+    return float(rows[col].mean()) if len(rows) else np.nan
 
-    def pooled(code: str, col: str, skills: Sequence[int] | None = None) -> float:
-        if code not in t.index.get_level_values(0):
-            return np.nan
-        rows = t.loc[code]
-        if skills is not None:
-            rows = rows[rows.index.isin(skills)]
-        return float(rows[col].mean()) if len(rows) else np.nan
 
+def _against_none(table: pd.DataFrame, h: str, u: str) -> list[tuple[str, bool | None, str]]:
+    """HCSF condition ``h`` against no-filter condition ``u``: failures cut for skill <= 3."""
     low = [s for s in (1, 2, 3) if s in table["skill"].to_numpy()]
-    h, u = pooled("hcsf", "failures_per_min", low), pooled("unassisted", "failures_per_min", low)
-    cut = 1.0 - h / u if u > 0 else np.nan
-    checks.append(
+    hf, uf = _pooled(table, h, "failures_per_min", low), _pooled(table, u, "failures_per_min", low)
+    cut = 1.0 - hf / uf if uf > 0 else np.nan
+    return [
         (
             "HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)",
             None if np.isnan(cut) else bool(cut >= 0.9),
-            f"HCSF {h:.3f}, unassisted {u:.3f}, cut {cut:.1%}",
+            f"HCSF {hf:.3f}, unassisted {uf:.3f}, cut {cut:.1%}",
         )
-    )
+    ]
+
+
+def _against_lrsf(table: pd.DataFrame, h: str, lr: str) -> list[tuple[str, bool | None, str]]:
+    """HCSF condition ``h`` against LRSF condition ``lr``: the paper's comparisons."""
+    checks: list[tuple[str, bool | None, str]] = []
     pairs = [
         ("failures_per_min", "HCSF failures/min <= LRSF's", lambda a, b: a <= b),
         ("im_mean", "HCSF mean I.M. < LRSF's (paper 0.184 vs 0.305)", lambda a, b: a < b),
@@ -285,7 +313,7 @@ def hcsf_against_paper(table: pd.DataFrame) -> list[tuple[str, bool | None, str]
         ("jerk_mean", "HCSF mean jerk < LRSF's", lambda a, b: a < b),
     ]
     for col, claim, ok in pairs:
-        a, b = pooled("hcsf", col), pooled("lrsf", col)
+        a, b = _pooled(table, h, col), _pooled(table, lr, col)
         met = None if np.isnan(a) or np.isnan(b) else bool(ok(a, b))
         checks.append((claim, met, f"HCSF {a:.4g}, LRSF {b:.4g}"))
     return checks

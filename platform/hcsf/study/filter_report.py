@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
@@ -9,6 +10,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from hcsf.files import write_atomic
+from hcsf.protocol import Condition
 from hcsf.study.filter_eval import hcsf_against_paper, sweep_against_paper
 from hcsf_analysis.figures import ablation_figures
 
@@ -58,9 +60,17 @@ def filters_figure(table: pd.DataFrame) -> go.Figure:
 
 
 def write_outputs(
-    out: Path, table: pd.DataFrame | None, sweep: pd.DataFrame | None, meta: dict[str, str]
+    out: Path,
+    table: pd.DataFrame | None,
+    sweep: pd.DataFrame | None,
+    meta: dict[str, str],
+    *,
+    conditions: Sequence[Condition],
 ) -> list[Path]:
-    """Write filters.csv/.html and gamma_sweep.csv with its two figures; return the paths."""
+    """Write filters.csv/.html and gamma_sweep.csv with its two figures; return the paths.
+
+    ``conditions`` (the protocol's) tell the checks of filters.html which condition is which.
+    """
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     header = "".join(f"<li>{k}: {v}</li>" for k, v in meta.items())
@@ -68,7 +78,7 @@ def write_outputs(
         path = out / "filters.csv"
         write_atomic(path, table.to_csv(index=False))
         written.append(path)
-        checks = format_checks(hcsf_against_paper(table)).replace("\n", "<br>")
+        checks = format_checks(hcsf_against_paper(table, conditions)).replace("\n", "<br>")
         page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
         html = (
             "<!doctype html><html><head><meta charset='utf-8'><title>Filters</title></head>"
