@@ -55,10 +55,9 @@ def drive_sessions(
     people: pd.DataFrame,
     track: Track,
     monitor: SafetyMonitor,
-    seconds: Mapping[int, float],
     seed: int,
 ) -> None:
-    """Drive every protocol session of every participant, ``seconds[number]`` long, in order.
+    """Drive every protocol session of every participant, as long as the protocol says, in order.
 
     Participants of one skill drive together in one batched race, each car behind the filter
     of its own session's condition.
@@ -78,7 +77,7 @@ def drive_sessions(
                 line, int(skill), n_cars=len(codes), session=number - 1, seed=seed + 7 * number
             )
             record = drive(
-                track, driver, filters, codes, seconds[number], session=number,
+                track, driver, filters, codes, protocol.session(number).duration_s, session=number,
                 seed=seed + 100 * number + int(skill),
             )  # fmt: skip
             for code, (run_id, _) in zip(codes, opened, strict=True):
@@ -94,11 +93,9 @@ def _store_run(
     seconds: float,
 ) -> None:
     """One participant's recorded drive into the store, then the run closed as completed."""
-    mine = steps[steps["participant"] == code]
-    rows = mine[list(VALUE_COLUMNS)].to_dict("records")
+    mine = steps.loc[steps["participant"] == code, list(VALUE_COLUMNS)]
     with StepWriter(engine, run_id) as writer:
-        for row in rows:
-            writer.append({k: (None if _is_nan(v) else _plain(v)) for k, v in row.items()})
+        writer.extend(mine.astype(object).where(mine.notna(), None).to_dict("records"))
     incidents = events[events["participant"] == code]
     with transaction(engine) as s:
         record_events(
@@ -149,7 +146,3 @@ def answer_questionnaires(
 
 def _is_nan(value: object) -> bool:
     return isinstance(value, float) and value != value
-
-
-def _plain(value: object) -> object:
-    return value.item() if isinstance(value, np.generic) else value
