@@ -264,19 +264,22 @@ def hcsf_against_paper(
     against_none = [(h, u) for h in hcsf for u in none]
     against_lrsf = [(h, lr) for h in hcsf for lr in lrsf]
     checks: list[tuple[str, bool | None, str]] = []
-    for h, u in against_none or [("hcsf", "none")]:
+    for h, u in against_none or [(None, None)]:
         prefix = f"[{h} vs {u}] " if len(against_none) > 1 else ""
         checks += [(prefix + c, met, f) for c, met, f in _against_none(table, h, u)]
-    for h, lr in against_lrsf or [("hcsf", "lrsf")]:
+    for h, lr in against_lrsf or [(None, None)]:
         prefix = f"[{h} vs {lr}] " if len(against_lrsf) > 1 else ""
         checks += [(prefix + c, met, f) for c, met, f in _against_lrsf(table, h, lr)]
     return checks
 
 
-def _pooled(table: pd.DataFrame, code: str, col: str, skills: Sequence[int] | None = None) -> float:
-    """Mean of ``col`` over the rows of condition ``code`` (and ``skills``); NaN without rows."""
+def _pooled(
+    table: pd.DataFrame, code: str | None, col: str, skills: Sequence[int] | None = None
+) -> float:
+    """Mean of ``col`` over the rows of condition ``code`` (and ``skills``); NaN without rows
+    (or without such a condition in the protocol, ``code`` None)."""
     t = table.set_index(["condition", "skill"])
-    if code not in t.index.get_level_values(0):
+    if code is None or code not in t.index.get_level_values(0):
         return np.nan
     rows = t.loc[code]
     if skills is not None:
@@ -284,7 +287,9 @@ def _pooled(table: pd.DataFrame, code: str, col: str, skills: Sequence[int] | No
     return float(rows[col].mean()) if len(rows) else np.nan
 
 
-def _against_none(table: pd.DataFrame, h: str, u: str) -> list[tuple[str, bool | None, str]]:
+def _against_none(
+    table: pd.DataFrame, h: str | None, u: str | None
+) -> list[tuple[str, bool | None, str]]:
     """HCSF condition ``h`` against no-filter condition ``u``: failures cut for skill <= 3."""
     low = [s for s in (1, 2, 3) if s in table["skill"].to_numpy()]
     hf, uf = _pooled(table, h, "failures_per_min", low), _pooled(table, u, "failures_per_min", low)
@@ -298,7 +303,9 @@ def _against_none(table: pd.DataFrame, h: str, u: str) -> list[tuple[str, bool |
     ]
 
 
-def _against_lrsf(table: pd.DataFrame, h: str, lr: str) -> list[tuple[str, bool | None, str]]:
+def _against_lrsf(
+    table: pd.DataFrame, h: str | None, lr: str | None
+) -> list[tuple[str, bool | None, str]]:
     """HCSF condition ``h`` against LRSF condition ``lr``: the paper's comparisons."""
     checks: list[tuple[str, bool | None, str]] = []
     pairs = [
