@@ -425,6 +425,16 @@ class BatchedRaceCore:
         )  # fmt: skip
         return out
 
+    def margin_terms(self) -> tuple[Array, Array]:
+        """Edge distance and box gap to the nearest opponent (m, (N,) each) of the current state.
+
+        The two terms of the margin as ``step`` reports them, for a state no step produced
+        (after ``reset`` or ``reset_envs``); ``inf`` gaps without opponents.
+        """
+        edge = self.track.edge_distance(self.s[: self.n], self.n_lat[: self.n])
+        gap = self._opponent_gap() if self.m else np.full(self.n, np.inf)
+        return edge, gap
+
     def _opponent_gap(self) -> Array:
         """Signed separation (m) of each ego's box from the nearest opponent box (N,).
 
