@@ -86,6 +86,7 @@ class AcPeer:
         self.log = FaultLog()
         self.hz = hz
         self.silent = False
+        self.opponents_silent = False
         self.steps = 0
         self.client: tuple[str, int] | None = None
         self.connects = 0
@@ -142,6 +143,11 @@ class AcPeer:
         """Send raw bytes on the next tick before the state (``ego``) or the frame (``opponents``)."""
         with self._lock:
             (self._inject_ego if channel == "ego" else self._inject_opp).append(data)
+
+    def set_silent(self, silent: bool) -> None:
+        """Stop (or resume) every answer, between two ticks."""
+        with self._lock:
+            self.silent = silent
 
     def send_disconnect(self) -> None:
         """The plugin ends the run: ``disconnect`` to the client."""
@@ -328,6 +334,8 @@ class AcPeer:
                 self._opp_send(frame(str(self.core.m).encode()))
 
     def _send_opponents(self) -> None:
+        if self.opponents_silent:
+            return
         core, st = self.core, self.core.state
         payload = [
             {

@@ -50,7 +50,7 @@ def connect(ring: Track) -> Iterator[Callable[..., AssettoCorsaRig]]:
     rigs: list[AssettoCorsaRig] = []
 
     def make(peer: AcPeer, track: Track | None = ring, **config: object) -> AssettoCorsaRig:
-        rig = AssettoCorsaRig(replace(FAST, **peer.ports, **config), track=track)  # type: ignore[arg-type]
+        rig = AssettoCorsaRig(replace(FAST, **{**peer.ports, **config}), track=track)  # type: ignore[arg-type]
         rigs.append(rig)
         return rig
 

@@ -47,6 +47,7 @@ class AcFrame:
     """One state of the AC car in the simulator's terms, with its stacked observation."""
 
     obs: np.ndarray  # (133,) float32
+    steps: int  # the plugin's counter of this state
     x: float
     y: float
     yaw: float
@@ -148,6 +149,7 @@ class ObservationStack:
         obs[ob.N_STACK * ob.FRAME_SIZE :] = cur / ob.CURRENT_SCALE
         return AcFrame(
             obs=obs.astype(np.float32),
+            steps=state.steps,
             x=x,
             y=y,
             yaw=yaw,

@@ -235,6 +235,11 @@ class AssettoCorsaRig:
             opponent_speed=opponent_speed,
         )
 
+    @property
+    def plugin_steps(self) -> int:
+        """The plugin's ``steps`` counter of the latest state (restarts at 0 on a connect)."""
+        return self._frame.steps
+
     def car_view(self) -> CarView:
         """What a synthetic driver sees of the AC car (arrays of one car)."""
         f, p, track = self._frame, self.config.ego, self.track

@@ -148,6 +148,7 @@ class LiveInput:
         with self._lock:
             self._last = u
             self._pushed_at = now
+            self._was_stale = False  # a push ends a stale spell
             self.pushes += 1
 
     def read(self) -> NDArray[np.float64]:
