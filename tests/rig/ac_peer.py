@@ -97,6 +97,7 @@ class AcPeer:
         self.last_server_steps: int | None = None
         self.commands: list[str] = []
         self.last_obs: np.ndarray | None = None
+        self.answers: dict[str, bytes] = {}  # management answers to send instead
         self._rng = np.random.default_rng(self.faults.seed)
         self._held: bytes | None = None
         self._force_send = False
@@ -383,6 +384,8 @@ class AcPeer:
                         conn.sendall(answer)
 
     def _answer(self, command: str) -> bytes:
+        if command in self.answers:
+            return self.answers[command]
         if command == "reset":
             self.resets += 1
             self.core.reset_envs([0])

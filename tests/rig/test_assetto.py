@@ -13,7 +13,15 @@ import time
 import numpy as np
 import pytest
 
-from hcsf.rig import AcConfig, AssettoCorsaRig, Rig, RigNotResponding, SyntheticInput, human_action
+from hcsf.rig import (
+    AcConfig,
+    AssettoCorsaRig,
+    Rig,
+    RigNotResponding,
+    RigProtocolError,
+    SyntheticInput,
+    human_action,
+)
 from hcsf.rig import ac_messages as msg
 from hcsf.sim.observation import OBS_DIM, index
 from tests.rig.ac_peer import Faults
@@ -204,6 +212,24 @@ def test_the_track_comes_from_get_track_info(make_peer, connect, ring) -> None:
     lockstep(rig, peer, [0.0, 1.0, -1.0])
     state = rig.observe()
     assert state.margin == pytest.approx(peer.core.last_info["margin"][0], abs=0.5)
+
+
+@pytest.mark.parametrize(
+    ("command", "answer", "reason"),
+    [
+        ("get_static_info", b"{'TrackName': __import__('os').getcwd()}", "get_static_info"),
+        ("get_static_info", b'{"TrackName": "x"}', "TrackLength"),
+        ("get_track_info", b'{"left_lane": [], "right_lane": [], "fast_lane": []}', "left_lane"),
+        ("get_track_info", b"\xff" * 10, "UTF-8"),
+    ],
+)
+def test_bad_management_answers_are_protocol_errors(
+    make_peer, connect, command: str, answer: bytes, reason: str
+) -> None:
+    peer = make_peer(hz=None)
+    peer.answers[command] = answer
+    with pytest.raises(RigProtocolError, match=reason):
+        connect(peer, track=None)
 
 
 def test_no_plugin_is_a_clear_error() -> None:

@@ -147,7 +147,10 @@ class AssettoCorsaRig:
         self.config = cfg = config or AcConfig()
         self.control_hz = cfg.control_hz
         self.counters = AcCounters()
-        self.static_info = msg.parse_static_info(self._management("get_static_info"))
+        try:
+            self.static_info = msg.parse_static_info(self._management("get_static_info"))
+        except msg.MessageError as exc:
+            raise RigProtocolError(f"get_static_info: {exc}") from None
         self.track = track or self._fetch_track()
         self.line: RacingLine = racing_line(self.track, cfg.ego, cfg.line_grip)
         self._stack = ObservationStack(self.track, self.line, cfg.ego, cfg.opponent)
