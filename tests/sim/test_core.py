@@ -166,3 +166,16 @@ def test_a_snapshot_of_another_race_layout_is_refused(ring: Track) -> None:
     b.reset()
     with pytest.raises(ValueError, match="snapshot holds"):
         b.restore([0], a.snapshot([0]))
+
+
+@pytest.mark.parametrize("opponents", [0, 2])
+def test_margin_terms_are_the_step_infos_terms(ring: Track, opponents: int) -> None:
+    core = BatchedRaceCore(ring, 3, CoreConfig(n_opponents=opponents), seed=2)
+    core.reset(seed=2)
+    edge, gap = core.margin_terms()
+    assert (edge > 0).all() and (gap > 0).all()  # at rest on the line, opponents ahead
+    for _ in range(20):
+        _, _, _, _, info = core.step(np.tile([0.2, 1.0, -1.0], (3, 1)))
+    edge, gap = core.margin_terms()
+    np.testing.assert_array_equal(edge, info["edge_distance"])
+    np.testing.assert_array_equal(gap, info["opponent_distance"])
