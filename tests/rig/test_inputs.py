@@ -47,21 +47,21 @@ def test_synthetic_input_is_the_synthetic_driver(ring: Track) -> None:
     assert rig.observe().speed > 5.0
 
 
-def test_a_skilled_synthetic_driver_laps_the_embedded_rig(ring: Track) -> None:
+def test_a_synthetic_driver_drives_the_embedded_rig_through_resets(ring: Track) -> None:
     rig = EmbeddedRig(ring, seed=1)
-    source = SyntheticInput.of_skill(rig, 5, seed=1)
-    failures = 0
-    for _ in range(30 * 200):
+    source = SyntheticInput.of_skill(rig, 1, seed=3)  # a novice: fails now and then
+    start, resets = rig.observe(), 0
+    for _ in range(30 * 40):
         state = rig.observe()
         if state.failure or state.stationary:
-            failures += 1
+            resets += 1
             rig.reset()
             source.reset()
             continue
         rig.apply(human_action(source, state))
-        if rig.observe().lap >= 1:
-            break
-    assert rig.observe().lap == 1 and failures <= 2
+    assert rig.core.progress[0] > 1000.0  # metres along the lap, resets included
+    assert resets >= 1 and resets == rig.core.failures[0]  # every failure was reset
+    assert rig.observe().seq == start.seq + 30 * 40
 
 
 def test_human_action_is_the_one_conversion(ring: Track, clock: Clock) -> None:
