@@ -269,3 +269,14 @@ def test_close_is_idempotent_and_says_disconnect(make_peer, connect) -> None:
     assert peer.client is None
     with pytest.raises(RuntimeError, match="closed"):
         rig.observe()
+
+
+def test_a_race_without_opponents(make_peer, connect) -> None:
+    peer = make_peer(hz=None, n_opponents=0)
+    rig = connect(peer)
+    state = rig.observe()
+    assert np.isinf(state.opponent_distance) and state.margin == state.edge_distance
+    assert state.obs[index("opponent_distance")] == pytest.approx(2.0)  # 200 m, scaled
+    assert rig.telemetry().opponent is None
+    lockstep(rig, peer, [0.0, 1.0, -1.0])
+    assert rig.observe().speed > 0.0

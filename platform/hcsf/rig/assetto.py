@@ -166,9 +166,14 @@ class AssettoCorsaRig:
         self._returned = 0
         self._opp_retry_at = 0.0
         self._opp_time = time.monotonic()
-        self._connect_opponents()
-        self._connect_ego()
-        self._state, self._frame = self._first_state()
+        try:
+            self._connect_opponents()
+            self._wait_opponent_count()
+            self._connect_ego()
+            self._state, self._frame = self._first_state()
+        except BaseException:
+            self.close()
+            raise
 
     # ------------------------------------------------------------ interface
     def observe(self) -> RigState:
@@ -269,7 +274,8 @@ class AssettoCorsaRig:
         if self._closed:
             return
         self._closed = True
-        self._close_ego()
+        if self._ego is not None:
+            self._close_ego()
         if self._opp is not None:
             self._opp.close()
             self._opp = None
@@ -314,7 +320,33 @@ class AssettoCorsaRig:
                 )
 
     def _first_state(self) -> tuple[RigState, AcFrame]:
-        return self._wait_fresh(self.config.connect_timeout)
+        """The first fresh state that knows the opponents (if the race has any)."""
+        cfg = self.config
+        deadline = time.monotonic() + cfg.connect_timeout
+        while True:
+            fresh = self._wait_fresh(cfg.connect_timeout)
+            if not self._opp_count or self._opponents:
+                return fresh
+            if time.monotonic() > deadline:
+                raise RigNotResponding(
+                    f"the opponents' stream at {cfg.host}:{cfg.opponents_port} sent no "
+                    f"opponents within {cfg.connect_timeout:g} s"
+                )
+
+    def _wait_opponent_count(self) -> None:
+        """Read the opponents' stream until its first frame, the count, has come."""
+        cfg = self.config
+        deadline = time.monotonic() + cfg.connect_timeout
+        while self._opp_count is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RigNotResponding(
+                    f"the opponents' stream at {cfg.host}:{cfg.opponents_port} sent no "
+                    f"opponent count within {cfg.connect_timeout:g} s"
+                )
+            if self._opp is not None:
+                select.select([self._opp], [], [], left)
+            self._read_opponents()
 
     def _deliver(self) -> RigState:
         """Mark the current state returned and count it."""
