@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from hcsf_analysis.labels import EVENT_KINDS, GROUPS, LIKERT_METRICS, POLARITIES, SESSION_STATUSES
+from hcsf_analysis.labels import EVENT_KINDS, LIKERT_METRICS, POLARITIES, SESSION_STATUSES
 
 Kind = Literal["str", "int", "float", "bool"]
 
@@ -34,7 +34,7 @@ def _inputs(prefix: str) -> tuple[Column, ...]:
 
 PARTICIPANTS: tuple[Column, ...] = (
     Column("participant", "str"),
-    Column("group", "str", choices=GROUPS),
+    Column("group", "str"),
     Column("skill", "int", lo=1, hi=5),
     Column("assigned_at", "str", required=False, nullable=True),
 )
@@ -42,13 +42,17 @@ PARTICIPANTS: tuple[Column, ...] = (
 SESSIONS: tuple[Column, ...] = (
     Column("participant", "str"),
     Column("session", "int", lo=1, hi=3),
-    Column("condition", "str", choices=GROUPS),
+    Column("condition", "str"),
     Column("status", "str", choices=SESSION_STATUSES),
     Column("started_at", "str", required=False, nullable=True),
     Column("ended_at", "str", required=False, nullable=True),
     Column("duration_s", "float", lo=0.0),
 )
 
+# The platform declares these columns once (hcsf.store.step_columns); this package may not
+# import it, so it keeps its own reading: the same names, types and order, with its own ranges,
+# and columns that an export from another rig may lack marked not required.
+# tests/analysis/test_step_schema.py checks the two agree.
 STEPS: tuple[Column, ...] = (
     Column("participant", "str"),
     Column("session", "int", lo=1, hi=3),
@@ -59,6 +63,8 @@ STEPS: tuple[Column, ...] = (
     Column("intervened", "bool"),
     Column("q_human", "float", required=False, nullable=True),
     Column("v", "float", required=False, nullable=True),
+    Column("lam", "float", required=False, nullable=True, lo=0.0, hi=1.0),
+    Column("latency_ms", "float", required=False, nullable=True, lo=0.0),
     Column("margin", "float", required=False, nullable=True),
     Column("x", "float"),
     Column("y", "float"),
@@ -66,6 +72,9 @@ STEPS: tuple[Column, ...] = (
     Column("speed", "float", required=False, nullable=True, lo=0.0),
     Column("opponent_distance", "float", nullable=True, lo=0.0),
     Column("lap", "int", required=False, nullable=True, lo=0),
+    Column("candidate_index", "int", required=False, nullable=True, lo=0),
+    Column("constraint_met", "bool", required=False, nullable=True),
+    Column("fault", "str", required=False, nullable=True),
 )
 
 EVENTS: tuple[Column, ...] = (
@@ -94,6 +103,10 @@ ABLATION: tuple[Column, ...] = (
     Column("id_mean", "float", lo=0.0),
     Column("jerk_mean", "float", lo=0.0),
 )
+
+# The columns that hold condition codes: their allowed values are the study's conditions
+# (study.json → protocol.conditions, `hcsf_analysis.conditions`), not a list in this file.
+CONDITION_COLUMNS: dict[str, str] = {"participants.csv": "group", "sessions.csv": "condition"}
 
 FILES: dict[str, tuple[Column, ...]] = {
     "participants.csv": PARTICIPANTS,

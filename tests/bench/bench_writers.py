@@ -20,7 +20,7 @@ from pathlib import Path
 
 from sqlalchemy import select
 
-from hcsf.protocol import load_protocol
+from hcsf.protocol import load_protocol, packaged_protocol_dir
 from hcsf.store import migrate
 from hcsf.store.db import BUSY_TIMEOUT_S, make_engine, transaction
 from hcsf.store.models import Assignment
@@ -38,7 +38,7 @@ RUN = (
 
 def run_writers(folder: Path, busy_timeout_s: int) -> dict:
     """Register WRITERS participants, then assign them all at once from WRITERS processes."""
-    protocol = load_protocol(REPO_ROOT / "study_protocol")
+    protocol = load_protocol(packaged_protocol_dir())
     db = folder / "study.sqlite"
     engine = make_engine(f"sqlite:///{db}")
     migrate.upgrade(engine)
@@ -48,7 +48,7 @@ def run_writers(folder: Path, busy_timeout_s: int) -> dict:
         for i, code in enumerate(codes):
             add_participant(s, study.id, code, 1 + i % 5, "bench")
     env = {**os.environ, "HCSF_DATABASE_URL": f"sqlite:///{db}", "HCSF_OPERATOR": "bench",
-           "HCSF_PROTOCOL_DIR": str(REPO_ROOT / "study_protocol"),
+           "HCSF_PROTOCOL_DIR": str(packaged_protocol_dir()),
            "PYTHONPATH": os.pathsep.join([str(REPO_ROOT / "platform"), os.environ.get("PYTHONPATH", "")])}  # fmt: skip
     start = time.perf_counter()
     procs = [

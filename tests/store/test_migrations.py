@@ -12,7 +12,9 @@ from hcsf.store import migrate
 from hcsf.store.db import DatabaseError, make_engine, sqlite_path, transaction
 from hcsf.store.models import Base, Participant
 from hcsf.store.participants import add_participant
+from hcsf.store.steps import StepWriter
 from hcsf.store.studies import ensure_study
+from tests.store.helpers import make_run, step_row
 
 TABLES = {
     "study", "protocol_session", "condition", "questionnaire_item", "participant", "assignment",
@@ -27,7 +29,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision()
+    assert migrate.current_revision(engine) == migrate.head_revision() == "0004"
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)
@@ -57,6 +59,51 @@ def test_an_older_database_is_upgraded_keeping_its_rows(db_url, protocol):
     migrate.require_head(engine)
     with transaction(engine) as s:
         assert [(p.code, p.skill) for p in s.query(Participant)] == [("P001", 3)]
+
+
+DECISION_COLUMNS = ("candidate_index", "constraint_met", "fault")
+OLD_STEP = (
+    "session_run_id, step, t, human_steer, human_throttle, human_brake, steer, throttle, brake, "
+    "intervened, q_human, v, lam, latency_ms, margin, x, y, z, speed, opponent_distance, lap"
+)
+
+
+def _step_columns(engine) -> list[str]:
+    return [c["name"] for c in inspect(engine).get_columns("step")]
+
+
+def test_steps_recorded_before_0004_are_kept_with_empty_decision_fields(db_url, protocol):
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, "0002")
+    with transaction(engine) as s:
+        study_id = ensure_study(s, protocol, "tester").id
+    run_id = make_run(engine, study_id)
+    marks = ", ".join(f":{c}" for c in OLD_STEP.split(", "))
+    with engine.begin() as conn:  # as a 0002 database holds them: without the decision columns
+        conn.execute(
+            text(f"INSERT INTO step ({OLD_STEP}) VALUES ({marks})"),
+            [{**step_row(i), "session_run_id": run_id} for i in range(3)],
+        )
+    assert not set(DECISION_COLUMNS) & set(_step_columns(engine))
+    migrate.upgrade(engine)
+    assert _step_columns(engine)[-3:] == list(DECISION_COLUMNS)
+    with StepWriter(engine, run_id) as writer:
+        writer.append(step_row(3, candidate_index=7, constraint_met=False, fault="overflow"))
+    with engine.connect() as conn:
+        rows = conn.execute(
+            text("SELECT step, lam, candidate_index, constraint_met, fault FROM step ORDER BY step")
+        ).all()
+    assert [tuple(r) for r in rows] == [
+        (0, 0.25, None, None, None),
+        (1, 0.25, None, None, None),
+        (2, 0.25, None, None, None),
+        (3, 0.25, 7, False, "overflow"),
+    ]
+    migrate.downgrade(engine, "0002")
+    assert _step_columns(engine) == OLD_STEP.split(", ")
+    with engine.connect() as conn:
+        kept = conn.execute(text("SELECT step, margin FROM step ORDER BY step")).all()
+    assert [tuple(r) for r in kept] == [(i, 3.5) for i in range(4)]
 
 
 def test_a_sqlite_downgrade_keeps_a_backup(sqlite_url, protocol):
@@ -91,44 +138,6 @@ def test_sqlite_connections_are_safe(sqlite_url):
         "foreign_keys": 1,
         "busy_timeout": 60000,
     }
-
-
-def test_the_cheap_revision_check_agrees_with_alembic(db_url):
-    """`require_head` reads alembic_version and the revision headers without Alembic: the same
-    answers as Alembic's ScriptDirectory and MigrationContext, at every revision."""
-    from alembic.config import Config
-    from alembic.script import ScriptDirectory
-
-    config = Config()
-    config.set_main_option("script_location", str(migrate.migrations_dir()))
-    assert migrate.head_revision() == ScriptDirectory.from_config(config).get_current_head()
-    engine = make_engine(db_url)
-    for revision in ("0001", "head", "base"):
-        if revision == "base":
-            migrate.downgrade(engine, "base")
-        else:
-            migrate.upgrade(engine, revision)
-        with engine.connect() as conn:
-            expected = MigrationContext.configure(conn).get_current_revision()
-        assert migrate.current_revision(engine) == expected
-    assert expected is None
-    engine.dispose()
-
-
-def test_revision_files_with_two_heads_are_refused(tmp_path, monkeypatch):
-    versions = tmp_path / "versions"
-    versions.mkdir()
-    for name in ("0001_core.py", "0002_sessions.py"):
-        (versions / name).write_text(
-            (migrate.migrations_dir() / "versions" / name).read_text(), encoding="utf-8"
-        )
-    (versions / "0003_branch.py").write_text(
-        'revision: str = "0003"\ndown_revision = "0001"\n', encoding="utf-8"
-    )
-    monkeypatch.setattr(migrate, "migrations_dir", lambda: tmp_path)
-    assert migrate.revision_graph() == {"0001": None, "0002": "0001", "0003": "0001"}
-    with pytest.raises(DatabaseError, match=r"2 heads \(0002, 0003\)"):
-        migrate.head_revision()
 
 
 def _driven_study(engine, protocol) -> None:
@@ -211,3 +220,41 @@ def test_0003_refuses_codes_that_differ_only_by_case_and_lists_them(db_url, prot
     assert migrate.current_revision(engine) == migrate.head_revision()
     with pytest.raises(IntegrityError), transaction(engine) as s:  # the database itself refuses
         s.add(Participant(study_id=protocol.study.id, code="p002", skill=2))
+
+
+def test_the_cheap_revision_check_agrees_with_alembic(db_url):
+    """`require_head` reads alembic_version and the revision headers without Alembic: the same
+    answers as Alembic's ScriptDirectory and MigrationContext, at every revision."""
+    from alembic.config import Config
+    from alembic.script import ScriptDirectory
+
+    config = Config()
+    config.set_main_option("script_location", str(migrate.migrations_dir()))
+    assert migrate.head_revision() == ScriptDirectory.from_config(config).get_current_head()
+    engine = make_engine(db_url)
+    for revision in ("0001", "head", "base"):
+        if revision == "base":
+            migrate.downgrade(engine, "base")
+        else:
+            migrate.upgrade(engine, revision)
+        with engine.connect() as conn:
+            expected = MigrationContext.configure(conn).get_current_revision()
+        assert migrate.current_revision(engine) == expected
+    assert expected is None
+    engine.dispose()
+
+
+def test_revision_files_with_two_heads_are_refused(tmp_path, monkeypatch):
+    versions = tmp_path / "versions"
+    versions.mkdir()
+    for name in ("0001_core.py", "0002_sessions.py"):
+        (versions / name).write_text(
+            (migrate.migrations_dir() / "versions" / name).read_text(), encoding="utf-8"
+        )
+    (versions / "0003_branch.py").write_text(
+        'revision: str = "0003"\ndown_revision = "0001"\n', encoding="utf-8"
+    )
+    monkeypatch.setattr(migrate, "migrations_dir", lambda: tmp_path)
+    assert migrate.revision_graph() == {"0001": None, "0002": "0001", "0003": "0001"}
+    with pytest.raises(DatabaseError, match=r"2 heads \(0002, 0003\)"):
+        migrate.head_revision()

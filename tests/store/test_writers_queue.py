@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import select
 
+from hcsf.protocol import packaged_protocol_dir
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, transaction
 from hcsf.store.models import Assignment, AuditLog
@@ -36,7 +37,7 @@ def test_twenty_parallel_assigns_all_succeed_in_sequence(tmp_path, protocol):
     env = {
         **os.environ,
         "HCSF_DATABASE_URL": f"sqlite:///{db}",
-        "HCSF_PROTOCOL_DIR": str(REPO_ROOT / "study_protocol"),
+        "HCSF_PROTOCOL_DIR": str(packaged_protocol_dir()),
         "HCSF_OPERATOR": "tester",
         "PYTHONPATH": os.pathsep.join(
             [str(REPO_ROOT / "platform"), os.environ.get("PYTHONPATH", "")]

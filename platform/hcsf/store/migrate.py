@@ -28,13 +28,12 @@ _ASSIGNMENT = r"^{name}\s*(?::[^=]*)?=\s*(?:None|[\"']([^\"']*)[\"'])\s*$"
 _REVISION = re.compile(_ASSIGNMENT.format(name="revision"), re.MULTILINE)
 _DOWN_REVISION = re.compile(_ASSIGNMENT.format(name="down_revision"), re.MULTILINE)
 
+#: The Alembic environment and revisions, shipped in the package beside this module.
+PACKAGED_MIGRATIONS = Path(__file__).resolve().with_name("migrations")
+
 
 class DowngradeRefused(DatabaseError):
     """A downgrade would delete rows and was not confirmed."""
-
-
-#: The Alembic environment and revisions, shipped in the package beside this module.
-PACKAGED_MIGRATIONS = Path(__file__).resolve().with_name("migrations")
 
 
 def migrations_dir() -> Path:
@@ -52,9 +51,11 @@ def _config() -> Config:
 
 
 def revision_graph() -> dict[str, str | None]:
-    """Each revision in the migrations' versions/ and the one it revises, read from the files'
-    headers: the same `revision` / `down_revision` assignments Alembic reads, without importing
-    it (a test checks the head against Alembic's own ScriptDirectory)."""
+    """Each revision in migrations/versions/ and the one it revises, read from the files' headers.
+
+    The same `revision` / `down_revision` assignments Alembic reads, without importing it
+    (a test checks the head against Alembic's own ScriptDirectory).
+    """
     graph: dict[str, str | None] = {}
     for file in sorted((migrations_dir() / "versions").glob("*.py")):
         source = file.read_text(encoding="utf-8")
@@ -66,7 +67,7 @@ def revision_graph() -> dict[str, str | None]:
 
 
 def head_revision() -> str:
-    """The newest revision in the migrations: the one no other revision revises."""
+    """The newest revision in migrations/: the one no other revision revises."""
     graph = revision_graph()
     heads = sorted(set(graph) - set(graph.values()))
     if len(heads) != 1:
@@ -93,8 +94,6 @@ def current_revision(engine: Engine) -> str | None:
 
 def upgrade(engine: Engine, revision: str = "head") -> None:
     """Bring the schema up to `revision`, keeping every row; creates a missing SQLite file."""
-    from alembic import command
-
     path = sqlite_path(engine)
     if path is not None and not path.exists():
         try:
@@ -102,6 +101,8 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
             path.touch(exist_ok=False)  # an empty file is an empty SQLite database
         except OSError as err:
             raise DatabaseError(f"cannot create the database {path}: {err.strerror}") from err
+    from alembic import command
+
     config = _config()
     with database_errors(engine), engine.begin() as conn:
         config.attributes["connection"] = conn
