@@ -1,7 +1,7 @@
 """Engines and sessions: SQLite with safe pragmas on every connection, or PostgreSQL.
 
 A SQLite engine never creates a file or a folder: only `hcsf.store.migrate.upgrade` does.
-A file or folder the process cannot write is opened read-only, so listings and exports
+A file or folder the process cannot write is opened read-only, so listings and checks
 still work; every failure is a DatabaseError naming the file and the cause.
 """
 
