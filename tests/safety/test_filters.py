@@ -225,6 +225,20 @@ def test_an_observation_that_overflows_the_networks_takes_the_safe_path(
     assert np.isfinite(d.u).all() and d.fault is not None
 
 
+def test_an_overflow_after_good_observations_reuses_the_last_fallback(
+    monitor: SafetyMonitor,
+) -> None:
+    """The docstring's promise: the last good fallback input, not the emergency full brake."""
+    f = make_filter("hcsf", monitor)
+    (x, u_h), *_ = _cases(1, seed=11)
+    f.decide(x, u_h)
+    huge = np.full(133, 3e38, dtype=np.float32)  # finite, but the networks overflow
+    d = f.decide_or_fallback(huge, u_h)
+    assert d.fault is not None
+    assert np.array_equal(d.u, monitor.fallback_action(x))
+    assert not np.array_equal(d.u, np.array(f.params.emergency_action, dtype=np.float32))
+
+
 def test_no_monitor_and_bad_input_gets_the_emergency_action() -> None:
     f = make_filter("unassisted", None, {"emergency_action": (0.0, -1.0, 0.5)})
     d = f.decide_or_fallback(np.zeros(133), [np.nan, 0.0, 0.0])

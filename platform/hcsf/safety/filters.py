@@ -238,15 +238,13 @@ class SafetyFilter(ABC):
         action computed on a valid observation, or else ``params.emergency_action``.
         """
         start = time.perf_counter()
-        u = self._emergency
+        u = self._emergency if self._last_fallback is None else self._last_fallback
         obs = _as_vector(observation, self.obs_dim)
         if self.monitor is not None and obs is not None and np.isfinite(obs).all():
             with np.errstate(over="ignore", invalid="ignore"):
                 candidate = self.monitor.fallback_action(obs)
-            if np.isfinite(candidate).all():
+            if np.isfinite(candidate).all():  # else (the networks overflowed): kept as above
                 u = candidate
-        elif self._last_fallback is not None:
-            u = self._last_fallback
         raw = _as_vector(u_human, self.action_dim)
         raw = np.full(self.action_dim, np.nan, dtype=F32) if raw is None else raw
         return Decision(
