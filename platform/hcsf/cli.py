@@ -411,9 +411,9 @@ def evaluate_monitor_command(
     """
     import hashlib
 
+    from hcsf.safety.loading import packaged_monitor
     from hcsf.safety.training.evaluate import evaluate, format_table, write_outputs
     from hcsf.safety.training.model_card import render_model_card
-    from hcsf.safety.training.setup import packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
     path = monitor if monitor is not None else packaged_monitor()
@@ -439,8 +439,7 @@ def evaluate_monitor_command(
 def _monitor_for(path: Path | None) -> SafetyMonitor:
     """A monitor file checked against this simulator and the default circuit (default: the
     shipped monitor); an unreadable or mismatched file is one clear error."""
-    from hcsf.safety.training.evaluate import load_monitor
-    from hcsf.safety.training.setup import packaged_monitor
+    from hcsf.safety.loading import load_monitor, packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
     return load_monitor(path if path is not None else packaged_monitor(), default_circuit())

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from hcsf.safety.filters import make_filter
+from hcsf.safety.loading import load_monitor, monitor_expectation
 from hcsf.safety.monitor import SafetyMonitor
-from hcsf.safety.training.setup import load_default_monitor, monitor_expectation
 from hcsf.sim.track_io import default_circuit
 from hcsf.study.filter_eval import (
     FILTER_COLUMNS,
@@ -128,7 +128,7 @@ def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
 def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
     # The unassisted rows are the same whatever the other condition's filter does (the
     # shipped monitor: LRSF at a 1 m threshold then changes how its cars drive).
-    shipped = load_default_monitor()
+    shipped = load_monitor()
 
     def table(other: str) -> pd.DataFrame:
         conditions = {

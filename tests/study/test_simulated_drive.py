@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from hcsf.safety.filters import make_filter
+from hcsf.safety.loading import monitor_expectation
 from hcsf.safety.monitor import SafetyMonitor
-from hcsf.safety.training.setup import monitor_expectation
 from hcsf.sim.core import CoreConfig, racing_line
 from hcsf.sim.drivers import SyntheticDriver
 from hcsf.sim.track_io import default_circuit

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hcsf.safety.loading import MonitorLoadError, load_monitor
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.evaluate import (
@@ -17,7 +18,6 @@ from hcsf.safety.training.evaluate import (
     StartStates,
     evaluate,
     failure_kind,
-    load_monitor,
     rollout,
 )
 from hcsf.sim import observation as ob
@@ -101,7 +101,7 @@ def test_a_monitor_for_another_track_is_refused(smoke_run: Path, tmp_path: Path,
     other = SafetyMonitor(monitor.critic, monitor.policy, info).save(tmp_path / "other.safetensors")
     code, _, err = run_cli("evaluate-monitor", "--monitor", other, "--states", "5")
     assert code == 2 and "track_id" in err and "silverstone_gp" in err
-    with pytest.raises(EvaluationError, match="cannot read"):
+    with pytest.raises(MonitorLoadError, match="cannot read"):
         load_monitor(tmp_path / "missing.safetensors", default_circuit())
 
 

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hcsf.safety.loading import OBS_LAYOUT_ID, monitor_expectation, obs_layout_hash
 from hcsf.safety.monitor import MonitorMismatchError, SafetyMonitor
 from hcsf.safety.training.checkpoint import list_checkpoints
 from hcsf.safety.training.config import load_config
 from hcsf.safety.training.logs import read_log
 from hcsf.safety.training.sac import train
-from hcsf.safety.training.setup import OBS_LAYOUT_ID, monitor_expectation, obs_layout_hash
 from hcsf.sim.track_io import default_circuit
 
 pytestmark = pytest.mark.slow

@@ -23,10 +23,9 @@ import numpy as np
 import torch
 
 from hcsf.errors import HcsfError
-from hcsf.safety.monitor import MonitorFileError, MonitorMismatchError, SafetyMonitor
+from hcsf.safety.monitor import SafetyMonitor
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.phases import INIT, TRAIN, Phases
-from hcsf.safety.training.setup import monitor_expectation
 from hcsf.sim import observation as ob
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
@@ -34,15 +33,7 @@ from hcsf.sim.track import Track
 
 
 class EvaluationError(HcsfError):
-    """A monitor that cannot be evaluated (unreadable, mismatched) or bad arguments."""
-
-
-def load_monitor(path: Path, track: Track) -> SafetyMonitor:
-    """Load a monitor file and check it was trained for this simulator's layout, car, track."""
-    try:
-        return SafetyMonitor.load(path, **monitor_expectation(track))
-    except (MonitorFileError, MonitorMismatchError) as exc:
-        raise EvaluationError(str(exc)) from None
+    """Bad arguments, or start states the evaluation cannot use (too few recoverable)."""
 
 
 @dataclass

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from hcsf.safety.loading import OBS_LAYOUT_ID, car_id, obs_layout_hash
 from hcsf.safety.losses import actor_loss, alpha_loss, critic_loss, critic_target, soft_update
 from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
 from hcsf.safety.networks import NetworkShape, SquashedGaussianPolicy, TwinQNetwork
@@ -44,7 +45,7 @@ from hcsf.safety.training.checkpoint import (
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.logs import CsvLog, write_report
 from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases
-from hcsf.safety.training.setup import OBS_LAYOUT_ID, car_id, obs_layout_hash, open_track
+from hcsf.safety.training.setup import open_track
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
 from hcsf.sim.observation import OBS_DIM
