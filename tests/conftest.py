@@ -149,6 +149,20 @@ def study_id(engine: Engine, protocol: Protocol) -> str:
 
 
 @pytest.fixture
+def lrsf_participant(study_id: str, engine: Engine, protocol: Protocol) -> str:
+    """Participant P001 (skill 2) put in the LRSF group by an audited override; the study id."""
+    from hcsf.store.db import transaction
+    from hcsf.store.models import Study
+    from hcsf.store.participants import add_participant
+    from hcsf.study.assignment import override
+
+    with transaction(engine) as s:
+        add_participant(s, study_id, "P001", 2, "t")
+        override(s, protocol, s.get(Study, study_id), "P001", "lrsf", "test fixture", "t")
+    return study_id
+
+
+@pytest.fixture
 def run_cli(capsys):
     """Run `hcsf ARGS...` through the real entry point; returns (exit code, stdout, stderr)."""
     from hcsf.cli import main

@@ -1,4 +1,8 @@
-"""Session runs, events and answers: never re-run, conditions from the group, answers idempotent."""
+"""Storing session runs, events and answers: never re-run, audited, answers idempotent.
+
+Runs are opened the way the study opens them (:func:`hcsf.study.schedule.start_session`);
+the study's rules themselves are tested in tests/study/test_schedule.py.
+"""
 
 from __future__ import annotations
 
@@ -7,71 +11,40 @@ from sqlalchemy import select
 
 from hcsf.store.db import transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse
-from hcsf.store.participants import add_participant
+from hcsf.store.participants import get_participant
 from hcsf.store.sessions import (
     SessionError,
+    driven_sessions,
     finish_session,
+    open_run,
     record_answers,
     record_events,
-    start_session,
 )
 from hcsf.store.studies import ensure_study
-from hcsf.study.assignment import override
-
-
-@pytest.fixture
-def lrsf_participant(engine, protocol):
-    with transaction(engine) as s:
-        study = ensure_study(s, protocol, "t")
-        add_participant(s, study.id, "P001", 2, "t")
-        override(s, protocol, study, "P001", "lrsf", "test fixture", "t")
-    return study.id
+from hcsf.study.schedule import start_session
 
 
 def _study(s, protocol):
     return ensure_study(s, protocol, "t")
 
 
-def test_sessions_run_in_order_with_the_protocols_conditions(engine, protocol, lrsf_participant):
-    conditions = []
-    for number in (1, 2, 3):
-        with transaction(engine) as s:
-            run = start_session(s, protocol, _study(s, protocol), "P001", number, "embedded", "op")
-            record_events(
-                s, run.id, [(10.0, "collision", None), (10.0, "reset", None), (80.5, "lap", 80.5)]
-            )
-            finish_session(s, run.id, "completed", protocol.session(number).duration_s, "op")
-            conditions.append(run.condition)
-    assert conditions == ["unassisted", "lrsf", "unassisted"]
+def test_a_run_is_stored_and_audited_and_never_stored_twice(engine, protocol, lrsf_participant):
     with transaction(engine) as s:
-        actions = s.scalars(
-            select(AuditLog.action).where(AuditLog.action.like("session_%")).order_by(AuditLog.id)
-        ).all()
-    assert actions == ["session_start", "session_stop"] * 3
-
-
-def test_a_session_is_never_rerun_or_skipped(engine, protocol, lrsf_participant):
-    with pytest.raises(SessionError, match="after session 1"), transaction(engine) as s:
-        start_session(s, protocol, _study(s, protocol), "P001", 2, "embedded", "op")
+        study = _study(s, protocol)
+        participant = get_participant(s, study.id, "P001")
+        run = open_run(s, study, participant, 1, "unassisted", "embedded", "op")
+        assert (run.status, run.condition, run.rig) == ("running", "unassisted", "embedded")
+        assert driven_sessions(s, participant.id) == set()  # running is not yet driven
+    with pytest.raises(SessionError, match="never re-run"), transaction(engine) as s:
+        study = _study(s, protocol)
+        open_run(s, study, get_participant(s, study.id, "P001"), 1, "lrsf", "embedded", "op")
     with transaction(engine) as s:
-        run = start_session(s, protocol, _study(s, protocol), "P001", 1, "embedded", "op")
-        finish_session(s, run.id, "interrupted", 120.0, "op")
-    with (
-        pytest.raises(
-            SessionError, match="already started \\(interrupted\\); a session is never re-run"
-        ),
-        transaction(engine) as s,
-    ):
-        start_session(s, protocol, _study(s, protocol), "P001", 1, "embedded", "op")
-    with pytest.raises(SessionError, match="already interrupted"), transaction(engine) as s:
+        finish_session(s, run.id, "aborted", 12.5, "op")
+        assert driven_sessions(s, get_participant(s, run.study_id, "P001").id) == {1}
+        actions = s.scalars(select(AuditLog.action).order_by(AuditLog.id)).all()
+    assert actions[-2:] == ["session_start", "session_stop"]
+    with pytest.raises(SessionError, match="already aborted"), transaction(engine) as s:
         finish_session(s, run.id, "completed", 300.0, "op")
-
-
-def test_an_unassigned_participant_cannot_drive(engine, protocol, lrsf_participant):
-    with transaction(engine) as s:
-        add_participant(s, lrsf_participant, "P002", 3, "t")
-    with pytest.raises(SessionError, match="no group yet"), transaction(engine) as s:
-        start_session(s, protocol, _study(s, protocol), "P002", 1, "embedded", "op")
 
 
 def test_answers_are_idempotent_and_never_overwritten(engine, protocol, lrsf_participant):

@@ -1,8 +1,9 @@
-"""Session runs, their events and questionnaire answers: the interface the live runner and tablet use.
+"""Storing session runs, their events and questionnaire answers.
 
-A session can never be re-run: one run per (participant, session), started only
-for an assigned participant with the condition the protocol gives their group,
-and every start and stop is an audit row. Answers are idempotent: submitting
+A session can never be re-run: one run per (participant, session), and every start and
+stop is an audit row. The study's rules (a group first, sessions in order, the condition
+the protocol gives the group) are applied by :mod:`hcsf.study.schedule`, which calls
+:func:`open_run`. Answers are idempotent: submitting
 the same rating twice is a no-op, a different one is refused, never overwritten.
 """
 
@@ -20,12 +21,13 @@ from hcsf.store import audit
 from hcsf.store.models import (
     EVENT_KINDS,
     Event,
+    Participant,
     QuestionnaireResponse,
     SessionRun,
     Study,
     utcnow,
 )
-from hcsf.store.participants import current_arms, get_participant
+from hcsf.store.participants import get_participant
 
 FINAL_STATUSES = ("completed", "aborted", "interrupted")
 
@@ -34,15 +36,32 @@ class SessionError(HcsfError):
     """A session run, event or answer is refused."""
 
 
-def start_session(
-    session: Session, protocol: Protocol, study: Study, code: str, number: int, rig: str, actor: str
+def driven_sessions(session: Session, participant_id: int) -> set[int]:
+    """Numbers of the sessions a participant has finished (completed, aborted or interrupted)."""
+    return set(
+        session.scalars(
+            select(SessionRun.session).where(
+                SessionRun.participant_id == participant_id, SessionRun.status != "running"
+            )
+        )
+    )
+
+
+def open_run(
+    session: Session,
+    study: Study,
+    participant: Participant,
+    number: int,
+    condition: str,
+    rig: str,
+    actor: str,
 ) -> SessionRun:
-    """Open session `number` of participant `code` with the condition their group gets."""
-    protocol.session(number)
-    participant = get_participant(session, study.id, code)
-    group = current_arms(session, study.id).get(participant.id)
-    if group is None:
-        raise SessionError(f"participant {code!r} has no group yet; run `hcsf assign {code}` first")
+    """Store a new running session with its condition and audit its start.
+
+    Which session may start and under which condition is the study's rule
+    (:func:`hcsf.study.schedule.start_session`); this stores it, and refuses a second run of
+    the same (participant, session), since a session is never re-run.
+    """
     existing = session.scalar(
         select(SessionRun).where(
             SessionRun.participant_id == participant.id, SessionRun.session == number
@@ -50,22 +69,8 @@ def start_session(
     )
     if existing is not None:
         raise SessionError(
-            f"session {number} of {code!r} was already started ({existing.status}); a session is never re-run"
+            f"session {number} of {participant.code!r} was already started ({existing.status}); a session is never re-run"
         )
-    earlier = [s.number for s in protocol.sessions if s.number < number]
-    done = set(
-        session.scalars(
-            select(SessionRun.session).where(
-                SessionRun.participant_id == participant.id, SessionRun.status != "running"
-            )
-        )
-    )
-    missing = [n for n in earlier if n not in done]
-    if missing:
-        raise SessionError(
-            f"session {number} of {code!r} comes after session {missing[0]}, not yet driven"
-        )
-    condition = protocol.condition_for(number, group)
     run = SessionRun(study_id=study.id, participant_id=participant.id, session=number,
                      condition=condition, rig=rig, status="running")  # fmt: skip
     session.add(run)
