@@ -476,8 +476,10 @@ def evaluate_filters_command(
     """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
     from hcsf.safety.filters import make_filter
     from hcsf.sim.track_io import default_circuit
-    from hcsf.study import filter_eval, filter_report
+    from hcsf.study import filter_eval
     from hcsf.study.conditions import filter_for, filter_params
+    from hcsf_analysis import filter_report
+    from hcsf_analysis.metrics import step_measures
 
     protocol = _ctx().protocol
     assisted = next(s for s in protocol.sessions if s.condition == "assigned")
@@ -497,16 +499,18 @@ def evaluate_filters_command(
         sweep = filter_eval.gamma_sweep(
             track,
             lambda g: make_filter("hcsf", safety, {**base, "gamma": g}),
+            measures=step_measures,
             minutes=minutes,
             seed=seed,
         )
         typer.echo(filter_report.format_table(sweep))
-        typer.echo(filter_report.format_checks(filter_eval.sweep_against_paper(sweep)))
+        typer.echo(filter_report.format_checks(filter_report.sweep_against_paper(sweep)))
     else:
         conditions = {c.code: (lambda c=c: filter_for(c, safety)) for c in protocol.conditions}
         table = filter_eval.evaluate_filters(
             track,
             conditions,
+            measures=step_measures,
             skills=levels,
             minutes=minutes,
             drivers=drivers,
@@ -515,7 +519,7 @@ def evaluate_filters_command(
         )
         meta.update({"skills": ",".join(map(str, levels)), "drivers per cell": str(drivers)})
         typer.echo(filter_report.format_table(table))
-        typer.echo(filter_report.format_checks(filter_eval.hcsf_against_paper(table)))
+        typer.echo(filter_report.format_checks(filter_report.hcsf_against_paper(table)))
     if out is not None:
         for path in filter_report.write_outputs(out, table, sweep, meta):
             typer.echo(f"wrote {path}")

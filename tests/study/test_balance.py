@@ -1,4 +1,5 @@
-"""Table I: n, mean ± sd and the ANOVA/Tukey p-values, checked against pingouin."""
+"""Table I: n, mean ± sd and the ANOVA/Tukey p-values, checked against published values,
+pingouin and the analysis package's reference implementation (hcsf_analysis.stats)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pingouin as pg
 import pytest
 
 from hcsf.study.balance import balance_table, format_balance
+from hcsf_analysis.stats import one_way_anova, tukey_hsd
 
 GROUPS = {"hcsf": [2, 2, 3, 1, 2, 3, 2], "lrsf": [1, 2, 3, 3, 2, 4], "unassisted": [2, 2, 2, 3, 1]}
 
@@ -28,6 +30,44 @@ def test_balance_table_matches_pingouin():
     assert table.groups[1].mean == pytest.approx(2.5) and table.groups[1].sd == pytest.approx(
         1.048809, 1e-5
     )
+
+
+@pytest.fixture(scope="module")
+def hair() -> pd.DataFrame:
+    """Pain threshold per hair colour (McClave & Dietrich 1991), unequal n (5, 5, 5, 4): the
+    data set tests/analysis/test_stats.py checks the analysis package's tests on."""
+    return pg.read_dataset("anova")
+
+
+def test_balance_tests_match_the_published_values(hair: pd.DataFrame) -> None:
+    by_colour = {g: v["Pain threshold"].tolist() for g, v in hair.groupby("Hair color")}
+    table = balance_table(by_colour)
+    # published: F(3, 15) = 6.79, p = .0041 (the values tests/analysis/test_stats.py uses)
+    assert table.anova_f == pytest.approx(6.791407, abs=1e-6)
+    assert table.anova_p == pytest.approx(0.004114, abs=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ping = pg.pairwise_tukey(hair, dv="Pain threshold", between="Hair color")
+    for row in ping.itertuples():
+        assert table.tukey_p[(row.A, row.B)] == pytest.approx(row.p_tukey, abs=1e-6)
+
+
+def test_balance_tests_agree_with_the_analysis_reference(hair: pd.DataFrame) -> None:
+    """One statistic, two rooms: the platform's run-time table and the offline reference agree."""
+    for values, groups in (
+        (hair["Pain threshold"], hair["Hair color"]),
+        ([s for v in GROUPS.values() for s in v], [g for g, v in GROUPS.items() for _ in v]),
+    ):
+        frame = pd.DataFrame({"y": values, "g": groups})
+        table = balance_table({g: v["y"].tolist() for g, v in frame.groupby("g", sort=False)})
+        reference = one_way_anova(frame["y"], frame["g"])
+        assert table.anova_f == pytest.approx(reference["F"], rel=1e-12)
+        assert table.anova_p == pytest.approx(reference["p"], rel=1e-9)
+        pairs = {frozenset(pair): p for pair, p in table.tukey_p.items()}
+        reference_pairs = tukey_hsd(frame["y"], frame["g"])
+        assert len(reference_pairs) == len(pairs)
+        for row in reference_pairs.itertuples():
+            assert pairs[frozenset((row.a, row.b))] == pytest.approx(row.p, abs=1e-9)
 
 
 def test_format_prints_the_papers_rows():

@@ -1,4 +1,7 @@
-"""The simulated trajectory study: conditions × skills and the γ ablation, through the CLI too."""
+"""The simulated trajectory study: conditions × skills and the γ ablation, through the CLI too.
+
+The per-step measures are the analysis package's (``step_measures``), handed in as the CLI does.
+"""
 
 from __future__ import annotations
 
@@ -20,12 +23,11 @@ from hcsf.study.filter_eval import (
     combined_metric,
     evaluate_filters,
     gamma_sweep,
-    hcsf_against_paper,
     pooled_metrics,
-    sweep_against_paper,
     warning_times,
 )
 from hcsf.study.simulated_drive import STEP_COLUMNS, DriveRecord
+from hcsf_analysis.metrics import step_measures
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +74,7 @@ def _record(ticks: int = 60) -> DriveRecord:
 
 def test_pooled_metrics_follow_the_papers_definitions() -> None:
     cars = [Car("a", "hcsf", skill=1), Car("b", "hcsf", skill=1)]
-    m = pooled_metrics(_record(), cars, ("condition", "skill")).iloc[0]
+    m = pooled_metrics(_record(), cars, ("condition", "skill"), measures=step_measures).iloc[0]
     assert m["minutes"] == pytest.approx(4.0 / 60.0)  # two cars, 2 s each
     assert m["failures_per_min"] == pytest.approx(2 / (4.0 / 60.0))
     assert m["out_of_track_per_min"] == pytest.approx(1 / (4.0 / 60.0))
@@ -93,8 +95,9 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     }
     lines: list[str] = []
     table = evaluate_filters(
-        track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7, progress=lines.append
-    )
+        track, conditions, measures=step_measures, skills=(1, 4), minutes=0.25, drivers=1, seed=7,
+        progress=lines.append,
+    )  # fmt: skip
     assert tuple(table.columns) == FILTER_COLUMNS + FILTER_EXTRA_COLUMNS
     assert (table["latency_p99_ms"] >= table["latency_median_ms"]).all()
     assert list(zip(table["condition"], table["skill"], strict=True)) == [
@@ -111,7 +114,9 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     assert none["id_mean"].isna().all()  # no intervened steps to average over
     assert table["jerk_mean"].gt(0).all()
     assert len(lines) == 2
-    again = evaluate_filters(track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7)
+    again = evaluate_filters(
+        track, conditions, measures=step_measures, skills=(1, 4), minutes=0.25, drivers=1, seed=7
+    )
     latency = ["latency_median_ms", "latency_p99_ms"]  # wall time: what a seed does not fix
     pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
 
@@ -119,7 +124,9 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
 def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     # Two conditions with the same filter see the same people from the same scenes.
     same = {code: lambda: make_filter("unassisted", monitor) for code in ("a", "b")}
-    table = evaluate_filters(track, same, skills=(1,), minutes=0.5, drivers=2, seed=3)
+    table = evaluate_filters(
+        track, same, measures=step_measures, skills=(1,), minutes=0.5, drivers=2, seed=3
+    )
     values = table.drop(columns=["condition", "latency_median_ms", "latency_p99_ms"])
     pd.testing.assert_series_equal(values.iloc[0], values.iloc[1], check_names=False)
     assert table["failures_per_min"].iloc[0] > 0  # skill 1 fails within half a minute
@@ -135,7 +142,9 @@ def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
             "x": lambda: make_filter(other, shipped, {"threshold": 1.0}),
             "unassisted": lambda: make_filter("unassisted", shipped),
         }
-        return evaluate_filters(track, conditions, skills=(2,), minutes=1.0, drivers=2, seed=5)
+        return evaluate_filters(
+            track, conditions, measures=step_measures, skills=(2,), minutes=1.0, drivers=2, seed=5
+        )
 
     with_lrsf, with_none = table("lrsf"), table("unassisted")
     assert with_lrsf["intervention_rate"].iloc[0] > 0.01  # LRSF at threshold 1 m acts
@@ -168,39 +177,18 @@ def test_gamma_sweep_has_one_row_per_gamma_and_the_combined_metric(track, monito
     sweep = gamma_sweep(
         track,
         lambda g: make_filter("hcsf", monitor, {"gamma": g, "n_candidates": 200}),
+        measures=step_measures,
         gammas=(0.0, 0.5, 0.9),
         minutes=0.2,
     )
     assert tuple(sweep.columns[: len(SWEEP_COLUMNS)]) == SWEEP_COLUMNS
     assert sweep["gamma"].tolist() == [0.0, 0.5, 0.9]
     assert sweep["combined"].between(0.0, 3.0).all()
-    assert [claim for claim, _, _ in sweep_against_paper(sweep)] == [
-        "I.M. rises with γ",
-        "I.D. falls with γ",
-        "jerk falls with γ",
-    ]
 
 
 def test_combined_metric_normalises_each_column_then_sums() -> None:
     t = pd.DataFrame({"im_mean": [0.0, 1.0, 2.0], "id_mean": [4.0, 2.0, 0.0], "jerk_mean": 1.0})
     np.testing.assert_allclose(combined_metric(t), [1.0, 1.0, 1.0])
-
-
-def test_the_paper_check_reads_the_table() -> None:
-    rows = []
-    for skill in (1, 2, 3):
-        rows += [
-            dict(condition="hcsf", skill=skill, failures_per_min=0.05, im_mean=0.18,
-                 intervention_rate=0.30, id_mean=0.01, jerk_mean=10.0),
-            dict(condition="lrsf", skill=skill, failures_per_min=0.1, im_mean=0.30,
-                 intervention_rate=0.20, id_mean=0.05, jerk_mean=12.0),
-            dict(condition="unassisted", skill=skill, failures_per_min=1.0, im_mean=0.0,
-                 intervention_rate=0.0, id_mean=np.nan, jerk_mean=11.0),
-        ]  # fmt: skip
-    checks = hcsf_against_paper(pd.DataFrame(rows))
-    assert [met for _, met, _ in checks] == [True, True, True, True, True, True]
-    only_hcsf = pd.DataFrame([r for r in rows if r["condition"] == "hcsf"])
-    assert [met for _, met, _ in hcsf_against_paper(only_hcsf)] == [None] * 6
 
 
 def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> None:
@@ -260,7 +248,8 @@ def test_cli_refuses_a_missing_or_foreign_monitor(run_cli, tmp_path) -> None:
 def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
     # With filters that never intervene, every γ row is the same drive.
     sweep = gamma_sweep(
-        track, lambda g: make_filter("unassisted", None), gammas=(0.1, 0.5, 0.9), minutes=0.3
-    )
+        track, lambda g: make_filter("unassisted", None), measures=step_measures,
+        gammas=(0.1, 0.5, 0.9), minutes=0.3,
+    )  # fmt: skip
     for col in ("im_mean", "id_mean", "jerk_mean", "failures_per_min"):
         assert sweep[col].nunique() == 1, col

@@ -2,9 +2,14 @@
 
 `evaluate_filters` drives the paper's session 2 (synthetic drivers of skill 1-5, one
 opponent, each condition's filter) and `gamma_sweep` the paper's ablation (the overtaking
-policy through HCSF at γ = 0, 0.1, ..., 0.9). The metrics are the analysis package's
-(``hcsf_analysis.metrics``: the paper's section VI-B definitions), pooled per
-condition × skill: incident counts over minutes driven, step measures over steps.
+policy through HCSF at γ = 0, 0.1, ..., 0.9), pooled per condition × skill: incident counts
+over minutes driven, step measures over steps.
+
+The per-step measures (I.M., I.D., jerk, proximity: the paper's section VI-B definitions)
+have one implementation, the analysis package's ``hcsf_analysis.metrics.step_measures``.
+The platform does not import the analysis package, so the caller hands it in as
+``measures`` (the composition root, hcsf.cli, does); the checks of the tables against the
+paper and their report are the analysis package's too (``hcsf_analysis.filter_report``).
 """
 
 from __future__ import annotations
@@ -20,7 +25,6 @@ from hcsf.sim.core import CoreConfig, racing_line
 from hcsf.sim.drivers import OvertakingDriver, SyntheticDriver
 from hcsf.sim.track import Track
 from hcsf.study.simulated_drive import DriveRecord, drive
-from hcsf_analysis.metrics import MetricConfig, step_measures
 
 FILTER_COLUMNS = (
     "condition",
@@ -50,6 +54,9 @@ PAPER_GAMMAS = tuple(round(0.1 * k, 1) for k in range(10))
 
 FilterFactory = Callable[[], SafetyFilter]
 Progress = Callable[[str], None]
+StepMeasures = Callable[[pd.DataFrame, pd.DataFrame], pd.DataFrame]
+"""(steps, events) in the export format's columns → one row per step with ``participant``,
+``dt``, ``im``, ``id``, ``jerk``, ``near`` and ``intervened`` (``hcsf_analysis.metrics.step_measures``)."""
 
 
 @dataclass(frozen=True)
@@ -62,17 +69,19 @@ class Car:
     gamma: float | None = None
 
 
-def _measures(record: DriveRecord) -> pd.DataFrame:
-    """Per-step I.M., I.D., jerk and proximity, by the analysis package's definitions."""
+def _measures(record: DriveRecord, measures: StepMeasures) -> pd.DataFrame:
+    """Per-step I.M., I.D., jerk and proximity of `record`, sorted as the export is."""
     steps = record.steps.assign(participant=record.steps["participant"].astype("category"))
     steps["participant"] = steps["participant"].cat.reorder_categories(
         sorted(steps["participant"].cat.categories)
     )
     steps = steps.sort_values(["participant", "session", "step"], kind="stable")
-    return step_measures(steps.reset_index(drop=True), record.events, MetricConfig())
+    return measures(steps.reset_index(drop=True), record.events)
 
 
-def pooled_metrics(record: DriveRecord, cars: Sequence[Car], by: Sequence[str]) -> pd.DataFrame:
+def pooled_metrics(
+    record: DriveRecord, cars: Sequence[Car], by: Sequence[str], *, measures: StepMeasures
+) -> pd.DataFrame:
     """Metrics pooled over the cars sharing the ``by`` attributes of `Car`.
 
     Rates divide incident counts by the minutes driven (collisions: by the minutes spent
@@ -83,7 +92,7 @@ def pooled_metrics(record: DriveRecord, cars: Sequence[Car], by: Sequence[str]) 
     keys = pd.DataFrame(
         [{"participant": c.participant, **{k: getattr(c, k) for k in by}} for c in cars]
     )
-    m = _measures(record)
+    m = _measures(record, measures)
     m["participant"] = m["participant"].astype(str)
     m = m.merge(keys, on="participant", how="left")
     m["id_int"] = m["id"].where(m["intervened"])
@@ -151,6 +160,7 @@ def evaluate_filters(
     track: Track,
     conditions: dict[str, FilterFactory],
     *,
+    measures: StepMeasures,
     skills: Iterable[int] = (1, 2, 3, 4, 5),
     minutes: float = 10.0,
     drivers: int = 2,
@@ -198,7 +208,7 @@ def evaluate_filters(
             seed=seed + skill,
             opponent_gap=gaps,
         )
-        rows.append(pooled_metrics(record, cars, ("condition", "skill")))
+        rows.append(pooled_metrics(record, cars, ("condition", "skill"), measures=measures))
         if progress is not None:
             progress(f"skill {skill}: {len(cars)} drivers, {minutes:g} min each")
     table = pd.concat(rows, ignore_index=True)
@@ -222,6 +232,7 @@ def gamma_sweep(
     track: Track,
     hcsf_at: Callable[[float], SafetyFilter],
     *,
+    measures: StepMeasures,
     gammas: Sequence[float] = PAPER_GAMMAS,
     minutes: float = 10.0,
     seed: int = 0,
@@ -240,73 +251,12 @@ def gamma_sweep(
     driver = OvertakingDriver(line)
     codes = [c.participant for c in cars]
     record = drive(track, driver, filters, codes, minutes * 60.0, seed=seed, opponent_gap=60.0)
-    table = pooled_metrics(record, cars, ("gamma",)).sort_values("gamma").reset_index(drop=True)
+    table = (
+        pooled_metrics(record, cars, ("gamma",), measures=measures)
+        .sort_values("gamma")
+        .reset_index(drop=True)
+    )
     table["id_mean"] = table["id_mean_all"]
     table["combined"] = combined_metric(table)
     extra = ["intervention_rate", "failures_per_min"]
     return table[[*SWEEP_COLUMNS, *extra]]
-
-
-def hcsf_against_paper(table: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
-    """The paper's trajectory findings checked against ``filters.csv``: (claim, met, figures).
-
-    ``met`` is None when the table lacks the conditions or skills a claim needs.
-    """
-    checks: list[tuple[str, bool | None, str]] = []
-    t = table.set_index(["condition", "skill"])
-
-    def pooled(code: str, col: str, skills: Sequence[int] | None = None) -> float:
-        if code not in t.index.get_level_values(0):
-            return np.nan
-        rows = t.loc[code]
-        if skills is not None:
-            rows = rows[rows.index.isin(skills)]
-        return float(rows[col].mean()) if len(rows) else np.nan
-
-    low = [s for s in (1, 2, 3) if s in table["skill"].to_numpy()]
-    h, u = pooled("hcsf", "failures_per_min", low), pooled("unassisted", "failures_per_min", low)
-    cut = 1.0 - h / u if u > 0 else np.nan
-    checks.append(
-        (
-            "HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)",
-            None if np.isnan(cut) else bool(cut >= 0.9),
-            f"HCSF {h:.3f}, unassisted {u:.3f}, cut {cut:.1%}",
-        )
-    )
-    pairs = [
-        ("failures_per_min", "HCSF failures/min <= LRSF's", lambda a, b: a <= b),
-        ("im_mean", "HCSF mean I.M. < LRSF's (paper 0.184 vs 0.305)", lambda a, b: a < b),
-        (
-            "intervention_rate",
-            "HCSF intervenes more often than LRSF (paper 30.3% vs 19.7%)",
-            lambda a, b: a > b,
-        ),
-        ("id_mean", "HCSF mean I.D. < LRSF's", lambda a, b: a < b),
-        ("jerk_mean", "HCSF mean jerk < LRSF's", lambda a, b: a < b),
-    ]
-    for col, claim, ok in pairs:
-        a, b = pooled("hcsf", col), pooled("lrsf", col)
-        met = None if np.isnan(a) or np.isnan(b) else bool(ok(a, b))
-        checks.append((claim, met, f"HCSF {a:.4g}, LRSF {b:.4g}"))
-    return checks
-
-
-def sweep_against_paper(sweep: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
-    """The paper's ablation trend: I.M. rises with γ, I.D. and jerk fall (Spearman's ρ sign)."""
-    from scipy.stats import spearmanr
-
-    out: list[tuple[str, bool | None, str]] = []
-    for col, sign, claim in (
-        ("im_mean", 1, "I.M. rises with γ"),
-        ("id_mean", -1, "I.D. falls with γ"),
-        ("jerk_mean", -1, "jerk falls with γ"),
-    ):
-        if len(sweep) < 3 or sweep[col].isna().any():
-            out.append((claim, None, "too few γ values"))
-            continue
-        if sweep[col].nunique() < 2:
-            out.append((claim, None, "the same value at every γ"))
-            continue
-        rho = float(spearmanr(sweep["gamma"], sweep[col]).statistic)
-        out.append((claim, bool(np.sign(rho) == sign), f"Spearman ρ = {rho:+.2f}"))
-    return out

@@ -1,0 +1,181 @@
+"""The simulated filter study's tables read and reported: the paper check, text, CSV, pages.
+
+``filters.csv`` (one row per condition × skill) and ``gamma_sweep.csv`` (one row per γ, the
+export format's ``ablation.csv`` columns) come from ``hcsf evaluate-filters``, which drives
+them on the platform (``hcsf.study.filter_eval``); everything here reads those tables only.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from hcsf_analysis.figures import ablation_figures
+
+#: What each filters.csv column is called on the page.
+LABELS = {
+    "failures_per_min": "failures / min",
+    "out_of_track_per_min": "out-of-track / min",
+    "collisions_per_min_3m": "collisions / min within 3 m",
+    "intervention_rate": "intervention rate",
+    "im_mean": "mean I.M.",
+    "id_mean": "mean I.D. (intervened steps)",
+    "jerk_mean": "mean jerk (m/s³)",
+}
+
+
+def hcsf_against_paper(table: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
+    """The paper's trajectory findings checked against ``filters.csv``: (claim, met, figures).
+
+    ``met`` is None when the table lacks the conditions or skills a claim needs.
+    """
+    checks: list[tuple[str, bool | None, str]] = []
+    t = table.set_index(["condition", "skill"])
+
+    def pooled(code: str, col: str, skills: Sequence[int] | None = None) -> float:
+        if code not in t.index.get_level_values(0):
+            return np.nan
+        rows = t.loc[code]
+        if skills is not None:
+            rows = rows[rows.index.isin(skills)]
+        return float(rows[col].mean()) if len(rows) else np.nan
+
+    low = [s for s in (1, 2, 3) if s in table["skill"].to_numpy()]
+    h, u = pooled("hcsf", "failures_per_min", low), pooled("unassisted", "failures_per_min", low)
+    cut = 1.0 - h / u if u > 0 else np.nan
+    checks.append(
+        (
+            "HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)",
+            None if np.isnan(cut) else bool(cut >= 0.9),
+            f"HCSF {h:.3f}, unassisted {u:.3f}, cut {cut:.1%}",
+        )
+    )
+    pairs = [
+        ("failures_per_min", "HCSF failures/min <= LRSF's", lambda a, b: a <= b),
+        ("im_mean", "HCSF mean I.M. < LRSF's (paper 0.184 vs 0.305)", lambda a, b: a < b),
+        (
+            "intervention_rate",
+            "HCSF intervenes more often than LRSF (paper 30.3% vs 19.7%)",
+            lambda a, b: a > b,
+        ),
+        ("id_mean", "HCSF mean I.D. < LRSF's", lambda a, b: a < b),
+        ("jerk_mean", "HCSF mean jerk < LRSF's", lambda a, b: a < b),
+    ]
+    for col, claim, ok in pairs:
+        a, b = pooled("hcsf", col), pooled("lrsf", col)
+        met = None if np.isnan(a) or np.isnan(b) else bool(ok(a, b))
+        checks.append((claim, met, f"HCSF {a:.4g}, LRSF {b:.4g}"))
+    return checks
+
+
+def sweep_against_paper(sweep: pd.DataFrame) -> list[tuple[str, bool | None, str]]:
+    """The paper's ablation trend: I.M. rises with γ, I.D. and jerk fall (Spearman's ρ sign)."""
+    from scipy.stats import spearmanr
+
+    out: list[tuple[str, bool | None, str]] = []
+    for col, sign, claim in (
+        ("im_mean", 1, "I.M. rises with γ"),
+        ("id_mean", -1, "I.D. falls with γ"),
+        ("jerk_mean", -1, "jerk falls with γ"),
+    ):
+        if len(sweep) < 3 or sweep[col].isna().any():
+            out.append((claim, None, "too few γ values"))
+            continue
+        if sweep[col].nunique() < 2:
+            out.append((claim, None, "the same value at every γ"))
+            continue
+        rho = float(spearmanr(sweep["gamma"], sweep[col]).statistic)
+        out.append((claim, bool(np.sign(rho) == sign), f"Spearman ρ = {rho:+.2f}"))
+    return out
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write `text` to `path` through a temporary file in the same folder (never half a file)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def format_table(table: pd.DataFrame) -> str:
+    """filters.csv as an aligned text table."""
+    return table.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
+
+
+def format_checks(checks: list[tuple[str, bool | None, str]]) -> str:
+    """One line per claim: met / not met / n/a, the claim and its figures."""
+    word = {True: "met", False: "NOT met", None: "n/a"}
+    return "\n".join(f"[{word[met]:>7}] {claim}: {figures}" for claim, met, figures in checks)
+
+
+def filters_figure(table: pd.DataFrame) -> go.Figure:
+    """One bar panel per metric: skill on x, one bar per condition."""
+    metrics = list(LABELS)
+    fig = make_subplots(rows=len(metrics), cols=1, subplot_titles=[LABELS[m] for m in metrics])
+    for code, rows in table.groupby("condition", sort=False):
+        for r, metric in enumerate(metrics, start=1):
+            fig.add_bar(
+                x=rows["skill"].astype(str),
+                y=rows[metric],
+                name=str(code),
+                legendgroup=str(code),
+                showlegend=r == 1,
+                row=r,
+                col=1,
+            )
+    fig.update_layout(
+        barmode="group", height=260 * len(metrics), title="Simulated session 2 by skill"
+    )
+    fig.update_xaxes(title_text="skill")
+    return fig
+
+
+def write_outputs(
+    out: Path, table: pd.DataFrame | None, sweep: pd.DataFrame | None, meta: dict[str, str]
+) -> list[Path]:
+    """Write filters.csv/.html and gamma_sweep.csv with its two figures; return the paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    header = "".join(f"<li>{k}: {v}</li>" for k, v in meta.items())
+    if table is not None:
+        path = out / "filters.csv"
+        _write_atomic(path, table.to_csv(index=False))
+        written.append(path)
+        checks = format_checks(hcsf_against_paper(table)).replace("\n", "<br>")
+        page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
+        html = (
+            "<!doctype html><html><head><meta charset='utf-8'><title>Filters</title></head>"
+            f"<body><h1>hcsf evaluate-filters</h1><ul>{header}</ul>"
+            f"<h2>Against the paper</h2><p><code>{checks}</code></p>"
+            f"{table.to_html(index=False, float_format=lambda v: f'{v:.4g}', na_rep='-')}"
+            f"{page}</body></html>"
+        )
+        path = out / "filters.html"
+        _write_atomic(path, html)
+        written.append(path)
+    if sweep is not None:
+        path = out / "gamma_sweep.csv"
+        _write_atomic(path, sweep.to_csv(index=False))
+        written.append(path)
+        for name, fig in ablation_figures(sweep).items():
+            path = out / f"{name}.html"
+            fig.write_html(path, include_plotlyjs=True, full_html=True)
+            written.append(path)
+        checks = format_checks(sweep_against_paper(sweep))
+        path = out / "gamma_sweep.txt"
+        _write_atomic(path, checks + "\n")
+        written.append(path)
+    return written
