@@ -43,6 +43,16 @@ def test_packaged_configs_load() -> None:
     assert smoke.total_env_steps < default.total_env_steps
 
 
+def test_the_training_length_has_one_source() -> None:
+    """train_default.toml takes TrainConfig's length: the shipped run's 6 M-step target."""
+    import tomllib
+
+    text = packaged_config("default").read_text(encoding="utf-8")
+    assert "total_env_steps" not in tomllib.loads(text)
+    assert load_config(packaged_config("default")).total_env_steps == TrainConfig().total_env_steps
+    assert TrainConfig().total_env_steps == 6_000_000
+
+
 def test_gamma_is_annealed_to_the_papers_value() -> None:
     cfg = TrainConfig(discount_start=0.9, discount=0.992, discount_anneal_env_steps=1000)
     assert cfg.discount_at(0) == 0.9

@@ -1,8 +1,9 @@
 """Hyperparameters of the safety-monitor training, as one dataclass loaded from TOML.
 
 The defaults are the paper's values (section V and the appendix tables "Hyperparameters for
-the Warmup & Initialization Phases" and "Hyperparameters for SAC Training") wherever this
-machine allows. Where it does not, the default departs and ``DEVIATIONS`` says why; the model
+the Warmup & Initialization Phases" and "Hyperparameters for SAC Training") wherever one lab
+PC's memory and time allow. Where they do not, the default departs and ``DEVIATIONS`` says why
+(the figures of the machine that measured it are in docs/training.md); the model
 card repeats that list. A TOML file may set any field; an unknown key or a value out of its
 range is refused before anything runs, with the key named.
 """
@@ -36,7 +37,7 @@ class TrainConfig:
     deterministic: bool = True
     device: str = "auto"  # "auto" (CUDA when present), "cpu" or "cuda"
     torch_threads: int = 1
-    total_env_steps: int = 3_000_000
+    total_env_steps: int = 6_000_000  # the shipped run's target; train_default.toml takes it
     max_wall_seconds: float = 0.0  # 0 = no wall-clock limit
     # --- environment --------------------------------------------------------------------------
     track: str = "default"  # "default" = the shipped hcsf-ring, else a track file path
@@ -192,12 +193,12 @@ _FIELDS = {f.name: f for f in fields(TrainConfig)}
 DEVIATIONS: dict[str, str] = {
     "replay_size": (
         "paper 2e7; here 1e6 by default: 2e7 transitions of two 133-float observations are "
-        "about 22 GB, this machine has 23 GB in all, shared"
+        "about 22 GB, more memory than a lab PC can spare beside the simulator"
     ),
     "grad_steps_per_batch_step": (
         "paper N_UTD = 1 gradient step per environment step; here 2 per batched step of "
-        "n_cars = 32 cars (1/16 per environment step): one gradient step of the paper-sized "
-        "networks costs ~18-35 ms on this shared 2-core CPU, the simulator ~0.03 ms per car step"
+        "n_cars = 32 cars (1/16 per environment step): on a CPU one gradient step of the "
+        "paper-sized networks costs hundreds of times a simulated car step (docs/training.md)"
     ),
     "n_cars": (
         "paper: one Assetto Corsa car in real time; here 32 simulated cars stepped as one batch"

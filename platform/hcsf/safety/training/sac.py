@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from hcsf.errors import HcsfError
 from hcsf.safety.loading import OBS_LAYOUT_ID, car_id, obs_layout_hash
 from hcsf.safety.losses import actor_loss, alpha_loss, critic_loss, critic_target, soft_update
 from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
@@ -53,12 +54,16 @@ from hcsf.sim.observation import OBS_DIM
 ACTION_DIM = 3
 
 
+class DeviceError(HcsfError):
+    """The configured torch device is not present on this machine."""
+
+
 def pick_device(name: str) -> torch.device:
-    """``auto`` = CUDA when present, else the CPU."""
+    """``auto`` = CUDA when present, else the CPU; ``cuda`` without a CUDA device: DeviceError."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name == "cuda" and not torch.cuda.is_available():
-        raise CheckpointError("config device = 'cuda' but no CUDA device is present")
+        raise DeviceError("config device = 'cuda' but no CUDA device is present")
     return torch.device(name)
 
 
