@@ -31,6 +31,19 @@ def test_layout_matches_the_paper_table() -> None:
     assert len(set(ob.OBS_NAMES)) == 133
 
 
+def test_columns_by_name_are_the_layouts_indices() -> None:
+    """The core fills the observation by these names (docs/observation.md), not by position."""
+    stacked = ob.N_STACK * ob.FRAME_SIZE
+    for columns, offset in ((ob.FRAME_COLUMNS, 0), (ob.CURRENT_COLUMNS, stacked)):
+        for name, col in columns.items():
+            if isinstance(col, int):
+                assert ob.index(name) == offset + col
+            else:
+                indices = [ob.index(f"{name}_{k}") for k in range(col.stop - col.start)]
+                assert indices == list(range(offset + col.start, offset + col.stop))
+    assert ob.FRAME_COLUMNS["ray"] == slice(14, 25) and ob.CURRENT_COLUMNS["yaw"] == 14
+
+
 def test_docs_list_every_index() -> None:
     from pathlib import Path
 

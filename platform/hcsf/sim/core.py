@@ -31,6 +31,21 @@ from hcsf.sim.vehicle import (
     wheel_slip_angles,
 )
 
+#: Slowest physics rate the vehicle model is stable at (Hz).
+MIN_PHYSICS_HZ = 120.0
+#: A reset point within this distance behind an opponent (m) is too close to start at.
+RESET_CLEAR_AHEAD_M = 15.0
+#: ... and so is one inside the distance an opponent needs to stop at this deceleration (m/s²).
+RESET_OPPONENT_DECEL = 6.0
+#: An ego whose reset point is too close starts this far behind that opponent instead (m).
+RESET_BEHIND_M = 20.0
+#: A car farther than this from the centre line (m) is projected on the track globally.
+LOST_LATERAL_M = 40.0
+#: An opponent farther than this beyond a track edge (m) is put back on its line.
+OPPONENT_LOST_EDGE_M = 1.0
+#: Sphere-tracing steps per ray (enough to reach ``RAY_RANGE`` along the straights).
+RAY_MARCH_ITERATIONS = 16
+
 
 @dataclass(frozen=True)
 class CoreConfig:
@@ -54,8 +69,8 @@ class CoreConfig:
     def __post_init__(self) -> None:
         if self.n_opponents < 0:
             raise ValueError("n_opponents must be >= 0")
-        if self.control_hz * self.substeps < 120.0:
-            raise ValueError("physics must run at 120 Hz or faster")
+        if self.control_hz * self.substeps < MIN_PHYSICS_HZ:
+            raise ValueError(f"physics must run at {MIN_PHYSICS_HZ:g} Hz or faster")
 
 
 def racing_line(track: Track, car: VehicleParams, grip: float) -> RacingLine:
@@ -133,7 +148,6 @@ class BatchedRaceCore:
         self._half = np.ascontiguousarray(
             np.column_stack([0.5 * self.params.body_length, 0.5 * self.params.body_width])
         )
-        self.last_info: dict[str, np.ndarray] = {}
 
     # ----------------------------------------------------------------- resets
     def reset(
@@ -178,7 +192,8 @@ class BatchedRaceCore:
         """Reset egos of ``envs`` at rest on the closest point of the reference path.
 
         Opponents keep driving; if one is within 15 m ahead of that point, or behind it
-        within its stopping distance, the ego starts 20 m behind that opponent instead.
+        within its stopping distance, the ego starts 20 m behind that opponent instead
+        (``RESET_CLEAR_AHEAD_M``, ``RESET_OPPONENT_DECEL``, ``RESET_BEHIND_M``).
         """
         envs = np.asarray(envs, np.int64)
         if envs.size == 0:
@@ -187,15 +202,15 @@ class BatchedRaceCore:
         if self.m:
             opp_s = self.s[self.n :].reshape(self.n, self.m)[envs]
             opp_v = self.state.speed[self.n :].reshape(self.n, self.m)[envs]
-            # Clear of every opponent: not within 15 m ahead of one, nor inside the
-            # distance it needs to stop behind; otherwise start 20 m behind it.
-            reach = opp_v**2 / (2.0 * 6.0) + 15.0
+            # Clear of every opponent: not within RESET_CLEAR_AHEAD_M ahead of one, nor inside
+            # the distance it needs to stop behind; otherwise start RESET_BEHIND_M behind it.
+            reach = opp_v**2 / (2.0 * RESET_OPPONENT_DECEL) + RESET_CLEAR_AHEAD_M
             for _ in range(2 * self.m):
                 d = self._wrapped_ds(opp_s, s[:, None])  # + = opponent ahead
-                clash = (d > -reach) & (d < 15.0)
+                clash = (d > -reach) & (d < RESET_CLEAR_AHEAD_M)
                 j = np.argmax(clash, axis=1)
                 rows = np.arange(envs.size)
-                s = np.where(clash.any(axis=1), opp_s[rows, j] - 20.0, s)
+                s = np.where(clash.any(axis=1), opp_s[rows, j] - RESET_BEHIND_M, s)
         old_s = self.s[envs].copy()
         self._place(envs, self.track.wrap_s(s), self.line)
         self.progress[envs] += self._wrapped_ds(self.s[envs], old_s)
@@ -325,7 +340,6 @@ class BatchedRaceCore:
         cfg = self.config
         gap = np.abs(info["gap_to_reference"])
         reward = speed / cfg.reward_c2 * (1.0 - cfg.reward_c1 * gap)
-        self.last_info = info
         return obs, reward, terminated, truncated, info
 
     # -------------------------------------------------------------- internals
@@ -335,7 +349,7 @@ class BatchedRaceCore:
         self.idx, self.s, self.n_lat = p.index, p.s, p.n
         # A car far off the track (stepped on after a failure) may have outrun the
         # local search: find it again globally.
-        lost = np.flatnonzero(np.abs(p.n) > 40.0)
+        lost = np.flatnonzero(np.abs(p.n) > LOST_LATERAL_M)
         if lost.size and not global_search:
             q = self.track.project(st.x[lost], st.y[lost])
             self.idx[lost], self.s[lost], self.n_lat[lost] = q.index, q.s, q.n
@@ -346,7 +360,7 @@ class BatchedRaceCore:
             return
         rows = self._opp
         edge = self.track.edge_distance(self.s[rows], self.n_lat[rows])
-        lost = rows[edge < -1.0]
+        lost = rows[edge < -OPPONENT_LOST_EDGE_M]
         if lost.size:
             self._place(lost, self.s[lost], self.opp_line)
 
@@ -357,23 +371,32 @@ class BatchedRaceCore:
         vx, vy = st.vx[:n], st.vy[:n]
         s, lat = self.s[:n], self.n_lat[:n]
         rays = self.track.cast_rays(
-            st.x[:n], st.y[:n], st.yaw[:n, None] + self._ray_angles, ob.RAY_RANGE, iterations=16
+            st.x[:n],
+            st.y[:n],
+            st.yaw[:n, None] + self._ray_angles,
+            ob.RAY_RANGE,
+            iterations=RAY_MARCH_ITERATIONS,
         )
         slips = wheel_slip_angles(vx, vy, st.r[:n], self.controls[:n, 0], self.ego_params)
+        f = ob.FRAME_COLUMNS
         frame = np.empty((n, ob.FRAME_SIZE))
-        frame[:, 0] = np.hypot(vx, vy)
-        frame[:, 1] = lat - self.line.offset_at(s)
-        frame[:, 2] = st.fy_front[:n]
-        frame[:, 3] = st.rpm[:n]
-        frame[:, 4] = st.ax[:n]
-        frame[:, 5] = st.ay[:n]
-        frame[:, 6] = st.gear[:n]
-        frame[:, 7] = st.r[:n]
-        frame[:, 8] = vx
-        frame[:, 9] = vy
-        frame[:, 10:14] = slips
-        frame[:, 14:25] = rays
-        frame[:, 25:28] = self.controls[:n]
+        frame[:, f["speed"]] = np.hypot(vx, vy)
+        frame[:, f["gap_to_reference"]] = lat - self.line.offset_at(s)
+        frame[:, f["force_feedback"]] = st.fy_front[:n]
+        frame[:, f["rpm"]] = st.rpm[:n]
+        frame[:, f["accel_long"]] = st.ax[:n]
+        frame[:, f["accel_lat"]] = st.ay[:n]
+        frame[:, f["gear"]] = st.gear[:n]
+        frame[:, f["yaw_rate"]] = st.r[:n]
+        frame[:, f["velocity_long"]] = vx
+        frame[:, f["velocity_lat"]] = vy
+        for wheel, name in enumerate(
+            ("slip_angle_fl", "slip_angle_fr", "slip_angle_rl", "slip_angle_rr")
+        ):
+            frame[:, f[name]] = slips[:, wheel]
+        frame[:, f["ray"]] = rays
+        for channel, name in enumerate(("steer", "throttle", "brake")):
+            frame[:, f[name]] = self.controls[:n, channel]
         return frame / ob.FRAME_SCALE
 
     def _nearest_opponent(self) -> tuple[Array, NDArray[np.int64]]:
@@ -391,23 +414,25 @@ class BatchedRaceCore:
         n = self.n
         st = self.state
         s = self.s[:n]
+        c = ob.CURRENT_COLUMNS
         cur = np.zeros((n, len(ob.CURRENT_SCALE)))
-        cur[:, 0] = self._wheels_out()
-        cur[:, 1:13] = self.track.curvature_at(s[:, None] + ob.CURVATURE_AHEAD[None, :])
+        cur[:, c["out_of_track"]] = self._wheels_out()
+        ahead = s[:, None] + ob.CURVATURE_AHEAD[None, :]
+        cur[:, c["curvature_ahead"]] = self.track.curvature_at(ahead)
         ref_heading = self.line.heading[self.idx[:n]]
-        cur[:, 13] = wrap_angle(st.yaw[:n] - ref_heading)
-        cur[:, 14] = wrap_angle(st.yaw[:n])
+        cur[:, c["heading_error"]] = wrap_angle(st.yaw[:n] - ref_heading)
+        cur[:, c["yaw"]] = wrap_angle(st.yaw[:n])
         if self.m:
             dist, j = self._nearest_opponent()
             bearing = np.arctan2(st.y[j] - st.y[:n], st.x[j] - st.x[:n]) - st.yaw[:n]
-            cur[:, 15] = np.minimum(dist, ob.OPPONENT_RANGE)
-            cur[:, 16] = wrap_angle(bearing)
-            cur[:, 17] = np.hypot(st.vx[j], st.vy[j])
-            cur[:, 18] = wrap_angle(st.yaw[j] - st.yaw[:n])
-            cur[:, 19] = wrap_angle(st.yaw[j])
-            cur[:, 20] = pedal_fraction(self.controls[j, 2])
+            cur[:, c["opponent_distance"]] = np.minimum(dist, ob.OPPONENT_RANGE)
+            cur[:, c["opponent_direction"]] = wrap_angle(bearing)
+            cur[:, c["opponent_speed"]] = np.hypot(st.vx[j], st.vy[j])
+            cur[:, c["opponent_heading"]] = wrap_angle(st.yaw[j] - st.yaw[:n])
+            cur[:, c["opponent_yaw"]] = wrap_angle(st.yaw[j])
+            cur[:, c["opponent_brake"]] = pedal_fraction(self.controls[j, 2])
         else:
-            cur[:, 15] = ob.OPPONENT_RANGE
+            cur[:, c["opponent_distance"]] = ob.OPPONENT_RANGE
         out = np.empty((n, ob.OBS_DIM))
         out[:, : ob.N_STACK * ob.FRAME_SIZE] = self.history.reshape(n, -1)
         out[:, ob.N_STACK * ob.FRAME_SIZE :] = cur / ob.CURRENT_SCALE

@@ -85,6 +85,48 @@ PARAM_COLUMNS = (
     _WHEELBASE,
 ) = range(len(PARAM_COLUMNS))
 
+# --- constants of the physics substep (read at compile time) --------------------------------
+#: Least vertical load on an axle (N), so that grip never vanishes over a crest.
+MIN_AXLE_LOAD_N = 50.0
+#: Brake force ramps in with speed at this rate (1/(m/s)): full from 0.5 m/s, none at rest.
+BRAKE_RAMP_PER_MPS = 2.0
+#: Speed floor (m/s) in slip angles and body slip, so they stay finite at rest.
+SLIP_MIN_SPEED_MPS = 1.0
+#: Rolling resistance ramps in linearly up to this speed (m/s), so a car at rest stays put.
+ROLL_FULL_SPEED_MPS = 1.0
+#: Stability control lets the yaw rate exceed what the grip sustains by this factor.
+ESC_YAW_MARGIN = 1.1
+#: Body slip angle (rad) beyond which stability control counter-steers a slide.
+ESC_SLIDE_RAD = 0.05
+#: ... with this gain, relative to the yaw-rate gain ``esc_gain``.
+ESC_SLIDE_GAIN = 4.0
+#: Stability control fades in between these speeds (m/s): start, and span to full effect.
+ESC_FADE_START_MPS = 3.0
+ESC_FADE_SPAN_MPS = 5.0
+#: Shortest step of a ray (m): sphere tracing advances at least this far per read.
+RAY_MIN_STEP_M = 0.3
+#: Wheels per car, for the share of wheels off the track.
+N_WHEELS = 4.0
+
+# --- constants of the line follower and the opponents' aims ------------------------------
+#: The heading error is read this far ahead in time (s).
+FOLLOW_HEADING_LOOKAHEAD_S = 0.1
+#: Softens the lateral correction at low speed (m/s added to the speed under the arctangent).
+FOLLOW_LATERAL_SOFT_MPS = 5.0
+#: The target speed is read this far ahead (m) beyond the preview distance.
+FOLLOW_SPEED_LOOKAHEAD_M = 2.0
+#: Throttle is released when the car is faster than its target by more than this (m/s).
+FOLLOW_COAST_BAND_MPS = 0.3
+#: Least share of the throttle left at full steering lock.
+FOLLOW_MIN_THROTTLE_AT_LOCK = 0.15
+#: The lift for a lateral error reaches its full gain at this speed (m/s).
+FOLLOW_LIFT_FULL_SPEED_MPS = 20.0
+#: An ego car within this lateral distance (m) of an opponent is in its lane.
+OPPONENT_LANE_HALF_WIDTH_M = 2.6
+#: Time gap (s) an opponent keeps behind a slower ego, beyond its follow gap; also the
+#: speed lost per metre of overshoot when already too close (1/s).
+OPPONENT_TIME_GAP_S = 0.5
+
 
 @njit(cache=True)
 def _clip01(v: float) -> float:
@@ -165,35 +207,35 @@ def vehicle_substeps(
             # Vertical loads with longitudinal transfer (from last substep's acceleration).
             v2 = vx * vx
             transfer = q[_TRANSFER_K] * ax_a[k]
-            fz_f = max(q[_STATIC_F] - transfer + q[_DOWN_F] * v2, 50.0)
-            fz_r = max(q[_STATIC_R] + transfer + q[_DOWN_R] * v2, 50.0)
+            fz_f = max(q[_STATIC_F] - transfer + q[_DOWN_F] * v2, MIN_AXLE_LOAD_N)
+            fz_r = max(q[_STATIC_R] + transfer + q[_DOWN_R] * v2, MIN_AXLE_LOAD_N)
             cap_f, cap_r = q[_MU_F] * fz_f, q[_MU] * fz_r
             # Longitudinal forces, limited by ABS / traction control and by adhesion.
-            moving = min(vx * 2.0, 1.0) * brake[k]
+            moving = min(vx * BRAKE_RAMP_PER_MPS, 1.0) * brake[k]
             fx_f = -min(moving * q[_BRAKE_F], q[_ABS_CAP] * cap_f)
             fx_r = min(drive, q[_TC_CAP] * cap_r) - min(moving * q[_BRAKE_R], q[_ABS_CAP] * cap_r)
             # Friction ellipse: what longitudinal force uses is lost laterally.
             uf, ur = fx_f / cap_f, fx_r / cap_r
             lat_f = cap_f * math.sqrt(max(1.0 - uf * uf, 0.0))
             lat_r = cap_r * math.sqrt(max(1.0 - ur * ur, 0.0))
-            vxs = max(vx, 1.0)
+            vxs = max(vx, SLIP_MIN_SPEED_MPS)
             alpha_f = delta - math.atan2(vy + q[_LF] * r, vxs)
             alpha_r = -math.atan2(vy - q[_LR] * r, vxs)
             w0 = _clip01((vx - blend_low) / blend)
             fy_f = lat_f * _pacejka(alpha_f, q[_B_FRONT], q[_C_FRONT], q[_E_CURV]) * w0
             fy_r = lat_r * _pacejka(alpha_r, q[_B_REAR], q[_C_REAR], q[_E_CURV]) * w0
-            resist = q[_DRAG_K] * v2 + q[_ROLL_FORCE] * min(vx, 1.0)
+            resist = q[_DRAG_K] * v2 + q[_ROLL_FORCE] * min(vx, ROLL_FULL_SPEED_MPS)
             front_lat = fy_f * cd + fx_f * sd
             ax = (fx_r + fx_f * cd - fy_f * sd - resist) * q[_INV_MASS]
             ay_body = (fy_r + front_lat) * q[_INV_MASS]
             r_dot = (q[_LF] * front_lat - q[_LR] * fy_r) * q[_INV_INERTIA]
             # Stability control: pull the yaw rate back toward what the grip can sustain.
-            r_max = 1.1 * (cap_f + cap_r) / (q[_MASS] * vxs)
+            r_max = ESC_YAW_MARGIN * (cap_f + cap_r) / (q[_MASS] * vxs)
             excess = max(abs(r) - r_max, 0.0) * _sign(r)
             beta = vy / vxs
-            slide = max(abs(beta) - 0.05, 0.0) * _sign(beta)
-            esc_fade = min(max((vx - 3.0) / 5.0, 0.0), 1.0)
-            r_dot = r_dot - q[_ESC_GAIN] * excess + 4.0 * q[_ESC_GAIN] * slide * esc_fade
+            slide = max(abs(beta) - ESC_SLIDE_RAD, 0.0) * _sign(beta)
+            esc_fade = min(max((vx - ESC_FADE_START_MPS) / ESC_FADE_SPAN_MPS, 0.0), 1.0)
+            r_dot = r_dot - q[_ESC_GAIN] * excess + ESC_SLIDE_GAIN * q[_ESC_GAIN] * slide * esc_fade
             vx_new = max(vx + (ax + vy * r) * dt, 0.0)
             vy_dyn = vy + (ay_body - vx * r) * dt
             r_dyn = r + r_dot * dt
@@ -226,7 +268,7 @@ def march_rays(
 ) -> None:
     """Sphere-trace rays (N, R) through a signed-distance grid; distances into ``out``.
 
-    A step advances by the distance read at the current cell (at least 0.3 m) while the
+    A step advances by the distance read at the current cell (at least ``RAY_MIN_STEP_M``) while the
     cell is on the track, and stops at ``max_range``; cells outside the grid read the
     nearest edge cell.
     """
@@ -252,7 +294,7 @@ def march_rays(
                 cy = min(max(int(oy + sa[j] * d[j]), 0), ny - 1)
                 f = grid[cy, cx]
                 if f > 0.0:
-                    d[j] = min(d[j] + max(f, 0.3), max_range)
+                    d[j] = min(d[j] + max(f, RAY_MIN_STEP_M), max_range)
                     moving = True
             if not moving:
                 break
@@ -334,7 +376,7 @@ def follow_line(
     for k in range(cars.shape[1]):
         s, v, yaw, n = cars[0, k], cars[1, k], cars[2, k], cars[3, k]
         kappa = _sample(curvature, s + g_ff * v, inv_ds)
-        i = int(((s + 0.1 * v) % length) / ds) % npts
+        i = int(((s + FOLLOW_HEADING_LOOKAHEAD_S * v) % length) / ds) % npts
         heading_err = (heading[i] - yaw + math.pi) % (2.0 * math.pi) - math.pi
         # The shifted line is kept inside the edges (less the line's own margin).
         left, right = _sample(wl, s, inv_ds), _sample(wr, s, inv_ds)
@@ -344,14 +386,15 @@ def follow_line(
         delta = (
             math.atan(cars[5, k] * kappa)
             + g_head * heading_err
-            + math.atan(g_lat * lateral_err / (v + 5.0))
+            + math.atan(g_lat * lateral_err / (v + FOLLOW_LATERAL_SOFT_MPS))
         )
         steer = delta / cars[6, k] - g_yaw * (cars[4, k] - v * kappa)
-        v_target = _sample(speed_table, s + g_prev * v + 2.0 - aims[3, k], inv_ds) * aims[1, k]
+        ahead = s + g_prev * v + FOLLOW_SPEED_LOOKAHEAD_M - aims[3, k]
+        v_target = _sample(speed_table, ahead, inv_ds) * aims[1, k]
         err = min(v_target, aims[2, k]) - v
-        throttle = 0.0 if err < -0.3 else min(max(g_hold + g_thr * err, 0.0), 1.0)
-        throttle *= min(max(g_lock - abs(steer), 0.15), 1.0)
-        lift = g_lift * abs(lateral_err) * min(v / 20.0, 1.0)
+        throttle = 0.0 if err < -FOLLOW_COAST_BAND_MPS else min(max(g_hold + g_thr * err, 0.0), 1.0)
+        throttle *= min(max(g_lock - abs(steer), FOLLOW_MIN_THROTTLE_AT_LOCK), 1.0)
+        lift = g_lift * abs(lateral_err) * min(v / FOLLOW_LIFT_FULL_SPEED_MPS, 1.0)
         throttle *= min(max(1.0 - lift, 0.0), 1.0)
         brake = min(max(g_brk * (-err - g_dead), 0.0), 1.0)
         out[k, 0] = min(max(steer, -1.0), 1.0)
@@ -463,7 +506,7 @@ def wheels_out(
             wheel_n = lat[i] + lon * sn + side * c
             if wheel_n > left or wheel_n < -right:
                 count += 1
-        out[i] = count / 4.0
+        out[i] = count / N_WHEELS
 
 
 @njit(cache=True)
@@ -500,13 +543,13 @@ def opponent_aims(
             block = min(max(ego_n, -right + edge_margin), left - edge_margin)
             shift = aggression * (block - _sample(offset, s, inv_ds))
         cap = np.inf
-        if 0.0 < ego_ds < reach and abs(ego_n - n) < 2.6:
+        if 0.0 < ego_ds < reach and abs(ego_n - n) < OPPONENT_LANE_HALF_WIDTH_M:
             # Brake in time for a slower (or stopped) ego car in the lane ahead.
-            room = ego_ds - keep - 0.5 * speed
+            room = ego_ds - keep - OPPONENT_TIME_GAP_S * speed
             if room > 0.0:
                 cap = math.sqrt(ego_v * ego_v + 2.0 * decel * room)
             else:
-                cap = max(ego_v + 0.5 * room, 0.0)
+                cap = max(ego_v + OPPONENT_TIME_GAP_S * room, 0.0)
         aims[0, k], aims[1, k], aims[2, k], aims[3, k] = shift, scale, cap, 0.0
 
 
@@ -525,7 +568,7 @@ def slip_angles(
     """Slip angles (rad) of the four wheels into ``out`` (N, 4), columns fl, fr, rl, rr."""
     for i in range(out.shape[0]):
         delta = steer[i] * max_steer[i]
-        vxs = max(vx[i], 1.0)
+        vxs = max(vx[i], SLIP_MIN_SPEED_MPS)
         half = 0.5 * track_width[i] * r[i]
         front_vy = vy[i] + lf[i] * r[i]
         rear_vy = vy[i] - lr[i] * r[i]

@@ -91,6 +91,22 @@ CURRENT_SCALE = OBS_SCALE[N_STACK * FRAME_SIZE :]
 assert OBS_DIM == 133, OBS_DIM
 
 
+def _positions(fields: tuple[tuple[str, int, float, str], ...]) -> dict[str, int | slice]:
+    """Each field's column in its block: an index for one value, a slice for several."""
+    out: dict[str, int | slice] = {}
+    start = 0
+    for name, count, _, _ in fields:
+        out[name] = start if count == 1 else slice(start, start + count)
+        start += count
+    return out
+
+
+#: Column of each per-step field in one frame (28 values), by the names of docs/observation.md.
+FRAME_COLUMNS: dict[str, int | slice] = _positions(FRAME_FIELDS)
+#: Column of each current-step field in the last 21 values, by name.
+CURRENT_COLUMNS: dict[str, int | slice] = _positions(CURRENT_FIELDS)
+
+
 def index(name: str) -> int:
     """Index of a named observation value, e.g. ``index("speed")`` or ``index("ray_5[t-1]")``."""
     return OBS_NAMES.index(name)

@@ -258,6 +258,10 @@ class QuestionnaireResponse(Base):
 class Experimenter(Base):
     """An experimenter account (for the dashboard and the audit trail)."""
 
+    # Unused today, kept on purpose: the web app (issue 14) turns this table into the
+    # experimenter accounts (login, and the actor of audit rows). Its migration exists, so
+    # removing it now would only mean adding it back.
+
     __tablename__ = "experimenter"
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     username: Mapped[str] = mapped_column(String(80), unique=True)

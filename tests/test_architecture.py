@@ -1,0 +1,100 @@
+"""docs/architecture.md is the map of the rooms, kept true: every room has a row, every import obeys it."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PLATFORM = ROOT / "platform"
+DOC = ROOT / "docs" / "architecture.md"
+FLOOR = ("hcsf.errors", "hcsf.files", "hcsf.settings")
+
+
+def _rules() -> dict[str, set[str] | None]:
+    """room → the rooms it may import (None: every room, as the composition root)."""
+    rules: dict[str, set[str] | None] = {}
+    for line in DOC.read_text(encoding="utf-8").splitlines():
+        match = re.fullmatch(r"\| `(hcsf[\w.]*)` \| (.*) \|", line.strip())
+        if not match:
+            continue
+        room, allowed = match.groups()
+        if allowed.startswith("every room"):
+            rules[room] = None
+            continue
+        names = set(re.findall(r"`([\w.]+)`", allowed))
+        if "floor" in allowed:
+            names.update(FLOOR)
+        rules[room] = names
+    return rules
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PLATFORM).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _room(module: str, rooms: set[str]) -> str | None:
+    """The most specific room holding `module` (None: the package marker `hcsf` itself)."""
+    holding = [r for r in rooms if module == r or module.startswith(r + ".")]
+    return max(holding, key=len) if holding else None
+
+
+def _hcsf_imports(path: Path) -> list[str]:
+    names: list[str] = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.append(node.module)
+    return [n for n in names if n.split(".")[0] in ("hcsf", "hcsf_analysis")]
+
+
+def test_every_subpackage_and_top_level_module_has_a_row() -> None:
+    rooms = set(_rules())
+    present = {_module_name(p.parent / "__init__.py") for p in PLATFORM.glob("hcsf/*/__init__.py")}
+    present |= {
+        _module_name(p.parent / "__init__.py") for p in PLATFORM.glob("hcsf/*/*/__init__.py")
+    }
+    present |= {_module_name(p) for p in PLATFORM.glob("hcsf/*.py") if p.name != "__init__.py"}
+    assert {"hcsf.sim", "hcsf.safety", "hcsf.store", "hcsf.study", "hcsf.cli"} <= present
+    assert sorted(present - rooms) == []
+    text = DOC.read_text(encoding="utf-8")
+    headed = {
+        n
+        for bold in re.findall(r"^\*\*(.+?)\*\*", text, re.M)
+        for n in re.findall(r"`([\w.]+)`", bold)
+    }
+    assert sorted(present - headed) == [], "a room without its paragraph"
+
+
+def test_every_import_obeys_the_map() -> None:
+    rules = _rules()
+    rooms = set(rules)
+    offenders = []
+    for path in sorted((PLATFORM / "hcsf").rglob("*.py")):
+        own = _room(_module_name(path), rooms)
+        if own is None:  # hcsf/__init__.py: the version only
+            assert _hcsf_imports(path) == []
+            continue
+        allowed = rules[own]
+        for name in _hcsf_imports(path):
+            if allowed is None:
+                continue
+            target = _room(name, rooms) if name != "hcsf" else "hcsf"
+            if target != own and target not in allowed:
+                offenders.append(
+                    f"{path.relative_to(PLATFORM)}: {name} ({own} may not import {target})"
+                )
+    assert offenders == []
+
+
+def test_the_map_refuses_an_upward_arrow() -> None:
+    """The check bites: the store importing the study, or safety importing training, is refused."""
+    rules = _rules()
+    rooms = set(rules)
+    assert _room("hcsf.study.schedule", rooms) not in rules["hcsf.store"]  # type: ignore[operator]
+    assert _room("hcsf.safety.training.sac", rooms) not in rules["hcsf.safety"]  # type: ignore[operator]
+    assert _room("hcsf.safety.loading", rooms) == "hcsf.safety"
+    assert rules["hcsf.cli"] is None and "hcsf_analysis" not in rules["hcsf.study"]  # type: ignore[operator]
