@@ -194,6 +194,14 @@ def smoke_run(tmp_path_factory: pytest.TempPathFactory, smoke_config: Path) -> P
 
 
 @pytest.fixture(scope="session")
+def track():
+    """The default circuit shipped in the package (hcsf-ring), loaded once."""
+    from hcsf.sim.track_io import default_circuit
+
+    return default_circuit()
+
+
+@pytest.fixture(scope="session")
 def smoke_monitor(smoke_run: Path) -> Path:
     """The tiny monitor the smoke run trained: right layout, car and track, little skill."""
     return smoke_run / "monitor.safetensors"

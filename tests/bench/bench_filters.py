@@ -24,26 +24,19 @@ import argparse
 import os
 import platform
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
 from hcsf.safety.filters import FilterParams, HCSFFilter, make_filter, one_batch_index
-from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
+from hcsf.safety.monitor import SafetyMonitor
 
-
-def realistic_monitor(gain: float, bias: float, seed: int = 2) -> SafetyMonitor:
-    """Paper-sized random monitor with action weights x gain and output bias + bias."""
-    info = MonitorInfo("bench-133", "sha256:bench", "bench-car", "bench-track")
-    monitor = SafetyMonitor.initialised(info, seed=seed)
-    with torch.no_grad():
-        for q in (monitor.critic.q1, monitor.critic.q2):
-            q.net[0].weight[:, monitor.obs_dim :] *= gain
-            q.net[-1].bias += bias
-    monitor.refresh()
-    return monitor
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository: tests.safety
+from tests.safety.monitors import interesting_monitor
 
 
 def states(n: int, seed: int, obs_dim: int = 133) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -166,7 +159,7 @@ def main() -> None:
     args = parser.parse_args()
     n, gamma = 2000, 0.7
     load_before = " ".join(f"{v:.2f}" for v in os.getloadavg())
-    monitor = realistic_monitor(args.gain, args.bias)
+    monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=args.gain, bias=args.bias)
     cases = states(args.states, args.seed)
     warm = states(40, args.seed + 1)
 

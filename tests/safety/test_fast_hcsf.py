@@ -14,7 +14,7 @@ import pytest
 from hcsf.safety.filters import CandidateGrid, FilterParams, HCSFFilter, make_filter
 from hcsf.safety.monitor import SafetyMonitor
 
-from .conftest import interesting_monitor, make_info
+from .monitors import interesting_monitor, make_info
 
 
 def _compare(hcsf: HCSFFilter, n_states: int, seed: int) -> np.ndarray:

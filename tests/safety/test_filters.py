@@ -19,7 +19,7 @@ from hcsf.safety.filters import (
 )
 from hcsf.safety.monitor import SafetyMonitor
 
-from .conftest import interesting_monitor
+from .monitors import interesting_monitor
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from hcsf.safety.monitor import (
     SafetyMonitor,
 )
 
-from .conftest import PAPER_LAYOUT, make_info
+from .monitors import PAPER_LAYOUT, make_info
 
 
 def _states(n: int, dim: int = 133, seed: int = 0) -> np.ndarray:

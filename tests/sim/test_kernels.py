@@ -7,13 +7,7 @@ import pytest
 
 from hcsf.sim import kernels
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
-from hcsf.sim.track_io import default_circuit
 from hcsf.sim.vehicle import GT3, ROADSTER, ParamTable, VehicleState, substep
-
-
-@pytest.fixture(scope="module")
-def ring():
-    return default_circuit()
 
 
 def test_sampling_interpolates_a_closed_table_on_any_lap(ring) -> None:

@@ -12,9 +12,7 @@ import pandas as pd
 import pytest
 
 from hcsf.safety.filters import make_filter
-from hcsf.safety.loading import load_monitor, monitor_expectation
-from hcsf.safety.monitor import SafetyMonitor
-from hcsf.sim.track_io import default_circuit
+from hcsf.safety.loading import load_monitor
 from hcsf.study.filter_eval import (
     FILTER_COLUMNS,
     FILTER_EXTRA_COLUMNS,
@@ -28,16 +26,6 @@ from hcsf.study.filter_eval import (
 )
 from hcsf.study.simulated_drive import STEP_COLUMNS, DriveRecord
 from hcsf_analysis.metrics import step_measures
-
-
-@pytest.fixture(scope="module")
-def track():
-    return default_circuit()
-
-
-@pytest.fixture(scope="module")
-def monitor(smoke_monitor, track) -> SafetyMonitor:
-    return SafetyMonitor.load(smoke_monitor, **monitor_expectation(track))
 
 
 def _record(ticks: int = 60) -> DriveRecord:

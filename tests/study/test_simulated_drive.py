@@ -7,27 +7,14 @@ import pandas as pd
 import pytest
 
 from hcsf.safety.filters import make_filter
-from hcsf.safety.loading import monitor_expectation
-from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.core import CoreConfig, racing_line
 from hcsf.sim.drivers import SyntheticDriver
-from hcsf.sim.track_io import default_circuit
 from hcsf.study.simulated_drive import STEP_COLUMNS, drive
-
-
-@pytest.fixture(scope="module")
-def track():
-    return default_circuit()
 
 
 @pytest.fixture(scope="module")
 def line(track):
     return racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
-
-
-@pytest.fixture(scope="module")
-def monitor(smoke_monitor, track) -> SafetyMonitor:
-    return SafetyMonitor.load(smoke_monitor, **monitor_expectation(track))
 
 
 def test_every_tick_of_every_car_is_recorded_in_export_columns(track, line) -> None:
