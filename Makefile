@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEBIAN_PACKAGES := postgresql chromium fonts-dejavu-core
 
-.PHONY: run test bench lint format system-deps venv
+.PHONY: run test test-fast bench lint format system-deps venv
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,10 @@ run: $(STAMP)
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest; rc=$$?; if [ $$rc = 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+
+## The fast lane: every test not marked slow (a few minutes); `make test` runs them all.
+test-fast: $(STAMP) system-deps
+	$(BIN)/python -m pytest -m "not slow"; rc=$$?; if [ $$rc = 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 ## Every benchmark script in tests/bench (or one: make bench BENCH=sim runs tests/bench/bench_sim.py).
 BENCH ?= *

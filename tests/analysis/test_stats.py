@@ -5,12 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-import pingouin as pg
 import pytest
-import statsmodels.api as sm
-import statsmodels.formula.api as smf
 from scipy import stats as sps
-from statsmodels.stats.multicomp import pairwise_tukeyhsd
 
 from hcsf_analysis.stats import (
     cronbach_alpha,
@@ -24,7 +20,16 @@ pytestmark = pytest.mark.filterwarnings("ignore")
 
 
 @pytest.fixture(scope="module")
-def hair() -> pd.DataFrame:
+def pg():
+    """pingouin, imported when a test needs it rather than when the tests are collected
+    (it pulls in statsmodels, matplotlib and seaborn: seconds on a busy machine)."""
+    import pingouin
+
+    return pingouin
+
+
+@pytest.fixture(scope="module")
+def hair(pg) -> pd.DataFrame:
     """Pain threshold per hair colour (McClave & Dietrich 1991), unequal n (5, 5, 5, 4)."""
     return pg.read_dataset("anova")
 
@@ -48,12 +53,14 @@ def test_one_way_anova_degenerate_cases() -> None:
     assert r["F"] == np.inf and r["p"] == 0.0
 
 
-def test_tukey_kramer_matches_pingouin_statsmodels_and_scipy(hair: pd.DataFrame) -> None:
+def test_tukey_kramer_matches_pingouin_statsmodels_and_scipy(pg, hair: pd.DataFrame) -> None:
     ours = tukey_hsd(hair["Pain threshold"], hair["Hair color"])
     ping = pg.pairwise_tukey(hair, dv="Pain threshold", between="Hair color")
     np.testing.assert_allclose(ours["diff"], ping["diff"])
     np.testing.assert_allclose(ours["se"], ping["se"])
     np.testing.assert_allclose(ours["p"], ping["p_tukey"], atol=1e-6)
+    from statsmodels.stats.multicomp import pairwise_tukeyhsd
+
     sm_res = pairwise_tukeyhsd(hair["Pain threshold"], hair["Hair color"])
     np.testing.assert_allclose(ours["p"], sm_res.pvalues, atol=1e-3)  # statsmodels rounds
     # statsmodels reports meandiff = mean_b − mean_a
@@ -75,18 +82,20 @@ def test_tukey_pair_order_follows_the_given_order() -> None:
 
 
 @pytest.fixture(scope="module")
-def balanced() -> pd.DataFrame:
+def balanced(pg) -> pd.DataFrame:
     """pingouin's memory scores, two groups of 30, first two time points."""
     return pg.read_dataset("mixed_anova").query("Time != 'June'")
 
 
 @pytest.fixture(scope="module")
-def unbalanced() -> pd.DataFrame:
+def unbalanced(pg) -> pd.DataFrame:
     """pingouin's unbalanced memory scores: groups of 7, 10 and 9, time points T0 and T1."""
     return pg.read_dataset("mixed_anova_unbalanced").query("Time in ['T0', 'T1']")
 
 
 def _pingouin(data: pd.DataFrame) -> pd.DataFrame:
+    import pingouin as pg
+
     return pg.mixed_anova(data, dv="Scores", within="Time", subject="Subject", between="Group")
 
 
@@ -117,6 +126,9 @@ def test_mixed_anova_type3_on_unbalanced_data_matches_a_type3_regression(
     """Type III (afex/SPSS) from an independent fit: the session effect is the intercept of
     d ~ group with sum-to-zero contrasts (car::Anova(type = 3)); group and interaction
     equal pingouin's."""
+    import statsmodels.api as sm
+    import statsmodels.formula.api as smf
+
     ours = mixed_anova(unbalanced, "Scores", "Time", "Subject", "Group", ss_type=3)
     ours = ours.set_index("effect")
     wide = unbalanced.pivot_table(index=["Subject", "Group"], columns="Time", values="Scores")
@@ -148,7 +160,7 @@ def test_mixed_anova_type3_by_hand_on_a_tiny_unbalanced_design() -> None:
     assert r.loc["session", "p"] == pytest.approx(sps.f.sf(4.05, 1, 3))
 
 
-def test_mixed_anova_uses_complete_subjects_only(balanced: pd.DataFrame) -> None:
+def test_mixed_anova_uses_complete_subjects_only(pg, balanced: pd.DataFrame) -> None:
     dropped = balanced[~((balanced["Subject"] == 0) & (balanced["Time"] == "August"))]
     r = mixed_anova(dropped, "Scores", "Time", "Subject", "Group")
     assert r["n"].iloc[0] == 59 and r["df2"].iloc[0] == 57
@@ -156,7 +168,7 @@ def test_mixed_anova_uses_complete_subjects_only(balanced: pd.DataFrame) -> None
         mixed_anova(pg.read_dataset("mixed_anova"), "Scores", "Time", "Subject", "Group")
 
 
-def test_simple_main_effects_are_one_way_anovas_per_session(unbalanced: pd.DataFrame) -> None:
+def test_simple_main_effects_are_one_way_anovas_per_session(pg, unbalanced: pd.DataFrame) -> None:
     sme = simple_main_effects(unbalanced, "Scores", "Time", "Subject", "Group")
     for _, row in sme.iterrows():
         ref = pg.anova(unbalanced[unbalanced["Time"] == row["Time"]], dv="Scores", between="Group")
@@ -179,7 +191,7 @@ def test_cronbach_alpha_matches_the_formula_and_feldt_interval() -> None:
     np.testing.assert_allclose(ci, [lower, upper], atol=5e-4)  # pingouin rounds to 3 places
 
 
-def test_cronbach_alpha_drops_incomplete_rows_like_r_psych() -> None:
+def test_cronbach_alpha_drops_incomplete_rows_like_r_psych(pg) -> None:
     """R: psych::alpha(data, use = "complete.obs") gives 0.8017 on this dataset (quoted in
     pingouin's documentation). The Feldt interval uses the complete rows' n (pingouin's
     listwise option keeps the original n there, hence its narrower [0.581, 0.933])."""

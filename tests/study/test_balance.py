@@ -6,7 +6,6 @@ from __future__ import annotations
 import warnings
 
 import pandas as pd
-import pingouin as pg
 import pytest
 
 from hcsf.study.balance import balance_table, format_balance
@@ -15,7 +14,7 @@ from hcsf_analysis.stats import one_way_anova, tukey_hsd
 GROUPS = {"hcsf": [2, 2, 3, 1, 2, 3, 2], "lrsf": [1, 2, 3, 3, 2, 4], "unassisted": [2, 2, 2, 3, 1]}
 
 
-def test_balance_table_matches_pingouin():
+def test_balance_table_matches_pingouin(pg):
     table = balance_table(GROUPS)
     frame = pd.DataFrame([(g, s) for g, v in GROUPS.items() for s in v], columns=["group", "skill"])
     with warnings.catch_warnings():
@@ -33,13 +32,22 @@ def test_balance_table_matches_pingouin():
 
 
 @pytest.fixture(scope="module")
-def hair() -> pd.DataFrame:
+def pg():
+    """pingouin, imported when a test needs it rather than when the tests are collected
+    (it pulls in statsmodels, matplotlib and seaborn: seconds on a busy machine)."""
+    import pingouin
+
+    return pingouin
+
+
+@pytest.fixture(scope="module")
+def hair(pg) -> pd.DataFrame:
     """Pain threshold per hair colour (McClave & Dietrich 1991), unequal n (5, 5, 5, 4): the
     data set tests/analysis/test_stats.py checks the analysis package's tests on."""
     return pg.read_dataset("anova")
 
 
-def test_balance_tests_match_the_published_values(hair: pd.DataFrame) -> None:
+def test_balance_tests_match_the_published_values(pg, hair: pd.DataFrame) -> None:
     by_colour = {g: v["Pain threshold"].tolist() for g, v in hair.groupby("Hair color")}
     table = balance_table(by_colour)
     # published: F(3, 15) = 6.79, p = .0041 (the values tests/analysis/test_stats.py uses)

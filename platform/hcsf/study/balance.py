@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
-from scipy import stats
 
 
 @dataclass(frozen=True)
@@ -47,6 +46,8 @@ def balance_table(skills_by_group: dict[str, list[int]]) -> BalanceTable:
     testable = len(samples) >= 2 and all(len(s) >= 2 for s in samples)
     if not testable or np.ptp(np.concatenate(samples)) == 0:
         return BalanceTable(groups, None, None, {})
+    from scipy import stats  # here, not at import: scipy.stats costs the CLI seconds to start
+
     f, p = stats.f_oneway(*samples)
     tukey = stats.tukey_hsd(*samples)
     names = list(skills_by_group)
