@@ -75,6 +75,7 @@ def test_pooled_metrics_follow_the_papers_definitions() -> None:
     assert m["jerk_mean"] == pytest.approx(0.0, abs=1e-6)  # constant speed, straight line
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     conditions = {
         "hcsf": lambda: make_filter("hcsf", monitor, {"n_candidates": 200}),
@@ -109,6 +110,7 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     # Two conditions with the same filter see the same people from the same scenes.
     same = {code: lambda: make_filter("unassisted", monitor) for code in ("a", "b")}
@@ -120,6 +122,7 @@ def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     assert table["failures_per_min"].iloc[0] > 0  # skill 1 fails within half a minute
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
     # The unassisted rows are the same whatever the other condition's filter does (the
     # shipped monitor: LRSF at a 1 m threshold then changes how its cars drive).
@@ -161,6 +164,7 @@ def test_warning_time_is_the_lead_of_the_first_intervention_since_the_last_reset
     assert warn["warning_s"].tolist() == pytest.approx([1.5, 0.0, 1 / 3])
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_gamma_sweep_has_one_row_per_gamma_and_the_combined_metric(track, monitor) -> None:
     sweep = gamma_sweep(
         track,
@@ -179,6 +183,7 @@ def test_combined_metric_normalises_each_column_then_sums() -> None:
     np.testing.assert_allclose(combined_metric(t), [1.0, 1.0, 1.0])
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> None:
     out = tmp_path / "eval"
     code, stdout, err = run_cli(
@@ -195,6 +200,7 @@ def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> No
     assert "failures_per_min" in stdout and "skill 2" in err
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -> None:
     out = tmp_path / "sweep"
     code, stdout, err = run_cli(
@@ -233,6 +239,7 @@ def test_cli_refuses_a_missing_or_foreign_monitor(run_cli, tmp_path) -> None:
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
     # With filters that never intervene, every γ row is the same drive.
     sweep = gamma_sweep(
