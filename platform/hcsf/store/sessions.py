@@ -3,8 +3,8 @@
 A session can never be re-run: one run per (participant, session), and every start and
 stop is an audit row. The study's rules (a group first, sessions in order, the condition
 the protocol gives the group) are applied by :mod:`hcsf.study.schedule`, which calls
-:func:`open_run`. Answers are idempotent: submitting
-the same rating twice is a no-op, a different one is refused, never overwritten.
+:func:`open_run`. Answers are idempotent: submitting the same rating twice is a no-op, a
+different one is refused, never overwritten.
 """
 
 from __future__ import annotations
