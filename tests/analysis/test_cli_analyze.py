@@ -12,6 +12,7 @@ from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study, write_expo
 pytestmark = pytest.mark.filterwarnings("ignore")
 
 
+@pytest.mark.slow  # a whole report through the CLI
 def test_analyze_writes_the_report(tmp_path: Path, capsys) -> None:
     cfg = SyntheticConfig(sizes={"hcsf": 5, "lrsf": 5, "unassisted": 5}, minutes=(0.5, 1, 0.5))
     export = write_export(synthetic_study(cfg), tmp_path / "export")

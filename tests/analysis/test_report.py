@@ -31,6 +31,7 @@ def _links(index: Path) -> list[str]:
     return re.findall(r"(?:href|src)='([^']+)'", index.read_text(encoding="utf-8"))
 
 
+@pytest.mark.slow  # a whole report
 def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None:
     result = analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
     stats = json.loads((tmp_path / "r" / "stats.json").read_text())
@@ -81,6 +82,7 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert any("ablation.csv" in n for n in result.notes)
 
 
+@pytest.mark.slow  # a whole report
 def test_type2_on_request_is_recorded(export: Path, tmp_path: Path) -> None:
     from hcsf_analysis.procedure import ProcedureConfig
 

@@ -51,6 +51,7 @@ def test_fast_equals_dense_on_10000_states() -> None:
             assert (idx == 0).mean() > 0.2
 
 
+@pytest.mark.slow  # paper-size networks, every block shape
 def test_fast_equals_dense_at_paper_size_and_block_shapes() -> None:
     """Paper-sized networks, N = 2000, with several block schedules (including ragged ones)."""
     monitor = interesting_monitor(hidden=(256, 256, 256), seed=2, gain=4.0, bias=0.05)

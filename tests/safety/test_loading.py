@@ -48,6 +48,7 @@ def test_a_monitor_trained_for_another_track_is_refused(tmp_path: Path) -> None:
         load_monitor(other)
 
 
+@pytest.mark.slow  # a fresh interpreter importing torch
 def test_the_run_time_loader_does_not_import_training() -> None:
     """Run-time code loads a monitor without the training package (torch optimisers, SAC)."""
     import subprocess

@@ -224,8 +224,8 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
         (("--drivers", "0"), "--drivers must be >= 1"),
     ],
 )
-def test_cli_refuses_bad_options(run_cli, smoke_monitor, args, message) -> None:
-    code, _, err = run_cli("evaluate-filters", "--monitor", smoke_monitor, *args)
+def test_cli_refuses_bad_options(run_cli, args, message) -> None:
+    code, _, err = run_cli("evaluate-filters", *args)  # refused before any monitor loads
     assert code == 2
     assert message in err and err.count("\n") == 1
 

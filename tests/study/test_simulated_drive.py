@@ -38,6 +38,7 @@ def test_every_tick_of_every_car_is_recorded_in_export_columns(track, line) -> N
     assert steps["speed"].max() > 20.0  # the drivers actually drive
 
 
+@pytest.mark.slow  # a minute of failing drivers
 def test_each_failure_is_one_incident_then_a_reset(track, line) -> None:
     driver = SyntheticDriver(line, skill=1, n_cars=3, seed=0)
     filters = [make_filter("unassisted", None) for _ in range(3)]
@@ -59,6 +60,7 @@ def test_each_failure_is_one_incident_then_a_reset(track, line) -> None:
     assert laps["value"].gt(60.0).all()
 
 
+@pytest.mark.slow  # needs the smoke training run
 def test_lrsf_passes_the_human_input_exactly_while_v_is_above_its_threshold(
     track, line, monitor
 ) -> None:
@@ -74,6 +76,7 @@ def test_lrsf_passes_the_human_input_exactly_while_v_is_above_its_threshold(
     assert s["latency_ms"].gt(0).all()
 
 
+@pytest.mark.slow  # needs the smoke training run
 def test_the_same_seed_drives_the_same_session(track, line, monitor) -> None:
     def once() -> pd.DataFrame:
         driver = SyntheticDriver(line, skill=3, n_cars=1, seed=11)
