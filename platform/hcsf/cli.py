@@ -430,9 +430,9 @@ def evaluate_monitor_command(
 
     With --out: monitor.json, monitor.html and model-card.md (the monitor's card).
     """
+    from hcsf.safety.loading import packaged_monitor
     from hcsf.safety.training.evaluate import evaluate, format_table, write_outputs
     from hcsf.safety.training.model_card import render_model_card
-    from hcsf.safety.training.setup import packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
     path = monitor if monitor is not None else packaged_monitor()
@@ -452,8 +452,7 @@ def evaluate_monitor_command(
 def _monitor_for(path: Path | None) -> SafetyMonitor:
     """A monitor file checked against this simulator and the default circuit (default: the
     shipped monitor); an unreadable or mismatched file is one clear error."""
-    from hcsf.safety.training.evaluate import load_monitor
-    from hcsf.safety.training.setup import packaged_monitor
+    from hcsf.safety.loading import load_monitor, packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
     return load_monitor(path if path is not None else packaged_monitor(), default_circuit())
@@ -490,9 +489,12 @@ def evaluate_filters_command(
 ) -> None:
     """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
     from hcsf.sim.track_io import default_circuit
-    from hcsf.study import filter_eval, filter_report
+    from hcsf.study import filter_eval
+    from hcsf_analysis import filter_report
+    from hcsf_analysis.metrics import step_measures
 
     protocol = _app(ctx).protocol
+    kinds = {c.code: c.filter for c in protocol.conditions}
     minutes = filter_eval.assisted_minutes(protocol) if minutes is None else minutes
     if not minutes > 0:
         raise HcsfError(f"--minutes must be > 0, got {minutes}")
@@ -505,13 +507,16 @@ def evaluate_filters_command(
     table = sweep = None
     if gamma_sweep:
         hcsf_at = filter_eval.protocol_hcsf_at(protocol, safety)
-        sweep = filter_eval.gamma_sweep(track, hcsf_at, minutes=minutes, seed=seed)
+        sweep = filter_eval.gamma_sweep(
+            track, hcsf_at, measures=step_measures, minutes=minutes, seed=seed
+        )
         typer.echo(filter_report.format_table(sweep))
-        typer.echo(filter_report.format_checks(filter_eval.sweep_against_paper(sweep)))
+        typer.echo(filter_report.format_checks(filter_report.sweep_against_paper(sweep)))
     else:
         table = filter_eval.evaluate_filters(
             track,
             filter_eval.protocol_filters(protocol, safety),
+            measures=step_measures,
             skills=levels,
             minutes=minutes,
             drivers=drivers,
@@ -520,12 +525,10 @@ def evaluate_filters_command(
         )
         meta.update({"skills": ",".join(map(str, levels)), "drivers per cell": str(drivers)})
         typer.echo(filter_report.format_table(table))
-        checks = filter_eval.hcsf_against_paper(table, protocol.conditions)
+        checks = filter_report.hcsf_against_paper(table, kinds)
         typer.echo(filter_report.format_checks(checks))
     if out is not None:
-        outputs = filter_report.write_outputs(
-            out, table, sweep, meta, conditions=protocol.conditions
-        )
+        outputs = filter_report.write_outputs(out, table, sweep, meta, kinds=kinds)
         for path in outputs:
             typer.echo(f"wrote {path}")
 

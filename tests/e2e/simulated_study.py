@@ -25,12 +25,13 @@ from hcsf.sim.track import Track
 from hcsf.store import migrate
 from hcsf.store.db import transaction
 from hcsf.store.participants import add_participant, list_participants
-from hcsf.store.sessions import finish_session, record_answers, record_events, start_session
+from hcsf.store.sessions import finish_session, record_answers, record_events
 from hcsf.store.steps import VALUE_COLUMNS, StepWriter
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import assign
 from hcsf.study.conditions import filter_for
 from hcsf.study.demo import paper_like_skills
+from hcsf.study.schedule import start_session
 from hcsf.study.simulated_drive import drive
 from hcsf_analysis.synthetic import SyntheticConfig, synthetic_responses
 

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from hcsf.protocol import load_protocol
-from hcsf.safety.training.setup import load_default_monitor
+from hcsf.safety.loading import load_monitor
 from hcsf.sim.track_io import default_circuit
 from hcsf.store.db import make_engine
 
@@ -56,7 +56,7 @@ def four_condition_protocol(protocol_dir: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def monitor():
-    return load_default_monitor()
+    return load_monitor()
 
 
 def test_a_fourth_condition_runs_from_assignment_to_the_report(

@@ -88,6 +88,7 @@ class AcPeer:
         self.silent = False
         self.opponents_silent = False
         self.steps = 0
+        self.last_info: dict[str, np.ndarray] = {}
         self.client: tuple[str, int] | None = None
         self.connects = 0
         self.resets = 0
@@ -241,7 +242,7 @@ class AcPeer:
         core = self.core
         action = increment_from_absolute(self.controls, core.controls[0])
         obs, _, _, _, info = core.step(action[None, :])
-        self.last_obs = obs[0].copy()
+        self.last_obs, self.last_info = obs[0].copy(), info
         if self.silent or self.client is None:
             return
         self._send_opponents()

@@ -49,7 +49,7 @@ def test_observation_matches_the_simulator_behind_the_plugin(make_peer, connect)
         assert rig.plugin_steps == k + 2
         if k >= 3:  # once the four-step stack holds states the adapter saw
             np.testing.assert_allclose(state.obs[compared], peer.last_obs[compared], atol=1e-5)
-    info = peer.core.last_info
+    info = peer.last_info
     assert state.margin == pytest.approx(info["margin"][0], abs=1e-6)
     assert state.speed == pytest.approx(info["speed"][0])
     assert state.progress == pytest.approx(info["nsp"][0])
@@ -211,7 +211,7 @@ def test_the_track_comes_from_get_track_info(make_peer, connect, ring) -> None:
     assert "get_track_info" in peer.commands
     lockstep(rig, peer, [0.0, 1.0, -1.0])
     state = rig.observe()
-    assert state.margin == pytest.approx(peer.core.last_info["margin"][0], abs=0.5)
+    assert state.margin == pytest.approx(peer.last_info["margin"][0], abs=0.5)
 
 
 @pytest.mark.parametrize(

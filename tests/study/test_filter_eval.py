@@ -1,4 +1,7 @@
-"""The simulated trajectory study: conditions × skills and the γ ablation, through the CLI too."""
+"""The simulated trajectory study: conditions × skills and the γ ablation, through the CLI too.
+
+The per-step measures are the analysis package's (``step_measures``), handed in as the CLI does.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +12,7 @@ import pandas as pd
 import pytest
 
 from hcsf.safety.filters import make_filter
-from hcsf.safety.monitor import SafetyMonitor
-from hcsf.safety.training.setup import load_default_monitor, monitor_expectation
-from hcsf.sim.track_io import default_circuit
+from hcsf.safety.loading import load_monitor
 from hcsf.study.filter_eval import (
     FILTER_COLUMNS,
     FILTER_EXTRA_COLUMNS,
@@ -20,22 +21,11 @@ from hcsf.study.filter_eval import (
     combined_metric,
     evaluate_filters,
     gamma_sweep,
-    hcsf_against_paper,
     pooled_metrics,
-    sweep_against_paper,
     warning_times,
 )
 from hcsf.study.simulated_drive import STEP_COLUMNS, DriveRecord
-
-
-@pytest.fixture(scope="module")
-def track():
-    return default_circuit()
-
-
-@pytest.fixture(scope="module")
-def monitor(smoke_monitor, track) -> SafetyMonitor:
-    return SafetyMonitor.load(smoke_monitor, **monitor_expectation(track))
+from hcsf_analysis.metrics import step_measures
 
 
 def _record(ticks: int = 60) -> DriveRecord:
@@ -72,7 +62,7 @@ def _record(ticks: int = 60) -> DriveRecord:
 
 def test_pooled_metrics_follow_the_papers_definitions() -> None:
     cars = [Car("a", "hcsf", skill=1), Car("b", "hcsf", skill=1)]
-    m = pooled_metrics(_record(), cars, ("condition", "skill")).iloc[0]
+    m = pooled_metrics(_record(), cars, ("condition", "skill"), measures=step_measures).iloc[0]
     assert m["minutes"] == pytest.approx(4.0 / 60.0)  # two cars, 2 s each
     assert m["failures_per_min"] == pytest.approx(2 / (4.0 / 60.0))
     assert m["out_of_track_per_min"] == pytest.approx(1 / (4.0 / 60.0))
@@ -85,6 +75,7 @@ def test_pooled_metrics_follow_the_papers_definitions() -> None:
     assert m["jerk_mean"] == pytest.approx(0.0, abs=1e-6)  # constant speed, straight line
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     conditions = {
         "hcsf": lambda: make_filter("hcsf", monitor, {"n_candidates": 200}),
@@ -93,8 +84,9 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     }
     lines: list[str] = []
     table = evaluate_filters(
-        track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7, progress=lines.append
-    )
+        track, conditions, measures=step_measures, skills=(1, 4), minutes=0.25, drivers=1, seed=7,
+        progress=lines.append,
+    )  # fmt: skip
     assert tuple(table.columns) == FILTER_COLUMNS + FILTER_EXTRA_COLUMNS
     assert (table["latency_p99_ms"] >= table["latency_median_ms"]).all()
     assert list(zip(table["condition"], table["skill"], strict=True)) == [
@@ -111,31 +103,39 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     assert none["id_mean"].isna().all()  # no intervened steps to average over
     assert table["jerk_mean"].gt(0).all()
     assert len(lines) == 2
-    again = evaluate_filters(track, conditions, skills=(1, 4), minutes=0.25, drivers=1, seed=7)
+    again = evaluate_filters(
+        track, conditions, measures=step_measures, skills=(1, 4), minutes=0.25, drivers=1, seed=7
+    )
     latency = ["latency_median_ms", "latency_p99_ms"]  # wall time: what a seed does not fix
     pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     # Two conditions with the same filter see the same people from the same scenes.
     same = {code: lambda: make_filter("none", monitor) for code in ("a", "b")}
-    table = evaluate_filters(track, same, skills=(1,), minutes=0.5, drivers=2, seed=3)
+    table = evaluate_filters(
+        track, same, measures=step_measures, skills=(1,), minutes=0.5, drivers=2, seed=3
+    )
     values = table.drop(columns=["condition", "latency_median_ms", "latency_p99_ms"])
     pd.testing.assert_series_equal(values.iloc[0], values.iloc[1], check_names=False)
     assert table["failures_per_min"].iloc[0] > 0  # skill 1 fails within half a minute
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
     # The unassisted rows are the same whatever the other condition's filter does (the
     # shipped monitor: LRSF at a 1 m threshold then changes how its cars drive).
-    shipped = load_default_monitor()
+    shipped = load_monitor()
 
     def table(other: str) -> pd.DataFrame:
         conditions = {
             "x": lambda: make_filter(other, shipped, {"threshold": 1.0}),
             "unassisted": lambda: make_filter("none", shipped),
         }
-        return evaluate_filters(track, conditions, skills=(2,), minutes=1.0, drivers=2, seed=5)
+        return evaluate_filters(
+            track, conditions, measures=step_measures, skills=(2,), minutes=1.0, drivers=2, seed=5
+        )
 
     with_lrsf, with_none = table("lrsf"), table("none")
     assert with_lrsf["intervention_rate"].iloc[0] > 0.01  # LRSF at threshold 1 m acts
@@ -164,21 +164,18 @@ def test_warning_time_is_the_lead_of_the_first_intervention_since_the_last_reset
     assert warn["warning_s"].tolist() == pytest.approx([1.5, 0.0, 1 / 3])
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_gamma_sweep_has_one_row_per_gamma_and_the_combined_metric(track, monitor) -> None:
     sweep = gamma_sweep(
         track,
         lambda g: make_filter("hcsf", monitor, {"gamma": g, "n_candidates": 200}),
+        measures=step_measures,
         gammas=(0.0, 0.5, 0.9),
         minutes=0.2,
     )
     assert tuple(sweep.columns[: len(SWEEP_COLUMNS)]) == SWEEP_COLUMNS
     assert sweep["gamma"].tolist() == [0.0, 0.5, 0.9]
     assert sweep["combined"].between(0.0, 3.0).all()
-    assert [claim for claim, _, _ in sweep_against_paper(sweep)] == [
-        "I.M. rises with γ",
-        "I.D. falls with γ",
-        "jerk falls with γ",
-    ]
 
 
 def test_combined_metric_normalises_each_column_then_sums() -> None:
@@ -186,33 +183,7 @@ def test_combined_metric_normalises_each_column_then_sums() -> None:
     np.testing.assert_allclose(combined_metric(t), [1.0, 1.0, 1.0])
 
 
-def test_the_paper_check_reads_the_table(protocol) -> None:
-    rows = []
-    for skill in (1, 2, 3):
-        rows += [
-            dict(condition="hcsf", skill=skill, failures_per_min=0.05, im_mean=0.18,
-                 intervention_rate=0.30, id_mean=0.01, jerk_mean=10.0),
-            dict(condition="lrsf", skill=skill, failures_per_min=0.1, im_mean=0.30,
-                 intervention_rate=0.20, id_mean=0.05, jerk_mean=12.0),
-            dict(condition="unassisted", skill=skill, failures_per_min=1.0, im_mean=0.0,
-                 intervention_rate=0.0, id_mean=np.nan, jerk_mean=11.0),
-        ]  # fmt: skip
-    checks = hcsf_against_paper(pd.DataFrame(rows), protocol.conditions)
-    assert [met for _, met, _ in checks] == [True, True, True, True, True, True]
-    only_hcsf = pd.DataFrame([r for r in rows if r["condition"] == "hcsf"])
-    assert [met for _, met, _ in hcsf_against_paper(only_hcsf, protocol.conditions)] == [None] * 6
-    # A lab's second HCSF condition (found by its filter kind) is checked in its own right.
-    g09 = protocol.conditions[0].model_copy(update={"code": "hcsf_g09", "gamma": 0.9})
-    slow = [{**r, "condition": "hcsf_g09", "failures_per_min": 0.5} for r in rows[::3]]
-    four = hcsf_against_paper(pd.DataFrame(rows + slow), [*protocol.conditions, g09])
-    assert len(four) == 12
-    cut = {claim: met for claim, met, _ in four if "cuts failures" in claim}
-    assert cut == {
-        "[hcsf vs unassisted] HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)": True,
-        "[hcsf_g09 vs unassisted] HCSF cuts failures/min by >= 90% against unassisted (skill <= 3)": False,
-    }
-
-
+@pytest.mark.slow  # minutes of simulated driving
 def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> None:
     out = tmp_path / "eval"
     code, stdout, err = run_cli(
@@ -229,6 +200,7 @@ def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> No
     assert "failures_per_min" in stdout and "skill 2" in err
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -> None:
     out = tmp_path / "sweep"
     code, stdout, err = run_cli(
@@ -252,8 +224,8 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
         (("--drivers", "0"), "--drivers must be >= 1"),
     ],
 )
-def test_cli_refuses_bad_options(run_cli, smoke_monitor, args, message) -> None:
-    code, _, err = run_cli("evaluate-filters", "--monitor", smoke_monitor, *args)
+def test_cli_refuses_bad_options(run_cli, args, message) -> None:
+    code, _, err = run_cli("evaluate-filters", *args)  # refused before any monitor loads
     assert code == 2
     assert message in err and err.count("\n") == 1
 
@@ -267,11 +239,13 @@ def test_cli_refuses_a_missing_or_foreign_monitor(run_cli, tmp_path) -> None:
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
 
 
+@pytest.mark.slow  # minutes of simulated driving
 def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
     # With filters that never intervene, every γ row is the same drive.
     sweep = gamma_sweep(
-        track, lambda g: make_filter("none", None), gammas=(0.1, 0.5, 0.9), minutes=0.3
-    )
+        track, lambda g: make_filter("none", None), measures=step_measures,
+        gammas=(0.1, 0.5, 0.9), minutes=0.3,
+    )  # fmt: skip
     for col in ("im_mean", "id_mean", "jerk_mean", "failures_per_min"):
         assert sweep[col].nunique() == 1, col
 

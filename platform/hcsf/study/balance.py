@@ -1,4 +1,11 @@
-"""The paper's Table I: group sizes and skill per group, with a one-way ANOVA and Tukey HSD."""
+"""The paper's Table I: group sizes and skill per group, with a one-way ANOVA and Tukey HSD.
+
+The platform's one implementation of these two tests, used at run time (``hcsf balance``, the
+coming dashboard) wherever the platform needs them: scipy's ``f_oneway`` and ``tukey_hsd``
+(Tukey–Kramer for unequal n). The offline reference is ``hcsf_analysis.stats``, which the
+platform may not import; tests/study/test_balance.py checks this module against the same
+published values and the same data set as tests/analysis/test_stats.py, and against it.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +14,6 @@ from itertools import combinations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import stats
 
 from hcsf.store.participants import list_participants
 
@@ -48,6 +54,8 @@ def balance_table(skills_by_group: dict[str, list[int]]) -> BalanceTable:
     testable = len(samples) >= 2 and all(len(s) >= 2 for s in samples)
     if not testable or np.ptp(np.concatenate(samples)) == 0:
         return BalanceTable(groups, None, None, {})
+    from scipy import stats  # here, not at import: scipy.stats costs the CLI seconds to start
+
     f, p = stats.f_oneway(*samples)
     tukey = stats.tukey_hsd(*samples)
     names = list(skills_by_group)

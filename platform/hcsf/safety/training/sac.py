@@ -31,6 +31,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from hcsf.errors import HcsfError
+from hcsf.safety.loading import OBS_LAYOUT_ID, car_id, obs_layout_hash
 from hcsf.safety.losses import actor_loss, alpha_loss, critic_loss, critic_target, soft_update
 from hcsf.safety.monitor import MonitorInfo, SafetyMonitor
 from hcsf.safety.networks import NetworkShape, SquashedGaussianPolicy, TwinQNetwork
@@ -44,7 +46,7 @@ from hcsf.safety.training.checkpoint import (
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.logs import CsvLog, write_report
 from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases
-from hcsf.safety.training.setup import OBS_LAYOUT_ID, car_id, obs_layout_hash, open_track
+from hcsf.safety.training.setup import open_track
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
 from hcsf.sim.observation import OBS_DIM
@@ -52,12 +54,16 @@ from hcsf.sim.observation import OBS_DIM
 ACTION_DIM = 3
 
 
+class DeviceError(HcsfError):
+    """The configured torch device is not present on this machine."""
+
+
 def pick_device(name: str) -> torch.device:
-    """``auto`` = CUDA when present, else the CPU."""
+    """``auto`` = CUDA when present, else the CPU; ``cuda`` without a CUDA device: DeviceError."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name == "cuda" and not torch.cuda.is_available():
-        raise CheckpointError("config device = 'cuda' but no CUDA device is present")
+        raise DeviceError("config device = 'cuda' but no CUDA device is present")
     return torch.device(name)
 
 
