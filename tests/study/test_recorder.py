@@ -15,7 +15,7 @@ from hcsf.store.step_columns import NAMES
 from hcsf.store.steps import StepWriter
 from hcsf.study.recorder import Tick, step_row
 from hcsf_analysis.load import load_export
-from tests.safety.conftest import interesting_monitor
+from tests.safety.monitors import interesting_monitor
 from tests.store.helpers import make_run
 
 
