@@ -53,7 +53,7 @@ def test_an_hcsf_decision_keeps_its_candidate_and_constraint(hcsf_decisions) -> 
 
 
 def test_a_filter_without_candidates_leaves_them_empty() -> None:
-    d = make_filter("unassisted", None).decide(np.zeros(133), np.array([0.1, 0.5, -1.0]))
+    d = make_filter("none", None).decide(np.zeros(133), np.array([0.1, 0.5, -1.0]))
     row = step_row(d, _tick(0, opponent_distance=None))
     assert row["intervened"] is False and row["lam"] == 0.0
     assert [row[c] for c in ("q_human", "v", "candidate_index", "constraint_met", "fault")] == [
@@ -63,7 +63,7 @@ def test_a_filter_without_candidates_leaves_them_empty() -> None:
 
 
 def test_a_refused_input_is_recorded_storable_with_its_fault() -> None:
-    f = make_filter("unassisted", None)
+    f = make_filter("none", None)
     d = f.decide_or_fallback(np.zeros(133), np.array([math.nan, 1.5, 0.0]))
     row = step_row(d, _tick(3))
     assert "u_human" in row["fault"] and row["intervened"] is True
@@ -79,7 +79,7 @@ def test_rows_are_written_exported_and_read_back_by_the_analysis(
 ) -> None:
     hcsf, decisions = hcsf_decisions
     fault = hcsf.decide_or_fallback(np.full(133, np.inf), np.zeros(3))
-    plain = make_filter("unassisted", None).decide(np.zeros(133), np.zeros(3))
+    plain = make_filter("none", None).decide(np.zeros(133), np.zeros(3))
     sequence = [decisions[0], fault, plain]
     run_id = make_run(engine, study_id)
     with StepWriter(engine, run_id) as writer:
