@@ -272,6 +272,42 @@ class Experimenter(Base):
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
+class LoginSession(Base):
+    """A dashboard login: the SHA-256 of its cookie token (the token itself is never stored),
+    the CSRF token its forms carry, and when it expires or was logged out."""
+
+    __tablename__ = "login_session"
+    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    experimenter_id: Mapped[int] = mapped_column(ForeignKey("experimenter.id"), index=True)
+    csrf_token: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+
+
+class TabletToken(Base):
+    """A tablet link for one participant's questionnaire after one session: the SHA-256 of
+    its URL token, the CSRF token of its form, who opened it and when it expires."""
+
+    __tablename__ = "tablet_token"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+    )
+    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer, index=True)
+    session: Mapped[int] = mapped_column(Integer)
+    csrf_token: Mapped[str] = mapped_column(String(64))
+    created_by: Mapped[str] = mapped_column(String(80))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
 class AuditLog(Base):
     """Append-only record of every assignment, override, session start/stop and export."""
 
