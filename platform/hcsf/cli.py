@@ -42,11 +42,13 @@ participant_app = typer.Typer(no_args_is_help=True, help="Register and list part
 protocol_app = typer.Typer(no_args_is_help=True, help="Validate and show the study protocol.")
 audit_app = typer.Typer(no_args_is_help=True, help="Read and verify the audit trail.")
 track_app = typer.Typer(no_args_is_help=True, help="Race tracks: load, validate, summarise.")
+user_app = typer.Typer(no_args_is_help=True, help="Experimenter accounts for the dashboard.")
 app.add_typer(db_app, name="db")
 app.add_typer(participant_app, name="participant")
 app.add_typer(protocol_app, name="protocol")
 app.add_typer(audit_app, name="audit")
 app.add_typer(track_app, name="track")
+app.add_typer(user_app, name="user")
 
 
 def _app(ctx: typer.Context) -> AppContext:
@@ -522,6 +524,121 @@ def evaluate_filters_command(
         )
         for path in outputs:
             typer.echo(f"wrote {path}")
+
+
+# --- web app and accounts ---------------------------------------------------------------------
+
+
+@app.command("serve")
+def serve_command(
+    ctx: typer.Context,
+    host: str = typer.Option(
+        "127.0.0.1", "--host", help="Address to bind (0.0.0.0: the lab network)."
+    ),
+    port: int = typer.Option(8000, "--port", help="TCP port."),
+) -> None:
+    """Serve the dashboard and the questionnaire tablet (docs/web.md).
+
+    Beyond loopback (a tablet on the lab network) it refuses to start until an
+    experimenter account exists; without one it prints a one-time set-up link.
+    """
+    from hcsf.store.accounts import has_active_account
+    from hcsf.store.db import read_only
+    from hcsf.web.security import SetupLink, is_loopback
+
+    c = _app(ctx)
+    c.protocol  # noqa: B018 - a bad protocol is refused before the port is opened
+    with read_only(c.ready_engine()) as s:
+        accounts = has_active_account(s)
+    if not is_loopback(host):
+        typer.echo(
+            f"warning: --host {host} serves the dashboard and the tablet to the whole network, "
+            "over plain HTTP; use it only on the lab's own network",
+            err=True,
+        )
+        if not accounts:
+            raise HcsfError(
+                f"refusing to serve on {host} before an experimenter account exists: "
+                "run `hcsf user add NAME` (or `hcsf serve` on 127.0.0.1 and open its set-up link)"
+            )
+    setup = None if accounts else SetupLink()
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+    base = f"http://{shown}:{port}"
+    if setup is not None:
+        typer.echo(
+            f"no experimenter account yet: create the first one at {base}/setup/{setup.token}"
+        )
+        typer.echo("(the link works once, from this computer only)")
+    typer.echo(f"serving the dashboard at {base}/ (Ctrl+C stops)")
+    _run_server(c, host, port, setup)
+
+
+def _run_server(c: AppContext, host: str, port: int, setup) -> None:
+    import uvicorn
+
+    from hcsf.web.app import create_app
+
+    app = create_app(c.settings, setup)
+    uvicorn.run(app, host=host, port=port, log_level="warning", proxy_headers=False)
+
+
+def _read_password(from_stdin: bool) -> str:
+    if from_stdin:
+        return sys.stdin.readline().rstrip("\n")
+    return typer.prompt("Password", hide_input=True, confirmation_prompt=True)
+
+
+@user_app.command("add")
+def user_add(
+    ctx: typer.Context,
+    username: str = typer.Argument(..., help="Login name, e.g. alice."),
+    name: str = typer.Option("", "--name", help="Name shown on the dashboard."),
+    password_stdin: bool = typer.Option(
+        False, "--password-stdin", help="Read the password from the first line of stdin."
+    ),
+) -> None:
+    """Create an experimenter account (asks for the password twice)."""
+    from hcsf.store.accounts import add_experimenter, check_password, check_username
+    from hcsf.store.db import transaction
+
+    c = _app(ctx)
+    engine = c.ready_engine()
+    check_username(username)
+    password = check_password(_read_password(password_stdin))
+    with transaction(engine) as s:
+        add_experimenter(s, username, password, c.settings.operator, name)
+    typer.echo(f"added experimenter {username}")
+
+
+@user_app.command("list")
+def user_list(ctx: typer.Context) -> None:
+    """List experimenter accounts."""
+    from hcsf.store.accounts import list_experimenters
+    from hcsf.store.db import read_only
+
+    with read_only(_app(ctx).ready_engine()) as s:
+        people = list_experimenters(s)
+    typer.echo(f"{'username':<20}{'status':<10}{'created':<22}name")
+    for p in people:
+        status = "active" if p.active else "disabled"
+        typer.echo(
+            f"{p.username:<20}{status:<10}{p.created_at.isoformat(timespec='seconds'):<22}{p.display_name}"
+        )
+    typer.echo(f"{len(people)} experimenters")
+
+
+@user_app.command("disable")
+def user_disable(
+    ctx: typer.Context, username: str = typer.Argument(..., help="The account to disable.")
+) -> None:
+    """Disable an account and end its logins (the row stays, for the audit trail)."""
+    from hcsf.store.accounts import disable_experimenter
+    from hcsf.store.db import transaction
+
+    c = _app(ctx)
+    with transaction(c.ready_engine()) as s:
+        disable_experimenter(s, username, c.settings.operator)
+    typer.echo(f"disabled experimenter {username}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,9 +39,7 @@ def upgrade() -> None:
         ),
         sa.PrimaryKeyConstraint("token_sha256", name="pk_login_session"),
     )
-    op.create_index(
-        "ix_login_session_experimenter_id", "login_session", ["experimenter_id"]
-    )
+    op.create_index("ix_login_session_experimenter_id", "login_session", ["experimenter_id"])
     op.create_table(
         "tablet_token",
         sa.Column("token_sha256", sa.String(64), nullable=False),

@@ -1,0 +1,76 @@
+"""What the routes get through `Depends`: the AppContext (settings, protocol, engine), the
+logged-in experimenter, CSRF checks and the tablet token's scope."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Form, HTTPException, Request
+from sqlalchemy import Engine
+
+from hcsf.context import AppContext
+from hcsf.protocol import Protocol
+from hcsf.store.accounts import Login, find_login
+from hcsf.store.db import read_only
+from hcsf.store.tablets import TabletError, TabletScope, tablet_scope
+from hcsf.web.security import LOGIN_COOKIE, same_token
+
+
+class LoginRequired(Exception):
+    """No live login: the dashboard answers with the login page (see app.py)."""
+
+
+def context(request: Request) -> AppContext:
+    """The app's one AppContext, built by create_app with the CLI's builder."""
+    return request.app.state.context
+
+
+def engine(ctx: Annotated[AppContext, Depends(context)]) -> Engine:
+    """The engine on the study database, once it is at the newest revision."""
+    return ctx.ready_engine()
+
+
+def protocol(ctx: Annotated[AppContext, Depends(context)]) -> Protocol:
+    return ctx.protocol
+
+
+def client_address(request: Request) -> str:
+    return request.client.host if request.client else "unknown"
+
+
+def current_login(request: Request, db: Annotated[Engine, Depends(engine)]) -> Login:
+    """The experimenter logged in with this request's cookie; else LoginRequired."""
+    token = request.cookies.get(LOGIN_COOKIE)
+    login = None
+    if token:
+        with read_only(db) as s:
+            login = find_login(s, token)
+    if login is None:
+        raise LoginRequired()
+    return login
+
+
+def checked_login(
+    login: Annotated[Login, Depends(current_login)], csrf: Annotated[str, Form()] = ""
+) -> Login:
+    """The login of a state-changing form, once its CSRF token matches the login's."""
+    if not same_token(csrf, login.csrf_token):
+        raise HTTPException(403, "the form's CSRF token is missing or wrong; reload the page")
+    return login
+
+
+def tablet(token: str, db: Annotated[Engine, Depends(engine)]) -> TabletScope:
+    """The participant and session of the tablet link `token` (from the URL path)."""
+    try:
+        with read_only(db) as s:
+            return tablet_scope(s, token)
+    except TabletError as e:
+        raise HTTPException(404, str(e)) from None
+
+
+Ctx = Annotated[AppContext, Depends(context)]
+Db = Annotated[Engine, Depends(engine)]
+Proto = Annotated[Protocol, Depends(protocol)]
+CurrentLogin = Annotated[Login, Depends(current_login)]
+CheckedLogin = Annotated[Login, Depends(checked_login)]
+Tablet = Annotated[TabletScope, Depends(tablet)]
