@@ -39,7 +39,10 @@ def test_register_and_assign_through_the_page(server):
             ["participant_added", "assignment"])).order_by(AuditLog.id)).all()  # fmt: skip
     assert (person.code, person.skill) == ("P001", 3)
     assert allocation.arm in protocol.condition_codes and allocation.operator == "alice"
-    assert [(r.action, r.actor) for r in rows] == [("participant_added", "alice"), ("assignment", "alice")]
+    assert [(r.action, r.actor) for r in rows] == [
+        ("participant_added", "alice"),
+        ("assignment", "alice"),
+    ]
     label = protocol.condition(allocation.arm).label
     assert f"group {label}" in detail
 

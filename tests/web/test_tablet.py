@@ -78,7 +78,9 @@ def test_a_submitted_page_is_stored_once_even_when_submitted_twice(server, exper
         assert "Thank you" in done.text and "Submit" not in done.text
     assert _answers(server) == [(1, item, 1 + k % 5) for k, item in enumerate(items)]
     with read_only(server.engine) as s:
-        audited = s.scalars(select(AuditLog).where(AuditLog.action == "questionnaire_answered")).all()
+        audited = s.scalars(
+            select(AuditLog).where(AuditLog.action == "questionnaire_answered")
+        ).all()
     assert [(r.actor, r.detail["answers"]) for r in audited] == [("tablet", len(items))]
     progress = experimenter.get("/participants/P001").text
     assert f"{len(items)} / {len(items)} ✓" in progress
@@ -112,8 +114,13 @@ def test_a_tablet_link_reaches_only_its_participant_and_session(server, experime
     with httpx.Client(base_url=server.url) as tablet:
         csrf = hidden(tablet.get(link).text, "csrf")
         filter_item = next(i for i in _items(2) if i not in _items(1))
-        other_session = tablet.post(link, data={filter_item: "3", **{i: "3" for i in _items(1)}, "csrf": csrf})
-        assert other_session.status_code == 400 and "is not asked after session 1" in other_session.text
+        other_session = tablet.post(
+            link, data={filter_item: "3", **{i: "3" for i in _items(1)}, "csrf": csrf}
+        )
+        assert (
+            other_session.status_code == 400
+            and "is not asked after session 1" in other_session.text
+        )
         bad_rating = tablet.post(link, data={**{i: "7" for i in _items(1)}, "csrf": csrf})
         assert bad_rating.status_code == 400 and "integer 1–5" in bad_rating.text
         no_csrf = tablet.post(link, data={i: "3" for i in _items(1)})

@@ -1,0 +1,83 @@
+"""A real headless Chromium (Debian's, through Playwright) on a tablet-sized viewport."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.web.conftest import log_in
+from tests.web.test_tablet import PROTOCOL, _answers, _items, drive, registered, tablet_link
+
+CHROMIUM = Path("/usr/bin/chromium")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-component-update", "--no-first-run"]  # fmt: skip
+ARTIFACTS = Path(__file__).resolve().parents[2] / "out" / "web"
+TABLET = {"width": 820, "height": 1180}  # a 10.9-inch tablet, portrait, in CSS pixels
+
+
+@pytest.fixture
+def browser():
+    assert CHROMIUM.exists(), "Debian's chromium is needed at /usr/bin/chromium (make system-deps)"
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        chromium = p.chromium.launch(executable_path=str(CHROMIUM), args=FLAGS)
+        yield chromium
+        chromium.close()
+
+
+def test_a_participant_fills_the_questionnaire_on_a_tablet(server, browser):
+    with httpx.Client(base_url=server.url) as experimenter:
+        log_in(experimenter)
+        registered(experimenter, "P001")
+        drive(server, "P001", 1)
+        link = tablet_link(experimenter, "P001", 1)
+    items = _items(1)
+    labels = PROTOCOL.questionnaire.scale.labels
+    page = browser.new_page(viewport=TABLET, has_touch=True, is_mobile=True)
+    page.goto(server.url + link)
+    first = page.locator(f"#item-{items[0]} .choice span").first
+    box = first.bounding_box()
+    assert box["height"] >= 56 and box["width"] >= 100, box  # touch-sized targets
+    for k, item in enumerate(items):
+        fieldset = page.locator(f"#item-{item}")
+        text = next(i.text for i in PROTOCOL.questionnaire.items if i.id == item)
+        assert text in fieldset.locator("legend").inner_text()  # negated items shown as written
+        fieldset.locator(".choice span").get_by_text(labels[k % 5], exact=True).tap()
+        if k == 3:
+            page.click("button.submit")  # half-way: refused, nothing saved, the taps kept
+            assert "Please answer every statement" in page.inner_text(".error")
+            assert _answers(server) == []
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "tablet-questionnaire.png"), full_page=True)
+    page.click("button.submit")
+    page.wait_for_selector(".done")
+    assert "Thank you" in page.inner_text("h1")
+    page.screenshot(path=str(ARTIFACTS / "tablet-done.png"))
+    page.reload()
+    assert "Thank you" in page.inner_text("h1")
+    assert _answers(server) == [(1, item, 1 + k % 5) for k, item in enumerate(items)]
+
+
+def test_the_dashboard_logs_in_and_out_in_a_browser(server, browser):
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.goto(server.url + "/")
+    page.fill("input[name=username]", "alice")
+    page.fill("input[name=password]", "correct horse battery")
+    page.click("button[type=submit]")
+    page.wait_for_selector("text=Participants registered")
+    page.click("nav a:has-text('Participants')")
+    page.fill("input[name=code]", "P001")
+    page.select_option("select[name=skill]", "4")
+    page.click("form.row button")
+    page.click("#participants button:has-text('Assign')")
+    page.wait_for_selector("#progress")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "dashboard-participant.png"), full_page=True)
+    cookie = next(c for c in page.context.cookies() if c["name"] == "hcsf_login")
+    assert cookie["httpOnly"] and cookie["sameSite"] == "Strict"
+    assert page.evaluate("document.cookie") == ""  # no script can read the login
+    page.click("header button:has-text('Log out')")
+    page.wait_for_selector("input[name=password]")
