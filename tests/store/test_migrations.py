@@ -259,3 +259,28 @@ def test_revision_files_with_two_heads_are_refused(tmp_path, monkeypatch):
     assert migrate.revision_graph() == {"0001": None, "0002": "0001", "0003": "0001"}
     with pytest.raises(DatabaseError, match=r"2 heads \(0002, 0003\)"):
         migrate.head_revision()
+
+
+def test_0006_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_logins(
+    db_url, protocol
+):
+    from hcsf.store.accounts import add_experimenter, start_login
+
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, "0004")
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "tester")
+        add_participant(s, study.id, "P001", 3, "tester")
+    migrate.upgrade(engine, "0006")
+    assert {"login_session", "tablet_token"} <= _tables(engine)
+    with transaction(engine) as s:
+        assert [p.code for p in s.query(Participant)] == ["P001"]
+        start_login(s, add_experimenter(s, "alice", "correct horse battery", "tester"))
+    with pytest.raises(DatabaseError, match=r"login_session \(1 rows\)"):
+        migrate.downgrade(engine, "0004")
+    assert migrate.current_revision(engine) == "0006"
+    migrate.downgrade(engine, "0004", confirm=True)
+    assert migrate.current_revision(engine) == "0004"
+    assert not {"login_session", "tablet_token"} & _tables(engine)
+    with transaction(engine) as s:
+        assert [p.code for p in s.query(Participant)] == ["P001"]

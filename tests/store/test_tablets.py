@@ -1,0 +1,37 @@
+"""Tablet links (SQLite and PostgreSQL): one participant, one driven session, until the visit ends."""
+
+from __future__ import annotations
+
+from datetime import timedelta
+
+import pytest
+
+from hcsf.store.db import transaction
+from hcsf.store.models import Study, utcnow
+from hcsf.store.participants import add_participant
+from hcsf.store.sessions import finish_session, start_session
+from hcsf.store.tablets import TABLET_LIFETIME, TabletError, open_tablet, tablet_scope
+from hcsf.study.assignment import assign
+
+
+def test_a_link_opens_after_the_session_and_names_its_participant_and_session(
+    engine, study_id, protocol
+):
+    with transaction(engine) as s:
+        study = s.get(Study, study_id)
+        add_participant(s, study_id, "P001", 3, "tester")
+        assign(s, protocol, study, "P001", "tester")
+        with pytest.raises(TabletError, match="not due: the session is not started"):
+            open_tablet(s, protocol, study, "P001", 1, "tester")
+        run = start_session(s, protocol, study, "P001", 1, "embedded", "tester")
+        with pytest.raises(TabletError, match="not due: the session is still running"):
+            open_tablet(s, protocol, study, "P001", 1, "tester")
+        finish_session(s, run.id, "completed", 600.0, "tester")
+        token = open_tablet(s, protocol, study, "P001", 1, "tester")
+    with transaction(engine) as s:
+        scope = tablet_scope(s, token)
+        assert (scope.code, scope.session, scope.study_id) == ("P001", 1, study_id)
+        with pytest.raises(TabletError, match="has expired"):
+            tablet_scope(s, token, now=utcnow() + TABLET_LIFETIME + timedelta(seconds=1))
+        with pytest.raises(TabletError, match="not valid"):
+            tablet_scope(s, "guess")
