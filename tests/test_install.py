@@ -101,6 +101,11 @@ def test_the_wheel_runs_from_any_folder(installed: Path, tmp_path: Path) -> None
     assert "(12 participants)" in out
     export = Path(out.split("export: ")[1].split(" (")[0])
     assert (export / "participants.csv").read_text().count("\n") == 13
+    web = "from hcsf.web.app import HERE; print(sorted(p.name for p in HERE.glob('*/*.*')))"
+    shipped = _run([python, "-c", web], elsewhere, env)
+    assert (
+        "tablet.html" in shipped and "style.css" in shipped
+    )  # the web app's pages are in the wheel
     assert list(elsewhere.iterdir()) == []  # nothing written where the command was run
 
 

@@ -561,6 +561,7 @@ def serve_command(
                 f"refusing to serve on {host} before an experimenter account exists: "
                 "run `hcsf user add NAME` (or `hcsf serve` on 127.0.0.1 and open its set-up link)"
             )
+    _check_port(host, port)
     setup = None if accounts else SetupLink()
     shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
     base = f"http://{shown}:{port}"
@@ -571,6 +572,19 @@ def serve_command(
         typer.echo("(the link works once, from this computer only)")
     typer.echo(f"serving the dashboard at {base}/ (Ctrl+C stops)")
     _run_server(c, host, port, setup)
+
+
+def _check_port(host: str, port: int) -> None:
+    """Refuse early, in one line, a port that is taken or an address this machine lacks."""
+    import os
+    import socket
+
+    try:
+        with socket.create_server((host, port)):
+            pass
+    except OSError as e:
+        cause = os.strerror(e.errno) if e.errno else str(e)
+        raise HcsfError(f"cannot listen on {host}:{port}: {cause}") from None
 
 
 def _run_server(c: AppContext, host: str, port: int, setup) -> None:

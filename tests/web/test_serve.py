@@ -92,6 +92,16 @@ def test_a_database_without_accounts_prints_a_one_time_set_up_link(env):
         stop(process)
 
 
+def test_a_port_in_use_is_one_line(env):
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        refused = hcsf(env, "serve", "--port", str(port))
+    assert refused.returncode == 2
+    assert refused.stderr == f"error: cannot listen on 127.0.0.1:{port}: Address already in use\n"
+
+
 def test_user_add_list_disable(env):
     assert hcsf(env, "user", "add", "bob", "--password-stdin", stdin=PASSWORD).returncode == 0
     short = hcsf(env, "user", "add", "carol", "--password-stdin", stdin="short\n")

@@ -69,6 +69,8 @@ def test_a_submitted_page_is_stored_once_even_when_submitted_twice(server, exper
         assert [m for m in re.findall(r'name="([a-z_]+)" value="1"', page.text)] == items
         for label in PROTOCOL.questionnaire.scale.labels:
             assert label in page.text
+        for condition in PROTOCOL.conditions:  # nothing reveals the group or names a filter
+            assert condition.label not in page.text and condition.code not in page.text.lower()
         form = {item: str(1 + k % 5) for k, item in enumerate(items)}
         form["csrf"] = hidden(page.text, "csrf")
         first = tablet.post(link, data=form)
