@@ -75,14 +75,15 @@ def login(
             f"too many failed logins from this address; try again in {wait} s",
             headers={"Retry-After": str(wait)},
         )
-    with transaction(db) as s:
+    with read_only(db) as s:  # the hash check holds no write lock
         person = authenticate(s, username, password)
-        token = start_login(s, person) if person is not None else None
-    if token is None:
+    if person is None:
         limit.failed(client)
         return _form_page(request, "login.html", 401, error="wrong username or password",
                           username=username)  # fmt: skip
     limit.succeeded(client)
+    with transaction(db) as s:
+        token = start_login(s, s.merge(person))
     response = RedirectResponse("/", status_code=303)
     set_login_cookie(response, token)
     return response
