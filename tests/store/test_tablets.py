@@ -9,9 +9,10 @@ import pytest
 from hcsf.store.db import transaction
 from hcsf.store.models import Study, utcnow
 from hcsf.store.participants import add_participant
-from hcsf.store.sessions import finish_session, start_session
+from hcsf.store.sessions import finish_session
 from hcsf.store.tablets import TABLET_LIFETIME, TabletError, open_tablet, tablet_scope
 from hcsf.study.assignment import assign
+from hcsf.study.schedule import start_session
 
 
 def test_a_link_opens_after_the_session_and_names_its_participant_and_session(

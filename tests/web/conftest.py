@@ -24,6 +24,8 @@ from hcsf.web.app import create_app
 from hcsf.web.security import SetupLink
 
 PASSWORD = "correct horse battery"
+TIMEOUT_S = 60.0
+"""A page's first request may import scipy or pandas: slow on a loaded machine, never hung."""
 
 
 def free_port(host: str = "127.0.0.1") -> int:

@@ -10,11 +10,11 @@ from sqlalchemy import select
 
 from hcsf.store.db import read_only
 from hcsf.store.models import AuditLog, Experimenter, Participant
-from tests.web.conftest import PASSWORD, csrf_of, hidden, log_in, serve
+from tests.web.conftest import PASSWORD, TIMEOUT_S, csrf_of, hidden, log_in, serve
 
 
 def test_login_opens_the_dashboard_and_logout_ends_it(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         assert client.get("/").headers["location"] == "/login"
         response = log_in(client)
         assert response.status_code == 303 and response.headers["location"] == "/"
@@ -28,7 +28,9 @@ def test_login_opens_the_dashboard_and_logout_ends_it(server):
         out = client.post("/logout", data={"csrf": csrf_of(client)})
         assert out.status_code == 303 and out.headers["location"] == "/login"
     # the old cookie no longer works, even if a client kept it
-    with httpx.Client(base_url=server.url, cookies={"hcsf_login": cookie}) as stale:
+    with httpx.Client(
+        base_url=server.url, cookies={"hcsf_login": cookie}, timeout=TIMEOUT_S
+    ) as stale:
         assert stale.get("/").status_code == 303
     with read_only(server.engine) as s:
         actions = [r.action for r in s.scalars(select(AuditLog).order_by(AuditLog.id))]
@@ -36,7 +38,7 @@ def test_login_opens_the_dashboard_and_logout_ends_it(server):
 
 
 def test_a_wrong_password_is_refused_without_saying_which_part_was_wrong(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         wrong = log_in(client, password="not the password")
         unknown = log_in(client, username="mallory")
         assert wrong.status_code == unknown.status_code == 401
@@ -49,7 +51,7 @@ def test_a_wrong_password_is_refused_without_saying_which_part_was_wrong(server)
 
 
 def test_the_login_cookie_is_httponly_and_samesite_strict(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         response = log_in(client)
     header = response.headers["set-cookie"].lower()
     assert "hcsf_login=" in header and "httponly" in header and "samesite=strict" in header
@@ -57,7 +59,7 @@ def test_the_login_cookie_is_httponly_and_samesite_strict(server):
 
 
 def test_five_failed_logins_from_one_address_are_rate_limited(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         for _ in range(5):
             assert log_in(client, password="guess").status_code == 401
         limited = log_in(client)  # even the right password waits now
@@ -68,7 +70,7 @@ def test_five_failed_logins_from_one_address_are_rate_limited(server):
 
 
 def test_forms_without_the_csrf_token_are_refused_and_change_nothing(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         for data in ({}, {"csrf": "forged"}):
             refused = client.post("/participants", data={"code": "P001", "skill": "3", **data})
@@ -76,7 +78,7 @@ def test_forms_without_the_csrf_token_are_refused_and_change_nothing(server):
         assert client.post("/logout").status_code == 403
     with read_only(server.engine) as s:
         assert s.scalars(select(Participant)).all() == []
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         client.get("/login")
         no_token = client.post("/login", data={"username": "alice", "password": PASSWORD})
         assert no_token.status_code == 403 and "hcsf_login" not in client.cookies
@@ -84,7 +86,7 @@ def test_forms_without_the_csrf_token_are_refused_and_change_nothing(server):
 
 def test_the_set_up_link_makes_the_first_account_once(fresh_server):
     link = f"/setup/{fresh_server.setup.token}"
-    with httpx.Client(base_url=fresh_server.url) as client:
+    with httpx.Client(base_url=fresh_server.url, timeout=TIMEOUT_S) as client:
         page = client.get(link)
         assert page.status_code == 200 and "Create the first experimenter account" in page.text
         form = {
@@ -126,8 +128,10 @@ def test_the_set_up_link_is_refused_from_another_computer(db_url):
     setup = SetupLink()
     for running in serve(db_url, host="0.0.0.0", setup=setup):
         remote = f"http://{address}:{running.port}"
-        with httpx.Client(base_url=remote) as client:
+        with httpx.Client(base_url=remote, timeout=TIMEOUT_S) as client:
             refused = client.get(f"/setup/{setup.token}")
             assert refused.status_code == 403 and "loopback" in refused.text
-        with httpx.Client(base_url=running.url) as local:  # the token was not spent
+        with httpx.Client(
+            base_url=running.url, timeout=TIMEOUT_S
+        ) as local:  # the token was not spent
             assert local.get(f"/setup/{setup.token}").status_code == 200

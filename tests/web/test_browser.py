@@ -7,7 +7,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.web.conftest import log_in
+from tests.web.conftest import TIMEOUT_S, log_in
 from tests.web.test_tablet import PROTOCOL, _answers, _items, drive, registered, tablet_link
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -29,7 +29,7 @@ def browser():
 
 
 def test_a_participant_fills_the_questionnaire_on_a_tablet(server, browser):
-    with httpx.Client(base_url=server.url) as experimenter:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as experimenter:
         log_in(experimenter)
         registered(experimenter, "P001")
         drive(server, "P001", 1)

@@ -11,7 +11,7 @@ from sqlalchemy import select
 from hcsf.protocol import load_protocol, packaged_protocol_dir
 from hcsf.store.db import read_only
 from hcsf.store.models import Assignment, AuditLog, Participant
-from tests.web.conftest import csrf_of, log_in
+from tests.web.conftest import TIMEOUT_S, csrf_of, log_in
 
 
 def _register(client: httpx.Client, code: str, skill: int) -> httpx.Response:
@@ -22,7 +22,7 @@ def _register(client: httpx.Client, code: str, skill: int) -> httpx.Response:
 
 def test_register_and_assign_through_the_page(server):
     protocol = load_protocol(packaged_protocol_dir())
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         made = _register(client, "P001", 3)
         assert made.status_code == 303
@@ -48,7 +48,7 @@ def test_register_and_assign_through_the_page(server):
 
 
 def test_a_bad_code_or_a_duplicate_is_refused_with_its_reason(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         _register(client, "P001", 3)
         duplicate = _register(client, "p001", 2)
@@ -70,7 +70,7 @@ def test_the_balance_table_matches_hcsf_balance(server):
     from hcsf.study.balance import study_balance
 
     protocol = load_protocol(packaged_protocol_dir())
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         for k, skill in enumerate([1, 2, 3, 4, 5, 2, 3, 4, 1, 5], start=1):
             _register(client, f"P{k:03d}", skill)
@@ -85,7 +85,7 @@ def test_the_balance_table_matches_hcsf_balance(server):
 
 
 def test_the_export_downloads_as_a_zip_of_the_export_folder(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         _register(client, "P001", 3)
         client.post("/participants/P001/assign", data={"csrf": csrf_of(client)})
@@ -106,7 +106,7 @@ def test_the_export_downloads_as_a_zip_of_the_export_folder(server):
 
 
 def test_the_audit_log_page_lists_the_newest_rows(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         _register(client, "P001", 3)
         page = client.get("/audit").text
@@ -115,7 +115,7 @@ def test_the_audit_log_page_lists_the_newest_rows(server):
 
 
 def test_every_dashboard_page_needs_a_login(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         for path in ("/", "/participants", "/participants/P001", "/export", "/audit"):
             response = client.get(path)
             assert response.status_code == 303 and response.headers["location"] == "/login", path

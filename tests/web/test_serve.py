@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.web.conftest import PASSWORD, free_port, log_in
+from tests.web.conftest import PASSWORD, TIMEOUT_S, free_port, log_in
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -71,7 +71,7 @@ def test_serving_the_lab_network_is_refused_until_an_account_exists(env):
     process = start(env, "--host", "0.0.0.0", "--port", str(port))
     try:
         wait_for(f"http://127.0.0.1:{port}/login", process)
-        with httpx.Client(base_url=f"http://127.0.0.1:{port}") as client:
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=TIMEOUT_S) as client:
             assert log_in(client).status_code == 303
     finally:
         out = stop(process)

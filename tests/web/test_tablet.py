@@ -12,8 +12,9 @@ from sqlalchemy import func, select
 from hcsf.protocol import load_protocol, packaged_protocol_dir
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse, Study
-from hcsf.store.sessions import finish_session, start_session
-from tests.web.conftest import csrf_of, hidden, log_in
+from hcsf.store.sessions import finish_session
+from hcsf.study.schedule import start_session
+from tests.web.conftest import TIMEOUT_S, csrf_of, hidden, log_in
 
 PROTOCOL = load_protocol(packaged_protocol_dir())
 
@@ -53,7 +54,7 @@ def _answers(server, code: str | None = None) -> list[tuple[int, str, int]]:
 
 @pytest.fixture
 def experimenter(server):
-    with httpx.Client(base_url=server.url) as client:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         log_in(client)
         registered(client, "P001")
         yield client
@@ -63,7 +64,9 @@ def test_a_submitted_page_is_stored_once_even_when_submitted_twice(server, exper
     drive(server, "P001", 1)
     link = tablet_link(experimenter, "P001", 1)
     items = _items(1)
-    with httpx.Client(base_url=server.url) as tablet:  # no login cookie on the tablet
+    with httpx.Client(
+        base_url=server.url, timeout=TIMEOUT_S
+    ) as tablet:  # no login cookie on the tablet
         page = tablet.get(link)
         assert page.status_code == 200
         assert [m for m in re.findall(r'name="([a-z_]+)" value="1"', page.text)] == items
@@ -92,7 +95,7 @@ def test_an_incomplete_page_saves_nothing_and_keeps_the_taps(server, experimente
     drive(server, "P001", 1)
     link = tablet_link(experimenter, "P001", 1)
     items = _items(1)
-    with httpx.Client(base_url=server.url) as tablet:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as tablet:
         csrf = hidden(tablet.get(link).text, "csrf")
         half = {item: "4" for item in items[:3]}
         response = tablet.post(link, data={**half, "csrf": csrf})
@@ -113,7 +116,7 @@ def test_a_tablet_link_reaches_only_its_participant_and_session(server, experime
     drive(server, "P001", 1)
     drive(server, "P002", 1)
     link = tablet_link(experimenter, "P001", 1)
-    with httpx.Client(base_url=server.url) as tablet:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as tablet:
         csrf = hidden(tablet.get(link).text, "csrf")
         filter_item = next(i for i in _items(2) if i not in _items(1))
         other_session = tablet.post(
@@ -145,7 +148,7 @@ def test_session_two_asks_the_filter_items_too(server, experimenter):
     drive(server, "P001", 1)
     drive(server, "P001", 2)
     link = tablet_link(experimenter, "P001", 2)
-    with httpx.Client(base_url=server.url) as tablet:
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as tablet:
         page = tablet.get(link).text
     assert re.findall(r'name="([a-z_]+)" value="1"', page) == _items(2)
     assert len(_items(2)) == 16 and len(_items(1)) == 8
