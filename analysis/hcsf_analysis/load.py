@@ -360,6 +360,53 @@ def _check_known(frame: pd.DataFrame, keys: list[str], known: pd.DataFrame, file
         raise ExportError(f"{file}: {_where(file, idx)}: {what} is not in {ref}")
 
 
+_ANSWER = ["participant", "session", "metric", "polarity"]
+
+
+def _checked_responses(responses: pd.DataFrame, notes: list[str]) -> pd.DataFrame:
+    """Refuse conflicting answers; collapse identical repeats with a note.
+
+    A score takes one rating per (participant, session, metric, polarity): two different
+    ratings there are an error naming the rows (averaging them would invent an answer),
+    the same rating twice is kept once. An item id must keep one metric and polarity.
+    """
+    if responses.empty:
+        return responses
+    named = responses[responses["item"] != ""]
+    meanings = named.groupby("item")[["metric", "polarity"]].nunique()
+    odd = meanings[(meanings > 1).any(axis=1)]
+    if len(odd):
+        item = odd.index[0]
+        pairs = named.loc[named["item"] == item, ["metric", "polarity"]].drop_duplicates()
+        listed = ", ".join(f"{m}/{pol}" for m, pol in pairs.itertuples(index=False))
+        raise ExportError(
+            f"responses.csv: item {item!r} is recorded under several metrics or polarities "
+            f"({listed}); an item has one of each (questionnaire.toml)"
+        )
+    repeated = responses[responses.duplicated(_ANSWER, keep=False)]
+    if repeated.empty:
+        return responses
+    ratings = repeated.groupby(_ANSWER, sort=False)["rating"].nunique()
+    conflicts = ratings[ratings > 1]
+    if len(conflicts):
+        key = conflicts.index[0]
+        rows = repeated[(repeated[_ANSWER] == pd.Series(key, index=_ANSWER)).all(axis=1)]
+        lines = ", ".join(str(i + 2) for i in rows.index)
+        values = ", ".join(str(int(r)) for r in rows["rating"])
+        more = f" ({len(conflicts) - 1} more such answers)" if len(conflicts) > 1 else ""
+        raise ExportError(
+            f"responses.csv: lines {lines}: participant {key[0]!r} session {key[1]} answered "
+            f"the {key[3]} {key[2]} statement {len(rows)} times with different ratings "
+            f"({values}); keep the one that counts{more}"
+        )
+    collapsed = responses.duplicated(_ANSWER, keep="first")
+    notes.append(
+        f"responses.csv: {int(collapsed.sum())} repeated answer(s) with the same rating as "
+        "an earlier row (same participant, session, metric and polarity) were counted once."
+    )
+    return responses[~collapsed].reset_index(drop=True)
+
+
 def _infer_participants(
     sessions: pd.DataFrame, conditions: Conditions, notes: list[str]
 ) -> pd.DataFrame:
@@ -510,9 +557,16 @@ def load_export(path: str | Path) -> StudyData:
     >>> data.participants.groupby("group").size()  # doctest: +SKIP
     """
     folder = Path(path)
+    if not folder.exists():
+        raise ExportError(f"{folder}: does not exist")
     if not folder.is_dir():
-        raise ExportError(f"{folder}: not a folder")
+        raise ExportError(f"{folder}: not a folder (an export is a folder of files)")
     _refuse_unfinished(folder)
+    if not any((folder / name).exists() for name in (*FILES, "study.json")):
+        raise ExportError(
+            f"{folder}: an empty export: none of study.json, {', '.join(FILES)} is there; "
+            "nothing to analyse"
+        )
     notes: list[str] = []
     study = _read_study(folder / "study.json", notes)
     declared = _study_conditions(study)
@@ -541,6 +595,7 @@ def load_export(path: str | Path) -> StudyData:
     if data.participants.empty and not data.sessions.empty:
         data.participants = _infer_participants(data.sessions, conditions, notes)
     _check_links(data)
+    data.responses = _checked_responses(data.responses, notes)
     _note_condition_mismatches(data, notes)
     data.steps = _tidy_steps(data.steps)
     return data

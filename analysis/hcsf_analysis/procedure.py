@@ -3,7 +3,9 @@
 Repeated measures (sessions 1 and 2): mixed ANOVA → if the interaction is significant,
 simple main effects per session → Tukey HSD where a simple main effect is significant;
 the same for the session 1 → 2 change scores (one-way ANOVA → Tukey). Single-session
-measures: one-way ANOVA → Tukey. Every record has the keys of `RECORD_KEYS`. ``order`` is the
+measures: one-way ANOVA → Tukey. The over-reliance check (section VI-C): the trajectory
+measures of sessions 1 and 3 (both unassisted) through the same repeated-measures procedure,
+under the metric `RELIANCE_METRIC` with ``sessions`` [1, 3] in each record. Every record has the keys of `RECORD_KEYS`. ``order`` is the
 study's condition codes in protocol order (``StudyData.conditions.codes``): Tukey pairs are
 (a, b) with a before b; without it the codes are sorted.
 """
@@ -11,7 +13,7 @@ study's condition codes in protocol order (``StudyData.conditions.codes``): Tuke
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -28,11 +30,13 @@ from hcsf_analysis.stats import (
 
 __all__ = [
     "RECORD_KEYS",
+    "RELIANCE_METRIC",
     "TRAJECTORY_REPEATED",
     "TRAJECTORY_SINGLE",
     "Measure",
     "ProcedureConfig",
     "cronbach_records",
+    "reliance_tests",
     "repeated_tests",
     "run_procedure",
     "single_session_tests",
@@ -59,6 +63,10 @@ RECORD_KEYS: tuple[str, ...] = (
     "n",
     "stars",
 )
+
+
+RELIANCE_METRIC = "over_reliance"
+"""The metric of the session 1 vs session 3 records (the paper's over-reliance check)."""
 
 
 @dataclass(frozen=True)
@@ -102,12 +110,16 @@ class ProcedureConfig:
         The two sessions of the repeated-measures analyses (paper: 1 and 2).
     assisted_session : int
         The session of single-session measures (paper: 2).
+    reliance_sessions : tuple of int or None
+        The two unassisted sessions of the over-reliance check (paper: 1 and 3); None
+        skips it.
     """
 
     level: float = 0.05
     ss_type: int = 3
     sessions: tuple[int, int] = (1, 2)
     assisted_session: int = 2
+    reliance_sessions: tuple[int, int] | None = (1, 3)
 
 
 def _record(**fields: Any) -> dict[str, Any]:
@@ -373,6 +385,7 @@ def run_procedure(
             m.label,
             notes,
         )
+    recs += reliance_tests(metrics, cfg, notes, order)
     for m in TRAJECTORY_SINGLE:
         if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
             notes.append(f"{m.label}: no data, not tested.")
@@ -404,6 +417,40 @@ def run_procedure(
             f"Likert {metric}",
             notes,
         )
+    return recs
+
+
+def reliance_tests(
+    metrics: pd.DataFrame,
+    cfg: ProcedureConfig | None = None,
+    notes: list[str] | None = None,
+    order: Sequence[str] | None = None,
+) -> list[dict[str, Any]]:
+    """The over-reliance check: each trajectory measure, session 1 against session 3 by
+    group (mixed ANOVA → simple main effects → Tukey; change 3 − 1 → ANOVA → Tukey).
+
+    Records have metric `RELIANCE_METRIC`, the trajectory measure's name and ``sessions``.
+    """
+    cfg = cfg or ProcedureConfig()
+    notes = notes if notes is not None else []
+    if cfg.reliance_sessions is None:
+        return []
+    first, last = cfg.reliance_sessions
+    label = f"Over-reliance (session {first} vs {last})"
+    if metrics.empty or not {first, last} <= set(metrics["session"]):
+        notes.append(f"{label}: no data of session {last} or {first}, not tested.")
+        return []
+    reliance = replace(cfg, sessions=(first, last))
+    recs: list[dict[str, Any]] = []
+    for m in TRAJECTORY_REPEATED:
+        if m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
+            continue
+        found = repeated_tests(
+            _long(metrics, m.measure), RELIANCE_METRIC, m.measure, reliance, order
+        )
+        recs += _tested(found, f"{label}: {m.label}", notes)
+    for r in recs:
+        r["sessions"] = [first, last]
     return recs
 
 

@@ -11,6 +11,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,12 +19,15 @@ from typing import Any
 
 import pandas as pd
 import plotly.graph_objects as go
+from plotly.offline import get_plotlyjs
 from tqdm.auto import tqdm
 
 from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
+from hcsf_analysis.exclusions import POLICY, apply_exclusions
+from hcsf_analysis.folder import check_target, discard, staging, swap_in
 from hcsf_analysis.hypotheses import evaluate, prose, summary
-from hcsf_analysis.load import StudyData, load_export
+from hcsf_analysis.load import ExportError, StudyData, load_export
 from hcsf_analysis.metrics import (
     MetricConfig,
     likert_items,
@@ -37,11 +41,18 @@ from hcsf_analysis.procedure import (
     run_procedure,
     skill_tests,
 )
+from hcsf_analysis.provenance import provenance
 from hcsf_analysis.tables import cronbach_table, group_table, results_table, write_table
 
-__all__ = ["ReportConfig", "ReportResult", "analyze", "build_report"]
+__all__ = ["NothingToAnalyse", "ReportConfig", "ReportResult", "analyze", "build_report"]
 
 CHROMIUM = "/usr/bin/chromium"
+PLOTLY_JS = "plotly.min.js"
+"""The one copy of plotly.js beside the figures, which every figure HTML loads."""
+
+
+class NothingToAnalyse(ExportError):
+    """The export holds no data any test or figure can use."""
 
 
 @dataclass(frozen=True)
@@ -53,17 +64,25 @@ class ReportConfig:
     static : bool
         Also export every figure as PNG and SVG (kaleido + Chromium).
     progress : bool
-        Show a progress bar on stderr.
+        Show a progress bar on stderr (only when stderr is a terminal).
     procedure : ProcedureConfig
         Significance level, sums-of-squares type, sessions.
     metrics : MetricConfig
         Metric definitions (proximity, jerk smoothing, …).
+    source : str or None
+        How the export came about, for the provenance (``"study database"``); None: the
+        user's export folder.
+    software : dict
+        Versions of the programs running the analysis besides this package (the CLI adds
+        ``hcsf``), for the provenance.
     """
 
     static: bool = True
     progress: bool = True
     procedure: ProcedureConfig = field(default_factory=ProcedureConfig)
     metrics: MetricConfig = field(default_factory=MetricConfig)
+    source: str | None = None
+    software: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -72,6 +91,7 @@ class ReportResult:
 
     folder: Path
     records: list[dict[str, Any]]
+    provenance: dict[str, Any]
     figures: list[str]
     tables: list[str]
     notes: list[str]
@@ -92,10 +112,29 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def _write_stats(records: list[dict[str, Any]], out: Path) -> Path:
+def _write_stats(records: list[dict[str, Any]], origin: dict[str, Any], out: Path) -> Path:
+    """stats.json: the provenance, then one record per test."""
     path = out / "stats.json"
-    path.write_text(json.dumps(_clean(records), indent=1), encoding="utf-8")
+    body = {"provenance": _clean(origin), "records": _clean(records)}
+    path.write_text(json.dumps(body, indent=1), encoding="utf-8")
     return path
+
+
+def _options(cfg: ReportConfig) -> dict[str, Any]:
+    """The analysis options that change a number or a file, for the provenance."""
+    p, m = cfg.procedure, cfg.metrics
+    return {
+        "ss_type": p.ss_type,
+        "level": p.level,
+        "sessions": list(p.sessions),
+        "assisted_session": p.assisted_session,
+        "reliance_sessions": None if p.reliance_sessions is None else list(p.reliance_sessions),
+        "proximity_m": m.proximity_m,
+        "jerk_window": m.jerk_window,
+        "jerk_polyorder": m.jerk_polyorder,
+        "static_images": cfg.static,
+        "exclusion_policy": POLICY,
+    }
 
 
 def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes: list[str]):
@@ -215,6 +254,25 @@ def _write_static(figs: dict[str, go.Figure], folder: Path, notes: list[str]) ->
     return [f.name for f in files]
 
 
+def _provenance_html(origin: dict[str, Any]) -> list[str]:
+    """The provenance as a small table at the top of index.html."""
+    esc = html.escape
+    software = ", ".join(f"{k} {v}" for k, v in origin["analysed_with"].items())
+    excluded = "; ".join(
+        f"{e['participant']} session {e['session']} ({e['reason']})" for e in origin["exclusions"]
+    )
+    rows = [
+        ("Export", f"{origin['export'] or 'data in memory'} ({origin['source']})"),
+        ("Export hash", origin["export_hash"] or "n/a"),
+        ("Study", f"{origin['study'] or 'unnamed'}, exported {origin['exported_at'] or 'n/a'}"),
+        ("Analysed", f"{origin['analysed_at']} with {software}"),
+        ("Sums of squares", f"Type {'III' if origin['options']['ss_type'] == 3 else 'II'}"),
+        ("Excluded", excluded or "none"),
+    ]
+    cells = "".join(f"<tr><th>{esc(k)}</th><td>{esc(str(v))}</td></tr>" for k, v in rows)
+    return ["<h2>Provenance</h2>", f"<table class='provenance'>{cells}</table>"]
+
+
 def _index_html(
     out: Path,
     data: StudyData,
@@ -238,6 +296,7 @@ def _index_html(
             f"{g}: {int((data.participants['group'] == g).sum())}" for g in data.conditions.codes
         )
         + ".</p>",
+        *_provenance_html(result.provenance),
         "<h2>Hypotheses</h2>",
     ]
     parts += [f"<p>{esc(text)}</p>" for text in prose(verdicts)]
@@ -258,8 +317,17 @@ def _index_html(
         f"is significant (p &lt; {p.level}), simple main effects are one-way ANOVAs per session "
         "(error df N − k, the afex/emmeans default), followed by Tukey HSD (Tukey–Kramer) "
         "where significant. Change scores (session 2 − 1) and single-session measures: "
-        "one-way ANOVA, then Tukey HSD. Stars: * p &lt; .05, ** p &lt; .01, *** p &lt; .001.",
-        "</p><h2>Figures</h2>",
+        "one-way ANOVA, then Tukey HSD. Over-reliance (paper section VI-C): each trajectory "
+        "measure of the two unassisted sessions "
+        + (
+            f"{p.reliance_sessions[0]} and {p.reliance_sessions[1]}"
+            if p.reliance_sessions
+            else "(not run)"
+        )
+        + " through the same procedure (metric over_reliance in stats.json). "
+        "Stars: * p &lt; .05, ** p &lt; .01, *** p &lt; .001. Bar charts show group means "
+        "with error bars of one standard error of the mean (SEM).",
+        f"</p><p><b>Exclusions.</b> {esc(POLICY)}</p><h2>Figures</h2>",
     ]
     for name in result.figures:
         links = [f"<a href='figures/{name}.html'>interactive</a>"]
@@ -285,33 +353,74 @@ def _index_html(
     return path
 
 
-def build_report(data: StudyData, out: str | Path, cfg: ReportConfig | None = None) -> ReportResult:
+def build_report(
+    data: StudyData,
+    out: str | Path,
+    cfg: ReportConfig | None = None,
+    export: str | Path | None = None,
+) -> ReportResult:
     """Analyse ``data`` and write the report folder ``out``.
+
+    The report is built in a staging folder beside ``out`` and swapped in whole when it is
+    finished (`hcsf_analysis.folder`): a rerun leaves no earlier run's files, a failed run
+    leaves the earlier report as it was, and a folder that is not an earlier report is
+    refused.
 
     Parameters
     ----------
     data : StudyData
     out : str or Path
-        Created if needed: stats.json, tables/, figures/, index.html and the tidy
+        stats.json (provenance and records), tables/, figures/, index.html and the tidy
         per-session metrics (tables/session_metrics.csv, tables/likert_scores.csv) so
         that every test can be re-run elsewhere.
     cfg : ReportConfig, optional
+    export : str or Path, optional
+        The export folder ``data`` was loaded from: hashed for the provenance, and ``out``
+        may be neither inside it nor hold it.
 
     Returns
     -------
     ReportResult
+
+    Raises
+    ------
+    ReportFolderError
+        ``out`` is not a folder a report may replace.
+    NothingToAnalyse
+        No test and no figure could be made from ``data``.
     """
     cfg = cfg or ReportConfig()
     out = Path(out)
+    export = Path(export) if export is not None else None
+    check_target(out, export)
+    stage = staging(out)
+    try:
+        result = _build(data, stage, cfg, export)
+        swap_in(stage, out)
+    except BaseException:
+        discard(stage)
+        raise
+    result.folder = out
+    return result
+
+
+def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -> ReportResult:
+    """Everything ``build_report`` writes, into the (staging) folder ``out``."""
     tables_dir, figures_dir = out / "tables", out / "figures"
     tables_dir.mkdir(parents=True, exist_ok=True)
     figures_dir.mkdir(parents=True, exist_ok=True)
-    notes = list(data.notes)
+    data, excluded, excluded_notes = apply_exclusions(data)
+    notes = list(dict.fromkeys([*data.notes, *excluded_notes]))
     seconds: dict[str, float] = {}
-    stages = ["metrics", "statistics", "tables", "figures"] + (
+    stages = ["metrics", "statistics", "figures", "tables"] + (
         ["static images"] if cfg.static else []
     )
-    bar = tqdm(total=len(stages), desc="analysis", disable=not cfg.progress, unit="stage")
+    bar = tqdm(
+        total=len(stages),
+        desc="analysis",
+        disable=not (cfg.progress and sys.stderr.isatty()),
+        unit="stage",
+    )
 
     def stage(name: str) -> float:
         bar.set_postfix_str(name)
@@ -336,22 +445,31 @@ def build_report(data: StudyData, out: str | Path, cfg: ReportConfig | None = No
     records = skill_tests(data.participants, order) if has_skill else []
     records += run_procedure(metrics, likert, cfg.procedure, notes, order)
     records += cronbach_records(likert_items(data.responses))
-    _write_stats(records, out)
+    origin = provenance(export, cfg.source, data.study, _options(cfg), excluded, cfg.software)
     verdicts = evaluate(records, data.conditions)
     seconds["statistics"] = time.perf_counter() - t
+    bar.update()
+
+    t = stage("figures")
+    figs = _figures(metrics, likert, measures, data, records, cfg.procedure.assisted_session, notes)
+    if not records and not figs:
+        bar.close()
+        raise NothingToAnalyse(
+            f"{export or 'the data'}: nothing to analyse: no test and no figure can be made "
+            f"({'; '.join(notes[:3])})"
+        )
+    _write_stats(records, origin, out)
+    if figs:
+        (figures_dir / PLOTLY_JS).write_text(get_plotlyjs(), encoding="utf-8")
+    for name, fig in figs.items():
+        fig.write_html(figures_dir / f"{name}.html", include_plotlyjs=PLOTLY_JS, full_html=True)
+    seconds["figures"] = time.perf_counter() - t
     bar.update()
 
     t = stage("tables")
     tables = _tables(data, records, tables_dir, notes)
     tables += [n for n in ("session_metrics.csv", "likert_scores.csv") if (tables_dir / n).exists()]
     seconds["tables"] = time.perf_counter() - t
-    bar.update()
-
-    t = stage("figures")
-    figs = _figures(metrics, likert, measures, data, records, cfg.procedure.assisted_session, notes)
-    for name, fig in figs.items():
-        fig.write_html(figures_dir / f"{name}.html", include_plotlyjs=True, full_html=True)
-    seconds["figures"] = time.perf_counter() - t
     bar.update()
 
     static: list[str] = []
@@ -362,7 +480,10 @@ def build_report(data: StudyData, out: str | Path, cfg: ReportConfig | None = No
         bar.update()
     bar.close()
 
-    result = ReportResult(out, records, list(figs), tables, notes, summary(verdicts), seconds)
+    notes = list(dict.fromkeys(notes))
+    result = ReportResult(
+        out, records, origin, list(figs), tables, notes, summary(verdicts), seconds
+    )
     _index_html(out, data, result, verdicts, static, cfg)
     return result
 
@@ -371,4 +492,5 @@ def analyze(
     export_dir: str | Path, out: str | Path, cfg: ReportConfig | None = None
 ) -> ReportResult:
     """Load an export folder and write its report (what ``hcsf analyze`` runs)."""
-    return build_report(load_export(export_dir), out, cfg)
+    check_target(Path(out), Path(export_dir))
+    return build_report(load_export(export_dir), out, cfg, export=export_dir)

@@ -326,6 +326,8 @@ def analyze_command(
     """Analyse a study: statistics, tables, figures and index.html (docs/analysis.md)."""
     import tempfile
 
+    from hcsf import __version__
+    from hcsf_analysis.folder import ReportFolderError, check_target
     from hcsf_analysis.load import ExportError
     from hcsf_analysis.procedure import ProcedureConfig
     from hcsf_analysis.report import ReportConfig
@@ -336,18 +338,23 @@ def analyze_command(
     if (export_dir is None) == (not from_db):
         raise HcsfError("give either EXPORT_DIR or --from-db")
     cfg = ReportConfig(
-        static=not no_static, progress=not quiet, procedure=ProcedureConfig(ss_type=ss_type)
+        static=not no_static,
+        progress=not quiet,
+        procedure=ProcedureConfig(ss_type=ss_type),
+        source="study database" if from_db else None,
+        software={"hcsf": __version__},
     )
     with tempfile.TemporaryDirectory(prefix="hcsf-analyze-") as tmp:
-        if from_db:
-            from hcsf.store.export import export_study
-
-            c = _app(ctx)
-            export_dir = export_study(c.ready_engine(), c.protocol.study.id, Path(tmp) / "export",
-                                      c.settings.operator).path  # fmt: skip
         try:
+            if from_db:
+                from hcsf.store.export import export_study
+
+                check_target(out, None)  # before the export: a refused --out costs nothing
+                c = _app(ctx)
+                export_dir = export_study(c.ready_engine(), c.protocol.study.id,
+                                          Path(tmp) / "export", c.settings.operator).path  # fmt: skip
             result = run_analysis(export_dir, out, cfg)
-        except ExportError as e:
+        except (ExportError, ReportFolderError) as e:
             raise HcsfError(str(e)) from None
     for hypothesis, verdict in result.hypotheses.items():
         typer.echo(f"{hypothesis}: {verdict}")
