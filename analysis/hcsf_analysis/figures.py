@@ -33,6 +33,26 @@ __all__ = [
 
 SESSION_SHADES = {1: 0.45, 2: 1.0, 3: 0.7}
 ECDF_POINTS = 500
+LIKERT_RANGE = (1, 5)
+"""The questionnaire's scale: every Likert panel shows exactly these ticks."""
+SEM_CAPTION = "Bars: group mean; error bars: ± 1 SEM (standard error of the mean)."
+BOX_CAPTION = "Box: quartiles and median; whiskers: furthest point within 1.5 SD of the box."
+RELIANCE_METRIC = "over_reliance"  # the metric of procedure's session 1 vs 3 records
+
+
+def _caption(fig: go.Figure, text: str) -> None:
+    """A one-line caption under the title (what the marks and the error bars are)."""
+    fig.add_annotation(
+        text=text,
+        xref="paper",
+        yref="paper",
+        x=0,
+        y=1.0,
+        yanchor="bottom",
+        xanchor="left",
+        showarrow=False,
+        font={"size": 12, "color": "#555"},
+    )
 
 
 def _layout(fig: go.Figure, title: str, ytitle: str | None = None) -> go.Figure:
@@ -70,11 +90,15 @@ def _rgba(hex_color: str, alpha: float) -> str:
 def _significant_pairs(
     records: list[dict[str, Any]], measure: str, session: int | None, metric: str | None = None
 ) -> list[tuple[str, str, str]]:
+    """(a, b, stars) of each significant Tukey pair of ``measure`` in ``session``; without
+    ``metric``, the over-reliance records (sessions 1 vs 3) are left out."""
     out = []
     for r in records:
         if r["test"] != "tukey" or r["measure"] != measure or r["session"] != session:
             continue
         if metric is not None and r["metric"] != metric:
+            continue
+        if metric is None and r["metric"] == RELIANCE_METRIC:
             continue
         if r["stars"]:
             out.append((r["a"], r["b"], r["stars"]))
@@ -90,7 +114,7 @@ def _brackets(
     col: int | None = None,
 ) -> None:
     """Draw a bracket with stars above each (x_a, x_b) pair, stacked from ``top`` up."""
-    step = 0.08 * span if span > 0 else 1.0
+    step = _bracket_step(span)
     where = {"row": row, "col": col} if row is not None else {}
     for i, (xa, xb, text) in enumerate(sorted(pairs, key=lambda p: abs(p[1] - p[0]))):
         y = top + step * (i + 1)
@@ -98,6 +122,11 @@ def _brackets(
         for x0, y0, x1, y1 in ((xa, y - tick, xa, y), (xa, y, xb, y), (xb, y, xb, y - tick)):
             fig.add_shape(type="line", x0=x0, y0=y0, x1=x1, y1=y1, line={"width": 1.2}, **where)
         fig.add_annotation(x=(xa + xb) / 2, y=y, text=text, showarrow=False, yshift=8, **where)
+
+
+def _bracket_step(span: float) -> float:
+    """Vertical distance between stacked brackets."""
+    return 0.08 * span if span > 0 else 1.0
 
 
 def _sem(values: pd.Series) -> float:
@@ -126,25 +155,32 @@ def _session_bars(
         offset = -0.4 + width * (j + 0.5)
         sub = data[data["session"] == s]
         stats = sub.groupby("group")[column].agg(["mean", _sem]).reindex(groups)
-        x = np.arange(len(groups)) + offset
-        fig.add_bar(
-            x=x,
-            y=stats["mean"],
-            width=width * 0.95,
-            error_y={"type": "data", "array": stats["_sem"].fillna(0.0)},
-            name=f"Session {s}",
-            marker_color=[_rgba(conditions.color(g), SESSION_SHADES.get(s, 1.0)) for g in groups],
-            marker_line_color="black",
-            marker_line_width=0.5,
-        )
+        for i, g in enumerate(groups):  # one trace per group and session: a legend entry each
+            fig.add_bar(
+                x=[i + offset],
+                y=[stats.at[g, "mean"]],
+                width=width * 0.95,
+                error_y={"type": "data", "array": [_zero_nan(stats.at[g, "_sem"])]},
+                name=f"{conditions.label(g)}, session {s}",
+                legendgroup=f"session {s}",
+                marker_color=_rgba(conditions.color(g), SESSION_SHADES.get(s, 1.0)),
+                marker_line_color="black",
+                marker_line_width=0.5,
+            )
         tops.append(float((stats["mean"] + stats["_sem"].fillna(0)).max()))
         for a, b, text in _significant_pairs(records, column, s):
             if a in groups and b in groups:
                 pairs.append((groups.index(a) + offset, groups.index(b) + offset, text))
     top = max(tops) if tops else 0.0
     _brackets(fig, pairs, top, top)
+    fig.update_layout(barmode="overlay")
     fig.update_xaxes(**_ticks(groups, conditions))
-    return _layout(fig, title, ytitle)
+    _caption(fig, SEM_CAPTION)
+    return _layout(fig, title, f"{ytitle} (mean ± SEM)")
+
+
+def _zero_nan(value: float) -> float:
+    return 0.0 if value != value else float(value)
 
 
 def robustness_figures(
@@ -184,35 +220,41 @@ def _failure_stack(
         means = sub[["out_of_track_per_min", "coll_per_min", "failures_per_min"]].mean()
         means = means.reindex(groups)
         sem = sub["failures_per_min"].agg(_sem).reindex(groups).fillna(0.0)
-        x = np.arange(len(groups)) + offset
-        colors = [_rgba(conditions.color(g), SESSION_SHADES[s]) for g in groups]
-        fig.add_bar(
-            x=x,
-            y=means["out_of_track_per_min"],
-            width=0.38,
-            marker_color=colors,
-            name=f"Session {s}: out of track",
-            marker_line_width=0.5,
-        )
-        fig.add_bar(
-            x=x,
-            y=means["coll_per_min"],
-            width=0.38,
-            marker_color=colors,
-            marker_pattern_shape="/",
-            name=f"Session {s}: collisions",
-            error_y={"type": "data", "array": sem},
-            marker_line_width=0.5,
-        )
+        for i, g in enumerate(groups):  # every group's colour in both legend families
+            color = _rgba(conditions.color(g), SESSION_SHADES[s])
+            label = f"{conditions.label(g)}, session {s}"
+            fig.add_bar(
+                x=[i + offset],
+                y=[means.at[g, "out_of_track_per_min"]],
+                width=0.38,
+                marker_color=color,
+                name=f"{label}: out of track",
+                legendgroup="out of track",
+                legendgrouptitle_text="Out of track (solid)",
+                marker_line_width=0.5,
+            )
+            fig.add_bar(
+                x=[i + offset],
+                y=[means.at[g, "coll_per_min"]],
+                width=0.38,
+                marker_color=color,
+                marker_pattern_shape="/",
+                name=f"{label}: collisions",
+                legendgroup="collisions",
+                legendgrouptitle_text="Collisions (hatched)",
+                error_y={"type": "data", "array": [float(sem.at[g])]},
+                marker_line_width=0.5,
+            )
         tops.append(float((means["failures_per_min"] + sem).max()))
         for a, b, text in _significant_pairs(records, "failures_per_min", s):
             if a in groups and b in groups:
                 pairs.append((groups.index(a) + offset, groups.index(b) + offset, text))
-    fig.update_layout(barmode="relative")
+    fig.update_layout(barmode="relative", legend={"groupclick": "toggleitem"})
     top = max(tops)
     _brackets(fig, pairs, top, top)
     fig.update_xaxes(**_ticks(groups, conditions))
-    return _layout(fig, "Failures per minute (sessions 1 and 2)", "per minute")
+    _caption(fig, "Bars: group mean (out of track + collisions); error bars: ± 1 SEM of failures.")
+    return _layout(fig, "Failures per minute (sessions 1 and 2)", "per minute (mean ± SEM)")
 
 
 def _box_stats(values: np.ndarray) -> dict[str, float]:
@@ -307,6 +349,7 @@ def box_figure(
         top - low,
     )
     fig.update_xaxes(**_ticks(groups, conditions))
+    _caption(fig, BOX_CAPTION)
     return _layout(fig, title, ytitle)
 
 
@@ -326,15 +369,48 @@ def likert_figure(
     if 1 in wide.columns and 2 in wide.columns:
         panels.append(("Change (2 − 1)", wide.assign(v=wide[2] - wide[1]), "likert_change", None))
     fig = make_subplots(rows=1, cols=len(panels), subplot_titles=[p[0] for p in panels])
+    lo, hi = LIKERT_RANGE
+    span = float(hi - lo)
+    stacked = {}
     for c, (_, data, measure, session) in enumerate(panels, start=1):
         data = data.dropna(subset=["v"])
         groups = _present(data["group"], conditions)
-        top = _add_boxes(fig, data, "v", groups, conditions, row=1, col=c, legend=c == 1)
-        low = float(data["v"].min()) if len(data) else 0.0
-        sig = _significant_pairs(records, measure, session, metric=metric)
-        _brackets(fig, _pairs_at(groups, sig), top, max(top - low, 1.0), row=1, col=c)
+        _add_boxes(fig, data, "v", groups, conditions, row=1, col=c, legend=c == 1)
+        sig = _pairs_at(groups, _significant_pairs(records, measure, session, metric=metric))
+        top = span if measure.endswith("_change") else float(hi)  # brackets above the scale
+        _brackets(fig, sig, top, span, row=1, col=c)
+        stacked[c] = len(sig)
         fig.update_xaxes(**_ticks(groups, conditions), row=1, col=c)
-    return _layout(fig, f"Likert: {metric}", "score (1-5)")
+    most = max(stacked.values(), default=0)
+    room = _bracket_step(span) * (most + 0.5) if most else 0.0
+    for c, (_, _, measure, _) in enumerate(panels, start=1):
+        if measure.endswith("_change"):  # the change 2 − 1 runs from −4 to +4
+            fig.update_yaxes(
+                range=[-span - 0.25, span + 0.25 + room],
+                tickvals=list(range(-int(span), int(span) + 1)),
+                zeroline=True,
+                zerolinecolor="#444",
+                zerolinewidth=1.5,
+                title_text="Δ score (session 2 − 1)",
+                row=1,
+                col=c,
+            )
+            fig.add_hline(y=0, line={"color": "#444", "width": 1, "dash": "dot"}, row=1, col=c)
+        else:  # every session panel: the scale's own range, the same in each
+            _likert_axis(fig, room, row=1, col=c)
+    fig.layout.yaxis.title.text = "score (1–5)"
+    return _layout(fig, f"Likert: {metric}")
+
+
+def _likert_axis(fig: go.Figure, room: float, row: int, col: int) -> None:
+    """The 1–5 scale with ticks 1..5 only; ``room`` above 5 for significance brackets."""
+    lo, hi = LIKERT_RANGE
+    fig.update_yaxes(
+        range=[lo - 0.25, hi + 0.25 + room],
+        tickvals=list(range(lo, hi + 1)),
+        row=row,
+        col=col,
+    )
 
 
 def filter_specific_figure(
@@ -349,22 +425,21 @@ def filter_specific_figure(
     if sub.empty:
         return None
     metrics = [m for m in FILTER_METRICS if m in set(sub["metric"])]
-    fig = make_subplots(rows=1, cols=len(metrics), subplot_titles=metrics)
+    fig = make_subplots(rows=1, cols=len(metrics), subplot_titles=metrics, shared_yaxes=True)
+    lo, hi = LIKERT_RANGE
+    stacked = 0
     for c, m in enumerate(metrics, start=1):
         data = sub[sub["metric"] == m]
         groups = _present(data["group"], conditions)
-        top = _add_boxes(fig, data, "score", groups, conditions, row=1, col=c, legend=c == 1)
-        sig = _significant_pairs(records, "likert", session, metric=m)
-        _brackets(
-            fig,
-            _pairs_at(groups, sig),
-            top,
-            max(top - float(data["score"].min()), 1.0),
-            row=1,
-            col=c,
-        )
+        _add_boxes(fig, data, "score", groups, conditions, row=1, col=c, legend=c == 1)
+        sig = _pairs_at(groups, _significant_pairs(records, "likert", session, metric=m))
+        _brackets(fig, sig, float(hi), float(hi - lo), row=1, col=c)
+        stacked = max(stacked, len(sig))
         fig.update_xaxes(**_ticks(groups, conditions), row=1, col=c)
-    return _layout(fig, f"Filter-specific metrics (session {session})", "score (1-5)")
+    room = _bracket_step(float(hi - lo)) * (stacked + 0.5) if stacked else 0.0
+    for c in range(1, len(metrics) + 1):
+        _likert_axis(fig, room, row=1, col=c)
+    return _layout(fig, f"Filter-specific metrics (session {session})", "score (1–5)")
 
 
 def _ecdf_trace(values: np.ndarray, group: str, conditions: Conditions) -> go.Scatter:
@@ -432,24 +507,50 @@ def distribution_figures(
     return out
 
 
-def lap_time_figure(metrics: pd.DataFrame, *, conditions: Conditions) -> go.Figure | None:
-    """Average final lap time per group over the three sessions (mean ± SEM)."""
+def lap_time_figure(
+    metrics: pd.DataFrame,
+    records: list[dict[str, Any]] | None = None,
+    *,
+    conditions: Conditions,
+) -> go.Figure | None:
+    """Average final lap time per group over the three sessions (mean ± SEM), with the
+    significant Tukey pairs of each session: sessions 1 and 2 from the repeated-measures
+    tests, session 3 from the over-reliance tests (sessions 1 vs 3)."""
     data = metrics.dropna(subset=["final_lap_time"]) if not metrics.empty else metrics
     if data.empty:
         return None
+    records = records or []
     fig = go.Figure()
     stats = data.groupby(["group", "session"])["final_lap_time"].agg(["mean", _sem]).reset_index()
-    for g in _present(stats["group"], conditions):
-        sub = stats[stats["group"] == g]
+    groups = _present(stats["group"], conditions)
+    sessions = sorted(int(s) for s in stats["session"].unique())
+    width = 0.8 / len(groups)
+    offsets = {g: -0.4 + width * (i + 0.5) for i, g in enumerate(groups)}
+    for g in groups:
+        sub = stats[stats["group"] == g].set_index("session").reindex(sessions)
         fig.add_bar(
-            x=[f"Session {s}" for s in sub["session"]],
+            x=[sessions.index(s) + offsets[g] for s in sessions],
             y=sub["mean"],
+            width=width * 0.95,
             error_y={"type": "data", "array": sub["_sem"].fillna(0.0)},
             name=conditions.label(g),
             marker_color=conditions.color(g),
         )
-    fig.update_layout(barmode="group")
-    return _layout(fig, "Final lap time per session", "seconds")
+    pairs = []
+    for s in sessions:
+        metric = RELIANCE_METRIC if s not in (1, 2) else "performance"
+        for a, b, text in _significant_pairs(records, "final_lap_time", s, metric=metric):
+            if a in groups and b in groups:
+                x0 = sessions.index(s)
+                pairs.append((x0 + offsets[a], x0 + offsets[b], text))
+    top = float((stats["mean"] + stats["_sem"].fillna(0.0)).max())
+    _brackets(fig, pairs, top, top)
+    fig.update_layout(barmode="overlay")
+    fig.update_xaxes(
+        tickvals=list(range(len(sessions))), ticktext=[f"Session {s}" for s in sessions]
+    )
+    _caption(fig, SEM_CAPTION)
+    return _layout(fig, "Final lap time per session", "seconds (mean ± SEM)")
 
 
 def ablation_figures(ablation: pd.DataFrame) -> dict[str, go.Figure]:

@@ -219,7 +219,7 @@ def _figures(
                 figs[name] = fig
     else:
         notes.append("No steps: I.M., I.D. and jerk figures skipped.")
-    fig = F.lap_time_figure(metrics, conditions=conditions) if not metrics.empty else None
+    fig = F.lap_time_figure(metrics, records, conditions=conditions) if not metrics.empty else None
     if fig is not None:
         figs["final_lap_time"] = fig
     else:

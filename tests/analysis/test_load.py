@@ -55,11 +55,19 @@ def test_missing_files_give_empty_frames_and_notes(tmp_path: Path) -> None:
     assert any("study.json is missing" in n for n in data.notes)
 
 
-def test_empty_folder_loads_with_only_notes(tmp_path: Path) -> None:
+def test_an_empty_folder_is_no_export(tmp_path: Path) -> None:
     (tmp_path / "e").mkdir()
+    (tmp_path / "e" / "notes.txt").write_text("not an export file")
+    with pytest.raises(ExportError, match=r"e: an empty export: none of study\.json, .*nothing"):
+        load_export(tmp_path / "e")
+
+
+def test_a_folder_with_one_export_file_loads_with_notes(tmp_path: Path) -> None:
+    (tmp_path / "e").mkdir()
+    (tmp_path / "e" / "participants.csv").write_text(PARTICIPANTS)
     data = load_export(tmp_path / "e")
-    assert data.participants.empty and data.sessions.empty
-    assert len(data.notes) == 6
+    assert len(data.participants) == 3 and data.sessions.empty
+    assert len(data.notes) == 6  # study.json, 4 missing files, conditions from the data
 
 
 def test_groups_are_inferred_from_sessions_without_participants(tmp_path: Path) -> None:
@@ -142,9 +150,52 @@ def test_bad_steps_name_column_and_row(tmp_path: Path) -> None:
         load_export(tmp_path / "c")
 
 
-def test_not_a_folder(tmp_path: Path) -> None:
-    with pytest.raises(ExportError, match="not a folder"):
+def test_a_missing_folder_says_it_does_not_exist(tmp_path: Path) -> None:
+    with pytest.raises(ExportError, match=r"nowhere: does not exist"):
         load_export(tmp_path / "nowhere")
+
+
+def test_a_file_is_not_a_folder(tmp_path: Path) -> None:
+    (tmp_path / "export.zip").write_bytes(b"PK")
+    with pytest.raises(ExportError, match=r"export\.zip: not a folder"):
+        load_export(tmp_path / "export.zip")
+
+
+def _answers(*rows: str) -> str:
+    return "participant,session,item,metric,polarity,rating,answered_at\n" + "\n".join(rows) + "\n"
+
+
+def test_the_same_statement_answered_twice_differently_is_refused(tmp_path: Path) -> None:
+    responses = _answers(
+        "P01,1,agency_a,agency,affirmative,3,",
+        "P01,1,agency_n,agency,negated,2,",
+        "P01,1,agency_a,agency,affirmative,5,",
+    )
+    write_export(tmp_path / "e", responses_csv=responses)
+    with pytest.raises(
+        ExportError,
+        match=r"responses\.csv: lines 2, 4: participant 'P01' session 1 answered the "
+        r"affirmative agency statement 2 times with different ratings \(3, 5\)",
+    ):
+        load_export(tmp_path / "e")
+
+
+def test_an_identical_repeat_is_counted_once_with_a_note(tmp_path: Path) -> None:
+    responses = _answers(
+        "P01,1,agency_a,agency,affirmative,4,",
+        "P01,1,agency_n,agency,negated,2,",
+        "P01,1,agency_a,agency,affirmative,4,",
+    )
+    data = load_export(write_export(tmp_path / "e", responses_csv=responses))
+    assert len(data.responses) == 2
+    assert any("1 repeated answer(s) with the same rating" in n for n in data.notes)
+
+
+def test_an_item_under_two_metrics_is_refused(tmp_path: Path) -> None:
+    responses = _answers("P01,1,q1,agency,affirmative,4,", "P01,2,q1,comfort,affirmative,4,")
+    write_export(tmp_path / "e", responses_csv=responses)
+    with pytest.raises(ExportError, match=r"item 'q1' is recorded under several metrics"):
+        load_export(tmp_path / "e")
 
 
 def test_a_session_driven_with_another_groups_filter_is_noted(tmp_path: Path) -> None:

@@ -33,7 +33,7 @@ def _links(index: Path) -> list[str]:
 
 def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None:
     result = analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
-    stats = json.loads((tmp_path / "r" / "stats.json").read_text())
+    stats = json.loads((tmp_path / "r" / "stats.json").read_text())["records"]
     assert len(stats) == len(result.records) > 50
     assert all(set(RECORD_KEYS) <= set(r) for r in stats)
     assert {r["test"] for r in stats} >= {"mixed_anova", "anova", "cronbach_alpha"}
@@ -59,9 +59,13 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert expected <= set(result.figures)
     for link in _links(tmp_path / "r" / "index.html"):
         assert (tmp_path / "r" / link).is_file(), link
-    html = (tmp_path / "r" / "figures" / "im_box.html").read_text()
-    assert "plotly.js" in html.lower() or "plotly" in html[:5000]  # self-contained
-    assert '<script src="http' not in html
+    # One plotly.js beside the figures, loaded by every figure (no copy per figure, no CDN).
+    figures = tmp_path / "r" / "figures"
+    assert (figures / "plotly.min.js").stat().st_size > 1_000_000
+    for name in result.figures:
+        html = (figures / f"{name}.html").read_text()
+        assert '<script charset="utf-8" src="plotly.min.js"></script>' in html, name
+        assert '<script src="http' not in html and len(html) < 500_000, name
     tables = tmp_path / "r" / "tables"
     for name in (
         "group_sizes.csv",
@@ -102,14 +106,27 @@ def test_partial_export_is_skipped_with_notes(export: Path, tmp_path: Path) -> N
     assert "not" in " ".join(result.hypotheses.values())  # some claims not testable
 
 
-def test_empty_export_writes_a_report_of_notes(tmp_path: Path) -> None:
-    (tmp_path / "empty").mkdir()
-    result = build_report(
-        load_export(tmp_path / "empty"), tmp_path / "r", ReportConfig(static=False, progress=False)
-    )
-    assert result.records == [] and result.figures == []
-    assert json.loads((tmp_path / "r" / "stats.json").read_text()) == []
-    assert "steps.parquet is missing" in (tmp_path / "r" / "index.html").read_text()
+def test_an_export_with_nothing_to_analyse_writes_no_report(tmp_path: Path) -> None:
+    from hcsf_analysis.report import NothingToAnalyse
+
+    (tmp_path / "e").mkdir()
+    (tmp_path / "e" / "participants.csv").write_text("participant,group,skill\n")
+    with pytest.raises(NothingToAnalyse, match="nothing to analyse"):
+        build_report(
+            load_export(tmp_path / "e"), tmp_path / "r", ReportConfig(static=False, progress=False)
+        )
+    assert not (tmp_path / "r").exists()
+
+
+def test_the_over_reliance_tests_reach_stats_json_and_index(export: Path, tmp_path: Path) -> None:
+    result = analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
+    reliance = [r for r in result.records if r["metric"] == "over_reliance"]
+    measures = {r["measure"] for r in reliance}
+    assert {"final_lap_time", "failures_per_min", "final_lap_time_change"} <= measures
+    assert all(r["sessions"] == [1, 3] for r in reliance)
+    assert {r["effect"] for r in reliance if r["test"] == "mixed_anova"} >= {"interaction"}
+    assert "Over-reliance" in (tmp_path / "r" / "index.html").read_text(encoding="utf-8")
+    assert (tmp_path / "r" / "tables" / "results_over_reliance.tex").is_file()
 
 
 @pytest.mark.slow
