@@ -438,7 +438,7 @@ def reliance_tests(
     first, last = cfg.reliance_sessions
     label = f"Over-reliance (session {first} vs {last})"
     if metrics.empty or not {first, last} <= set(metrics["session"]):
-        notes.append(f"{label}: no data of session {last} or {first}, not tested.")
+        notes.append(f"{label}: no session-{first} and session-{last} data to compare, not tested.")
         return []
     reliance = replace(cfg, sessions=(first, last))
     recs: list[dict[str, Any]] = []

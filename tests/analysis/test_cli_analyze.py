@@ -61,3 +61,44 @@ def test_unwritable_report_folder_is_one_line_and_exit_2(tmp_path: Path, capsys)
     code = main(["analyze", str(tmp_path / "e"), "--out", str(tmp_path / "blocker"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "blocker" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("setup", "message"),
+    [
+        ("missing", "nowhere: does not exist"),
+        ("empty", "an empty export"),
+        ("header only", "nothing to analyse"),
+    ],
+)
+def test_nothing_to_analyse_is_one_line_and_exit_2(tmp_path: Path, capsys, setup, message) -> None:
+    export = tmp_path / ("nowhere" if setup == "missing" else "e")
+    if setup != "missing":
+        export.mkdir()
+    if setup == "header only":
+        (export / "participants.csv").write_text("participant,group,skill\n")
+    code = main(["analyze", str(export), "--out", str(tmp_path / "r"), "--quiet", "--no-static"])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_folder_that_is_no_report_is_refused_exit_2(tmp_path: Path, capsys) -> None:
+    cfg = SyntheticConfig(sizes={"hcsf": 3, "lrsf": 3, "unassisted": 3}, minutes=(0.5, 1, 0.5))
+    export = write_export(synthetic_study(cfg), tmp_path / "export")
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "paper.tex").write_text("keep me")
+    for out, message in ((tmp_path / "docs", "not an earlier report"),
+                         (export, "may not be the export folder")):  # fmt: skip
+        code = main(["analyze", str(export), "--out", str(out), "--no-static", "--quiet"])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert (tmp_path / "docs" / "paper.tex").read_text() == "keep me"
+
+
+def test_no_progress_bar_into_a_redirected_stderr(tmp_path: Path, capsys) -> None:
+    cfg = SyntheticConfig(sizes={"hcsf": 3, "lrsf": 3, "unassisted": 3}, minutes=(0.5, 1, 0.5))
+    export = write_export(synthetic_study(cfg), tmp_path / "export")
+    code = main(["analyze", str(export), "--out", str(tmp_path / "r"), "--no-static"])
+    err = capsys.readouterr().err
+    assert code == 0 and "\r" not in err and "analysis" not in err, err

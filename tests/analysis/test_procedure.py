@@ -178,3 +178,58 @@ def test_false_positive_rate_of_failure_rates_over_null_studies() -> None:
     rates = {k: v / runs for k, v in hits.items()}
     print("false-positive rates (failures):", rates)
     assert all(0.007 <= r <= 0.11 for r in rates.values()), rates
+
+
+def _lap_times(slower_after_assistance: float, seed: int = 4) -> pd.DataFrame:
+    """Final lap times of 3 × 12 participants in sessions 1–3; the two filter groups lose
+    ``slower_after_assistance`` seconds in session 3 while the unassisted group improves."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for g in ("hcsf", "lrsf", "unassisted"):
+        for i in range(12):
+            base = rng.normal(100.0, 3.0)
+            for s in (1, 2, 3):
+                shift = {1: 0.0, 2: -6.0, 3: -3.0}[s]
+                if s == 3 and g != "unassisted":
+                    shift += slower_after_assistance
+                value = base + shift + rng.normal(0.0, 1.0)
+                rows.append(
+                    {"participant": f"{g}{i}", "group": g, "session": s, "final_lap_time": value}
+                )
+    return pd.DataFrame(rows)
+
+
+def test_over_reliance_compares_session_1_with_session_3() -> None:
+    from hcsf_analysis.procedure import RELIANCE_METRIC, reliance_tests
+
+    recs = pd.DataFrame(reliance_tests(_lap_times(slower_after_assistance=8.0)))
+    assert set(recs["metric"]) == {RELIANCE_METRIC}
+    assert all(list(s) == [1, 3] for s in recs["sessions"])
+    inter = _pick(recs, test="mixed_anova", effect="interaction", measure="final_lap_time")
+    assert len(inter) == 1 and inter["p"].iloc[0] < 0.001
+    tukey = _pick(recs, test="tukey", session=3, a="hcsf", b="unassisted")
+    assert len(tukey) == 1 and tukey["diff"].iloc[0] > 0 and tukey["stars"].iloc[0]
+    change = _pick(recs, test="anova", measure="final_lap_time_change")
+    assert len(change) == 1 and change["p"].iloc[0] < 0.001
+
+
+def test_no_over_reliance_gives_no_session_3_difference() -> None:
+    from hcsf_analysis.procedure import reliance_tests
+
+    recs = pd.DataFrame(reliance_tests(_lap_times(slower_after_assistance=0.0)))
+    inter = _pick(recs, test="mixed_anova", effect="interaction")
+    assert inter["p"].iloc[0] > 0.05
+    assert _pick(recs, test="tukey").empty
+
+
+def test_over_reliance_without_session_3_is_noted() -> None:
+    from hcsf_analysis.procedure import reliance_tests
+
+    notes: list[str] = []
+    times = _lap_times(0.0)
+    assert reliance_tests(times[times["session"] < 3], notes=notes) == []
+    assert notes == [
+        "Over-reliance (session 1 vs 3): no session-1 and session-3 data to compare, not tested."
+    ]
+    off = ProcedureConfig(reliance_sessions=None)
+    assert reliance_tests(times, off) == []

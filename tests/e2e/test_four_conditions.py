@@ -90,7 +90,7 @@ def test_a_fourth_condition_runs_from_assignment_to_the_report(
                              "--quiet")  # fmt: skip
     assert code == 0, err
     report = tmp_path / "report"
-    records = json.loads((report / "stats.json").read_text(encoding="utf-8"))
+    records = json.loads((report / "stats.json").read_text(encoding="utf-8"))["records"]
 
     # Every between-group test spans the four groups: k − 1 = 3 degrees of freedom.
     skill = next(r for r in records if r["test"] == "anova" and r["metric"] == "skill")
@@ -128,4 +128,6 @@ def test_a_fourth_condition_runs_from_assignment_to_the_report(
     code, _, err = run_cli("analyze", "--from-db", "--out", tmp_path / "from-db", "--no-static",
                            "--quiet")  # fmt: skip
     assert code == 0, err
-    assert json.loads((tmp_path / "from-db" / "stats.json").read_text()) == records
+    from_db = json.loads((tmp_path / "from-db" / "stats.json").read_text())
+    assert from_db["records"] == records
+    assert from_db["provenance"]["source"] == "study database"
