@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hcsf_analysis.conditions import Condition, Conditions
+from hcsf_analysis.labels import format_p, measure_label
 
 __all__ = ["CLAIMS", "SUBJECT_KIND", "Claim", "comparisons", "evaluate", "prose", "summary"]
 
@@ -171,7 +172,8 @@ def _pairs(
 
 def _describe(rec: dict[str, Any]) -> str:
     where = "change 1→2" if rec["session"] is None else f"session {rec['session']}"
-    return f"{rec['metric']} {rec['measure']} ({where}, p = {rec['p']:.3g}{rec['stars']})"
+    what = measure_label(rec["metric"], rec["measure"].removesuffix("_change"))
+    return f"{what} ({where}, {format_p(rec['p'])}{rec['stars']})"
 
 
 def _judge(records: list[dict[str, Any]], claim: Claim, subject: str, other: str):

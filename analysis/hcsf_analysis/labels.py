@@ -31,3 +31,35 @@ def stars(p: float | None) -> str:
     if p < 0.05:
         return "*"
     return ""
+
+
+MEASURE_LABELS: dict[str, str] = {
+    "out_of_track_per_min": "out-of-track incidents per minute",
+    "collisions_per_min_3m": "collisions per minute (< 3 m)",
+    "failures_per_min": "failures per minute",
+    "final_lap_time": "final lap time",
+    "im_mean": "average I.M.",
+    "intervention_frequency": "intervention frequency",
+    "id_mean": "average I.D. (all steps)",
+    "id_mean_intervened": "average I.D. (intervened steps)",
+    "jerk_mean": "average jerk (all steps)",
+    "jerk_mean_intervened": "average jerk (intervened steps)",
+    "skill": "initial skill",
+}
+"""Readable names of the measures in the test records (``measure``, without ``_change``)."""
+
+
+def measure_label(metric: str, measure: str) -> str:
+    """A record's measure in words: ``agency`` + ``likert_change`` → "agency score (change)"."""
+    base = measure.removesuffix("_change")
+    text = f"{metric} score" if base == "likert" else MEASURE_LABELS.get(base, base)
+    return f"{text} (change)" if measure.endswith("_change") else text
+
+
+def format_p(p: float | None) -> str:
+    """A p-value as papers print it: "p < .001", else three decimals without the zero."""
+    if p is None or p != p:
+        return "p = n/a"
+    if p < 0.001:
+        return "p < .001"
+    return "p = " + f"{p:.3f}".removeprefix("0")

@@ -328,7 +328,8 @@ def session_metrics(
 
 def likert_items(responses: pd.DataFrame) -> pd.DataFrame:
     """Wide item table: one row per participant, session and metric; columns
-    ``affirmative`` and ``negated_reversed`` (6 − rating), one rating each (load_export refuses conflicting repeats)."""
+    ``affirmative`` and ``negated_reversed`` (6 − rating); one rating each, as
+    `load_export` refuses conflicting repeats and counts identical ones once."""
     if responses.empty:
         return pd.DataFrame(
             columns=["participant", "session", "metric", "affirmative", "negated_reversed"]

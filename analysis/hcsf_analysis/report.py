@@ -293,7 +293,8 @@ def _index_html(
         f"<h1>Analysis of {title}</h1>",
         f"<p>hcsf_analysis {__version__}. Participants per group: "
         + ", ".join(
-            f"{g}: {int((data.participants['group'] == g).sum())}" for g in data.conditions.codes
+            f"{esc(data.conditions.label(g))}: {int((data.participants['group'] == g).sum())}"
+            for g in data.conditions.codes
         )
         + ".</p>",
         *_provenance_html(result.provenance),

@@ -34,7 +34,8 @@ def test_improvement_needs_a_significant_pair_in_hcsfs_favour() -> None:
     ]
     v = evaluate(recs, PAPER)
     assert _verdict(v, "HCSF improves safety")["verdict"] == "supported"
-    assert "p = 0.0005***" in _verdict(v, "HCSF improves safety")["evidence"]
+    evidence = _verdict(v, "HCSF improves safety")["evidence"]
+    assert evidence == "failures per minute (session 2, p < .001***)"
     assert _verdict(v, "HCSF improves satisfaction compared with no")["verdict"] == "not supported"
 
 
@@ -132,3 +133,13 @@ def test_without_a_kind_or_without_declared_kinds_the_claims_are_not_testable() 
     undeclared = evaluate(recs, inferred_conditions(["hcsf", "lrsf", "unassisted"]))
     assert {x["verdict"] for x in undeclared} == {"not testable"}
     assert "filter kinds" in undeclared[0]["evidence"]
+
+
+def test_evidence_reads_as_words_with_p_to_three_decimals() -> None:
+    recs = [
+        _tested("agency", "likert"),
+        _tukey("agency", "likert_change", "lrsf", diff=0.6, p=0.0243, session=None),
+    ]
+    v = evaluate(recs, PAPER)
+    evidence = _verdict(v, "HCSF improves agency")["evidence"]
+    assert evidence == "agency score (change 1→2, p = .024*)"

@@ -82,6 +82,8 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert set(result.hypotheses) == {"H1", "H2"}
     index = (tmp_path / "r" / "index.html").read_text()
     assert "H1 (HCSF against no filter) is" in index and "Type III" in index
+    assert "HCSF: 8, LRSF: 8, None: 7" in index  # labels from the protocol, not codes
+    assert not re.search(r"p = [0-9.]+e-|p = 0\*", index)  # "p < .001", never 6.88e-15
     assert any("ablation.csv" in n for n in result.notes)
 
 
