@@ -166,6 +166,10 @@ def _tukey_records(
             n=int(values.notna().sum()),
             mean_a=float(row.mean_a),
             mean_b=float(row.mean_b),
+            q=float(row.q),
+            k=int(row.k),
+            d=float(row.d),
+            ci=[float(row.ci_low), float(row.ci_high)],
         )
         for row in table.itertuples(index=False)
     ]

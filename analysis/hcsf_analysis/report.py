@@ -42,7 +42,14 @@ from hcsf_analysis.procedure import (
     skill_tests,
 )
 from hcsf_analysis.provenance import provenance
-from hcsf_analysis.tables import cronbach_table, group_table, results_table, write_table
+from hcsf_analysis.tables import (
+    cronbach_table,
+    group_table,
+    results_caption,
+    results_table,
+    skill_caption,
+    write_table,
+)
 
 __all__ = ["NothingToAnalyse", "ReportConfig", "ReportResult", "analyze", "build_report"]
 
@@ -137,7 +144,10 @@ def _options(cfg: ReportConfig) -> dict[str, Any]:
     }
 
 
-def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes: list[str]):
+def _tables(
+    data: StudyData, records: list[dict[str, Any]], folder: Path, notes: list[str], ss_type: int
+) -> list[str]:
+    """The paper's tables (CSV and LaTeX) into ``folder``; the names written."""
     written: list[str] = []
     if not data.participants.empty and data.participants["skill"].notna().any():
         numeric, display = group_table(data.participants, conditions=data.conditions)
@@ -148,7 +158,7 @@ def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes:
                 display,
                 folder,
                 "group_sizes_display",
-                "Participants and average initial skill per group",
+                skill_caption(records),
             )
         ]
         written.append("group_sizes.csv")
@@ -172,7 +182,9 @@ def _tables(data: StudyData, records: list[dict[str, Any]], folder: Path, notes:
         written.append("results.csv")
         for metric, part in display.groupby("Metric", sort=False):
             name = f"results_{metric}"
-            written += [p.name for p in write_table(part, folder, name, f"Results: {metric}")]
+            caption = results_caption(str(metric), ss_type)
+            part = part.drop(columns=["Metric"])
+            written += [p.name for p in write_table(part, folder, name, caption)]
     return written
 
 
@@ -468,7 +480,7 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     bar.update()
 
     t = stage("tables")
-    tables = _tables(data, records, tables_dir, notes)
+    tables = _tables(data, records, tables_dir, notes, cfg.procedure.ss_type)
     tables += [n for n in ("session_metrics.csv", "likert_scores.csv") if (tables_dir / n).exists()]
     seconds["tables"] = time.perf_counter() - t
     bar.update()

@@ -9,6 +9,7 @@ reviewer can re-run any of them in SPSS, JASP or R and compare.
 from __future__ import annotations
 
 import warnings
+from functools import lru_cache
 from itertools import combinations
 from typing import Any
 
@@ -89,7 +90,9 @@ def tukey_hsd(values: Any, groups: Any, order: tuple[str, ...] | None = None) ->
     DataFrame
         a, b, mean_a, mean_b, diff, se (= sqrt(MSE (1/n_a + 1/n_b)), as pingouin),
         q (studentized range statistic = |diff| / se · √2), df (N − k) and p (from the
-        studentized range distribution with k groups and N − k degrees of freedom).
+        studentized range distribution with k groups and N − k degrees of freedom);
+        ci_low, ci_high (the simultaneous 95% interval of diff, diff ± q₀.₉₅ · se / √2, as
+        statsmodels' pairwise_tukeyhsd), k, and d (Cohen's d = diff / √MSE).
     """
     frame = pd.DataFrame({"y": np.asarray(values, dtype="float64"), "g": np.asarray(groups)})
     frame = frame.dropna()
@@ -107,6 +110,7 @@ def tukey_hsd(values: Any, groups: Any, order: tuple[str, ...] | None = None) ->
         p = float(sps.studentized_range.sf(q, k, df)) if df > 0 and np.isfinite(q) else np.nan
         if q == np.inf:
             p = 0.0
+        half = _q_crit(k, df) * se / np.sqrt(2.0) if df > 0 else np.nan
         rows.append(
             {
                 "a": a,
@@ -118,9 +122,20 @@ def tukey_hsd(values: Any, groups: Any, order: tuple[str, ...] | None = None) ->
                 "q": q,
                 "df": df,
                 "p": p,
+                "ci_low": diff - half,
+                "ci_high": diff + half,
+                "k": k,
+                "d": diff / np.sqrt(mse) if mse > 0 else np.nan,
             }
         )
-    return pd.DataFrame(rows, columns=["a", "b", "mean_a", "mean_b", "diff", "se", "q", "df", "p"])
+    columns = ["a", "b", "mean_a", "mean_b", "diff", "se", "q", "df", "p"]
+    return pd.DataFrame(rows, columns=[*columns, "ci_low", "ci_high", "k", "d"])
+
+
+@lru_cache(maxsize=256)
+def _q_crit(k: int, df: int, confidence: float = 0.95) -> float:
+    """The studentized range quantile of the Tukey interval (cached: one integral each)."""
+    return float(sps.studentized_range.ppf(confidence, k, df))
 
 
 def _wide(

@@ -13,11 +13,14 @@ import numpy as np
 import pandas as pd
 
 from hcsf_analysis.conditions import Conditions
+from hcsf_analysis.labels import format_p, measure_label
 
 __all__ = [
     "cronbach_table",
     "group_table",
+    "results_caption",
     "results_table",
+    "skill_caption",
     "to_latex",
     "write_table",
 ]
@@ -41,12 +44,24 @@ _LATEX_ESCAPES = {
 }
 
 
+_LATEX_WORDS = {"η²p": r"$\eta^2_p$", "Δ": r"$\Delta$", "η": r"$\eta$", "γ": r"$\gamma$"}
+
+
 def _escape(text: Any) -> str:
-    return "".join(_LATEX_ESCAPES.get(ch, ch) for ch in str(text))
+    out = str(text)
+    marks = {}
+    for i, (word, latex) in enumerate(_LATEX_WORDS.items()):
+        if word in out:
+            marks[f"\0{i}\0"] = latex
+            out = out.replace(word, f"\0{i}\0")
+    out = "".join(_LATEX_ESCAPES.get(ch, ch) for ch in out)
+    for mark, latex in marks.items():
+        out = out.replace(mark, latex)
+    return out
 
 
 def to_latex(frame: pd.DataFrame, caption: str, label: str) -> str:
-    """A plain ``table``/``tabular`` (booktabs-free, compiles anywhere) for ``frame``."""
+    """A booktabs ``table``/``tabular`` for ``frame`` (needs ``\\usepackage{booktabs}``)."""
     cols = "l" + "c" * (len(frame.columns) - 1)
     lines = [
         r"\begin{table}[h!]",
@@ -54,12 +69,13 @@ def to_latex(frame: pd.DataFrame, caption: str, label: str) -> str:
         rf"\caption{{{_escape(caption)}}}",
         rf"\label{{{label}}}",
         rf"\begin{{tabular}}{{{cols}}}",
-        r"\hline",
-        " & ".join(rf"\textbf{{{_escape(c)}}}" for c in frame.columns) + r" \\ \hline",
+        r"\toprule",
+        " & ".join(rf"\textbf{{{_escape(c)}}}" for c in frame.columns) + r" \\",
+        r"\midrule",
     ]
     for row in frame.itertuples(index=False):
         lines.append(" & ".join(_escape("" if _missing(v) else v) for v in row) + r" \\")
-    lines += [r"\hline", r"\end{tabular}", r"\end{table}", ""]
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
     return "\n".join(lines)
 
 
@@ -101,11 +117,23 @@ def group_table(
 
     display = pd.DataFrame(
         {
-            "": ["Number of participants", "Average initial skill level"],
+            "Group": ["Number of participants", "Average initial skill level"],
             **{conditions.label(g): [str(int(stats.at[g, "size"])), skill(g)] for g in present},
         }
     )
     return numeric, display
+
+
+def skill_caption(records: list[dict[str, Any]]) -> str:
+    """The group table's caption with the skill ANOVA (the paper's Table I)."""
+    base = "Participants and average initial skill level (mean ± SD) per group"
+    anova = next((r for r in records if r["metric"] == "skill" and r["test"] == "anova"), None)
+    if anova is None:
+        return base + "."
+    return (
+        f"{base}. One-way ANOVA of skill across groups: F({anova['df1']}, {anova['df2']}) = "
+        f"{anova['F']:.2f}, {format_p(anova['p'])}, η²p = {anova['np2']:.3f}."
+    )
 
 
 def cronbach_table(records: list[dict[str, Any]]) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -134,13 +162,78 @@ def cronbach_table(records: list[dict[str, Any]]) -> tuple[pd.DataFrame, pd.Data
 def _fmt_p(p: Any) -> str:
     if _missing(p):
         return ""
-    return "< .001" if p < 0.001 else f"{p:.3f}"
+    return "< .001" if p < 0.001 else f"{p:.3f}".removeprefix("0")
+
+
+_TESTS = {
+    "mixed_anova": "Mixed ANOVA",
+    "sme": "Simple main effect",
+    "anova": "One-way ANOVA",
+    "tukey": "Tukey HSD",
+}
+_EFFECTS = {"group": "Group", "session": "Session", "interaction": "Group × session"}
+
+
+def results_caption(metric: str, ss_type: int) -> str:
+    """What a results table holds: the tests, the sums of squares and the stars."""
+    what = (
+        f"{metric.replace('_', '-').capitalize()} (sessions 1 and 3)"
+        if metric == "over_reliance"
+        else metric.capitalize()
+    )
+    return (
+        f"{what}: mixed ANOVA (Type {'III' if ss_type == 3 else 'II'} sums of squares; "
+        "within: session, between: group), simple main effects (one-way ANOVA per session), "
+        "one-way ANOVA of change scores and single-session measures, Tukey HSD "
+        "(Tukey–Kramer) with the mean difference and its simultaneous 95% CI. "
+        "* p < .05, ** p < .01, *** p < .001."
+    )
+
+
+def _where(r: dict[str, Any]) -> str:
+    sessions = r.get("sessions") or [1, 2]
+    if r["measure"].endswith("_change"):
+        return f"change {sessions[0]}→{sessions[1]}"
+    if r["test"] == "mixed_anova":
+        return f"{sessions[0]} and {sessions[1]}"
+    return "" if r["session"] is None else str(r["session"])
+
+
+def _display_row(r: dict[str, Any], conditions: Conditions) -> dict[str, str]:
+    if r["test"] == "tukey":
+        what = f"{conditions.label(r['a'])} − {conditions.label(r['b'])}"
+        ci = r.get("ci")
+        diff = f"{r['diff']:.3g}" + (f" [{ci[0]:.3g}, {ci[1]:.3g}]" if ci else "")
+        q = r.get("q")
+        stat = "" if q is None else f"q({r.get('k')}, {r['df2']}) = {q:.2f}"
+        size = "" if _missing(r.get("d")) else f"d = {r['d']:.2f}"
+    else:
+        what = _EFFECTS.get(r["effect"] or "", "Group")
+        diff = ""
+        stat = "" if _missing(r["F"]) else f"F({r['df1']}, {r['df2']}) = {r['F']:.2f}"
+        size = "" if _missing(r["np2"]) else f"η²p = {r['np2']:.3f}"
+    return {
+        "Measure": measure_label(r["metric"], r["measure"]).capitalize(),
+        "Test": _TESTS.get(r["test"], r["test"]),
+        "Session": _where(r),
+        "Effect / pair": what,
+        "Difference [95% CI]": diff,
+        "Statistic": stat,
+        "p": _fmt_p(r["p"]),
+        "Effect size": size,
+        "Sig.": r["stars"],
+    }
 
 
 def results_table(
     records: list[dict[str, Any]], *, conditions: Conditions
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Every test (except Cronbach) with its statistic: numeric and display versions."""
+    """Every test (except Cronbach) with its statistic: numeric and display versions.
+
+    The display table has a ``Metric`` column (to split it per metric) and, per row, the
+    measure and test in words, F(df1, df2) with η²p, or for a Tukey pair the difference
+    with its 95% CI, q(k, df) and Cohen's d; p to three decimals ("< .001").
+    """
     rows = [r for r in records if r["test"] != "cronbach_alpha"]
     keys = [
         "metric",
@@ -161,30 +254,5 @@ def results_table(
         "stars",
     ]
     numeric = pd.DataFrame([{k: r.get(k) for k in keys} for r in rows], columns=keys)
-    display_rows = []
-    for r in rows:
-        if r["test"] == "tukey":
-            what = f"{conditions.label(r['a'])} − {conditions.label(r['b'])}"
-            stat = f"diff = {r['diff']:.3g}"
-        else:
-            what = r["effect"] or ""
-            stat = "" if _missing(r["F"]) else f"F({r['df1']}, {r['df2']}) = {r['F']:.2f}"
-        where = (
-            "change"
-            if r["measure"].endswith("_change")
-            else ("" if r["session"] is None else f"S{r['session']}")
-        )
-        display_rows.append(
-            {
-                "Metric": r["metric"],
-                "Measure": r["measure"],
-                "Test": r["test"],
-                "Where": where,
-                "Effect / pair": what,
-                "Statistic": stat,
-                "p": _fmt_p(r["p"]),
-                "np2": "" if _missing(r["np2"]) else f"{r['np2']:.3f}",
-                "": r["stars"],
-            }
-        )
-    return numeric, pd.DataFrame(display_rows)
+    display = [{"Metric": r["metric"], **_display_row(r, conditions)} for r in rows]
+    return numeric, pd.DataFrame(display)

@@ -166,3 +166,40 @@ def test_bad_ablation_file_is_rejected(tmp_path: Path) -> None:
     (tmp_path / "e" / "ablation.csv").write_text("gamma,im_mean,id_mean,jerk_mean\n1.5,0.1,0.1,1\n")
     with pytest.raises(ExportError, match=r"ablation\.csv: column 'gamma', line 2: above"):
         load_export(tmp_path / "e")
+
+
+PDFLATEX = Path("/usr/bin/pdflatex")
+
+
+def test_every_latex_table_compiles_in_a_minimal_document(export: Path, tmp_path: Path) -> None:
+    """Each .tex table inside \\documentclass{article} + booktabs, through pdflatex.
+
+    Needs Debian's TeX (apt-get install texlive-latex-base texlive-latex-recommended).
+    """
+    import subprocess
+
+    if not PDFLATEX.exists():
+        pytest.skip(f"no {PDFLATEX}: apt-get install texlive-latex-base texlive-latex-recommended")
+    analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
+    tables = sorted((tmp_path / "r" / "tables").glob("*.tex"))
+    assert len(tables) > 5
+    body = "\n".join(f"\\input{{{t.as_posix()}}}\n\\clearpage" for t in tables)
+    doc = tmp_path / "doc.tex"
+    doc.write_text(
+        "\\documentclass{article}\n\\usepackage[utf8]{inputenc}\n\\usepackage{booktabs}\n"
+        "\\usepackage[landscape,margin=1cm]{geometry}\n"
+        f"\\begin{{document}}\n{body}\n\\end{{document}}\n",
+        encoding="utf-8",
+    )
+    run = subprocess.run(
+        [str(PDFLATEX), "-interaction=nonstopmode", "-halt-on-error", doc.name],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert (tmp_path / "doc.pdf").stat().st_size > 1000
+    for t in tables:  # paper-ready: no internal names or blank headers
+        text = t.read_text(encoding="utf-8")
+        assert "mixed\\_anova" not in text and "np2" not in text and "\\textbf{}" not in text, t

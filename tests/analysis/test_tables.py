@@ -24,7 +24,7 @@ def test_group_table_counts_and_skill() -> None:
     numeric, display = group_table(participants, conditions=paper_conditions())
     assert numeric["n"].tolist() == [2, 2, 1]
     assert numeric["skill_mean"].tolist() == [3.0, 2.0, 2.0]
-    assert list(display.columns) == ["", "HCSF", "LRSF", "None"]
+    assert list(display.columns) == ["Group", "HCSF", "LRSF", "None"]
     assert display["HCSF"].tolist() == ["2", "3.00 ± 1.41"]
     assert display["None"].tolist() == ["1", "2.00 ± 0.00"]
 
@@ -39,7 +39,7 @@ def test_group_table_follows_the_protocol_order_and_labels_of_the_study() -> Non
     )  # fmt: skip
     numeric, display = group_table(participants, conditions=conditions)
     assert numeric["group"].tolist() == ["hcsf", "hcsf_g09", "lrsf", "unassisted"]
-    assert list(display.columns) == ["", "HCSF", "HCSF (gamma 0.9)", "LRSF", "None"]
+    assert list(display.columns) == ["Group", "HCSF", "HCSF (gamma 0.9)", "LRSF", "None"]
 
 
 def test_latex_escapes_and_compiles_as_a_tabular(tmp_path: Path) -> None:
@@ -47,6 +47,8 @@ def test_latex_escapes_and_compiles_as_a_tabular(tmp_path: Path) -> None:
     tex = to_latex(frame, "Rates in %", "tab:r")
     assert r"out\_of\_track \& co" in tex and r"Rates in \%" in tex
     assert r"\begin{tabular}{lcc}" in tex and tex.count(r"\\") == 2
+    assert r"\toprule" in tex and r"\midrule" in tex and r"\bottomrule" in tex
+    assert r"\hline" not in tex
     written = write_table(frame, tmp_path, "rates", "Rates")
     assert [p.name for p in written] == ["rates.csv", "rates.tex"]
 
@@ -84,18 +86,46 @@ def test_cronbach_and_results_display() -> None:
             df2=80,
             p=0.0004,
             diff=0.8,
+            q=5.2,
+            k=3,
+            d=1.1,
+            ci=[0.35, 1.25],
         ),
     ]
     numeric, display = cronbach_table(recs)
     assert display.iloc[0].tolist() == ["Agency", "0.716", "[0.600, 0.800]", "166"]
     numeric, display = results_table(recs, conditions=paper_conditions())
     assert len(numeric) == 2
-    assert display.iloc[0]["Statistic"] == "F(2, 80) = 5.12"
-    assert display.iloc[0][""] == "**"
-    assert display.iloc[1]["Effect / pair"] == "HCSF − LRSF"
-    assert display.iloc[1]["p"] == "< .001" and display.iloc[1]["Where"] == "S2"
+    mixed, tukey = display.iloc[0], display.iloc[1]
+    assert mixed["Measure"] == "Agency score" and mixed["Test"] == "Mixed ANOVA"
+    assert mixed["Effect / pair"] == "Group × session" and mixed["Session"] == "1 and 2"
+    assert mixed["Statistic"] == "F(2, 80) = 5.12" and mixed["Effect size"] == "η²p = 0.110"
+    assert mixed["p"] == ".008" and mixed["Sig."] == "**"
+    assert tukey["Test"] == "Tukey HSD" and tukey["Effect / pair"] == "HCSF − LRSF"
+    assert tukey["Difference [95% CI]"] == "0.8 [0.35, 1.25]"
+    assert tukey["Statistic"] == "q(3, 80) = 5.20" and tukey["Effect size"] == "d = 1.10"
+    assert tukey["p"] == "< .001" and tukey["Session"] == "2"
 
 
 def test_latex_maps_unicode_symbols_to_commands() -> None:
     tex = to_latex(pd.DataFrame({"a": ["2.17 ± 0.54"], "b": ["HCSF − LRSF"]}), "c", "t")
     assert r"2.17 $\pm$ 0.54" in tex and "HCSF -- LRSF" in tex
+
+
+def test_skill_caption_carries_the_skill_anova() -> None:
+    from hcsf_analysis.tables import skill_caption
+
+    anova = _record(metric="skill", measure="skill", test="anova", df1=2, df2=80, F=0.123,
+                    p=0.8846, np2=0.003)  # fmt: skip
+    assert skill_caption([anova]).endswith(
+        "One-way ANOVA of skill across groups: F(2, 80) = 0.12, p = .885, η²p = 0.003."
+    )
+    assert skill_caption([]).endswith("per group.")
+
+
+def test_results_caption_names_the_tests_and_sums_of_squares() -> None:
+    from hcsf_analysis.tables import results_caption
+
+    assert "Type III sums of squares" in results_caption("agency", 3)
+    assert "Type II sums of squares" in results_caption("agency", 2)
+    assert results_caption("over_reliance", 3).startswith("Over-reliance (sessions 1 and 3)")
