@@ -62,6 +62,13 @@ def test_tukey_kramer_matches_pingouin_statsmodels_and_scipy(hair: pd.DataFrame)
     sp = sps.tukey_hsd(*[hair.loc[hair["Hair color"] == g, "Pain threshold"] for g in levels])
     pairs = [(levels.index(a), levels.index(b)) for a, b in zip(ours["a"], ours["b"], strict=True)]
     np.testing.assert_allclose(ours["p"], [sp.pvalue[i, j] for i, j in pairs], atol=1e-6)
+    # The simultaneous 95% interval: statsmodels' (of mean_b − mean_a, hence the flip) and
+    # scipy's (of mean_i − mean_j for the pair's indices).
+    np.testing.assert_allclose(ours["ci_low"], -sm_res.confint[:, 1], rtol=1e-6)
+    np.testing.assert_allclose(ours["ci_high"], -sm_res.confint[:, 0], rtol=1e-6)
+    ci = sp.confidence_interval(0.95)
+    np.testing.assert_allclose(ours["ci_low"], [ci.low[i, j] for i, j in pairs], rtol=1e-4)
+    np.testing.assert_allclose(ours["ci_high"], [ci.high[i, j] for i, j in pairs], rtol=1e-4)
 
 
 def test_tukey_pair_order_follows_the_given_order() -> None:
