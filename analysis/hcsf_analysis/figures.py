@@ -254,7 +254,8 @@ def _failure_stack(
     _brackets(fig, pairs, top, top)
     fig.update_xaxes(**_ticks(groups, conditions))
     _caption(fig, "Bars: group mean (out of track + collisions); error bars: ± 1 SEM of failures.")
-    return _layout(fig, "Failures per minute (sessions 1 and 2)", "per minute (mean ± SEM)")
+    fig = _layout(fig, "Failures per minute (sessions 1 and 2)", "per minute (mean ± SEM)")
+    return fig.update_layout(height=520 + 22 * len(groups))  # room for the two legend columns
 
 
 def _box_stats(values: np.ndarray) -> dict[str, float]:
