@@ -34,7 +34,7 @@ def _links(index: Path) -> list[str]:
 @pytest.mark.slow  # a whole report
 def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None:
     result = analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
-    stats = json.loads((tmp_path / "r" / "stats.json").read_text())
+    stats = json.loads((tmp_path / "r" / "stats.json").read_text())["records"]
     assert len(stats) == len(result.records) > 50
     assert all(set(RECORD_KEYS) <= set(r) for r in stats)
     assert {r["test"] for r in stats} >= {"mixed_anova", "anova", "cronbach_alpha"}
@@ -60,9 +60,13 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert expected <= set(result.figures)
     for link in _links(tmp_path / "r" / "index.html"):
         assert (tmp_path / "r" / link).is_file(), link
-    html = (tmp_path / "r" / "figures" / "im_box.html").read_text()
-    assert "plotly.js" in html.lower() or "plotly" in html[:5000]  # self-contained
-    assert '<script src="http' not in html
+    # One plotly.js beside the figures, loaded by every figure (no copy per figure, no CDN).
+    figures = tmp_path / "r" / "figures"
+    assert (figures / "plotly.min.js").stat().st_size > 1_000_000
+    for name in result.figures:
+        html = (figures / f"{name}.html").read_text()
+        assert '<script charset="utf-8" src="plotly.min.js"></script>' in html, name
+        assert '<script src="http' not in html and len(html) < 500_000, name
     tables = tmp_path / "r" / "tables"
     for name in (
         "group_sizes.csv",
@@ -79,6 +83,8 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert set(result.hypotheses) == {"H1", "H2"}
     index = (tmp_path / "r" / "index.html").read_text()
     assert "H1 (HCSF against no filter) is" in index and "Type III" in index
+    assert "HCSF: 8, LRSF: 8, None: 7" in index  # labels from the protocol, not codes
+    assert not re.search(r"p = [0-9.]+e-|p = 0\*", index)  # "p < .001", never 6.88e-15
     assert any("ablation.csv" in n for n in result.notes)
 
 
@@ -104,14 +110,27 @@ def test_partial_export_is_skipped_with_notes(export: Path, tmp_path: Path) -> N
     assert "not" in " ".join(result.hypotheses.values())  # some claims not testable
 
 
-def test_empty_export_writes_a_report_of_notes(tmp_path: Path) -> None:
-    (tmp_path / "empty").mkdir()
-    result = build_report(
-        load_export(tmp_path / "empty"), tmp_path / "r", ReportConfig(static=False, progress=False)
-    )
-    assert result.records == [] and result.figures == []
-    assert json.loads((tmp_path / "r" / "stats.json").read_text()) == []
-    assert "steps.parquet is missing" in (tmp_path / "r" / "index.html").read_text()
+def test_an_export_with_nothing_to_analyse_writes_no_report(tmp_path: Path) -> None:
+    from hcsf_analysis.report import NothingToAnalyse
+
+    (tmp_path / "e").mkdir()
+    (tmp_path / "e" / "participants.csv").write_text("participant,group,skill\n")
+    with pytest.raises(NothingToAnalyse, match="nothing to analyse"):
+        build_report(
+            load_export(tmp_path / "e"), tmp_path / "r", ReportConfig(static=False, progress=False)
+        )
+    assert not (tmp_path / "r").exists()
+
+
+def test_the_over_reliance_tests_reach_stats_json_and_index(export: Path, tmp_path: Path) -> None:
+    result = analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
+    reliance = [r for r in result.records if r["metric"] == "over_reliance"]
+    measures = {r["measure"] for r in reliance}
+    assert {"final_lap_time", "failures_per_min", "final_lap_time_change"} <= measures
+    assert all(r["sessions"] == [1, 3] for r in reliance)
+    assert {r["effect"] for r in reliance if r["test"] == "mixed_anova"} >= {"interaction"}
+    assert "Over-reliance" in (tmp_path / "r" / "index.html").read_text(encoding="utf-8")
+    assert (tmp_path / "r" / "tables" / "results_over_reliance.tex").is_file()
 
 
 @pytest.mark.slow
@@ -149,3 +168,40 @@ def test_bad_ablation_file_is_rejected(tmp_path: Path) -> None:
     (tmp_path / "e" / "ablation.csv").write_text("gamma,im_mean,id_mean,jerk_mean\n1.5,0.1,0.1,1\n")
     with pytest.raises(ExportError, match=r"ablation\.csv: column 'gamma', line 2: above"):
         load_export(tmp_path / "e")
+
+
+PDFLATEX = Path("/usr/bin/pdflatex")
+
+
+def test_every_latex_table_compiles_in_a_minimal_document(export: Path, tmp_path: Path) -> None:
+    """Each .tex table inside \\documentclass{article} + booktabs, through pdflatex.
+
+    Needs Debian's TeX (apt-get install texlive-latex-base texlive-latex-recommended).
+    """
+    import subprocess
+
+    if not PDFLATEX.exists():
+        pytest.skip(f"no {PDFLATEX}: apt-get install texlive-latex-base texlive-latex-recommended")
+    analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
+    tables = sorted((tmp_path / "r" / "tables").glob("*.tex"))
+    assert len(tables) > 5
+    body = "\n".join(f"\\input{{{t.as_posix()}}}\n\\clearpage" for t in tables)
+    doc = tmp_path / "doc.tex"
+    doc.write_text(
+        "\\documentclass{article}\n\\usepackage[utf8]{inputenc}\n\\usepackage{booktabs}\n"
+        "\\usepackage[landscape,margin=1cm]{geometry}\n"
+        f"\\begin{{document}}\n{body}\n\\end{{document}}\n",
+        encoding="utf-8",
+    )
+    run = subprocess.run(
+        [str(PDFLATEX), "-interaction=nonstopmode", "-halt-on-error", doc.name],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert (tmp_path / "doc.pdf").stat().st_size > 1000
+    for t in tables:  # paper-ready: no internal names or blank headers
+        text = t.read_text(encoding="utf-8")
+        assert "mixed\\_anova" not in text and "np2" not in text and "\\textbf{}" not in text, t
