@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-DEBIAN_PACKAGES := postgresql chromium fonts-dejavu-core
+DEBIAN_PACKAGES := postgresql chromium fonts-dejavu-core texlive-latex-base texlive-latex-recommended
 
 .PHONY: run test test-fast bench lint format system-deps venv
 
