@@ -30,7 +30,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision() == "0006"
+    assert migrate.current_revision(engine) == migrate.head_revision() == "0005"
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)
@@ -261,7 +261,7 @@ def test_revision_files_with_two_heads_are_refused(tmp_path, monkeypatch):
         migrate.head_revision()
 
 
-def test_0006_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_logins(
+def test_0005_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_logins(
     db_url, protocol
 ):
     from hcsf.store.accounts import add_experimenter, start_login
@@ -271,14 +271,14 @@ def test_0006_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_log
     with transaction(engine) as s:
         study = ensure_study(s, protocol, "tester")
         add_participant(s, study.id, "P001", 3, "tester")
-    migrate.upgrade(engine, "0006")
+    migrate.upgrade(engine, "0005")
     assert {"login_session", "tablet_token"} <= _tables(engine)
     with transaction(engine) as s:
         assert [p.code for p in s.query(Participant)] == ["P001"]
         start_login(s, add_experimenter(s, "alice", "correct horse battery", "tester"))
     with pytest.raises(DatabaseError, match=r"login_session \(1 rows\)"):
         migrate.downgrade(engine, "0004")
-    assert migrate.current_revision(engine) == "0006"
+    assert migrate.current_revision(engine) == "0005"
     migrate.downgrade(engine, "0004", confirm=True)
     assert migrate.current_revision(engine) == "0004"
     assert not {"login_session", "tablet_token"} & _tables(engine)

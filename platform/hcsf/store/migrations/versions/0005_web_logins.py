@@ -1,6 +1,6 @@
 """The web app's server-side logins and tablet links.
 
-Revision ID: 0006
+Revision ID: 0005
 Revises: 0004 (on main: rechain after 0005)
 Create Date: 2026-12-16
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import sqlalchemy as sa
 from alembic import op
 
-revision = "0006"
+revision = "0005"
 down_revision = "0004"
 branch_labels = None
 depends_on = None
