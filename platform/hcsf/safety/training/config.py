@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from hcsf.errors import HcsfError
+from hcsf.safety.shaping import SHAPINGS, MarginShaping
 
 
 class ConfigError(HcsfError):
@@ -57,6 +58,11 @@ class TrainConfig:
     target_entropy: float = -3.0
     grad_steps_per_batch_step: int = 2
     learning_starts: int = 10_000
+    # --- margin shaping: the transform of g the critic target reads (hcsf.safety.shaping) ---
+    margin_shaping: str = "raw"  # "raw" (the paper), "capped" or "normalised"
+    margin_cap_m: float = 0.5  # capped: safe margins above this count as this (m)
+    margin_scale_m: float = 0.5  # normalised: margins divided by this distance (m)
+    margin_failure_value: float = -0.5  # capped / normalised: the value of a failed state
     # --- warmup phase (paper table "Warmup & Initialization") ---------------------------------
     warmup_max_s: float = 25.0
     warmup_p_overtake: float = 0.6
@@ -102,6 +108,19 @@ class TrainConfig:
             )
         if self.discount_start > self.discount:
             raise ConfigError("config key 'discount_start' must not exceed 'discount'")
+        if self.margin_shaping == "capped" and self.init_q_term >= self.margin_cap_m:
+            raise ConfigError(
+                f"config key 'init_q_term' ({self.init_q_term:g}) must be below 'margin_cap_m' "
+                f"({self.margin_cap_m:g}) with capped shaping: Q never exceeds the cap, so every "
+                "initialization action would count as dangerous"
+            )
+
+    @property
+    def shaping(self) -> MarginShaping:
+        """The margin transform the critic target applies to g' (raw: the paper's)."""
+        return MarginShaping(
+            self.margin_shaping, self.margin_cap_m, self.margin_scale_m, self.margin_failure_value
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON- and TOML-friendly dict of every field."""
@@ -137,6 +156,10 @@ def _nonneg(v: object) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and v >= 0 and math.isfinite(v)
 
 
+def _finite(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
 _RULES: tuple[tuple[str, Any, str], ...] = (
     ("seed", _nonneg_int, "an integer >= 0"),
     ("deterministic", lambda v: isinstance(v, bool), "true or false"),
@@ -161,6 +184,10 @@ _RULES: tuple[tuple[str, Any, str], ...] = (
     ("target_entropy", lambda v: isinstance(v, int | float) and math.isfinite(v), "finite"),
     ("grad_steps_per_batch_step", _nonneg_int, "an integer >= 0"),
     ("learning_starts", _nonneg_int, "an integer >= 0"),
+    ("margin_shaping", lambda v: v in SHAPINGS, "'raw', 'capped' or 'normalised'"),
+    ("margin_cap_m", _pos, "> 0 m"),
+    ("margin_scale_m", _pos, "> 0 m"),
+    ("margin_failure_value", lambda v: _finite(v) and v < 0, "< 0: a failure stays a failure"),
     ("warmup_max_s", _nonneg, ">= 0 seconds"),
     ("warmup_p_overtake", _prob, "a probability in [0, 1]"),
     ("warmup_p_opponent", _prob, "a probability in [0, 1]"),

@@ -25,6 +25,7 @@ import torch
 
 from hcsf.errors import HcsfError
 from hcsf.safety.monitor import MonitorFileError, MonitorMismatchError, SafetyMonitor
+from hcsf.safety.shaping import monitor_shaping
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.phases import INIT, TRAIN, Phases
 from hcsf.safety.training.setup import monitor_expectation
@@ -273,9 +274,9 @@ def evaluate(
     """
     if states < 1 or cars < 1 or horizon_s <= 0:
         raise EvaluationError("states and cars must be >= 1 and the horizon > 0")
-    cfg = phase_config or TrainConfig()
     max_draws = max_draws or 20 * states
     drawer, drawn_with = _drawer(monitor, track, draw_with)
+    cfg = phase_config or _phase_config(drawer)
     search = StartStates(drawer, track, min(cars, states), n_opponents, seed, cfg)
     horizon = round(horizon_s * search.core_cfg.control_hz)
     policies = _policies(monitor, track)
@@ -350,9 +351,19 @@ def evaluate(
             "monitor": monitor.info.training.get("config", {}).get("hidden"),
             "recovery_policies": list(RECOVERY_POLICIES),
             "drawn_with": drawn_with,
+            "margin_shaping": monitor_shaping(monitor.info.training).to_dict(),
+            "v_unit": monitor_shaping(monitor.info.training).unit,
+            "init_q_term": cfg.init_q_term,
             "simulated_search_steps": search.steps,
         },
     )
+
+
+def _phase_config(drawer: SafetyMonitor) -> TrainConfig:
+    """The default phases, with the dangerous-Q threshold the drawing monitor was trained with:
+    Q_term is in V's units, which a shaped margin changes (2 m for the paper's raw margin)."""
+    recorded = drawer.info.training.get("config", {}).get("init_q_term")
+    return TrainConfig() if recorded is None else TrainConfig(init_q_term=float(recorded))
 
 
 def _drawer(
@@ -399,6 +410,8 @@ def format_table(r: EvalResult) -> str:
         f"failing starts V flags     {format_share(r.unsafe_recall)}",
         f"fallback failures          {format_kinds(r.failure_kinds)}",
     ]
+    if r.settings.get("v_unit"):
+        lines.insert(1, f"V's unit                   {r.settings['v_unit']}")
     drawn_with = r.settings.get("drawn_with", "evaluated monitor")
     if drawn_with != "evaluated monitor":
         lines.insert(1, f"start states drawn with    {drawn_with}")

@@ -6,6 +6,9 @@ take gradient steps, log, checkpoint, and at the end save the monitor file.
 
 Conventions (docs/safety.md, docs/training.md):
 
+* the target reads T(g'), the margin shaped by ``cfg.shaping`` (``hcsf.safety.shaping``;
+  ``raw`` by default, the paper's g'); the buffer, the episodes and every failure test keep
+  the raw margin (a failure is g' < 0);
 * paper sign: V > 0 is safe; the critic target is
   y = (1 − γ)·g' + γ·min(g', min_i Q'_i(x', u')), and y = g' when x' failed (``losses``);
 * g' is the margin of the state the step reached; a failure ends the episode and the car is
@@ -80,6 +83,7 @@ class SafetySAC:
     def __init__(self, cfg: TrainConfig, device: torch.device) -> None:
         self.cfg = cfg
         self.device = device
+        self.shaping = cfg.shaping
         shape = NetworkShape(OBS_DIM, ACTION_DIM, cfg.hidden)
         self.critic = TwinQNetwork(shape).to(device)
         self.target_critic = TwinQNetwork(shape).to(device)
@@ -99,10 +103,10 @@ class SafetySAC:
         """One gradient step of the critics, the policy and α; soft update of the targets."""
         t = {k: torch.as_tensor(v, device=self.device) for k, v in batch.items()}
         obs, act, next_obs = t["obs"], t["action"], t["next_obs"]
+        # The target reads the shaped margin T(g'); the buffer keeps the raw one (config.py).
+        g_next = torch.as_tensor(self.shaping.apply(batch["g_next"]), device=self.device)
         # Critic: the discounted safety Bellman residual of both twins.
-        y = critic_target(
-            self.target_critic, self.policy, next_obs, t["g_next"], t["failed"], discount
-        )
+        y = critic_target(self.target_critic, self.policy, next_obs, g_next, t["failed"], discount)
         q1, q2 = self.critic(obs, act)
         q_loss = critic_loss(q1, q2, y)
         self.q_opt.zero_grad()
@@ -446,6 +450,7 @@ def save_monitor(
         hidden=cfg.hidden,
         training={
             "config": cfg.to_dict(),
+            "margin_shaping": cfg.shaping.to_dict(),
             "env_steps": env_steps,
             "grad_steps": grad_steps,
             "wall_s": round(wall_s, 1),
