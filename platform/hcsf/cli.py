@@ -483,6 +483,7 @@ def evaluate_filters_command(
     ),
 ) -> None:
     """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
+    from hcsf.safety.shaping import monitor_shaping
     from hcsf.sim.track_io import default_circuit
     from hcsf.study import filter_eval, filter_report
 
@@ -496,14 +497,14 @@ def evaluate_filters_command(
     safety = _monitor_for(monitor)
     track = default_circuit()
     meta = {"track": track.name, "minutes per driver": f"{minutes:g}", "seed": str(seed)}
-    table = sweep = None
+    table = sweep = warnings = None
     if gamma_sweep:
         hcsf_at = filter_eval.protocol_hcsf_at(protocol, safety)
         sweep = filter_eval.gamma_sweep(track, hcsf_at, minutes=minutes, seed=seed)
         typer.echo(filter_report.format_table(sweep))
         typer.echo(filter_report.format_checks(filter_eval.sweep_against_paper(sweep)))
     else:
-        table = filter_eval.evaluate_filters(
+        run = filter_eval.simulate_filters(
             track,
             filter_eval.protocol_filters(protocol, safety),
             skills=levels,
@@ -512,13 +513,17 @@ def evaluate_filters_command(
             seed=seed,
             progress=lambda line: typer.echo(line, err=True),
         )
+        table, warnings = run.table, run.warnings
         meta.update({"skills": ",".join(map(str, levels)), "drivers per cell": str(drivers)})
+        meta["monitor's V"] = monitor_shaping(safety.info.training).unit
         typer.echo(filter_report.format_table(table))
         checks = filter_eval.hcsf_against_paper(table, protocol.conditions)
         typer.echo(filter_report.format_checks(checks))
+        typer.echo("\nwarning windows (the monitor watching the unassisted drives):")
+        typer.echo(filter_report.format_warnings(warnings))
     if out is not None:
         outputs = filter_report.write_outputs(
-            out, table, sweep, meta, conditions=protocol.conditions
+            out, table, sweep, meta, conditions=protocol.conditions, warnings=warnings
         )
         for path in outputs:
             typer.echo(f"wrote {path}")

@@ -227,6 +227,11 @@ def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> No
     assert "plotly" in (out / "filters.html").read_text(encoding="utf-8").lower()
     assert "Against the paper" in (out / "filters.html").read_text(encoding="utf-8")
     assert "failures_per_min" in stdout and "skill 2" in err
+    warnings = pd.read_csv(out / "warnings.csv")
+    assert warnings["condition"].eq("unassisted").all()
+    assert warnings["alarm"].tolist() == ["v_nonpositive", "hcsf", "lrsf"]
+    assert "warning windows (the monitor watching the unassisted drives)" in stdout
+    assert "share_far" in stdout and "Warning windows" in (out / "filters.html").read_text()
 
 
 def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -> None:

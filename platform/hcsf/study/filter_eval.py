@@ -24,6 +24,13 @@ from hcsf.sim.drivers import OvertakingDriver, SyntheticDriver
 from hcsf.sim.track import Track
 from hcsf.study.conditions import filter_for, filter_params
 from hcsf.study.simulated_drive import DriveRecord, drive
+from hcsf.study.warning_windows import (
+    WARNING_COLUMNS,
+    Alarm,
+    alarms_of,
+    warning_table,
+    watched_cars,
+)
 from hcsf_analysis.metrics import MetricConfig, step_measures
 
 FILTER_COLUMNS = (
@@ -171,6 +178,14 @@ def warning_times(record: DriveRecord, window_s: float = WARNING_WINDOW_S) -> pd
     )
 
 
+@dataclass
+class FilterRun:
+    """What `simulate_filters` produced: ``filters.csv`` and ``warnings.csv``."""
+
+    table: pd.DataFrame
+    warnings: pd.DataFrame
+
+
 def evaluate_filters(
     track: Track,
     conditions: dict[str, FilterFactory],
@@ -182,7 +197,34 @@ def evaluate_filters(
     session_index: int = 1,
     progress: Progress | None = None,
 ) -> pd.DataFrame:
-    """``filters.csv``: one row per condition × skill (`FILTER_COLUMNS`, `FILTER_EXTRA_COLUMNS`).
+    """``filters.csv`` of `simulate_filters` (the same arguments and drives)."""
+    return simulate_filters(
+        track,
+        conditions,
+        skills=skills,
+        minutes=minutes,
+        drivers=drivers,
+        seed=seed,
+        session_index=session_index,
+        progress=progress,
+    ).table
+
+
+def simulate_filters(
+    track: Track,
+    conditions: dict[str, FilterFactory],
+    *,
+    skills: Iterable[int] = (1, 2, 3, 4, 5),
+    minutes: float = 10.0,
+    drivers: int = 2,
+    seed: int = 0,
+    session_index: int = 1,
+    progress: Progress | None = None,
+) -> FilterRun:
+    """``filters.csv``: one row per condition × skill (`FILTER_COLUMNS`, `FILTER_EXTRA_COLUMNS`),
+    and ``warnings.csv`` (`hcsf.study.warning_windows`): on the drives of the unassisted
+    conditions (the monitor watching), how early each monitor-based condition's rule fires
+    before the failures.
 
     For each skill level one batched race holds ``drivers`` synthetic drivers per
     condition, each behind its own filter, for ``minutes``. ``session_index`` is the
@@ -194,7 +236,8 @@ def evaluate_filters(
     if drivers < 1:
         raise ValueError("drivers must be >= 1")
     line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
-    rows = []
+    rows, warnings = [], []
+    alarms: dict[str, Alarm] | None = None
     for skill in skills:
         cars = [
             Car(f"{code}-skill{skill}-d{k}", code, skill=skill)
@@ -223,6 +266,14 @@ def evaluate_filters(
             opponent_gap=gaps,
         )
         rows.append(pooled_metrics(record, cars, ("condition", "skill")))
+        if alarms is None:
+            alarms = alarms_of({c.condition: f for c, f in zip(cars, filters, strict=True)})
+        codes = [c.participant for c in cars]
+        watched = watched_cars(codes, [c.condition for c in cars], filters)
+        if watched:
+            warnings.append(
+                warning_table(record.steps, record.events, record.seconds, watched, alarms, skill)
+            )
         if progress is not None:
             progress(f"skill {skill}: {len(cars)} drivers, {minutes:g} min each")
     table = pd.concat(rows, ignore_index=True)
@@ -230,7 +281,10 @@ def evaluate_filters(
     table = table.sort_values(
         ["condition", "skill"], key=lambda s: s.map(order) if s.name == "condition" else s
     )
-    return table[[*FILTER_COLUMNS, *FILTER_EXTRA_COLUMNS]].reset_index(drop=True)
+    table = table[[*FILTER_COLUMNS, *FILTER_EXTRA_COLUMNS]].reset_index(drop=True)
+    empty = pd.DataFrame(columns=list(WARNING_COLUMNS))
+    warned = pd.concat(warnings, ignore_index=True) if warnings else empty
+    return FilterRun(table, warned)
 
 
 def combined_metric(

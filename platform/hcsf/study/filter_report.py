@@ -12,6 +12,7 @@ from plotly.subplots import make_subplots
 from hcsf.files import write_atomic
 from hcsf.protocol import Condition
 from hcsf.study.filter_eval import hcsf_against_paper, sweep_against_paper
+from hcsf.study.warning_windows import WINDOW_COLUMNS
 from hcsf_analysis.figures import ablation_figures
 
 #: What each filters.csv column is called on the page.
@@ -29,6 +30,22 @@ LABELS = {
 def format_table(table: pd.DataFrame) -> str:
     """filters.csv as an aligned text table."""
     return table.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
+
+
+def format_warnings(warnings: pd.DataFrame) -> str:
+    """warnings.csv as an aligned text table, shares as percentages."""
+    if warnings.empty:
+        return "(no unassisted condition with a monitor watching: no warning windows)"
+    shown = warnings.drop(columns=["rule"]).copy()
+    for col in [*WINDOW_COLUMNS, "share_far"]:
+        shown[col] = shown[col].map(lambda v: "-" if pd.isna(v) else f"{v:.0%}")
+    rules = "; ".join(
+        f"{a}: {r}" for a, r in dict(zip(warnings["alarm"], warnings["rule"], strict=False)).items()
+    )
+    return (
+        shown.to_string(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-")
+        + f"\nalarms: {rules}"
+    )
 
 
 def format_checks(checks: list[tuple[str, bool | None, str]]) -> str:
@@ -66,10 +83,13 @@ def write_outputs(
     meta: dict[str, str],
     *,
     conditions: Sequence[Condition],
+    warnings: pd.DataFrame | None = None,
 ) -> list[Path]:
-    """Write filters.csv/.html and gamma_sweep.csv with its two figures; return the paths.
+    """Write filters.csv/.html, warnings.csv and gamma_sweep.csv with its two figures; return
+    the paths.
 
-    ``conditions`` (the protocol's) tell the checks of filters.html which condition is which.
+    ``conditions`` (the protocol's) tell the checks of filters.html which condition is which;
+    ``warnings`` (`simulate_filters`) goes to warnings.csv and a table of filters.html.
     """
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -80,12 +100,21 @@ def write_outputs(
         written.append(path)
         checks = format_checks(hcsf_against_paper(table, conditions)).replace("\n", "<br>")
         page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
+        warned = ""
+        if warnings is not None:
+            path = out / "warnings.csv"
+            write_atomic(path, warnings.to_csv(index=False))
+            written.append(path)
+            warned = (
+                "<h2>Warning windows (the monitor watching the unassisted drives)</h2>"
+                + warnings.to_html(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-")
+            )
         html = (
             "<!doctype html><html><head><meta charset='utf-8'><title>Filters</title></head>"
             f"<body><h1>hcsf evaluate-filters</h1><ul>{header}</ul>"
             f"<h2>Against the paper</h2><p><code>{checks}</code></p>"
             f"{table.to_html(index=False, float_format=lambda v: f'{v:.4g}', na_rep='-')}"
-            f"{page}</body></html>"
+            f"{warned}{page}</body></html>"
         )
         path = out / "filters.html"
         write_atomic(path, html)
