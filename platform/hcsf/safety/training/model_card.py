@@ -10,12 +10,21 @@ import hashlib
 from pathlib import Path
 
 from hcsf.safety.monitor import SafetyMonitor
+from hcsf.safety.shaping import monitor_shaping
 from hcsf.safety.training.config import DEVIATIONS
 from hcsf.safety.training.evaluate import EvalResult, format_kinds, format_share, format_table
 
 
 def _config_rows(config: dict[str, object]) -> list[str]:
     return [f"| `{key}` | `{value}` |" for key, value in sorted(config.items())]
+
+
+def _shaping_line(training: dict[str, object]) -> str:
+    """The margin shaping of the run, and whether it departs from the paper's plain margin."""
+    shaping = monitor_shaping(training)
+    if shaping.kind == "raw":
+        return "the paper's plain margin g (V in metres)"
+    return f"`{shaping.kind}` (departs from the paper; V's unit: {shaping.unit})"
 
 
 def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) -> str:
@@ -53,6 +62,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         f"- environment steps: {env_steps:,}; gradient steps: {grad_steps:,};",
         f"- wall time: {wall:,.0f} s ({wall / 60:.1f} min), {rate};",
         f"- machine: {t.get('machine', '?')}; torch {t.get('torch', '?')};",
+        f"- margin the critic target read: {_shaping_line(t)};",
         "- produced by `hcsf train`, with this configuration (the run's `config.json`):",
         "",
         "| key | value |",
