@@ -274,7 +274,8 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
         for path, reason in loaded.refused:
             echo(f"refused checkpoint {path.name}: {reason}")
         p = loaded.payload
-        if p["config"] != cfg.to_dict():
+        # Keys added since the checkpoint was written (margin shaping) take their defaults.
+        if TrainConfig().to_dict() | p["config"] != cfg.to_dict():
             echo("note: resuming with a config that differs from the checkpoint's")
         agent.load_state_dict(p)
         buffer.load_ordered({k: v.numpy() for k, v in p["buffer"].items()})
