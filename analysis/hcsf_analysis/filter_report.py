@@ -150,6 +150,22 @@ def format_table(table: pd.DataFrame) -> str:
     return table.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
 
 
+def format_warnings(warnings: pd.DataFrame) -> str:
+    """warnings.csv as an aligned text table, shares (the ``share_*`` columns) as percentages."""
+    if warnings.empty:
+        return "(no unassisted condition with a monitor watching: no warning windows)"
+    shown = warnings.drop(columns=["rule"]).copy()
+    for col in [c for c in shown.columns if c.startswith("share_")]:
+        shown[col] = shown[col].map(lambda v: "-" if pd.isna(v) else f"{v:.0%}")
+    rules = "; ".join(
+        f"{a}: {r}" for a, r in dict(zip(warnings["alarm"], warnings["rule"], strict=False)).items()
+    )
+    return (
+        shown.to_string(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-")
+        + f"\nalarms: {rules}"
+    )
+
+
 def format_checks(checks: list[tuple[str, bool | None, str]]) -> str:
     """One line per claim: met / not met / n/a, the claim and its figures."""
     word = {True: "met", False: "NOT met", None: "n/a"}
@@ -185,10 +201,14 @@ def write_outputs(
     meta: dict[str, str],
     *,
     kinds: Mapping[str, str],
+    warnings: pd.DataFrame | None = None,
 ) -> list[Path]:
-    """Write filters.csv/.html and gamma_sweep.csv with its two figures; return the paths.
+    """Write filters.csv/.html, warnings.csv and gamma_sweep.csv with its two figures; return
+    the paths.
 
-    ``kinds`` (condition code → filter kind) tells the checks of filters.html which is which.
+    ``kinds`` (condition code → filter kind) tells the checks of filters.html which is which;
+    ``warnings`` (evaluate-filters' warning windows) goes to warnings.csv and a table of
+    filters.html.
     """
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -199,12 +219,21 @@ def write_outputs(
         written.append(path)
         checks = format_checks(hcsf_against_paper(table, kinds)).replace("\n", "<br>")
         page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
+        warned = ""
+        if warnings is not None:
+            path = out / "warnings.csv"
+            _write_atomic(path, warnings.to_csv(index=False))
+            written.append(path)
+            warned = (
+                "<h2>Warning windows (the monitor watching the unassisted drives)</h2>"
+                + warnings.to_html(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-")
+            )
         html = (
             "<!doctype html><html><head><meta charset='utf-8'><title>Filters</title></head>"
             f"<body><h1>hcsf evaluate-filters</h1><ul>{header}</ul>"
             f"<h2>Against the paper</h2><p><code>{checks}</code></p>"
             f"{table.to_html(index=False, float_format=lambda v: f'{v:.4g}', na_rep='-')}"
-            f"{page}</body></html>"
+            f"{warned}{page}</body></html>"
         )
         path = out / "filters.html"
         _write_atomic(path, html)
