@@ -103,7 +103,7 @@ def torch_probe(monitor: SafetyMonitor, x: np.ndarray, u: np.ndarray) -> tuple[f
 
 def probe_latency(monitor: SafetyMonitor, cases) -> dict[str, float]:
     """Median latency of the probe, numpy path against torch modules, interleaved (µs)."""
-    f = make_filter("hcsf", monitor, FilterParams(blas_threads=None))
+    f = make_filter("hcsf", monitor, FilterParams())
     times: dict[str, list[float]] = {"numpy": [], "torch": []}
     for x, u in cases:
         times["numpy"].append(timed(f.probe, x, u)[1])
@@ -136,7 +136,7 @@ def schedule_params(schedule: str, **extra: object) -> FilterParams:
 
 def best_blas_threads(monitor: SafetyMonitor, cases, schedule: str) -> tuple[int, dict]:
     """Mean fast-HCSF latency per BLAS thread count, interleaved; more threads must win by 10%."""
-    f = make_filter("hcsf", monitor, schedule_params(schedule, blas_threads=None))
+    f = make_filter("hcsf", monitor, schedule_params(schedule))
     times: dict[int, list[float]] = {t: [] for t in thread_counts()}
     for x, u in cases:
         for threads in times:
@@ -176,13 +176,13 @@ def main() -> None:
     probe_us = probe_latency(monitor, warm * 5)
 
     fast = {
-        b: make_filter("hcsf", monitor, schedule_params(b, blas_threads=blas_threads))
+        b: make_filter("hcsf", monitor, schedule_params(b))
         for b in blocks
     }
     oracle = make_filter(
         "hcsf",
         monitor,
-        schedule_params(blocks[0], search="dense", blas_threads=blas_threads),
+        schedule_params(blocks[0], search="dense"),
     )
     assert isinstance(oracle, HCSFFilter)
     for x, u in warm:  # warm caches and allocators

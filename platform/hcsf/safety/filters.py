@@ -30,7 +30,6 @@ from dataclasses import dataclass, field, fields
 from typing import ClassVar
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from hcsf.safety.monitor import SafetyMonitor
 
@@ -70,9 +69,6 @@ class FilterParams:
         valid one): default hold the steering, release the throttle, press the brake.
     obs_dim, action_dim : int
         Input sizes for a filter without a monitor (taken from the monitor otherwise).
-    blas_threads : int or None
-        Threads for numpy's BLAS, set process-wide when a filter is built (None: leave as is).
-        One thread measures fastest for the filter's small matrices (docs/benchmarks.md).
     """
 
     gamma: float = 0.7
@@ -84,7 +80,6 @@ class FilterParams:
     emergency_action: tuple[float, ...] = (0.0, -1.0, 1.0)
     obs_dim: int = 133
     action_dim: int = 3
-    blas_threads: int | None = 1
 
     def __post_init__(self) -> None:
         checks = [
@@ -94,7 +89,6 @@ class FilterParams:
             ("block_size", int(self.block_size) >= 1, "must be >= 1"),
             ("max_block_size", self.max_block_size >= self.block_size, "must be >= block_size"),
             ("search", self.search in ("fast", "dense"), "must be 'fast' or 'dense'"),
-            ("blas_threads", self.blas_threads is None or self.blas_threads >= 1, "must be >= 1"),
             (
                 "emergency_action",
                 len(self.emergency_action) == self.action_dim
@@ -203,8 +197,6 @@ class SafetyFilter(ABC):
                 f"emergency_action has {self._emergency.size} values, the monitor "
                 f"{self.action_dim} action channels"
             )
-        if self.params.blas_threads is not None:
-            threadpool_limits(self.params.blas_threads, user_api="blas")
         self._last_fallback: np.ndarray | None = None
         self._pair = np.empty((2, self.action_dim), dtype=F32)
 

@@ -24,6 +24,7 @@ from hcsf.sim.drivers import Driver
 from hcsf.sim.track import Track
 from hcsf.store.step_columns import NAMES, column
 from hcsf.study.recorder import Tick, step_row
+from hcsf.study.runtime import configure_process
 
 #: The per-tick values a session stores (the step table's columns after ``step`` and ``t``).
 STEP_COLUMNS = tuple(c for c in NAMES if c not in ("step", "t"))
@@ -80,6 +81,7 @@ def drive(
     instead of a gap drawn per car, so that cars differing only in their filter start from
     the same scene.
     """
+    configure_process()
     n = len(filters)
     if n == 0 or len(participants) != n:
         raise ValueError("one participant code per filter, at least one")

@@ -1,0 +1,390 @@
+"""The session runner: session N of a participant, at the protocol's rate, for the protocol's time.
+
+One loop for live and simulated sessions (only the clock and the input source differ)::
+
+    state    = rig.observe()
+    u_human  = increment_from_absolute(source.read(), state.controls)
+    decision = filter.decide_or_fallback(state.obs, u_human)   # the condition's filter
+    rig.apply(decision.u); state = rig.observe()
+    writer.step(step_row(decision, tick))                      # background writer, ≤ 1 s batches
+    publish(frame)                                             # dashboard, drive view
+
+The run is opened through ``hcsf.store.sessions.start_session`` (which refuses a session out
+of order, a second time, for an unknown or unassigned participant) before the rig is touched,
+and closed as ``completed``, ``aborted`` or ``interrupted``. While it runs the process holds the
+run's lock (``hcsf.store.run_lock``): a runner that dies leaves a ``running`` run whose lock is
+free, and the next start marks it ``interrupted``, keeping its steps. See docs/sessions.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from sqlalchemy import Engine
+from sqlalchemy.orm import sessionmaker
+
+from hcsf.errors import HcsfError
+from hcsf.protocol import Protocol
+from hcsf.rig.base import InputSource, Rig, RigError, RigState
+from hcsf.safety.filters import Decision, SafetyFilter
+from hcsf.safety.monitor import SafetyMonitor
+from hcsf.sim.controls import increment_from_absolute
+from hcsf.store import audit
+from hcsf.store.db import database_errors, transaction
+from hcsf.store.run_lock import RunLock, sweep_orphans
+from hcsf.store.sessions import finish_session, start_session
+from hcsf.store.studies import ensure_study
+from hcsf.study.clock import Clock
+from hcsf.study.conditions import filter_for
+from hcsf.study.control import SessionControl
+from hcsf.study.recorder import Tick, step_row
+from hcsf.study.runtime import configure_process
+from hcsf.study.telemetry import Frame
+from hcsf.study.writer import SessionWriter, WriterError
+
+DEFAULT_COUNTDOWN_S = 5.0
+"""Seconds counted down on the wall clock before tick 0 (the participant's hands on the wheel)."""
+
+_NAN3 = np.full(3, np.nan)
+
+
+class RunnerError(HcsfError):
+    """A session cannot be run as asked (bad arguments, a rig at another rate)."""
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where a running session stands, for a progress line or a dashboard (once a second)."""
+
+    t: float
+    duration_s: float
+    laps: int
+    failures: int
+    interventions: int
+    late_ticks: int
+    status: str
+    message: str = ""
+
+    @property
+    def time_left(self) -> float:
+        return max(0.0, self.duration_s - self.t)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What one session run recorded.
+
+    ``steps`` ticks were recorded (``duration_s`` = steps / rate); ``failures`` counts
+    collisions and leaving the track, ``resets`` every reset (failures and standing still),
+    ``faults`` the decisions that took the safe path, ``late_ticks`` the ticks the wall clock
+    started more than a period late (never skipped).
+    """
+
+    run_id: int
+    status: str
+    duration_s: float
+    steps: int
+    laps: int
+    failures: int
+    interventions: int
+    condition: str = ""
+    resets: int = 0
+    faults: int = 0
+    late_ticks: int = 0
+    pauses: int = 0
+    countdown_s: float = 0.0
+    message: str = ""
+
+
+def rig_label(rig: Rig) -> str:
+    """The rig's name as stored with the run: ``embedded``, ``assetto-corsa`` or its class name."""
+    names = {"EmbeddedRig": "embedded", "AssettoCorsaRig": "assetto-corsa"}
+    return getattr(rig, "label", None) or names.get(type(rig).__name__, type(rig).__name__)
+
+
+def check_can_start(engine: Engine, protocol: Protocol, code: str, number: int) -> str:
+    """The condition session ``number`` of ``code`` would run, or the store's refusal.
+
+    Runs the store's own checks (unknown session or participant, no group, out of order,
+    already started) in a transaction that is rolled back: nothing is written. Call it before
+    building a rig, so that a refused start never touches one.
+    """
+    factory = sessionmaker(engine, expire_on_commit=False)
+    with database_errors(engine), factory() as s:
+        try:
+            study = ensure_study(s, protocol, "check")
+            return start_session(s, protocol, study, code, number, "check", "check").condition
+        finally:
+            s.rollback()
+
+
+def session_ticks(protocol: Protocol, number: int, minutes_scale: float = 1.0) -> int:
+    """How many control ticks session ``number`` lasts (its duration × ``minutes_scale`` × rate)."""
+    if not (minutes_scale > 0 and math.isfinite(minutes_scale)):
+        raise RunnerError(f"minutes_scale must be a positive number, got {minutes_scale!r}")
+    seconds = protocol.session(number).duration_s * minutes_scale
+    ticks = round(seconds * protocol.study.control_rate_hz)
+    if ticks < 1:
+        raise RunnerError(f"minutes_scale {minutes_scale:g} leaves session {number} no tick")
+    return ticks
+
+
+def run_session(
+    engine: Engine,
+    protocol: Protocol,
+    code: str,
+    number: int,
+    *,
+    rig: Rig,
+    source: InputSource,
+    clock: Clock,
+    monitor: SafetyMonitor | None,
+    actor: str,
+    minutes_scale: float = 1.0,
+    control: SessionControl | None = None,
+    publish: Callable[[Frame], None] | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    countdown_s: float = DEFAULT_COUNTDOWN_S,
+) -> RunResult:
+    """Drive session ``number`` of participant ``code`` and record every tick; see the module.
+
+    Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all ``HcsfError``) come
+    before the rig is touched and write nothing. ``minutes_scale`` shortens (or lengthens) the
+    protocol's duration, for simulated sessions. ``countdown_s`` is counted on a wall clock
+    only and stored in the audit row ``session_clock_start``.
+    """
+    hz = float(protocol.study.control_rate_hz)
+    ticks = session_ticks(protocol, number, minutes_scale)
+    for what, rate in (("rig", rig.control_hz), ("clock", clock.hz)):
+        if not math.isclose(rate, hz):
+            raise RunnerError(f"the {what} runs at {rate:g} Hz, the protocol at {hz:g} Hz")
+    configure_process()
+    condition = check_can_start(engine, protocol, code, number)
+    safety_filter = filter_for(protocol.condition(condition), monitor)
+    with transaction(engine) as s:
+        study_id = ensure_study(s, protocol, actor).id
+    sweep_orphans(engine, study_id, actor, hz)
+    run_id, participant_id, lock = _open_run(engine, protocol, code, number, rig_label(rig), actor)
+    loop = _Loop(
+        rig, source, clock, safety_filter, control or SessionControl(), publish, progress,
+        ticks, hz,
+    )  # fmt: skip
+    status, message, counted = "interrupted", "", 0.0
+    try:
+        with SessionWriter(engine, run_id) as writer:
+            loop.writer = writer
+            try:
+                counted = clock.countdown(countdown_s, loop.counting_down, loop.control.aborted)
+                with transaction(engine) as s:
+                    audit.record(s, "session_clock_start", actor, study_id=study_id,
+                                 participant_id=participant_id, session_run_id=run_id,
+                                 clock="virtual" if clock.virtual else "wall",
+                                 countdown_s=round(counted, 3), ticks=ticks,
+                                 minutes_scale=minutes_scale)  # fmt: skip
+                status, message = loop.run()
+            except KeyboardInterrupt:
+                status, message = "aborted", "aborted by Ctrl-C"
+    except WriterError as exc:
+        status, message = "aborted", str(exc)
+    finally:
+        steps = _close_run(engine, run_id, status, loop, actor, lock)
+    return RunResult(
+        run_id=run_id, status=status, duration_s=steps / hz, steps=steps, laps=loop.laps,
+        failures=loop.failures, interventions=loop.interventions, condition=condition,
+        resets=loop.resets, faults=loop.faults, late_ticks=clock.late_ticks,
+        pauses=loop.control.pauses, countdown_s=round(counted, 3), message=message,
+    )  # fmt: skip
+
+
+def _open_run(
+    engine: Engine, protocol: Protocol, code: str, number: int, rig: str, actor: str
+) -> tuple[int, int, RunLock]:
+    """Open the run and take its lock in the same transaction (no one sees it unowned)."""
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, actor)
+        run = start_session(s, protocol, study, code, number, rig, actor)
+        lock = RunLock(engine, run.id)
+        if not lock.acquire():
+            raise RunnerError(f"the lock of session run {run.id} is held by another process")
+        try:
+            s.flush()
+        except BaseException:
+            lock.release(remove=True)
+            raise
+        return run.id, run.participant_id, lock
+
+
+def _close_run(
+    engine: Engine, run_id: int, status: str, loop: _Loop, actor: str, lock: RunLock
+) -> int:
+    """Close the run with its driven time (its recorded steps / rate); returns the steps. If
+    even that fails, releasing the lock lets the next start mark the run interrupted."""
+    steps = loop.writer.rows_written if loop.writer is not None else 0
+    try:
+        with transaction(engine) as s:
+            finish_session(s, run_id, status, steps / loop.hz, actor)
+    finally:
+        lock.release(remove=True)
+    return steps
+
+
+class _Loop:
+    """The ticks of one run and what they counted (the runner's state while it drives)."""
+
+    def __init__(
+        self,
+        rig: Rig,
+        source: InputSource,
+        clock: Clock,
+        safety_filter: SafetyFilter,
+        control: SessionControl,
+        publish: Callable[[Frame], None] | None,
+        progress: Callable[[Progress], None] | None,
+        ticks: int,
+        hz: float,
+    ) -> None:
+        self.rig, self.source, self.clock, self.filter = rig, source, clock, safety_filter
+        self.control, self.publish, self.progress = control, publish, progress
+        self.ticks, self.hz = ticks, hz
+        self.writer: SessionWriter | None = None
+        self.k = self.laps = self.failures = self.resets = self.interventions = self.faults = 0
+        self.publish_errors = 0
+
+    # --- the loop -----------------------------------------------------------------------------
+
+    def run(self) -> tuple[str, str]:
+        """Drive until the last tick or an abort; returns (status, message)."""
+        control, clock = self.control, self.clock
+        try:
+            state = self._observe_or_pause()
+            clock.start()
+            while self.k < self.ticks:
+                if control.aborted.is_set():
+                    return "aborted", control.message
+                if control.paused or state is None:
+                    state = self._paused()
+                    continue
+                clock.wait(self.k)
+                state = self._tick(state)
+                if self.progress is not None and self.k % round(self.hz) == 0:
+                    self.report("running")
+            self.report("completed")
+            return "completed", ""
+        except KeyboardInterrupt:
+            return "aborted", "aborted by Ctrl-C"
+
+    def counting_down(self, left: float) -> None:
+        """The countdown's report, once a second."""
+        self.report("countdown", f"{math.ceil(left - 1e-9):.0f}")
+
+    def _tick(self, state: RigState) -> RigState | None:
+        """One control tick: decide, apply, observe, record. None when the rig failed (paused)."""
+        k, hz = self.k, self.hz
+        decision = self._decide(state)
+        try:
+            self.rig.apply(decision.u)
+            after = self.rig.observe()
+            tel = self.rig.telemetry()
+        except RigError as exc:
+            self._rig_failed(exc)
+            return None
+        opponent = after.opponent_distance if math.isfinite(after.opponent_distance) else None
+        tick = Tick(k, k / hz, after.margin, tel.pose.x, tel.pose.y, 0.0, after.speed, opponent,
+                    after.lap)  # fmt: skip
+        assert self.writer is not None
+        self.writer.step(step_row(decision, tick))
+        self.k += 1
+        self.interventions += bool(decision.intervened)
+        self.faults += decision.fault is not None
+        t_next = self.k / hz
+        if after.lap_completed:
+            self.laps += 1
+            self.writer.event(t_next, "lap", after.last_lap_time)
+        if self.publish is not None:
+            self._publish(decision, tick, tel)
+        if after.failure or after.stationary:
+            if after.failure:
+                self.failures += 1
+                self.writer.event(t_next, "collision" if after.collision else "out_of_track")
+            self.writer.event(t_next, "reset")
+            self.resets += 1
+            try:
+                after = self.rig.reset()
+            except RigError as exc:
+                self._rig_failed(exc)
+                return None
+            self.source.reset()
+            self.clock.hold(self.k)  # a slow reset (Assetto Corsa reconnects) is no lateness
+        return after
+
+    def _decide(self, state: RigState) -> Decision:
+        """The filter's decision; a failing source or filter takes the filter's safe path."""
+        try:
+            u_human = increment_from_absolute(self.source.read(), state.controls, self.hz)
+        except Exception as exc:  # a broken device must not stop the car safely
+            return self.filter.fallback_decision(state.obs, _NAN3, f"input source failed: {exc}")
+        try:
+            decision = self.filter.decide_or_fallback(state.obs, u_human)
+        except Exception as exc:  # a filter bug: the safe path, recorded as such
+            reason = f"filter raised {type(exc).__name__}: {exc}"
+            return self.filter.fallback_decision(state.obs, u_human, reason)
+        u = np.asarray(decision.u)
+        if u.shape != (3,) or not (np.isfinite(u).all() and (np.abs(u) <= 1.0).all()):
+            reason = f"filter returned {u.tolist()}, not a finite input in [-1, 1]"
+            return self.filter.fallback_decision(state.obs, u_human, reason)
+        return decision
+
+    # --- pauses -------------------------------------------------------------------------------
+
+    def _rig_failed(self, exc: RigError) -> None:
+        self.control.pause(
+            f"rig not responding: {exc}; session paused at {self.k / self.hz:.1f} s, "
+            "the data so far is kept; resume once the rig is back, or abort",
+            by="rig",
+        )
+
+    def _observe_or_pause(self) -> RigState | None:
+        try:
+            return self.rig.observe()
+        except RigError as exc:
+            self._rig_failed(exc)
+            return None
+
+    def _paused(self) -> RigState | None:
+        """Wait while paused (reporting once a second); then a fresh state, or None."""
+        control = self.control
+        while control.paused and not control.aborted.is_set():
+            self.report("paused", control.message)
+            control.wait_while_paused(1.0)
+        if control.aborted.is_set():
+            return None
+        state = self._observe_or_pause()
+        self.clock.hold(self.k)
+        return state
+
+    # --- views --------------------------------------------------------------------------------
+
+    def report(self, status: str, message: str = "") -> None:
+        if self.progress is None:
+            return
+        t, left = self.k / self.hz, self.ticks / self.hz
+        done = (self.laps, self.failures, self.interventions, self.clock.late_ticks)
+        self.progress(Progress(t, left, *done, status, message))
+
+    def _publish(self, decision: Decision, tick: Tick, tel: object) -> None:
+        """Hand the tick to the views; a failing reader never stops the loop (counted)."""
+        u_h = tuple(float(v) for v in decision.u_human)
+        u = tuple(float(v) for v in decision.u)
+        frame = Frame(
+            step=tick.step, t=tick.t, time_left=(self.ticks - self.k) / self.hz,
+            u_human=u_h, u=u, delta=tuple(b - a for a, b in zip(u_h, u, strict=True)),
+            intervened=bool(decision.intervened), laps=self.laps, failures=self.failures,
+            interventions=self.interventions, status="running", telemetry=asdict(tel),
+        )  # fmt: skip
+        try:
+            self.publish(frame)  # type: ignore[misc]
+        except Exception:
+            self.publish_errors += 1

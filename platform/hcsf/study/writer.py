@@ -1,0 +1,114 @@
+"""The session's one background writer: step rows and events reach the store off the loop's thread.
+
+The 30 Hz loop hands each finished row to ``SessionWriter.step`` (a queue put, microseconds);
+a thread feeds them to the store's ``StepWriter`` (one transaction per batch, at most
+``max_age_s`` old) and writes the session's events after each batch, so a database that
+takes tens of milliseconds to commit never delays a tick. A row is queued only when it is
+complete, so no tick writes a half row; a process killed at any moment loses at most the
+rows and events of the last batch (about a second).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections.abc import Mapping
+
+from sqlalchemy import Engine
+
+from hcsf.errors import HcsfError
+from hcsf.store.db import transaction
+from hcsf.store.sessions import record_events
+from hcsf.store.steps import StepWriter
+
+_STOP = object()
+
+
+class WriterError(HcsfError):
+    """The background writer could not store a batch; the session cannot go on recording."""
+
+
+class SessionWriter:
+    """Steps and events of one session run, written by a thread of their own.
+
+    Use as a context manager (or call ``close``): closing writes everything still queued.
+    ``error`` holds the first failure of the thread; ``step`` then raises it, so the loop
+    stops instead of driving on without recording.
+    """
+
+    def __init__(
+        self, engine: Engine, run_id: int, *, batch_rows: int = 1024, max_age_s: float = 1.0
+    ) -> None:
+        self.engine = engine
+        self.run_id = run_id
+        self.max_age_s = max_age_s
+        self._writer = StepWriter(engine, run_id, batch_rows=batch_rows, max_age_s=max_age_s)
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._events: list[tuple[float, str, float | None]] = []
+        self.events_written = 0
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name=f"hcsf-writer-{run_id}", daemon=True)
+        self._thread.start()
+
+    @property
+    def rows_written(self) -> int:
+        return self._writer.rows_written
+
+    def step(self, row: Mapping[str, object]) -> None:
+        """Queue one complete step row."""
+        if self.error is not None:
+            raise WriterError(f"recording stopped: {self.error}") from self.error
+        self._queue.put(row)
+
+    def event(self, t: float, kind: str, value: float | None = None) -> None:
+        """Queue one event (written after the steps queued before it)."""
+        self._queue.put((float(t), kind, value))
+
+    def close(self) -> None:
+        """Write everything queued and stop the thread; raises the thread's failure, if any."""
+        if self._thread.is_alive():
+            self._queue.put(_STOP)
+            self._thread.join()
+        if self.error is not None:
+            raise WriterError(f"recording failed: {self.error}") from self.error
+
+    def __enter__(self) -> SessionWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- the thread ---------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            while True:
+                try:
+                    item = self._queue.get(timeout=self.max_age_s)
+                except queue.Empty:  # nothing new (a pause): write what has waited long enough
+                    self._flush()
+                    continue
+                if item is _STOP:
+                    self._flush()
+                    return
+                if isinstance(item, tuple):
+                    self._events.append(item)
+                    continue
+                before = self._writer.rows_written
+                self._writer.append(item)
+                if self._writer.rows_written != before:
+                    self._write_events()
+        except BaseException as exc:  # handed to the loop, which stops
+            self.error = exc
+
+    def _flush(self) -> None:
+        self._writer.flush()
+        self._write_events()
+
+    def _write_events(self) -> None:
+        if not self._events:
+            return
+        with transaction(self.engine) as s:
+            record_events(s, self.run_id, self._events)
+        self.events_written += len(self._events)
+        self._events = []
