@@ -24,6 +24,7 @@ from hcsf.errors import HcsfError
 if TYPE_CHECKING:
     from hcsf.context import AppContext
     from hcsf.safety.monitor import SafetyMonitor
+    from hcsf.sim.track import Track
 
 try:  # typer ≥ 0.20 carries its own copy of click
     from typer._click import exceptions as click_exceptions
@@ -42,11 +43,13 @@ participant_app = typer.Typer(no_args_is_help=True, help="Register and list part
 protocol_app = typer.Typer(no_args_is_help=True, help="Validate and show the study protocol.")
 audit_app = typer.Typer(no_args_is_help=True, help="Read and verify the audit trail.")
 track_app = typer.Typer(no_args_is_help=True, help="Race tracks: load, validate, summarise.")
+session_app = typer.Typer(no_args_is_help=True, help="Drive and list study sessions.")
 app.add_typer(db_app, name="db")
 app.add_typer(participant_app, name="participant")
 app.add_typer(protocol_app, name="protocol")
 app.add_typer(audit_app, name="audit")
 app.add_typer(track_app, name="track")
+app.add_typer(session_app, name="session")
 
 
 def _app(ctx: typer.Context) -> AppContext:
@@ -227,6 +230,197 @@ def balance_command(ctx: typer.Context) -> None:
     with read_only(c.ready_engine()) as s:
         table = study_balance(s, c.protocol)
     typer.echo(format_balance(table, balance_labels(c.protocol)))
+
+
+# --- sessions ---------------------------------------------------------------------------------
+
+RIG_KINDS = ("embedded", "assetto-corsa")
+
+
+def _synthetic_skill(driver: str | None) -> int:
+    """``synthetic:3`` → 3; no driver is refused: the command line has no live input source."""
+    if driver is None:
+        raise HcsfError(
+            "no live input source is available from the command line (a person drives through "
+            "the browser drive view); pass --driver synthetic:SKILL to drive the live loop with "
+            "a synthetic driver"
+        )
+    kind, _, level = driver.partition(":")
+    if kind != "synthetic" or level not in {"1", "2", "3", "4", "5"}:
+        raise HcsfError(f"--driver must be synthetic:SKILL with SKILL 1-5, got {driver!r}")
+    return int(level)
+
+
+@session_app.command("run")
+def session_run(
+    ctx: typer.Context,
+    code: str = typer.Argument(..., help="The participant's code."),
+    number: int = typer.Argument(..., help="The protocol's session number (1, 2, 3)."),
+    rig_kind: str = typer.Option("embedded", "--rig", help="embedded or assetto-corsa."),
+    driver: str = typer.Option(
+        None, "--driver", help="synthetic:SKILL (1-5): a synthetic driver instead of a person."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the embedded rig and synthetic driver."),
+    minutes_scale: float = typer.Option(
+        1.0, "--minutes-scale", help="Scale the protocol's duration (a shortened trial run)."
+    ),
+    countdown: float = typer.Option(5.0, "--countdown", help="Seconds counted down first."),
+    ac_host: str = typer.Option("127.0.0.1", "--ac-host", help="Assetto Corsa plugin's host."),
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+) -> None:
+    """Drive session N of participant CODE on the wall clock at the protocol's rate.
+
+    Ctrl-C aborts the session (status aborted, its data kept). A rig that stops answering
+    pauses it; press Enter to resume once the rig is back (on a terminal).
+    """
+    import signal
+
+    from hcsf.rig import SyntheticInput
+    from hcsf.study.clock import WallClock
+    from hcsf.study.control import SessionControl
+    from hcsf.study.runner import check_can_start, run_session
+
+    if rig_kind not in RIG_KINDS:
+        raise HcsfError(f"--rig must be one of {', '.join(RIG_KINDS)}, got {rig_kind!r}")
+    skill = _synthetic_skill(driver)
+    if not (minutes_scale > 0 and countdown >= 0):
+        raise HcsfError("--minutes-scale must be > 0 and --countdown >= 0")
+    c = _app(ctx)
+    engine = c.ready_engine()
+    condition = check_can_start(engine, c.protocol, code, number)  # before touching a rig
+    rig = _open_rig(rig_kind, seed, ac_host)
+    try:
+        safety = _monitor_for(monitor, rig.track)
+        source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
+        control = SessionControl()
+        previous = signal.signal(
+            signal.SIGINT, lambda *_: control.abort("aborted by Ctrl-C; the data so far is kept")
+        )
+        line = _ProgressLine(f"session {number} {code} [{condition}]", sys.stderr)
+        _resume_on_enter(control)
+        try:
+            result = run_session(
+                engine, c.protocol, code, number, rig=rig, source=source,
+                clock=WallClock(c.protocol.study.control_rate_hz), monitor=safety,
+                actor=c.settings.operator, minutes_scale=minutes_scale, control=control,
+                progress=line, countdown_s=countdown,
+            )  # fmt: skip
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            line.end()
+    finally:
+        rig.close()
+    typer.echo(
+        f"session {number} of {code} ({result.condition}) {result.status}: "
+        f"{result.duration_s:.1f} s, {result.steps} steps, {result.laps} laps, "
+        f"{result.failures} failures, {result.interventions} interventions, "
+        f"{result.late_ticks} late ticks (run {result.run_id})"
+        + (f"; {result.message}" if result.message else "")
+    )
+    if result.status != "completed":
+        raise typer.Exit(1)
+
+
+def _open_rig(kind: str, seed: int, ac_host: str):
+    """The rig of ``--rig``; a rig that cannot be reached is one clear error."""
+    from hcsf.rig import AcConfig, AssettoCorsaRig, EmbeddedRig, RigError
+
+    if kind == "embedded":
+        return EmbeddedRig(seed=seed)
+    try:
+        return AssettoCorsaRig(AcConfig(host=ac_host))
+    except RigError as exc:
+        raise HcsfError(f"Assetto Corsa rig: {exc}") from None
+
+
+class _ProgressLine:
+    """The running session's progress: one line rewritten in place on a terminal, else a plain
+    line every ten seconds of driving (and at every change of state)."""
+
+    def __init__(self, prefix: str, stream) -> None:
+        self.prefix, self.stream = prefix, stream
+        self.tty = stream.isatty()
+        self._last_t: float | None = None
+        self._last_status = ""
+        self._width = 0
+
+    def __call__(self, p) -> None:
+        left = round(p.time_left)
+        if p.status == "countdown":
+            text = f"{self.prefix} starts in {p.message} s"
+        else:
+            text = (
+                f"{self.prefix} {p.status} {left // 60:02d}:{left % 60:02d} left, {p.laps} laps, "
+                f"{p.failures} failures, {p.interventions} interventions"
+                + (f", {p.late_ticks} late ticks" if p.late_ticks else "")
+                + (f" - {p.message}" if p.message and p.status == "paused" else "")
+            )
+        if self.tty:
+            self.stream.write("\r" + text.ljust(self._width))
+            self._width = len(text)
+            self.stream.flush()
+            return
+        changed = p.status != self._last_status
+        if changed or (p.status == "running" and p.t - (self._last_t or 0.0) >= 10.0):
+            if not (p.status == "paused" and not changed):
+                self.stream.write(text + "\n")
+                self.stream.flush()
+            self._last_t, self._last_status = p.t, p.status
+
+    def end(self) -> None:
+        if self.tty and self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _resume_on_enter(control) -> None:
+    """On a terminal, Enter resumes a paused session (a daemon thread reading stdin)."""
+    import threading
+
+    if not sys.stdin.isatty():
+        return
+
+    def read() -> None:
+        for _ in sys.stdin:
+            if control.paused:
+                control.resume()
+
+    threading.Thread(target=read, name="hcsf-session-keys", daemon=True).start()
+
+
+@session_app.command("list")
+def session_list(ctx: typer.Context) -> None:
+    """List the study's session runs: status, condition, steps recorded, driven time."""
+    from hcsf.store.db import read_only
+    from hcsf.store.run_lock import is_orphan
+    from hcsf.store.runs import list_runs
+
+    c = _app(ctx)
+    engine = c.ready_engine()
+    with read_only(engine) as s:
+        rows = list_runs(s, c.protocol.study.id)
+    typer.echo(
+        f"{'run':>5}  {'code':<12}{'session':>7}  {'condition':<12}{'status':<13}{'rig':<15}"
+        f"{'steps':>8}{'driven':>10}  started"
+    )
+    orphans = 0
+    for r in rows:
+        status = r.status
+        if status == "running" and is_orphan(engine, r.id):
+            status, orphans = "running*", orphans + 1
+        driven = "-" if r.duration_s is None else f"{r.duration_s:.1f} s"
+        typer.echo(
+            f"{r.id:>5}  {r.code:<12}{r.session:>7}  {r.condition:<12}{status:<13}{r.rig:<15}"
+            f"{r.steps:>8}{driven:>10}  {r.started_at.isoformat(timespec='seconds')}"
+        )
+    typer.echo(f"{len(rows)} session runs")
+    if orphans:
+        typer.echo(
+            "* no runner holds this run any more (its process died): the next `hcsf session "
+            "run` marks it interrupted, keeping its steps"
+        )
 
 
 # --- tracks -----------------------------------------------------------------------------------
@@ -443,14 +637,17 @@ def evaluate_monitor_command(
             typer.echo(f"wrote {file}")
 
 
-def _monitor_for(path: Path | None) -> SafetyMonitor:
-    """A monitor file checked against this simulator and the default circuit (default: the
-    shipped monitor); an unreadable or mismatched file is one clear error."""
+def _monitor_for(path: Path | None, track: Track | None = None) -> SafetyMonitor:
+    """A monitor file checked against this simulator and ``track`` (default: the default
+    circuit; file default: the shipped monitor); an unreadable or mismatched file is one
+    clear error."""
     from hcsf.safety.training.evaluate import load_monitor
     from hcsf.safety.training.setup import packaged_monitor
     from hcsf.sim.track_io import default_circuit
 
-    return load_monitor(path if path is not None else packaged_monitor(), default_circuit())
+    return load_monitor(
+        path if path is not None else packaged_monitor(), track or default_circuit()
+    )
 
 
 def _skills(text: str) -> list[int]:

@@ -199,6 +199,22 @@ def run_session(
     )  # fmt: skip
 
 
+def decide_safely(safety_filter: SafetyFilter, obs: np.ndarray, u_human: np.ndarray) -> Decision:
+    """``decide_or_fallback``, also when the filter itself fails: a filter that raises, or
+    returns an input that is not finite or outside [-1, 1], gives its safe-path decision with
+    ``fault`` saying what went wrong (recorded in the step's ``fault`` column)."""
+    try:
+        decision = safety_filter.decide_or_fallback(obs, u_human)
+    except Exception as exc:  # a filter bug: the safe path, recorded as such
+        reason = f"filter raised {type(exc).__name__}: {exc}"
+        return safety_filter.fallback_decision(obs, u_human, reason)
+    u = np.asarray(decision.u, dtype=float)
+    if u.shape != (3,) or not (np.isfinite(u).all() and (np.abs(u) <= 1.0).all()):
+        reason = f"filter returned {u.tolist()}, not a finite input in [-1, 1]"
+        return safety_filter.fallback_decision(obs, u_human, reason)
+    return decision
+
+
 def _open_run(
     engine: Engine, protocol: Protocol, code: str, number: int, rig: str, actor: str
 ) -> tuple[int, int, RunLock]:
@@ -324,18 +340,9 @@ class _Loop:
         """The filter's decision; a failing source or filter takes the filter's safe path."""
         try:
             u_human = increment_from_absolute(self.source.read(), state.controls, self.hz)
-        except Exception as exc:  # a broken device must not stop the car safely
+        except Exception as exc:  # a broken device must not keep the car from its safe path
             return self.filter.fallback_decision(state.obs, _NAN3, f"input source failed: {exc}")
-        try:
-            decision = self.filter.decide_or_fallback(state.obs, u_human)
-        except Exception as exc:  # a filter bug: the safe path, recorded as such
-            reason = f"filter raised {type(exc).__name__}: {exc}"
-            return self.filter.fallback_decision(state.obs, u_human, reason)
-        u = np.asarray(decision.u)
-        if u.shape != (3,) or not (np.isfinite(u).all() and (np.abs(u) <= 1.0).all()):
-            reason = f"filter returned {u.tolist()}, not a finite input in [-1, 1]"
-            return self.filter.fallback_decision(state.obs, u_human, reason)
-        return decision
+        return decide_safely(self.filter, state.obs, u_human)
 
     # --- pauses -------------------------------------------------------------------------------
 

@@ -31,13 +31,15 @@ class WriterError(HcsfError):
 class SessionWriter:
     """Steps and events of one session run, written by a thread of their own.
 
-    Use as a context manager (or call ``close``): closing writes everything still queued.
+    Batches are at most ``max_age_s`` (0.5 s) old, half the store's limit, so that a batch's
+    own commit time still fits in the second a crash may lose. Use as a context manager (or
+    call ``close``): closing writes everything still queued.
     ``error`` holds the first failure of the thread; ``step`` then raises it, so the loop
     stops instead of driving on without recording.
     """
 
     def __init__(
-        self, engine: Engine, run_id: int, *, batch_rows: int = 1024, max_age_s: float = 1.0
+        self, engine: Engine, run_id: int, *, batch_rows: int = 1024, max_age_s: float = 0.5
     ) -> None:
         self.engine = engine
         self.run_id = run_id

@@ -1,0 +1,397 @@
+"""The session runner: refusals before the rig moves, whole protocols on the virtual clock, the
+same data for the same seed, a killed runner found interrupted, pauses, aborts, a silent rig."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sqlalchemy import func, select
+
+from hcsf.errors import HcsfError
+from hcsf.rig import EmbeddedRig, SyntheticInput
+from hcsf.safety.filters import UnassistedFilter, make_filter
+from hcsf.safety.training.setup import load_default_monitor
+from hcsf.store import migrate
+from hcsf.store.db import make_engine, read_only, transaction
+from hcsf.store.models import AuditLog, Event, SessionRun, Step
+from hcsf.store.participants import add_participant
+from hcsf.store.step_columns import NAMES
+from hcsf.store.studies import ensure_study
+from hcsf.study.assignment import override
+from hcsf.study.clock import VirtualClock, WallClock
+from hcsf.study.control import SessionControl
+from hcsf.study.runner import check_can_start, decide_safely, run_session
+from hcsf.study.telemetry import Publisher
+
+SCALE = 0.02  # 6, 12 and 6 s of the protocol's 5, 10 and 5 minutes
+
+
+@pytest.fixture(scope="module")
+def monitor():
+    return load_default_monitor()
+
+
+def _people(engine, protocol) -> str:
+    """P001 and P003 in HCSF, P004 in LRSF, P002 registered but not assigned."""
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "t")
+        for code, skill, arm in (("P001", 3, "hcsf"), ("P002", 2, None), ("P003", 3, "hcsf"),
+                                 ("P004", 2, "lrsf")):  # fmt: skip
+            add_participant(s, study.id, code, skill, "t")
+            if arm:
+                override(s, protocol, study, code, arm, "test fixture", "t")
+        return study.id
+
+
+@pytest.fixture
+def people(engine, protocol) -> str:
+    return _people(engine, protocol)
+
+
+@pytest.fixture
+def sqlite_engine(sqlite_url, protocol):
+    eng = make_engine(sqlite_url)
+    migrate.upgrade(eng)
+    _people(eng, protocol)
+    yield eng
+    eng.dispose()
+
+
+class CountingRig(EmbeddedRig):
+    """The embedded rig, counting every call the runner makes to it."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.calls = 0
+
+    def observe(self):
+        self.calls += 1
+        return super().observe()
+
+    def apply(self, action) -> None:
+        self.calls += 1
+        super().apply(action)
+
+
+def _drive(engine, protocol, monitor, code, number, *, seed=1, scale=SCALE, rig=None, **kw):
+    rig = rig or EmbeddedRig(seed=seed)
+    source = SyntheticInput.of_skill(rig, 3, session=number - 1, seed=seed)
+    return run_session(engine, protocol, code, number, rig=rig, source=source,
+                       clock=kw.pop("clock", VirtualClock()), monitor=monitor, actor="op",
+                       minutes_scale=scale, **kw)  # fmt: skip
+
+
+def _steps(engine, run_id) -> list[dict]:
+    with read_only(engine) as s:
+        rows = s.execute(
+            select(*(Step.__table__.c[n] for n in NAMES))
+            .where(Step.session_run_id == run_id)
+            .order_by(Step.step)
+        ).all()
+    return [dict(zip(NAMES, r, strict=True)) for r in rows]
+
+
+def _run(engine, run_id) -> SessionRun:
+    with read_only(engine) as s:
+        return s.get(SessionRun, run_id)
+
+
+@pytest.mark.parametrize(
+    ("code", "number", "message"),
+    [
+        ("P009", 1, "no participant 'P009'"),
+        ("P002", 1, "'P002' has no group yet"),
+        ("P001", 2, "session 2 of 'P001' comes after session 1, not yet driven"),
+        ("P001", 4, "unknown session 4"),
+    ],
+)
+def test_refusals_come_before_the_rig_is_touched_and_write_nothing(
+    engine, protocol, people, monitor, code, number, message
+):
+    rig = CountingRig(seed=0)
+    before = _counts(engine)
+    with pytest.raises(HcsfError, match=message):
+        _drive(engine, protocol, monitor, code, number, rig=rig)
+    with pytest.raises(HcsfError, match=message):
+        check_can_start(engine, protocol, code, number)
+    assert rig.calls == 0
+    assert _counts(engine) == before
+
+
+def _counts(engine) -> tuple[int, int]:
+    with read_only(engine) as s:
+        return s.scalar(select(func.count()).select_from(SessionRun)), s.scalar(
+            select(func.count()).select_from(AuditLog)
+        )
+
+
+def test_a_session_is_driven_once(engine, protocol, people, monitor):
+    first = _drive(engine, protocol, monitor, "P001", 1, scale=0.005)
+    assert first.status == "completed"
+    rig = CountingRig(seed=0)
+    with pytest.raises(
+        HcsfError, match="already started \\(completed\\); a session is never re-run"
+    ):
+        _drive(engine, protocol, monitor, "P001", 1, rig=rig)
+    assert rig.calls == 0
+
+
+def test_a_whole_protocol_records_every_tick_with_every_decision_field(
+    sqlite_engine, protocol, monitor
+):
+    engine = sqlite_engine
+    results = [_drive(engine, protocol, monitor, "P001", n, seed=n) for n in (1, 2, 3)]
+    assert [r.status for r in results] == ["completed"] * 3
+    assert [r.condition for r in results] == ["unassisted", "hcsf", "unassisted"]
+    assert [r.steps for r in results] == [180, 360, 180]  # 30 Hz x 6, 12, 6 s
+    for r in results:
+        rows = _steps(engine, r.run_id)
+        assert [row["step"] for row in rows] == list(range(r.steps))
+        assert [row["t"] for row in rows] == pytest.approx(np.arange(r.steps) / 30)
+        assert all(row["q_human"] is not None and row["v"] is not None for row in rows)
+        assert all(row["latency_ms"] > 0 and row["fault"] is None for row in rows)
+        run = _run(engine, r.run_id)
+        assert (run.status, run.duration_s, run.rig) == ("completed", r.steps / 30, "embedded")
+    assisted = _steps(engine, results[1].run_id)
+    assert all(row["candidate_index"] is not None for row in assisted)
+    assert all(row["constraint_met"] is not None for row in assisted)
+    assert sum(row["intervened"] for row in assisted) == results[1].interventions
+    unassisted = _steps(engine, results[0].run_id)
+    assert all(row["candidate_index"] is None and not row["intervened"] for row in unassisted)
+    with read_only(engine) as s:
+        clock_rows = s.scalars(
+            select(AuditLog).where(AuditLog.action == "session_clock_start")
+        ).all()
+    assert [a.detail["clock"] for a in clock_rows] == ["virtual"] * 3
+    assert [a.detail["countdown_s"] for a in clock_rows] == [0.0] * 3
+
+
+@pytest.mark.slow
+def test_the_protocols_real_durations_give_9000_18000_9000_steps(sqlite_engine, protocol, monitor):
+    steps = [
+        _drive(sqlite_engine, protocol, monitor, "P001", n, scale=1.0).steps for n in (1, 2, 3)
+    ]
+    assert steps == [9000, 18000, 9000]
+
+
+def test_the_same_seed_records_the_same_data_on_the_virtual_clock(sqlite_engine, protocol, monitor):
+    """Everything but the decision latency (a measurement of the computer) is identical."""
+    a = _drive(sqlite_engine, protocol, monitor, "P001", 1, seed=7, scale=0.05)
+    b = _drive(sqlite_engine, protocol, monitor, "P003", 1, seed=7, scale=0.05)
+    rows_a, rows_b = _steps(sqlite_engine, a.run_id), _steps(sqlite_engine, b.run_id)
+    assert len(rows_a) == len(rows_b) == 450
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "latency_ms"} for r in rows]  # noqa: E731
+    assert strip(rows_a) == strip(rows_b)
+    with read_only(sqlite_engine) as s:
+        events = [
+            s.execute(
+                select(Event.t, Event.kind, Event.value)
+                .where(Event.session_run_id == run)
+                .order_by(Event.id)
+            ).all()
+            for run in (a.run_id, b.run_id)
+        ]
+    assert events[0] == events[1]
+    assert (a.laps, a.failures, a.resets) == (b.laps, b.failures, b.resets)
+
+
+def test_failures_become_events_and_resets(sqlite_engine, protocol, monitor):
+    """This skill-2 driver (seed 0) leaves the track in its first 30 s: an event and a reset."""
+    rig = EmbeddedRig(seed=0)
+    source = SyntheticInput.of_skill(rig, 2, session=0, seed=0)
+    r = run_session(sqlite_engine, protocol, "P004", 1, rig=rig, source=source,
+                    clock=VirtualClock(), monitor=monitor, actor="op", minutes_scale=0.1)  # fmt: skip
+    with read_only(sqlite_engine) as s:
+        kinds = s.scalars(
+            select(Event.kind).where(Event.session_run_id == r.run_id).order_by(Event.id)
+        ).all()
+    assert r.failures >= 1
+    assert kinds.count("reset") == r.resets >= r.failures
+    assert kinds.count("collision") + kinds.count("out_of_track") == r.failures
+    assert kinds.count("lap") == r.laps
+    assert r.steps == 900  # failures reset the car; the session still lasts its time
+
+
+def test_pause_and_abort_from_another_thread(sqlite_engine, protocol, monitor):
+    control, frames = SessionControl(), Publisher()
+    seen: dict[str, int] = {}
+
+    def experimenter() -> None:
+        while (f := frames.latest()) is None or f.step < 100:
+            time.sleep(0.01)
+        control.pause()
+        time.sleep(0.1)
+        seen["paused_at"] = frames.published
+        time.sleep(0.4)
+        seen["after_pause"] = frames.published
+        control.resume()
+        while frames.latest().step < 300:
+            time.sleep(0.01)
+        control.abort()
+
+    thread = threading.Thread(target=experimenter)
+    thread.start()
+    r = _drive(sqlite_engine, protocol, monitor, "P001", 1, scale=1.0, control=control,
+               publish=frames)  # fmt: skip
+    thread.join()
+    assert seen["paused_at"] == seen["after_pause"]  # no tick while paused
+    assert r.status == "aborted" and 300 <= r.steps < 9000
+    assert len(_steps(sqlite_engine, r.run_id)) == r.steps  # the data is kept
+    run = _run(sqlite_engine, r.run_id)
+    assert (run.status, run.duration_s) == ("aborted", r.steps / 30)
+    assert r.pauses == 1
+
+
+def test_a_rig_that_stops_answering_pauses_the_session_and_keeps_its_data(
+    sqlite_engine, protocol, monitor
+):
+    from hcsf.rig import AssettoCorsaRig
+    from hcsf.sim.track_io import default_circuit
+    from tests.rig.ac_peer import AcPeer
+    from tests.rig.conftest import FAST
+
+    ring = default_circuit()
+    peer = AcPeer(ring, hz=30.0)
+    rig = AssettoCorsaRig(replace(FAST, **peer.ports), track=ring)
+    control, frames = SessionControl(), Publisher()
+    seen: dict[str, object] = {}
+
+    def rig_goes_silent() -> None:
+        while (f := frames.latest()) is None or f.step < 30:
+            time.sleep(0.01)
+        peer.set_silent(True)
+        while not control.paused:
+            time.sleep(0.01)
+        seen["message"], seen["by"] = control.message, control.paused_by
+        time.sleep(1.0)  # the writer flushes what it holds while the session is paused
+        with read_only(sqlite_engine) as s:
+            seen["stored"] = s.scalar(select(func.count()).select_from(Step))
+            seen["status"] = s.scalar(select(SessionRun.status))
+        seen["published"] = frames.published
+        peer.set_silent(False)
+        control.resume()
+
+    thread = threading.Thread(target=rig_goes_silent)
+    thread.start()
+    try:
+        source = SyntheticInput.of_skill(rig, 3, session=0, seed=0)
+        r = run_session(sqlite_engine, protocol, "P001", 1, rig=rig, source=source,
+                        clock=WallClock(30), monitor=monitor, actor="op", minutes_scale=0.01,
+                        control=control, publish=frames, countdown_s=0.0)  # fmt: skip
+    finally:
+        thread.join(30)
+        rig.close()
+        peer.close()
+    assert "rig not responding" in seen["message"] and "data so far is kept" in seen["message"]
+    assert seen["by"] == "rig" and seen["status"] == "running"
+    assert seen["stored"] == seen["published"]  # every tick before the silence is stored, whole
+    assert r.status == "completed" and r.steps == 90
+    assert [row["step"] for row in _steps(sqlite_engine, r.run_id)] == list(range(90))
+
+
+CHILD = """
+import sys
+from hcsf.protocol import load_protocol, packaged_protocol_dir
+from hcsf.rig import EmbeddedRig, SyntheticInput
+from hcsf.safety.training.setup import load_default_monitor
+from hcsf.store.db import make_engine
+from hcsf.study.clock import WallClock
+from hcsf.study.runner import run_session
+
+ticks = open(sys.argv[2], "w", buffering=1)
+rig = EmbeddedRig(seed=1)
+run_session(make_engine(sys.argv[1]), load_protocol(packaged_protocol_dir()), "P001", 1,
+            rig=rig, source=SyntheticInput.of_skill(rig, 3, seed=1), clock=WallClock(30),
+            monitor=load_default_monitor(), actor="child", countdown_s=0.0,
+            publish=lambda frame: ticks.write(f"{frame.step}\\n"))
+"""
+
+
+def test_a_killed_runner_leaves_its_run_interrupted_at_the_next_start(
+    engine, protocol, people, monitor, tmp_path: Path
+):
+    """A real process killed with SIGKILL mid-session: at the next start its run is found,
+    marked interrupted with its steps intact, and at most the last second of ticks is lost."""
+    url = engine.url.render_as_string(hide_password=False)
+    ticks = tmp_path / "ticks"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    child = subprocess.Popen([sys.executable, "-c", textwrap.dedent(CHILD), url, str(ticks)],
+                             env=env, stderr=subprocess.PIPE)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and child.poll() is None:
+        if ticks.exists() and len(ticks.read_text().split()) >= 90:  # 3 s driven
+            break
+        time.sleep(0.1)
+    assert child.poll() is None, child.stderr.read().decode()
+    os.kill(child.pid, signal.SIGKILL)
+    child.wait()
+    last = int(ticks.read_text().split()[-1])
+    with read_only(engine) as s:
+        run_id = s.scalar(select(SessionRun.id))  # the child's run, the only one
+    assert _run(engine, run_id).status == "running"  # nobody closed it
+    recorded = len(_steps(engine, run_id))
+    assert last + 1 - recorded <= 30, f"lost {last + 1 - recorded} ticks"
+    r = _drive(engine, protocol, monitor, "P003", 1, scale=0.005)  # the next start
+    assert r.status == "completed"
+    run = _run(engine, run_id)
+    assert run.status == "interrupted"
+    assert run.duration_s == pytest.approx(recorded / 30)
+    assert [row["step"] for row in _steps(engine, run_id)] == list(range(recorded))  # intact
+    with read_only(engine) as s:
+        stop = s.scalars(select(AuditLog).where(AuditLog.action == "session_stop")).first()
+    assert stop.detail["status"] == "interrupted"
+
+
+def test_a_live_runner_is_never_marked_interrupted(sqlite_engine, protocol, monitor):
+    """While one runner drives P001, another start (P003) leaves P001's run running."""
+    control, frames = SessionControl(), Publisher()
+    results = {}
+
+    def first() -> None:
+        results["P001"] = _drive(sqlite_engine, protocol, monitor, "P001", 1, scale=1.0,
+                                 control=control, publish=frames)  # fmt: skip
+
+    thread = threading.Thread(target=first)
+    thread.start()
+    while frames.latest() is None:
+        time.sleep(0.01)
+    other = _drive(sqlite_engine, protocol, monitor, "P003", 1, scale=0.005)
+    with read_only(sqlite_engine) as s:
+        statuses = dict(s.execute(select(SessionRun.id, SessionRun.status)).all())
+    assert statuses == {1: "running", 2: "completed"}  # P001 still driving, untouched
+    control.abort()
+    thread.join()
+    assert other.status == "completed" and results["P001"].status == "aborted"
+
+
+def test_a_filter_that_fails_takes_the_safe_path_recorded_as_such(monitor):
+    obs = np.zeros(133, dtype=np.float32)
+    u_human = np.array([0.1, 0.2, -1.0])
+
+    class Raising(UnassistedFilter):
+        def _decide(self, obs, u_human):
+            raise RuntimeError("a bug")
+
+    class NonFinite(UnassistedFilter):
+        def _decide(self, obs, u_human):
+            return dict(u=np.array([np.nan, 0, 0], dtype=np.float32), intervened=False,
+                        q_human=None, v=None, lam=0.0, candidate_index=None,
+                        constraint_met=None)  # fmt: skip
+
+    for bad, fault in ((Raising(monitor), "filter raised RuntimeError: a bug"),
+                       (NonFinite(monitor), "not a finite input")):  # fmt: skip
+        d = decide_safely(bad, obs, u_human)
+        assert fault in d.fault
+        assert np.isfinite(d.u).all() and d.intervened
+    good = decide_safely(make_filter("hcsf", monitor), obs, u_human)
+    assert good.fault is None
