@@ -141,3 +141,93 @@ def test_audit_verify_lists_every_problem_by_participant(hcsf):
     assert [line.split(":")[0] for line in lines[:-1]] == ["P002", "P003"]
     assert all("does not hold (deleted?)" in line for line in lines[:-1])
     assert lines[-1] == "error: audit verify found 2 problems (listed above)"
+
+
+# --- sessions ---------------------------------------------------------------------------------
+
+
+def _lab_with(hcsf, *people: tuple[str, int, str | None]) -> None:
+    """A database holding these (code, skill, group or None) participants."""
+    assert hcsf("db", "upgrade")[0] == 0
+    for code, skill, group in people:
+        assert hcsf("participant", "add", code, "--skill", str(skill))[0] == 0
+        if group:
+            args = ("assign", code, "--override", group, "--reason", "test")
+            assert hcsf(*args)[0] == 0
+
+
+def test_session_run_refusals_are_one_line_exit_2_and_change_nothing(hcsf):
+    _lab_with(hcsf, ("P001", 3, "hcsf"), ("P002", 2, None))
+    before = dump(hcsf.db)
+    cases = [
+        (("P001", "1"), "no live input source is available from the command line"),
+        (("P001", "1", "--driver", "human"), "--driver must be synthetic:SKILL"),
+        (("P001", "1", "--driver", "synthetic:3", "--rig", "carla"), "--rig must be one of"),
+        (("P001", "2", "--driver", "synthetic:3"), "comes after session 1, not yet driven"),
+        (("P002", "1", "--driver", "synthetic:3"), "'P002' has no group yet"),
+        (("P404", "1", "--driver", "synthetic:3"), "no participant 'P404'"),
+    ]
+    for args, message in cases:
+        code, out, err = hcsf("session", "run", *args)
+        assert code == 2 and out == "", args
+        assert err.startswith("error: ") and message in err and err.count("\n") == 1, err
+    assert dump(hcsf.db) == before
+
+
+def test_session_run_drives_on_the_wall_clock_and_session_list_shows_it(hcsf):
+    _lab_with(hcsf, ("P001", 3, "hcsf"))
+    code, out, err = hcsf("session", "run", "P001", "1", "--driver", "synthetic:3",
+                          "--minutes-scale", "0.005", "--countdown", "0")  # fmt: skip
+    assert code == 0, err
+    assert out.startswith("session 1 of P001 (unassisted) completed: 1.5 s, 45 steps")
+    assert "session 1 P001 [unassisted] completed 00:00 left" in err  # plain progress lines
+    code, out, _ = hcsf("session", "run", "P001", "1", "--driver", "synthetic:3")
+    assert code == 2
+    listing = hcsf("session", "list")[1].splitlines()
+    assert listing[0].split() == [
+        "run", "code", "session", "condition", "status", "rig", "steps", "driven", "started"
+    ]  # fmt: skip
+    assert listing[1].split()[:8] == ["1", "P001", "1", "unassisted", "completed", "embedded",
+                                      "45", "1.5"]  # fmt: skip
+    assert listing[-1] == "1 session runs"
+
+
+def test_ctrl_c_aborts_a_session_and_keeps_its_data(tmp_path):
+    """A real `hcsf session run` process interrupted with SIGINT, as Ctrl-C does."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    db = tmp_path / "study.sqlite"
+    env = {
+        **os.environ,
+        "HCSF_DATABASE_URL": f"sqlite:///{db}",
+        "PYTHONPATH": os.pathsep.join(sys.path),
+    }
+    hcsf = [sys.executable, "-m", "hcsf.cli"]
+    for args in (["db", "upgrade"], ["participant", "add", "P001", "--skill", "2"],
+                 ["assign", "P001"]):  # fmt: skip
+        subprocess.run([*hcsf, *args], env=env, check=True, capture_output=True)
+    child = subprocess.Popen(
+        [*hcsf, "session", "run", "P001", "1", "--driver", "synthetic:2", "--countdown", "0"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    steps = 0
+    while time.monotonic() < deadline and child.poll() is None and steps < 60:
+        time.sleep(0.2)
+        if db.exists():
+            with sqlite3.connect(db) as conn:
+                steps = conn.execute("SELECT count(*) FROM step").fetchone()[0]
+    child.send_signal(signal.SIGINT)
+    out, err = child.communicate(timeout=60)
+    assert child.returncode == 1, err
+    assert "session 1 of P001 (unassisted) aborted" in out and "aborted by Ctrl-C" in out
+    with sqlite3.connect(db) as conn:
+        status, driven = conn.execute("SELECT status, duration_s FROM session_run").fetchone()
+        stored = conn.execute("SELECT count(*) FROM step").fetchone()[0]
+    assert status == "aborted" and stored >= steps >= 60
+    assert driven == pytest.approx(stored / 30)
+    assert f"{stored} steps" in out

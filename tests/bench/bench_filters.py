@@ -175,10 +175,7 @@ def main() -> None:
     torch_threads, torch_medians = best_torch_threads(monitor, warm, gamma, n)
     probe_us = probe_latency(monitor, warm * 5)
 
-    fast = {
-        b: make_filter("hcsf", monitor, schedule_params(b))
-        for b in blocks
-    }
+    fast = {b: make_filter("hcsf", monitor, schedule_params(b)) for b in blocks}
     oracle = make_filter(
         "hcsf",
         monitor,
