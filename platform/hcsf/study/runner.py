@@ -363,6 +363,8 @@ class _Loop:
     def _paused(self) -> RigState | None:
         """Wait while paused (reporting once a second); then a fresh state, or None."""
         control = self.control
+        if self.writer is not None:
+            self.writer.hand_over()  # what was driven before the pause is stored meanwhile
         while control.paused and not control.aborted.is_set():
             self.report("paused", control.message)
             control.wait_while_paused(1.0)

@@ -1,7 +1,8 @@
 """The session's one background writer: step rows and events reach the store off the loop's thread.
 
-The 30 Hz loop hands each finished row to ``SessionWriter.step`` (a queue put, microseconds);
-a thread feeds them to the store's ``StepWriter`` (one transaction per batch, at most
+The 30 Hz loop hands each finished row to ``SessionWriter.step``, which passes them on in
+small chunks (every ``handover_s`` = 0.1 s, or 64 rows: one queue put per chunk, so a
+simulated session does not wake the thread for every row); a thread feeds them to the store's ``StepWriter`` (one transaction per batch, at most
 ``max_age_s`` old) and writes the session's events after each batch, so a database that
 takes tens of milliseconds to commit never delays a tick. A row is queued only when it is
 complete, so no tick writes a half row; a process killed at any moment loses at most the
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 from collections.abc import Mapping
 
 from sqlalchemy import Engine
@@ -39,11 +41,21 @@ class SessionWriter:
     """
 
     def __init__(
-        self, engine: Engine, run_id: int, *, batch_rows: int = 1024, max_age_s: float = 0.5
+        self,
+        engine: Engine,
+        run_id: int,
+        *,
+        batch_rows: int = 1024,
+        max_age_s: float = 0.5,
+        handover_s: float = 0.1,
+        handover_rows: int = 64,
     ) -> None:
         self.engine = engine
         self.run_id = run_id
         self.max_age_s = max_age_s
+        self.handover_s, self.handover_rows = handover_s, handover_rows
+        self._chunk: list[Mapping[str, object]] = []
+        self._chunk_at = time.monotonic()
         self._writer = StepWriter(engine, run_id, batch_rows=batch_rows, max_age_s=max_age_s)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._events: list[tuple[float, str, float | None]] = []
@@ -60,14 +72,26 @@ class SessionWriter:
         """Queue one complete step row."""
         if self.error is not None:
             raise WriterError(f"recording stopped: {self.error}") from self.error
-        self._queue.put(row)
+        chunk = self._chunk
+        chunk.append(row)
+        if len(chunk) >= self.handover_rows or time.monotonic() - self._chunk_at >= self.handover_s:
+            self.hand_over()
+
+    def hand_over(self) -> None:
+        """Pass the rows kept since the last hand-over to the thread (the loop calls it on pause)."""
+        if self._chunk:
+            self._queue.put(self._chunk)
+            self._chunk = []
+        self._chunk_at = time.monotonic()
 
     def event(self, t: float, kind: str, value: float | None = None) -> None:
         """Queue one event (written after the steps queued before it)."""
+        self.hand_over()
         self._queue.put((float(t), kind, value))
 
     def close(self) -> None:
         """Write everything queued and stop the thread; raises the thread's failure, if any."""
+        self.hand_over()
         if self._thread.is_alive():
             self._queue.put(_STOP)
             self._thread.join()
@@ -97,7 +121,7 @@ class SessionWriter:
                     self._events.append(item)
                     continue
                 before = self._writer.rows_written
-                self._writer.append(item)
+                self._writer.extend(item)
                 if self._writer.rows_written != before:
                     self._write_events()
         except BaseException as exc:  # handed to the loop, which stops
