@@ -278,6 +278,7 @@ def session_run(
     import signal
 
     from hcsf.rig import SyntheticInput
+    from hcsf.store.run_lock import sweep_orphans
     from hcsf.study.clock import WallClock
     from hcsf.study.control import SessionControl
     from hcsf.study.runner import check_can_start, run_session
@@ -289,6 +290,9 @@ def session_run(
         raise HcsfError("--minutes-scale must be > 0 and --countdown >= 0")
     c = _app(ctx)
     engine = c.ready_engine()
+    rate = c.protocol.study.control_rate_hz
+    for run_id in sweep_orphans(engine, c.protocol.study.id, c.settings.operator, rate):
+        typer.echo(f"session run {run_id} had no runner any more: marked interrupted", err=True)
     condition = check_can_start(engine, c.protocol, code, number)  # before touching a rig
     rig = _open_rig(rig_kind, seed, ac_host)
     try:

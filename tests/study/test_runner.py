@@ -341,8 +341,8 @@ def test_a_killed_runner_leaves_its_run_interrupted_at_the_next_start(
     assert _run(engine, run_id).status == "running"  # nobody closed it
     recorded = len(_steps(engine, run_id))
     assert last + 1 - recorded <= 30, f"lost {last + 1 - recorded} ticks"
-    r = _drive(engine, protocol, monitor, "P003", 1, scale=0.005)  # the next start
-    assert r.status == "completed"
+    r = _drive(engine, protocol, monitor, "P001", 2, scale=0.005)  # the next start: session 2
+    assert r.status == "completed"  # session 1 was found interrupted first, so it counts driven
     run = _run(engine, run_id)
     assert run.status == "interrupted"
     assert run.duration_s == pytest.approx(recorded / 30)

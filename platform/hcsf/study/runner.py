@@ -151,8 +151,9 @@ def run_session(
 ) -> RunResult:
     """Drive session ``number`` of participant ``code`` and record every tick; see the module.
 
-    Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all ``HcsfError``) come
-    before the rig is touched and write nothing. ``minutes_scale`` shortens (or lengthens) the
+    Runs left ``running`` by a dead runner are first marked ``interrupted`` (so that they count
+    as driven). Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all
+    ``HcsfError``) then come before the rig is touched and write nothing. ``minutes_scale`` shortens (or lengthens) the
     protocol's duration, for simulated sessions. ``countdown_s`` is counted on a wall clock
     only and stored in the audit row ``session_clock_start``.
     """
@@ -162,11 +163,10 @@ def run_session(
         if not math.isclose(rate, hz):
             raise RunnerError(f"the {what} runs at {rate:g} Hz, the protocol at {hz:g} Hz")
     configure_process()
+    study_id = protocol.study.id
+    sweep_orphans(engine, study_id, actor, hz)  # a dead runner's run counts as driven
     condition = check_can_start(engine, protocol, code, number)
     safety_filter = filter_for(protocol.condition(condition), monitor)
-    with transaction(engine) as s:
-        study_id = ensure_study(s, protocol, actor).id
-    sweep_orphans(engine, study_id, actor, hz)
     run_id, participant_id, lock = _open_run(engine, protocol, code, number, rig_label(rig), actor)
     loop = _Loop(
         rig, source, clock, safety_filter, control or SessionControl(), publish, progress,
