@@ -14,16 +14,20 @@ from hcsf.store import audit
 from hcsf.store.models import Condition, ProtocolSession, QuestionnaireItem, Study
 
 
-def ensure_study(session: Session, protocol: Protocol, actor: str) -> Study:
+def ensure_study(
+    session: Session, protocol: Protocol, actor: str, *, allocation_seed: int | None = None
+) -> Study:
     """The study of `protocol`, created on first use; its protocol tables kept in step with the file.
 
     Sessions, conditions and items that the protocol adds are inserted and changed ones updated;
-    one that it removes while data still refers to it is refused, naming it.
+    one that it removes while data still refers to it is refused, naming it. A study created
+    here takes the protocol's allocation seed, else `allocation_seed` (a simulated study's,
+    derived from its seed), else a secret random one.
     """
     study = session.get(Study, protocol.study.id)
     sha = protocol.sha256()
     if study is None:
-        seed = protocol.study.allocation_seed or secrets.randbits(31)
+        seed = protocol.study.allocation_seed or allocation_seed or secrets.randbits(31)
         study = Study(
             id=protocol.study.id,
             title=protocol.study.title,
