@@ -382,6 +382,67 @@ def demo_command(
     )
 
 
+@app.command("simulate-study")
+def simulate_study_command(
+    ctx: typer.Context,
+    participants: int = typer.Option(..., "--participants", help="How many synthetic participants."),
+    seed: int = typer.Option(0, "--seed", help="Seed of everything drawn (same seed, same study)."),
+    minutes_scale: float = typer.Option(
+        1.0, "--minutes-scale", help="Session lengths × this (0.1: 30 s, 60 s, 30 s)."
+    ),
+    workers: int = typer.Option(None, "--workers", help="Worker processes (default: one per core)."),
+    model: Path = typer.Option(
+        None, "--model", help="Response model (TOML); default: the shipped one (docs/simulate.md)."
+    ),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Run the whole protocol for N synthetic participants into a new study database.
+
+    Registration and assignment, every session through the session runner on the virtual
+    clock, and the questionnaire answers of the response model after each (docs/simulate.md).
+    The database must be named (--db or HCSF_DATABASE_URL) and hold no participants yet.
+    """
+    from tqdm.auto import tqdm
+
+    from hcsf.study.simulate import SimulationConfig, SimulationError, simulate_study
+
+    c = _app(ctx)
+    if not c.settings.database_url:
+        raise SimulationError(
+            "simulate-study writes a whole synthetic study: name a new database with --db or "
+            "HCSF_DATABASE_URL (never the lab's default database)"
+        )
+    if workers is not None and workers < 1:
+        raise SimulationError(f"--workers must be at least 1, got {workers}")
+    protocol_dir = c.settings.protocol_dir
+    cfg = SimulationConfig(
+        url=c.settings.url,
+        protocol_dir=str(protocol_dir) if protocol_dir is not None else None,
+        seed=seed,
+        minutes_scale=minutes_scale,
+        model_path=str(model) if model is not None else None,
+    )
+    with tqdm(total=participants, desc="participants", unit="p", disable=quiet) as bar:
+        outcomes = simulate_study(cfg, participants, workers=workers, on_done=lambda _: bar.update())
+    failed = [o for o in outcomes if o.error]
+    for o in failed:
+        typer.echo(f"{o.code}: {o.error}", err=True)
+    sizes: dict[str, int] = {}
+    for o in outcomes:
+        sizes[o.group] = sizes.get(o.group, 0) + 1
+    runs = sum(len(o.sessions) for o in outcomes)
+    typer.echo(
+        f"simulated {len(outcomes) - len(failed)} of {len(outcomes)} participants "
+        f"({', '.join(f'{g} {n}' for g, n in sizes.items())}): {runs} sessions, "
+        f"{sum(o.answers for o in outcomes)} answers in {c.engine.url.render_as_string(hide_password=True)}"
+    )
+    if failed:
+        raise HcsfError(
+            f"{len(failed)} participants failed ({', '.join(o.code for o in failed)}); "
+            "the others are stored"
+        )
+
+
 # --- safety monitor training ------------------------------------------------------------------
 
 

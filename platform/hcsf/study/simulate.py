@@ -190,22 +190,25 @@ class _Worker:
     model: ResponseModel
     engine: object
     monitor: object
+    track: object
 
 
 _worker: _Worker | None = None
 
 
 def _init_worker(cfg: SimulationConfig) -> None:
-    """Build this process's engine, protocol, model and monitor once, for all its participants."""
+    """Build this process's engine, protocol, model, monitor and track once, for all its
+    participants (the track's distance field takes seconds to build)."""
     global _worker
     from hcsf.safety.training.setup import load_default_monitor
+    from hcsf.sim.track_io import default_circuit
 
     import torch
 
     torch.set_num_threads(1)  # one core per worker: the monitor's networks are small
     protocol = load_protocol(cfg.protocol_dir)
     _worker = _Worker(cfg, protocol, _model(cfg, protocol), make_engine(cfg.url),
-                      load_default_monitor())  # fmt: skip
+                      load_default_monitor(), default_circuit())  # fmt: skip
 
 
 def simulate_participant(person: Person) -> Outcome:
@@ -236,7 +239,7 @@ def _drive(w: _Worker, person: Person, number: int):
     from hcsf.study.runner import run_session
 
     words = (person.number, number)
-    rig = EmbeddedRig(seed=seed_for(w.cfg.seed, *words, _RIG))
+    rig = EmbeddedRig(w.track, seed=seed_for(w.cfg.seed, *words, _RIG))  # one track: its SDF once
     try:
         source = SyntheticInput.of_skill(
             rig, person.skill, session=number - 1, seed=seed_for(w.cfg.seed, *words, _DRIVER)
