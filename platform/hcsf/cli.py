@@ -385,12 +385,16 @@ def demo_command(
 @app.command("simulate-study")
 def simulate_study_command(
     ctx: typer.Context,
-    participants: int = typer.Option(..., "--participants", help="How many synthetic participants."),
+    participants: int = typer.Option(
+        ..., "--participants", help="How many synthetic participants."
+    ),
     seed: int = typer.Option(0, "--seed", help="Seed of everything drawn (same seed, same study)."),
     minutes_scale: float = typer.Option(
         1.0, "--minutes-scale", help="Session lengths × this (0.1: 30 s, 60 s, 30 s)."
     ),
-    workers: int = typer.Option(None, "--workers", help="Worker processes (default: one per core)."),
+    workers: int = typer.Option(
+        None, "--workers", help="Worker processes (default: one per core)."
+    ),
     model: Path = typer.Option(
         None, "--model", help="Response model (TOML); default: the shipped one (docs/simulate.md)."
     ),
@@ -404,7 +408,7 @@ def simulate_study_command(
     """
     from tqdm.auto import tqdm
 
-    from hcsf.study.simulate import SimulationConfig, SimulationError, simulate_study
+    from hcsf.study.simulate import SimulationConfig, SimulationError, prepare, run_participants
 
     c = _app(ctx)
     if not c.settings.database_url:
@@ -422,8 +426,9 @@ def simulate_study_command(
         minutes_scale=minutes_scale,
         model_path=str(model) if model is not None else None,
     )
+    prepared = prepare(cfg, participants)
     with tqdm(total=participants, desc="participants", unit="p", disable=quiet) as bar:
-        outcomes = simulate_study(cfg, participants, workers=workers, on_done=lambda _: bar.update())
+        outcomes = run_participants(prepared, workers=workers, on_done=lambda _: bar.update())
     failed = [o for o in outcomes if o.error]
     for o in failed:
         typer.echo(f"{o.code}: {o.error}", err=True)

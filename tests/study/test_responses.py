@@ -94,7 +94,9 @@ def test_a_filter_that_catches_the_car_raises_confidence_trust_and_competence(mo
 
 
 def test_effects_grow_with_their_feature_and_saturate_at_their_weight(model) -> None:
-    values = [score(model, "robustness", Experience.calm(failures_per_min=f)) for f in (0, 1, 3, 50)]
+    values = [
+        score(model, "robustness", Experience.calm(failures_per_min=f)) for f in (0, 1, 3, 50)
+    ]
     assert values == sorted(values, reverse=True)
     weight = sum(e.weight for e in model.effects
                  if e.metric == "robustness" and e.feature == "failures_per_min")  # fmt: skip

@@ -72,7 +72,10 @@ class Experience:
     @classmethod
     def calm(cls, minutes: float = 5.0, **values: float) -> Experience:
         """A session without interventions, failures or laps, with `values` changed (for tests)."""
-        base = {f.name: 0 for f in fields(cls)} | {"minutes": minutes, "ticks": round(minutes * 1800)}
+        base = {f.name: 0 for f in fields(cls)} | {
+            "minutes": minutes,
+            "ticks": round(minutes * 1800),
+        }
         return cls(**(base | values))
 
 
@@ -155,7 +158,9 @@ def _parse(data: dict) -> ResponseModel:
         effect = Effect(str(raw["metric"]), str(raw["feature"]), float(raw["weight"]),
                         float(raw["scale"]), float(raw.get("offset", 0.0)))  # fmt: skip
         if effect.feature not in names:
-            raise ValueError(f"effects[{i}].feature: {effect.feature!r} is not one of {sorted(names)}")
+            raise ValueError(
+                f"effects[{i}].feature: {effect.feature!r} is not one of {sorted(names)}"
+            )
         if not effect.scale > 0:
             raise ValueError(f"effects[{i}].scale must be > 0, got {effect.scale}")
         effects.append(effect)
@@ -222,9 +227,7 @@ def measure(
     ends = np.flatnonzero(intervened & ~np.r_[intervened[1:], False])
     fail_t = np.asarray(failures, dtype=float)
     rescues = sum(
-        1
-        for e in ends
-        if not ((fail_t >= t[e]) & (fail_t <= t[e] + model.rescue_window_s)).any()
+        1 for e in ends if not ((fail_t >= t[e]) & (fail_t <= t[e] + model.rescue_window_s)).any()
     )
     return Experience(
         minutes=minutes,
@@ -275,7 +278,9 @@ def draw_traits(model: ResponseModel, metrics: Sequence[str], rng: np.random.Gen
     return Traits(mood, acquiescence, offsets)
 
 
-def latent_score(model: ResponseModel, metric: str, experience: Experience, traits: Traits) -> float:
+def latent_score(
+    model: ResponseModel, metric: str, experience: Experience, traits: Traits
+) -> float:
     """A metric's score (1–5 scale, before session and item noise) after `experience`."""
     effect = sum(e.of(experience) for e in model.effects if e.metric == metric)
     return model.base[metric] + traits.mood + traits.offsets.get(metric, 0.0) + effect

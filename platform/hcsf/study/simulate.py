@@ -126,45 +126,59 @@ def register(cfg: SimulationConfig, protocol: Protocol, people: list[Person]) ->
         engine.dispose()
 
 
-def simulate_study(
-    cfg: SimulationConfig,
-    n: int,
-    *,
-    workers: int | None = None,
-    on_done: Callable[[Outcome], None] | None = None,
-) -> list[Outcome]:
-    """Register, assign and simulate `n` participants; their outcomes in code order.
+@dataclass(frozen=True)
+class Prepared:
+    """A registered and assigned simulated study, ready for its sessions."""
 
-    ``workers`` processes (default: one per core, at most `n`) each simulate whole
-    participants; ``workers=1`` runs them in this process. ``on_done`` is called as each
-    participant finishes (a progress bar).
-    """
+    cfg: SimulationConfig
+    people: list[Person]
+    groups: dict[str, str]
+
+
+def prepare(cfg: SimulationConfig, n: int) -> Prepared:
+    """Check the options, draw `n` participants and register and assign them (nothing driven yet)."""
     if n < 1:
         raise SimulationError(f"--participants must be at least 1, got {n}")
     if not (cfg.minutes_scale > 0 and np.isfinite(cfg.minutes_scale)):
         raise SimulationError(f"--minutes-scale must be a positive number, got {cfg.minutes_scale}")
     protocol = load_protocol(cfg.protocol_dir)
-    model = _model(cfg, protocol)
-    people = draw_people(protocol, model, n, cfg.seed)
-    groups = register(cfg, protocol, people)
-    workers = min(workers or os.cpu_count() or 1, n)
+    _check_sessions(protocol, cfg.minutes_scale)
+    people = draw_people(protocol, _model(cfg, protocol), n, cfg.seed)
+    return Prepared(cfg, people, register(cfg, protocol, people))
+
+
+def run_participants(
+    prepared: Prepared,
+    *,
+    workers: int | None = None,
+    on_done: Callable[[Outcome], None] | None = None,
+) -> list[Outcome]:
+    """Simulate every prepared participant; their outcomes in code order.
+
+    ``workers`` processes (default: one per core, at most one per participant) each simulate
+    whole participants; ``workers=1`` runs them in this process. ``on_done`` is called as each
+    participant finishes (a progress bar).
+    """
+    people = prepared.people
+    workers = min(workers or os.cpu_count() or 1, len(people))
     if workers < 1:
         raise SimulationError(f"--workers must be at least 1, got {workers}")
     outcomes: dict[str, Outcome] = {}
 
     def done(outcome: Outcome) -> None:
-        outcome.group = groups[outcome.code]
+        outcome.group = prepared.groups[outcome.code]
         outcomes[outcome.code] = outcome
         if on_done is not None:
             on_done(outcome)
 
     if workers == 1:
-        _init_worker(cfg)
+        _init_worker(prepared.cfg)
         for person in people:
             done(simulate_participant(person))
     else:
         context = get_context("spawn")  # no fork of a process holding threads, torch or engines
-        with ProcessPoolExecutor(workers, context, initializer=_init_worker, initargs=(cfg,)) as pool:
+        with ProcessPoolExecutor(workers, context, initializer=_init_worker,
+                                 initargs=(prepared.cfg,)) as pool:  # fmt: skip
             futures = {pool.submit(simulate_participant, p): p for p in people}
             for future in as_completed(futures):
                 person = futures[future]
@@ -173,6 +187,28 @@ def simulate_study(
                 except Exception as e:  # the worker process itself died
                     done(Outcome(person.code, error=f"worker failed: {type(e).__name__}: {e}"))
     return [outcomes[p.code] for p in people]
+
+
+def simulate_study(
+    cfg: SimulationConfig,
+    n: int,
+    *,
+    workers: int | None = None,
+    on_done: Callable[[Outcome], None] | None = None,
+) -> list[Outcome]:
+    """`prepare` and `run_participants`: a whole simulated study of `n` participants."""
+    return run_participants(prepare(cfg, n), workers=workers, on_done=on_done)
+
+
+def _check_sessions(protocol: Protocol, minutes_scale: float) -> None:
+    """Refuse a scale that leaves a session no tick, before anything is written."""
+    from hcsf.study.runner import RunnerError, session_ticks
+
+    for number in protocol.session_numbers:
+        try:
+            session_ticks(protocol, number, minutes_scale)
+        except RunnerError as e:
+            raise SimulationError(f"--minutes-scale: {e}") from None
 
 
 def _model(cfg: SimulationConfig, protocol: Protocol) -> ResponseModel:
