@@ -175,7 +175,7 @@ def test_a_malformed_model_is_refused_with_one_line(tmp_path: Path) -> None:
     shipped = load_model.__globals__["packaged_model_path"]().read_text(encoding="utf-8")
     bad = tmp_path / "model.toml"
     bad.write_text(shipped.replace('feature = "jerk_mean"', 'feature = "jerkiness"'), "utf-8")
-    with pytest.raises(ResponseModelError, match="jerkiness.* is not one of") as err:
+    with pytest.raises(ResponseModelError, match=r"jerkiness.* is not one of") as err:
         load_model(bad)
     assert "\n" not in str(err.value)
     bad.write_text(shipped.replace("[base]\n", "[base]\nwellbeing = 3.0\n"), "utf-8")

@@ -236,10 +236,10 @@ def _init_worker(cfg: SimulationConfig) -> None:
     """Build this process's engine, protocol, model, monitor and track once, for all its
     participants (the track's distance field takes seconds to build)."""
     global _worker
+    import torch
+
     from hcsf.safety.training.setup import load_default_monitor
     from hcsf.sim.track_io import default_circuit
-
-    import torch
 
     torch.set_num_threads(1)  # one core per worker: the monitor's networks are small
     protocol = load_protocol(cfg.protocol_dir)
