@@ -59,7 +59,7 @@ def main() -> None:
     # CPU model: a run of n participants on w workers costs w * fixed + n * drive (fixed: a
     # worker's imports, monitor and track; drive: one participant's sessions at SCALE).
     w = min(WORKERS, N)
-    drive = max(cpu - w * one_cpu, 0.0) / (N - w) if N > w else one_cpu
+    drive = max(cpu - w * one_cpu, 0.0) / (N - w) if w < N else one_cpu
     fixed = max(one_cpu - drive, 0.0)
     full_drive = drive / SCALE  # ticks scale with the minutes (per-session costs too: conservative)
     projected_cpu = min(WORKERS, PAPER_N) * fixed + PAPER_N * full_drive
