@@ -169,14 +169,27 @@ def test_simulate_study_export_and_analyze_end_to_end(tmp_path, protocol: Protoc
     assert (report / "index.html").exists()
 
 
+KEYS = {
+    "participants.csv": ["participant"],
+    "sessions.csv": ["participant", "session"],
+    "events.csv": ["participant", "session", "t", "kind"],
+    "responses.csv": ["participant", "session", "item"],
+    "steps.parquet": ["participant", "session", "step"],
+}
+
+
 def _content(export: Path) -> dict[str, pd.DataFrame]:
-    """An export without what differs between two equal studies: clock times and latencies."""
+    """An export without what differs between two equal studies (clock times, latencies, and
+    the order in which the workers' writes arrived), sorted by each file's key."""
     out = {}
-    for name in ("participants.csv", "sessions.csv", "events.csv", "responses.csv"):
-        frame = pd.read_csv(export / name, keep_default_na=False)
-        out[name] = frame.drop(columns=[c for c in frame if c.endswith("_at")])
-    steps = pd.read_parquet(export / "steps.parquet").drop(columns=["latency_ms"])
-    out["steps.parquet"] = steps.sort_values(["participant", "session", "step"], ignore_index=True)
+    for name, key in KEYS.items():
+        if name.endswith(".csv"):
+            frame = pd.read_csv(export / name, keep_default_na=False)
+        else:
+            frame = pd.read_parquet(export / name).drop(columns=["latency_ms"])
+            frame["participant"] = frame["participant"].astype(str)
+        frame = frame.drop(columns=[c for c in frame if c.endswith("_at")])
+        out[name] = frame.sort_values(key, kind="stable", ignore_index=True)
     return out
 
 
