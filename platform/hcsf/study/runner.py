@@ -151,8 +151,9 @@ def run_session(
 ) -> RunResult:
     """Drive session ``number`` of participant ``code`` and record every tick; see the module.
 
-    Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all ``HcsfError``) come
-    before the rig is touched and write nothing. ``minutes_scale`` shortens (or lengthens) the
+    Runs left ``running`` by a dead runner are first marked ``interrupted`` (so that they count
+    as driven). Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all
+    ``HcsfError``) then come before the rig is touched and write nothing. ``minutes_scale`` shortens (or lengthens) the
     protocol's duration, for simulated sessions. ``countdown_s`` is counted on a wall clock
     only and stored in the audit row ``session_clock_start``.
     """
@@ -162,11 +163,10 @@ def run_session(
         if not math.isclose(rate, hz):
             raise RunnerError(f"the {what} runs at {rate:g} Hz, the protocol at {hz:g} Hz")
     configure_process()
+    study_id = protocol.study.id
+    sweep_orphans(engine, study_id, actor, hz)  # a dead runner's run counts as driven
     condition = check_can_start(engine, protocol, code, number)
     safety_filter = filter_for(protocol.condition(condition), monitor)
-    with transaction(engine) as s:
-        study_id = ensure_study(s, protocol, actor).id
-    sweep_orphans(engine, study_id, actor, hz)
     run_id, participant_id, lock = _open_run(engine, protocol, code, number, rig_label(rig), actor)
     loop = _Loop(
         rig, source, clock, safety_filter, control or SessionControl(), publish, progress,
@@ -197,6 +197,22 @@ def run_session(
         resets=loop.resets, faults=loop.faults, late_ticks=clock.late_ticks,
         pauses=loop.control.pauses, countdown_s=round(counted, 3), message=message,
     )  # fmt: skip
+
+
+def decide_safely(safety_filter: SafetyFilter, obs: np.ndarray, u_human: np.ndarray) -> Decision:
+    """``decide_or_fallback``, also when the filter itself fails: a filter that raises, or
+    returns an input that is not finite or outside [-1, 1], gives its safe-path decision with
+    ``fault`` saying what went wrong (recorded in the step's ``fault`` column)."""
+    try:
+        decision = safety_filter.decide_or_fallback(obs, u_human)
+    except Exception as exc:  # a filter bug: the safe path, recorded as such
+        reason = f"filter raised {type(exc).__name__}: {exc}"
+        return safety_filter.fallback_decision(obs, u_human, reason)
+    u = np.asarray(decision.u, dtype=float)
+    if u.shape != (3,) or not (np.isfinite(u).all() and (np.abs(u) <= 1.0).all()):
+        reason = f"filter returned {u.tolist()}, not a finite input in [-1, 1]"
+        return safety_filter.fallback_decision(obs, u_human, reason)
+    return decision
 
 
 def _open_run(
@@ -324,18 +340,9 @@ class _Loop:
         """The filter's decision; a failing source or filter takes the filter's safe path."""
         try:
             u_human = increment_from_absolute(self.source.read(), state.controls, self.hz)
-        except Exception as exc:  # a broken device must not stop the car safely
+        except Exception as exc:  # a broken device must not keep the car from its safe path
             return self.filter.fallback_decision(state.obs, _NAN3, f"input source failed: {exc}")
-        try:
-            decision = self.filter.decide_or_fallback(state.obs, u_human)
-        except Exception as exc:  # a filter bug: the safe path, recorded as such
-            reason = f"filter raised {type(exc).__name__}: {exc}"
-            return self.filter.fallback_decision(state.obs, u_human, reason)
-        u = np.asarray(decision.u)
-        if u.shape != (3,) or not (np.isfinite(u).all() and (np.abs(u) <= 1.0).all()):
-            reason = f"filter returned {u.tolist()}, not a finite input in [-1, 1]"
-            return self.filter.fallback_decision(state.obs, u_human, reason)
-        return decision
+        return decide_safely(self.filter, state.obs, u_human)
 
     # --- pauses -------------------------------------------------------------------------------
 
@@ -356,6 +363,8 @@ class _Loop:
     def _paused(self) -> RigState | None:
         """Wait while paused (reporting once a second); then a fresh state, or None."""
         control = self.control
+        if self.writer is not None:
+            self.writer.hand_over()  # what was driven before the pause is stored meanwhile
         while control.paused and not control.aborted.is_set():
             self.report("paused", control.message)
             control.wait_while_paused(1.0)
