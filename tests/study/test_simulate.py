@@ -163,7 +163,7 @@ def test_simulate_study_export_and_analyze_end_to_end(tmp_path, protocol: Protoc
     report = tmp_path / "report"
     done = hcsf("analyze", export, "--out", report, "--no-static", "--quiet")
     assert done.returncode == 0, done.stderr
-    records = json.loads((report / "stats.json").read_text(encoding="utf-8"))
+    records = json.loads((report / "stats.json").read_text(encoding="utf-8"))["records"]
     likert = {r["metric"] for r in records if r.get("measure") == "likert"}
     assert {"agency", "comfort", "trustworthiness"} <= likert
     assert (report / "index.html").exists()
