@@ -5,18 +5,23 @@ Run with `make bench BENCH=runner`. Two parts, each on a fresh SQLite file:
 1. **Wall clock**: session 2 of an HCSF participant at 30 Hz with a synthetic driver (skill 3),
    ``BENCH_RUNNER_SECONDS`` (60) seconds of it (issue 13 asks for a 10-minute session; that
    is too long for the shared machine today). Reports tick lateness p50 / p99 / max, late
-   ticks (over one period), whether every tick ran, and the shares of the 33.3 ms tick taken by
-   the loop's own work, the filter's decision and the background writer's transactions.
+   ticks (over one period), whether every tick ran, the shares of the 33.3 ms tick taken by
+   the loop's own work, the filter's decision and the background writer's transactions, and
+   the garbage collector's pauses. Baseline in the same run: a bare loop that only sleeps to
+   the same 30 Hz schedule (the operating system's own wake-up lateness on this machine).
 2. **Virtual clock**: one participant's whole protocol (5 + 10 + 5 minutes, 36,000 ticks) at
    ``BENCH_RUNNER_SCALE`` (1.0) of the durations; baseline in the same run: the same drives
    through ``hcsf.study.simulated_drive.drive`` (no store, no rig layer), the path simulated
-   studies took before the runner.
+   studies took before the runner. Both share one track (its distance field is built once per
+   process, as ``hcsf simulate-study``'s workers do) and report wall and CPU seconds: on a
+   shared machine the CPU seconds, and the ratio of the two paths, are what compare.
 
 Prints and writes out/bench/runner.json.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import platform
@@ -99,23 +104,68 @@ def lab(folder: Path, codes: list[str]):
     return protocol, engine
 
 
-def drive_session(engine, protocol, monitor, code, number, clock, scale, seed=1):
-    rig = EmbeddedRig(seed=seed)
+def drive_session(engine, protocol, monitor, track, code, number, clock, scale, seed=1):
+    rig = EmbeddedRig(track, seed=seed)
     source = SyntheticInput.of_skill(rig, 3, session=number - 1, seed=seed)
     return run_session(engine, protocol, code, number, rig=rig, source=source, clock=clock,
                        monitor=monitor, actor="bench", minutes_scale=scale,
                        countdown_s=0.0)  # fmt: skip
 
 
-def wall_clock_part(folder: Path, monitor) -> dict:
+class GcPauses:
+    """Every garbage collection while it is installed: (generation, seconds)."""
+
+    def __init__(self) -> None:
+        self.pauses: list[tuple[int, float]] = []
+        self._started = 0.0
+        gc.callbacks.append(self._callback)
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._started = time.perf_counter()
+        else:
+            self.pauses.append((info["generation"], time.perf_counter() - self._started))
+
+    def remove(self) -> dict:
+        gc.callbacks.remove(self._callback)
+        seconds = [p for _, p in self.pauses]
+        return {
+            "collections": len(seconds),
+            "full_collections": sum(g == 2 for g, _ in self.pauses),
+            "max_ms": round(max(seconds, default=0.0) * 1e3, 3),
+        }
+
+
+def bare_sleep_lateness(hz: float, ticks: int) -> np.ndarray:
+    """Lateness (ms) of a loop that only sleeps to the same fixed schedule: the OS's share."""
+    clock = WallClock(hz)
+    clock.start()
+    for k in range(ticks):
+        clock.wait(k)
+    return clock.lateness * 1e3
+
+
+def percentiles(values: np.ndarray) -> dict:
+    return {
+        q: round(float(np.percentile(values, p)), 3)
+        for q, p in (("p50", 50), ("p99", 99), ("max", 100))
+    }
+
+
+def wall_clock_part(folder: Path, monitor, track) -> dict:
     protocol, engine = lab(folder, ["P001"])
-    drive_session(engine, protocol, monitor, "P001", 1, VirtualClock(), 0.001)  # warm up
+    drive_session(engine, protocol, monitor, track, "P001", 1, VirtualClock(), 0.001)  # warm up
+    hz = protocol.study.control_rate_hz
+    load_before = os.getloadavg()[0]
+    bare = bare_sleep_lateness(hz, round(min(SECONDS, 10.0) * hz))
     flushes = FlushTimer()
-    clock = TimedWallClock(protocol.study.control_rate_hz)
+    clock = TimedWallClock(hz)
     scale = SECONDS / protocol.session(2).duration_s
+    pauses = GcPauses()
     started = time.perf_counter()
-    result = drive_session(engine, protocol, monitor, "P001", 2, clock, scale)
+    result = drive_session(engine, protocol, monitor, track, "P001", 2, clock, scale)
     wall = time.perf_counter() - started
+    gc_stats = pauses.remove()
     with read_only(engine) as s:
         latency = np.asarray(
             s.scalars(select(Step.latency_ms).where(Step.session_run_id == result.run_id)).all()
@@ -131,14 +181,10 @@ def wall_clock_part(folder: Path, monitor) -> dict:
         "late_ticks": result.late_ticks,
         "interventions": result.interventions,
         "wall_s": round(wall, 2),
-        "lateness_ms": {
-            q: round(float(np.percentile(late, p)), 3)
-            for q, p in (("p50", 50), ("p99", 99), ("max", 100))
-        },
-        "loop_work_ms": {
-            q: round(float(np.percentile(busy, p)), 3)
-            for q, p in (("p50", 50), ("p99", 99), ("max", 100))
-        },
+        "load_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "lateness_ms": percentiles(late),
+        "baseline_bare_sleep_lateness_ms": percentiles(bare),
+        "loop_work_ms": percentiles(busy),
         "filter_ms": {
             "mean": round(float(latency.mean()), 3),
             "p99": round(float(np.percentile(latency, 99)), 3),
@@ -149,48 +195,70 @@ def wall_clock_part(folder: Path, monitor) -> dict:
             "writer_thread": round(flushes.seconds / max(wall, 1e-9), 4),
         },
         "writer_batches": flushes.batches,
+        "gc": gc_stats,
     }
 
 
-def virtual_part(folder: Path, monitor) -> dict:
+class Timer:
+    """Wall and CPU (this process, all threads) seconds of a block."""
+
+    def __enter__(self) -> Timer:
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = round(time.perf_counter() - self._wall, 2)
+        self.cpu = round(time.process_time() - self._cpu, 2)
+
+
+def virtual_part(folder: Path, monitor, track) -> dict:
     protocol, engine = lab(folder, ["P001", "P002"])
-    drive_session(engine, protocol, monitor, "P002", 1, VirtualClock(), 0.001)  # warm up
-    sessions = {}
+    drive_session(engine, protocol, monitor, track, "P002", 1, VirtualClock(), 0.001)  # warm up
+    load_before = os.getloadavg()[0]
+    sessions, base = {}, {}
     for number in protocol.session_numbers:
-        started = time.perf_counter()
-        r = drive_session(engine, protocol, monitor, "P001", number, VirtualClock(), SCALE)
-        sessions[number] = {"steps": r.steps, "seconds": round(time.perf_counter() - started, 2)}
-    runner_total = sum(s["seconds"] for s in sessions.values())
-    # baseline: the same drives through simulated_drive (one car, no rig layer, no store)
-    track = default_circuit()
-    base = {}
-    for number in protocol.session_numbers:
+        with Timer() as t:
+            r = drive_session(engine, protocol, monitor, track, "P001", number, VirtualClock(),
+                              SCALE)  # fmt: skip
+        sessions[number] = {"steps": r.steps, "seconds": t.wall, "cpu_s": t.cpu}
+        # baseline, right after: the same drive through simulated_drive (one car, no rig
+        # layer, no store)
         condition = protocol.condition(protocol.condition_for(number, "hcsf"))
-        driver = SyntheticDriver(EmbeddedRig(seed=1).line, 3, session=number - 1, seed=1)
-        started = time.perf_counter()
-        drive(track, driver, [filter_for(condition, monitor)], ["P001"],
-              protocol.session(number).duration_s * SCALE, session=number, seed=1)  # fmt: skip
-        base[number] = round(time.perf_counter() - started, 2)
+        driver = SyntheticDriver(EmbeddedRig(track, seed=1).line, 3, session=number - 1, seed=1)
+        with Timer() as t:
+            drive(track, driver, [filter_for(condition, monitor)], ["P001"],
+                  protocol.session(number).duration_s * SCALE, session=number, seed=1)  # fmt: skip
+        base[number] = {"seconds": t.wall, "cpu_s": t.cpu}
+    runner_cpu = sum(s["cpu_s"] for s in sessions.values())
+    base_cpu = sum(b["cpu_s"] for b in base.values())
+    ticks = sum(s["steps"] for s in sessions.values())
     db = folder / "study.sqlite"
     return {
         "minutes_scale": SCALE,
+        "load_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)],
         "sessions": sessions,
-        "runner_total_s": round(runner_total, 2),
+        "runner_total_s": round(sum(s["seconds"] for s in sessions.values()), 2),
+        "runner_total_cpu_s": round(runner_cpu, 2),
+        "runner_cpu_ms_per_tick": round(runner_cpu / ticks * 1e3, 3),
         "baseline_simulated_drive_s": base,
-        "baseline_total_s": round(sum(base.values()), 2),
+        "baseline_total_s": round(sum(b["seconds"] for b in base.values()), 2),
+        "baseline_total_cpu_s": round(base_cpu, 2),
+        "cpu_ratio_runner_to_baseline": round(runner_cpu / max(base_cpu, 1e-9), 3),
+        "full_protocol_cpu_s_projected": round(runner_cpu / SCALE, 1),
         "database_bytes": db.stat().st_size
         + sum(p.stat().st_size for p in folder.glob("study.sqlite-*")),
     }
 
 
 def main() -> None:
-    monitor = load_monitor()
+    track = default_circuit()  # one track for every rig: its distance field is built once
+    monitor = load_monitor(track=track)
     with tempfile.TemporaryDirectory(prefix="hcsf-bench-runner-") as tmp:
         (Path(tmp) / "wall").mkdir()
         (Path(tmp) / "virtual").mkdir()
-        wall = wall_clock_part(Path(tmp) / "wall", monitor)
+        wall = wall_clock_part(Path(tmp) / "wall", monitor, track)
         print(json.dumps({"wall_clock": wall}, indent=2), flush=True)
-        virtual = virtual_part(Path(tmp) / "virtual", monitor)
+        virtual = virtual_part(Path(tmp) / "virtual", monitor, track)
         print(json.dumps({"virtual_clock": virtual}, indent=2), flush=True)
     out = {
         "date": datetime.now(UTC).isoformat(timespec="minutes"),

@@ -110,20 +110,28 @@ class EmbeddedRig:
         return self._state
 
     def telemetry(self) -> Telemetry:
-        """Pose, speed, controls, margin, laps and the nearest opponent's pose."""
+        """Pose, speed, controls, margin, laps and the nearest opponent's pose.
+
+        The runner reads it every tick (the recorded position), so it reads the core's state
+        rows once and skips the nearest-opponent search when there is only one opponent.
+        """
         self._check_open()
-        st, core, state = self.core.state, self.core, self._state
+        core, state = self.core, self._state
+        x, y, yaw = core.state.data[:3]
         opponent, opponent_speed = None, None
         if core.m:
-            rows = np.arange(core.n, core.k)
-            j = rows[np.argmin(np.hypot(st.x[rows] - st.x[0], st.y[rows] - st.y[0]))]
-            opponent = Pose(float(st.x[j]), float(st.y[j]), float(st.yaw[j]))
-            opponent_speed = float(np.hypot(st.vx[j], st.vy[j]))
+            if core.m == 1:
+                j = 1
+            else:
+                rows = np.arange(core.n, core.k)
+                j = rows[np.argmin(np.hypot(x[rows] - x[0], y[rows] - y[0]))]
+            opponent = Pose(float(x[j]), float(y[j]), float(yaw[j]))
+            opponent_speed = float(np.hypot(core.state.vx[j], core.state.vy[j]))
         c = state.controls
         return Telemetry(
             seq=state.seq,
             time=state.time,
-            pose=Pose(float(st.x[0]), float(st.y[0]), float(st.yaw[0])),
+            pose=Pose(float(x[0]), float(y[0]), float(yaw[0])),
             speed=state.speed,
             controls=(float(c[0]), float(c[1]), float(c[2])),
             margin=state.margin,

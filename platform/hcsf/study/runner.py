@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -41,7 +42,7 @@ from hcsf.study.clock import Clock
 from hcsf.study.conditions import filter_for
 from hcsf.study.control import SessionControl
 from hcsf.study.recorder import Tick, step_row
-from hcsf.study.runtime import configure_process
+from hcsf.study.runtime import collector_frozen, configure_process
 from hcsf.study.schedule import start_session
 from hcsf.study.telemetry import Frame
 from hcsf.study.writer import SessionWriter, WriterError
@@ -185,7 +186,8 @@ def run_session(
                                  clock="virtual" if clock.virtual else "wall",
                                  countdown_s=round(counted, 3), ticks=ticks,
                                  minutes_scale=minutes_scale)  # fmt: skip
-                status, message = loop.run()
+                with nullcontext() if clock.virtual else collector_frozen():
+                    status, message = loop.run()
             except KeyboardInterrupt:
                 status, message = "aborted", "aborted by Ctrl-C"
     except WriterError as exc:
