@@ -63,6 +63,10 @@ class TimedWallClock(WallClock):
         self.busy: list[float] = []
         self._began: float | None = None
 
+    def start(self) -> None:
+        super().start()
+        self.started_at = self.due(0)  # before any hold() re-anchors the schedule
+
     def wait(self, k: int) -> float:
         now = time.perf_counter()
         if self._began is not None:
@@ -113,26 +117,31 @@ def drive_session(engine, protocol, monitor, track, code, number, clock, scale, 
 
 
 class GcPauses:
-    """Every garbage collection while it is installed: (generation, seconds)."""
+    """Every garbage collection while it is installed: (generation, start, seconds) on the
+    monotonic clock, so that those during the ticks can be told from the runner's own one
+    before the countdown (``hcsf.study.runtime.collector_frozen``)."""
 
     def __init__(self) -> None:
-        self.pauses: list[tuple[int, float]] = []
+        self.pauses: list[tuple[int, float, float]] = []
         self._started = 0.0
         gc.callbacks.append(self._callback)
 
     def _callback(self, phase: str, info: dict) -> None:
         if phase == "start":
-            self._started = time.perf_counter()
+            self._started = time.monotonic()
         else:
-            self.pauses.append((info["generation"], time.perf_counter() - self._started))
+            took = time.monotonic() - self._started
+            self.pauses.append((info["generation"], self._started, took))
 
-    def remove(self) -> dict:
+    def remove(self, ticks_from: float) -> dict:
         gc.callbacks.remove(self._callback)
-        seconds = [p for _, p in self.pauses]
+        before = [p for p in self.pauses if p[1] < ticks_from]
+        during = [p for p in self.pauses if p[1] >= ticks_from]
         return {
-            "collections": len(seconds),
-            "full_collections": sum(g == 2 for g, _ in self.pauses),
-            "max_ms": round(max(seconds, default=0.0) * 1e3, 3),
+            "before_tick_0": [{"generation": g, "ms": round(s * 1e3, 1)} for g, _, s in before],
+            "during_ticks": len(during),
+            "full_during_ticks": sum(g == 2 for g, _, _ in during),
+            "max_ms_during_ticks": round(max((s for _, _, s in during), default=0.0) * 1e3, 3),
         }
 
 
@@ -165,7 +174,7 @@ def wall_clock_part(folder: Path, monitor, track) -> dict:
     started = time.perf_counter()
     result = drive_session(engine, protocol, monitor, track, "P001", 2, clock, scale)
     wall = time.perf_counter() - started
-    gc_stats = pauses.remove()
+    gc_stats = pauses.remove(ticks_from=clock.started_at)
     with read_only(engine) as s:
         latency = np.asarray(
             s.scalars(select(Step.latency_ms).where(Step.session_run_id == result.run_id)).all()

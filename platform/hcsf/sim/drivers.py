@@ -53,6 +53,9 @@ def off_line_speed(shift: Array) -> Array:
     return np.clip(1.0 - 0.04 * np.abs(shift), 0.75, 1.0)
 
 
+#: Where a pass looks for a straight road: these distances ahead (m), as a (1, 3) row.
+_PASS_LOOKAHEAD_M = np.array([0.0, 30.0, 60.0])[None, :]
+
 #: Follower tuning of the scripted policies: a short speed preview tracks the profile closely.
 EXPERT_GAINS = FollowerGains(speed_preview=0.1)
 
@@ -102,7 +105,7 @@ class OvertakingDriver(Driver):
         margin = self.line.edge_margin + 0.8
         near = (view.opp_ds > -12.0) & (view.opp_ds < self.engage)
         # Pass where the road ahead is nearly straight; in corners wait behind.
-        ahead = view.s[:, None] + np.array([0.0, 30.0, 60.0])[None, :]
+        ahead = view.s[:, None] + _PASS_LOOKAHEAD_M
         straight = np.abs(track.curvature_at(ahead)).max(axis=1) < 1.0 / 250.0
         alongside = (view.opp_ds < 8.0) & (view.opp_ds > -12.0)
         committed = alongside & (np.abs(view.n - view.opp_n) > 2.6)  # finish the pass
@@ -237,6 +240,9 @@ class SyntheticDriver(Driver):
         )
         self.passer = OvertakingDriver(line, engage=45.0)
         self.delay_steps = max(round(p.reaction_delay / self.dt), 0)
+        # Per-tick constants of ``act`` (the same values it computed every tick before).
+        self._noise_gain = p.steer_noise * np.sqrt(2 * self.dt)
+        self._limit = np.array([p.hand_rate, p.foot_rate, p.foot_rate]) * self.dt
         self.reset()
 
     def reset(self, rows: Array | None = None) -> None:
@@ -290,9 +296,7 @@ class SyntheticDriver(Driver):
         # Steering wobble: an Ornstein-Uhlenbeck process with a ~1 s time constant.
         self.noise += (
             -self.noise * self.dt
-            + p.steer_noise
-            * np.sqrt(2 * self.dt)
-            * (self.rng.standard_normal(self.n_personas)[self.personas])
+            + self._noise_gain * (self.rng.standard_normal(self.n_personas)[self.personas])
         )
         target[:, 0] = np.clip(target[:, 0] + self.noise, -1.0, 1.0)
         # Reaction delay on the pedals: braking and throttle answer what was seen
@@ -302,6 +306,6 @@ class SyntheticDriver(Driver):
         delayed = target.copy()
         delayed[:, 1:] = self.queue[0][:, 1:]
         # Hands and feet move smoothly and no faster than their rate limits.
-        limit = np.array([p.hand_rate, p.foot_rate, p.foot_rate]) * self.dt
+        limit = self._limit
         self.out = self.out + np.clip(delayed - self.out, -limit, limit)
         return self.out.copy()

@@ -179,14 +179,16 @@ def run_session(
         with SessionWriter(engine, run_id) as writer:
             loop.writer = writer
             try:
-                counted = clock.countdown(countdown_s, loop.counting_down, loop.control.aborted)
-                with transaction(engine) as s:
-                    audit.record(s, "session_clock_start", actor, study_id=study_id,
-                                 participant_id=participant_id, session_run_id=run_id,
-                                 clock="virtual" if clock.virtual else "wall",
-                                 countdown_s=round(counted, 3), ticks=ticks,
-                                 minutes_scale=minutes_scale)  # fmt: skip
+                # a wall clock's one full collection comes before the countdown, not at tick 0
                 with nullcontext() if clock.virtual else collector_frozen():
+                    counted = clock.countdown(countdown_s, loop.counting_down,
+                                              loop.control.aborted)  # fmt: skip
+                    with transaction(engine) as s:
+                        audit.record(s, "session_clock_start", actor, study_id=study_id,
+                                     participant_id=participant_id, session_run_id=run_id,
+                                     clock="virtual" if clock.virtual else "wall",
+                                     countdown_s=round(counted, 3), ticks=ticks,
+                                     minutes_scale=minutes_scale)  # fmt: skip
                     status, message = loop.run()
             except KeyboardInterrupt:
                 status, message = "aborted", "aborted by Ctrl-C"
