@@ -45,7 +45,7 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
 
     `setup_link` is the one-time link `hcsf serve` prints when no account exists yet.
     """
-    from hcsf.web import auth, dashboard, tablet
+    from hcsf.web import auth, dashboard, drive, tablet
 
     app = FastAPI(
         title="HCSF Study", docs_url=None, redoc_url=None, openapi_url=None, lifespan=_lifespan
@@ -57,6 +57,7 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
     app.include_router(auth.router)
     app.include_router(dashboard.router)
     app.include_router(tablet.router)
+    app.include_router(drive.router)
 
     @app.middleware("http")
     async def security_headers(request: Request, call_next):

@@ -1,0 +1,270 @@
+// The drive view: the session's screens, the scene at the display's rate with the 30 Hz
+// states interpolated, the HUD, the visual cues, and the driver's input sent over the
+// WebSocket on every animation frame (and at once on a key press). See docs/drive.md.
+import { Scene, wrap } from "./scene.js";
+import { Keyboard, findPad, fromGamepad } from "./input.js";
+
+const INTERP_DELAY_S = 0.05;   // draw this far behind the newest state: 1.5 ticks at 30 Hz
+const SILENT_AFTER_MS = 1000;  // the server sends at least every 250 ms; silence = lost link
+const RECONNECT_MS = 1000;
+const RESET_JUMP_M = 20;       // a jump this long between ticks is a reset: never interpolated
+const CUE_SCALE = 0.2;         // arrow length per unit of modification, × min(width, height)
+const FAILURE_SHOW_MS = 2500;
+const FAILURES = { out_of_track: "Off track", collision: "Collision" };
+
+const $ = (id) => document.getElementById(id);
+const state = {
+  status: null, frames: [], offsets: [], socket: null, lastHeard: 0, seq: 0, refused: false,
+  calibration: null, scene: null, fps: 0, rendered: 0, cue: null, failureUntil: 0,
+  lastDraw: performance.now(), source: "keyboard", pose: null,
+};
+window.hcsfDrive = state;  // read by the tests and the benchmark
+
+async function main() {
+  const [track, cal] = await Promise.all([getJson("/drive/track.json"), getJson("/drive/calibration.json")]);
+  state.calibration = cal.calibration;
+  state.scene = new Scene($("scene"), track);
+  if (new URLSearchParams(location.search).get("camera") === "first-person") state.scene.toggleCamera();
+  state.keyboard = new Keyboard(() => sendInput(0));
+  window.addEventListener("keydown", (e) => { if (e.code === "KeyC" && !e.repeat) state.scene.toggleCamera(); });
+  connect();
+  setInterval(() => sendInput(0), 200);   // keeps the link alive where frames are throttled
+  setInterval(reportFps, 1000);
+  setInterval(watchdog, 200);
+  requestAnimationFrame(frame);
+}
+
+async function getJson(url) {
+  const r = await fetch(url, { credentials: "same-origin" });
+  if (!r.ok) throw new Error(`${url}: ${r.status}`);
+  return r.json();
+}
+
+// --- the link --------------------------------------------------------------------------------
+
+function connect() {
+  if (state.refused) return;
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/drive/ws`);
+  state.socket = ws;
+  state.lastHeard = performance.now();
+  ws.onopen = () => { $("connection").hidden = true; };
+  ws.onmessage = (e) => { state.lastHeard = performance.now(); received(JSON.parse(e.data)); };
+  ws.onclose = () => {
+    if (state.socket !== ws) return;
+    state.socket = null;
+    if (state.refused) return;
+    $("connection").hidden = false;
+    setTimeout(connect, RECONNECT_MS);
+  };
+}
+
+function watchdog() {
+  // A link that went silent (no frame, no status for a second) is dropped by this end too.
+  const ws = state.socket;
+  if (ws && ws.readyState === WebSocket.OPEN && performance.now() - state.lastHeard > SILENT_AFTER_MS) {
+    state.socket = null;
+    $("connection").hidden = false;
+    try { ws.close(4408, "nothing heard from the server"); } catch (_) { /* closing anyway */ }
+    setTimeout(connect, RECONNECT_MS);
+  }
+}
+
+function received(msg) {
+  if (msg.type === "frame") return addFrame(msg);
+  if (msg.type === "status") return showStatus(msg);
+  if (msg.type === "refused") {
+    state.refused = true;
+    $("refused-text").textContent = msg.message;
+    show("screen-refused");
+  }
+}
+
+function currentInput(dt) {
+  const cal = state.calibration;
+  const pad = cal ? findPad(cal.device) : null;
+  if (pad) {
+    state.source = "wheel";
+    return { u: fromGamepad(pad, cal), ts: performance.timeOrigin + (pad.timestamp || performance.now()) };
+  }
+  state.source = "keyboard";
+  return { u: state.keyboard.read(dt), ts: state.keyboard.changedAt };
+}
+
+function sendInput(dt) {
+  const input = currentInput(dt);
+  state.input = input.u;
+  const ws = state.socket;
+  if (!ws || ws.readyState !== WebSocket.OPEN) return;
+  const u = input.u.map((v) => Math.round(v * 1e4) / 1e4);
+  ws.send(JSON.stringify({ type: "input", seq: state.seq++, u, ts: Math.round(input.ts * 10) / 10 }));
+}
+
+function reportFps() {
+  const ws = state.socket;
+  if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({ type: "stats", fps: Math.round(state.fps * 10) / 10 }));
+}
+
+// --- the session's screens ------------------------------------------------------------------
+
+const SCREENS = ["screen-waiting", "screen-briefing", "screen-paused", "screen-finished", "screen-ended", "screen-refused"];
+
+function show(id) {
+  for (const s of SCREENS) $(s).hidden = s !== id;
+  $("hud").hidden = id !== null && id !== "screen-paused";
+}
+
+function showStatus(msg) {
+  const changed = state.status !== msg.status;
+  state.status = msg.status;
+  state.message = msg.message;
+  if (changed) state.offsets = [];  // the schedule restarts after a pause: re-learn its offset
+  switch (msg.status) {
+    case "idle":
+      $("waiting-text").textContent = "The experimenter will start your session.";
+      return show("screen-waiting");
+    case "countdown": {
+      $("briefing-title").textContent = `Session ${msg.session}`;
+      $("briefing-text").textContent = msg.briefing || "";
+      $("controls-hint").textContent = state.source === "wheel" ? "Drive with the wheel and pedals."
+        : "Keyboard: arrow keys (or W A S D) to steer, accelerate and brake.";
+      const m = /starts in (\d+)/.exec(msg.message || "");
+      $("countdown").textContent = m ? m[1] : "Get ready";
+      return show("screen-briefing");
+    }
+    case "running":
+      return show(null);
+    case "paused":
+      $("paused-text").textContent = "Please wait for the experimenter. " + (msg.message || "");
+      return show("screen-paused");
+    case "finished":
+      return show("screen-finished");
+    default:  // aborted, failed
+      $("ended-text").textContent = msg.message || "";
+      return show("screen-ended");
+  }
+}
+
+// --- states and interpolation ---------------------------------------------------------------
+
+function addFrame(f) {
+  f.recv = performance.now();
+  const frames = state.frames;
+  if (frames.length && f.step <= frames[frames.length - 1].step) return;
+  frames.push(f);
+  if (frames.length > 90) frames.shift();
+  state.offsets.push(f.recv - f.t * 1000);
+  if (state.offsets.length > 60) state.offsets.shift();
+  if (f.failure) {
+    $("failure").textContent = `${FAILURES[f.failure] || "Failure"}: the car is reset`;
+    $("failure").hidden = false;
+    state.failureUntil = f.recv + FAILURE_SHOW_MS;
+  }
+}
+
+function sample(now) {
+  // The state at (estimated session time now − the interpolation delay), between two ticks.
+  const frames = state.frames;
+  if (!frames.length) return null;
+  const offset = Math.min(...state.offsets);
+  const t = (now - offset) / 1000 - INTERP_DELAY_S;
+  let i = frames.length - 1;
+  while (i > 0 && frames[i].t > t) i--;
+  const a = frames[i], b = frames[Math.min(i + 1, frames.length - 1)];
+  if (a === b || t <= a.t) return { frame: a, pose: a, opponent: opp(a.opponent) };
+  const k = Math.min(1, (t - a.t) / (b.t - a.t));
+  if (Math.hypot(b.x - a.x, b.y - a.y) > RESET_JUMP_M) {
+    const f = k < 0.5 ? a : b;
+    return { frame: f, pose: f, opponent: opp(f.opponent) };
+  }
+  const pose = { x: a.x + (b.x - a.x) * k, y: a.y + (b.y - a.y) * k, yaw: a.yaw + wrap(b.yaw - a.yaw) * k };
+  let opponent = opp(a.opponent);
+  const ob = opp(b.opponent);
+  if (opponent && ob && Math.hypot(ob.x - opponent.x, ob.y - opponent.y) < RESET_JUMP_M) {
+    opponent = { x: opponent.x + (ob.x - opponent.x) * k, y: opponent.y + (ob.y - opponent.y) * k,
+                 yaw: opponent.yaw + wrap(ob.yaw - opponent.yaw) * k };
+  }
+  return { frame: k < 0.5 ? a : b, pose, opponent, speed: a.speed + (b.speed - a.speed) * k };
+}
+
+function opp(o) {
+  return o ? { x: o[0], y: o[1], yaw: o[2] } : null;
+}
+
+// --- one animation frame ----------------------------------------------------------------------
+
+function frame(now) {
+  const dt = (now - state.lastDraw) / 1000;
+  state.lastDraw = now;
+  state.fps = state.fps ? state.fps * 0.9 + (dt > 0 ? 0.1 / dt : 0) : 60;
+  sendInput(dt);
+  const s = sample(now);
+  if (s) {
+    state.pose = s.pose;
+    state.scene.draw(s.pose, s.opponent);
+    hud(s.frame, s.speed ?? s.frame.speed);
+    cues(state.status === "running" ? s.frame.cue : null);
+  } else {
+    state.scene.draw(null, null);
+    cues(null);
+  }
+  if (state.failureUntil && now > state.failureUntil) { $("failure").hidden = true; state.failureUntil = 0; }
+  $("input-source").textContent = state.source === "wheel" ? "wheel" : "keyboard";
+  state.rendered++;
+  requestAnimationFrame(frame);
+}
+
+function hud(f, speed) {
+  $("hud-speed").textContent = Math.round(speed * 3.6);
+  $("hud-lap").textContent = f.lap;
+  $("hud-laptime").textContent = clock(f.lap_time, 1);
+  $("hud-timeleft").textContent = clock(Math.ceil(f.time_left), 0);
+}
+
+function clock(seconds, decimals) {
+  const m = Math.floor(seconds / 60), s = seconds - 60 * m;
+  const text = s.toFixed(decimals);
+  return `${m}:${s < 10 ? "0" : ""}${text}`;
+}
+
+function cues(cue) {
+  // Horizontal: the steering modification (+ = further left); vertical: the longitudinal one
+  // (+ = more throttle or less brake). Each arrow is as long as its modification, on one scale.
+  state.cue = cue;
+  const unit = CUE_SCALE * Math.min(window.innerWidth, window.innerHeight);
+  arrow($("cue-steer"), cue ? cue[0] : 0, unit, "left", "right");
+  arrow($("cue-pedal"), cue ? cue[1] : 0, unit, "up", "down");
+}
+
+function arrow(el, value, unit, positive, negative) {
+  const length = Math.abs(value) * unit;
+  if (length < 1) { el.hidden = true; return; }
+  const dir = value > 0 ? positive : negative;
+  const head = Math.min(18, length * 0.6);
+  const shaft = length - head;
+  const horizontal = el.classList.contains("horizontal");
+  el.className = `cue ${horizontal ? "horizontal" : "vertical"} ${dir}`;
+  el.dataset.direction = dir;
+  el.dataset.value = value.toFixed(4);
+  el.dataset.length = length.toFixed(1);
+  const [sh, hd] = el.children;
+  const side = "14px";
+  if (horizontal) {
+    sh.style.width = `${shaft}px`;
+    hd.style.borderWidth = `${side} ${dir === "right" ? 0 : head}px ${side} ${dir === "right" ? head : 0}px`;
+    hd.style.borderLeftColor = dir === "right" ? "#ffd21f" : "transparent";
+    hd.style.borderRightColor = dir === "left" ? "#ffd21f" : "transparent";
+    el.style.width = `${length}px`;
+  } else {
+    sh.style.height = `${shaft}px`;
+    hd.style.borderWidth = `${dir === "down" ? head : 0}px ${side} ${dir === "up" ? head : 0}px ${side}`;
+    hd.style.borderTopColor = dir === "down" ? "#ffd21f" : "transparent";
+    hd.style.borderBottomColor = dir === "up" ? "#ffd21f" : "transparent";
+    el.style.height = `${length}px`;
+  }
+  el.hidden = false;
+}
+
+main().catch((err) => {
+  $("waiting-text").textContent = `The drive view could not start: ${err.message}`;
+  show("screen-waiting");
+});
