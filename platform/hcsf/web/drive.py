@@ -12,6 +12,7 @@ hcsf.web.live): ``current()``, the session's ``input``, ``publisher``, ``control
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import time
 from functools import lru_cache
@@ -268,10 +269,8 @@ async def drive_socket(ws: WebSocket) -> None:
         link.detach(token)
     await asyncio.to_thread(_lost, app, link, reason)
     if ws.client_state == WebSocketState.CONNECTED:
-        try:
+        with contextlib.suppress(RuntimeError):  # the page closed it first
             await ws.close(CLOSE_DROPPED, reason[:100])
-        except RuntimeError:
-            pass
 
 
 async def _logged_in(ws: WebSocket) -> bool:
