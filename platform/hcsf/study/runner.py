@@ -19,6 +19,7 @@ free, and the next start marks it ``interrupted``, keeping its steps. See docs/s
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
@@ -388,11 +389,16 @@ class _Loop:
         """Hand the tick to the views; a failing reader never stops the loop (counted)."""
         u_h = tuple(float(v) for v in decision.u_human)
         u = tuple(float(v) for v in decision.u)
+        delta = tuple(b - a for a, b in zip(u_h, u, strict=True))
+        v = decision.v
         frame = Frame(
             step=tick.step, t=tick.t, time_left=(self.ticks - self.k) / self.hz,
-            u_human=u_h, u=u, delta=tuple(b - a for a, b in zip(u_h, u, strict=True)),
-            intervened=bool(decision.intervened), laps=self.laps, failures=self.failures,
-            interventions=self.interventions, status="running", telemetry=asdict(tel),
+            u_human=u_h, u=u, delta=delta, intervened=bool(decision.intervened),
+            laps=self.laps, failures=self.failures, interventions=self.interventions,
+            status="running", telemetry=asdict(tel),
+            value=float(v) if v is not None and math.isfinite(v) else None,
+            im=math.sqrt(sum(d * d for d in delta)) if all(map(math.isfinite, delta)) else None,
+            wall_time=time.time(),
         )  # fmt: skip
         try:
             self.publish(frame)  # type: ignore[misc]

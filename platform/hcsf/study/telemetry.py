@@ -19,7 +19,10 @@ class Frame:
 
     ``telemetry`` is ``dataclasses.asdict`` of the rig's ``Telemetry``; ``u_human`` and ``u``
     the driver's and the applied increments, ``delta`` = u − u_human (the paper's visual cues:
-    steering and pedal corrections); counts are the session's so far.
+    steering and pedal corrections), ``im`` its ℓ2 norm (the paper's input modification I.M.;
+    None when the driver's input was not finite), ``value`` the monitor's V(x) of the tick
+    (None where no monitor evaluated it); counts are the session's so far. ``wall_time`` is
+    ``time.time()`` when the loop published the frame, so that a view can measure its lag.
     """
 
     step: int
@@ -34,6 +37,9 @@ class Frame:
     interventions: int
     status: str
     telemetry: dict[str, Any] = field(default_factory=dict)
+    value: float | None = None
+    im: float | None = None
+    wall_time: float = 0.0
 
 
 class Publisher:

@@ -1,0 +1,383 @@
+"""The live session host: one session at a time on the served rig, driven in a background thread.
+
+``LiveHost`` (held in ``app.state.live``) starts a participant's session with the embedded rig,
+the wall clock, the protocol's condition and the packaged monitor, through the one session
+runner (``hcsf.study.runner.run_session``); the web routes pause, resume and abort it through
+its ``SessionControl`` and read its telemetry from its ``Publisher``. The web app never reaches
+into the loop: a person's device reaches it only through ``LiveSession.input`` (a ``LiveInput``).
+
+Example::
+
+    host = LiveHost(context, LiveOptions(minutes_scale=0.1, countdown_s=3))
+    live = host.start("P001", 1, driver="synthetic", skill=3, actor="alice")
+    live.publisher.latest()      # the newest telemetry Frame, or None during the countdown
+    host.pause("alice"); host.resume("alice"); host.abort("alice", "participant felt unwell")
+    host.close()                 # on shutdown: aborts a running session, its data kept
+"""
+
+from __future__ import annotations
+
+import math
+import secrets
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from sqlalchemy import select
+
+from hcsf.context import AppContext
+from hcsf.errors import HcsfError
+from hcsf.rig import LiveInput
+from hcsf.store import audit
+from hcsf.store.db import transaction
+from hcsf.store.models import Participant, SessionRun
+from hcsf.study.control import SessionControl
+from hcsf.study.runner import Progress, RunResult
+from hcsf.study.telemetry import Frame, Publisher
+
+if TYPE_CHECKING:
+    from hcsf.rig.base import InputSource, Rig
+    from hcsf.safety.monitor import SafetyMonitor
+
+DRIVERS = ("person", "synthetic")
+STATUSES = ("countdown", "running", "paused", "finished", "aborted", "failed")
+_ENDED = ("finished", "aborted", "failed")
+CLOSE_WAIT_S = 15.0
+"""How long shutdown waits for an aborted session to store its last steps and close its run."""
+
+
+class LiveError(HcsfError):
+    """The live host cannot do what was asked (a second session, nothing to pause, bad options)."""
+
+
+@dataclass(frozen=True)
+class LiveOptions:
+    """How the host runs sessions: the protocol's length × ``minutes_scale`` (1 in a study;
+    shorter for a demo or a test), the countdown, the monitor file (default: the shipped one)
+    and the seed of the embedded rig and a synthetic driver (default: a fresh one per session)."""
+
+    minutes_scale: float = 1.0
+    countdown_s: float = 5.0
+    monitor: Path | None = None
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.minutes_scale > 0 and math.isfinite(self.minutes_scale)):
+            raise LiveError(f"minutes_scale must be a positive number, got {self.minutes_scale!r}")
+        if not (self.countdown_s >= 0 and math.isfinite(self.countdown_s)):
+            raise LiveError(f"countdown_s must be >= 0 s, got {self.countdown_s!r}")
+
+
+@dataclass
+class LiveSession:
+    """One session started on the rig: its handles (control, publisher, input) and how it stands.
+
+    ``status`` is one of ``STATUSES``: ``countdown`` (also while the rig and monitor are
+    prepared), ``running``, ``paused``, then ``finished`` (every tick driven), ``aborted``
+    (by the experimenter, or recording failed) or ``failed`` (it could not run: ``message``
+    says why). ``result`` is the runner's ``RunResult`` once it ended.
+    """
+
+    code: str
+    number: int
+    condition: str
+    driver: str
+    control: SessionControl
+    publisher: Publisher
+    input: LiveInput | None
+    briefing: str = ""
+    duration_s: float = 0.0
+    started_by: str = ""
+    started_at: float = field(default_factory=time.time)
+    result: RunResult | None = None
+    progress: Progress | None = None
+    run_id: int | None = None
+    _ended: str | None = None
+    _error: str = ""
+    _thread: threading.Thread | None = None
+
+    @property
+    def status(self) -> str:
+        if self._ended is not None:
+            return self._ended
+        if self.control.paused:
+            return "paused"
+        if self.progress is not None and self.progress.status in ("running", "completed"):
+            return "running"
+        return "countdown"
+
+    @property
+    def message(self) -> str:
+        """Why it is paused, aborted or failed; the countdown's seconds left; else ''."""
+        if self._ended == "failed":
+            return self._error
+        if self.result is not None:
+            return self.result.message
+        if self.control.paused or self.control.aborted.is_set():
+            return self.control.message
+        if self.progress is not None and self.progress.status == "countdown":
+            return f"starts in {self.progress.message} s"
+        return "" if self.progress is not None else "preparing the rig"
+
+    @property
+    def active(self) -> bool:
+        """Whether the session has not ended yet (its thread still drives or prepares)."""
+        return self._ended is None
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the session ended (True) or ``timeout`` s passed (False)."""
+        if self._thread is None:
+            return True
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    def state(self) -> dict[str, Any]:
+        """How it stands, as plain JSON-ready values (the dashboard's status line)."""
+        p = self.progress
+        r = self.result
+        return {
+            "code": self.code,
+            "number": self.number,
+            "condition": self.condition,
+            "driver": self.driver,
+            "status": self.status,
+            "message": self.message,
+            "duration_s": self.duration_s,
+            "t": p.t if p else 0.0,
+            "time_left": p.time_left if p else self.duration_s,
+            "laps": r.laps if r else (p.laps if p else 0),
+            "failures": r.failures if r else (p.failures if p else 0),
+            "interventions": r.interventions if r else (p.interventions if p else 0),
+            "late_ticks": r.late_ticks if r else (p.late_ticks if p else 0),
+            "steps": r.steps if r else None,
+            "run_id": r.run_id if r else self.run_id,
+        }
+
+    def _progress(self, p: Progress) -> None:
+        self.progress = p
+
+
+class LiveHost:
+    """The one session running on this server's rig, and the last one (kept for its result)."""
+
+    def __init__(self, context: AppContext, options: LiveOptions | None = None) -> None:
+        self.context = context
+        self.options = options or LiveOptions()
+        self._lock = threading.Lock()
+        self._current: LiveSession | None = None
+        self._monitors: dict[str, SafetyMonitor] = {}
+        self._monitor_lock = threading.Lock()
+
+    def current(self) -> LiveSession | None:
+        """The running session, or the last one (None before the first)."""
+        return self._current
+
+    def running(self) -> LiveSession | None:
+        """The session that has not ended yet, if any."""
+        live = self._current
+        return live if live is not None and live.active else None
+
+    def start(
+        self,
+        code: str,
+        number: int,
+        driver: Literal["person", "synthetic"] = "person",
+        skill: int = 3,
+        *,
+        actor: str = "dashboard",
+    ) -> LiveSession:
+        """Start session ``number`` of ``code``; refused while one runs or when the store's
+        rules refuse it (``check_can_start``: out of order, already driven, no group...).
+
+        The rig and monitor are prepared and the session driven in a background thread;
+        the call returns at once with the session in ``countdown``.
+        """
+        from hcsf.store.run_lock import sweep_orphans
+        from hcsf.study.runner import check_can_start
+
+        if driver not in DRIVERS:
+            raise LiveError(f"driver must be one of {', '.join(DRIVERS)}, got {driver!r}")
+        if driver == "synthetic" and skill not in (1, 2, 3, 4, 5):
+            raise LiveError(f"a synthetic driver's skill must be 1-5, got {skill!r}")
+        engine, protocol = self.context.ready_engine(), self.context.protocol
+        with self._lock:
+            busy = self.running()
+            if busy is not None:
+                raise LiveError(
+                    f"session {busy.number} of {busy.code} is {busy.status} on the rig; "
+                    "abort it (or wait for its end) before starting another"
+                )
+            rate = protocol.study.control_rate_hz
+            sweep_orphans(engine, protocol.study.id, actor, rate)
+            condition = check_can_start(engine, protocol, code, number)
+            session = protocol.session(number)
+            live = LiveSession(
+                code=code,
+                number=number,
+                condition=condition,
+                driver=driver,
+                control=SessionControl(),
+                publisher=Publisher(),
+                input=LiveInput() if driver == "person" else None,
+                briefing=session.briefing,
+                duration_s=session.duration_s * self.options.minutes_scale,
+                started_by=actor,
+            )
+            live._thread = threading.Thread(
+                target=self._drive, args=(live, skill, actor), name=f"hcsf-live-{code}-{number}",
+                daemon=True,
+            )  # fmt: skip
+            self._current = live
+            live._thread.start()
+        return live
+
+    def pause(self, actor: str = "dashboard") -> LiveSession:
+        """Hold the running session after the current tick (audited)."""
+        live = self._need_running("pause")
+        if live.control.paused:
+            raise LiveError(f"session {live.number} of {live.code} is paused already")
+        live.control.pause(f"paused by {actor}")
+        self._audit(live, "session_paused", actor)
+        return live
+
+    def resume(self, actor: str = "dashboard") -> LiveSession:
+        """Go on driving a paused session (also one the rig paused, once it is back; audited)."""
+        live = self._need_running("resume")
+        if not live.control.paused:
+            raise LiveError(f"session {live.number} of {live.code} is not paused")
+        live.control.resume()
+        self._audit(live, "session_resumed", actor)
+        return live
+
+    def abort(self, actor: str = "dashboard", message: str = "") -> LiveSession:
+        """End the running session as ``aborted`` after the current tick; its data is kept."""
+        live = self._need_running("abort")
+        reason = message.strip()[:200] or f"aborted by {actor}"
+        live.control.abort(reason)
+        self._audit(live, "session_abort_requested", actor, reason=reason)
+        return live
+
+    def close(self) -> None:
+        """On shutdown: abort a running session and wait for it to store what it drove."""
+        live = self.running()
+        if live is None:
+            return
+        live.control.abort("aborted: the server was shut down; the data so far is kept")
+        live.wait(CLOSE_WAIT_S)
+
+    # --- the session thread ------------------------------------------------------------------
+
+    def _drive(self, live: LiveSession, skill: int, actor: str) -> None:
+        """Prepare the rig and monitor, then run the session to its end (in its own thread)."""
+        from hcsf.rig import EmbeddedRig, SyntheticInput
+        from hcsf.study.clock import WallClock
+        from hcsf.study.runner import run_session
+
+        engine, protocol = self.context.ready_engine(), self.context.protocol
+        rig: Rig | None = None
+        try:
+            seed = self.options.seed
+            if seed is None:
+                seed = secrets.randbelow(2**31 - 1) + 1
+            rig = EmbeddedRig(seed=seed)
+            monitor = self._monitor(rig)
+            source: InputSource
+            if live.input is not None:
+                source = live.input
+            else:
+                source = SyntheticInput.of_skill(rig, skill, session=live.number - 1, seed=seed)
+            if live.control.aborted.is_set():  # aborted while the rig was prepared
+                live._error, live._ended = live.control.message, "aborted"
+                return
+            self._audit(live, "live_session_start", actor, driver=live.driver,
+                        skill=skill if live.input is None else None, seed=seed,
+                        minutes_scale=self.options.minutes_scale)  # fmt: skip
+            result = run_session(
+                engine, protocol, live.code, live.number, rig=rig, source=source,
+                clock=WallClock(protocol.study.control_rate_hz), monitor=monitor, actor=actor,
+                minutes_scale=self.options.minutes_scale, control=live.control,
+                publish=live.publisher, progress=live._progress,
+                countdown_s=self.options.countdown_s,
+            )  # fmt: skip
+            live.result, live.run_id = result, result.run_id
+            live._ended = {"completed": "finished", "aborted": "aborted"}.get(
+                result.status, "failed"
+            )
+            if live._ended == "failed":
+                live._error = result.message or f"the run ended {result.status}"
+        except Exception as exc:  # any failure is shown on the dashboard, never lost silently
+            live._error = (
+                f"{type(exc).__name__}: {exc}" if not isinstance(exc, HcsfError) else str(exc)
+            )
+            live._ended = "failed"
+        finally:
+            if rig is not None:
+                rig.close()
+
+    def _monitor(self, rig: Rig) -> SafetyMonitor:
+        """The monitor for the rig's track, loaded once per server (a file read and checks)."""
+        from hcsf.safety.loading import load_monitor, packaged_monitor
+
+        track = rig.track  # type: ignore[attr-defined]
+        with self._monitor_lock:
+            if track.name not in self._monitors:
+                path = self.options.monitor or packaged_monitor()
+                self._monitors[track.name] = load_monitor(path, track)
+            return self._monitors[track.name]
+
+    # --- helpers ------------------------------------------------------------------------------
+
+    def _need_running(self, what: str) -> LiveSession:
+        live = self.running()
+        if live is None:
+            raise LiveError(f"no session is running on the rig: nothing to {what}")
+        return live
+
+    def _audit(self, live: LiveSession, action: str, actor: str, **detail: object) -> None:
+        """An audit row naming the run (once it is open) and the session's time."""
+        engine, study_id = self.context.ready_engine(), self.context.protocol.study.id
+        t = live.progress.t if live.progress else 0.0
+        with transaction(engine) as s:
+            participant_id = s.scalar(
+                select(Participant.id).where(
+                    Participant.study_id == study_id, Participant.code == live.code
+                )
+            )
+            run_id = s.scalar(
+                select(SessionRun.id).where(
+                    SessionRun.participant_id == participant_id, SessionRun.session == live.number
+                )
+            )
+            live.run_id = live.run_id or run_id
+            audit.record(s, action, actor, study_id=study_id, participant_id=participant_id,
+                         session_run_id=run_id, session_number=live.number, t=round(t, 2),
+                         **detail)  # fmt: skip
+
+
+def frame_json(frame: Frame) -> dict[str, Any]:
+    """The values of a frame the dashboard plots, JSON-ready (a non-finite number is None)."""
+    tel = frame.telemetry
+    return {
+        "step": frame.step,
+        "t": round(frame.t, 4),
+        "time_left": round(frame.time_left, 3),
+        "speed": _finite(tel.get("speed")),
+        "margin": _finite(tel.get("margin")),
+        "value": _finite(frame.value),
+        "im": _finite(frame.im),
+        "intervened": frame.intervened,
+        "interventions": frame.interventions,
+        "laps": frame.laps,
+        "failures": frame.failures,
+        "u_human": [_finite(v) for v in frame.u_human],
+        "u": [_finite(v) for v in frame.u],
+        "wall_time": frame.wall_time,
+    }
+
+
+def _finite(value: float | None) -> float | None:
+    if value is None or not math.isfinite(value):
+        return None
+    return round(float(value), 5)

@@ -1,0 +1,133 @@
+"""The live session host over a real SQLite file: start, telemetry, pause, resume, abort, close."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import pytest
+from sqlalchemy import func, select
+
+from hcsf.context import AppContext, settings_from
+from hcsf.errors import HcsfError
+from hcsf.protocol import packaged_protocol_dir
+from hcsf.rig import LiveInput
+from hcsf.store import migrate
+from hcsf.store.db import make_engine, read_only, transaction
+from hcsf.store.models import AuditLog, SessionRun, Step
+from hcsf.store.participants import add_participant
+from hcsf.store.studies import ensure_study
+from hcsf.study.assignment import override
+from hcsf.web.live import LiveError, LiveHost, LiveOptions, frame_json
+
+SCALE = 0.02  # session 1: 6 s of driving, session 2: 12 s
+
+
+@pytest.fixture
+def context(tmp_path: Path):
+    """A migrated SQLite study with P001 (HCSF) and P002 (LRSF)."""
+    url = f"sqlite:///{tmp_path / 'study.sqlite'}"
+    ctx = AppContext(settings_from(database_url=url, protocol_dir=packaged_protocol_dir()))
+    migrate.upgrade(ctx.engine)
+    with transaction(ctx.engine) as s:
+        study = ensure_study(s, ctx.protocol, "t")
+        for code, arm in (("P001", "hcsf"), ("P002", "lrsf")):
+            add_participant(s, study.id, code, 3, "t")
+            override(s, ctx.protocol, study, code, arm, "test fixture", "t")
+    yield ctx
+    ctx.close()
+
+
+@pytest.fixture
+def host(context):
+    host = LiveHost(context, LiveOptions(minutes_scale=SCALE, countdown_s=0.0, seed=3))
+    yield host
+    host.close()
+
+
+def _until(predicate, timeout: float = 90.0) -> None:
+    """Wait for ``predicate`` (the first session start loads torch and the monitor: slow)."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out waiting")
+        time.sleep(0.02)
+
+
+def _steps(context, run_id: int) -> int:
+    with read_only(make_engine(context.settings.url)) as s:
+        return s.scalar(select(func.count()).where(Step.session_run_id == run_id))
+
+
+def test_a_synthetic_session_runs_pauses_resumes_and_is_recorded(host, context):
+    live = host.start("P001", 1, driver="synthetic", skill=3, actor="alice")
+    assert live.input is None and live.condition == "unassisted"
+    assert live.briefing.startswith("You will drive for five minutes")
+    _until(lambda: (f := live.publisher.latest()) is not None and f.step >= 30)
+    frame = live.publisher.latest()
+    assert frame.value is not None and frame.wall_time > 0
+    assert frame.im == pytest.approx(math.dist(frame.u_human, frame.u))  # the paper's I.M.
+    plotted = frame_json(frame)
+    assert {"speed", "margin", "value", "im", "intervened"} <= set(plotted)
+    assert live.status == "running"
+
+    host.pause("alice")
+    assert live.status == "paused"
+    time.sleep(0.2)  # the tick in progress ends
+    held = live.publisher.published
+    time.sleep(0.4)
+    assert live.publisher.published == held  # no tick while paused
+    with pytest.raises(LiveError, match="paused already"):
+        host.pause("alice")
+    host.resume("alice")
+    assert live.wait(60)
+    assert live.status == "finished" and live.result.steps == 180
+    assert _steps(context, live.result.run_id) == 180
+    with read_only(make_engine(context.settings.url)) as s:
+        run = s.get(SessionRun, live.result.run_id)
+        actions = s.scalars(select(AuditLog.action).where(AuditLog.actor == "alice")).all()
+    assert (run.status, run.duration_s) == ("completed", 6.0)
+    assert {"live_session_start", "session_paused", "session_resumed"} <= set(actions)
+    assert host.current() is live and host.running() is None
+
+
+def test_a_second_session_or_one_out_of_order_is_refused(host, context):
+    with pytest.raises(HcsfError, match="session 1"):
+        host.start("P002", 2, driver="synthetic")  # session 1 not driven yet
+    with pytest.raises(HcsfError):
+        host.start("NOPE", 1, driver="synthetic")
+    with pytest.raises(LiveError, match="driver"):
+        host.start("P002", 1, driver="robot")  # type: ignore[arg-type]
+    assert host.current() is None
+    early = host.start("P001", 1, driver="synthetic")
+    with pytest.raises(LiveError, match=r"is .* on the rig"):
+        host.start("P002", 1, driver="synthetic")
+    host.abort("alice")  # before the run opened: nothing driven, nothing stored
+    assert early.wait(60) and early.status == "aborted" and early.result is None
+    with read_only(make_engine(context.settings.url)) as s:
+        assert s.scalars(select(SessionRun)).all() == []
+    live = host.start("P001", 1, driver="synthetic")  # so it may start again
+    _until(lambda: live.status == "running")
+    host.abort("alice", "participant felt unwell")
+    assert live.wait(30)
+    assert live.status == "aborted" and live.message == "participant felt unwell"
+    with read_only(make_engine(context.settings.url)) as s:
+        runs = s.scalars(select(SessionRun)).all()
+    assert [(r.session, r.status) for r in runs] == [(1, "aborted")]
+    assert _steps(context, runs[0].id) == live.result.steps
+    with pytest.raises(LiveError, match="nothing to abort"):
+        host.abort("alice")
+
+
+def test_a_person_drives_through_live_input_and_close_aborts_keeping_the_data(host, context):
+    live = host.start("P002", 1, driver="person")
+    assert isinstance(live.input, LiveInput)
+    _until(lambda: live.status == "running")
+    for _ in range(20):
+        live.input.push([0.0, 1.0, -1.0])  # full throttle
+        time.sleep(0.03)
+    _until(lambda: live.publisher.latest().telemetry["controls"][1] > 0)  # the throttle applied
+    host.close()
+    assert live.status == "aborted" and "shut down" in live.message
+    assert live.result.steps > 0 and _steps(context, live.result.run_id) == live.result.steps
