@@ -59,6 +59,8 @@ TRACK_STEP_M = 2.0
 ARROW_SPACING_M = 12.0
 """Spacing of the reference path's arrowheads on the road."""
 DRIVING = ("countdown", "running")
+EDGE_TOLERANCE_M = 0.05
+"""The edge distance recomputed from the pose may differ this much from the simulator's."""
 
 CLOSE_REFUSED = 4409
 CLOSE_UNAUTHORISED = 4401
@@ -197,7 +199,7 @@ def failure_kind(frame) -> str | None:
         return None
     pose = tel.get("pose") or {}
     edge = float(_failure_track().edge_distance_xy([pose["x"]], [pose["y"]])[0])
-    return "out_of_track" if edge < 0 and edge <= margin + 1e-6 else "collision"
+    return "out_of_track" if edge < 0 and edge <= margin + EDGE_TOLERANCE_M else "collision"
 
 
 # --- calibration ------------------------------------------------------------------------------
@@ -230,11 +232,11 @@ async def calibration_save(request: Request, login: CurrentLogin, ctx: Ctx) -> R
     if len(body) > MAX_CALIBRATION_BYTES:
         return JSONResponse({"error": f"calibration of {len(body)} bytes is too large"}, 413)
     try:
-        data = json.loads(body)
-        calibration = parse_calibration(data)
-    except ValueError as exc:
-        message = str(exc) if isinstance(exc, CalibrationError) else "the body is not JSON"
-        return JSONResponse({"error": message}, 400)
+        calibration = parse_calibration(json.loads(body))
+    except CalibrationError as exc:
+        return JSONResponse({"error": str(exc)}, 400)
+    except ValueError:
+        return JSONResponse({"error": "calibration refused: the body is not JSON"}, 400)
     stored = save_calibration(ctx.settings.data_dir, calibration, login.username)
     with transaction(ctx.ready_engine()) as s:
         audit.record(s, "rig_calibrated", login.username, study_id=ctx.protocol.study.id,
@@ -433,4 +435,4 @@ def _audit_lost(app, live, why: str, t: float) -> None:
         )
         audit.record(s, "drive_view_lost", "drive view", study_id=study_id,
                      participant_id=participant_id, session_run_id=run_id,
-                     session=live.number, t=round(t, 2), reason=why)  # fmt: skip
+                     session_number=live.number, t=round(t, 2), reason=why)  # fmt: skip
