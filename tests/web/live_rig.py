@@ -4,6 +4,7 @@ TCP relay that can fall silent (a dropped network, as the drive view's WebSocket
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import socket
 import threading
@@ -169,10 +170,8 @@ class Relay:
             except OSError:
                 return
             if not data:
-                try:
+                with contextlib.suppress(OSError):
                     dst.shutdown(socket.SHUT_WR)
-                except OSError:
-                    pass
                 return
             if self._generation != generation:
                 continue  # silent: the bytes are lost, the connection stays open

@@ -14,8 +14,8 @@ import pytest
 import websockets
 from sqlalchemy import select
 
-from hcsf.store.db import read_only
 from hcsf.sim.track_io import default_circuit
+from hcsf.store.db import read_only
 from hcsf.store.models import AuditLog
 from hcsf.study.telemetry import Frame
 from hcsf.web.calibration import calibration_path, load_calibration
