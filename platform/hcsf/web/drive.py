@@ -237,10 +237,15 @@ async def calibration_save(request: Request, login: CurrentLogin, ctx: Ctx) -> R
         return JSONResponse({"error": str(exc)}, 400)
     except ValueError:
         return JSONResponse({"error": "calibration refused: the body is not JSON"}, 400)
-    stored = save_calibration(ctx.settings.data_dir, calibration, login.username)
-    with transaction(ctx.ready_engine()) as s:
-        audit.record(s, "rig_calibrated", login.username, study_id=ctx.protocol.study.id,
-                     device=calibration.device)  # fmt: skip
+
+    def store():  # a file and a transaction: off the event loop
+        stored = save_calibration(ctx.settings.data_dir, calibration, login.username)
+        with transaction(ctx.ready_engine()) as s:
+            audit.record(s, "rig_calibrated", login.username, study_id=ctx.protocol.study.id,
+                         device=calibration.device)  # fmt: skip
+        return stored
+
+    stored = await asyncio.to_thread(store)
     return JSONResponse({"saved_at": stored.saved_at.isoformat()})
 
 
@@ -271,7 +276,7 @@ async def drive_socket(ws: WebSocket) -> None:
         link.detach(token)
     await asyncio.to_thread(_lost, app, link, reason)
     if ws.client_state == WebSocketState.CONNECTED:
-        with contextlib.suppress(RuntimeError):  # the page closed it first
+        with contextlib.suppress(RuntimeError, WebSocketDisconnect):  # the page closed it first
             await ws.close(CLOSE_DROPPED, reason[:100])
 
 
@@ -302,7 +307,7 @@ async def _receive_loop(ws: WebSocket, app, link: DriveLink) -> str:
     """Apply the page's inputs until it closes or falls silent; returns why it ended."""
     while True:
         try:
-            msg = await asyncio.wait_for(ws.receive(), DROP_AFTER_S)
+            msg = await _receive(ws)
         except TimeoutError:
             return f"nothing received for {DROP_AFTER_S:g} s"
         except (WebSocketDisconnect, RuntimeError):
@@ -325,6 +330,15 @@ async def _receive_loop(ws: WebSocket, app, link: DriveLink) -> str:
             counters.fps = parsed.fps
         else:
             _apply(live, counters, parsed)
+
+
+async def _receive(ws: WebSocket) -> dict[str, Any]:
+    """The next message; ``TimeoutError`` after ``DROP_AFTER_S`` s of silence. A timer that
+    fires late (this event loop was busy) is checked once more against what already arrived."""
+    try:
+        return await asyncio.wait_for(ws.receive(), DROP_AFTER_S)
+    except TimeoutError:
+        return await asyncio.wait_for(ws.receive(), 0.05)
 
 
 def _apply(live, counters: LinkCounters, message: InputMessage) -> None:

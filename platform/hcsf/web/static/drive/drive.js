@@ -202,6 +202,7 @@ function frame(now) {
     state.pose = s.pose;
     state.scene.draw(s.pose, s.opponent);
     hud(s.frame, s.speed ?? s.frame.speed);
+    state.cueStep = s.frame.step;
     cues(state.status === "running" ? s.frame.cue : null);
   } else {
     state.scene.draw(null, null);
@@ -231,6 +232,7 @@ function cues(cue) {
   // (+ = more throttle or less brake). Each arrow is as long as its modification, on one scale.
   state.cue = cue;
   const unit = CUE_SCALE * Math.min(window.innerWidth, window.innerHeight);
+  state.cueUnit = unit;
   arrow($("cue-steer"), cue ? cue[0] : 0, unit, "left", "right");
   arrow($("cue-pedal"), cue ? cue[1] : 0, unit, "up", "down");
 }
