@@ -36,12 +36,11 @@ GROUPS = {"P001": "unassisted", "P002": "unassisted", "P003": "lrsf", "P004": "h
           "P005": "unassisted"}  # fmt: skip
 WHEEL_ID = "Simulated Racing Wheel (Vendor: 046d Product: c24f)"
 PAD = (
-    """
-window.__pad = { id: "%s", index: 0, connected: true, mapping: "", buttons: [],
-                 axes: [0, 0, 1, 1], timestamp: 0 };
-Object.defineProperty(navigator, "getGamepads", { value: () => [window.__pad] });
-"""
-    % WHEEL_ID
+    'window.__pad = { id: "WHEEL_ID", index: 0, connected: true, mapping: "", buttons: [],'
+    " axes: [0, 0, 1, 1], timestamp: 0 };"
+    ' Object.defineProperty(navigator, "getGamepads", { value: () => [window.__pad] });'
+).replace(
+    "WHEEL_ID", WHEEL_ID
 )  # a wheel on axis 0 (left lock -1), pedals on axes 2 and 3 (released +1, pressed -1)
 
 
