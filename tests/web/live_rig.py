@@ -39,6 +39,7 @@ class ServedRig:
     host: LiveHost
     data_dir: Path
     port: int
+    app: object
 
 
 def intervening_protocol(folder: Path) -> Path:
@@ -91,7 +92,7 @@ def serve_rig(
         time.sleep(0.02)
     engine = make_engine(url)
     try:
-        yield ServedRig(f"http://127.0.0.1:{port}", engine, host, data_dir, port)
+        yield ServedRig(f"http://127.0.0.1:{port}", engine, host, data_dir, port, app)
     finally:
         host.close()
         server.should_exit = True
@@ -104,7 +105,7 @@ def until(predicate: Callable[[], object], timeout: float = 120.0, what: str = "
     deadline = time.monotonic() + timeout
     while not (value := predicate()):
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what or predicate}")
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what or predicate}")
         time.sleep(0.05)
     return value
 

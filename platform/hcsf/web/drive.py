@@ -52,7 +52,7 @@ POLL_S = 0.005
 """How often the socket looks for new frames and status changes (the loop publishes at 30 Hz)."""
 HEARTBEAT_S = 0.25
 """The server repeats the status at least this often, so the page can tell a silent link."""
-DROP_AFTER_S = 1.0
+DROP_AFTER_S = 2.0
 """A page that sent nothing for this long (it sends every animation frame) is gone."""
 TRACK_STEP_M = 2.0
 """Spacing of the centre-line points sent to the page."""
@@ -143,13 +143,20 @@ async def track_json(request: Request, login: CurrentLogin) -> Response:
 
 
 @lru_cache(maxsize=1)
-def rig_geometry() -> bytes:
-    """The embedded rig's circuit and its GT3's reference path (the live host drives it)."""
-    from hcsf.rig.embedded import session_config
-    from hcsf.sim.core import racing_line
+def rig_track():
+    """The embedded rig's circuit (the live host drives it); loaded once, off the event loop."""
     from hcsf.sim.track_io import default_circuit
 
-    track = default_circuit()
+    return default_circuit()
+
+
+@lru_cache(maxsize=1)
+def rig_geometry() -> bytes:
+    """The embedded rig's circuit and its GT3's reference path, as the page's JSON."""
+    from hcsf.rig.embedded import session_config
+    from hcsf.sim.core import racing_line
+
+    track = rig_track()
     config = session_config()
     line = racing_line(track, config.ego, config.line_grip)
     return json.dumps(track_geometry(track, line)).encode()
@@ -183,13 +190,6 @@ def track_geometry(track, line, step_m: float = TRACK_STEP_M) -> dict[str, Any]:
     }  # fmt: skip
 
 
-@lru_cache(maxsize=1)
-def _failure_track():
-    from hcsf.sim.track_io import default_circuit
-
-    return default_circuit()
-
-
 def failure_kind(frame) -> str | None:
     """What a tick with a negative margin was: ``out_of_track`` when the car's centre left the
     road (the simulator's edge distance), else ``collision`` (the gap to an opponent)."""
@@ -198,7 +198,7 @@ def failure_kind(frame) -> str | None:
     if margin is None or not margin < 0:
         return None
     pose = tel.get("pose") or {}
-    edge = float(_failure_track().edge_distance_xy([pose["x"]], [pose["y"]])[0])
+    edge = float(rig_track().edge_distance_xy([pose["x"]], [pose["y"]])[0])
     return "out_of_track" if edge < 0 and edge <= margin + EDGE_TOLERANCE_M else "collision"
 
 
@@ -266,6 +266,7 @@ async def drive_socket(ws: WebSocket) -> None:
     if token is None:
         await _refuse(ws, CLOSE_REFUSED, why)
         return
+    await asyncio.to_thread(rig_track)  # never load the track on the event loop
     stop = asyncio.Event()
     sender = asyncio.create_task(_send_loop(ws, app, link, stop))
     try:
@@ -383,6 +384,11 @@ async def _send_loop(ws: WebSocket, app, link: DriveLink, stop: asyncio.Event) -
             await asyncio.sleep(POLL_S)
     except (WebSocketDisconnect, RuntimeError, ConnectionError):
         return
+    except Exception as exc:  # a bug here must show, and the page must see the link end
+        link.counters.reasons.append(f"the server's sender failed: {type(exc).__name__}: {exc}")
+        with contextlib.suppress(Exception):
+            await ws.close(CLOSE_DROPPED, "the server's sender failed")
+        raise
 
 
 def _status(live, status: str, message: str) -> dict[str, Any]:

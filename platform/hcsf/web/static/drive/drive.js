@@ -5,7 +5,7 @@ import { Scene, wrap } from "./scene.js";
 import { Keyboard, findPad, fromGamepad } from "./input.js";
 
 const INTERP_DELAY_S = 0.05;   // draw this far behind the newest state: 1.5 ticks at 30 Hz
-const SILENT_AFTER_MS = 1000;  // the server sends at least every 250 ms; silence = lost link
+const SILENT_AFTER_MS = 2000;  // the server sends at least every 250 ms; silence = lost link
 const RECONNECT_MS = 1000;
 const RESET_JUMP_M = 20;       // a jump this long between ticks is a reset: never interpolated
 const CUE_SCALE = 0.2;         // arrow length per unit of modification, × min(width, height)
@@ -16,7 +16,7 @@ const $ = (id) => document.getElementById(id);
 const state = {
   status: null, frames: [], offsets: [], socket: null, lastHeard: 0, seq: 0, refused: false,
   calibration: null, scene: null, fps: 0, rendered: 0, cue: null, failureUntil: 0,
-  lastDraw: performance.now(), source: "keyboard", pose: null,
+  lastDraw: performance.now(), source: "keyboard", pose: null, frameMs: [],
 };
 window.hcsfDrive = state;  // read by the tests and the benchmark
 
@@ -100,6 +100,7 @@ function sendInput(dt) {
 }
 
 function reportFps() {
+  if (state.scene) state.scene.adapt(state.fps);
   const ws = state.socket;
   if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({ type: "stats", fps: Math.round(state.fps * 10) / 10 }));
 }
@@ -196,6 +197,8 @@ function frame(now) {
   const dt = (now - state.lastDraw) / 1000;
   state.lastDraw = now;
   state.fps = state.fps ? state.fps * 0.9 + (dt > 0 ? 0.1 / dt : 0) : 60;
+  state.frameMs.push(dt * 1000);
+  if (state.frameMs.length > 1200) state.frameMs.shift();
   sendInput(dt);
   const s = sample(now);
   if (s) {

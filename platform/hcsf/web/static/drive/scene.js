@@ -11,10 +11,9 @@ const BRAKE = 0xe3170a;       // red: brake
 export class Scene {
   constructor(canvas, track) {
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: "high-performance" });
-    this.renderer.setPixelRatio(1);
+    this.scale = 1;  // the render resolution: lowered while frames come too slowly (adapt)
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0x9cc3ea);
-    this.scene.fog = new THREE.Fog(0x9cc3ea, 150, 600);
     this.camera = new THREE.PerspectiveCamera(65, 1, 0.3, 1500);
     this.camera.up.set(0, 0, 1);
     this.mode = "chase";
@@ -36,6 +35,7 @@ export class Scene {
 
   resize() {
     const w = window.innerWidth, h = window.innerHeight;
+    this.renderer.setPixelRatio(this.scale);
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
@@ -46,7 +46,7 @@ export class Scene {
     const cx = (Math.min(...xs) + Math.max(...xs)) / 2, cy = (Math.min(...ys) + Math.max(...ys)) / 2;
     const size = Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys)) + 1200;
     const ground = new THREE.Mesh(new THREE.PlaneGeometry(size, size),
-      new THREE.MeshLambertMaterial({ color: 0x4f8a3a }));
+      new THREE.MeshBasicMaterial({ color: 0x4f8a3a }));
     ground.position.set(cx, cy, -0.05);
     this.scene.add(ground);
   }
@@ -73,7 +73,7 @@ export class Scene {
     geometry.setAttribute("position", new THREE.BufferAttribute(road, 3));
     geometry.setIndex(index);
     geometry.computeVertexNormals();
-    const mesh = new THREE.Mesh(geometry, new THREE.MeshLambertMaterial({ color: 0x55585c, side: THREE.DoubleSide }));
+    const mesh = new THREE.Mesh(geometry, new THREE.MeshBasicMaterial({ color: 0x55585c, side: THREE.DoubleSide }));
     mesh.position.z = 0.01;
     this.scene.add(mesh);
     const white = new THREE.LineBasicMaterial({ color: 0xffffff });
@@ -106,6 +106,12 @@ export class Scene {
     geometry.setAttribute("position", new THREE.BufferAttribute(pos, 3));
     geometry.setAttribute("color", new THREE.BufferAttribute(col, 3));
     this.scene.add(new THREE.Mesh(geometry, new THREE.MeshBasicMaterial({ vertexColors: true, side: THREE.DoubleSide })));
+  }
+
+  adapt(fps) {
+    // Dynamic resolution: below 30 fps draw fewer pixels (down to half), above 50 go back up.
+    const next = fps < 30 ? Math.max(0.5, this.scale - 0.1) : fps > 50 ? Math.min(1, this.scale + 0.1) : this.scale;
+    if (Math.abs(next - this.scale) > 1e-6) { this.scale = next; this.resize(); }
   }
 
   toggleCamera() {

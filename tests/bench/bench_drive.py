@@ -1,0 +1,209 @@
+"""Benchmark: the drive view in headless Chromium while a person's session runs.
+
+Run with `make bench BENCH=drive` (under a minute). A real uvicorn server on loopback over a
+fresh SQLite file, the live host (hcsf.web.live) driving session 1 of a participant on the
+wall clock at 30 Hz, and Debian's Chromium (Playwright, headless, 1280x720) showing
+``/drive`` and driven by key presses for ``BENCH_DRIVE_SECONDS`` (15) seconds. Reports:
+
+- **frames per second** of the drive view (its animation frames over the window, and the
+  p50 / p99 frame time), goal >= 30;
+- **input-to-applied latency**: from each key press (the browser's event time) to the tick
+  that applied it (the loop's read of the LiveInput that first returns the new throttle),
+  p50 / p99 / max, goal p99 <= 50 ms;
+- **tick lateness** of the live loop with the view connected (p50 / p99 / max, late ticks),
+  goal p99 <= 5 ms;
+- the baseline in the same run: tick lateness of the same loop for the same time with no
+  drive view connected (a synthetic driver).
+
+Both clocks are the system's wall clock (the page's ``performance.timeOrigin + event.timeStamp``
+and Python's ``time.time()``), on one machine. Prints and writes out/bench/drive.json.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import random
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO_ROOT))  # the tests' served rig (tests/web/live_rig.py)
+
+import hcsf.study.clock as clock_module  # noqa: E402
+from hcsf.web.live import LiveOptions  # noqa: E402
+from tests.web.conftest import PASSWORD  # noqa: E402
+from tests.web.live_rig import serve_rig, until  # noqa: E402
+
+SECONDS = float(os.environ.get("BENCH_DRIVE_SECONDS", "15"))
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--headless", "--no-sandbox", "--disable-background-networking",
+         "--disable-component-update", "--no-first-run"]  # fmt: skip
+
+
+class _Env:
+    def __init__(self) -> None:
+        self.saved: dict[str, str | None] = {}
+
+    def setenv(self, key: str, value: str) -> None:
+        self.saved.setdefault(key, os.environ.get(key))
+        os.environ[key] = value
+
+
+def capture_clocks() -> list:
+    """Every WallClock the live host makes from now on (to read its lateness afterwards)."""
+    made: list = []
+    original = clock_module.WallClock
+
+    class Captured(original):  # type: ignore[misc, valid-type]
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            made.append(self)
+
+    clock_module.WallClock = Captured
+    return made
+
+
+def percentiles(values_ms: list[float] | np.ndarray) -> dict[str, float]:
+    v = np.asarray(values_ms, dtype=float)
+    if v.size == 0:
+        return {"n": 0}
+    return {"n": int(v.size), "p50": round(float(np.percentile(v, 50)), 2),
+            "p99": round(float(np.percentile(v, 99)), 2), "max": round(float(v.max()), 2)}  # fmt: skip
+
+
+def lateness(clock) -> dict[str, float]:
+    stats = percentiles(clock.lateness * 1000)
+    stats["late_ticks"] = int(clock.late_ticks)
+    return stats
+
+
+def main() -> int:
+    from playwright.sync_api import sync_playwright
+
+    clocks = capture_clocks()
+    env = _Env()
+    scale = (SECONDS + 12) / 300  # session 1 (5 min) lasts the window and the page's start
+    options = LiveOptions(minutes_scale=scale, countdown_s=1.0, seed=21)
+    with tempfile.TemporaryDirectory() as tmp:
+        groups = {"P001": "hcsf", "P002": "hcsf"}
+        rig_iter = serve_rig(Path(tmp), groups, options=options, env=env.setenv)
+        rig = next(rig_iter)
+        try:
+            base = baseline(rig)
+            result = with_view(rig, sync_playwright, clocks)
+        finally:
+            rig_iter.close()
+    result["baseline_no_view"] = base
+    report(result)
+    return 0
+
+
+def baseline(rig) -> dict:
+    """The same loop, a synthetic driver, no drive view: its tick lateness over the window."""
+    live = rig.host.start("P002", 1, driver="synthetic", actor="bench")
+    until(lambda: live.status == "running", 180, "the baseline session")
+    print("baseline running", file=sys.stderr)
+    time.sleep(SECONDS)
+    rig.host.abort("bench", "baseline over")
+    live.wait(30)
+    return {"ticks": live.result.steps}
+
+
+def with_view(rig, sync_playwright, clocks) -> dict:
+    baseline_clock = clocks[-1]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        page.goto(rig.url + "/login")
+        page.fill("input[name=username]", "alice")
+        page.fill("input[name=password]", PASSWORD)
+        page.click("button[type=submit]")
+        page.wait_for_selector("text=Participants registered")
+        page.goto(rig.url + "/drive")
+        js = lambda e: page.evaluate(f"() => {e}")  # noqa: E731
+        until(lambda: js("Boolean(window.hcsfDrive && window.hcsfDrive.rendered > 2)"), 120)
+        live = rig.host.start("P001", 1, driver="person", actor="bench")
+        until(lambda: live.status == "running", 180, "the session")
+        print(f"running; the page says {js('window.hcsfDrive.status')}", file=sys.stderr)
+        view_clock = clocks[-1]
+        applied = instrument(live)
+        rendered0, t0 = js("window.hcsfDrive.rendered"), time.monotonic()
+        presses: list[tuple[float, int]] = []
+        rng = random.Random(5)
+        while time.monotonic() - t0 < SECONDS:
+            page.keyboard.down("ArrowUp")
+            time.sleep(rng.uniform(0.02, 0.05))
+            presses.append((js("window.hcsfDrive.keyboard.changedAt"), 1))
+            time.sleep(rng.uniform(0.15, 0.35))
+            page.keyboard.up("ArrowUp")
+            time.sleep(rng.uniform(0.02, 0.05))
+            presses.append((js("window.hcsfDrive.keyboard.changedAt"), -1))
+            time.sleep(rng.uniform(0.15, 0.35))
+        elapsed = time.monotonic() - t0
+        rendered = js("window.hcsfDrive.rendered") - rendered0
+        frame_ms = js("window.hcsfDrive.frameMs.slice(-Math.min(window.hcsfDrive.frameMs.length, 1200))")
+        status = js("window.hcsfDrive.status")
+        rig.host.abort("bench", "bench over")
+        live.wait(30)
+        browser.close()
+    latencies = match(presses, applied)
+    return {
+        "command": "make bench BENCH=drive",
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.platform()}",
+        "load_1min": round(os.getloadavg()[0], 2),
+        "window_s": round(elapsed, 1),
+        "page_status": status,
+        "fps": round(rendered / elapsed, 1),
+        "frame_ms": percentiles(frame_ms),
+        "key_events": len(presses),
+        "applied_events": len(latencies),
+        "input_to_applied_ms": percentiles(latencies),
+        "tick_lateness_ms_with_view": lateness(view_clock),
+        "tick_lateness_ms_baseline": lateness(baseline_clock),
+        "ticks": live.result.steps,
+    }
+
+
+def instrument(live) -> list[tuple[float, float]]:
+    """Record (wall time ms, throttle) at every tick whose read returns a new throttle."""
+    source, applied, last = live.input, [], [None]
+    read = source.read
+
+    def timed_read():
+        u = read()
+        if last[0] is not None and u[1] != last[0]:
+            applied.append((time.time() * 1000, float(u[1])))
+        last[0] = u[1]
+        return u
+
+    source.read = timed_read  # the loop calls source.read() at each tick
+    return applied
+
+
+def match(presses: list[tuple[float, int]], applied: list[tuple[float, float]]) -> list[float]:
+    """Each key event's latency: to the first tick after it that applied its throttle."""
+    out = []
+    for when, sign in presses:
+        hit = next((t for t, thr in applied if t >= when and np.sign(thr) == sign), None)
+        if hit is not None and hit - when < 1000:
+            out.append(hit - when)
+    return out
+
+
+def report(result: dict) -> None:
+    out = REPO_ROOT / "out" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "drive.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
