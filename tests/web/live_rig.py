@@ -100,12 +100,16 @@ def serve_rig(
         engine.dispose()
 
 
-def until(predicate: Callable[[], object], timeout: float = 120.0, what: str = "") -> object:
-    """Poll ``predicate`` until it is truthy (the first session start loads torch: slow)."""
+def until(
+    predicate: Callable[[], object], timeout: float = 120.0, what: str | Callable[[], str] = ""
+) -> object:
+    """Poll ``predicate`` until it is truthy (the first session start loads torch: slow);
+    ``what`` (or what it returns, when it is callable) says what was awaited."""
     deadline = time.monotonic() + timeout
     while not (value := predicate()):
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what or predicate}")
+            said = what() if callable(what) else what
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {said or predicate}")
         time.sleep(0.05)
     return value
 

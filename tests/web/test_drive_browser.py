@@ -90,6 +90,12 @@ def _js(page, expression: str):
     return page.evaluate(f"() => {{ try {{ return {expression}; }} catch (e) {{ return null; }} }}")
 
 
+def _where(page, live) -> str:
+    """Where the page and the session stand (for a timeout's message)."""
+    page_says = _js(page, "[window.hcsfDrive.status, window.hcsfDrive.message, window.hcsfDrive.fps]")
+    return f"the page: {page_says}; the session: {live.status} {live.message!r}"
+
+
 def _visible(page, selector: str) -> bool:
     return page.locator(selector).is_visible()
 
@@ -136,7 +142,8 @@ def test_keyboard_input_moves_the_car_through_the_sessions_screens(rig, browser)
     until(lambda: _visible(page, "#screen-briefing"), 180, "the briefing")
     assert page.inner_text("#briefing-text") == live.briefing and live.briefing
     until(lambda: live.status == "running", 120, "the session to run")
-    until(lambda: not _visible(page, "#screen-briefing") and _visible(page, "#hud"), 10, "the HUD")
+    until(lambda: not _visible(page, "#screen-briefing") and _visible(page, "#hud"), 20,
+          lambda: f"the HUD; {_where(page, live)}")  # fmt: skip
 
     # a pause from the dashboard's host reaches the view at once
     t0 = time.monotonic()
@@ -149,7 +156,8 @@ def test_keyboard_input_moves_the_car_through_the_sessions_screens(rig, browser)
     assert "another drive view is already connected" in second.inner_text("#refused-text")
     second.context.close()
     rig.host.resume("alice")
-    until(lambda: not _visible(page, "#screen-paused"), 2, "the view to drive on")
+    until(lambda: not _visible(page, "#screen-paused"), 5,
+          lambda: f"the view to drive on; {_where(page, live)}")  # fmt: skip
 
     samples = _hold(page, ["ArrowUp"], 2.0, _cues)
     samples += _hold(page, ["ArrowUp", "ArrowLeft"], 1.0, _cues)

@@ -59,9 +59,13 @@ function connect() {
 }
 
 function watchdog() {
-  // A link that went silent (no frame, no status for a second) is dropped by this end too.
-  const ws = state.socket;
-  if (ws && ws.readyState === WebSocket.OPEN && performance.now() - state.lastHeard > SILENT_AFTER_MS) {
+  // A link that went silent (no frame, no status for 2 s) is dropped by this end too. A page
+  // that was itself stalled (its timers late) may not have read what arrived meanwhile: it
+  // gives the link another 2 s from now instead of blaming it.
+  const ws = state.socket, now = performance.now();
+  if (now - (state.lastWatch || now) > 600) state.lastHeard = Math.max(state.lastHeard, now);
+  state.lastWatch = now;
+  if (ws && ws.readyState === WebSocket.OPEN && now - state.lastHeard > SILENT_AFTER_MS) {
     state.socket = null;
     $("connection").hidden = false;
     try { ws.close(4408, "nothing heard from the server"); } catch (_) { /* closing anyway */ }
