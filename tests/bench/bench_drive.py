@@ -148,7 +148,9 @@ def with_view(rig, sync_playwright, clocks) -> dict:
             time.sleep(rng.uniform(0.15, 0.35))
         elapsed = time.monotonic() - t0
         rendered = js("window.hcsfDrive.rendered") - rendered0
-        frame_ms = js("window.hcsfDrive.frameMs.slice(-Math.min(window.hcsfDrive.frameMs.length, 1200))")
+        frame_ms = js(
+            "window.hcsfDrive.frameMs.slice(-Math.min(window.hcsfDrive.frameMs.length, 1200))"
+        )
         status = js("window.hcsfDrive.status")
         rig.host.abort("bench", "bench over")
         live.wait(30)

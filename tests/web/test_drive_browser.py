@@ -92,7 +92,9 @@ def _js(page, expression: str):
 
 def _where(page, live) -> str:
     """Where the page and the session stand (for a timeout's message)."""
-    page_says = _js(page, "[window.hcsfDrive.status, window.hcsfDrive.message, window.hcsfDrive.fps]")
+    page_says = _js(
+        page, "[window.hcsfDrive.status, window.hcsfDrive.message, window.hcsfDrive.fps]"
+    )
     return f"the page: {page_says}; the session: {live.status} {live.message!r}"
 
 
