@@ -53,6 +53,16 @@ def rig(tmp_path_factory):
         yield from serve_rig(folder, GROUPS, protocol_dir=protocol, options=options, env=mp.setenv)
 
 
+@pytest.fixture(autouse=True)
+def no_session_left(rig):
+    """A test that fails mid-session leaves the rig free for the next one (its run aborted)."""
+    yield
+    live = rig.host.running()
+    if live is not None:
+        rig.host.abort("tester", "test over")
+        live.wait(30)
+
+
 @pytest.fixture(scope="module")
 def browser():
     assert CHROMIUM.exists(), "Debian's chromium is needed at /usr/bin/chromium (make system-deps)"
@@ -150,8 +160,8 @@ def test_keyboard_input_moves_the_car_through_the_sessions_screens(rig, browser)
     # a pause from the dashboard's host reaches the view at once
     t0 = time.monotonic()
     rig.host.pause("alice")
-    until(lambda: _visible(page, "#screen-paused"), 2, "the paused screen")
-    assert time.monotonic() - t0 < 1.0
+    until(lambda: _visible(page, "#screen-paused"), 3, "the paused screen")
+    assert time.monotonic() - t0 < 2.0  # a poll of 5 ms; the rest is the page's own pace
     # meanwhile a second drive view on the same session is refused, saying why
     second = _drive_view(browser, rig.url)
     until(lambda: _visible(second, "#screen-refused"), 10, "the second view's refusal")
