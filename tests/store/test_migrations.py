@@ -19,7 +19,7 @@ from tests.store.helpers import make_run, step_row
 TABLES = {
     "study", "protocol_session", "condition", "questionnaire_item", "participant", "assignment",
     "experimenter", "audit_log", "session_run", "step", "event", "questionnaire_response",
-    "login_session", "tablet_token",
+    "login_session", "tablet_token", "answer_tap", "questionnaire_finish",
 }  # fmt: skip
 
 
@@ -30,7 +30,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision() == "0005"
+    assert migrate.current_revision(engine) == migrate.head_revision() == "0006"
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)

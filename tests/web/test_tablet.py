@@ -91,7 +91,7 @@ def test_a_submitted_page_is_stored_once_even_when_submitted_twice(server, exper
     assert f"{len(items)} / {len(items)} ✓" in progress
 
 
-def test_an_incomplete_page_saves_nothing_and_keeps_the_taps(server, experimenter):
+def test_a_page_without_script_keeps_what_it_has_and_changes_until_finished(server, experimenter):
     drive(server, "P001", 1)
     link = tablet_link(experimenter, "P001", 1)
     items = _items(1)
@@ -103,12 +103,19 @@ def test_an_incomplete_page_saves_nothing_and_keeps_the_taps(server, experimente
         for item in items[:3]:
             assert f'name="{item}" value="4" checked' in response.text
         assert f'class="item missing" id="item-{items[3]}"' in response.text
-        assert _answers(server) == []
+        assert _answers(server) == [(1, item, 4) for item in items[:3]]  # nothing given is lost
+        reloaded = tablet.get(link).text  # a reload shows what was saved
+        assert f'name="{items[0]}" value="4" checked' in reloaded and "Finish" in reloaded
         changed = tablet.post(link, data={**{i: "2" for i in items}, "csrf": csrf})
-        assert changed.status_code == 303
+        assert changed.status_code == 303  # complete: changes kept, questionnaire finished
         again = tablet.post(link, data={**{i: "5" for i in items}, "csrf": csrf})
         assert again.status_code == 409 and "answers are not changed" in again.text
     assert _answers(server) == [(1, item, 2) for item in items]
+    with read_only(server.engine) as s:
+        changes = s.scalars(select(AuditLog).where(AuditLog.action == "answer_changed")).all()
+    assert [(r.detail["item"], r.detail["previous"], r.detail["rating"]) for r in changes] == [
+        (item, 4, 2) for item in items[:3]
+    ]
 
 
 def test_a_tablet_link_reaches_only_its_participant_and_session(server, experimenter):

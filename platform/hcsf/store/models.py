@@ -260,6 +260,53 @@ class QuestionnaireResponse(Base):
     answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
+class AnswerTap(Base):
+    """One answer as the tablet sent it, keyed by the tablet's own id for it: the history of
+    every rating an item was given, and why a retried tap is stored once (the primary key)."""
+
+    __tablename__ = "answer_tap"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
+        ),
+        CheckConstraint("rating BETWEEN 1 AND 5", name="rating_range"),
+        Index("ix_answer_tap_participant_session", "participant_id", "session"),
+    )
+    answer_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer)
+    session: Mapped[int] = mapped_column(Integer)
+    item_id: Mapped[str] = mapped_column(String(40))
+    rating: Mapped[int] = mapped_column(Integer)
+    previous_rating: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    tapped_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class QuestionnaireFinish(Base):
+    """A questionnaire the participant finished (every item answered): its answers are final."""
+
+    __tablename__ = "questionnaire_finish"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+    )
+    participant_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    session: Mapped[int] = mapped_column(Integer, primary_key=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    answers: Mapped[int] = mapped_column(Integer)
+    finished_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
 class Experimenter(Base):
     """An experimenter account (for the dashboard and the audit trail)."""
 

@@ -8,7 +8,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from hcsf.protocol import Protocol
-from hcsf.store.models import QuestionnaireResponse, SessionRun
+from hcsf.store.models import QuestionnaireFinish, QuestionnaireResponse, SessionRun
 from hcsf.store.participants import get_participant
 
 
@@ -22,10 +22,12 @@ class SessionProgress:
     duration_s: float | None
     answered: int
     asked: int
+    finished: bool = False
+    """The participant finished the questionnaire (every item answered; answers final)."""
 
     @property
     def questionnaire_done(self) -> bool:
-        return self.answered == self.asked
+        return self.finished
 
     @property
     def driven(self) -> bool:
@@ -50,6 +52,13 @@ def participant_progress(
             .group_by(QuestionnaireResponse.session)
         ).all()
     )
+    finished = set(
+        session.scalars(
+            select(QuestionnaireFinish.session).where(
+                QuestionnaireFinish.participant_id == participant.id
+            )
+        )
+    )
     out = []
     for s in protocol.sessions:
         run = runs.get(s.number)
@@ -62,6 +71,7 @@ def participant_progress(
                 duration_s=run.duration_s if run else None,
                 answered=answered.get(s.number, 0),
                 asked=asked,
+                finished=s.number in finished,
             )
         )
     return out

@@ -22,6 +22,7 @@ from hcsf.store.models import (
     EVENT_KINDS,
     Event,
     Participant,
+    QuestionnaireFinish,
     QuestionnaireResponse,
     SessionRun,
     Study,
@@ -130,7 +131,8 @@ def record_answers(
 
     Items must belong to the questionnaire asked after session `number`, ratings
     must be 1–5. Re-sending an identical answer (a double submit, a reload) is a
-    no-op; a different rating for an answered item is refused.
+    no-op; a different rating for an answered item is refused. A page that completes the
+    questionnaire also finishes it (`hcsf.store.answers`: its answers are final).
     """
     asked = {i.id for i in protocol.questionnaire.items_for(protocol.session(number).questionnaire)}
     participant = get_participant(session, study.id, code)
@@ -160,4 +162,11 @@ def record_answers(
                                           session=number, item_id=item, rating=rating))  # fmt: skip
         new += 1
     session.flush()
+    if (
+        set(stored) | set(ratings) == asked
+        and session.get(QuestionnaireFinish, (participant.id, number)) is None
+    ):  # a whole page that completes the questionnaire finishes it
+        session.add(QuestionnaireFinish(participant_id=participant.id, session=number,
+                                        study_id=study.id, answers=len(asked)))  # fmt: skip
+        session.flush()
     return new

@@ -1,9 +1,11 @@
 """The web app: `create_app(settings)` builds the AppContext the CLI uses and mounts one
-router per audience (experimenter logins, the dashboard, the participant's tablet).
+router per audience (experimenter logins, the dashboard, the participant's tablet, the
+analysis report) and the JSON API under /api/v1 (its OpenAPI schema at
+/api/v1/openapi.json).
 
-Pages are rendered on the server from templates/ with static/style.css; there is no
-front-end build step. The session runner's controls (start, pause, abort, live telemetry)
-come in a later slice as their own router beside these.
+Pages are rendered on the server from templates/ with static/style.css; the tablet's one
+script (static/tablet.js) is plain JavaScript shipped as it is: there is no front-end build
+step. Errors under /api/ are JSON (`{"detail": "..."}`), everywhere else an HTML page.
 """
 
 from __future__ import annotations
@@ -12,15 +14,18 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from fastapi import FastAPI, HTTPException, Request
-from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.settings import Settings
 from hcsf.web.deps import LoginRequired
+from hcsf.web.limits import BodyLimit, validation_message
 from hcsf.web.security import LoginRateLimit, SetupLink
 
 HERE = Path(__file__).parent
@@ -45,18 +50,28 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
 
     `setup_link` is the one-time link `hcsf serve` prints when no account exists yet.
     """
-    from hcsf.web import auth, dashboard, tablet
+    from hcsf.web import api, auth, dashboard, report, tablet
 
     app = FastAPI(
-        title="HCSF Study", docs_url=None, redoc_url=None, openapi_url=None, lifespan=_lifespan
+        title="HCSF Study",
+        summary="The questionnaire tablet's and the dashboard's JSON API",
+        version="1",
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=f"{api.PREFIX}/openapi.json",
+        lifespan=_lifespan,
     )
     app.state.context = AppContext(settings)
     app.state.setup_link = setup_link
     app.state.login_limit = LoginRateLimit()
+    app.state.reports = report.Reports(settings.data_dir / "reports")
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
-    app.include_router(auth.router)
-    app.include_router(dashboard.router)
-    app.include_router(tablet.router)
+    app.include_router(auth.router, include_in_schema=False)
+    app.include_router(dashboard.router, include_in_schema=False)
+    app.include_router(report.router, include_in_schema=False)
+    app.include_router(tablet.router, include_in_schema=False)
+    app.include_router(api.router)
+    app.add_middleware(BodyLimit, prefix="/api/")
 
     @app.middleware("http")
     async def security_headers(request: Request, call_next):
@@ -69,17 +84,29 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
     async def to_login(request: Request, exc: LoginRequired) -> Response:
         return RedirectResponse("/login", status_code=303)
 
-    @app.exception_handler(HTTPException)
-    async def http_error(request: Request, exc: HTTPException) -> Response:
-        response = render(request, "error.html", exc.status_code, message=exc.detail)
+    @app.exception_handler(StarletteHTTPException)  # FastAPI's and the router's own (404, 405)
+    async def http_error(request: Request, exc: StarletteHTTPException) -> Response:
+        response = _error(request, exc.status_code, str(exc.detail))
         response.headers.update(exc.headers or {})
         return response
 
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, exc: RequestValidationError) -> Response:
+        status, message = validation_message(exc)
+        return _error(request, status, message)
+
     @app.exception_handler(HcsfError)
     async def refused(request: Request, exc: HcsfError) -> Response:
-        return render(request, "error.html", 400, message=str(exc))
+        return _error(request, 400, str(exc))
 
     return app
+
+
+def _error(request: Request, status_code: int, message: str) -> Response:
+    """A refusal: JSON under /api/, the error page elsewhere."""
+    if request.url.path.startswith("/api/"):
+        return JSONResponse({"detail": message}, status_code=status_code)
+    return render(request, "error.html", status_code, message=message)
 
 
 @asynccontextmanager

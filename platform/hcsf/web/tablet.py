@@ -1,68 +1,53 @@
 """The participant's questionnaire tablet, reached by a per-participant-session link.
 
 The link's token (in the path) is the only credential: it reads and writes that
-participant's answers after that session and nothing else. A page is saved whole, in one
-transaction, when it is submitted: an incomplete page saves nothing and comes back with
-the taps kept and the missing statements marked; a resubmitted page (a reload, a double
-tap) is a no-op through `record_answers`, so nothing is lost or duplicated.
+participant's answers after that session and nothing else. With script (static/tablet.js)
+each tap is saved at once through the JSON API (`hcsf.web.api`), so a reload or a dropped
+connection loses nothing; **Finish** then closes the questionnaire. Without script the same
+page is a form: Submit saves every answer on it (changes included) and finishes the
+questionnaire once every statement is answered, or comes back with the missing ones marked.
 """
 
 from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import RedirectResponse, Response
-from sqlalchemy import select
 
 from hcsf.protocol import Protocol
-from hcsf.store import audit
-from hcsf.store.db import read_only, transaction
-from hcsf.store.models import QuestionnaireResponse, Study
-from hcsf.store.participants import get_participant
-from hcsf.store.sessions import SessionError, record_answers
+from hcsf.store.answers import AnswerConflict, AnswerError, QuestionnaireState
 from hcsf.store.tablets import TabletScope
+from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto, Tablet
 from hcsf.web.security import same_token
 
-router = APIRouter()
-
-
-def _items(protocol: Protocol, scope: TabletScope):
-    return protocol.questionnaire.items_for(protocol.session(scope.session).questionnaire)
-
-
-def _stored(db, scope: TabletScope) -> dict[str, int]:
-    with read_only(db) as s:
-        person = get_participant(s, scope.study_id, scope.code)
-        rows = s.scalars(
-            select(QuestionnaireResponse).where(
-                QuestionnaireResponse.participant_id == person.id,
-                QuestionnaireResponse.session == scope.session,
-            )
-        )
-        return {r.item_id: r.rating for r in rows}
+router = APIRouter(include_in_schema=False)
 
 
 def _page(request: Request, protocol: Protocol, scope: TabletScope, token: str,
-          chosen: dict[str, int], status_code: int = 200, **values) -> Response:  # fmt: skip
+          state: QuestionnaireState, chosen: dict[str, int] | None = None,
+          status_code: int = 200, **values) -> Response:  # fmt: skip
     from hcsf.web.app import render
 
-    items = _items(protocol, scope)
-    if status_code == 200 and all(i.id in chosen for i in items):
+    if state.finished and status_code == 200:
         return render(request, "tablet_done.html")
-    return render(request, "tablet.html", status_code, items=items, chosen=chosen,
+    items = protocol.questionnaire.items_for(protocol.session(scope.session).questionnaire)
+    return render(request, "tablet.html", status_code, items=items,
+                  chosen=chosen if chosen is not None else state.ratings,
                   labels=protocol.questionnaire.scale.labels, token=token,
-                  csrf=scope.csrf_token, **values)  # fmt: skip
+                  session=scope.session, csrf=scope.csrf_token, **values)  # fmt: skip
 
 
 @router.get("/t/{token}")
-def questionnaire(request: Request, token: str, db: Db, protocol: Proto, scope: Tablet) -> Response:
-    """The statements still to answer (answered ones shown as given), or the done screen."""
-    return _page(request, protocol, scope, token, _stored(db, scope))
+def questionnaire_page(
+    request: Request, token: str, db: Db, protocol: Proto, scope: Tablet
+) -> Response:
+    """The statements with the answers stored so far, or the done screen once finished."""
+    return _page(request, protocol, scope, token, questionnaire.state(db, protocol, scope))
 
 
 @router.post("/t/{token}")
 async def submit(request: Request, token: str, db: Db, protocol: Proto, scope: Tablet) -> Response:
-    """Save the whole page in one transaction; every statement is required."""
+    """The page without script: save every answer on it, and finish once all are answered."""
     form = await request.form()
     if not same_token(str(form.get("csrf", "")), scope.csrf_token):
         raise HTTPException(403, "the form's CSRF token is missing or wrong; reload the page")
@@ -70,24 +55,17 @@ async def submit(request: Request, token: str, db: Db, protocol: Proto, scope: T
     for key, value in form.multi_items():
         if key == "csrf":
             continue
-        if not str(value).isdigit():
+        if not str(value).isdigit() or len(str(value)) > 3:
             raise HTTPException(400, f"the answer to {key[:40]!r} must be a number 1–5")
         ratings[key] = int(str(value))
-    missing = [i.id for i in _items(protocol, scope) if i.id not in ratings]
-    stored = _stored(db, scope)
-    if [m for m in missing if m not in stored]:
-        return _page(request, protocol, scope, token, {**stored, **ratings}, 400,
-                     missing=set(missing) - set(stored),
-                     error="Please answer every statement (marked below).")  # fmt: skip
     try:
-        with transaction(db) as s:
-            study = s.get(Study, scope.study_id)
-            new = record_answers(s, protocol, study, scope.code, scope.session, ratings)
-            if new:
-                person = get_participant(s, scope.study_id, scope.code)
-                audit.record(s, "questionnaire_answered", "tablet", study_id=study.id,
-                             participant_id=person.id, session_number=scope.session,
-                             answers=new)  # fmt: skip
-    except SessionError as e:
-        raise HTTPException(409 if "already answered" in str(e) else 400, str(e)) from None
+        state = questionnaire.answer_page(db, protocol, scope, ratings)
+    except AnswerConflict as e:
+        raise HTTPException(409, str(e)) from None
+    except AnswerError as e:
+        raise HTTPException(400, str(e)) from None
+    if state.missing:
+        return _page(request, protocol, scope, token, state, status_code=400,
+                     missing=set(state.missing),
+                     error="Please answer every statement (marked below).")  # fmt: skip
     return RedirectResponse(f"/t/{token}", status_code=303)

@@ -1,0 +1,377 @@
+"""The JSON API under /api/v1, described by its OpenAPI schema at /api/v1/openapi.json.
+
+Two callers, two credentials:
+
+- the **tablet** (static/tablet.js): `Authorization: Bearer <tablet token>`; it reads and
+  writes only its participant's questionnaire after its session. A header is not sent by
+  other sites' pages, so these routes need no CSRF token.
+- the **dashboard's read views**: the experimenter's login cookie; the one route that
+  changes something (opening a tablet link) also wants the login's CSRF token in
+  `X-CSRF-Token`.
+
+Every refusal is a 4xx with `{"detail": "<one line saying what is wrong>"}` (hcsf.web.app
+turns validation errors, malformed JSON and oversized bodies into the same shape), and a
+refused request writes nothing.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
+from fastapi.responses import JSONResponse
+from fastapi.security import APIKeyCookie, APIKeyHeader, HTTPAuthorizationCredentials, HTTPBearer
+from pydantic import BaseModel, Field
+from sqlalchemy import func, select
+
+from hcsf.errors import HcsfError
+from hcsf.store.accounts import Login, find_login
+from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
+from hcsf.store.db import read_only, transaction
+from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
+from hcsf.store.tablets import TabletError, TabletScope, tablet_scope
+from hcsf.web import questionnaire
+from hcsf.web.deps import Db, Proto
+from hcsf.web.security import LOGIN_COOKIE, same_token
+
+PREFIX = "/api/v1"
+AUDIT_LIMIT = 1000
+
+
+class Problem(BaseModel):
+    """Every 4xx: what is wrong, in one line."""
+
+    detail: str
+
+
+class Unfinished(Problem):
+    """Finishing refused: the items still unanswered, in the protocol's order."""
+
+    missing: list[str]
+
+
+def _problems(*codes: int) -> dict[int | str, dict]:
+    return {code: {"model": Problem} for code in codes}
+
+
+router = APIRouter(prefix=PREFIX, responses=_problems(400, 413, 415, 422))
+tablet_auth = HTTPBearer(auto_error=False, description="the token of a tablet link (/t/TOKEN)")
+login_cookie = APIKeyCookie(name=LOGIN_COOKIE, auto_error=False, description="a dashboard login")
+csrf_header = APIKeyHeader(
+    name="X-CSRF-Token", auto_error=False, description="the login's CSRF token"
+)
+
+
+# --- credentials -----------------------------------------------------------------------------
+
+
+def tablet(
+    db: Db, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(tablet_auth)]
+) -> TabletScope:
+    """The tablet link of the bearer token; 401 when it is missing, unknown or expired."""
+    if credentials is None or credentials.scheme.lower() != "bearer":
+        raise HTTPException(401, "a tablet link's token is needed (Authorization: Bearer TOKEN)",
+                            headers={"WWW-Authenticate": "Bearer"})  # fmt: skip
+    try:
+        with read_only(db) as s:
+            return tablet_scope(s, credentials.credentials[:200])
+    except TabletError as e:
+        raise HTTPException(401, str(e), headers={"WWW-Authenticate": "Bearer"}) from None
+
+
+def experimenter(db: Db, cookie: Annotated[str | None, Depends(login_cookie)]) -> Login:
+    """The logged-in experimenter; 401 without a live login."""
+    login = None
+    if cookie:
+        with read_only(db) as s:
+            login = find_login(s, cookie[:200])
+    if login is None:
+        raise HTTPException(401, "no live experimenter login: log in on the dashboard first")
+    return login
+
+
+def checked_experimenter(
+    login: Annotated[Login, Depends(experimenter)],
+    csrf: Annotated[str | None, Depends(csrf_header)],
+) -> Login:
+    """The login of a request that changes something, once its X-CSRF-Token matches."""
+    if not same_token(csrf, login.csrf_token):
+        raise HTTPException(403, "the X-CSRF-Token header is missing or wrong; reload the page")
+    return login
+
+
+TabletToken = Annotated[TabletScope, Depends(tablet)]
+Experimenter = Annotated[Login, Depends(experimenter)]
+CheckedExperimenter = Annotated[Login, Depends(checked_experimenter)]
+Session = Annotated[int, Path(ge=1, le=99, description="a protocol session number")]
+Code = Annotated[str, Path(min_length=1, max_length=40, description="a participant code")]
+
+
+# --- the tablet ------------------------------------------------------------------------------
+
+
+class Item(BaseModel):
+    id: str
+    text: str
+
+
+class Questionnaire(BaseModel):
+    """The questionnaire after one session: its statements in order, the scale's labels
+    (rating k is label k), the answers stored so far, and whether it is finished."""
+
+    session: int
+    items: list[Item]
+    labels: list[str]
+    answers: dict[str, int]
+    missing: list[str]
+    finished: bool
+
+
+class AnswerIn(BaseModel):
+    rating: int = Field(ge=1, le=5, description="1–5: the k-th label of the scale")
+    answer_id: str = Field(
+        pattern=ANSWER_ID.pattern,
+        description="the tablet's own id for this tap: a retry sends the same id, and an id "
+        "is stored once",
+    )
+
+
+class AnswerOut(BaseModel):
+    item_id: str
+    rating: int = Field(description="the item's stored rating now")
+    outcome: Literal["new", "changed", "unchanged", "repeat"]
+    answered: int
+    asked: int
+
+
+def _questionnaire(protocol, state) -> Questionnaire:
+    items = protocol.questionnaire.items_for(protocol.session(state.session).questionnaire)
+    return Questionnaire(session=state.session, items=[Item(id=i.id, text=i.text) for i in items],
+                         labels=list(protocol.questionnaire.scale.labels), answers=state.ratings,
+                         missing=state.missing, finished=state.finished)  # fmt: skip
+
+
+def _own_session(scope: TabletScope, session: int) -> None:
+    if session != scope.session:
+        raise HTTPException(
+            403,
+            f"this tablet link is for the questionnaire after session {scope.session}, "
+            f"not session {session}; ask the experimenter for that session's link",
+        )
+
+
+@router.get("/tablet", responses=_problems(401), tags=["tablet"])
+def tablet_questionnaire(db: Db, protocol: Proto, scope: TabletToken) -> Questionnaire:
+    """The tablet link's questionnaire, with the answers stored so far."""
+    return _questionnaire(protocol, questionnaire.state(db, protocol, scope))
+
+
+@router.put(
+    "/tablet/questionnaires/{session}/answers/{item_id}",
+    responses=_problems(401, 403, 404, 409),
+    tags=["tablet"],
+)
+def put_answer(
+    db: Db,
+    protocol: Proto,
+    scope: TabletToken,
+    session: Session,
+    item_id: Annotated[str, Path(min_length=1, max_length=40)],
+    body: AnswerIn,
+) -> AnswerOut:
+    """Save one tapped answer. Until the questionnaire is finished a new rating replaces the
+    stored one (audited); the same `answer_id` again is a no-op (`repeat`)."""
+    _own_session(scope, session)
+    try:
+        saved = questionnaire.answer(db, protocol, scope, item_id, body.rating, body.answer_id)
+    except AnswerConflict as e:
+        raise HTTPException(409, str(e)) from None
+    except AnswerError as e:
+        status = 404 if "is not asked" in str(e) else 400
+        raise HTTPException(status, str(e)) from None
+    return AnswerOut(item_id=saved.item_id, rating=saved.rating, outcome=saved.outcome,
+                     answered=saved.answered, asked=saved.asked)  # fmt: skip
+
+
+@router.post(
+    "/tablet/questionnaires/{session}/finish",
+    responses={**_problems(401, 403), 409: {"model": Unfinished}},
+    tags=["tablet"],
+)
+def finish(db: Db, protocol: Proto, scope: TabletToken, session: Session) -> Questionnaire:
+    """Finish the questionnaire once every item is answered: its answers become final.
+    Finishing again is a no-op; with items unanswered, 409 lists them."""
+    _own_session(scope, session)
+    try:
+        state = questionnaire.finish(db, protocol, scope)
+    except AnswerConflict as e:
+        missing = questionnaire.state(db, protocol, scope).missing
+        return JSONResponse({"detail": str(e), "missing": missing}, status_code=409)
+    return _questionnaire(protocol, state)
+
+
+# --- the dashboard's read views --------------------------------------------------------------
+
+
+class Overview(BaseModel):
+    study_id: str
+    title: str
+    protocol_sha256: str | None
+    participants: int
+    groups: dict[str, int]
+    sessions: dict[str, int] = Field(description="session runs by status")
+    answers: int
+
+
+class ParticipantOut(BaseModel):
+    code: str
+    skill: int
+    group: str | None
+
+
+class SessionOut(BaseModel):
+    number: int
+    status: str
+    condition: str | None
+    duration_s: float | None
+    answered: int
+    asked: int
+    finished: bool
+
+
+class ParticipantDetail(ParticipantOut):
+    sessions: list[SessionOut]
+
+
+class Answers(BaseModel):
+    code: str
+    session: int
+    answers: dict[str, int]
+    missing: list[str]
+    finished: bool
+
+
+class AuditRow(BaseModel):
+    id: int
+    at: datetime
+    actor: str
+    action: str
+    participant_id: int | None
+    detail: dict
+
+
+class TabletLink(BaseModel):
+    token: str
+    path: str
+    expires_in_s: int
+
+
+def _refused(e: HcsfError) -> HTTPException:
+    text = str(e)
+    missing = "no participant" in text or "unknown session" in text
+    return HTTPException(404 if missing else 409 if "not due" in text else 400, text)
+
+
+@router.get("/study", responses=_problems(401), tags=["dashboard"])
+def study(db: Db, protocol: Proto, login: Experimenter) -> Overview:
+    """The study at a glance (the dashboard's overview)."""
+    from hcsf.store.participants import list_participants
+
+    sid = protocol.study.id
+    with read_only(db) as s:
+        row = s.get(Study, sid)
+        people = list_participants(s, sid)
+        runs = dict(s.execute(select(SessionRun.status, func.count())
+                              .where(SessionRun.study_id == sid)
+                              .group_by(SessionRun.status)).all())  # fmt: skip
+        answers = s.scalar(select(func.count()).where(QuestionnaireResponse.study_id == sid))
+    groups = {c.code: 0 for c in protocol.conditions}
+    for p in people:
+        if p.group is not None:
+            groups[p.group] = groups.get(p.group, 0) + 1
+    return Overview(study_id=sid, title=protocol.study.title or "",
+                    protocol_sha256=row.protocol_sha256 if row else None,
+                    participants=len(people), groups=groups, sessions=runs,
+                    answers=answers or 0)  # fmt: skip
+
+
+@router.get("/participants", responses=_problems(401), tags=["dashboard"])
+def participants(db: Db, protocol: Proto, login: Experimenter) -> list[ParticipantOut]:
+    """Every participant with skill and group."""
+    from hcsf.store.participants import list_participants
+
+    with read_only(db) as s:
+        people = list_participants(s, protocol.study.id)
+    return [ParticipantOut(code=p.code, skill=p.skill, group=p.group) for p in people]
+
+
+@router.get("/participants/{code}", responses=_problems(401, 404), tags=["dashboard"])
+def participant(db: Db, protocol: Proto, login: Experimenter, code: Code) -> ParticipantDetail:
+    """One participant's progress through the protocol's sessions and questionnaires."""
+    from hcsf.store.participants import list_participants
+    from hcsf.store.progress import participant_progress
+
+    try:
+        with read_only(db) as s:
+            progress = participant_progress(s, protocol, protocol.study.id, code)
+            row = next(p for p in list_participants(s, protocol.study.id) if p.code == code)
+    except HcsfError as e:
+        raise _refused(e) from None
+    sessions = [SessionOut(number=p.number, status=p.status, condition=p.condition,
+                           duration_s=p.duration_s, answered=p.answered, asked=p.asked,
+                           finished=p.finished) for p in progress]  # fmt: skip
+    return ParticipantDetail(code=row.code, skill=row.skill, group=row.group, sessions=sessions)
+
+
+@router.get(
+    "/participants/{code}/questionnaires/{session}",
+    responses=_problems(401, 404),
+    tags=["dashboard"],
+)
+def answers(db: Db, protocol: Proto, login: Experimenter, code: Code, session: Session) -> Answers:
+    """One participant's answers after one session."""
+    try:
+        protocol.session(session)
+        with read_only(db) as s:
+            state = questionnaire_state(s, protocol, protocol.study.id, code, session)
+    except HcsfError as e:
+        raise HTTPException(404, str(e)) from None
+    return Answers(code=code, session=session, answers=state.ratings, missing=state.missing,
+                   finished=state.finished)  # fmt: skip
+
+
+@router.get("/audit", responses=_problems(401), tags=["dashboard"])
+def audit(
+    db: Db, login: Experimenter, limit: Annotated[int, Query(ge=1, le=AUDIT_LIMIT)] = 200
+) -> list[AuditRow]:
+    """The newest audit rows, newest first."""
+    with read_only(db) as s:
+        rows = s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(limit)).all()
+    return [AuditRow(id=r.id, at=r.at, actor=r.actor, action=r.action,
+                     participant_id=r.participant_id, detail=r.detail or {}) for r in rows]  # fmt: skip
+
+
+@router.post(
+    "/participants/{code}/tablet-links/{session}",
+    status_code=201,
+    responses=_problems(401, 403, 404, 409),
+    tags=["dashboard"],
+)
+def open_tablet_link(
+    request: Request, db: Db, protocol: Proto, login: CheckedExperimenter, code: Code,
+    session: Session,
+) -> TabletLink:  # fmt: skip
+    """A new tablet link for the participant's questionnaire after `session`; 409 until that
+    session has been driven."""
+    from hcsf.store.studies import ensure_study
+    from hcsf.store.tablets import TABLET_LIFETIME, open_tablet
+
+    try:
+        with transaction(db) as s:
+            row = ensure_study(s, protocol, login.username)
+            token = open_tablet(s, protocol, row, code, session, login.username)
+    except HcsfError as e:
+        raise _refused(e) from None
+    return TabletLink(token=token, path=f"/t/{token}",
+                      expires_in_s=int(TABLET_LIFETIME.total_seconds()))  # fmt: skip
