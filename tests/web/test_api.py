@@ -98,7 +98,9 @@ def test_a_retried_tap_is_stored_once_and_a_late_retry_never_undoes_a_newer_tap(
         ("tablet", 2, 4)
     ]
     reused = put(tablet, _items(1)[1], 3, first)  # the same id for another answer: a client bug
-    assert reused.status_code == 409 and "already used for another answer" in reused.json()["detail"]
+    assert (
+        reused.status_code == 409 and "already used for another answer" in reused.json()["detail"]
+    )
 
 
 def test_finishing_needs_every_item_and_makes_the_answers_final(server, tablet):
@@ -108,8 +110,9 @@ def test_finishing_needs_every_item_and_makes_the_answers_final(server, tablet):
     before = _counts(server)
     refused = tablet.post("/api/v1/tablet/questionnaires/1/finish")
     assert refused.status_code == 409
-    assert refused.json()["missing"] == [items[-1]] and "1 of 8 items are not answered" in (
-        refused.json()["detail"]
+    assert (
+        refused.json()["missing"] == [items[-1]]
+        and "1 of 8 items are not answered" in (refused.json()["detail"])
     )
     assert _counts(server) == before
     put(tablet, items[-1], 1)

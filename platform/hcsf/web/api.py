@@ -26,7 +26,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import func, select
 
 from hcsf.errors import HcsfError
-from hcsf.store.accounts import Login, find_login
+from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
@@ -49,6 +49,16 @@ class Unfinished(Problem):
     """Finishing refused: the items still unanswered, in the protocol's order."""
 
     missing: list[str]
+
+
+def describe_items(schema: dict, item_ids: list[str]) -> dict:
+    """The OpenAPI schema with the protocol's item ids as the values `item_id` may take."""
+    for path in schema.get("paths", {}).values():
+        for operation in path.values():
+            for parameter in operation.get("parameters", []):
+                if parameter.get("name") == "item_id":
+                    parameter["schema"]["enum"] = item_ids
+    return schema
 
 
 def _problems(*codes: int) -> dict[int | str, dict]:
@@ -348,7 +358,7 @@ def audit(
     """The newest audit rows, newest first."""
     with read_only(db) as s:
         rows = s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(limit)).all()
-    return [AuditRow(id=r.id, at=r.at, actor=r.actor, action=r.action,
+    return [AuditRow(id=r.id, at=aware(r.at), actor=r.actor, action=r.action,
                      participant_id=r.participant_id, detail=r.detail or {}) for r in rows]  # fmt: skip
 
 

@@ -73,6 +73,19 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
     app.include_router(api.router)
     app.add_middleware(BodyLimit, prefix="/api/")
 
+    def openapi() -> dict:
+        """FastAPI's schema, with the protocol's item ids (data, not code) as `item_id`'s values."""
+        if app.openapi_schema is None:
+            from fastapi.openapi.utils import get_openapi
+
+            schema = get_openapi(title=app.title, version=app.version, summary=app.summary,
+                                 routes=app.routes)  # fmt: skip
+            items = [i.id for i in app.state.context.protocol.questionnaire.items]
+            app.openapi_schema = api.describe_items(schema, items)
+        return app.openapi_schema
+
+    app.openapi = openapi
+
     @app.middleware("http")
     async def security_headers(request: Request, call_next):
         response: Response = await call_next(request)
