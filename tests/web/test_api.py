@@ -152,7 +152,7 @@ BAD_REQUESTS = [
 
 @pytest.mark.parametrize("case", BAD_REQUESTS, ids=[c[0] for c in BAD_REQUESTS])
 def test_every_bad_request_is_a_4xx_saying_what_is_wrong_and_writes_nothing(server, tablet, case):
-    what, method, path, body, headers, status, words = case
+    _what, method, path, body, headers, status, words = case
     item = _items(1)[0]
     filter_item = next(i for i in _items(2) if i not in _items(1))
     path = path.replace("FILTER", filter_item).replace("ITEM", item)
