@@ -101,7 +101,7 @@ def test_a_tablet_token_reaches_only_its_own_participant(server):
                       json={"rating": 1, "answer_id": uuid.uuid4().hex})  # fmt: skip
         assert mine.status_code == 200
         assert p1.get(f"/t/{other}").status_code == 200  # the link itself is the credential
-    assert _answers(server) == before + [(1, item, 1)]
+    assert _answers(server) == [*before, (1, item, 1)]
     page = httpx.get(f"{server.url}/t/{own}", timeout=TIMEOUT_S).text
     assert f'name="{item}" value="1" checked' in page and 'value="5" checked' not in page
 
