@@ -25,9 +25,16 @@ def context(request: Request) -> AppContext:
     return request.app.state.context
 
 
-def engine(ctx: Annotated[AppContext, Depends(context)]) -> Engine:
-    """The engine on the study database, once it is at the newest revision."""
-    return ctx.ready_engine()
+def engine(request: Request, ctx: Annotated[AppContext, Depends(context)]) -> Engine:
+    """The engine on the study database, once it is at the newest revision.
+
+    The revision is checked until a request finds it at the newest (then once per server
+    process: the check reads the migration files, milliseconds that every tap would pay).
+    """
+    if not getattr(request.app.state, "database_ready", False):
+        ctx.ready_engine()
+        request.app.state.database_ready = True
+    return ctx.engine
 
 
 def protocol(ctx: Annotated[AppContext, Depends(context)]) -> Protocol:

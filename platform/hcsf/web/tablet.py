@@ -32,7 +32,7 @@ def _page(request: Request, protocol: Protocol, scope: TabletScope, token: str,
         return render(request, "tablet_done.html")
     items = protocol.questionnaire.items_for(protocol.session(scope.session).questionnaire)
     return render(request, "tablet.html", status_code, items=items,
-                  chosen=chosen if chosen is not None else state.ratings,
+                  chosen=chosen if chosen is not None else state.ratings, stored=state.ratings,
                   labels=protocol.questionnaire.scale.labels, token=token,
                   session=scope.session, csrf=scope.csrf_token, **values)  # fmt: skip
 
