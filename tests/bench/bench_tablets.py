@@ -1,8 +1,8 @@
 """Benchmark: 50 tablets answering whole questionnaires at once against `hcsf serve`, on SQLite.
 
 Run with `make bench BENCH=tablets`. Each simulated tablet answers the questionnaire after
-session 2 (the longest: 16 items) of its own participant through the JSON API, tap by tap, with a human-like
-pause between taps (compressed: 0.2–1.0 s), and on the way: resends a tap with the same id
+session 2 (the longest: 16 items) of its own participant through the JSON API, tap by tap,
+pausing 1–3 s between taps (a brisk reader), and on the way: resends a tap with the same id
 (a reply lost on the Wi-Fi), reloads its questionnaire, and changes an earlier answer.
 Afterwards the database is counted against what every tablet last chose: every answer
 there, once, with its last rating. Prints p50/p99 latency per answer (goal p99 ≤ 50 ms)
@@ -43,7 +43,8 @@ TABLETS = 50
 SESSIONS = (1, 2)
 """Driven for every participant; the tablets answer the questionnaire after the last (16 items)."""
 ANSWERED = (2,)
-PAUSE_S = (0.2, 1.0)
+PAUSE_S = (1.0, 3.0)
+"""Between two taps: a brisk participant (real ones read a statement for 3–6 s)."""
 P_RETRY, P_RELOAD, P_CHANGE = 0.10, 0.05, 0.10
 GOAL_P99_MS = 50.0
 SEED = 14
@@ -179,12 +180,21 @@ def count(url: str, expected: dict[tuple[str, int], dict[str, int]]) -> dict[str
             "duplicated": dup, "wrong_rating": wrong, "taps": taps, "finished": finished}  # fmt: skip
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds a process has used (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
 
 
 def main() -> int:
+    if len(sys.argv) > 1:  # e.g. `bench_tablets.py 0.2 1.0`: a stress run, five times the pace
+        global PAUSE_S
+        PAUSE_S = (float(sys.argv[1]), float(sys.argv[2]))
     OUT.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hcsf-bench-tablets-") as tmp:
         url = f"sqlite:///{Path(tmp) / 'study.sqlite'}"
@@ -192,10 +202,12 @@ def main() -> int:
         port = free_port()
         server = start_server(url, port)
         load_before = os.getloadavg()
+        cpu_before = cpu_s(server.pid)
         try:
             expected, latencies, tally, wall = asyncio.run(
                 run_tablets(f"http://127.0.0.1:{port}", tokens)
             )
+            cpu = cpu_s(server.pid) - cpu_before
         finally:
             server.terminate()
             server.wait(20)
@@ -209,6 +221,7 @@ def main() -> int:
         "tablets": TABLETS, "questionnaires": list(ANSWERED), "pause_s": list(PAUSE_S),
         "requests": len(latencies), "wall_s": round(wall, 1), **tally,
         "p50_ms": round(p50, 1), "p99_ms": round(p99, 1), "max_ms": round(1000 * max(latencies), 1),
+        "server_cpu_ms_per_request": round(1000 * cpu / len(latencies), 1),
         "goal_p99_ms": GOAL_P99_MS, "load_before": [round(x, 2) for x in load_before],
         "load_after": [round(x, 2) for x in load_after], **counts,
     }  # fmt: skip

@@ -2,12 +2,16 @@
 
 Two requests racing to store the same answer (a retry overtaking its original on
 PostgreSQL) meet at a unique constraint; the loser is rolled back and run once more, when it
-finds the winner's row and becomes a repeat. SQLite serialises writers, so it never races.
+finds the winner's row and becomes a repeat. SQLite serialises writers, so it never races;
+there the server's own writers queue on a lock in the process instead of on SQLite's busy
+handler, which sleeps up to 100 ms between tries (50 tablets at once would feel that).
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
+from contextlib import nullcontext
 from typing import TypeVar
 
 from sqlalchemy import Engine
@@ -28,15 +32,18 @@ from hcsf.store.tablets import TabletScope
 
 T = TypeVar("T")
 ACTOR = "tablet"
+_SQLITE_WRITER = threading.Lock()
 
 
 def _once_more_on_a_race(db: Engine, work: Callable[[Session], T]) -> T:
-    try:
-        with transaction(db) as s:
-            return work(s)
-    except IntegrityError:
-        with transaction(db) as s:
-            return work(s)
+    queue = _SQLITE_WRITER if db.url.get_backend_name() == "sqlite" else nullcontext()
+    with queue:
+        try:
+            with transaction(db) as s:
+                return work(s)
+        except IntegrityError:
+            with transaction(db) as s:
+                return work(s)
 
 
 def state(db: Engine, protocol: Protocol, scope: TabletScope) -> QuestionnaireState:
