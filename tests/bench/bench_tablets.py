@@ -95,6 +95,20 @@ def start_server(url: str, port: int) -> subprocess.Popen:
     raise RuntimeError("hcsf serve did not start within 60 s")
 
 
+async def again(request, tally: dict[str, int], tries: int = 5) -> httpx.Response:
+    """Send as the tablet does: a dropped connection (a keep-alive closed by the server as the
+    request left, say) is sent again, the same request with the same answer id."""
+    for attempt in range(tries):
+        try:
+            return await request()
+        except httpx.TransportError:
+            if attempt == tries - 1:
+                raise
+            tally["resent_after_a_dropped_connection"] += 1
+            await asyncio.sleep(0.2 * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
 async def tablet(
     client: httpx.AsyncClient, token: str, number: int, rng: random.Random,
     latencies: list[float], tally: dict[str, int],
@@ -102,13 +116,14 @@ async def tablet(
     """One tablet's questionnaire, tap by tap; returns the ratings it chose last."""
     headers = {"Authorization": f"Bearer {token}"}
     base = f"/api/v1/tablet/questionnaires/{number}"
-    items = [i["id"] for i in (await client.get("/api/v1/tablet", headers=headers)).json()["items"]]
+    first = await again(lambda: client.get("/api/v1/tablet", headers=headers), tally)
+    items = [i["id"] for i in first.json()["items"]]
     chosen: dict[str, int] = {}
 
     async def send(item: str, rating: int, answer_id: str) -> None:
         start = time.perf_counter()
-        response = await client.put(f"{base}/answers/{item}", headers=headers,
-                                    json={"rating": rating, "answer_id": answer_id})  # fmt: skip
+        response = await again(lambda: client.put(f"{base}/answers/{item}", headers=headers,
+                               json={"rating": rating, "answer_id": answer_id}), tally)  # fmt: skip
         latencies.append(time.perf_counter() - start)
         response.raise_for_status()
 
@@ -126,17 +141,43 @@ async def tablet(
             await send(earlier, chosen[earlier], uuid.uuid4().hex)
             tally["changes"] += 1
         if rng.random() < P_RELOAD:  # a reload: the page comes back as it was
-            state = (await client.get("/api/v1/tablet", headers=headers)).json()
+            state = (
+                await again(lambda: client.get("/api/v1/tablet", headers=headers), tally)
+            ).json()
             assert state["answers"] == chosen, (state["answers"], chosen)
             tally["reloads"] += 1
-    (await client.post(f"{base}/finish", headers=headers)).raise_for_status()
+    (await again(lambda: client.post(f"{base}/finish", headers=headers), tally)).raise_for_status()
     return chosen
+
+
+async def alone(base_url: str, token: str) -> list[float]:
+    """The baseline, in the same run: one tablet alone, no pause, the questionnaire after
+    session 1 (what this machine gives one answer with nobody else asking)."""
+    latencies: list[float] = []
+    tally = {"retries": 0, "changes": 0, "reloads": 0, "resent_after_a_dropped_connection": 0}
+    async with httpx.AsyncClient(base_url=base_url, timeout=30) as client:
+        for _ in range(3):  # three passes: the first taps are new, the later ones changes
+            await answer_all(client, token, 1, latencies, tally)
+    return latencies
+
+
+async def answer_all(client, token: str, number: int, latencies: list[float], tally) -> None:
+    headers = {"Authorization": f"Bearer {token}"}
+    items = [i["id"] for i in (await client.get("/api/v1/tablet", headers=headers)).json()["items"]]
+    for k, item in enumerate(items):
+        start = time.perf_counter()
+        response = await client.put(f"/api/v1/tablet/questionnaires/{number}/answers/{item}",
+                                    headers=headers,
+                                    json={"rating": 1 + (k + len(latencies)) % 5,
+                                          "answer_id": uuid.uuid4().hex})  # fmt: skip
+        latencies.append(time.perf_counter() - start)
+        response.raise_for_status()
 
 
 async def run_tablets(base_url: str, tokens: dict[tuple[str, int], str]):
     rng = random.Random(SEED)
     latencies: list[float] = []
-    tally = {"retries": 0, "changes": 0, "reloads": 0}
+    tally = {"retries": 0, "changes": 0, "reloads": 0, "resent_after_a_dropped_connection": 0}
     limits = httpx.Limits(max_connections=TABLETS * 2)
     async with httpx.AsyncClient(base_url=base_url, timeout=30, limits=limits) as client:
 
@@ -202,8 +243,9 @@ def main() -> int:
         port = free_port()
         server = start_server(url, port)
         load_before = os.getloadavg()
-        cpu_before = cpu_s(server.pid)
         try:
+            baseline = asyncio.run(alone(f"http://127.0.0.1:{port}", tokens["T000", 1]))
+            cpu_before = cpu_s(server.pid)
             expected, latencies, tally, wall = asyncio.run(
                 run_tablets(f"http://127.0.0.1:{port}", tokens)
             )
@@ -222,7 +264,9 @@ def main() -> int:
         "requests": len(latencies), "wall_s": round(wall, 1), **tally,
         "p50_ms": round(p50, 1), "p99_ms": round(p99, 1), "max_ms": round(1000 * max(latencies), 1),
         "server_cpu_ms_per_request": round(1000 * cpu / len(latencies), 1),
-        "goal_p99_ms": GOAL_P99_MS, "load_before": [round(x, 2) for x in load_before],
+        "goal_p99_ms": GOAL_P99_MS,
+        "alone_p50_ms": round(1000 * percentile(baseline, 0.5), 1),
+        "alone_p99_ms": round(1000 * percentile(baseline, 0.99), 1), "load_before": [round(x, 2) for x in load_before],
         "load_after": [round(x, 2) for x in load_after], **counts,
     }  # fmt: skip
     (OUT / "tablets.json").write_text(json.dumps(result, indent=2), encoding="utf-8")

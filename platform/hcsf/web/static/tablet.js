@@ -96,8 +96,9 @@
   async function finish(event) {
     event.preventDefault();
     say("Saving…");
-    await send();
-    if (pending.length) return;
+    send();
+    while (sending) await new Promise((done) => setTimeout(done, 100));  // taps first, in order
+    if (pending.length) return;  // one was refused: its message is shown
     let response;
     try {
       response = await fetch(api + "/finish", { method: "POST", headers: headers, credentials: "omit" });
