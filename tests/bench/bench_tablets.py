@@ -195,7 +195,8 @@ async def run_tablets(base_url: str, tokens: dict[tuple[str, int], str]):
 
 
 def count(url: str, expected: dict[tuple[str, int], dict[str, int]]) -> dict[str, int]:
-    """Lost, duplicated and wrong answers in the database against what the tablets chose."""
+    """Lost, duplicated and wrong answers in the database against what the tablets chose
+    (the questionnaires the 50 answered; the baseline's is not counted)."""
     engine = make_engine(url)
     with read_only(engine) as s:
         from hcsf.store.models import Participant
@@ -216,7 +217,7 @@ def count(url: str, expected: dict[tuple[str, int], dict[str, int]]) -> dict[str
             lost += not got
             dup += max(0, len(got) - 1)
             wrong += bool(got) and got[-1] != rating
-    rows = sum(len(v) for per in stored.values() for v in per.values())
+    rows = sum(len(v) for key in expected for v in stored.get(key, {}).values())
     return {"rows": rows, "expected": sum(len(c) for c in expected.values()), "lost": lost,
             "duplicated": dup, "wrong_rating": wrong, "taps": taps, "finished": finished}  # fmt: skip
 
