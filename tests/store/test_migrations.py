@@ -284,3 +284,26 @@ def test_0005_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_log
     assert not {"login_session", "tablet_token"} & _tables(engine)
     with transaction(engine) as s:
         assert [p.code for p in s.query(Participant)] == ["P001"]
+
+
+def test_0006_adds_the_tap_tables_keeping_every_row_and_its_downgrade_guards_taps(db_url, protocol):
+    from hcsf.store.answers import asked_items, save_answer
+
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, "0005")
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "tester")
+        add_participant(s, study.id, "P001", 3, "tester")
+    migrate.upgrade(engine, "0006")
+    assert {"answer_tap", "questionnaire_finish"} <= _tables(engine)
+    with transaction(engine) as s:
+        assert [p.code for p in s.query(Participant)] == ["P001"]
+        item = asked_items(protocol, 1)[0]
+        save_answer(s, protocol, study.id, "P001", 1, item, 4, "tap-00001", "tablet")
+    with pytest.raises(DatabaseError, match=r"answer_tap \(1 rows\)"):
+        migrate.downgrade(engine, "0005")
+    assert migrate.current_revision(engine) == "0006"
+    migrate.downgrade(engine, "0005", confirm=True)
+    assert not {"answer_tap", "questionnaire_finish"} & _tables(engine)
+    with transaction(engine) as s:
+        assert [p.code for p in s.query(Participant)] == ["P001"]
