@@ -7,10 +7,7 @@ them on the platform (``hcsf.study.filter_eval``); everything here reads those t
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -131,20 +128,6 @@ def sweep_against_paper(sweep: pd.DataFrame) -> list[tuple[str, bool | None, str
     return out
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write `text` to `path` through a temporary file in the same folder (never half a file)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def format_table(table: pd.DataFrame) -> str:
     """filters.csv as an aligned text table."""
     return table.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-")
@@ -194,60 +177,44 @@ def filters_figure(table: pd.DataFrame) -> go.Figure:
     return fig
 
 
-def write_outputs(
-    out: Path,
+def outputs(
     table: pd.DataFrame | None,
     sweep: pd.DataFrame | None,
     meta: dict[str, str],
     *,
     kinds: Mapping[str, str],
     warnings: pd.DataFrame | None = None,
-) -> list[Path]:
-    """Write filters.csv/.html, warnings.csv and gamma_sweep.csv with its two figures; return
-    the paths.
+) -> dict[str, str]:
+    """filters.csv/.html, warnings.csv and gamma_sweep.csv/.txt with its two figures, as file
+    name → text, in that order (the caller writes them: ``hcsf evaluate-filters --out``).
 
     ``kinds`` (condition code → filter kind) tells the checks of filters.html which is which;
     ``warnings`` (evaluate-filters' warning windows) goes to warnings.csv and a table of
     filters.html.
     """
-    out.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
+    files: dict[str, str] = {}
     header = "".join(f"<li>{k}: {v}</li>" for k, v in meta.items())
     if table is not None:
-        path = out / "filters.csv"
-        _write_atomic(path, table.to_csv(index=False))
-        written.append(path)
+        files["filters.csv"] = table.to_csv(index=False)
         checks = format_checks(hcsf_against_paper(table, kinds)).replace("\n", "<br>")
         page = filters_figure(table).to_html(include_plotlyjs=True, full_html=False)
         warned = ""
         if warnings is not None:
-            path = out / "warnings.csv"
-            _write_atomic(path, warnings.to_csv(index=False))
-            written.append(path)
+            files["warnings.csv"] = warnings.to_csv(index=False)
             warned = (
                 "<h2>Warning windows (the monitor watching the unassisted drives)</h2>"
                 + warnings.to_html(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-")
             )
-        html = (
+        files["filters.html"] = (
             "<!doctype html><html><head><meta charset='utf-8'><title>Filters</title></head>"
             f"<body><h1>hcsf evaluate-filters</h1><ul>{header}</ul>"
             f"<h2>Against the paper</h2><p><code>{checks}</code></p>"
             f"{table.to_html(index=False, float_format=lambda v: f'{v:.4g}', na_rep='-')}"
             f"{warned}{page}</body></html>"
         )
-        path = out / "filters.html"
-        _write_atomic(path, html)
-        written.append(path)
     if sweep is not None:
-        path = out / "gamma_sweep.csv"
-        _write_atomic(path, sweep.to_csv(index=False))
-        written.append(path)
+        files["gamma_sweep.csv"] = sweep.to_csv(index=False)
         for name, fig in ablation_figures(sweep).items():
-            path = out / f"{name}.html"
-            fig.write_html(path, include_plotlyjs=True, full_html=True)
-            written.append(path)
-        checks = format_checks(sweep_against_paper(sweep))
-        path = out / "gamma_sweep.txt"
-        _write_atomic(path, checks + "\n")
-        written.append(path)
-    return written
+            files[f"{name}.html"] = fig.to_html(include_plotlyjs=True, full_html=True)
+        files["gamma_sweep.txt"] = format_checks(sweep_against_paper(sweep)) + "\n"
+    return files

@@ -809,11 +809,12 @@ def evaluate_filters_command(
         typer.echo("\nwarning windows (the monitor watching the unassisted drives):")
         typer.echo(filter_report.format_warnings(warnings))
     if out is not None:
-        outputs = filter_report.write_outputs(
-            out, table, sweep, meta, kinds=kinds, warnings=warnings
-        )
-        for path in outputs:
-            typer.echo(f"wrote {path}")
+        from hcsf.files import write_atomic
+
+        out.mkdir(parents=True, exist_ok=True)
+        files = filter_report.outputs(table, sweep, meta, kinds=kinds, warnings=warnings)
+        for name, text in files.items():
+            typer.echo(f"wrote {write_atomic(out / name, text)}")
 
 
 # --- web app and accounts ---------------------------------------------------------------------

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pandas as pd
 
 from hcsf_analysis.filter_report import (
     format_checks,
     hcsf_against_paper,
+    outputs,
     sweep_against_paper,
-    write_outputs,
 )
 
 KINDS = {"hcsf": "hcsf", "lrsf": "lrsf", "unassisted": "none"}
@@ -63,7 +65,7 @@ def test_the_ablation_trend_is_read_from_the_sweep_by_spearmans_sign() -> None:
     assert format_checks(checks).splitlines()[2].startswith("[    n/a] jerk falls with γ")
 
 
-def test_the_outputs_are_written_from_the_tables(tmp_path) -> None:
+def test_the_outputs_are_rendered_from_the_tables() -> None:
     sweep = pd.DataFrame(
         {
             "gamma": [0.0, 0.5, 0.9],
@@ -73,16 +75,13 @@ def test_the_outputs_are_written_from_the_tables(tmp_path) -> None:
             "combined": [1.0, 1.5, 1.0],
         }
     )
-    written = write_outputs(tmp_path / "out", None, sweep, {"track": "hcsf-ring"}, kinds=KINDS)
-    names = sorted(p.name for p in written)
-    assert names == [
-        "gamma_combined.html",
-        "gamma_metrics.html",
+    files = outputs(None, sweep, {"track": "hcsf-ring"}, kinds=KINDS)
+    assert list(files) == [
         "gamma_sweep.csv",
+        "gamma_metrics.html",
+        "gamma_combined.html",
         "gamma_sweep.txt",
     ]
-    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "out" / "gamma_sweep.csv"), sweep)
-    assert "[    met] I.M. rises with γ" in (tmp_path / "out" / "gamma_sweep.txt").read_text(
-        "utf-8"
-    )
-    assert not list((tmp_path / "out").glob("*.tmp"))
+    pd.testing.assert_frame_equal(pd.read_csv(io.StringIO(files["gamma_sweep.csv"])), sweep)
+    assert "[    met] I.M. rises with γ" in files["gamma_sweep.txt"]
+    assert files["gamma_metrics.html"].startswith("<!doctype html>")

@@ -19,9 +19,9 @@ from hcsf.study.filter_eval import (
     SWEEP_COLUMNS,
     Car,
     combined_metric,
-    evaluate_filters,
     gamma_sweep,
     pooled_metrics,
+    simulate_filters,
     warning_times,
 )
 from hcsf.study.simulated_drive import STEP_COLUMNS, DriveRecord
@@ -83,10 +83,10 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
         "unassisted": lambda: make_filter("none", monitor),
     }
     lines: list[str] = []
-    table = evaluate_filters(
+    table = simulate_filters(
         track, conditions, measures=step_measures, skills=(1, 4), minutes=0.25, drivers=1, seed=7,
         progress=lines.append,
-    )  # fmt: skip
+    ).table  # fmt: skip
     assert tuple(table.columns) == FILTER_COLUMNS + FILTER_EXTRA_COLUMNS
     assert (table["latency_p99_ms"] >= table["latency_median_ms"]).all()
     assert list(zip(table["condition"], table["skill"], strict=True)) == [
@@ -103,9 +103,9 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
     assert none["id_mean"].isna().all()  # no intervened steps to average over
     assert table["jerk_mean"].gt(0).all()
     assert len(lines) == 2
-    again = evaluate_filters(
+    again = simulate_filters(
         track, conditions, measures=step_measures, skills=(1, 4), minutes=0.25, drivers=1, seed=7
-    )
+    ).table
     latency = ["latency_median_ms", "latency_p99_ms"]  # wall time: what a seed does not fix
     pd.testing.assert_frame_equal(table.drop(columns=latency), again.drop(columns=latency))
 
@@ -114,9 +114,9 @@ def test_every_condition_and_skill_gets_a_row(track, monitor) -> None:
 def test_conditions_are_compared_on_paired_drivers(track, monitor) -> None:
     # Two conditions with the same filter see the same people from the same scenes.
     same = {code: lambda: make_filter("none", monitor) for code in ("a", "b")}
-    table = evaluate_filters(
+    table = simulate_filters(
         track, same, measures=step_measures, skills=(1,), minutes=0.5, drivers=2, seed=3
-    )
+    ).table
     values = table.drop(columns=["condition", "latency_median_ms", "latency_p99_ms"])
     pd.testing.assert_series_equal(values.iloc[0], values.iloc[1], check_names=False)
     assert table["failures_per_min"].iloc[0] > 0  # skill 1 fails within half a minute
@@ -133,9 +133,9 @@ def test_one_conditions_cars_do_not_change_anothers_drivers(track) -> None:
             "x": lambda: make_filter(other, shipped, {"threshold": 1.0}),
             "unassisted": lambda: make_filter("none", shipped),
         }
-        return evaluate_filters(
+        return simulate_filters(
             track, conditions, measures=step_measures, skills=(2,), minutes=1.0, drivers=2, seed=5
-        )
+        ).table
 
     with_lrsf, with_none = table("lrsf"), table("none")
     assert with_lrsf["intervention_rate"].iloc[0] > 0.01  # LRSF at threshold 1 m acts
@@ -217,6 +217,7 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
     assert sweep["gamma"].round(1).tolist() == [round(0.1 * k, 1) for k in range(10)]
     for name in ("gamma_metrics.html", "gamma_combined.html", "gamma_sweep.txt"):
         assert (out / name).is_file(), name
+    assert not list(out.glob("*.tmp"))  # each file written whole (hcsf.files.write_atomic)
     assert "combined" in stdout and "rises with" in stdout
 
 

@@ -1,6 +1,6 @@
 """The simulated trajectory study: every filter condition against synthetic drivers of each skill.
 
-`evaluate_filters` drives the paper's session 2 (synthetic drivers of skill 1-5, one
+`simulate_filters` drives the paper's session 2 (synthetic drivers of skill 1-5, one
 opponent, each condition's filter) and `gamma_sweep` the paper's ablation (the overtaking
 policy through HCSF at γ = 0, 0.1, ..., 0.9), pooled per condition × skill: incident counts
 over minutes driven, step measures over steps.
@@ -88,7 +88,7 @@ def assisted_minutes(protocol: Protocol) -> float:
 
 def protocol_filters(protocol: Protocol, monitor: SafetyMonitor) -> dict[str, FilterFactory]:
     """A factory of each protocol condition's filter, by code in the protocol's order: what
-    `evaluate_filters` compares."""
+    `simulate_filters` compares."""
     return {c.code: partial(filter_for, c, monitor) for c in protocol.conditions}
 
 
@@ -193,32 +193,6 @@ class FilterRun:
 
     table: pd.DataFrame
     warnings: pd.DataFrame
-
-
-def evaluate_filters(
-    track: Track,
-    conditions: dict[str, FilterFactory],
-    *,
-    measures: StepMeasures,
-    skills: Iterable[int] = (1, 2, 3, 4, 5),
-    minutes: float = 10.0,
-    drivers: int = 2,
-    seed: int = 0,
-    session_index: int = 1,
-    progress: Progress | None = None,
-) -> pd.DataFrame:
-    """``filters.csv`` of `simulate_filters` (the same arguments and drives)."""
-    return simulate_filters(
-        track,
-        conditions,
-        measures=measures,
-        skills=skills,
-        minutes=minutes,
-        drivers=drivers,
-        seed=seed,
-        session_index=session_index,
-        progress=progress,
-    ).table
 
 
 def simulate_filters(
