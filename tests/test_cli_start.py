@@ -28,3 +28,22 @@ def test_registering_and_assigning_load_neither_alembic_nor_the_analysis(modules
             not (HEAVY | {"alembic", "scipy", "numpy", "pyarrow", "hcsf_analysis", "hcsf.sim"})
             & loaded
         )
+
+
+def test_analyze_help_loads_none_of_the_analysis(modules_after):
+    loaded = modules_after("from hcsf.cli import main\nassert main(['analyze', '--help']) == 0")
+    assert not (HEAVY | {"numpy", "scipy", "sqlalchemy", "hcsf_analysis"}) & loaded
+
+
+def test_analyze_refuses_a_wrong_path_before_importing_the_analysis(modules_after, tmp_path):
+    # A missing export and an --out that is not a report are refused in a fraction of a second.
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "mine.txt").write_text("keep")
+    (tmp_path / "export").mkdir()
+    (tmp_path / "export" / "study.json").write_text("{}")
+    for export, out in (("missing", "report"), ("export", "notes")):
+        argv = ["analyze", str(tmp_path / export), "--out", str(tmp_path / out)]
+        loaded = modules_after(f"from hcsf.cli import main\nassert main({argv!r}) == 2")
+        assert "hcsf_analysis.export_folder" in loaded  # it did check
+        assert not (HEAVY | {"numpy", "scipy", "pyarrow"}) & loaded
+    assert (tmp_path / "notes" / "mine.txt").read_text() == "keep"

@@ -27,16 +27,11 @@ from hcsf_analysis.conditions import (
     inferred_conditions,
     is_na_like,
 )
+from hcsf_analysis.export_folder import ExportError, check_export_folder
+from hcsf_analysis.questionnaire import NO_QUESTIONNAIRE, check_against, declared_items
 from hcsf_analysis.schema import CONDITION_COLUMNS, FILES, Column
 
 __all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
-
-#: `hcsf export` keeps this file in the folder until the export is finished (docs/data-format.md).
-INCOMPLETE_MARKER = ".hcsf-export-incomplete"
-
-
-class ExportError(ValueError):
-    """An export file is malformed; the message names the file, column and line or row."""
 
 
 @dataclass
@@ -407,6 +402,17 @@ def _checked_responses(responses: pd.DataFrame, notes: list[str]) -> pd.DataFram
     return responses[~collapsed].reset_index(drop=True)
 
 
+def _check_items(data: StudyData, notes: list[str]) -> None:
+    """Every answered item against study.json's questionnaire (metric and polarity), or a
+    note where study.json declares none (``hcsf_analysis.questionnaire``)."""
+    items = declared_items(data.study)
+    if items is None:
+        if not data.responses.empty:
+            notes.append(NO_QUESTIONNAIRE)
+        return
+    check_against(data.responses, items)
+
+
 def _infer_participants(
     sessions: pd.DataFrame, conditions: Conditions, notes: list[str]
 ) -> pd.DataFrame:
@@ -519,18 +525,6 @@ def _is_sorted(steps: pd.DataFrame) -> bool:
     return bool(np.all((dp > 0) | ((dp == 0) & ((ds > 0) | ((ds == 0) & (dk >= 0))))))
 
 
-def _refuse_unfinished(folder: Path) -> None:
-    """An export that was stopped before it finished (or is still being written) is no export."""
-    name = folder.resolve().name
-    if (folder / INCOMPLETE_MARKER).exists() or (
-        name.startswith(".") and name.endswith(".partial")
-    ):
-        raise ExportError(
-            f"{folder}: an unfinished export (its `hcsf export` was stopped before it finished, "
-            "or is still running); export the study again"
-        )
-
-
 def load_export(path: str | Path) -> StudyData:
     """Load and validate an export folder.
 
@@ -557,16 +551,7 @@ def load_export(path: str | Path) -> StudyData:
     >>> data.participants.groupby("group").size()  # doctest: +SKIP
     """
     folder = Path(path)
-    if not folder.exists():
-        raise ExportError(f"{folder}: does not exist")
-    if not folder.is_dir():
-        raise ExportError(f"{folder}: not a folder (an export is a folder of files)")
-    _refuse_unfinished(folder)
-    if not any((folder / name).exists() for name in (*FILES, "study.json")):
-        raise ExportError(
-            f"{folder}: an empty export: none of study.json, {', '.join(FILES)} is there; "
-            "nothing to analyse"
-        )
+    check_export_folder(folder)
     notes: list[str] = []
     study = _read_study(folder / "study.json", notes)
     declared = _study_conditions(study)
@@ -595,6 +580,7 @@ def load_export(path: str | Path) -> StudyData:
     if data.participants.empty and not data.sessions.empty:
         data.participants = _infer_participants(data.sessions, conditions, notes)
     _check_links(data)
+    _check_items(data, notes)
     data.responses = _checked_responses(data.responses, notes)
     _note_condition_mismatches(data, notes)
     data.steps = _tidy_steps(data.steps)

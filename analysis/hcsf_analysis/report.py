@@ -35,6 +35,7 @@ from hcsf_analysis.metrics import (
     session_metrics,
     step_measures,
 )
+from hcsf_analysis.notes import tidy
 from hcsf_analysis.procedure import (
     ProcedureConfig,
     cronbach_records,
@@ -469,7 +470,7 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
         bar.close()
         raise NothingToAnalyse(
             f"{export or 'the data'}: nothing to analyse: no test and no figure can be made "
-            f"({'; '.join(notes[:3])})"
+            f"({'; '.join(tidy(notes)[:3])})"
         )
     _write_stats(records, origin, out)
     if figs:
@@ -493,7 +494,7 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
         bar.update()
     bar.close()
 
-    notes = list(dict.fromkeys(notes))
+    notes = tidy(notes)
     result = ReportResult(
         out, records, origin, list(figs), tables, notes, summary(verdicts), seconds
     )

@@ -203,6 +203,23 @@ def _sessions(cfg: SyntheticConfig, participants: pd.DataFrame) -> pd.DataFrame:
     )
 
 
+def synthetic_questionnaire() -> dict[str, Any]:
+    """The questionnaire the synthetic answers follow, shaped as study.json's
+    ``protocol.questionnaire``: the paper's eight metrics, one affirmative (``METRIC_aff``)
+    and one negated (``METRIC_neg``) statement each."""
+    metrics = [
+        {"id": m, "label": m.capitalize(), "group": "core" if m in CORE_METRICS else "filter"}
+        for m in (*CORE_METRICS, *FILTER_METRICS)
+    ]
+    items = [
+        {"id": f"{m['id']}_{polarity[:3]}", "metric": m["id"], "polarity": polarity,
+         "text": f"(synthetic {polarity} {m['id']} statement)"}
+        for m in metrics
+        for polarity in ("affirmative", "negated")
+    ]  # fmt: skip
+    return {"metrics": metrics, "items": items}
+
+
 def synthetic_responses(
     cfg: SyntheticConfig,
     participants: pd.DataFrame,
@@ -410,6 +427,7 @@ def synthetic_study(cfg: SyntheticConfig | None = None) -> SyntheticStudy:
                 "minutes": list(cfg.minutes),
                 "hz": cfg.hz,
                 "conditions": [dict(c) for c in cfg.conditions],
+                "questionnaire": synthetic_questionnaire(),
             },
             "software": {"hcsf_analysis.synthetic": "1"},
         },

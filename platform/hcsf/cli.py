@@ -532,17 +532,24 @@ def analyze_command(
     """Analyse a study: statistics, tables, figures and index.html (docs/analysis.md)."""
     import tempfile
 
-    from hcsf import __version__
+    from hcsf_analysis.export_folder import ExportError, check_export_folder
     from hcsf_analysis.folder import ReportFolderError, check_target
-    from hcsf_analysis.load import ExportError
-    from hcsf_analysis.procedure import ProcedureConfig
-    from hcsf_analysis.report import ReportConfig
-    from hcsf_analysis.report import analyze as run_analysis
 
     if ss_type not in (2, 3):
         raise HcsfError(f"--ss-type must be 2 or 3, got {ss_type}")
     if (export_dir is None) == (not from_db):
         raise HcsfError("give either EXPORT_DIR or --from-db")
+    try:  # before the analysis's imports (seconds): a wrong path is refused at once
+        check_target(out, export_dir)
+        if export_dir is not None:
+            check_export_folder(export_dir)
+    except (ExportError, ReportFolderError) as e:
+        raise HcsfError(str(e)) from None
+
+    from hcsf_analysis.procedure import ProcedureConfig
+    from hcsf_analysis.report import ReportConfig
+    from hcsf_analysis.report import analyze as run_analysis
+
     cfg = ReportConfig(
         static=not no_static,
         progress=not quiet,
@@ -555,7 +562,6 @@ def analyze_command(
             if from_db:
                 from hcsf.store.export import export_study
 
-                check_target(out, None)  # before the export: a refused --out costs nothing
                 c = _app(ctx)
                 export_dir = export_study(c.ready_engine(), c.protocol.study.id,
                                           Path(tmp) / "export", c.settings.operator).path  # fmt: skip

@@ -18,6 +18,16 @@ CONDITIONS = [
 ]
 
 
+# The questionnaire study.json declares (protocol.questionnaire): the items responses_csv() answers.
+QUESTIONNAIRE = {
+    "items": [
+        {"id": f"{m}_{p[0]}", "metric": m, "polarity": p, "text": f"{p} {m} statement"}
+        for m in ("agency", "comfort")
+        for p in ("affirmative", "negated")
+    ]
+}
+
+
 def paper_conditions() -> Conditions:
     """The three conditions above, as the analysis reads them."""
     return parse_conditions(CONDITIONS)
@@ -104,7 +114,11 @@ def write_export(folder: Path, **overrides: str | pd.DataFrame | None) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     files: dict[str, str | pd.DataFrame | None] = {
         "study.json": json.dumps(
-            {"study": "tiny", "protocol": {"conditions": CONDITIONS}, "software": {}}
+            {
+                "study": "tiny",
+                "protocol": {"conditions": CONDITIONS, "questionnaire": QUESTIONNAIRE},
+                "software": {},
+            }
         ),
         "participants.csv": PARTICIPANTS,
         "sessions.csv": sessions_csv(),

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from hcsf_analysis.load import ExportError, load_export
+from hcsf_analysis.questionnaire import NO_QUESTIONNAIRE
 
 from .exports import CONDITIONS, PARTICIPANTS, sessions_csv, steps_frame, write_export
 
@@ -192,8 +193,9 @@ def test_an_identical_repeat_is_counted_once_with_a_note(tmp_path: Path) -> None
 
 
 def test_an_item_under_two_metrics_is_refused(tmp_path: Path) -> None:
+    # An export whose study.json declares no questionnaire: its items agree with each other.
     responses = _answers("P01,1,q1,agency,affirmative,4,", "P01,2,q1,comfort,affirmative,4,")
-    write_export(tmp_path / "e", responses_csv=responses)
+    write_export(tmp_path / "e", responses_csv=responses, study_json=study_json(CONDITIONS))
     with pytest.raises(ExportError, match=r"item 'q1' is recorded under several metrics"):
         load_export(tmp_path / "e")
 
@@ -274,3 +276,49 @@ def test_malformed_conditions_in_study_json_are_refused(
 ) -> None:
     with pytest.raises(ExportError, match=rf"^study.json: .*{message}"):
         load_export(write_export(tmp_path / "e", study_json=study_json(conditions)))
+
+
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        # The negated agency statement filed as affirmative: its rating would not be reversed.
+        ("P01,1,agency_n,agency,affirmative,2,", r"line 3: item 'agency_n' is recorded as "
+         r"agency/affirmative, but the questionnaire has it as agency/negated"),
+        ("P01,1,agency_n,comfort,negated,2,", r"line 3: item 'agency_n' is recorded as comfort/"),
+        ("P01,1,q9,agency,negated,2,", r"line 3: item 'q9' is not in study.json's questionnaire"),
+        ("P01,1,,satisfaction,negated,2,", r"line 3: no item of study.json's questionnaire is "
+         r"the negated satisfaction statement"),
+    ],
+)  # fmt: skip
+def test_answers_are_checked_against_the_protocols_questionnaire(
+    tmp_path: Path, row: str, message: str
+) -> None:
+    responses = _answers("P01,1,agency_a,agency,affirmative,4,", row)
+    with pytest.raises(ExportError, match=rf"^responses\.csv: {message}"):
+        load_export(write_export(tmp_path / "e", responses_csv=responses))
+
+
+def test_an_export_without_a_questionnaire_is_read_with_a_note(tmp_path: Path) -> None:
+    # Hand-built exports (and study.json files without protocol.questionnaire) still load.
+    old = load_export(write_export(tmp_path / "old", study_json=study_json(CONDITIONS)))
+    assert len(old.responses) == 24
+    assert [n for n in old.notes if "declares no questionnaire" in n] == [NO_QUESTIONNAIRE]
+    assert load_export(write_export(tmp_path / "new")).notes == []
+
+
+@pytest.mark.parametrize(
+    ("questionnaire", "message"),
+    [
+        ({"items": []}, r"protocol\.questionnaire\.items must be a non-empty list"),
+        ({"items": [{"id": "a", "metric": "agency"}]}, r"items\[0\]: needs the strings id, metric"),
+        ({"items": [{"id": "a", "metric": "joy", "polarity": "negated"}]}, r"metric 'joy' is not"),
+        ({"items": [{"id": "a", "metric": "agency", "polarity": "reversed"}]}, r"polarity 'rev"),
+        ({"items": [{"id": "a", "metric": "agency", "polarity": "negated"}] * 2}, r"duplicate id"),
+    ],
+)  # fmt: skip
+def test_a_malformed_questionnaire_in_study_json_is_refused(
+    tmp_path: Path, questionnaire: dict, message: str
+) -> None:
+    study = json.dumps({"protocol": {"conditions": CONDITIONS, "questionnaire": questionnaire}})
+    with pytest.raises(ExportError, match=rf"^study\.json: .*{message}"):
+        load_export(write_export(tmp_path / "e", study_json=study))

@@ -103,8 +103,20 @@ def test_partial_export_is_skipped_with_notes(export: Path, tmp_path: Path) -> N
     for name in ("participants.csv", "sessions.csv", "events.csv"):
         (part / name).write_bytes((export / name).read_bytes())
     result = analyze(part, tmp_path / "r", ReportConfig(static=False, progress=False))
-    assert any("steps.parquet is missing" in n for n in result.notes)
-    assert any("No Likert responses" in n for n in result.notes)
+    # Each missing file is one note saying what it cost; the untested measures one per reason.
+    missing = [n.split(" is missing")[0] for n in result.notes if " is missing" in n]
+    assert missing == ["study.json", "steps.parquet", "responses.csv"]
+    assert (
+        "responses.csv is missing: Likert figures skipped; Cronbach's alpha table skipped."
+        in result.notes
+    )
+    assert not [n for n in result.notes if n.startswith(("No steps", "No Likert"))]
+    untested = [n for n in result.notes if "not tested" in n.lower()]
+    assert [n.split(":")[0] for n in untested] == [
+        "Not tested (no data)",
+        "Not tested (no responses)",
+    ]
+    assert len(result.notes) == len(set(result.notes))
     assert "failures_per_min" in result.figures and "im_box" not in result.figures
     assert "likert_agency" not in result.figures
     assert "not" in " ".join(result.hypotheses.values())  # some claims not testable

@@ -86,6 +86,22 @@ def test_export_writes_every_documented_file_and_column(engine, recorded_study, 
     assert {"hcsf", "python", "torch"} <= set(meta["software"])
 
 
+def test_study_json_carries_the_questionnaire_the_analysis_checks_answers_against(
+    engine, recorded_study, protocol, tmp_path
+):
+    from hcsf_analysis.load import load_export
+
+    out = export_study(engine, recorded_study, tmp_path / "export", "tester").path
+    questionnaire = json.loads((out / "study.json").read_text())["protocol"]["questionnaire"]
+    assert questionnaire == protocol.to_json()["questionnaire"]
+    assert [(i["id"], i["metric"], i["polarity"]) for i in questionnaire["items"]] == [
+        (i.id, i.metric, i.polarity) for i in protocol.questionnaire.items
+    ]
+    data = load_export(out)  # every exported answer is its item's metric and polarity
+    assert len(data.responses) == 8
+    assert not [n for n in data.notes if "questionnaire" in n]
+
+
 def test_exported_values_read_back_as_the_analysis_reads_them(engine, recorded_study, tmp_path):
     out = export_study(engine, recorded_study, tmp_path / "export", "tester").path
     people = pd.read_csv(out / "participants.csv", keep_default_na=False)
