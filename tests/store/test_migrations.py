@@ -10,7 +10,7 @@ from sqlalchemy.exc import IntegrityError
 
 from hcsf.store import migrate
 from hcsf.store.db import DatabaseError, make_engine, sqlite_path, transaction
-from hcsf.store.models import Base, Participant
+from hcsf.store.models import Participant, all_models
 from hcsf.store.participants import add_participant
 from hcsf.store.steps import StepWriter
 from hcsf.store.studies import ensure_study
@@ -44,7 +44,7 @@ def test_upgrade_downgrade_round_trip(db_url):
 @pytest.mark.filterwarnings("ignore:.*expression-based index")
 def test_models_match_the_migrated_schema(engine):
     with engine.connect() as conn:
-        diff = compare_metadata(MigrationContext.configure(conn), Base.metadata)
+        diff = compare_metadata(MigrationContext.configure(conn), all_models().metadata)
     assert diff == []
 
 

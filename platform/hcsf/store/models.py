@@ -4,17 +4,24 @@ The schema is changed only by Alembic revisions in hcsf/store/migrations/; the t
 checks that these models and the migrated schema agree. Constraints live here
 *and* in the schema: ranges as CHECKs, session numbers, conditions and items
 as foreign keys into the protocol tables that a study's protocol fills in.
+
+This module maps the study, its protocol tables, participants, assignments and the audit
+log: what registering and assigning a participant touch. The tables of sessions, steps,
+events, answers and the web app's accounts live in `hcsf.store.session_models` and are
+mapped on first use: ``from hcsf.store.models import SessionRun`` still works (and imports
+them then), so `hcsf participant add` and `hcsf assign` do not pay for mapping tables they
+never touch (docs/benchmarks.md, "CLI start"). `all_models()` maps every table (for
+Alembic and the schema check).
 """
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from typing import TYPE_CHECKING
 
 from sqlalchemy import (
     JSON,
-    Boolean,
     CheckConstraint,
-    Column,
     DateTime,
     Float,
     ForeignKey,
@@ -23,7 +30,6 @@ from sqlalchemy import (
     Integer,
     MetaData,
     String,
-    Table,
     Text,
     UniqueConstraint,
     func,
@@ -31,7 +37,16 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-from hcsf.store import step_columns
+if TYPE_CHECKING:  # what the module's __getattr__ hands out, for type checkers
+    from hcsf.store.session_models import (  # noqa: F401
+        Event,
+        Experimenter,
+        LoginSession,
+        QuestionnaireResponse,
+        SessionRun,
+        Step,
+        TabletToken,
+    )
 
 NAMING = {
     "ix": "ix_%(column_0_label)s",
@@ -52,7 +67,8 @@ def utcnow() -> datetime:
     return datetime.now(UTC)
 
 
-def _in(column: str, values: tuple[str, ...]) -> str:
+def sql_in(column: str, values: tuple[str, ...]) -> str:
+    """A CHECK constraint's SQL: ``column`` holds one of ``values``."""
     return f"{column} IN ({', '.join(repr(v) for v in values)})"
 
 
@@ -104,7 +120,7 @@ class QuestionnaireItem(Base):
 
     __tablename__ = "questionnaire_item"
     __table_args__ = (
-        CheckConstraint(_in("polarity", ("affirmative", "negated")), name="polarity"),
+        CheckConstraint(sql_in("polarity", ("affirmative", "negated")), name="polarity"),
     )
     study_id: Mapped[str] = mapped_column(ForeignKey("study.id"), primary_key=True)
     item_id: Mapped[str] = mapped_column(String(40), primary_key=True)
@@ -143,7 +159,7 @@ class Assignment(Base):
         ),
         ForeignKeyConstraint(["study_id", "arm"], ["condition.study_id", "condition.code"]),
         UniqueConstraint("study_id", "sequence"),
-        CheckConstraint(_in("kind", ASSIGNMENT_KINDS), name="kind"),
+        CheckConstraint(sql_in("kind", ASSIGNMENT_KINDS), name="kind"),
         CheckConstraint("kind = 'allocation' OR reason IS NOT NULL", name="override_reason"),
         CheckConstraint(
             "probability IS NULL OR (probability >= 0 AND probability <= 1)",
@@ -169,149 +185,6 @@ class Assignment(Base):
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
-class SessionRun(Base):
-    """One driven session of one participant; never re-run."""
-
-    __tablename__ = "session_run"
-    __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-        ForeignKeyConstraint(["study_id", "condition"], ["condition.study_id", "condition.code"]),
-        UniqueConstraint("participant_id", "session"),
-        CheckConstraint(_in("status", SESSION_STATUSES), name="status"),
-        CheckConstraint("duration_s IS NULL OR duration_s >= 0", name="duration"),
-    )
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    study_id: Mapped[str] = mapped_column(String(64))
-    participant_id: Mapped[int] = mapped_column(Integer)
-    session: Mapped[int] = mapped_column(Integer)
-    condition: Mapped[str] = mapped_column(String(40))
-    status: Mapped[str] = mapped_column(String(16), default="running")
-    rig: Mapped[str] = mapped_column(String(80), default="")
-    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
-    duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
-
-
-_SQL_TYPES = {"int": Integer, "float": Float, "bool": Boolean, "str": Text}
-
-
-def _step_table() -> Table:
-    """The step table: its key (run, tick) and then every declared column, in order."""
-    return Table(
-        "step",
-        Base.metadata,
-        Column("session_run_id", ForeignKey("session_run.id"), primary_key=True),
-        Column("step", Integer, primary_key=True, autoincrement=False),
-        *(
-            Column(c.name, _SQL_TYPES[c.type], nullable=c.nullable)
-            for c in step_columns.STEP_COLUMNS
-            if c.name != "step"
-        ),
-        sqlite_with_rowid=False,
-    )
-
-
-class Step(Base):
-    """One 30 Hz control tick; its columns are declared in ``hcsf.store.step_columns``."""
-
-    __table__ = _step_table()
-
-
-class Event(Base):
-    """Something that happened in a session: a failure, a reset, a completed lap."""
-
-    __tablename__ = "event"
-    __table_args__ = (CheckConstraint(_in("kind", EVENT_KINDS), name="kind"),)
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    session_run_id: Mapped[int] = mapped_column(ForeignKey("session_run.id"), index=True)
-    t: Mapped[float] = mapped_column(Float)
-    kind: Mapped[str] = mapped_column(String(16))
-    value: Mapped[float | None] = mapped_column(Float, nullable=True)
-
-
-class QuestionnaireResponse(Base):
-    """One answered item: one per (participant, session, item), rating 1–5 as given."""
-
-    __tablename__ = "questionnaire_response"
-    __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
-        ),
-        UniqueConstraint("participant_id", "session", "item_id"),
-        CheckConstraint("rating BETWEEN 1 AND 5", name="rating_range"),
-    )
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    study_id: Mapped[str] = mapped_column(String(64))
-    participant_id: Mapped[int] = mapped_column(Integer)
-    session: Mapped[int] = mapped_column(Integer)
-    item_id: Mapped[str] = mapped_column(String(40))
-    rating: Mapped[int] = mapped_column(Integer)
-    answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-
-
-class Experimenter(Base):
-    """An experimenter account (for the dashboard and the audit trail)."""
-
-    # Unused today, kept on purpose: the web app (issue 14) turns this table into the
-    # experimenter accounts (login, and the actor of audit rows). Its migration exists, so
-    # removing it now would only mean adding it back.
-
-    __tablename__ = "experimenter"
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    username: Mapped[str] = mapped_column(String(80), unique=True)
-    display_name: Mapped[str] = mapped_column(String(120), default="")
-    password_hash: Mapped[str | None] = mapped_column(String(255), nullable=True)
-    active: Mapped[bool] = mapped_column(Boolean, default=True)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-
-
-class LoginSession(Base):
-    """A dashboard login: the SHA-256 of its cookie token (the token itself is never stored),
-    the CSRF token its forms carry, and when it expires or was logged out."""
-
-    __tablename__ = "login_session"
-    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
-    experimenter_id: Mapped[int] = mapped_column(ForeignKey("experimenter.id"), index=True)
-    csrf_token: Mapped[str] = mapped_column(String(64))
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
-    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
-
-
-class TabletToken(Base):
-    """A tablet link for one participant's questionnaire after one session: the SHA-256 of
-    its URL token, the CSRF token of its form, who opened it and when it expires."""
-
-    __tablename__ = "tablet_token"
-    __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-    )
-    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
-    study_id: Mapped[str] = mapped_column(String(64))
-    participant_id: Mapped[int] = mapped_column(Integer, index=True)
-    session: Mapped[int] = mapped_column(Integer)
-    csrf_token: Mapped[str] = mapped_column(String(64))
-    created_by: Mapped[str] = mapped_column(String(80))
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
-
-
 class AuditLog(Base):
     """Append-only record of every assignment, override, session start/stop and export."""
 
@@ -323,3 +196,30 @@ class AuditLog(Base):
     study_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     participant_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     detail: Mapped[dict] = mapped_column(JSON, default=dict)
+
+
+SESSION_MODELS = (
+    "SessionRun",
+    "Step",
+    "Event",
+    "QuestionnaireResponse",
+    "Experimenter",
+    "LoginSession",
+    "TabletToken",
+)
+"""The models `hcsf.store.session_models` holds, reachable here too (mapped on first use)."""
+
+
+def __getattr__(name: str) -> object:
+    if name in SESSION_MODELS:
+        from hcsf.store import session_models
+
+        return getattr(session_models, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def all_models() -> type[Base]:
+    """`Base`, once every table is mapped on its metadata."""
+    from hcsf.store import session_models  # noqa: F401  (maps its tables on Base.metadata)
+
+    return Base

@@ -7,13 +7,15 @@ has stored it. Every allocation and override is one row of the append-only
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
 from hcsf.protocol import ASSIGNED, Protocol
 from hcsf.store import audit
-from hcsf.store.models import Assignment, AuditLog, Participant, SessionRun, Study
+from hcsf.store.models import Assignment, AuditLog, Participant, Study
 from hcsf.store.participants import current_arms, get_participant
 from hcsf.study.randomization import ALGORITHMS, Caps, allocate, draw_for
 
@@ -27,21 +29,45 @@ def _lock_study(session: Session, study: Study) -> None:
     session.get(Study, study.id, with_for_update=True, populate_existing=True)
 
 
-def _history(session: Session, study_id: str) -> list[tuple[str, int]]:
+@dataclass(frozen=True)
+class _Ledger:
+    """What the study's assignment rows say, read in one query (each distinct query costs a
+    command its SQL compilation: `hcsf assign` runs once per process)."""
+
+    arms: dict[int, str]
+    """Participant id → current arm (their latest row), in order of first assignment."""
+    history: list[tuple[str, int]]
     """(current arm, skill) of every assigned participant, in order of first assignment."""
-    arms = current_arms(session, study_id)
-    first = (
-        select(Assignment.participant_id, func.min(Assignment.sequence).label("seq"))
-        .where(Assignment.study_id == study_id)
-        .group_by(Assignment.participant_id)
-        .subquery()
-    )
+    allocations: int
+    """Allocation rows so far: the index of the next allocation's draw."""
+    next_sequence: int
+
+
+def _ledger(session: Session, study_id: str) -> _Ledger:
+    """The study's assignment rows, in sequence order, summed up."""
     rows = session.execute(
-        select(Participant.id, Participant.skill)
-        .join(first, first.c.participant_id == Participant.id)
-        .order_by(first.c.seq)
+        select(
+            Assignment.participant_id,
+            Assignment.sequence,
+            Assignment.kind,
+            Assignment.arm,
+            Participant.skill,
+        )
+        .join(Participant, Participant.id == Assignment.participant_id)
+        .where(Assignment.study_id == study_id)
+        .order_by(Assignment.sequence)
+    ).all()
+    arms: dict[int, str] = {}
+    skills: dict[int, int] = {}
+    for pid, _, _, arm, skill in rows:
+        arms[pid] = arm  # a later row replaces the arm and keeps the first row's place
+        skills[pid] = skill
+    return _Ledger(
+        arms=arms,
+        history=[(arm, skills[pid]) for pid, arm in arms.items()],
+        allocations=sum(kind == "allocation" for _, _, kind, _, _ in rows),
+        next_sequence=rows[-1].sequence + 1 if rows else 1,
     )
-    return [(arms[pid], skill) for pid, skill in rows]
 
 
 def _next_sequence(session: Session, study_id: str) -> int:
@@ -57,32 +83,21 @@ def caps_of(protocol: Protocol) -> Caps:
     return Caps(size=spec.size_cap, mean_skill=spec.mean_skill_cap, after=spec.cap_after)
 
 
-def _allocations_so_far(session: Session, study_id: str) -> int:
-    return (
-        session.scalar(
-            select(func.count()).where(
-                Assignment.study_id == study_id, Assignment.kind == "allocation"
-            )
-        )
-        or 0
-    )
-
-
 def assign(session: Session, protocol: Protocol, study: Study, code: str, actor: str) -> Assignment:
     """Allocate participant `code` to an arm by the protocol's method; refuse a second allocation."""
     _lock_study(session, study)
     participant = get_participant(session, study.id, code)
-    existing = current_arms(session, study.id).get(participant.id)
+    ledger = _ledger(session, study.id)
+    existing = ledger.arms.get(participant.id)
     if existing is not None:
         raise AssignmentError(f"participant {code!r} is already assigned to {existing!r}")
     spec = protocol.assignment
-    history = _history(session, study.id)
-    k = _allocations_so_far(session, study.id)
+    k = ledger.allocations
     draw = draw_for(study.allocation_seed, k)
     result = allocate(
         spec.method,
         protocol.condition_codes,
-        history,
+        ledger.history,
         participant.skill,
         draw,
         p_best=spec.p_best,
@@ -92,7 +107,7 @@ def assign(session: Session, protocol: Protocol, study: Study, code: str, actor:
     row = Assignment(
         study_id=study.id,
         participant_id=participant.id,
-        sequence=_next_sequence(session, study.id),
+        sequence=ledger.next_sequence,
         kind="allocation",
         arm=result.arm,
         algorithm=spec.method,
@@ -125,6 +140,8 @@ def override(
     session: Session, protocol: Protocol, study: Study, code: str, arm: str, reason: str, actor: str
 ) -> Assignment:
     """Put participant `code` in `arm` by hand, with a reason; refused once they drove that arm."""
+    from hcsf.store.session_models import SessionRun  # mapped only when an override needs it
+
     if not reason.strip():
         raise AssignmentError("an override needs a reason (--reason)")
     _lock_study(session, study)

@@ -6,10 +6,10 @@ from alembic import context
 
 from hcsf.settings import Settings
 from hcsf.store.db import make_engine
-from hcsf.store.models import Base
+from hcsf.store.models import all_models
 
 config = context.config
-target_metadata = Base.metadata
+target_metadata = all_models().metadata  # every table, session tables included
 
 
 def run_migrations(connection) -> None:

@@ -1,0 +1,173 @@
+"""SQLAlchemy models of what happens in sessions, and of the web app's accounts.
+
+Session runs, their steps and events, questionnaire answers, experimenter accounts, login
+sessions and tablet links: the tables `hcsf participant add` and `hcsf assign` never touch,
+so `hcsf.store.models` maps them only when first asked for one (see its docstring). Import
+them from either module.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import (
+    Boolean,
+    CheckConstraint,
+    Column,
+    DateTime,
+    Float,
+    ForeignKey,
+    ForeignKeyConstraint,
+    Integer,
+    String,
+    Table,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import Mapped, mapped_column
+
+from hcsf.store import step_columns
+from hcsf.store.models import EVENT_KINDS, SESSION_STATUSES, Base, sql_in, utcnow
+
+
+class SessionRun(Base):
+    """One driven session of one participant; never re-run."""
+
+    __tablename__ = "session_run"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+        ForeignKeyConstraint(["study_id", "condition"], ["condition.study_id", "condition.code"]),
+        UniqueConstraint("participant_id", "session"),
+        CheckConstraint(sql_in("status", SESSION_STATUSES), name="status"),
+        CheckConstraint("duration_s IS NULL OR duration_s >= 0", name="duration"),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer)
+    session: Mapped[int] = mapped_column(Integer)
+    condition: Mapped[str] = mapped_column(String(40))
+    status: Mapped[str] = mapped_column(String(16), default="running")
+    rig: Mapped[str] = mapped_column(String(80), default="")
+    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+_SQL_TYPES = {"int": Integer, "float": Float, "bool": Boolean, "str": Text}
+
+
+def _step_table() -> Table:
+    """The step table: its key (run, tick) and then every declared column, in order."""
+    return Table(
+        "step",
+        Base.metadata,
+        Column("session_run_id", ForeignKey("session_run.id"), primary_key=True),
+        Column("step", Integer, primary_key=True, autoincrement=False),
+        *(
+            Column(c.name, _SQL_TYPES[c.type], nullable=c.nullable)
+            for c in step_columns.STEP_COLUMNS
+            if c.name != "step"
+        ),
+        sqlite_with_rowid=False,
+    )
+
+
+class Step(Base):
+    """One 30 Hz control tick; its columns are declared in ``hcsf.store.step_columns``."""
+
+    __table__ = _step_table()
+
+
+class Event(Base):
+    """Something that happened in a session: a failure, a reset, a completed lap."""
+
+    __tablename__ = "event"
+    __table_args__ = (CheckConstraint(sql_in("kind", EVENT_KINDS), name="kind"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    session_run_id: Mapped[int] = mapped_column(ForeignKey("session_run.id"), index=True)
+    t: Mapped[float] = mapped_column(Float)
+    kind: Mapped[str] = mapped_column(String(16))
+    value: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+class QuestionnaireResponse(Base):
+    """One answered item: one per (participant, session, item), rating 1–5 as given."""
+
+    __tablename__ = "questionnaire_response"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
+        ),
+        UniqueConstraint("participant_id", "session", "item_id"),
+        CheckConstraint("rating BETWEEN 1 AND 5", name="rating_range"),
+    )
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer)
+    session: Mapped[int] = mapped_column(Integer)
+    item_id: Mapped[str] = mapped_column(String(40))
+    rating: Mapped[int] = mapped_column(Integer)
+    answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Experimenter(Base):
+    """An experimenter account (for the dashboard and the audit trail)."""
+
+    # Unused today, kept on purpose: the web app (issue 14) turns this table into the
+    # experimenter accounts (login, and the actor of audit rows). Its migration exists, so
+    # removing it now would only mean adding it back.
+
+    __tablename__ = "experimenter"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    username: Mapped[str] = mapped_column(String(80), unique=True)
+    display_name: Mapped[str] = mapped_column(String(120), default="")
+    password_hash: Mapped[str | None] = mapped_column(String(255), nullable=True)
+    active: Mapped[bool] = mapped_column(Boolean, default=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class LoginSession(Base):
+    """A dashboard login: the SHA-256 of its cookie token (the token itself is never stored),
+    the CSRF token its forms carry, and when it expires or was logged out."""
+
+    __tablename__ = "login_session"
+    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    experimenter_id: Mapped[int] = mapped_column(ForeignKey("experimenter.id"), index=True)
+    csrf_token: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    ended_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+
+
+class TabletToken(Base):
+    """A tablet link for one participant's questionnaire after one session: the SHA-256 of
+    its URL token, the CSRF token of its form, who opened it and when it expires."""
+
+    __tablename__ = "tablet_token"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
+        ),
+        ForeignKeyConstraint(
+            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
+        ),
+    )
+    token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    study_id: Mapped[str] = mapped_column(String(64))
+    participant_id: Mapped[int] = mapped_column(Integer, index=True)
+    session: Mapped[int] = mapped_column(Integer)
+    csrf_token: Mapped[str] = mapped_column(String(64))
+    created_by: Mapped[str] = mapped_column(String(80))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
