@@ -2,13 +2,13 @@
 
 Run with `make bench BENCH=cli`. Each round runs, one after the other: `python -c pass`,
 `python -c "import typer, sqlalchemy.orm, pydantic_settings"` (the libraries every database
-command needs), `hcsf --help`, `hcsf participant add` (a new participant each round) and
-`hcsf assign` (that participant), on a fresh SQLite file. Rounds interleave the commands so
-that a busy machine slows them alike; the figures are medians over the rounds. Goals
-(issue 11): `--help` within 0.5 s of `python -c pass`; `participant add` and `assign` within
-0.3 s of the import baseline, as wall-clock time; the processes' CPU time is printed beside
-it (on a machine shared with other work it is the steadier figure). Prints a table and
-writes out/bench/cli.json.
+command needs), `hcsf --help`, `hcsf analyze --help`, `hcsf participant add` (a new
+participant each round) and `hcsf assign` (that participant), on a fresh SQLite file. Rounds
+interleave the commands so that a busy machine slows them alike; the figures are medians
+over the rounds. Goals (issues 11 and 17): `--help` and `analyze --help` within 0.5 s of
+`python -c pass`; `participant add` and `assign` within 0.3 s of the import baseline, as
+wall-clock time; the processes' CPU time is printed beside it (on a machine shared with
+other work it is the steadier figure). Prints a table and writes out/bench/cli.json.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ ROUNDS = int(os.environ.get("BENCH_ROUNDS", "10"))
 IMPORTS = "import typer, sqlalchemy.orm, pydantic_settings"
 GOALS = {  # command: (baseline, most seconds over its median)
     "hcsf --help": ("python -c pass", 0.5),
+    "hcsf analyze --help": ("python -c pass", 0.5),
     "hcsf participant add": (f'python -c "{IMPORTS}"', 0.3),
     "hcsf assign": (f'python -c "{IMPORTS}"', 0.3),
 }
@@ -83,6 +84,7 @@ def main() -> None:
             "python -c pass": [sys.executable, "-c", "pass"],
             f'python -c "{IMPORTS}"': [sys.executable, "-c", IMPORTS],
             "hcsf --help": [*hcsf, "--help"],
+            "hcsf analyze --help": [*hcsf, "analyze", "--help"],
             "hcsf participant add": [*hcsf, "participant", "add", code, "--skill", skill],
             "hcsf assign": [*hcsf, "assign", code],
         }
