@@ -21,6 +21,7 @@ from hcsf.store import migrate
 from hcsf.store.accounts import add_experimenter
 from hcsf.store.db import make_engine, transaction
 from hcsf.web.app import create_app
+from hcsf.web.live import LiveOptions
 from hcsf.web.security import SetupLink
 
 PASSWORD = "correct horse battery"
@@ -44,10 +45,15 @@ class Server:
     port: int
 
 
-def serve(db_url: str, host: str = "127.0.0.1", setup: SetupLink | None = None) -> Iterator[Server]:
+def serve(
+    db_url: str,
+    host: str = "127.0.0.1",
+    setup: SetupLink | None = None,
+    live: LiveOptions | None = None,
+) -> Iterator[Server]:
     """Run create_app under uvicorn in a thread until the caller is done."""
     settings = settings_from(database_url=db_url, protocol_dir=packaged_protocol_dir())
-    app = create_app(settings, setup)
+    app = create_app(settings, setup, live)
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -62,7 +68,7 @@ def serve(db_url: str, host: str = "127.0.0.1", setup: SetupLink | None = None) 
         yield Server(f"http://127.0.0.1:{port}", engine, setup, port)
     finally:
         server.should_exit = True
-        thread.join(10)
+        thread.join(30)  # a live session still running is aborted and stored first
         engine.dispose()
 
 

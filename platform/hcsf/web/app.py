@@ -2,8 +2,9 @@
 router per audience (experimenter logins, the dashboard, the participant's tablet).
 
 Pages are rendered on the server from templates/ with static/style.css; there is no
-front-end build step. The session runner's controls (start, pause, abort, live telemetry)
-come in a later slice as their own router beside these.
+front-end build step. The live session host (``hcsf.web.live.LiveHost``, in ``app.state.live``)
+runs one session at a time on the rig; ``live_routes`` starts, pauses and aborts it and streams
+its telemetry to the live page over a WebSocket.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.settings import Settings
 from hcsf.web.deps import LoginRequired
+from hcsf.web.live import LiveOptions
 from hcsf.web.security import LoginRateLimit, SetupLink
 
 HERE = Path(__file__).parent
@@ -40,12 +42,16 @@ def render(request: Request, name: str, status_code: int = 200, **values: object
     return templates.TemplateResponse(request, name, values, status_code=status_code)
 
 
-def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastAPI:
+def create_app(
+    settings: Settings, setup_link: SetupLink | None = None, live: LiveOptions | None = None
+) -> FastAPI:
     """The app on the study database and protocol that `settings` name.
 
-    `setup_link` is the one-time link `hcsf serve` prints when no account exists yet.
+    `setup_link` is the one-time link `hcsf serve` prints when no account exists yet; `live`
+    how the rig's sessions run (default: the protocol's full length, a 5 s countdown).
     """
-    from hcsf.web import auth, dashboard, tablet
+    from hcsf.web import auth, dashboard, live_routes, tablet
+    from hcsf.web.live import LiveHost
 
     app = FastAPI(
         title="HCSF Study", docs_url=None, redoc_url=None, openapi_url=None, lifespan=_lifespan
@@ -53,10 +59,12 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
     app.state.context = AppContext(settings)
     app.state.setup_link = setup_link
     app.state.login_limit = LoginRateLimit()
+    app.state.live = LiveHost(app.state.context, live)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
     app.include_router(auth.router)
     app.include_router(dashboard.router)
     app.include_router(tablet.router)
+    app.include_router(live_routes.router)
 
     @app.middleware("http")
     async def security_headers(request: Request, call_next):
@@ -84,5 +92,8 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
 
 @asynccontextmanager
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
-    yield
-    app.state.context.close()  # release the engine's pooled connections
+    try:
+        yield
+    finally:
+        app.state.live.close()  # a running session is aborted, what it drove is stored
+        app.state.context.close()  # release the engine's pooled connections

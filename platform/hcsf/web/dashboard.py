@@ -134,8 +134,20 @@ def participant(
         group = next(p.group for p in list_participants(s, protocol.study.id) if p.code == code)
         progress = participant_progress(s, protocol, protocol.study.id, code)
     labels = {c.code: c.label for c in protocol.conditions}
+    live = request.app.state.live.running()
     return _page(request, "participant.html", login, person=person, group=group,
-                 progress=progress, labels=labels, tablet=tablet)  # fmt: skip
+                 progress=progress, labels=labels, tablet=tablet, due=next_due(progress),
+                 live=live)  # fmt: skip
+
+
+def next_due(progress) -> int | None:
+    """The first session not started yet, if every one before it was driven (else None)."""
+    for s in progress:
+        if s.status == "not started":
+            return s.number
+        if not s.driven:
+            return None
+    return None
 
 
 @router.post("/participants/{code}/tablet/{number}")

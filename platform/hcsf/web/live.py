@@ -29,17 +29,16 @@ from sqlalchemy import select
 
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
-from hcsf.rig import LiveInput
 from hcsf.store import audit
 from hcsf.store.db import transaction
 from hcsf.store.models import Participant, SessionRun
 from hcsf.study.control import SessionControl
-from hcsf.study.runner import Progress, RunResult
 from hcsf.study.telemetry import Frame, Publisher
 
-if TYPE_CHECKING:
-    from hcsf.rig.base import InputSource, Rig
+if TYPE_CHECKING:  # the rig, the runner and the monitor load numba and torch: only when driving
+    from hcsf.rig import InputSource, LiveInput, Rig
     from hcsf.safety.monitor import SafetyMonitor
+    from hcsf.study.runner import Progress, RunResult
 
 DRIVERS = ("person", "synthetic")
 STATUSES = ("countdown", "running", "paused", "finished", "aborted", "failed")
@@ -194,6 +193,7 @@ class LiveHost:
         The rig and monitor are prepared and the session driven in a background thread;
         the call returns at once with the session in ``countdown``.
         """
+        from hcsf.rig import LiveInput
         from hcsf.store.run_lock import sweep_orphans
         from hcsf.study.runner import check_can_start
 
