@@ -27,7 +27,7 @@ system-deps:
 
 run: $(STAMP)
 	$(BIN)/hcsf db upgrade
-	$(BIN)/hcsf demo
+	$(BIN)/hcsf serve --demo
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest; rc=$$?; if [ $$rc = 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc

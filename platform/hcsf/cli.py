@@ -826,18 +826,37 @@ def serve_command(
         "127.0.0.1", "--host", help="Address to bind (0.0.0.0: the lab network)."
     ),
     port: int = typer.Option(8000, "--port", help="TCP port."),
+    demo: bool = typer.Option(
+        False, "--demo", help="Simulate a small study into a demo database of its own and serve it."
+    ),
+    participants: int = typer.Option(12, "--participants", help="--demo: participants simulated."),
+    minutes_scale: float = typer.Option(
+        0.05, "--minutes-scale", help="--demo: session lengths × this, simulated and live."
+    ),
+    seed: int = typer.Option(0, "--seed", help="--demo: seed of the simulated study."),
+    workers: int = typer.Option(None, "--workers", help="--demo: simulation worker processes."),
 ) -> None:
     """Serve the dashboard and the questionnaire tablet (docs/web.md).
 
     Beyond loopback (a tablet on the lab network) it refuses to start until an
     experimenter account exists; without one it prints a one-time set-up link.
+    With --demo it first simulates a small study into a new database (migrated, analysed,
+    with a demo login) and serves that one, on this computer only.
     """
     from hcsf.store.accounts import has_active_account
     from hcsf.store.db import read_only
+    from hcsf.web.live import LiveOptions
     from hcsf.web.security import SetupLink, is_loopback
 
     c = _app(ctx)
     c.protocol  # noqa: B018 - a bad protocol is refused before the port is opened
+    live, login_hint = LiveOptions(warm_up=True), ""
+    if demo:
+        if not is_loopback(host):
+            raise HcsfError("--demo serves on this computer only: leave --host at 127.0.0.1")
+        _check_port(host, port)  # before minutes of simulation
+        c, login_hint = _demo_context(c, participants, minutes_scale, seed, workers)
+        live = LiveOptions(minutes_scale=minutes_scale, countdown_s=3.0, warm_up=True)
     with read_only(c.ready_engine()) as s:
         accounts = has_active_account(s)
     if not is_loopback(host):
@@ -861,7 +880,51 @@ def serve_command(
         )
         typer.echo("(the link works once, from this computer only)")
     typer.echo(f"serving the dashboard at {base}/ (Ctrl+C stops)")
-    _run_server(c, host, port, setup)
+    if login_hint:
+        typer.echo(f"demo: open {base}/login and {login_hint}")
+    sys.stdout.flush()
+    _run_server(c, host, port, setup, live)
+
+
+def _demo_context(
+    c: AppContext, participants: int, minutes_scale: float, seed: int, workers: int | None
+) -> tuple[AppContext, str]:
+    """Simulate the demo study into a new database, analyse it, and print where it all is;
+    returns the context on the demo database and how to log in."""
+    from datetime import UTC, datetime
+
+    from hcsf import __version__
+    from hcsf.context import AppContext
+    from hcsf.store.export import export_study
+    from hcsf.study.demo import build_demo_study
+    from hcsf_analysis.report import ReportConfig, analyze
+
+    if not 1 <= participants <= 200:
+        raise HcsfError(f"--participants must be 1-200, got {participants}")
+    if workers is not None and workers < 1:
+        raise HcsfError(f"--workers must be at least 1, got {workers}")
+    folder = c.settings.data_dir / "demo" / datetime.now(UTC).strftime("%Y%m%dT%H%M%S%fZ")
+    url = f"sqlite:///{folder / 'study.sqlite'}"
+    typer.echo(
+        f"demo: simulating {participants} participants (sessions × {minutes_scale:g}) into "
+        f"{folder / 'study.sqlite'}"
+    )
+    sys.stdout.flush()
+    built = build_demo_study(url, c.settings.protocol_dir, participants=participants,
+                             minutes_scale=minutes_scale, seed=seed, workers=workers)  # fmt: skip
+    for line in built.failed:
+        typer.echo(f"demo: {line}", err=True)
+    settings = c.settings.model_copy(update={"database_url": url})
+    demo = AppContext(settings)
+    export = export_study(demo.ready_engine(), demo.protocol.study.id, folder / "export", "demo")
+    report = analyze(export.path, folder / "report",
+                     ReportConfig(static=False, progress=False, software={"hcsf": __version__}))  # fmt: skip
+    typer.echo(
+        f"demo: {len(built.simulated)} participants simulated, {', '.join(built.waiting)} "
+        "registered and waiting for a live session"
+    )
+    typer.echo(f"demo: analysis report {report.folder / 'index.html'}")
+    return demo, f"log in as {built.username} with the password {built.password}"
 
 
 def _check_port(host: str, port: int) -> None:
@@ -877,12 +940,12 @@ def _check_port(host: str, port: int) -> None:
         raise HcsfError(f"cannot listen on {host}:{port}: {cause}") from None
 
 
-def _run_server(c: AppContext, host: str, port: int, setup) -> None:
+def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
     import uvicorn
 
     from hcsf.web.app import create_app
 
-    app = create_app(c.settings, setup)
+    app = create_app(c.settings, setup, live)
     uvicorn.run(app, host=host, port=port, log_level="warning", proxy_headers=False)
 
 

@@ -92,6 +92,8 @@ def create_app(
 
 @asynccontextmanager
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
+    if app.state.live.options.warm_up:
+        app.state.live.warm_up()
     try:
         yield
     finally:

@@ -55,12 +55,16 @@ class LiveError(HcsfError):
 class LiveOptions:
     """How the host runs sessions: the protocol's length × ``minutes_scale`` (1 in a study;
     shorter for a demo or a test), the countdown, the monitor file (default: the shipped one)
-    and the seed of the embedded rig and a synthetic driver (default: a fresh one per session)."""
+    and the seed of the embedded rig and a synthetic driver (default: a fresh one per session).
+    """
 
     minutes_scale: float = 1.0
     countdown_s: float = 5.0
     monitor: Path | None = None
     seed: int | None = None
+    warm_up: bool = False
+    """Load the runner, the simulator and the monitor when the server starts (in a thread), so
+    the first Start does not wait for them (``hcsf serve`` does; tests need not)."""
 
     def __post_init__(self) -> None:
         if not (self.minutes_scale > 0 and math.isfinite(self.minutes_scale)):
@@ -168,6 +172,26 @@ class LiveHost:
         self._current: LiveSession | None = None
         self._monitors: dict[str, SafetyMonitor] = {}
         self._monitor_lock = threading.Lock()
+
+    def warm_up(self) -> threading.Thread:
+        """Import the runner and the rig and load the monitor in a background thread."""
+
+        def load() -> None:
+            from hcsf.rig import EmbeddedRig
+            from hcsf.study import runner  # noqa: F401 - torch and the filters
+
+            try:
+                rig = EmbeddedRig(seed=1)
+                try:
+                    self._monitor(rig)
+                finally:
+                    rig.close()
+            except Exception:  # the first start meets the same error and shows it
+                pass
+
+        thread = threading.Thread(target=load, name="hcsf-live-warm-up", daemon=True)
+        thread.start()
+        return thread
 
     def current(self) -> LiveSession | None:
         """The running session, or the last one (None before the first)."""
