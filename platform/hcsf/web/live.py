@@ -38,6 +38,7 @@ from hcsf.study.telemetry import Frame, Publisher
 if TYPE_CHECKING:  # the rig, the runner and the monitor load numba and torch: only when driving
     from hcsf.rig import InputSource, LiveInput, Rig
     from hcsf.safety.monitor import SafetyMonitor
+    from hcsf.study.clock import WallClock
     from hcsf.study.runner import Progress, RunResult
 
 DRIVERS = ("person", "synthetic")
@@ -97,6 +98,8 @@ class LiveSession:
     result: RunResult | None = None
     progress: Progress | None = None
     run_id: int | None = None
+    clock: WallClock | None = None
+    """The session's wall clock once it is built (its ``lateness`` of every tick, for a benchmark)."""
     _ended: str | None = None
     _error: str = ""
     _thread: threading.Thread | None = None
@@ -318,9 +321,10 @@ class LiveHost:
             self._audit(live, "live_session_start", actor, driver=live.driver,
                         skill=skill if live.input is None else None, seed=seed,
                         minutes_scale=self.options.minutes_scale)  # fmt: skip
+            live.clock = WallClock(protocol.study.control_rate_hz)
             result = run_session(
                 engine, protocol, live.code, live.number, rig=rig, source=source,
-                clock=WallClock(protocol.study.control_rate_hz), monitor=monitor, actor=actor,
+                clock=live.clock, monitor=monitor, actor=actor,
                 minutes_scale=self.options.minutes_scale, control=live.control,
                 publish=live.publisher, progress=live._progress,
                 countdown_s=self.options.countdown_s,

@@ -43,7 +43,7 @@
   });
   Plotly.newPlot(chart, traces, layout, { displayModeBar: false, responsive: true, staticPlot: true });
 
-  const stats = (window.hcsfLive = { messages: 0, frameMessages: 0, frames: 0, draws: 0, lags: [], state: null, opened: null });
+  const stats = (window.hcsfLive = { messages: 0, frameMessages: 0, frames: 0, draws: 0, lags: [], arrivals: [], state: null, opened: null });
   let pending = [];
   let drawing = false;
 
@@ -114,7 +114,11 @@
         stats.frames += message.frames.length;
         const lag = received - message.frames[message.frames.length - 1].wall_time;
         stats.lags.push(lag);
-        if (stats.lags.length > 1000) stats.lags.shift();
+        stats.arrivals.push(received);
+        if (stats.lags.length > 2000) {
+          stats.lags.shift();
+          stats.arrivals.shift();
+        }
         pending = pending.concat(message.frames);
         if (!drawing) {
           drawing = true;
