@@ -850,7 +850,7 @@ def serve_command(
 
     c = _app(ctx)
     c.protocol  # noqa: B018 - a bad protocol is refused before the port is opened
-    live, login_hint = LiveOptions(warm_up=True), ""
+    live, login_hint = LiveOptions(), ""
     if demo:
         if not is_loopback(host):
             raise HcsfError("--demo serves on this computer only: leave --host at 127.0.0.1")
