@@ -5,7 +5,10 @@ analysis report) and the JSON API under /api/v1 (its OpenAPI schema at
 
 Pages are rendered on the server from templates/ with static/style.css; the tablet's one
 script (static/tablet.js) is plain JavaScript shipped as it is: there is no front-end build
-step. Errors under /api/ are JSON (`{"detail": "..."}`), everywhere else an HTML page.
+step. Errors under /api/ are JSON (`{"detail": "..."}`), everywhere else an HTML page. The
+live session host (``hcsf.web.live.LiveHost``, in ``app.state.live``) runs one session at a
+time on the rig; ``live_routes`` starts, pauses and aborts it and streams its telemetry to the
+live page over a WebSocket; ``drive`` serves the drive view that feeds it a person's input.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from hcsf.errors import HcsfError
 from hcsf.settings import Settings
 from hcsf.web.deps import LoginRequired
 from hcsf.web.limits import BodyLimit, validation_message
+from hcsf.web.live import LiveOptions
 from hcsf.web.security import LoginRateLimit, SetupLink
 
 HERE = Path(__file__).parent
@@ -45,12 +49,16 @@ def render(request: Request, name: str, status_code: int = 200, **values: object
     return templates.TemplateResponse(request, name, values, status_code=status_code)
 
 
-def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastAPI:
+def create_app(
+    settings: Settings, setup_link: SetupLink | None = None, live: LiveOptions | None = None
+) -> FastAPI:
     """The app on the study database and protocol that `settings` name.
 
-    `setup_link` is the one-time link `hcsf serve` prints when no account exists yet.
+    `setup_link` is the one-time link `hcsf serve` prints when no account exists yet; `live`
+    how the rig's sessions run (default: the protocol's full length, a 5 s countdown).
     """
-    from hcsf.web import api, auth, dashboard, drive, report, tablet
+    from hcsf.web import api, auth, dashboard, drive, live_routes, report, tablet
+    from hcsf.web.live import LiveHost
 
     app = FastAPI(
         title="HCSF Study",
@@ -65,11 +73,13 @@ def create_app(settings: Settings, setup_link: SetupLink | None = None) -> FastA
     app.state.setup_link = setup_link
     app.state.login_limit = LoginRateLimit()
     app.state.reports = report.Reports(settings.data_dir / "reports")
+    app.state.live = LiveHost(app.state.context, live)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
     app.include_router(auth.router, include_in_schema=False)
     app.include_router(dashboard.router, include_in_schema=False)
     app.include_router(report.router, include_in_schema=False)
     app.include_router(tablet.router, include_in_schema=False)
+    app.include_router(live_routes.router, include_in_schema=False)
     app.include_router(drive.router, include_in_schema=False)
     app.include_router(api.router)
     app.add_middleware(BodyLimit, prefix="/api/")
@@ -125,5 +135,10 @@ def _error(request: Request, status_code: int, message: str) -> Response:
 
 @asynccontextmanager
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
-    yield
-    app.state.context.close()  # release the engine's pooled connections
+    if app.state.live.options.warm_up:
+        app.state.live.warm_up()
+    try:
+        yield
+    finally:
+        app.state.live.close()  # a running session is aborted, what it drove is stored
+        app.state.context.close()  # release the engine's pooled connections

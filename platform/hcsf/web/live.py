@@ -29,17 +29,17 @@ from sqlalchemy import select
 
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
-from hcsf.rig import LiveInput
 from hcsf.store import audit
 from hcsf.store.db import transaction
 from hcsf.store.models import Participant, SessionRun
 from hcsf.study.control import SessionControl
-from hcsf.study.runner import Progress, RunResult
 from hcsf.study.telemetry import Frame, Publisher
 
-if TYPE_CHECKING:
-    from hcsf.rig.base import InputSource, Rig
+if TYPE_CHECKING:  # the rig, the runner and the monitor load numba and torch: only when driving
+    from hcsf.rig import InputSource, LiveInput, Rig
     from hcsf.safety.monitor import SafetyMonitor
+    from hcsf.study.clock import WallClock
+    from hcsf.study.runner import Progress, RunResult
 
 DRIVERS = ("person", "synthetic")
 STATUSES = ("countdown", "running", "paused", "finished", "aborted", "failed")
@@ -56,12 +56,16 @@ class LiveError(HcsfError):
 class LiveOptions:
     """How the host runs sessions: the protocol's length × ``minutes_scale`` (1 in a study;
     shorter for a demo or a test), the countdown, the monitor file (default: the shipped one)
-    and the seed of the embedded rig and a synthetic driver (default: a fresh one per session)."""
+    and the seed of the embedded rig and a synthetic driver (default: a fresh one per session).
+    """
 
     minutes_scale: float = 1.0
     countdown_s: float = 5.0
     monitor: Path | None = None
     seed: int | None = None
+    warm_up: bool = False
+    """Load the runner, the simulator and the monitor when the server starts (in a thread), so
+    the first Start does not wait for them (``hcsf serve`` does; tests need not)."""
 
     def __post_init__(self) -> None:
         if not (self.minutes_scale > 0 and math.isfinite(self.minutes_scale)):
@@ -94,6 +98,8 @@ class LiveSession:
     result: RunResult | None = None
     progress: Progress | None = None
     run_id: int | None = None
+    clock: WallClock | None = None
+    """The session's wall clock once it is built (its ``lateness`` of every tick, for a benchmark)."""
     _ended: str | None = None
     _error: str = ""
     _thread: threading.Thread | None = None
@@ -170,6 +176,26 @@ class LiveHost:
         self._monitors: dict[str, SafetyMonitor] = {}
         self._monitor_lock = threading.Lock()
 
+    def warm_up(self) -> threading.Thread:
+        """Import the runner and the rig and load the monitor in a background thread."""
+
+        def load() -> None:
+            from hcsf.rig import EmbeddedRig
+            from hcsf.study import runner  # noqa: F401 - torch and the filters
+
+            try:
+                rig = EmbeddedRig(seed=1)
+                try:
+                    self._monitor(rig)
+                finally:
+                    rig.close()
+            except Exception:  # the first start meets the same error and shows it
+                pass
+
+        thread = threading.Thread(target=load, name="hcsf-live-warm-up", daemon=True)
+        thread.start()
+        return thread
+
     def current(self) -> LiveSession | None:
         """The running session, or the last one (None before the first)."""
         return self._current
@@ -194,6 +220,7 @@ class LiveHost:
         The rig and monitor are prepared and the session driven in a background thread;
         the call returns at once with the session in ``countdown``.
         """
+        from hcsf.rig import LiveInput
         from hcsf.store.run_lock import sweep_orphans
         from hcsf.study.runner import check_can_start
 
@@ -294,9 +321,10 @@ class LiveHost:
             self._audit(live, "live_session_start", actor, driver=live.driver,
                         skill=skill if live.input is None else None, seed=seed,
                         minutes_scale=self.options.minutes_scale)  # fmt: skip
+            live.clock = WallClock(protocol.study.control_rate_hz)
             result = run_session(
                 engine, protocol, live.code, live.number, rig=rig, source=source,
-                clock=WallClock(protocol.study.control_rate_hz), monitor=monitor, actor=actor,
+                clock=live.clock, monitor=monitor, actor=actor,
                 minutes_scale=self.options.minutes_scale, control=live.control,
                 publish=live.publisher, progress=live._progress,
                 countdown_s=self.options.countdown_s,
