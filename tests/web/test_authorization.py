@@ -23,7 +23,16 @@ from tests.web.conftest import TIMEOUT_S, csrf_of, log_in
 from tests.web.test_api import _counts
 from tests.web.test_tablet import _answers, _items, drive, registered, tablet_link
 
-PUBLIC = ("/login", "/setup/", "/t/", "/static", "/api/v1/tablet", "/api/v1/openapi.json")
+# /vendor serves plotly.min.js from the installed plotly package: a public library, like /static.
+PUBLIC = (
+    "/login",
+    "/setup/",
+    "/t/",
+    "/static",
+    "/vendor/",
+    "/api/v1/tablet",
+    "/api/v1/openapi.json",
+)
 """Reached without a login: the login and set-up pages, and the tablet (its own token)."""
 
 

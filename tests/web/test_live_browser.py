@@ -51,6 +51,6 @@ def test_the_live_page_draws_its_charts_while_a_session_runs(live_server, browse
     page.screenshot(path=str(ARTIFACTS / "live-session.png"), full_page=True)
     page.fill("#form-abort input[name=reason]", "browser test over")
     page.click("#form-abort button")
-    page.wait_for_selector("#live-status.status-aborted")
+    page.wait_for_selector("#live-status.run-status-aborted")
     assert "browser test over" in page.inner_text("#live-message")
     assert problems == []  # no script error, no Content-Security-Policy refusal
