@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 HEAVY = {"torch", "numba", "scipy.stats", "pandas", "plotly"}
 
 
@@ -47,3 +51,27 @@ def test_analyze_refuses_a_wrong_path_before_importing_the_analysis(modules_afte
         assert "hcsf_analysis.export_folder" in loaded  # it did check
         assert not (HEAVY | {"numpy", "scipy", "pyarrow"}) & loaded
     assert (tmp_path / "notes" / "mine.txt").read_text() == "keep"
+
+
+def test_the_console_script_exits_with_the_commands_code_and_all_its_output(tmp_path):
+    # `hcsf` runs hcsf.cli:entry, which skips the interpreter's final garbage collection;
+    # everything the command printed still arrives, and the exit code is the command's.
+    env = {"HCSF_DATABASE_URL": f"sqlite:///{tmp_path / 'study.sqlite'}", "HCSF_OPERATOR": "t"}
+    run = [
+        sys.executable,
+        "-c",
+        "import sys; from hcsf.cli import entry; sys.argv[0] = 'hcsf'; entry()",
+    ]
+
+    def hcsf(*argv: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*run, *argv], capture_output=True, text=True, env={**os.environ, **env}
+        )
+
+    missing = hcsf("participant", "list")
+    assert missing.returncode == 2 and "hcsf db upgrade" in missing.stderr
+    assert hcsf("db", "upgrade").returncode == 0
+    added = hcsf("participant", "add", "P001", "--skill", "2")
+    assert added.returncode == 0 and added.stdout.startswith("registered P001 (skill 2)")
+    listed = hcsf("participant", "list")
+    assert listed.returncode == 0 and listed.stdout.rstrip().endswith("1 participants")

@@ -12,6 +12,7 @@ and `hcsf assign` does not pay for the analysis, the simulator or torch
 
 from __future__ import annotations
 
+import gc
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -1065,5 +1066,19 @@ def _database_error(e: Exception, app_context: AppContext | None) -> str | None:
     return None
 
 
+def entry() -> None:
+    """The `hcsf` console script: run `main` and exit with its code, skipping the
+    interpreter's final garbage collection (a full pass over every object the imports made,
+    about 0.3 s of a short command on a lab PC; the OS frees the memory anyway).
+
+    Every command has closed its files and committed or rolled back its transaction before
+    `main` returns, so the collection has nothing left to finalise."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
