@@ -27,6 +27,28 @@ def _shaping_line(training: dict[str, object]) -> str:
     return f"`{shaping.kind}` (departs from the paper; V's unit: {shaping.unit})"
 
 
+def _shaping_departures(training: dict[str, object]) -> list[str]:
+    """The departure lines of a shaped run (none for the paper's plain margin): the shaping
+    itself, and Q_term, which then counts in V's shaped units."""
+    shaping = monitor_shaping(training)
+    if shaping.kind == "raw":
+        return []
+    config = dict(training.get("config", {}))
+    size = (
+        f"cap {shaping.cap_m:g} m" if shaping.kind == "capped" else f"scale {shaping.scale_m:g} m"
+    )
+    return [
+        f"- `margin_shaping`: paper: the plain margin g in the safety Bellman equation; here "
+        f"`{shaping.kind}` ({size}, failure value {shaping.failure_value:g}), "
+        "a transform that keeps the sign of g and so the failure set, chosen so that V warns "
+        "seconds rather than a fraction of a second before a failure at the paper's gamma "
+        '(docs/training.md, "Margin shaping"); every evaluation still counts a failure as '
+        "g < 0 of the raw margin.",
+        f"- `init_q_term`: the initialization phase's Q_term in V's shaped units, "
+        f"{config.get('init_q_term', '?')} (2 on the plain margin).",
+    ]
+
+
 def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) -> str:
     """Markdown for the monitor file at ``path`` and its evaluation ``result``."""
     info = monitor.info
@@ -72,6 +94,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         "### Departures from the paper",
         "",
         *[f"- `{key}`: {why}." for key, why in DEVIATIONS.items()],
+        *_shaping_departures(t),
         "",
         "## Evaluation (`hcsf evaluate-monitor`)",
         "",

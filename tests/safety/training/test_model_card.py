@@ -1,0 +1,44 @@
+"""The model card names a shaped monitor's departures from the paper, and the shipped monitor
+was trained with the shipped config's shaping."""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+
+from hcsf.safety.loading import load_monitor
+from hcsf.safety.shaping import monitor_shaping
+from hcsf.safety.training.model_card import _shaping_departures
+
+
+def _shipped_config() -> dict[str, object]:
+    text = resources.files("hcsf.data.safety").joinpath("train_default.toml").read_text()
+    return tomllib.loads(text)
+
+
+def test_the_shipped_monitor_was_trained_with_the_shipped_configs_shaping() -> None:
+    config = _shipped_config()
+    training = load_monitor().info.training
+    shaping = monitor_shaping(training)
+    assert shaping.kind == config["margin_shaping"] == "capped"
+    assert shaping.cap_m == config["margin_cap_m"]
+    assert shaping.failure_value == config["margin_failure_value"]
+    assert training["config"]["init_q_term"] == config["init_q_term"]
+    assert training["config"]["max_wall_seconds"] == config["max_wall_seconds"]
+    assert float(training["wall_s"]) <= 3 * 3600 + 60  # issue 16: within 3 h of training
+
+
+def test_a_shaped_run_lists_its_shaping_among_the_departures_and_a_raw_one_does_not() -> None:
+    raw = {"config": {"init_q_term": 2.0}}
+    assert _shaping_departures(raw) == []
+    capped = {
+        "config": {"init_q_term": 0.25},
+        "margin_shaping": {"kind": "capped", "cap_m": 0.5, "scale_m": 0.5, "failure_value": -0.5},
+    }
+    lines = _shaping_departures(capped)
+    assert lines[0].startswith("- `margin_shaping`: paper: the plain margin")
+    assert "`capped` (cap 0.5 m, failure value -0.5)" in lines[0]
+    assert (
+        lines[1]
+        == "- `init_q_term`: the initialization phase's Q_term in V's shaped units, 0.25 (2 on the plain margin)."
+    )
