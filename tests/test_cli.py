@@ -231,3 +231,26 @@ def test_ctrl_c_aborts_a_session_and_keeps_its_data(tmp_path):
     assert status == "aborted" and stored >= steps >= 60
     assert driven == pytest.approx(stored / 30)
     assert f"{stored} steps" in out
+
+
+def test_the_global_options_win_over_the_environment(hcsf, tmp_path, monkeypatch):
+    # --db, --protocol and --operator reach the settings as given (the group's options are
+    # passed on as text: docs/benchmarks.md, "CLI start"), else the HCSF_* variables do.
+    import shutil
+
+    from hcsf.protocol import packaged_protocol_dir
+
+    own = tmp_path / "own protocol"
+    shutil.copytree(packaged_protocol_dir(), own)
+    toml = own / "protocol.toml"
+    toml.write_text(toml.read_text().replace('id = "hcsf-racing"', 'id = "own-study"', 1))
+    db = tmp_path / "given.sqlite"
+    assert hcsf("--db", f"sqlite:///{db}", "db", "upgrade")[0] == 0
+    assert db.exists() and not hcsf.db.exists()
+    code, out, _ = hcsf("--protocol", str(own), "protocol", "check")
+    assert code == 0 and out.startswith("protocol own-study ok")
+    monkeypatch.setenv("HCSF_PROTOCOL_DIR", str(own))
+    assert hcsf("protocol", "check")[1].startswith("protocol own-study ok")
+    argv = ("--db", f"sqlite:///{db}", "--operator", "given-op", "participant", "add", "P1")
+    assert hcsf(*argv, "--skill", "2")[0] == 0
+    assert "given-op" in hcsf("--db", f"sqlite:///{db}", "audit", "log", "--limit", "1")[1]

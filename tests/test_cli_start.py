@@ -39,6 +39,16 @@ def test_analyze_help_loads_none_of_the_analysis(modules_after):
     assert not (HEAVY | {"numpy", "scipy", "sqlalchemy", "hcsf_analysis"}) & loaded
 
 
+def test_a_commands_help_loads_neither_pydantic_nor_the_settings(modules_after):
+    # click processes the groups' options and runs the global options' callback before a
+    # command's --help: the options pass on their text without typer's pydantic parsers, and
+    # the settings are read only when a command first uses them, which --help never does.
+    env = {"HCSF_DATABASE_URL": "sqlite:///unused.sqlite", "HCSF_OPERATOR": "t"}  # values given
+    for argv in (["analyze", "--help"], ["participant", "add", "--help"], ["assign", "--help"]):
+        loaded = modules_after(f"from hcsf.cli import main\nassert main({argv!r}) == 0", env)
+        assert not {"pydantic", "pydantic_settings", "hcsf.settings", "hcsf.context"} & loaded
+
+
 def test_analyze_refuses_a_wrong_path_before_importing_the_analysis(modules_after, tmp_path):
     # A missing export and an --out that is not a report are refused in a fraction of a second.
     (tmp_path / "notes").mkdir()

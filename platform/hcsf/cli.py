@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
+from typer.core import TyperGroup, TyperOption
 
 from hcsf import __version__
 from hcsf.errors import HcsfError
@@ -32,20 +33,70 @@ try:  # typer ≥ 0.20 carries its own copy of click
 except ImportError:  # pragma: no cover - older typer on plain click
     from click import exceptions as click_exceptions
 
+
+class _GroupOption(TyperOption):
+    """An option of a group (`hcsf`'s global options, all text, and each group's --help).
+
+    click processes a group's options before its command's own, so `hcsf COMMAND --help`
+    processes them too, and typer (0.2x) builds a pydantic TypeAdapter for each before it
+    coerces the value: every command's help page would import pydantic (0.3–0.4 s) only to
+    get back what was given. None (not given) and a text are what that coercion returns for
+    them, so they are passed on as they are; any other value goes through typer.
+    """
+
+    def process_value(self, ctx: typer.Context, value: object) -> object:
+        if value is not None and not isinstance(value, str):
+            return super().process_value(ctx, value)
+        if self.required and value is None:
+            raise click_exceptions.MissingParameter(ctx=ctx, param=self)
+        return value if self.callback is None else self.callback(ctx, self, value)
+
+
+class _Group(TyperGroup):
+    """`hcsf` and its command groups (`hcsf db`, …), whose own options are `_GroupOption`s."""
+
+    def __init__(self, **attrs: object) -> None:
+        super().__init__(**attrs)
+        for param in self.params:
+            _as_group_option(param)
+
+    def get_help_option(self, ctx: typer.Context) -> TyperOption | None:
+        return _as_group_option(super().get_help_option(ctx))
+
+
+def _as_group_option(param: object) -> TyperOption | None:
+    """``param`` made a `_GroupOption` when it is a plain TyperOption (the class is all that
+    changes: typer builds a group's options itself, with no hook for their class)."""
+    if type(param) is TyperOption:
+        param.__class__ = _GroupOption
+    return param
+
+
 app = typer.Typer(
+    cls=_Group,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
     help="HCSF Study: run the human-centered safety filter user study end to end.",
 )
-db_app = typer.Typer(no_args_is_help=True, help="Create, upgrade and inspect the study database.")
-participant_app = typer.Typer(no_args_is_help=True, help="Register and list participants.")
-protocol_app = typer.Typer(no_args_is_help=True, help="Validate and show the study protocol.")
-audit_app = typer.Typer(no_args_is_help=True, help="Read and verify the audit trail.")
-track_app = typer.Typer(no_args_is_help=True, help="Race tracks: load, validate, summarise.")
-user_app = typer.Typer(no_args_is_help=True, help="Experimenter accounts for the dashboard.")
-session_app = typer.Typer(no_args_is_help=True, help="Drive and list study sessions.")
+db_app = typer.Typer(
+    cls=_Group, no_args_is_help=True, help="Create, upgrade and inspect the study database."
+)
+participant_app = typer.Typer(
+    cls=_Group, no_args_is_help=True, help="Register and list participants."
+)
+protocol_app = typer.Typer(
+    cls=_Group, no_args_is_help=True, help="Validate and show the study protocol."
+)
+audit_app = typer.Typer(cls=_Group, no_args_is_help=True, help="Read and verify the audit trail.")
+track_app = typer.Typer(
+    cls=_Group, no_args_is_help=True, help="Race tracks: load, validate, summarise."
+)
+user_app = typer.Typer(
+    cls=_Group, no_args_is_help=True, help="Experimenter accounts for the dashboard."
+)
+session_app = typer.Typer(cls=_Group, no_args_is_help=True, help="Drive and list study sessions.")
 app.add_typer(db_app, name="db")
 app.add_typer(participant_app, name="participant")
 app.add_typer(protocol_app, name="protocol")
@@ -56,15 +107,34 @@ app.add_typer(session_app, name="session")
 
 
 class _Invocation:
-    """One run of the app: the AppContext its global options built (main() reads it back to
-    name the database in an error)."""
+    """One run of the app: its global options, and the AppContext built from them on first
+    use (main() reads it back to name the database in an error).
 
+    Built on first use because click runs the group's callback before a command's own
+    options are parsed: `hcsf analyze --help` would otherwise pay for pydantic and the
+    settings (about half a second) to print a page of text.
+    """
+
+    options: tuple[str | None, Path | None, str | None] = (None, None, None)
     app: AppContext | None = None
+
+    def context(self) -> AppContext:
+        """The AppContext of the global options, built the first time it is asked for."""
+        if self.app is None:
+            from hcsf.context import AppContext, settings_from
+
+            self.app = AppContext(settings_from(*self.options))
+        return self.app
+
+    def close(self) -> None:
+        """Release the AppContext's engine, if one was built."""
+        if self.app is not None:
+            self.app.close()
 
 
 def _app(ctx: typer.Context) -> AppContext:
-    """The AppContext the global options built for this invocation."""
-    return ctx.ensure_object(_Invocation).app
+    """The AppContext of this invocation's global options (settings read on first use)."""
+    return ctx.ensure_object(_Invocation).context()
 
 
 @app.callback()
@@ -76,17 +146,20 @@ def main_options(
         envvar="HCSF_DATABASE_URL",
         help="Database URL (default: SQLite in the data dir).",
     ),
-    protocol_dir: Path = typer.Option(
-        None, "--protocol", envvar="HCSF_PROTOCOL_DIR", help="Folder holding protocol.toml."
+    protocol_dir: str = typer.Option(
+        None,
+        "--protocol",
+        envvar="HCSF_PROTOCOL_DIR",
+        metavar="<path>",
+        help="Folder holding protocol.toml.",
     ),
     operator: str = typer.Option(None, "--operator", envvar="HCSF_OPERATOR", help="Who is acting."),
 ) -> None:
     """HCSF Study platform."""
-    from hcsf.context import AppContext, settings_from
-
     invocation = ctx.ensure_object(_Invocation)
-    invocation.app = AppContext(settings_from(database_url, protocol_dir, operator))
-    ctx.call_on_close(invocation.app.close)
+    protocol = Path(protocol_dir) if protocol_dir is not None else None
+    invocation.options = (database_url, protocol, operator)
+    ctx.call_on_close(invocation.close)
 
 
 @app.command()
