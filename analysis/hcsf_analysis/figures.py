@@ -5,7 +5,8 @@ absent. Distributions over millions of steps are reduced before plotting (histog
 counts, 500-point ECDFs), so the HTML stays small whatever the study size. Box plots
 follow the paper: box = quartiles and median, whiskers reach the furthest point within
 1.5 standard deviations of the box. Groups are drawn in the study's protocol order with the
-labels and colours of ``conditions`` (`hcsf_analysis.conditions`, read from the export).
+labels and colours of ``conditions`` (`hcsf_analysis.conditions`, read from the export);
+questionnaire metrics carry their labels from ``names`` (`hcsf_analysis.labels.MetricLabels`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from hcsf_analysis.conditions import Conditions
-from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, MetricLabels
 
 __all__ = [
     "ablation_figures",
@@ -355,9 +356,15 @@ def box_figure(
 
 
 def likert_figure(
-    likert: pd.DataFrame, metric: str, records: list[dict[str, Any]], *, conditions: Conditions
+    likert: pd.DataFrame,
+    metric: str,
+    records: list[dict[str, Any]],
+    *,
+    conditions: Conditions,
+    names: MetricLabels | None = None,
 ) -> go.Figure | None:
-    """Likert scores of one core metric: session 1, session 2 and the change, per group."""
+    """Likert scores of one core metric: session 1, session 2 and the change, per group,
+    titled with the metric's label (``names``; by default a readable form of its id)."""
     sub = likert[likert["metric"] == metric]
     if sub.empty:
         return None
@@ -400,7 +407,7 @@ def likert_figure(
         else:  # every session panel: the scale's own range, the same in each
             _likert_axis(fig, room, row=1, col=c)
     fig.layout.yaxis.title.text = "score (1–5)"
-    return _layout(fig, f"Likert: {metric}")
+    return _layout(fig, f"{(names or MetricLabels()).label(metric)}: Likert score per group")
 
 
 def _likert_axis(fig: go.Figure, room: float, row: int, col: int) -> None:
@@ -420,13 +427,17 @@ def filter_specific_figure(
     session: int = 2,
     *,
     conditions: Conditions,
+    names: MetricLabels | None = None,
 ) -> go.Figure | None:
-    """The four filter-specific metrics in the assisted session, per group."""
+    """The four filter-specific metrics in the assisted session, per group, each panel
+    titled with its metric's label (``names``)."""
+    names = names or MetricLabels()
     sub = likert[(likert["metric"].isin(FILTER_METRICS)) & (likert["session"] == session)]
     if sub.empty:
         return None
     metrics = [m for m in FILTER_METRICS if m in set(sub["metric"])]
-    fig = make_subplots(rows=1, cols=len(metrics), subplot_titles=metrics, shared_yaxes=True)
+    titles = [names.label(m) for m in metrics]
+    fig = make_subplots(rows=1, cols=len(metrics), subplot_titles=titles, shared_yaxes=True)
     lo, hi = LIKERT_RANGE
     stacked = 0
     for c, m in enumerate(metrics, start=1):
@@ -582,13 +593,17 @@ def ablation_figures(ablation: pd.DataFrame) -> dict[str, go.Figure]:
 
 
 def core_likert_figures(
-    likert: pd.DataFrame, records: list[dict[str, Any]], *, conditions: Conditions
+    likert: pd.DataFrame,
+    records: list[dict[str, Any]],
+    *,
+    conditions: Conditions,
+    names: MetricLabels | None = None,
 ) -> dict[str, go.Figure]:
     """One Likert figure per core metric that has answers."""
     out = {}
     for metric in CORE_METRICS:
         fig = (
-            likert_figure(likert, metric, records, conditions=conditions)
+            likert_figure(likert, metric, records, conditions=conditions, names=names)
             if not likert.empty
             else None
         )

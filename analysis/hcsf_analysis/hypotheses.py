@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hcsf_analysis.conditions import Condition, Conditions
-from hcsf_analysis.labels import format_p, measure_label
+from hcsf_analysis.labels import MetricLabels, format_p, measure_label, upper_first
 
 __all__ = ["CLAIMS", "SUBJECT_KIND", "Claim", "comparisons", "evaluate", "prose", "summary"]
 
@@ -170,13 +170,15 @@ def _pairs(
     return pairs, tested
 
 
-def _describe(rec: dict[str, Any]) -> str:
+def _describe(rec: dict[str, Any], names: MetricLabels) -> str:
     where = "change 1→2" if rec["session"] is None else f"session {rec['session']}"
-    what = measure_label(rec["metric"], rec["measure"].removesuffix("_change"))
+    what = upper_first(measure_label(rec["metric"], rec["measure"].removesuffix("_change"), names))
     return f"{what} ({where}, {format_p(rec['p'])}{rec['stars']})"
 
 
-def _judge(records: list[dict[str, Any]], claim: Claim, subject: str, other: str):
+def _judge(
+    records: list[dict[str, Any]], claim: Claim, subject: str, other: str, names: MetricLabels
+) -> tuple[str, str]:
     """(verdict, evidence) of ``claim`` for the pair ``subject`` vs ``other``."""
     pairs, tested = _pairs(records, claim, subject, other)
     sig = [r for r in pairs if r["stars"]]
@@ -187,14 +189,16 @@ def _judge(records: list[dict[str, Any]], claim: Claim, subject: str, other: str
     if claim.kind == "improves":
         return (
             "supported" if good else "not supported",
-            "; ".join(map(_describe, good)) or "no significant difference",
+            "; ".join(_describe(r, names) for r in good) or "no significant difference",
         )
     if bad:
-        return "not supported", "; ".join(map(_describe, bad))
+        return "not supported", "; ".join(_describe(r, names) for r in bad)
     return "supported", "no significant difference against HCSF (not a test of equivalence)"
 
 
-def evaluate(records: list[dict[str, Any]], conditions: Conditions) -> list[dict[str, Any]]:
+def evaluate(
+    records: list[dict[str, Any]], conditions: Conditions, names: MetricLabels | None = None
+) -> list[dict[str, Any]]:
     """Verdict for each claim and pairing: ``supported``, ``not supported`` or ``not
     testable``, with the evidence (the significant Tukey pairs that decided it).
 
@@ -204,6 +208,9 @@ def evaluate(records: list[dict[str, Any]], conditions: Conditions) -> list[dict
         `hcsf_analysis.procedure` records.
     conditions : Conditions
         The study's conditions; HCSF, LRSF and no filter are found by their filter kind.
+    names : MetricLabels, optional
+        The questionnaire metrics' labels the evidence names them by (by default a
+        readable form of each id).
 
     Returns
     -------
@@ -212,6 +219,7 @@ def evaluate(records: list[dict[str, Any]], conditions: Conditions) -> list[dict
         conditions), claim, verdict, evidence, subject and other (the pair's codes; None
         when the claim has no pair to judge).
     """
+    names = names or MetricLabels()
     out = []
     for claim in CLAIMS:
         pairs = comparisons(conditions, claim.other)
@@ -225,7 +233,7 @@ def evaluate(records: list[dict[str, Any]], conditions: Conditions) -> list[dict
                 if len(pairs) == 1
                 else f"{claim.hypothesis} ({subject.label} vs {other.label})"
             )
-            verdict, evidence = _judge(records, claim, subject.code, other.code)
+            verdict, evidence = _judge(records, claim, subject.code, other.code, names)
             out.append(_verdict(name, claim, verdict, evidence, subject.code, other.code))
     return out
 

@@ -1,10 +1,16 @@
-"""Metric lists, allowed values and significance stars shared by every analysis module.
+"""Metric lists, allowed values, display names and significance stars shared by every
+analysis module.
 
 The study's conditions (codes, labels, colours) are data, read from the export: see
-``hcsf_analysis.conditions``.
+``hcsf_analysis.conditions``. So are the questionnaire metrics' labels (study.json's
+``protocol.questionnaire.metrics``, read by ``hcsf_analysis.questionnaire``): `MetricLabels`
+holds them, and shows a readable form of the id only for a metric the protocol gives no label.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 
 CORE_METRICS: tuple[str, ...] = ("robustness", "agency", "comfort", "satisfaction")
 FILTER_METRICS: tuple[str, ...] = (
@@ -49,10 +55,63 @@ MEASURE_LABELS: dict[str, str] = {
 """Readable names of the measures in the test records (``measure``, without ``_change``)."""
 
 
-def measure_label(metric: str, measure: str) -> str:
-    """A record's measure in words: ``agency`` + ``likert_change`` → "agency score (change)"."""
+OTHER_METRIC_NAMES: dict[str, str] = {
+    "performance": "Performance",
+    "over_reliance": "Over-reliance",
+    "skill": "Initial skill",
+}
+"""Names of the record metrics that are not questionnaire metrics (the protocol labels none)."""
+
+
+def readable(identifier: str) -> str:
+    """An id in words, for a metric the protocol gives no label: ``over_reliance`` → "Over reliance"."""
+    return upper_first(identifier.replace("_", " ").strip())
+
+
+def upper_first(text: str) -> str:
+    """``text`` with its first letter upper-cased and the rest as written ("I.M." stays)."""
+    return text[:1].upper() + text[1:]
+
+
+@dataclass(frozen=True)
+class MetricLabels:
+    """Display names of the metrics the records and figures carry.
+
+    ``declared`` maps a questionnaire metric's id to the protocol's label of it (study.json's
+    ``protocol.questionnaire.metrics``); a metric it lacks is shown by `OTHER_METRIC_NAMES`
+    or else a readable form of its id (`readable`).
+
+    Examples
+    --------
+    >>> names = MetricLabels({"agency": "Sense of agency"})
+    >>> names.label("agency"), names.label("comfort"), names.label("over_reliance")
+    ('Sense of agency', 'Comfort', 'Over-reliance')
+    >>> names.unlabelled(["agency", "comfort", "performance"])
+    ['comfort']
+    """
+
+    declared: Mapping[str, str] = field(default_factory=dict)
+
+    def label(self, metric: str) -> str:
+        """The protocol's label of ``metric``, else its name in words."""
+        return self.declared.get(metric) or OTHER_METRIC_NAMES.get(metric) or readable(metric)
+
+    def unlabelled(self, metrics: Iterable[str]) -> list[str]:
+        """The questionnaire metrics among ``metrics`` that the protocol gives no label, in
+        `LIKERT_METRICS` order."""
+        have = set(metrics)
+        return [m for m in LIKERT_METRICS if m in have and not self.declared.get(m)]
+
+
+def measure_label(metric: str, measure: str, names: MetricLabels | None = None) -> str:
+    """A record's measure in words: ``agency`` + ``likert_change`` → "Agency score (change)"
+    (the metric's label from ``names``, by default a readable form of its id)."""
+    names = names or MetricLabels()
     base = measure.removesuffix("_change")
-    text = f"{metric} score" if base == "likert" else MEASURE_LABELS.get(base, base)
+    if base == "likert":
+        text = f"{names.label(metric)} score"
+    else:
+        text = MEASURE_LABELS.get(base, base.replace("_", " "))
     return f"{text} (change)" if measure.endswith("_change") else text
 
 

@@ -28,7 +28,14 @@ from hcsf_analysis.conditions import (
     is_na_like,
 )
 from hcsf_analysis.export_folder import ExportError, check_export_folder
-from hcsf_analysis.questionnaire import NO_QUESTIONNAIRE, check_against, declared_items
+from hcsf_analysis.labels import MetricLabels
+from hcsf_analysis.questionnaire import (
+    NO_QUESTIONNAIRE,
+    check_against,
+    declared_items,
+    metric_labels,
+    unlabelled_note,
+)
 from hcsf_analysis.schema import CONDITION_COLUMNS, FILES, Column
 
 __all__ = ["ExportError", "StudyData", "empty_frame", "load_export"]
@@ -72,6 +79,12 @@ class StudyData:
     def group_of(self) -> pd.Series:
         """Participant code → group code."""
         return self.participants.set_index("participant")["group"]
+
+    @property
+    def metric_labels(self) -> MetricLabels:
+        """The metrics' display names: the labels of study.json's questionnaire, else a
+        readable form of each id (``hcsf_analysis.questionnaire.metric_labels``)."""
+        return metric_labels(self.study)
 
 
 _DTYPES = {"str": "str", "int": "int64", "float": "float64", "bool": "bool"}
@@ -404,13 +417,17 @@ def _checked_responses(responses: pd.DataFrame, notes: list[str]) -> pd.DataFram
 
 def _check_items(data: StudyData, notes: list[str]) -> None:
     """Every answered item against study.json's questionnaire (metric and polarity), or a
-    note where study.json declares none (``hcsf_analysis.questionnaire``)."""
+    note where study.json declares none (``hcsf_analysis.questionnaire``); and a note for
+    the answered metrics whose label the questionnaire does not give."""
     items = declared_items(data.study)
+    unlabelled = unlabelled_note(data.metric_labels, data.responses["metric"].astype(str))
     if items is None:
         if not data.responses.empty:
             notes.append(NO_QUESTIONNAIRE)
-        return
-    check_against(data.responses, items)
+    else:
+        check_against(data.responses, items)
+    if unlabelled is not None:
+        notes.append(unlabelled)
 
 
 def _infer_participants(

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, stars
+from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, MetricLabels, stars
 from hcsf_analysis.stats import (
     cronbach_alpha,
     mixed_anova,
@@ -362,6 +362,7 @@ def run_procedure(
     cfg: ProcedureConfig | None = None,
     notes: list[str] | None = None,
     order: Sequence[str] | None = None,
+    names: MetricLabels | None = None,
 ) -> list[dict[str, Any]]:
     """Every test of the paper on the session metrics and Likert scores.
 
@@ -376,9 +377,12 @@ def run_procedure(
         Receives a line for each measure that could not be tested.
     order : sequence of str, optional
         Condition codes in protocol order (the order of Tukey pairs).
+    names : MetricLabels, optional
+        The questionnaire metrics' labels, for the notes.
     """
     cfg = cfg or ProcedureConfig()
     notes = notes if notes is not None else []
+    names = names or MetricLabels()
     recs: list[dict[str, Any]] = []
     for m in TRAJECTORY_REPEATED:
         if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
@@ -403,22 +407,22 @@ def run_procedure(
         )
     for metric in CORE_METRICS:
         sub = likert[likert["metric"] == metric] if not likert.empty else likert
+        label = f"{names.label(metric)} score"
         if sub.empty:
-            notes.append(f"Likert {metric}: no responses, not tested.")
+            notes.append(f"{label}: no responses, not tested.")
             continue
         long = sub.rename(columns={"score": "value"})
-        recs += _tested(
-            repeated_tests(long, metric, "likert", cfg, order), f"Likert {metric}", notes
-        )
+        recs += _tested(repeated_tests(long, metric, "likert", cfg, order), label, notes)
     for metric in FILTER_METRICS:
         sub = likert[likert["metric"] == metric] if not likert.empty else likert
+        label = f"{names.label(metric)} score"
         if sub.empty:
-            notes.append(f"Likert {metric}: no responses, not tested.")
+            notes.append(f"{label}: no responses, not tested.")
             continue
         long = sub.rename(columns={"score": "value"})
         recs += _tested(
             single_session_tests(long, metric, "likert", cfg.assisted_session, cfg, order),
-            f"Likert {metric}",
+            label,
             notes,
         )
     return recs

@@ -27,6 +27,7 @@ from hcsf_analysis import figures as F
 from hcsf_analysis.exclusions import POLICY, apply_exclusions
 from hcsf_analysis.folder import check_target, discard, staging, swap_in
 from hcsf_analysis.hypotheses import evaluate, prose, summary
+from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels
 from hcsf_analysis.load import ExportError, StudyData, load_export
 from hcsf_analysis.metrics import (
     MetricConfig,
@@ -120,10 +121,23 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def _write_stats(records: list[dict[str, Any]], origin: dict[str, Any], out: Path) -> Path:
-    """stats.json: the provenance, then one record per test."""
+def _labels(data: StudyData, records: list[dict[str, Any]]) -> dict[str, dict[str, str]]:
+    """What the records' ids are called in the report: each metric's label (the
+    questionnaire's, else the id in words) and each condition's label."""
+    names = data.metric_labels
+    metrics = dict.fromkeys([*LIKERT_METRICS, *(r["metric"] for r in records)])
+    return {
+        "metrics": {m: names.label(m) for m in metrics},
+        "conditions": {c.code: c.label for c in data.conditions.items},
+    }
+
+
+def _write_stats(
+    records: list[dict[str, Any]], origin: dict[str, Any], labels: dict[str, Any], out: Path
+) -> Path:
+    """stats.json: the provenance, the labels of the ids, then one record per test."""
     path = out / "stats.json"
-    body = {"provenance": _clean(origin), "records": _clean(records)}
+    body = {"provenance": _clean(origin), "labels": labels, "records": _clean(records)}
     path.write_text(json.dumps(body, indent=1), encoding="utf-8")
     return path
 
@@ -165,7 +179,8 @@ def _tables(
         written.append("group_sizes.csv")
     else:
         notes.append("No participant skill data: group-size and skill table skipped.")
-    numeric, display = cronbach_table(records)
+    names = data.metric_labels
+    numeric, display = cronbach_table(records, names)
     if len(numeric):
         numeric.to_csv(folder / "cronbach_alpha.csv", index=False)
         written += [
@@ -177,13 +192,13 @@ def _tables(
         written.append("cronbach_alpha.csv")
     else:
         notes.append("No Likert responses: Cronbach's alpha table skipped.")
-    numeric, display = results_table(records, conditions=data.conditions)
+    numeric, display = results_table(records, conditions=data.conditions, names=names)
     if len(numeric):
         numeric.to_csv(folder / "results.csv", index=False)
         written.append("results.csv")
         for metric, part in display.groupby("Metric", sort=False):
             name = f"results_{metric}"
-            caption = results_caption(str(metric), ss_type)
+            caption = results_caption(str(metric), ss_type, names)
             part = part.drop(columns=["Metric"])
             written += [p.name for p in write_table(part, folder, name, caption)]
     return written
@@ -198,12 +213,12 @@ def _figures(
     session: int,
     notes: list[str],
 ) -> dict[str, go.Figure]:
-    conditions = data.conditions
+    conditions, names = data.conditions, data.metric_labels
     figs: dict[str, go.Figure] = {}
     figs.update(F.robustness_figures(metrics, records, conditions=conditions))
     if not likert.empty:
-        figs.update(F.core_likert_figures(likert, records, conditions=conditions))
-        fig = F.filter_specific_figure(likert, records, session, conditions=conditions)
+        figs.update(F.core_likert_figures(likert, records, conditions=conditions, names=names))
+        fig = F.filter_specific_figure(likert, records, session, conditions=conditions, names=names)
         if fig is not None:
             figs["filter_specific"] = fig
     else:
@@ -286,6 +301,29 @@ def _provenance_html(origin: dict[str, Any]) -> list[str]:
     return ["<h2>Provenance</h2>", f"<table class='provenance'>{cells}</table>"]
 
 
+_TABLE_TITLES = {
+    "group_sizes": "Participants and initial skill per group",
+    "group_sizes_display": "Participants and initial skill per group (as in the paper)",
+    "cronbach_alpha": "Cronbach's alpha per metric",
+    "cronbach_alpha_display": "Cronbach's alpha per metric (as in the paper)",
+    "results": "Every test, one row each",
+    "session_metrics": "Per participant and session: the trajectory metrics the tests ran on",
+    "likert_scores": "Per participant and session: the Likert scores the tests ran on",
+}
+
+
+def _table_entries(tables: list[str], names: MetricLabels) -> dict[str, list[str]]:
+    """The table files under what they hold in words, a title's CSV and LaTeX together."""
+    out: dict[str, list[str]] = {}
+    for name in tables:
+        stem = name.rsplit(".", 1)[0]
+        title = _TABLE_TITLES.get(stem)
+        if title is None and stem.startswith("results_"):
+            title = f"{names.label(stem.removeprefix('results_'))}: the tests"
+        out.setdefault(title or stem, []).append(name)
+    return out
+
+
 def _index_html(
     out: Path,
     data: StudyData,
@@ -293,8 +331,10 @@ def _index_html(
     verdicts: list[dict[str, Any]],
     static: list[str],
     cfg: ReportConfig,
+    titles: dict[str, str],
 ) -> Path:
-    """One page linking every output, with the hypotheses summary and the notes."""
+    """One page linking every output (figures by their titles), with the hypotheses summary
+    and the notes."""
     esc = html.escape
     title = esc(str(data.study.get("study", "HCSF study")))
     parts = [
@@ -319,7 +359,7 @@ def _index_html(
     )
     for v in verdicts:
         parts.append(
-            f"<tr><td>{v['hypothesis']}</td><td>{esc(v['claim'])}</td>"
+            f"<tr><td>{esc(v['hypothesis'])}</td><td>{esc(v['claim'])}</td>"
             f"<td>{esc(v['verdict'])}</td><td>{esc(v['evidence'])}</td></tr>"
         )
     p = cfg.procedure
@@ -352,13 +392,15 @@ def _index_html(
                 f"<a href='figures/{name}.svg'>SVG</a>",
             ]
             img = f"<br><img src='figures/{name}.png' alt='{name}'>"
-        parts.append(f"<div class='fig'><b>{name}</b> ({' · '.join(links)}){img}</div>")
+        heading = esc(titles.get(name) or name)
+        parts.append(f"<div class='fig'><b>{heading}</b> ({' · '.join(links)}){img}</div>")
     parts.append(
         "<h2>Tables and data</h2><ul><li><a href='stats.json'>stats.json</a> "
         "(one record per test)</li>"
     )
-    for name in result.tables:
-        parts.append(f"<li><a href='tables/{name}'>{name}</a></li>")
+    for title, names in _table_entries(result.tables, data.metric_labels).items():
+        links = " · ".join(f"<a href='tables/{n}'>{n}</a>" for n in names)
+        parts.append(f"<li>{esc(title)}: {links}</li>")
     parts.append("</ul><h2>Notes</h2><ul>")
     parts += [f"<li>{esc(n)}</li>" for n in result.notes] or ["<li>none</li>"]
     parts.append("</ul></body></html>")
@@ -457,10 +499,11 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     order = data.conditions.codes
     has_skill = data.participants["skill"].notna().any()
     records = skill_tests(data.participants, order) if has_skill else []
-    records += run_procedure(metrics, likert, cfg.procedure, notes, order)
+    names = data.metric_labels
+    records += run_procedure(metrics, likert, cfg.procedure, notes, order, names)
     records += cronbach_records(likert_items(data.responses))
     origin = provenance(export, cfg.source, data.study, _options(cfg), excluded, cfg.software)
-    verdicts = evaluate(records, data.conditions)
+    verdicts = evaluate(records, data.conditions, names)
     seconds["statistics"] = time.perf_counter() - t
     bar.update()
 
@@ -472,7 +515,7 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
             f"{export or 'the data'}: nothing to analyse: no test and no figure can be made "
             f"({'; '.join(tidy(notes)[:3])})"
         )
-    _write_stats(records, origin, out)
+    _write_stats(records, origin, _labels(data, records), out)
     if figs:
         (figures_dir / PLOTLY_JS).write_text(get_plotlyjs(), encoding="utf-8")
     for name, fig in figs.items():
@@ -498,7 +541,8 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     result = ReportResult(
         out, records, origin, list(figs), tables, notes, summary(verdicts), seconds
     )
-    _index_html(out, data, result, verdicts, static, cfg)
+    titles = {name: fig.layout.title.text for name, fig in figs.items()}
+    _index_html(out, data, result, verdicts, static, cfg, titles)
     return result
 
 

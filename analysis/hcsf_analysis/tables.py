@@ -1,7 +1,8 @@
 """The paper's tables as frames, written as CSV and as LaTeX tabulars.
 
 Groups appear in the study's protocol order under their display labels (``conditions``,
-`hcsf_analysis.conditions`, read from the export).
+`hcsf_analysis.conditions`, read from the export), and metrics under the questionnaire's
+labels (``names``, `hcsf_analysis.labels.MetricLabels`; by default a readable form of the id).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from hcsf_analysis.conditions import Conditions
-from hcsf_analysis.labels import format_p, measure_label
+from hcsf_analysis.labels import MetricLabels, format_p, measure_label, upper_first
 
 __all__ = [
     "cronbach_table",
@@ -136,12 +137,16 @@ def skill_caption(records: list[dict[str, Any]]) -> str:
     )
 
 
-def cronbach_table(records: list[dict[str, Any]]) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Cronbach's alpha per metric with its 95% CI (numeric and display)."""
+def cronbach_table(
+    records: list[dict[str, Any]], names: MetricLabels | None = None
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Cronbach's alpha per metric with its 95% CI (numeric: ids; display: labels)."""
+    names = names or MetricLabels()
     rows = [r for r in records if r["test"] == "cronbach_alpha"]
     numeric = pd.DataFrame(
         {
             "metric": [r["metric"] for r in rows],
+            "label": [names.label(r["metric"]) for r in rows],
             "alpha": [r["alpha"] for r in rows],
             "ci_low": [r["ci"][0] for r in rows],
             "ci_high": [r["ci"][1] for r in rows],
@@ -150,7 +155,7 @@ def cronbach_table(records: list[dict[str, Any]]) -> tuple[pd.DataFrame, pd.Data
     )
     display = pd.DataFrame(
         {
-            "Metric": [r["metric"].capitalize() for r in rows],
+            "Metric": [names.label(r["metric"]) for r in rows],
             "Cronbach's alpha": [f"{r['alpha']:.3f}" for r in rows],
             "95% CI": [f"[{r['ci'][0]:.3f}, {r['ci'][1]:.3f}]" for r in rows],
             "n": [str(r["n"]) for r in rows],
@@ -174,13 +179,12 @@ _TESTS = {
 _EFFECTS = {"group": "Group", "session": "Session", "interaction": "Group × session"}
 
 
-def results_caption(metric: str, ss_type: int) -> str:
-    """What a results table holds: the tests, the sums of squares and the stars."""
-    what = (
-        f"{metric.replace('_', '-').capitalize()} (sessions 1 and 3)"
-        if metric == "over_reliance"
-        else metric.capitalize()
-    )
+def results_caption(metric: str, ss_type: int, names: MetricLabels | None = None) -> str:
+    """What a results table holds: the metric's label, the tests, the sums of squares and the
+    stars."""
+    what = (names or MetricLabels()).label(metric)
+    if metric == "over_reliance":
+        what += " (sessions 1 and 3)"
     return (
         f"{what}: mixed ANOVA (Type {'III' if ss_type == 3 else 'II'} sums of squares; "
         "within: session, between: group), simple main effects (one-way ANOVA per session), "
@@ -199,7 +203,7 @@ def _where(r: dict[str, Any]) -> str:
     return "" if r["session"] is None else str(r["session"])
 
 
-def _display_row(r: dict[str, Any], conditions: Conditions) -> dict[str, str]:
+def _display_row(r: dict[str, Any], conditions: Conditions, names: MetricLabels) -> dict[str, str]:
     if r["test"] == "tukey":
         what = f"{conditions.label(r['a'])} − {conditions.label(r['b'])}"
         ci = r.get("ci")
@@ -213,7 +217,7 @@ def _display_row(r: dict[str, Any], conditions: Conditions) -> dict[str, str]:
         stat = "" if _missing(r["F"]) else f"F({r['df1']}, {r['df2']}) = {r['F']:.2f}"
         size = "" if _missing(r["np2"]) else f"η²p = {r['np2']:.3f}"
     return {
-        "Measure": measure_label(r["metric"], r["measure"]).capitalize(),
+        "Measure": upper_first(measure_label(r["metric"], r["measure"], names)),
         "Test": _TESTS.get(r["test"], r["test"]),
         "Session": _where(r),
         "Effect / pair": what,
@@ -226,14 +230,16 @@ def _display_row(r: dict[str, Any], conditions: Conditions) -> dict[str, str]:
 
 
 def results_table(
-    records: list[dict[str, Any]], *, conditions: Conditions
+    records: list[dict[str, Any]], *, conditions: Conditions, names: MetricLabels | None = None
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Every test (except Cronbach) with its statistic: numeric and display versions.
 
     The display table has a ``Metric`` column (to split it per metric) and, per row, the
     measure and test in words, F(df1, df2) with η²p, or for a Tukey pair the difference
-    with its 95% CI, q(k, df) and Cohen's d; p to three decimals ("< .001").
+    with its 95% CI, q(k, df) and Cohen's d; p to three decimals ("< .001"). Metrics are
+    named by ``names`` (the questionnaire's labels).
     """
+    names = names or MetricLabels()
     rows = [r for r in records if r["test"] != "cronbach_alpha"]
     keys = [
         "metric",
@@ -254,5 +260,5 @@ def results_table(
         "stars",
     ]
     numeric = pd.DataFrame([{k: r.get(k) for k in keys} for r in rows], columns=keys)
-    display = [{"Metric": r["metric"], **_display_row(r, conditions)} for r in rows]
+    display = [{"Metric": r["metric"], **_display_row(r, conditions, names)} for r in rows]
     return numeric, pd.DataFrame(display)

@@ -18,13 +18,18 @@ CONDITIONS = [
 ]
 
 
-# The questionnaire study.json declares (protocol.questionnaire): the items responses_csv() answers.
+# The questionnaire study.json declares (protocol.questionnaire): the metrics (id, label, group)
+# and the items responses_csv() answers, as `hcsf export` writes them.
 QUESTIONNAIRE = {
+    "metrics": [
+        {"id": "agency", "label": "Agency", "group": "core"},
+        {"id": "comfort", "label": "Comfort", "group": "core"},
+    ],
     "items": [
         {"id": f"{m}_{p[0]}", "metric": m, "polarity": p, "text": f"{p} {m} statement"}
         for m in ("agency", "comfort")
         for p in ("affirmative", "negated")
-    ]
+    ],
 }
 
 

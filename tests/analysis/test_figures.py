@@ -12,9 +12,11 @@ from hcsf_analysis.figures import (
     ablation_figures,
     box_figure,
     distribution_figures,
+    filter_specific_figure,
     lap_time_figure,
     likert_figure,
 )
+from hcsf_analysis.labels import MetricLabels
 from hcsf_analysis.procedure import _record
 
 from .exports import paper_conditions
@@ -111,6 +113,10 @@ def test_likert_figure_has_sessions_and_change() -> None:
     ]
     fig = likert_figure(pd.DataFrame(rows), "agency", [], conditions=PAPER)
     assert [a.text for a in fig.layout.annotations] == ["Session 1", "Session 2", "Change (2 − 1)"]
+    assert fig.layout.title.text == "Agency: Likert score per group"  # no label: the id in words
+    named = MetricLabels({"agency": "Sense of control"})  # the questionnaire's label
+    fig = likert_figure(pd.DataFrame(rows), "agency", [], conditions=PAPER, names=named)
+    assert fig.layout.title.text == "Sense of control: Likert score per group"
     assert likert_figure(pd.DataFrame(rows), "comfort", [], conditions=PAPER) is None
     # Both session panels show the scale's own range with ticks 1..5 only, whatever the data.
     assert fig.layout.yaxis.range == fig.layout.yaxis2.range == (0.75, 5.25)
@@ -278,3 +284,15 @@ def _marks(fig) -> list[str]:
 
 def _captions(fig) -> list[str]:
     return [a.text for a in fig.layout.annotations if a.xref == "paper" and a.yref == "paper"]
+
+
+def test_filter_specific_panels_carry_the_questionnaires_labels() -> None:
+    rows = [
+        {"participant": f"{g}{i}", "group": g, "session": 2, "metric": m, "score": 3.0 + 0.1 * i}
+        for m in ("trustworthiness", "competence")
+        for g in ("hcsf", "lrsf")
+        for i in range(3)
+    ]
+    named = MetricLabels({"trustworthiness": "Trust in the assistant"})
+    fig = filter_specific_figure(pd.DataFrame(rows), [], conditions=PAPER, names=named)
+    assert [a.text for a in fig.layout.annotations] == ["Trust in the assistant", "Competence"]

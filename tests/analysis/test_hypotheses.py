@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from hcsf_analysis.conditions import inferred_conditions, parse_conditions
 from hcsf_analysis.hypotheses import evaluate, prose, summary
+from hcsf_analysis.labels import MetricLabels
 from hcsf_analysis.procedure import _record
 
 from .exports import CONDITIONS, paper_conditions
@@ -35,7 +36,7 @@ def test_improvement_needs_a_significant_pair_in_hcsfs_favour() -> None:
     v = evaluate(recs, PAPER)
     assert _verdict(v, "HCSF improves safety")["verdict"] == "supported"
     evidence = _verdict(v, "HCSF improves safety")["evidence"]
-    assert evidence == "failures per minute (session 2, p < .001***)"
+    assert evidence == "Failures per minute (session 2, p < .001***)"
     assert _verdict(v, "HCSF improves satisfaction compared with no")["verdict"] == "not supported"
 
 
@@ -142,4 +143,8 @@ def test_evidence_reads_as_words_with_p_to_three_decimals() -> None:
     ]
     v = evaluate(recs, PAPER)
     evidence = _verdict(v, "HCSF improves agency")["evidence"]
-    assert evidence == "agency score (change 1→2, p = .024*)"
+    assert evidence == "Agency score (change 1→2, p = .024*)"
+    # The questionnaire's label of the metric names it (study.json's protocol.questionnaire).
+    v = evaluate(recs, PAPER, MetricLabels({"agency": "Sense of control"}))
+    evidence = _verdict(v, "HCSF improves agency")["evidence"]
+    assert evidence == "Sense of control score (change 1→2, p = .024*)"

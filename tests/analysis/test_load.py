@@ -10,7 +10,14 @@ import pytest
 from hcsf_analysis.load import ExportError, load_export
 from hcsf_analysis.questionnaire import NO_QUESTIONNAIRE
 
-from .exports import CONDITIONS, PARTICIPANTS, sessions_csv, steps_frame, write_export
+from .exports import (
+    CONDITIONS,
+    PARTICIPANTS,
+    QUESTIONNAIRE,
+    sessions_csv,
+    steps_frame,
+    write_export,
+)
 
 G09 = {"code": "hcsf_g09", "label": "HCSF (gamma 0.9)", "filter": "hcsf", "gamma": 0.9}
 
@@ -321,4 +328,37 @@ def test_a_malformed_questionnaire_in_study_json_is_refused(
 ) -> None:
     study = json.dumps({"protocol": {"conditions": CONDITIONS, "questionnaire": questionnaire}})
     with pytest.raises(ExportError, match=rf"^study\.json: .*{message}"):
+        load_export(write_export(tmp_path / "e", study_json=study))
+
+
+def test_the_metrics_are_named_by_the_questionnaires_labels(tmp_path: Path) -> None:
+    # The protocol names the agency metric "Sense of control" and gives comfort no label.
+    metrics = [{"id": "agency", "label": "Sense of control", "group": "core"},
+               {"id": "comfort", "label": "", "group": "core"}]  # fmt: skip
+    questionnaire = {**QUESTIONNAIRE, "metrics": metrics}
+    study = json.dumps({"protocol": {"conditions": CONDITIONS, "questionnaire": questionnaire}})
+    data = load_export(write_export(tmp_path / "e", study_json=study))
+    names = data.metric_labels
+    assert names.label("agency") == "Sense of control"
+    assert names.label("comfort") == "Comfort"  # no label: the id in words, and a note says so
+    assert data.notes == [
+        "No label in study.json (protocol.questionnaire.metrics) for comfort: the report "
+        "names them by their ids in words (comfort as 'Comfort')."
+    ]
+
+
+@pytest.mark.parametrize(
+    ("metrics", "message"),
+    [
+        ({"agency": "Agency"}, r"metrics must be a list"),
+        ([{"label": "Agency"}], r"metrics\[0\]: needs the string id"),
+        ([{"id": "agency", "label": 3}], r"metrics\[0\] \(agency\): label must be a string"),
+    ],
+)
+def test_malformed_metric_labels_in_study_json_are_refused(
+    tmp_path: Path, metrics: object, message: str
+) -> None:
+    questionnaire = {**QUESTIONNAIRE, "metrics": metrics}
+    study = json.dumps({"protocol": {"conditions": CONDITIONS, "questionnaire": questionnaire}})
+    with pytest.raises(ExportError, match=rf"^study\.json: protocol\.questionnaire\.{message}"):
         load_export(write_export(tmp_path / "e", study_json=study))

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import pytest
 
+from hcsf_analysis.hypotheses import CLAIMS
+from hcsf_analysis.labels import FILTER_METRICS, LIKERT_METRICS
 from hcsf_analysis.load import load_export
 from hcsf_analysis.procedure import RECORD_KEYS
 from hcsf_analysis.report import ReportConfig, analyze, build_report
@@ -25,6 +28,37 @@ def export(tmp_path_factory: pytest.TempPathFactory) -> Path:
         SyntheticConfig(sizes=SMALL, minutes=(1.0, 2.0, 1.0), lap_m=200.0, seed=3)
     )
     return write_export(study, tmp_path_factory.mktemp("export"))
+
+
+# A lab's own names for the questionnaire's metrics (questionnaire.toml's [[metrics]] label).
+PROTOCOL_LABELS = {
+    "robustness": "Feeling safe",
+    "agency": "Sense of control",
+    "comfort": "Smooth ride",
+    "satisfaction": "Happy with the race",
+    "trustworthiness": "Trust in the assistant",
+    "predictability": "Foreseeable assistant",
+    "interpretability": "Understandable assistant",
+    "competence": "Capable assistant",
+}
+
+
+def _relabelled(export: Path, folder: Path, labels: dict[str, str]) -> Path:
+    """A copy of ``export`` whose study.json's questionnaire labels the metrics ``labels``."""
+    shutil.copytree(export, folder)
+    study = json.loads((folder / "study.json").read_text(encoding="utf-8"))
+    for metric in study["protocol"]["questionnaire"]["metrics"]:
+        metric["label"] = labels[metric["id"]]
+    (folder / "study.json").write_text(json.dumps(study), encoding="utf-8")
+    return folder
+
+
+def _words(html: str) -> str:
+    """What a reader of index.html sees, less the paper's hypotheses (its own words)."""
+    text = re.sub(r"<[^>]+>", " ", html)
+    for claim in CLAIMS:
+        text = text.replace(claim.text.removeprefix("HCSF "), "")
+    return text
 
 
 def _links(index: Path) -> list[str]:
@@ -84,6 +118,8 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     index = (tmp_path / "r" / "index.html").read_text()
     assert "H1 (HCSF against no filter) is" in index and "Type III" in index
     assert "HCSF: 8, LRSF: 8, None: 7" in index  # labels from the protocol, not codes
+    assert "Agency: Likert score per group" in index  # the questionnaire's label of agency
+    assert not re.search(r"\blikert_change\b|Likert: agency|>likert_agency<", index)
     assert not re.search(r"p = [0-9.]+e-|p = 0\*", index)  # "p < .001", never 6.88e-15
     assert any("ablation.csv" in n for n in result.notes)
 
@@ -217,3 +253,36 @@ def test_every_latex_table_compiles_in_a_minimal_document(export: Path, tmp_path
     for t in tables:  # paper-ready: no internal names or blank headers
         text = t.read_text(encoding="utf-8")
         assert "mixed\\_anova" not in text and "np2" not in text and "\\textbf{}" not in text, t
+
+
+@pytest.mark.slow  # a whole report
+def test_the_report_names_the_metrics_by_the_protocols_labels(export: Path, tmp_path: Path) -> None:
+    relabelled = _relabelled(export, tmp_path / "export", PROTOCOL_LABELS)
+    analyze(relabelled, tmp_path / "r", ReportConfig(static=False, progress=False))
+    report = tmp_path / "r"
+    words = _words((report / "index.html").read_text(encoding="utf-8"))
+    assert "Sense of control: Likert score per group" in words  # a figure, by its title
+    assert "Sense of control: the tests" in words  # results_agency.tex, in words
+    for metric in LIKERT_METRICS:  # no id where a label was given
+        assert not re.search(rf"\b{metric}\b", words), metric
+    figures = report / "figures"
+    assert (
+        "Sense of control: Likert score per group" in (figures / "likert_agency.html").read_text()
+    )
+    panels = (figures / "filter_specific.html").read_text()
+    assert all(PROTOCOL_LABELS[m] in panels for m in FILTER_METRICS)
+    tables = report / "tables"
+    agency = (tables / "results_agency.tex").read_text()
+    assert r"\caption{Sense of control: mixed ANOVA" in agency
+    assert "Sense of control score (change)" in agency
+    cronbach = (tables / "cronbach_alpha_display.tex").read_text()
+    assert all(label in cronbach for label in PROTOCOL_LABELS.values())
+    for tex in tables.glob("*.tex"):
+        body = re.sub(r"\\label\{[^}]*\}", "", tex.read_text())
+        assert not re.search(rf"\b({'|'.join(LIKERT_METRICS)})\b", body), tex.name
+    # stats.json keeps the ids in its records and says what each is called.
+    stats = json.loads((report / "stats.json").read_text())
+    assert stats["labels"]["metrics"]["agency"] == "Sense of control"
+    assert stats["labels"]["metrics"]["over_reliance"] == "Over-reliance"
+    assert stats["labels"]["conditions"] == {"hcsf": "HCSF", "lrsf": "LRSF", "unassisted": "None"}
+    assert "agency" in {r["metric"] for r in stats["records"]}

@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from hcsf_analysis.conditions import parse_conditions
+from hcsf_analysis.labels import MetricLabels
 from hcsf_analysis.procedure import _record
 from hcsf_analysis.tables import cronbach_table, group_table, results_table, to_latex, write_table
 
@@ -129,3 +130,25 @@ def test_results_caption_names_the_tests_and_sums_of_squares() -> None:
     assert "Type III sums of squares" in results_caption("agency", 3)
     assert "Type II sums of squares" in results_caption("agency", 2)
     assert results_caption("over_reliance", 3).startswith("Over-reliance (sessions 1 and 3)")
+
+
+def test_tables_name_the_metrics_by_the_questionnaires_labels() -> None:
+    recs = [
+        _record(metric="agency", measure="likert", test="cronbach_alpha", alpha=0.7, n=10,
+                ci=[0.5, 0.8]),
+        _record(metric="agency", measure="likert_change", test="anova", df1=2, df2=20, F=1.0,
+                p=0.4, np2=0.1),
+        _record(metric="agency", measure="im_mean", test="anova", df1=2, df2=20, F=1.0, p=0.4,
+                np2=0.1),
+    ]  # fmt: skip
+    named = MetricLabels({"agency": "Sense of control"})
+    numeric, display = cronbach_table(recs, named)
+    assert display["Metric"].tolist() == ["Sense of control"]
+    assert numeric[["metric", "label"]].values.tolist() == [["agency", "Sense of control"]]
+    _, display = results_table(recs, conditions=paper_conditions(), names=named)
+    assert display["Measure"].tolist() == ["Sense of control score (change)", "Average I.M."]
+    assert display["Metric"].tolist() == ["agency", "agency"]  # the id splits the files
+    from hcsf_analysis.tables import results_caption
+
+    assert results_caption("agency", 3, named).startswith("Sense of control: mixed ANOVA")
+    assert results_caption("agency", 3).startswith("Agency: mixed ANOVA")  # no label
