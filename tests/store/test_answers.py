@@ -7,6 +7,7 @@ import pytest
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
+from hcsf.errors import HcsfError
 from hcsf.store.answers import (
     AnswerConflict,
     AnswerError,
@@ -102,3 +103,45 @@ def test_a_whole_page_that_completes_the_questionnaire_finishes_it(
         assert not questionnaire_state(s, protocol, study.id, "P001", 1).finished
         record_answers(s, protocol, study, "P001", 1, {i: 3 for i in items})
         assert questionnaire_state(s, protocol, study.id, "P001", 1).finished
+
+
+def test_taps_in_one_transaction_read_each_other_and_what_the_orm_added(
+    engine, protocol, study_id, lrsf_participant
+):
+    """The tap path reads and writes the tables directly; within one transaction it still
+    sees its own earlier taps and rows the ORM has added but not yet flushed."""
+    items = asked_items(protocol, 1)
+    with transaction(engine) as s:
+        person = get_participant(s, study_id, "P001")
+        s.add(QuestionnaireResponse(study_id=study_id, participant_id=person.id, session=1,
+                                    item_id=items[0], rating=2))  # fmt: skip
+        changed = save_answer(s, protocol, study_id, "P001", 1, items[0], 5, "tap-00001", "t")
+        assert (changed.outcome, changed.answered) == ("changed", 1)
+        again = save_answer(s, protocol, study_id, "P001", 1, items[0], 5, "tap-00001", "t")
+        assert (again.outcome, again.rating) == ("repeat", 5)
+        new = save_answer(s, protocol, study_id, "P001", 1, items[1], 3, "tap-00002", "t")
+        assert (new.outcome, new.answered, new.asked) == ("new", 2, len(items))
+        assert questionnaire_state(s, protocol, study_id, "P001", 1).ratings == {
+            items[0]: 5,
+            items[1]: 3,
+        }
+    with transaction(engine) as s:
+        taps = s.scalars(select(AnswerTap).order_by(AnswerTap.answer_id)).all()
+        assert [(t.item_id, t.rating, t.previous_rating) for t in taps] == [
+            (items[0], 5, 2),
+            (items[1], 3, None),
+        ]
+        audit = s.scalars(select(AuditLog).where(AuditLog.action == "answer_changed")).one()
+        assert (audit.participant_id, audit.detail["previous"], audit.detail["rating"]) == (
+            person.id,
+            2,
+            5,
+        )
+
+
+def test_an_unknown_participant_is_refused_naming_the_code(engine, protocol, study_id):
+    item = asked_items(protocol, 1)[0]
+    with pytest.raises(HcsfError, match="no participant 'P404'"), transaction(engine) as s:
+        save_answer(s, protocol, study_id, "P404", 1, item, 3, "tap-00001", "t")
+    with pytest.raises(HcsfError, match="no participant 'P404'"), transaction(engine) as s:
+        questionnaire_state(s, protocol, study_id, "P404", 1)

@@ -15,7 +15,7 @@ import re
 import uuid
 from dataclasses import dataclass, field
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
@@ -82,23 +82,50 @@ def questionnaire_state(
     session: Session, protocol: Protocol, study_id: str, code: str, number: int
 ) -> QuestionnaireState:
     """The stored answers of participant `code` after session `number`, and whether finished."""
-    person = get_participant(session, study_id, code)
-    return _state(session, protocol, person, number)
+    return _state(session, protocol, _participant_id(session, study_id, code), number)
 
 
-def _state(
-    session: Session, protocol: Protocol, person: Participant, number: int
-) -> QuestionnaireState:
-    rows = session.scalars(
-        select(QuestionnaireResponse).where(
-            QuestionnaireResponse.participant_id == person.id,
-            QuestionnaireResponse.session == number,
-        )
+# The tablet saves every tap through these statements: SQLAlchemy Core on the tables, built
+# once (no ORM objects loaded or flushed, no statement built or cache key computed per tap).
+_PERSON, _RESPONSE = Participant.__table__.c, QuestionnaireResponse.__table__.c
+_TAP, _FINISH = AnswerTap.__table__.c, QuestionnaireFinish.__table__.c
+_PERSON_ID = select(_PERSON.id).where(
+    _PERSON.study_id == bindparam("study_id"), _PERSON.code == bindparam("code")
+)
+_RATINGS = select(_RESPONSE.item_id, _RESPONSE.rating).where(
+    _RESPONSE.participant_id == bindparam("person"), _RESPONSE.session == bindparam("number")
+)
+_FINISHED = select(_FINISH.answers).where(
+    _FINISH.participant_id == bindparam("person"), _FINISH.session == bindparam("number")
+)
+_KNOWN_TAP = select(_TAP.participant_id, _TAP.session, _TAP.item_id, _TAP.rating).where(
+    _TAP.answer_id == bindparam("answer_id")
+)
+_ADD_RESPONSE = insert(QuestionnaireResponse.__table__)
+_CHANGE_RESPONSE = (
+    update(QuestionnaireResponse.__table__)
+    .where(
+        _RESPONSE.participant_id == bindparam("person"),
+        _RESPONSE.session == bindparam("number"),
+        _RESPONSE.item_id == bindparam("item"),
     )
-    finished = session.get(QuestionnaireFinish, (person.id, number)) is not None
-    return QuestionnaireState(
-        number, asked_items(protocol, number), {r.item_id: r.rating for r in rows}, finished
-    )
+    .values(rating=bindparam("new_rating"), answered_at=bindparam("now"))
+)
+_ADD_TAP = insert(AnswerTap.__table__)
+
+
+def _participant_id(session: Session, study_id: str, code: str) -> int:
+    """The id of participant `code` (exactly); an unknown code is refused as get_participant does."""
+    person_id = session.scalar(_PERSON_ID, {"study_id": study_id, "code": code})
+    return person_id if person_id is not None else get_participant(session, study_id, code).id
+
+
+def _state(session: Session, protocol: Protocol, person_id: int, number: int) -> QuestionnaireState:
+    session.flush()  # what this session added through the ORM is read back too
+    where = {"person": person_id, "number": number}
+    ratings = {item: rating for item, rating in session.execute(_RATINGS, where)}
+    finished = session.scalar(_FINISHED, where) is not None
+    return QuestionnaireState(number, asked_items(protocol, number), ratings, finished)
 
 
 def check_answer(protocol: Protocol, number: int, item_id: str, rating: object) -> None:
@@ -128,14 +155,12 @@ def save_answer(
     check_answer(protocol, number, item_id, rating)
     if answer_id is not None and not ANSWER_ID.fullmatch(answer_id):
         raise AnswerError("answer_id must be 8–64 characters of A–Z a–z 0–9 _ -")
-    person = get_participant(session, study_id, code)
-    state = _state(session, protocol, person, number)
+    person_id = _participant_id(session, study_id, code)
+    state = _state(session, protocol, person_id, number)
     if answer_id is not None:
-        known = session.get(AnswerTap, answer_id)
+        known = session.execute(_KNOWN_TAP, {"answer_id": answer_id}).first()
         if known is not None:
-            if (known.participant_id, known.session, known.item_id, known.rating) != (
-                person.id, number, item_id, rating
-            ):  # fmt: skip
+            if tuple(known) != (person_id, number, item_id, rating):
                 raise AnswerConflict(f"answer id {answer_id!r} was already used for another answer")
             current = state.ratings[item_id]
             return SavedAnswer(item_id, current, "repeat", len(state.ratings), len(state.items))
@@ -149,25 +174,19 @@ def save_answer(
         )
     now = utcnow()
     if outcome == "new":
-        session.add(QuestionnaireResponse(study_id=study_id, participant_id=person.id,
-                                          session=number, item_id=item_id, rating=rating,
-                                          answered_at=now))  # fmt: skip
+        session.execute(_ADD_RESPONSE, {"study_id": study_id, "participant_id": person_id,
+                                        "session": number, "item_id": item_id, "rating": rating,
+                                        "answered_at": now})  # fmt: skip
     elif outcome == "changed":
-        row = session.scalar(
-            select(QuestionnaireResponse).where(
-                QuestionnaireResponse.participant_id == person.id,
-                QuestionnaireResponse.session == number,
-                QuestionnaireResponse.item_id == item_id,
-            )
-        )
-        row.rating, row.answered_at = rating, now
+        session.execute(_CHANGE_RESPONSE, {"person": person_id, "number": number, "item": item_id,
+                                           "new_rating": rating, "now": now})  # fmt: skip
         audit.record(session, "answer_changed", actor, study_id=study_id,
-                     participant_id=person.id, session_number=number, item=item_id,
+                     participant_id=person_id, session_number=number, item=item_id,
                      previous=before, rating=rating)  # fmt: skip
-    session.add(AnswerTap(answer_id=answer_id or uuid.uuid4().hex, study_id=study_id,
-                          participant_id=person.id, session=number, item_id=item_id,
-                          rating=rating, previous_rating=before, tapped_at=now))  # fmt: skip
-    session.flush()
+    session.execute(_ADD_TAP, {"answer_id": answer_id or uuid.uuid4().hex, "study_id": study_id,
+                               "participant_id": person_id, "session": number,
+                               "item_id": item_id, "rating": rating, "previous_rating": before,
+                               "tapped_at": now})  # fmt: skip
     answered = len(state.ratings) + (outcome == "new")
     return SavedAnswer(item_id, rating, outcome, answered, len(state.items))
 
@@ -178,7 +197,7 @@ def finish_questionnaire(
     """Mark the questionnaire finished once every item is answered (True if this call did);
     finishing it again is a no-op, finishing it with items unanswered is refused naming them."""
     person = get_participant(session, study_id, code)
-    state = _state(session, protocol, person, number)
+    state = _state(session, protocol, person.id, number)
     if state.finished:
         return False
     if state.missing:

@@ -187,17 +187,32 @@ def database_errors(engine: Engine) -> Iterator[None]:
 @contextmanager
 def transaction(engine: Engine) -> Iterator[Session]:
     """One ORM session in one transaction: committed on success, rolled back on any error."""
-    factory = sessionmaker(engine, expire_on_commit=False)
-    with database_errors(engine), factory() as session, session.begin():
+    with database_errors(engine), _factories(engine)[0]() as session, session.begin():
         yield session
 
 
 @contextmanager
 def read_only(engine: Engine) -> Iterator[Session]:
     """One ORM session on a consistent snapshot that never blocks writers (SQLite: BEGIN DEFERRED)."""
-    factory = sessionmaker(snapshot(engine), expire_on_commit=False)
-    with database_errors(engine), factory() as session, session.begin():
+    with database_errors(engine), _factories(engine)[1]() as session, session.begin():
         yield session
+
+
+def _factories(engine: Engine) -> tuple[sessionmaker[Session], sessionmaker[Session]]:
+    """The engine's two session factories (read-write, snapshot), made on first use.
+
+    Made once per engine, not per transaction: each sessionmaker is a new Session class, and
+    the first session of a class sets up its event dispatch, most of a millisecond that every
+    tablet tap paid twice.
+    """
+    made = getattr(engine, "_hcsf_session_factories", None)
+    if made is None:
+        made = (
+            sessionmaker(engine, expire_on_commit=False),
+            sessionmaker(snapshot(engine), expire_on_commit=False),
+        )
+        engine._hcsf_session_factories = made  # type: ignore[attr-defined]
+    return made
 
 
 def snapshot(engine: Engine) -> Engine:

@@ -11,7 +11,7 @@ import secrets
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
@@ -75,16 +75,21 @@ def open_tablet(
     return token
 
 
+_TABLET, _PERSON = TabletToken.__table__.c, Participant.__table__.c
+_SCOPE = (
+    select(_TABLET.study_id, _PERSON.code, _TABLET.session, _TABLET.csrf_token, _TABLET.expires_at)
+    .join_from(TabletToken.__table__, Participant.__table__, _PERSON.id == _TABLET.participant_id)
+    .where(_TABLET.token_sha256 == bindparam("token_sha256"))
+)
+"""Every tap asks it: one Core statement on the tables, built once (no ORM objects loaded)."""
+
+
 def tablet_scope(session: Session, token: str, now: datetime | None = None) -> TabletScope:
     """The participant and session a token is for; an unknown or expired token is refused."""
-    row = session.execute(
-        select(TabletToken, Participant.code)
-        .join(Participant, Participant.id == TabletToken.participant_id)
-        .where(TabletToken.token_sha256 == sha256(token))
-    ).first()
+    row = session.execute(_SCOPE, {"token_sha256": sha256(token)}).first()
     if row is None:
         raise TabletError("this tablet link is not valid; ask the experimenter for a new one")
-    tablet, code = row
-    if aware(tablet.expires_at) <= (now or utcnow()):
+    study_id, code, number, csrf_token, expires_at = row
+    if aware(expires_at) <= (now or utcnow()):
         raise TabletError("this tablet link has expired; ask the experimenter for a new one")
-    return TabletScope(tablet.study_id, code, tablet.session, tablet.csrf_token)
+    return TabletScope(study_id, code, number, csrf_token)
