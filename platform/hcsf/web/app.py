@@ -30,7 +30,7 @@ from hcsf.settings import Settings
 from hcsf.web.deps import LoginRequired
 from hcsf.web.limits import BodyLimit, validation_message
 from hcsf.web.live import LiveOptions
-from hcsf.web.security import LoginRateLimit, SetupLink
+from hcsf.web.security import LoginRateLimit, SecurityHeaders, SetupLink
 
 HERE = Path(__file__).parent
 templates = Jinja2Templates(directory=HERE / "templates")
@@ -75,14 +75,17 @@ def create_app(
     app.state.reports = report.Reports(settings.data_dir / "reports")
     app.state.live = LiveHost(app.state.context, live)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
+    # The API (every tablet tap) and the tablet page first: a request is matched against the
+    # routes in this order, and no other router's paths overlap theirs (/api/v1/..., /t/...).
+    app.include_router(api.router)
+    app.include_router(tablet.router, include_in_schema=False)
     app.include_router(auth.router, include_in_schema=False)
     app.include_router(dashboard.router, include_in_schema=False)
     app.include_router(report.router, include_in_schema=False)
-    app.include_router(tablet.router, include_in_schema=False)
     app.include_router(live_routes.router, include_in_schema=False)
     app.include_router(drive.router, include_in_schema=False)
-    app.include_router(api.router)
     app.add_middleware(BodyLimit, prefix="/api/")
+    app.add_middleware(SecurityHeaders, headers=SECURITY_HEADERS)  # outermost: on a 413 too
 
     def openapi() -> dict:
         """FastAPI's schema, with the protocol's item ids (data, not code) as `item_id`'s values."""
@@ -96,13 +99,6 @@ def create_app(
         return app.openapi_schema
 
     app.openapi = openapi
-
-    @app.middleware("http")
-    async def security_headers(request: Request, call_next):
-        response: Response = await call_next(request)
-        for key, value in SECURITY_HEADERS.items():
-            response.headers.setdefault(key, value)
-        return response
 
     @app.exception_handler(LoginRequired)
     async def to_login(request: Request, exc: LoginRequired) -> Response:

@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import Depends, Form, HTTPException, Request
 from sqlalchemy import Engine
+from starlette.concurrency import run_in_threadpool
 
 from hcsf.context import AppContext
 from hcsf.protocol import Protocol
@@ -20,24 +21,32 @@ class LoginRequired(Exception):
     """No live login: the dashboard answers with the login page (see app.py)."""
 
 
-def context(request: Request) -> AppContext:
+# The three below are `async def` so that FastAPI runs them on the event loop: a plain `def`
+# dependency is sent to the thread pool, and each such hop cost a tap about a millisecond of
+# CPU. What may block (the first revision check, loading the protocol) still goes to a thread.
+
+
+async def context(request: Request) -> AppContext:
     """The app's one AppContext, built by create_app with the CLI's builder."""
     return request.app.state.context
 
 
-def engine(request: Request, ctx: Annotated[AppContext, Depends(context)]) -> Engine:
+async def engine(request: Request, ctx: Annotated[AppContext, Depends(context)]) -> Engine:
     """The engine on the study database, once it is at the newest revision.
 
     The revision is checked until a request finds it at the newest (then once per server
     process: the check reads the migration files, milliseconds that every tap would pay).
     """
     if not getattr(request.app.state, "database_ready", False):
-        ctx.ready_engine()
+        await run_in_threadpool(ctx.ready_engine)
         request.app.state.database_ready = True
     return ctx.engine
 
 
-def protocol(ctx: Annotated[AppContext, Depends(context)]) -> Protocol:
+async def protocol(ctx: Annotated[AppContext, Depends(context)]) -> Protocol:
+    """The study protocol (loaded in a thread the first time: it reads and checks files)."""
+    if "protocol" not in ctx.__dict__:
+        return await run_in_threadpool(lambda: ctx.protocol)
     return ctx.protocol
 
 

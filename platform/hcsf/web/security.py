@@ -1,5 +1,5 @@
 """Web security pieces that need no database: loopback checks, the login rate limit,
-the one-time set-up link and CSRF comparison."""
+the one-time set-up link, CSRF comparison and the headers every response carries."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ import secrets
 import threading
 import time
 from collections import deque
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 LOGIN_COOKIE = "hcsf_login"
 FORM_COOKIE = "hcsf_form"
@@ -80,3 +82,32 @@ class SetupLink:
     def spend(self) -> None:
         """The link has made its account: it never works again."""
         self.token = None
+
+
+class SecurityHeaders:
+    """Add `headers` to every HTTP response that does not set them itself.
+
+    Plain ASGI, not Starlette's BaseHTTPMiddleware (which runs each request in a task group
+    of its own with streams between: CPU that every tablet tap paid).
+    """
+
+    def __init__(self, app: ASGIApp, headers: dict[str, str]) -> None:
+        self.app = app
+        self.headers = [
+            (k.lower().encode("latin-1"), v.encode("latin-1")) for k, v in headers.items()
+        ]
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def send_with_headers(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                own = list(message.get("headers", []))
+                present = {bytes(key).lower() for key, _ in own}
+                own += [(k, v) for k, v in self.headers if k not in present]
+                message = {**message, "headers": own}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)
