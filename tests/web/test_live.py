@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import math
+import threading
 import time
 from pathlib import Path
 
@@ -131,3 +133,32 @@ def test_a_person_drives_through_live_input_and_close_aborts_keeping_the_data(ho
     host.close()
     assert live.status == "aborted" and "shut down" in live.message
     assert live.result.steps > 0 and _steps(context, live.result.run_id) == live.result.steps
+
+
+def test_a_sessions_start_never_stops_the_server_to_collect_its_whole_heap(host, context):
+    """The runner's one full collection before the countdown scans only what the session
+    allocated, never the web app's long-lived heap: a collection of that heap holds the
+    interpreter lock for seconds, the drive view hears nothing, calls its link lost and the
+    session is paused in its countdown, never to run (issue 15). The second session on the
+    host too, whose heap holds what the first one left."""
+    seen: list[tuple[int, int]] = []  # (objects scanned, objects frozen) per full collection
+
+    def watch(phase: str, info: dict) -> None:
+        live_thread = threading.current_thread().name.startswith("hcsf-live-")
+        if phase == "start" and info["generation"] == 2 and live_thread:
+            seen.append((len(gc.get_objects()), gc.get_freeze_count()))
+
+    gc.callbacks.append(watch)
+    try:
+        for code in ("P001", "P002"):
+            live = host.start(code, 1, driver="person", actor="alice")
+            _until(lambda: live.status == "running")  # noqa: B023 - awaited in the loop
+            host.abort("alice", "test over")
+            assert live.wait(30) and live.status == "aborted"
+    finally:
+        gc.callbacks.remove(watch)
+    assert len(seen) >= 2  # at least the runner's own, once per session
+    for scanned, frozen in seen:
+        assert scanned < frozen / 10, (
+            f"a full collection scanned {scanned} objects ({frozen} frozen)"
+        )

@@ -17,6 +17,7 @@ Example::
 
 from __future__ import annotations
 
+import gc
 import math
 import secrets
 import threading
@@ -177,7 +178,9 @@ class LiveHost:
         self._monitor_lock = threading.Lock()
 
     def warm_up(self) -> threading.Thread:
-        """Import the runner and the rig and load the monitor in a background thread."""
+        """Import the runner and the rig, load the monitor and step the simulator once (its
+        kernels compiled or loaded from numba's cache) in a background thread, so that a
+        session's start does none of it while a drive view waits on the server."""
 
         def load() -> None:
             from hcsf.rig import EmbeddedRig
@@ -187,6 +190,8 @@ class LiveHost:
                 rig = EmbeddedRig(seed=1)
                 try:
                     self._monitor(rig)
+                    rig.apply([0.0, 0.0, 0.0])
+                    rig.telemetry()
                 finally:
                     rig.close()
             except Exception:  # the first start meets the same error and shows it
@@ -257,6 +262,7 @@ class LiveHost:
                 daemon=True,
             )  # fmt: skip
             self._current = live
+            keep_server_answering()
             live._thread.start()
         return live
 
@@ -322,6 +328,7 @@ class LiveHost:
                         skill=skill if live.input is None else None, seed=seed,
                         minutes_scale=self.options.minutes_scale)  # fmt: skip
             live.clock = WallClock(protocol.study.control_rate_hz)
+            keep_server_answering()
             result = run_session(
                 engine, protocol, live.code, live.number, rig=rig, source=source,
                 clock=live.clock, monitor=monitor, actor=actor,
@@ -343,6 +350,7 @@ class LiveHost:
         finally:
             if rig is not None:
                 rig.close()
+            gc.unfreeze()  # also where the run never started: the heap goes back to the collector
 
     def _monitor(self, rig: Rig) -> SafetyMonitor:
         """The monitor for the rig's track, loaded once per server (a file read and checks)."""
@@ -382,6 +390,24 @@ class LiveHost:
             audit.record(s, action, actor, study_id=study_id, participant_id=participant_id,
                          session_run_id=run_id, session_number=live.number, t=round(t, 2),
                          **detail)  # fmt: skip
+
+
+def keep_server_answering() -> None:
+    """Take the web app's long-lived heap out of the garbage collector's reach (``gc.freeze``,
+    no collection) when a session starts, and again once its rig is prepared, right before
+    its loop.
+
+    The runner collects the whole heap once before its countdown (``collector_frozen``). In the
+    web app that heap holds the modules, the monitor, the store and what every earlier session
+    left, and one collection of it holds the interpreter lock for 1-3 s (2.7 s measured with
+    the drive view rendering on 2 cores; longer with each session): the server's event loop
+    stops, the drive view hears nothing for over its 2 s, calls the link lost, and the session
+    is paused in its countdown, never to run. Frozen first, that collection scans only what the
+    session itself allocated (milliseconds), and so does any collection the preparation would
+    start on its own. Garbage frozen here is freed after the session: the runner's
+    ``gc.unfreeze`` hands everything back to the collector.
+    """
+    gc.freeze()
 
 
 def frame_json(frame: Frame) -> dict[str, Any]:
