@@ -430,6 +430,8 @@ def _lost(app, link: DriveLink, why: str) -> None:
     counters.drops += 1
     if live is None or live.input is None or live.status not in DRIVING:
         return
+    if live.control.aborted.is_set():  # ending already: nothing to hold
+        return
     t = live.progress.t if live.progress is not None else 0.0
     live.control.pause(
         f"the drive view lost its connection ({why}) at {t:.1f} s: session paused, the data so "

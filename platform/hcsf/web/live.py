@@ -111,8 +111,8 @@ class LiveSession:
             return self._ended
         if self.control.paused:
             return "paused"
-        if self.progress is not None and self.progress.status in ("running", "completed"):
-            return "running"
+        if self.progress is not None and self.progress.status in ("running", "completed", "paused"):
+            return "running"  # "paused": the loop's last report, before the resume just made
         return "countdown"
 
     @property

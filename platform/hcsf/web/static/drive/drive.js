@@ -1,12 +1,11 @@
 // The drive view: the session's screens, the scene at the display's rate with the 30 Hz
 // states interpolated, the HUD, the visual cues, and the driver's input sent over the
-// WebSocket on every animation frame (and at once on a key press). See docs/drive.md.
+// WebSocket on every animation frame (and at once on a key press). The socket itself lives
+// in a worker (link.js), on timers of its own. See docs/drive.md.
 import { Scene, wrap } from "./scene.js";
 import { Keyboard, findPad, fromGamepad } from "./input.js";
 
 const INTERP_DELAY_S = 0.05;   // draw this far behind the newest state: 1.5 ticks at 30 Hz
-const SILENT_AFTER_MS = 2000;  // the server sends at least every 250 ms; silence = lost link
-const RECONNECT_MS = 1000;
 const RESET_JUMP_M = 20;       // a jump this long between ticks is a reset: never interpolated
 const CUE_SCALE = 0.2;         // arrow length per unit of modification, × min(width, height)
 const FAILURE_SHOW_MS = 2500;
@@ -14,7 +13,7 @@ const FAILURES = { out_of_track: "Off track", collision: "Collision" };
 
 const $ = (id) => document.getElementById(id);
 const state = {
-  status: null, frames: [], offsets: [], socket: null, lastHeard: 0, seq: 0, refused: false,
+  status: null, frames: [], offsets: [], link: null, linkUp: false, refused: false,
   calibration: null, scene: null, fps: 0, rendered: 0, cue: null, failureUntil: 0,
   lastDraw: performance.now(), source: "keyboard", pose: null, frameMs: [],
 };
@@ -28,9 +27,8 @@ async function main() {
   state.keyboard = new Keyboard(() => sendInput(0));
   window.addEventListener("keydown", (e) => { if (e.code === "KeyC" && !e.repeat) state.scene.toggleCamera(); });
   connect();
-  setInterval(() => sendInput(0), 200);   // keeps the link alive where frames are throttled
+  setInterval(() => sendInput(0), 200);   // inputs go on where frames are throttled
   setInterval(reportFps, 1000);
-  setInterval(watchdog, 200);
   requestAnimationFrame(frame);
 }
 
@@ -43,38 +41,21 @@ async function getJson(url) {
 // --- the link --------------------------------------------------------------------------------
 
 function connect() {
-  if (state.refused) return;
-  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/drive/ws`);
-  state.socket = ws;
-  state.lastHeard = performance.now();
-  ws.onopen = () => { $("connection").hidden = true; };
-  ws.onmessage = (e) => { state.lastHeard = performance.now(); received(JSON.parse(e.data)); };
-  ws.onclose = () => {
-    if (state.socket !== ws) return;
-    state.socket = null;
-    if (state.refused) return;
-    $("connection").hidden = false;
-    setTimeout(connect, RECONNECT_MS);
-  };
-}
-
-function watchdog() {
-  // A link that went silent (no frame, no status for 2 s) is dropped by this end too. A page
-  // that was itself stalled (its timers late) may not have read what arrived meanwhile: it
-  // gives the link another 2 s from now instead of blaming it.
-  const ws = state.socket, now = performance.now();
-  if (now - (state.lastWatch || now) > 600) state.lastHeard = Math.max(state.lastHeard, now);
-  state.lastWatch = now;
-  if (ws && ws.readyState === WebSocket.OPEN && now - state.lastHeard > SILENT_AFTER_MS) {
-    state.socket = null;
-    $("connection").hidden = false;
-    try { ws.close(4408, "nothing heard from the server"); } catch (_) { /* closing anyway */ }
-    setTimeout(connect, RECONNECT_MS);
-  }
+  // The worker keeps the link (keep-alive, watchdog, reconnection) whatever this thread's pace.
+  const link = new Worker(new URL("./link.js", import.meta.url));
+  state.link = link;
+  link.onmessage = (e) => received(e.data);
+  link.postMessage({ type: "start", url: `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/drive/ws` });
 }
 
 function received(msg) {
   if (msg.type === "frame") return addFrame(msg);
+  if (msg.type === "link") {
+    state.linkUp = msg.up;
+    if (msg.at) state.linkLostAt = msg.at;  // when the worker's watchdog saw the silence (epoch ms)
+    $("connection").hidden = msg.up || state.refused;
+    return;
+  }
   if (msg.type === "status") return showStatus(msg);
   if (msg.type === "refused") {
     state.refused = true;
@@ -97,16 +78,14 @@ function currentInput(dt) {
 function sendInput(dt) {
   const input = currentInput(dt);
   state.input = input.u;
-  const ws = state.socket;
-  if (!ws || ws.readyState !== WebSocket.OPEN) return;
+  if (!state.link || !state.linkUp) return;
   const u = input.u.map((v) => Math.round(v * 1e4) / 1e4);
-  ws.send(JSON.stringify({ type: "input", seq: state.seq++, u, ts: Math.round(input.ts * 10) / 10 }));
+  state.link.postMessage({ type: "input", u, ts: Math.round(input.ts * 10) / 10 });
 }
 
 function reportFps() {
   if (state.scene) state.scene.adapt(state.fps);
-  const ws = state.socket;
-  if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({ type: "stats", fps: Math.round(state.fps * 10) / 10 }));
+  if (state.link) state.link.postMessage({ type: "stats", fps: Math.round(state.fps * 10) / 10 });
 }
 
 // --- the session's screens ------------------------------------------------------------------
