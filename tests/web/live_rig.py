@@ -61,10 +61,12 @@ def serve_rig(
     protocol_dir: Path | None = None,
     options: LiveOptions | None = None,
     env: Callable[[str, str], None],
+    warm_up: bool = False,
 ) -> Iterator[ServedRig]:
     """Serve the app with a live host over a fresh study in ``folder``; ``participants`` maps
     codes to their group (assigned by override). ``env`` sets an environment variable (a
-    MonkeyPatch's setenv): the data folder is ``folder / "data"``."""
+    MonkeyPatch's setenv): the data folder is ``folder / "data"``. ``warm_up`` warms the host
+    up before serving, as ``hcsf serve --demo`` does (``LiveHost.warm_up``), and waits for it."""
     data_dir = folder / "data"
     env("HCSF_DATA_DIR", str(data_dir))
     url = f"sqlite:///{folder / 'study.sqlite'}"
@@ -81,6 +83,8 @@ def serve_rig(
             override(s, ctx.protocol, study, code, group, "drive view test", "tester")
     host = LiveHost(ctx, options or LiveOptions(minutes_scale=0.03, countdown_s=2.0, seed=5))
     app.state.live = host
+    if warm_up:
+        host.warm_up().join()
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)

@@ -8,6 +8,7 @@ short session of a participant of the group it needs.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -16,7 +17,8 @@ import pytest
 from hcsf.store.db import read_only
 from hcsf.store.models import AuditLog
 from hcsf.web.calibration import load_calibration
-from hcsf.web.live import LiveOptions
+from hcsf.web.drive import link_of
+from hcsf.web.live import LiveError, LiveOptions
 from tests.web.conftest import PASSWORD
 from tests.web.live_rig import (
     Relay,
@@ -50,17 +52,22 @@ def rig(tmp_path_factory):
         folder = tmp_path_factory.mktemp("drive-browser")
         protocol = intervening_protocol(folder / "protocol")
         options = LiveOptions(minutes_scale=0.03, countdown_s=2.0, seed=11)  # session 1: 9 s
-        yield from serve_rig(folder, GROUPS, protocol_dir=protocol, options=options, env=mp.setenv)
+        yield from serve_rig(folder, GROUPS, protocol_dir=protocol, options=options, env=mp.setenv,
+                             warm_up=True)  # fmt: skip
 
 
 @pytest.fixture(autouse=True)
-def no_session_left(rig):
-    """A test that fails mid-session leaves the rig free for the next one (its run aborted)."""
+def no_session_left(rig, browser):
+    """A test that fails mid-session leaves the rig free for the next one: its run aborted and
+    its pages closed (a drive view left open would hold the rig's link, refusing the next)."""
     yield
     live = rig.host.running()
     if live is not None:
         rig.host.abort("tester", "test over")
         live.wait(30)
+    for context in browser.contexts:
+        context.close()
+    until(lambda: not link_of(rig.app).connected, 10, "the closed drive view to leave the link")
 
 
 @pytest.fixture(scope="module")
@@ -113,9 +120,19 @@ def _visible(page, selector: str) -> bool:
 
 
 def _start(rig, code: str, driver: str = "person"):
+    """Start session 1 of ``code`` and wait for its drive (a pause or an end fails at once)."""
     live = rig.host.start(code, 1, driver=driver, actor="alice")
-    until(lambda: live.status == "running", 180, f"session 1 of {code} to run")
+    until(lambda: live.status not in ("countdown",), 180, f"session 1 of {code} to run")
+    assert live.status == "running", f"session 1 of {code}: {live.status} {live.message!r}"
     return live
+
+
+def _end(rig, live) -> None:
+    """Abort the session if it is still driving (on a slow machine it may have ended on its own:
+    what it drove is recorded all the same), and wait for its run to close."""
+    with contextlib.suppress(LiveError):  # it may end between the look and the abort
+        rig.host.abort("alice", "test over")
+    assert live.wait(30) and live.result is not None
 
 
 def _hold(page, keys: list[str], seconds: float, sample=None) -> list:
@@ -190,17 +207,6 @@ def test_keyboard_input_moves_the_car_through_the_sessions_screens(rig, browser)
     page.context.close()
 
 
-# Known defect (2026-12-16): after the first test's session, a second person-driven session on
-# the same served rig did not reach "running" within 180 s (two runs, load 3-20). Not yet
-# explained: the drive link of the closed first page may still hold the rig. Left in the suite
-# as an expected failure, not skipped, until it is fixed (issue 15).
-SECOND_SESSION = pytest.mark.xfail(
-    reason="a second person-driven session on one served rig does not start (issue 15)",
-    strict=False,
-)
-
-
-@SECOND_SESSION
 def test_a_gamepad_steers_the_car_after_calibration(rig, browser):
     page = _logged_in_page(browser, rig.url, pad=True)
     page.goto(rig.url + "/drive/calibrate")
@@ -229,8 +235,7 @@ def test_a_gamepad_steers_the_car_after_calibration(rig, browser):
     time.sleep(1.5)
     page.evaluate(set_axes, [0.5, 0, 1, -1])  # to the right, braking
     time.sleep(1.0)
-    rig.host.abort("alice", "test over")
-    assert live.wait(30)
+    _end(rig, live)
     steps = recorded_steps(rig.engine, live.result.run_id)
     assert max(s.human_steer for s in steps) > 0 and min(s.human_steer for s in steps) < 0
     assert max(s.human_throttle for s in steps) > 0 and max(s.human_brake for s in steps) > 0
@@ -278,7 +283,6 @@ def _check_cues(samples: list[dict], steps_by_k: dict, centre: tuple[float, floa
     return with_cue
 
 
-@SECOND_SESSION
 def test_the_cues_show_the_filters_modification_only_while_it_intervenes(rig, browser):
     page = _drive_view(browser, rig.url)
     centre = (VIEW["width"] / 2, VIEW["height"] * 0.6)
@@ -294,8 +298,7 @@ def test_the_cues_show_the_filters_modification_only_while_it_intervenes(rig, br
         time.sleep(0.05)
     assert shot is not None, "no frame showed both arrows"
     samples += _hold(page, ["ArrowDown"], 1.0, _cues)
-    rig.host.abort("alice", "test over")
-    assert live.wait(30)
+    _end(rig, live)
     steps = {s.step: s for s in recorded_steps(rig.engine, live.result.run_id)}
     assert all(s.intervened for s in steps.values())
     assert _check_cues(samples, steps, centre) >= 0.8 * len(samples)
@@ -305,8 +308,7 @@ def test_the_cues_show_the_filters_modification_only_while_it_intervenes(rig, br
 
     live = _start(rig, "P004")  # HCSF: intervenes only where the driver's input is unsafe
     samples = _hold(page, ["ArrowUp"], 2.0, _cues)
-    rig.host.abort("alice", "test over")
-    assert live.wait(30)
+    _end(rig, live)
     steps = {s.step: s for s in recorded_steps(rig.engine, live.result.run_id)}
     _check_cues(samples, steps, centre)
     quiet = [s for s in samples if s["step"] in steps and not steps[s["step"]].intervened]
@@ -314,7 +316,6 @@ def test_the_cues_show_the_filters_modification_only_while_it_intervenes(rig, br
     page.context.close()
 
 
-@SECOND_SESSION
 def test_a_dropped_websocket_pauses_the_session_keeping_its_data(rig, browser):
     relay = Relay(rig.port)
     try:
@@ -322,11 +323,15 @@ def test_a_dropped_websocket_pauses_the_session_keeping_its_data(rig, browser):
         live = _start(rig, "P005")
         _hold(page, ["ArrowUp"], 1.5)
         relay.fall_silent()  # the network drops: neither end is told
-        t0 = time.monotonic()
+        t0, dropped_at = time.monotonic(), time.time() * 1000
         until(lambda: live.status == "paused", 5, "the server to pause the session")
         server_s = time.monotonic() - t0
-        until(lambda: _visible(page, "#connection"), 5, "the page to see the lost link")
-        page_s = time.monotonic() - t0
+        # the page's end: when its link worker's watchdog called the link lost (epoch ms)
+        lost = f"window.hcsfDrive.linkLostAt > {dropped_at} && window.hcsfDrive.linkLostAt"
+        page_s = (
+            until(lambda: _js(page, lost), 5, "the page to see the lost link") - dropped_at
+        ) / 1000
+        until(lambda: _visible(page, "#connection"), 5, "the page to show the lost link")
         assert server_s < 2.5 and page_s < 2.5
         assert (
             "drive view lost its connection" in live.message
