@@ -151,6 +151,7 @@ def _hold(page, keys: list[str], seconds: float, sample=None) -> list:
 
 CUES = """({
   step: window.hcsfDrive.cueStep, cue: window.hcsfDrive.cue, unit: window.hcsfDrive.cueUnit,
+  status: window.hcsfDrive.status,
   steer: document.getElementById("cue-steer").hidden ? null : {
     dir: document.getElementById("cue-steer").dataset.direction,
     box: document.getElementById("cue-steer").getBoundingClientRect().toJSON() },
@@ -249,11 +250,12 @@ def _artifact(name: str) -> Path:
 
 
 def _check_cues(samples: list[dict], steps_by_k: dict, centre: tuple[float, float]) -> int:
-    """Every sampled arrow matches its tick's recorded modification; returns how many had cues."""
+    """Every arrow sampled while the session ran (the page draws none on its other screens)
+    matches its tick's recorded modification; returns how many had cues."""
     with_cue = 0
     for s in samples:
         step = steps_by_k.get(s["step"])
-        if step is None:
+        if step is None or s["status"] != "running":
             continue
         d_steer = step.steer - step.human_steer
         d_long = ((step.throttle - step.human_throttle) - (step.brake - step.human_brake)) / 2
@@ -301,7 +303,8 @@ def test_the_cues_show_the_filters_modification_only_while_it_intervenes(rig, br
     _end(rig, live)
     steps = {s.step: s for s in recorded_steps(rig.engine, live.result.run_id)}
     assert all(s.intervened for s in steps.values())
-    assert _check_cues(samples, steps, centre) >= 0.8 * len(samples)
+    running = [s for s in samples if s["status"] == "running"]
+    assert _check_cues(samples, steps, centre) >= 0.8 * len(running) and running
     # no word on the page names a filter or the group
     text = page.inner_text("body").lower()
     assert not any(w in text for w in ("hcsf", "lrsf", "filter", "group", "condition"))
