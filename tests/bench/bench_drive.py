@@ -93,7 +93,7 @@ def main() -> int:
     options = LiveOptions(minutes_scale=scale, countdown_s=1.0, seed=21)
     with tempfile.TemporaryDirectory() as tmp:
         groups = {"P001": "hcsf", "P002": "hcsf"}
-        rig_iter = serve_rig(Path(tmp), groups, options=options, env=env.setenv)
+        rig_iter = serve_rig(Path(tmp), groups, options=options, env=env.setenv, warm_up=True)
         rig = next(rig_iter)
         try:
             base = baseline(rig)
@@ -108,7 +108,7 @@ def main() -> int:
 def baseline(rig) -> dict:
     """The same loop, a synthetic driver, no drive view: its tick lateness over the window."""
     live = rig.host.start("P002", 1, driver="synthetic", actor="bench")
-    until(lambda: live.status == "running", 180, "the baseline session")
+    running(live, "the baseline session")
     print("baseline running", file=sys.stderr)
     time.sleep(SECONDS)
     rig.host.abort("bench", "baseline over")
@@ -130,7 +130,7 @@ def with_view(rig, sync_playwright, clocks) -> dict:
         js = lambda e: page.evaluate(f"() => {e}")  # noqa: E731
         until(lambda: js("Boolean(window.hcsfDrive && window.hcsfDrive.rendered > 2)"), 120)
         live = rig.host.start("P001", 1, driver="person", actor="bench")
-        until(lambda: live.status == "running", 180, "the session")
+        running(live, "the session with the drive view")
         print(f"running; the page says {js('window.hcsfDrive.status')}", file=sys.stderr)
         view_clock = clocks[-1]
         applied = instrument(live)
@@ -172,6 +172,14 @@ def with_view(rig, sync_playwright, clocks) -> dict:
         "tick_lateness_ms_baseline": lateness(baseline_clock),
         "ticks": live.result.steps,
     }
+
+
+def running(live, what: str) -> None:
+    """Wait for the session's drive; a pause or an end in its countdown stops the bench, saying
+    why (no figures from a session that did not run)."""
+    until(lambda: live.status != "countdown", 180, what)
+    if live.status != "running":
+        raise SystemExit(f"{what} did not run: {live.status} {live.message!r}")
 
 
 def instrument(live) -> list[tuple[float, float]]:

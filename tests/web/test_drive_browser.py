@@ -334,7 +334,6 @@ def test_a_dropped_websocket_pauses_the_session_keeping_its_data(rig, browser):
         page_s = (
             until(lambda: _js(page, lost), 5, "the page to see the lost link") - dropped_at
         ) / 1000
-        until(lambda: _visible(page, "#connection"), 5, "the page to show the lost link")
         assert server_s < 2.5 and page_s < 2.5
         assert (
             "drive view lost its connection" in live.message

@@ -393,12 +393,14 @@ async def _send_loop(ws: WebSocket, app, link: DriveLink, stop: asyncio.Event) -
 
 def _status(live, status: str, message: str) -> dict[str, Any]:
     """The status message: with the session's number, length and briefing (nothing that names a
-    filter or a group: the briefing is the protocol's text for that session, the same for all)."""
+    filter or a group: the briefing is the protocol's text for that session, the same for all)
+    and when it was started (``started``: a new value is a new session, whose frames count from
+    step 0 again)."""
     if live is None:
         return status_message("idle", "waiting for the experimenter to start a session")
     return status_message(
         status, message, session=live.number, briefing=live.briefing,
-        duration_s=live.duration_s, driver=live.driver,
+        duration_s=live.duration_s, driver=live.driver, started=live.started_at,
     )  # fmt: skip
 
 

@@ -52,8 +52,8 @@ function received(msg) {
   if (msg.type === "frame") return addFrame(msg);
   if (msg.type === "link") {
     state.linkUp = msg.up;
-    if (msg.at) state.linkLostAt = msg.at;  // when the worker's watchdog saw the silence (epoch ms)
     $("connection").hidden = msg.up || state.refused;
+    if (msg.at) state.linkLostAt = msg.at;  // the banner is up: the worker saw silence then (epoch ms)
     return;
   }
   if (msg.type === "status") return showStatus(msg);
@@ -98,6 +98,13 @@ function show(id) {
 }
 
 function showStatus(msg) {
+  if (msg.started !== state.started) {
+    // Another session (the next participant's): its steps count from 0 again, so the last
+    // session's frames would hide its first ones (a frozen car): start from an empty buffer.
+    state.started = msg.started;
+    state.frames = [];
+    state.offsets = [];
+  }
   const changed = state.status !== msg.status;
   state.status = msg.status;
   state.message = msg.message;
