@@ -122,3 +122,15 @@ def test_user_add_list_disable(env):
     assert refused.returncode == 2 and "before an experimenter account exists" in refused.stderr
     log = hcsf(env, "audit", "log").stdout
     assert "experimenter_added" in log and "experimenter_disabled" in log
+
+
+def test_the_server_parses_http_with_the_compiled_parser() -> None:
+    # httptools (a dependency) is what uvicorn picks when it is installed; the pure-Python
+    # h11 parser would cost the tablets' p99 its goal (docs/benchmarks.md).
+    from uvicorn.config import Config
+
+    async def app(scope, receive, send) -> None: ...
+
+    config = Config(app=app)
+    config.load()
+    assert config.http_protocol_class.__name__ == "HttpToolsProtocol"
