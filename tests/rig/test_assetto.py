@@ -37,7 +37,9 @@ def lockstep(rig: AssettoCorsaRig, peer, action) -> None:
 
 def test_observation_matches_the_simulator_behind_the_plugin(make_peer, connect) -> None:
     peer = make_peer(hz=None)
-    rig = connect(peer)
+    # Lockstep: the opponents' stream speaks only when the test steps, however slowly a
+    # loaded machine runs it; this test is about the observation, not that timeout.
+    rig = connect(peer, opponent_timeout=5.0)
     assert isinstance(rig, Rig)
     assert peer.connects == 1 and rig.static_info.TrackName == "hcsf-ring"
     state = rig.observe()

@@ -199,6 +199,7 @@ function frame(now) {
     cues(state.status === "running" ? s.frame.cue : null);
   } else {
     state.scene.draw(null, null);
+    state.cueStep = null;  // no frame drawn: the cleared cues belong to no tick
     cues(null);
   }
   if (state.failureUntil && now > state.failureUntil) { $("failure").hidden = true; state.failureUntil = 0; }
