@@ -3,10 +3,13 @@
 Run with `make bench BENCH=drive` (under a minute). A real uvicorn server on loopback over a
 fresh SQLite file, the live host (hcsf.web.live) driving session 1 of a participant on the
 wall clock at 30 Hz, and Debian's Chromium (Playwright, headless, 1280x720) showing
-``/drive`` and driven by key presses for ``BENCH_DRIVE_SECONDS`` (15) seconds. Reports:
+``/drive`` and driven by key presses for ``BENCH_DRIVE_SECONDS`` (30) seconds, twice: with
+the 3D scene drawn in its worker (the drive view's default where the browser has
+OffscreenCanvas) and, as the baseline in the same run, on the page's main thread
+(``/drive?renderer=page``, the fallback). Reports, for each:
 
-- **frames per second** of the drive view (its animation frames over the window, and the
-  p50 / p99 frame time), goal >= 30;
+- **frames per second** of the drive view's 3D scene (frames drawn over the window, and the
+  p50 / p99 frame time), goal >= 30, and the page's own animation frames (HUD, cues, input);
 - **input-to-applied latency**: from each key press (the browser's event time) to the tick
   that applied it (the loop's read of the LiveInput that first returns the new throttle),
   p50 / p99 / max, goal p99 <= 50 ms;
@@ -41,7 +44,7 @@ from hcsf.web.live import LiveOptions  # noqa: E402
 from tests.web.conftest import PASSWORD  # noqa: E402
 from tests.web.live_rig import serve_rig, until  # noqa: E402
 
-SECONDS = float(os.environ.get("BENCH_DRIVE_SECONDS", "15"))
+SECONDS = float(os.environ.get("BENCH_DRIVE_SECONDS", "30"))
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-background-networking",
          "--disable-component-update", "--no-first-run"]  # fmt: skip
@@ -92,15 +95,18 @@ def main() -> int:
     scale = (SECONDS + 12) / 300  # session 1 (5 min) lasts the window and the page's start
     options = LiveOptions(minutes_scale=scale, countdown_s=1.0, seed=21)
     with tempfile.TemporaryDirectory() as tmp:
-        groups = {"P001": "hcsf", "P002": "hcsf"}
+        groups = {"P001": "hcsf", "P002": "hcsf", "P003": "hcsf"}
         rig_iter = serve_rig(Path(tmp), groups, options=options, env=env.setenv, warm_up=True)
         rig = next(rig_iter)
         try:
             base = baseline(rig)
-            result = with_view(rig, sync_playwright, clocks)
+            base_clock = clocks[-1]
+            on_page = with_view(rig, sync_playwright, clocks, base_clock, "P003", "?renderer=page")
+            result = with_view(rig, sync_playwright, clocks, base_clock, "P001", "")
         finally:
             rig_iter.close()
     result["baseline_no_view"] = base
+    result["baseline_scene_on_the_page"] = on_page
     report(result)
     return 0
 
@@ -116,8 +122,8 @@ def baseline(rig) -> dict:
     return {"ticks": live.result.steps}
 
 
-def with_view(rig, sync_playwright, clocks) -> dict:
-    baseline_clock = clocks[-1]
+def with_view(rig, sync_playwright, clocks, baseline_clock, code: str, query: str) -> dict:
+    """Session 1 of ``code`` driven from ``/drive{query}`` by key presses over the window."""
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
         page = browser.new_page(viewport={"width": 1280, "height": 720})
@@ -126,15 +132,17 @@ def with_view(rig, sync_playwright, clocks) -> dict:
         page.fill("input[name=password]", PASSWORD)
         page.click("button[type=submit]")
         page.wait_for_selector("text=Participants registered")
-        page.goto(rig.url + "/drive")
+        page.goto(rig.url + "/drive" + query)
         js = lambda e: page.evaluate(f"() => {e}")  # noqa: E731
         until(lambda: js("Boolean(window.hcsfDrive && window.hcsfDrive.rendered > 2)"), 120)
-        live = rig.host.start("P001", 1, driver="person", actor="bench")
+        renderer = js("window.hcsfDrive.renderer")
+        live = rig.host.start(code, 1, driver="person", actor="bench")
         running(live, "the session with the drive view")
         print(f"running; the page says {js('window.hcsfDrive.status')}", file=sys.stderr)
         view_clock = clocks[-1]
         applied = instrument(live)
         rendered0, t0 = js("window.hcsfDrive.rendered"), time.monotonic()
+        page_frames0 = js("window.hcsfDrive.pageFrames")
         presses: list[tuple[float, int]] = []
         rng = random.Random(5)
         while time.monotonic() - t0 < SECONDS:
@@ -148,6 +156,7 @@ def with_view(rig, sync_playwright, clocks) -> dict:
             time.sleep(rng.uniform(0.15, 0.35))
         elapsed = time.monotonic() - t0
         rendered = js("window.hcsfDrive.rendered") - rendered0
+        page_frames = js("window.hcsfDrive.pageFrames") - page_frames0
         frame_ms = js(
             "window.hcsfDrive.frameMs.slice(-Math.min(window.hcsfDrive.frameMs.length, 1200))"
         )
@@ -163,7 +172,9 @@ def with_view(rig, sync_playwright, clocks) -> dict:
         "load_1min": round(os.getloadavg()[0], 2),
         "window_s": round(elapsed, 1),
         "page_status": status,
+        "renderer": renderer,
         "fps": round(rendered / elapsed, 1),
+        "page_fps": round(page_frames / elapsed, 1),
         "frame_ms": percentiles(frame_ms),
         "key_events": len(presses),
         "applied_events": len(latencies),
@@ -183,15 +194,13 @@ def running(live, what: str) -> None:
 
 
 def instrument(live) -> list[tuple[float, float]]:
-    """Record (wall time ms, throttle) at every tick whose read returns a new throttle."""
-    source, applied, last = live.input, [], [None]
+    """Record (wall time ms, throttle) at every tick's read of the live input."""
+    source, applied = live.input, []
     read = source.read
 
     def timed_read():
         u = read()
-        if last[0] is not None and u[1] != last[0]:
-            applied.append((time.time() * 1000, float(u[1])))
-        last[0] = u[1]
+        applied.append((time.time() * 1000, float(u[1])))
         return u
 
     source.read = timed_read  # the loop calls source.read() at each tick

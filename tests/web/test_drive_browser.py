@@ -94,9 +94,9 @@ def _logged_in_page(browser, base: str, pad: bool = False):
     return page
 
 
-def _drive_view(browser, base: str, pad: bool = False):
+def _drive_view(browser, base: str, pad: bool = False, query: str = ""):
     page = _logged_in_page(browser, base, pad)
-    page.goto(base + "/drive")
+    page.goto(base + "/drive" + query)
     until(lambda: _js(page, "window.hcsfDrive.rendered > 2 && (window.hcsfDrive.status || window.hcsfDrive.refused)"), 120,
           "the drive view to render")  # fmt: skip
     return page
@@ -167,6 +167,7 @@ def _cues(page) -> dict:
 
 def test_keyboard_input_moves_the_car_through_the_sessions_screens(rig, browser):
     page = _drive_view(browser, rig.url)
+    assert _js(page, "window.hcsfDrive.renderer") == "worker"  # the scene off the main thread
     assert "The experimenter will start your session" in page.inner_text("#screen-waiting")
     live = rig.host.start("P001", 1, driver="person", actor="alice")
     until(lambda: _visible(page, "#screen-briefing"), 180, "the briefing")
@@ -205,6 +206,16 @@ def test_keyboard_input_moves_the_car_through_the_sessions_screens(rig, browser)
     assert max(s.speed for s in steps) > 5  # m/s: the car moved
     moved = ((steps[-1].x - steps[0].x) ** 2 + (steps[-1].y - steps[0].y) ** 2) ** 0.5
     assert moved > 10
+    page.context.close()
+
+
+def test_the_scene_can_be_drawn_on_the_page_itself(rig, browser):
+    # the fallback of a browser without OffscreenCanvas, forced: the same page, drawn in frame()
+    page = _drive_view(browser, rig.url, query="?renderer=page")
+    assert _js(page, "window.hcsfDrive.renderer") == "page"
+    drawn = _js(page, "window.hcsfDrive.rendered")
+    until(lambda: _js(page, "window.hcsfDrive.rendered") > drawn + 10, 30, "frames on the page")
+    assert _js(page, "window.hcsfDrive.fps") > 0
     page.context.close()
 
 
@@ -285,11 +296,6 @@ def _check_cues(samples: list[dict], steps_by_k: dict, centre: tuple[float, floa
     return with_cue
 
 
-@pytest.mark.xfail(
-    reason="known defect (issue 15): a page sample sometimes shows no cue for a tick that "
-    "intervened; seen in 2 of the last 3 runs (2026-12-16 night), cause not yet found",
-    strict=False,
-)
 def test_the_cues_show_the_filters_modification_only_while_it_intervenes(rig, browser):
     page = _drive_view(browser, rig.url)
     centre = (VIEW["width"] / 2, VIEW["height"] * 0.6)

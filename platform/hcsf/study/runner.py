@@ -283,6 +283,9 @@ class _Loop:
         try:
             state = self._observe_or_pause()
             clock.start()
+            self.report(
+                "running"
+            )  # at once: the views must not take the first second for the countdown
             while self.k < self.ticks:
                 if control.aborted.is_set():
                     return "aborted", control.message

@@ -1,7 +1,9 @@
 // The drive view: the session's screens, the scene at the display's rate with the 30 Hz
 // states interpolated, the HUD, the visual cues, and the driver's input sent over the
-// WebSocket on every animation frame (and at once on a key press). The socket itself lives
-// in a worker (link.js), on timers of its own. See docs/drive.md.
+// WebSocket on every animation frame (and at once on a key press). The socket lives in a
+// worker (link.js), on timers of its own; the 3D scene is drawn in another (render.js) where
+// the browser can hand it the canvas, so that slow WebGL never holds back a key event.
+// See docs/drive.md.
 import { Scene, wrap } from "./scene.js";
 import { Keyboard, findPad, fromGamepad } from "./input.js";
 
@@ -15,14 +17,17 @@ const $ = (id) => document.getElementById(id);
 const state = {
   status: null, frames: [], offsets: [], link: null, linkUp: false, refused: false,
   calibration: null, scene: null, fps: 0, rendered: 0, cue: null, failureUntil: 0,
-  lastDraw: performance.now(), source: "keyboard", pose: null, frameMs: [],
+  lastDraw: performance.now(), source: "keyboard", pose: null, frameMs: [], pageFrames: 0,
+  pageFps: 0, renderer: null,
 };
+// rendered, fps and frameMs are the 3D scene's (drawn frames); pageFrames and pageFps this
+// thread's animation frames (HUD, cues, input), which a slow scene no longer slows.
 window.hcsfDrive = state;  // read by the tests and the benchmark
 
 async function main() {
   const [track, cal] = await Promise.all([getJson("/drive/track.json"), getJson("/drive/calibration.json")]);
   state.calibration = cal.calibration;
-  state.scene = new Scene($("scene"), track);
+  state.scene = makeView($("scene"), track);
   if (new URLSearchParams(location.search).get("camera") === "first-person") state.scene.toggleCamera();
   state.keyboard = new Keyboard(() => sendInput(0));
   window.addEventListener("keydown", (e) => { if (e.code === "KeyC" && !e.repeat) state.scene.toggleCamera(); });
@@ -84,8 +89,71 @@ function sendInput(dt) {
 }
 
 function reportFps() {
-  if (state.scene) state.scene.adapt(state.fps);
+  if (state.scene) state.scene.adapt();
   if (state.link) state.link.postMessage({ type: "stats", fps: Math.round(state.fps * 10) / 10 });
+}
+
+// --- the 3D scene: in a worker where the browser can, else on this thread ---------------------
+
+function viewport() {
+  return { width: window.innerWidth, height: window.innerHeight };
+}
+
+function makeView(canvas, track) {
+  // ?renderer=page draws on this thread even where a worker could (the benchmark's baseline).
+  const onPage = new URLSearchParams(location.search).get("renderer") === "page";
+  if (!onPage && canvas.transferControlToOffscreen && window.Worker) return new WorkerView(canvas, track);
+  return new LocalView(canvas, track);
+}
+
+class WorkerView {
+  // The scene in render.js: draw() posts the pose; the worker reports what it drew.
+  constructor(canvas, track) {
+    state.renderer = "worker";
+    this.worker = new Worker(new URL("./render.js", import.meta.url), { type: "module" });
+    this.worker.onmessage = (e) => this.received(e.data);
+    this.worker.onerror = (e) => failed(e.message || "the scene's worker did not start");
+    const offscreen = canvas.transferControlToOffscreen();
+    this.worker.postMessage({ type: "init", canvas: offscreen, track, ...viewport() }, [offscreen]);
+    window.addEventListener("resize", () => this.worker.postMessage({ type: "size", ...viewport() }));
+  }
+
+  received(msg) {
+    if (msg.type === "error") return failed(msg.message);
+    state.rendered = msg.drawn;
+    state.fps = msg.fps;
+    state.frameMs.push(...msg.frameMs);
+    if (state.frameMs.length > 1200) state.frameMs.splice(0, state.frameMs.length - 1200);
+  }
+
+  draw(pose, opponent) { this.worker.postMessage({ type: "pose", pose, opponent }); }
+  toggleCamera() { this.worker.postMessage({ type: "camera" }); }
+  adapt() {}  // the worker adapts its resolution to its own frame rate
+}
+
+class LocalView {
+  // The scene on this thread (a browser without OffscreenCanvas): drawn in frame().
+  constructor(canvas, track) {
+    state.renderer = "page";
+    this.scene = new Scene(canvas, track, viewport());
+    window.addEventListener("resize", () => { const v = viewport(); this.scene.resize(v.width, v.height); });
+  }
+
+  draw(pose, opponent) {
+    this.scene.draw(pose, opponent);
+    state.rendered++;
+    state.fps = state.pageFps;
+    state.frameMs.push(state.lastFrameMs);
+    if (state.frameMs.length > 1200) state.frameMs.shift();
+  }
+
+  toggleCamera() { this.scene.toggleCamera(); }
+  adapt() { this.scene.adapt(state.fps); }
+}
+
+function failed(message) {
+  $("waiting-text").textContent = `The drive view could not start: ${message}`;
+  show("screen-waiting");
 }
 
 // --- the session's screens ------------------------------------------------------------------
@@ -186,17 +254,18 @@ function opp(o) {
 function frame(now) {
   const dt = (now - state.lastDraw) / 1000;
   state.lastDraw = now;
-  state.fps = state.fps ? state.fps * 0.9 + (dt > 0 ? 0.1 / dt : 0) : 60;
-  state.frameMs.push(dt * 1000);
-  if (state.frameMs.length > 1200) state.frameMs.shift();
+  state.pageFps = state.pageFps ? state.pageFps * 0.9 + (dt > 0 ? 0.1 / dt : 0) : 60;
+  state.lastFrameMs = dt * 1000;
   sendInput(dt);
   const s = sample(now);
   if (s) {
     state.pose = s.pose;
     state.scene.draw(s.pose, s.opponent);
     hud(s.frame, s.speed ?? s.frame.speed);
-    state.cueStep = s.frame.step;
-    cues(state.status === "running" ? s.frame.cue : null);
+    // The cues shown belong to this tick only while the session runs (never on other screens).
+    const running = state.status === "running";
+    state.cueStep = running ? s.frame.step : null;
+    cues(running ? s.frame.cue : null);
   } else {
     state.scene.draw(null, null);
     state.cueStep = null;  // no frame drawn: the cleared cues belong to no tick
@@ -204,7 +273,7 @@ function frame(now) {
   }
   if (state.failureUntil && now > state.failureUntil) { $("failure").hidden = true; state.failureUntil = 0; }
   $("input-source").textContent = state.source === "wheel" ? "wheel" : "keyboard";
-  state.rendered++;
+  state.pageFrames++;
   requestAnimationFrame(frame);
 }
 
@@ -260,7 +329,4 @@ function arrow(el, value, unit, positive, negative) {
   el.hidden = false;
 }
 
-main().catch((err) => {
-  $("waiting-text").textContent = `The drive view could not start: ${err.message}`;
-  show("screen-waiting");
-});
+main().catch((err) => failed(err.message));

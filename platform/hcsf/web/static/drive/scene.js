@@ -9,7 +9,8 @@ const ACCELERATE = 0x16c60c;  // the paper's green arrowheads: accelerate
 const BRAKE = 0xe3170a;       // red: brake
 
 export class Scene {
-  constructor(canvas, track) {
+  // canvas: an HTMLCanvasElement or an OffscreenCanvas (render.js); size: its CSS pixels.
+  constructor(canvas, track, size) {
     this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: "high-performance" });
     this.scale = 1;  // the render resolution: lowered while frames come too slowly (adapt)
     this.scene = new THREE.Scene();
@@ -29,12 +30,11 @@ export class Scene {
     this.opponent.visible = false;
     this.scene.add(this.ego, this.opponent);
     this.lookYaw = null;
-    this.resize();
-    window.addEventListener("resize", () => this.resize());
+    this.resize(size.width, size.height);
   }
 
-  resize() {
-    const w = window.innerWidth, h = window.innerHeight;
+  resize(w, h) {
+    this.size = { width: w, height: h };
     this.renderer.setPixelRatio(this.scale);
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
@@ -111,7 +111,7 @@ export class Scene {
   adapt(fps) {
     // Dynamic resolution: below 30 fps draw fewer pixels (down to half), above 50 go back up.
     const next = fps < 30 ? Math.max(0.5, this.scale - 0.1) : fps > 50 ? Math.min(1, this.scale + 0.1) : this.scale;
-    if (Math.abs(next - this.scale) > 1e-6) { this.scale = next; this.resize(); }
+    if (Math.abs(next - this.scale) > 1e-6) { this.scale = next; this.resize(this.size.width, this.size.height); }
   }
 
   toggleCamera() {
