@@ -18,6 +18,10 @@ OffscreenCanvas) and, as the baseline in the same run, on the page's main thread
 - the baseline in the same run: tick lateness of the same loop for the same time with no
   drive view connected (a synthetic driver).
 
+The browser and its Playwright client run in a process of their own (as on the lab PC: the
+server's process holds only the server and the loop). Where the OS grants it, the loop and
+the server's event-loop thread run real-time (hcsf.study.runtime), as in `hcsf serve`.
+
 Both clocks are the system's wall clock (the page's ``performance.timeOrigin + event.timeStamp``
 and Python's ``time.time()``), on one machine. Prints and writes out/bench/drive.json.
 """
@@ -28,6 +32,7 @@ import json
 import os
 import platform
 import random
+import subprocess
 import sys
 import tempfile
 import time
@@ -88,8 +93,6 @@ def lateness(clock) -> dict[str, float]:
 
 
 def main() -> int:
-    from playwright.sync_api import sync_playwright
-
     clocks = capture_clocks()
     env = _Env()
     scale = (SECONDS + 12) / 300  # session 1 (5 min) lasts the window and the page's start
@@ -101,8 +104,8 @@ def main() -> int:
         try:
             base = baseline(rig)
             base_clock = clocks[-1]
-            on_page = with_view(rig, sync_playwright, clocks, base_clock, "P003", "?renderer=page")
-            result = with_view(rig, sync_playwright, clocks, base_clock, "P001", "")
+            on_page = with_view(rig, clocks, base_clock, "P003", "?renderer=page")
+            result = with_view(rig, clocks, base_clock, "P001", "")
         finally:
             rig_iter.close()
     result["baseline_no_view"] = base
@@ -122,25 +125,84 @@ def baseline(rig) -> dict:
     return {"ticks": live.result.steps}
 
 
-def with_view(rig, sync_playwright, clocks, baseline_clock, code: str, query: str) -> dict:
-    """Session 1 of ``code`` driven from ``/drive{query}`` by key presses over the window."""
+def with_view(rig, clocks, baseline_clock, code: str, query: str) -> dict:
+    """Session 1 of ``code`` driven from ``/drive{query}`` by key presses over the window.
+
+    The browser and its Playwright client run in a process of their own (``browse``), as on
+    the lab PC, where the browser is not inside the server: this process holds only the
+    server and the loop whose lateness is measured."""
+    cmd = [sys.executable, __file__, "--browse", rig.url + "/drive" + query]
+    child = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        renderer = _expect(child, "ready")["renderer"]
+        live = rig.host.start(code, 1, driver="person", actor="bench")
+        running(live, "the session with the drive view")
+        view_clock = clocks[-1]
+        applied = instrument(live)
+        child.stdin.write("go\n")
+        child.stdin.flush()
+        page = _expect(child, "done")
+        rig.host.abort("bench", "bench over")
+        live.wait(30)
+    finally:
+        child.stdin.close()
+        child.wait(60)
+    latencies = match(page["presses"], applied)
+    return {
+        "command": "make bench BENCH=drive",
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.platform()}",
+        "load_1min": round(os.getloadavg()[0], 2),
+        "window_s": page["window_s"],
+        "page_status": page["status"],
+        "renderer": renderer,
+        "fps": page["fps"],
+        "page_fps": page["page_fps"],
+        "frame_ms": percentiles(page["frame_ms"]),
+        "key_events": len(page["presses"]),
+        "applied_events": len(latencies),
+        "input_to_applied_ms": percentiles(latencies),
+        "tick_lateness_ms_with_view": lateness(view_clock),
+        "tick_lateness_ms_baseline": lateness(baseline_clock),
+        "ticks": live.result.steps,
+    }
+
+
+def _expect(child: subprocess.Popen, kind: str) -> dict:
+    """The browser process's next message, which must be ``kind``."""
+    line = child.stdout.readline()
+    if not line:
+        raise SystemExit(f"the browser process ended before saying {kind!r}")
+    message = json.loads(line)
+    if message.get("kind") != kind:
+        raise SystemExit(f"the browser process said {message!r}, not {kind!r}")
+    return message
+
+
+def browse(url: str) -> int:
+    """The browser's side (its own process): log in, open the drive view, say ``ready``; on
+    ``go`` press the keys over the window and say ``done`` with what the page measured."""
+    from playwright.sync_api import sync_playwright
+
+    def say(kind: str, **fields) -> None:
+        print(json.dumps({"kind": kind, **fields}), flush=True)
+
+    base = url.split("/drive")[0]
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
         page = browser.new_page(viewport={"width": 1280, "height": 720})
-        page.goto(rig.url + "/login")
+        page.goto(base + "/login")
         page.fill("input[name=username]", "alice")
         page.fill("input[name=password]", PASSWORD)
         page.click("button[type=submit]")
         page.wait_for_selector("text=Participants registered")
-        page.goto(rig.url + "/drive" + query)
+        page.goto(url)
         js = lambda e: page.evaluate(f"() => {e}")  # noqa: E731
         until(lambda: js("Boolean(window.hcsfDrive && window.hcsfDrive.rendered > 2)"), 120)
-        renderer = js("window.hcsfDrive.renderer")
-        live = rig.host.start(code, 1, driver="person", actor="bench")
-        running(live, "the session with the drive view")
-        print(f"running; the page says {js('window.hcsfDrive.status')}", file=sys.stderr)
-        view_clock = clocks[-1]
-        applied = instrument(live)
+        say("ready", renderer=js("window.hcsfDrive.renderer"))
+        if sys.stdin.readline().strip() != "go":
+            return 1
+        until(lambda: js("window.hcsfDrive.status") == "running", 30, "the page to run")
         rendered0, t0 = js("window.hcsfDrive.rendered"), time.monotonic()
         page_frames0 = js("window.hcsfDrive.pageFrames")
         presses: list[tuple[float, int]] = []
@@ -160,29 +222,11 @@ def with_view(rig, sync_playwright, clocks, baseline_clock, code: str, query: st
         frame_ms = js(
             "window.hcsfDrive.frameMs.slice(-Math.min(window.hcsfDrive.frameMs.length, 1200))"
         )
-        status = js("window.hcsfDrive.status")
-        rig.host.abort("bench", "bench over")
-        live.wait(30)
+        say("done", presses=presses, window_s=round(elapsed, 1), status=js("window.hcsfDrive.status"),
+            fps=round(rendered / elapsed, 1), page_fps=round(page_frames / elapsed, 1),
+            frame_ms=frame_ms)  # fmt: skip
         browser.close()
-    latencies = match(presses, applied)
-    return {
-        "command": "make bench BENCH=drive",
-        "date": datetime.now(UTC).isoformat(timespec="seconds"),
-        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.platform()}",
-        "load_1min": round(os.getloadavg()[0], 2),
-        "window_s": round(elapsed, 1),
-        "page_status": status,
-        "renderer": renderer,
-        "fps": round(rendered / elapsed, 1),
-        "page_fps": round(page_frames / elapsed, 1),
-        "frame_ms": percentiles(frame_ms),
-        "key_events": len(presses),
-        "applied_events": len(latencies),
-        "input_to_applied_ms": percentiles(latencies),
-        "tick_lateness_ms_with_view": lateness(view_clock),
-        "tick_lateness_ms_baseline": lateness(baseline_clock),
-        "ticks": live.result.steps,
-    }
+    return 0
 
 
 def running(live, what: str) -> None:
@@ -225,4 +269,6 @@ def report(result: dict) -> None:
 
 
 if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--browse":
+        sys.exit(browse(sys.argv[2]))
     sys.exit(main())

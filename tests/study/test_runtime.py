@@ -1,13 +1,19 @@
-"""The process-wide settings of a control loop: BLAS threads, and the collector frozen while it runs."""
+"""The process-wide settings of a control loop: BLAS threads, the collector frozen while it
+runs, and real-time scheduling for its thread where the OS allows it."""
 
 from __future__ import annotations
 
 import gc
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from threadpoolctl import threadpool_info
 
-from hcsf.study.runtime import collector_frozen, configure_process
+import hcsf
+from hcsf.study.runtime import collector_frozen, configure_process, realtime_scheduling
 
 
 def test_configure_process_limits_blas_and_refuses_zero_threads():
@@ -43,3 +49,41 @@ def test_collector_frozen_unfreezes_when_the_loop_raises():
     with pytest.raises(RuntimeError), collector_frozen():
         raise RuntimeError("the loop failed")
     assert gc.get_freeze_count() == 0
+
+
+needs_linux_root = pytest.mark.skipif(
+    not hasattr(os, "sched_setscheduler") or os.geteuid() != 0,
+    reason="real-time scheduling is granted here only to root on Linux",
+)
+
+
+@needs_linux_root
+def test_realtime_scheduling_runs_the_block_under_fifo_and_gives_the_old_policy_back():
+    before = os.sched_getscheduler(0)
+    with realtime_scheduling(priority=7) as granted:
+        assert granted
+        assert os.sched_getscheduler(0) == os.SCHED_FIFO
+        assert os.sched_getparam(0).sched_priority == 7
+    assert os.sched_getscheduler(0) == before
+
+
+@needs_linux_root
+def test_realtime_scheduling_without_the_right_runs_the_block_as_it_was():
+    # an ordinary user without an rtprio limit (nobody), in a process of its own
+    code = (
+        "import os\n"
+        "from hcsf.study.runtime import realtime_scheduling\n"
+        "os.setgid(65534); os.setuid(65534)\n"
+        "with realtime_scheduling() as granted:\n"
+        "    print(granted, os.sched_getscheduler(0) == os.SCHED_OTHER)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(hcsf.__file__).parents[1])}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    )
+    assert out.stdout.split() == ["False", "True"]
+
+
+def test_realtime_scheduling_refuses_a_priority_outside_1_to_99():
+    with pytest.raises(ValueError, match=r"1\.\.99"), realtime_scheduling(priority=0):
+        pass

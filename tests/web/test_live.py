@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import threading
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ from hcsf.store.models import AuditLog, SessionRun, Step
 from hcsf.store.participants import add_participant
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
+from hcsf.study.runtime import RELAY_PRIORITY
 from hcsf.web.live import LiveError, LiveHost, LiveOptions, frame_json
 
 SCALE = 0.02  # session 1: 6 s of driving, session 2: 12 s
@@ -162,3 +164,43 @@ def test_a_sessions_start_never_stops_the_server_to_collect_its_whole_heap(host,
         assert scanned < frozen / 10, (
             f"a full collection scanned {scanned} objects ({frozen} frozen)"
         )
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "sched_setscheduler") or os.geteuid() != 0,
+    reason="real-time scheduling is granted here only to root on Linux",
+)
+def test_a_session_runs_its_loop_and_the_servers_thread_real_time_and_nothing_after(host, context):
+    spawn, done, born = threading.Event(), threading.Event(), []
+
+    def server() -> None:  # stands for the web server's event loop (its thread id is given)
+        spawn.wait()
+        child = threading.Thread(target=done.wait)  # started while real-time: inherits it
+        child.start()
+        born.append(child)
+        done.wait()
+
+    thread = threading.Thread(target=server)
+    thread.start()
+    host.server_thread = thread.native_id
+    try:
+        live = host.start("P001", 1, driver="synthetic", actor="alice")
+        _until(lambda: live.status == "running")
+        assert os.sched_getscheduler(live._thread.native_id) == os.SCHED_FIFO  # the loop
+        assert os.sched_getscheduler(thread.native_id) == os.SCHED_FIFO  # the relay
+        assert os.sched_getparam(thread.native_id).sched_priority == RELAY_PRIORITY
+        spawn.set()
+        _until(lambda: born)
+        assert os.sched_getscheduler(born[0].native_id) == os.SCHED_FIFO
+        host.abort("alice")
+        assert live.wait(30)
+        assert os.sched_getscheduler(thread.native_id) == os.SCHED_OTHER
+        assert os.sched_getscheduler(born[0].native_id) == os.SCHED_OTHER  # reset, not kept
+    finally:
+        done.set()
+        spawn.set()
+        thread.join()
+    with read_only(make_engine(context.settings.url)) as s:
+        rows = {a.action: a.detail for a in s.scalars(select(AuditLog))}
+    assert rows["live_session_start"]["server_realtime"] is True
+    assert rows["session_clock_start"]["realtime"] is True

@@ -43,7 +43,7 @@ from hcsf.study.clock import Clock
 from hcsf.study.conditions import filter_for
 from hcsf.study.control import SessionControl
 from hcsf.study.recorder import Tick, step_row
-from hcsf.study.runtime import collector_frozen, configure_process
+from hcsf.study.runtime import collector_frozen, configure_process, realtime_scheduling
 from hcsf.study.schedule import start_session
 from hcsf.study.telemetry import Frame
 from hcsf.study.writer import SessionWriter, WriterError
@@ -181,15 +181,18 @@ def run_session(
             loop.writer = writer
             try:
                 # a wall clock's one full collection comes before the countdown, not at tick 0
-                with nullcontext() if clock.virtual else collector_frozen():
+                with (
+                    nullcontext() if clock.virtual else collector_frozen(),
+                    nullcontext(False) if clock.virtual else realtime_scheduling() as realtime,
+                ):
                     counted = clock.countdown(countdown_s, loop.counting_down,
                                               loop.control.aborted)  # fmt: skip
                     with transaction(engine) as s:
                         audit.record(s, "session_clock_start", actor, study_id=study_id,
                                      participant_id=participant_id, session_run_id=run_id,
                                      clock="virtual" if clock.virtual else "wall",
-                                     countdown_s=round(counted, 3), ticks=ticks,
-                                     minutes_scale=minutes_scale)  # fmt: skip
+                                     realtime=realtime, countdown_s=round(counted, 3),
+                                     ticks=ticks, minutes_scale=minutes_scale)  # fmt: skip
                     status, message = loop.run()
             except KeyboardInterrupt:
                 status, message = "aborted", "aborted by Ctrl-C"

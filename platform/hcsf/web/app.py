@@ -13,6 +13,7 @@ live page over a WebSocket; ``drive`` serves the drive view that feeds it a pers
 
 from __future__ import annotations
 
+import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -131,6 +132,7 @@ def _error(request: Request, status_code: int, message: str) -> Response:
 
 @asynccontextmanager
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
+    app.state.live.server_thread = threading.get_native_id()  # the event loop's thread
     if app.state.live.options.warm_up:
         app.state.live.warm_up()
     try:

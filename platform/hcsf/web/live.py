@@ -22,6 +22,7 @@ import math
 import secrets
 import threading
 import time
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -176,6 +177,9 @@ class LiveHost:
         self._current: LiveSession | None = None
         self._monitors: dict[str, SafetyMonitor] = {}
         self._monitor_lock = threading.Lock()
+        self.server_thread: int | None = None
+        """The native id of the web server's event-loop thread (set by the app at its start):
+        real-time while a session runs, as the loop is (``hcsf.study.runtime``)."""
 
     def warm_up(self) -> threading.Thread:
         """Import the runner and the rig, load the monitor and step the simulator once (its
@@ -324,18 +328,20 @@ class LiveHost:
             if live.control.aborted.is_set():  # aborted while the rig was prepared
                 live._error, live._ended = live.control.message, "aborted"
                 return
-            self._audit(live, "live_session_start", actor, driver=live.driver,
-                        skill=skill if live.input is None else None, seed=seed,
-                        minutes_scale=self.options.minutes_scale)  # fmt: skip
-            live.clock = WallClock(protocol.study.control_rate_hz)
-            keep_server_answering()
-            result = run_session(
-                engine, protocol, live.code, live.number, rig=rig, source=source,
-                clock=live.clock, monitor=monitor, actor=actor,
-                minutes_scale=self.options.minutes_scale, control=live.control,
-                publish=live.publisher, progress=live._progress,
-                countdown_s=self.options.countdown_s,
-            )  # fmt: skip
+            with self._server_realtime() as server_realtime:
+                self._audit(live, "live_session_start", actor, driver=live.driver,
+                            skill=skill if live.input is None else None, seed=seed,
+                            minutes_scale=self.options.minutes_scale,
+                            server_realtime=server_realtime)  # fmt: skip
+                live.clock = WallClock(protocol.study.control_rate_hz)
+                keep_server_answering()
+                result = run_session(
+                    engine, protocol, live.code, live.number, rig=rig, source=source,
+                    clock=live.clock, monitor=monitor, actor=actor,
+                    minutes_scale=self.options.minutes_scale, control=live.control,
+                    publish=live.publisher, progress=live._progress,
+                    countdown_s=self.options.countdown_s,
+                )  # fmt: skip
             live.result, live.run_id = result, result.run_id
             live._ended = {"completed": "finished", "aborted": "aborted"}.get(
                 result.status, "failed"
@@ -351,6 +357,14 @@ class LiveHost:
             if rig is not None:
                 rig.close()
             gc.unfreeze()  # also where the run never started: the heap goes back to the collector
+
+    def _server_realtime(self) -> AbstractContextManager[bool]:
+        """The server's event-loop thread real-time for a session, where allowed (and known)."""
+        from hcsf.study.runtime import RELAY_PRIORITY, realtime_scheduling
+
+        if self.server_thread is None:
+            return nullcontext(False)
+        return realtime_scheduling(RELAY_PRIORITY, tid=self.server_thread)
 
     def _monitor(self, rig: Rig) -> SafetyMonitor:
         """The monitor for the rig's track, loaded once per server (a file read and checks)."""
