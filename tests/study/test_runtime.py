@@ -51,9 +51,17 @@ def test_collector_frozen_unfreezes_when_the_loop_raises():
     assert gc.get_freeze_count() == 0
 
 
+def _realtime_granted() -> bool:
+    """Whether this OS lets this process (root, CAP_SYS_NICE) run a thread real-time."""
+    if not hasattr(os, "sched_setscheduler") or os.geteuid() != 0:
+        return False
+    with realtime_scheduling() as granted:
+        return granted
+
+
 needs_linux_root = pytest.mark.skipif(
-    not hasattr(os, "sched_setscheduler") or os.geteuid() != 0,
-    reason="real-time scheduling is granted here only to root on Linux",
+    not _realtime_granted(),
+    reason="real-time scheduling needs root with CAP_SYS_NICE on Linux (a container may drop it)",
 )
 
 

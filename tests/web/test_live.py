@@ -22,7 +22,7 @@ from hcsf.store.models import AuditLog, SessionRun, Step
 from hcsf.store.participants import add_participant
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
-from hcsf.study.runtime import RELAY_PRIORITY
+from hcsf.study.runtime import RELAY_PRIORITY, realtime_scheduling
 from hcsf.web.live import LiveError, LiveHost, LiveOptions, frame_json
 
 SCALE = 0.02  # session 1: 6 s of driving, session 2: 12 s
@@ -57,6 +57,11 @@ def _until(predicate, timeout: float = 90.0) -> None:
         if time.monotonic() > deadline:
             raise AssertionError("timed out waiting")
         time.sleep(0.02)
+
+
+def _realtime_granted() -> bool:
+    with realtime_scheduling() as granted:
+        return granted
 
 
 def _steps(context, run_id: int) -> int:
@@ -167,8 +172,8 @@ def test_a_sessions_start_never_stops_the_server_to_collect_its_whole_heap(host,
 
 
 @pytest.mark.skipif(
-    not hasattr(os, "sched_setscheduler") or os.geteuid() != 0,
-    reason="real-time scheduling is granted here only to root on Linux",
+    not hasattr(os, "sched_setscheduler") or os.geteuid() != 0 or not _realtime_granted(),
+    reason="real-time scheduling needs root with CAP_SYS_NICE on Linux (a container may drop it)",
 )
 def test_a_session_runs_its_loop_and_the_servers_thread_real_time_and_nothing_after(host, context):
     spawn, done, born = threading.Event(), threading.Event(), []
