@@ -46,6 +46,18 @@ OPPONENT_LOST_EDGE_M = 1.0
 #: Sphere-tracing steps per ray (enough to reach ``RAY_RANGE`` along the straights).
 RAY_MARCH_ITERATIONS = 16
 
+_F, _C = ob.FRAME_COLUMNS, ob.CURRENT_COLUMNS
+#: ``VehicleState`` rows copied into a frame, in the frame's column order from ``force_feedback``.
+_FRAME_STATE_ROWS = np.array([9, 10, 7, 8, 6, 5, 3, 4])  # fy_front rpm ax ay gear r vx vy
+_FRAME_STATE = slice(_F["force_feedback"], _F["velocity_lat"] + 1)
+_FRAME_SLIPS = slice(_F["slip_angle_fl"], _F["slip_angle_rr"] + 1)
+_FRAME_CONTROLS = slice(_F["steer"], _F["brake"] + 1)
+#: Angle columns of the current-step values, wrapped into [-pi, pi) together.
+_CURRENT_ANGLES = np.array(
+    [_C[k] for k in ("heading_error", "yaw", "opponent_direction", "opponent_heading",
+                     "opponent_yaw")]
+)  # fmt: skip
+
 
 @dataclass(frozen=True)
 class CoreConfig:
@@ -310,7 +322,9 @@ class BatchedRaceCore:
             )
             wanted = (target - self.controls[self.n :]) * (self.config.control_hz / RATE)
             self.controls[self.n :] = apply_increment(
-                self.controls[self.n :], np.clip(wanted, -1.0, 1.0), self.config.control_hz
+                self.controls[self.n :],
+                np.minimum(np.maximum(wanted, -1.0), 1.0),
+                self.config.control_hz,
             )
         steer = self.controls[:, 0]
         throttle = pedal_fraction(self.controls[:, 1])
@@ -320,12 +334,19 @@ class BatchedRaceCore:
         self._project()
         self.steps += 1
         self.time += 1.0 / self.config.control_hz
-        self._reset_lost_opponents()
-        frame = self._frame()
+        # Computed once a step and shared: every car's edge distance (the egos' margins, the
+        # opponents' lost check), the opponent relations, each ego's speed and line gap.
+        edge = self.track.edge_distance(self.s, self.n_lat)
+        self._reset_lost_opponents(edge)
+        relations = self._opponent_relations() if self.m else None
+        n = self.n
+        speed = np.hypot(self.state.vx[:n], self.state.vy[:n])
+        gap_ref = self.n_lat[:n] - self.line.offset_at(self.s[:n])
+        frame = self._frame(speed, gap_ref)
         self.history[:, 1:] = self.history[:, :-1]
         self.history[:, 0] = frame
-        obs = self.observe()
-        info = self._info(prev_s)
+        obs = self._observe(relations)
+        info = self._info(prev_s, edge[:n], relations, speed, gap_ref)
         speed = info["speed"]
         self.still = np.where(speed < self.config.stationary_speed, self.still + 1, 0)
         stationary = self.still >= self.config.stationary_seconds * self.config.control_hz
@@ -349,27 +370,41 @@ class BatchedRaceCore:
         self.idx, self.s, self.n_lat = p.index, p.s, p.n
         # A car far off the track (stepped on after a failure) may have outrun the
         # local search: find it again globally.
+        if global_search or not (np.abs(p.n) > LOST_LATERAL_M).any():
+            return
         lost = np.flatnonzero(np.abs(p.n) > LOST_LATERAL_M)
-        if lost.size and not global_search:
+        if lost.size:
             q = self.track.project(st.x[lost], st.y[lost])
             self.idx[lost], self.s[lost], self.n_lat[lost] = q.index, q.s, q.n
 
-    def _reset_lost_opponents(self) -> None:
-        """An opponent that leaves the track is put back on its line, at rest."""
+    def _reset_lost_opponents(self, edge: Array | None = None) -> None:
+        """An opponent that leaves the track is put back on its line, at rest.
+
+        ``edge``: every car's edge distance (K,), when the caller has it already.
+        """
         if not self.m:
             return
         rows = self._opp
-        edge = self.track.edge_distance(self.s[rows], self.n_lat[rows])
+        if edge is None:
+            edge = self.track.edge_distance(self.s[rows], self.n_lat[rows])
+        else:
+            edge = edge[rows]
         lost = rows[edge < -OPPONENT_LOST_EDGE_M]
         if lost.size:
             self._place(lost, self.s[lost], self.opp_line)
 
-    def _frame(self) -> Array:
-        """The 28 per-step values of every ego car, scaled (N, 28)."""
+    def _frame(self, speed: Array | None = None, gap_ref: Array | None = None) -> Array:
+        """The 28 per-step values of every ego car, scaled (N, 28).
+
+        ``speed`` and ``gap_ref`` (each ego's speed and gap to the reference path) when the
+        caller has them already.
+        """
         n = self.n
         st = self.state
-        vx, vy = st.vx[:n], st.vy[:n]
-        s, lat = self.s[:n], self.n_lat[:n]
+        if speed is None:
+            speed = np.hypot(st.vx[:n], st.vy[:n])
+        if gap_ref is None:
+            gap_ref = self.n_lat[:n] - self.line.offset_at(self.s[:n])
         rays = self.track.cast_rays(
             st.x[:n],
             st.y[:n],
@@ -377,26 +412,15 @@ class BatchedRaceCore:
             ob.RAY_RANGE,
             iterations=RAY_MARCH_ITERATIONS,
         )
-        slips = wheel_slip_angles(vx, vy, st.r[:n], self.controls[:n, 0], self.ego_params)
-        f = ob.FRAME_COLUMNS
+        slips = wheel_slip_angles(st.vx[:n], st.vy[:n], st.r[:n], self.controls[:n, 0],
+                                  self.ego_params)  # fmt: skip
         frame = np.empty((n, ob.FRAME_SIZE))
-        frame[:, f["speed"]] = np.hypot(vx, vy)
-        frame[:, f["gap_to_reference"]] = lat - self.line.offset_at(s)
-        frame[:, f["force_feedback"]] = st.fy_front[:n]
-        frame[:, f["rpm"]] = st.rpm[:n]
-        frame[:, f["accel_long"]] = st.ax[:n]
-        frame[:, f["accel_lat"]] = st.ay[:n]
-        frame[:, f["gear"]] = st.gear[:n]
-        frame[:, f["yaw_rate"]] = st.r[:n]
-        frame[:, f["velocity_long"]] = vx
-        frame[:, f["velocity_lat"]] = vy
-        for wheel, name in enumerate(
-            ("slip_angle_fl", "slip_angle_fr", "slip_angle_rl", "slip_angle_rr")
-        ):
-            frame[:, f[name]] = slips[:, wheel]
-        frame[:, f["ray"]] = rays
-        for channel, name in enumerate(("steer", "throttle", "brake")):
-            frame[:, f[name]] = self.controls[:n, channel]
+        frame[:, _F["speed"]] = speed
+        frame[:, _F["gap_to_reference"]] = gap_ref
+        frame[:, _FRAME_STATE] = st.data[_FRAME_STATE_ROWS, :n].T
+        frame[:, _FRAME_SLIPS] = slips
+        frame[:, _F["ray"]] = rays
+        frame[:, _FRAME_CONTROLS] = self.controls[:n]
         return frame / ob.FRAME_SCALE
 
     def _nearest_opponent(self) -> tuple[Array, NDArray[np.int64]]:
@@ -411,28 +435,34 @@ class BatchedRaceCore:
 
     def observe(self) -> Array:
         """The (N, 133) observation of every ego car from the current state and history."""
+        return self._observe(self._opponent_relations() if self.m else None)
+
+    def _observe(self, relations: tuple[Array, Array, NDArray[np.int64]] | None) -> Array:
+        """``observe`` with the opponent relations of the current state (None: no opponents)."""
         n = self.n
         st = self.state
         s = self.s[:n]
-        c = ob.CURRENT_COLUMNS
+        c = _C
         cur = np.zeros((n, len(ob.CURRENT_SCALE)))
         cur[:, c["out_of_track"]] = self._wheels_out()
         ahead = s[:, None] + ob.CURVATURE_AHEAD[None, :]
         cur[:, c["curvature_ahead"]] = self.track.curvature_at(ahead)
-        ref_heading = self.line.heading[self.idx[:n]]
-        cur[:, c["heading_error"]] = wrap_angle(st.yaw[:n] - ref_heading)
-        cur[:, c["yaw"]] = wrap_angle(st.yaw[:n])
-        if self.m:
-            dist, j = self._nearest_opponent()
-            bearing = np.arctan2(st.y[j] - st.y[:n], st.x[j] - st.x[:n]) - st.yaw[:n]
+        yaw = st.yaw[:n]
+        # the angles go in raw and are wrapped together below
+        cur[:, c["heading_error"]] = yaw - self.line.heading[self.idx[:n]]
+        cur[:, c["yaw"]] = yaw
+        if relations is not None:
+            _, dist, j = relations
+            bearing = np.arctan2(st.y[j] - st.y[:n], st.x[j] - st.x[:n]) - yaw
             cur[:, c["opponent_distance"]] = np.minimum(dist, ob.OPPONENT_RANGE)
-            cur[:, c["opponent_direction"]] = wrap_angle(bearing)
+            cur[:, c["opponent_direction"]] = bearing
             cur[:, c["opponent_speed"]] = np.hypot(st.vx[j], st.vy[j])
-            cur[:, c["opponent_heading"]] = wrap_angle(st.yaw[j] - st.yaw[:n])
-            cur[:, c["opponent_yaw"]] = wrap_angle(st.yaw[j])
+            cur[:, c["opponent_heading"]] = st.yaw[j] - yaw
+            cur[:, c["opponent_yaw"]] = st.yaw[j]
             cur[:, c["opponent_brake"]] = pedal_fraction(self.controls[j, 2])
         else:
             cur[:, c["opponent_distance"]] = ob.OPPONENT_RANGE
+        cur[:, _CURRENT_ANGLES] = wrap_angle(cur[:, _CURRENT_ANGLES])  # 0 stays 0
         out = np.empty((n, ob.OBS_DIM))
         out[:, : ob.N_STACK * ob.FRAME_SIZE] = self.history.reshape(n, -1)
         out[:, ob.N_STACK * ob.FRAME_SIZE :] = cur / ob.CURRENT_SCALE
@@ -469,12 +499,19 @@ class BatchedRaceCore:
         """
         return self._opponent_relations()[0]
 
-    def _info(self, prev_s: Array) -> dict[str, np.ndarray]:
+    def _info(
+        self,
+        prev_s: Array,
+        edge: Array,
+        relations: tuple[Array, Array, NDArray[np.int64]] | None,
+        speed: Array,
+        gap_ref: Array,
+    ) -> dict[str, np.ndarray]:
+        """The step's info from what ``step`` computed of the new state (see ``step``)."""
         n = self.n
         st = self.state
         s, lat = self.s[:n], self.n_lat[:n]
-        edge = self.track.edge_distance(s, lat)
-        opp_gap = self._opponent_gap() if self.m else np.full(n, np.inf)
+        opp_gap = relations[0] if relations is not None else np.full(n, np.inf)
         margin = np.minimum(edge, opp_gap)
         length = self.track.length
         self.progress += self._wrapped_ds(s, prev_s)
@@ -493,10 +530,10 @@ class BatchedRaceCore:
             "y": st.y[:n].copy(),
             "z": np.zeros(n),
             "yaw": st.yaw[:n].copy(),
-            "speed": np.hypot(st.vx[:n], st.vy[:n]),
+            "speed": speed,
             "s": s.copy(),
             "lateral_offset": lat.copy(),
-            "gap_to_reference": lat - self.line.offset_at(s),
+            "gap_to_reference": gap_ref,
             "nsp": self.track.normalized_position(s),
             "lap": self.lap.copy(),
             "lap_time": self.time - self.lap_start,

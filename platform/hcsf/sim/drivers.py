@@ -50,7 +50,13 @@ def follow_speed(lead_speed: Array, room: Array, decel: float) -> Array:
 
 def off_line_speed(shift: Array) -> Array:
     """Share of the line's speed that is safe ``shift`` metres off the racing line."""
-    return np.clip(1.0 - 0.04 * np.abs(shift), 0.75, 1.0)
+    return _clip(1.0 - 0.04 * np.abs(shift), 0.75, 1.0)
+
+
+def _clip(a: Array, lo: Array | float, hi: Array | float) -> Array:
+    """``np.clip`` by its definition, min(max(a, lo), hi), the same values (NaN kept) for a
+    fraction of its cost on the one- and three-element arrays of a driver's tick."""
+    return np.minimum(np.maximum(a, lo), hi)
 
 
 #: Where a pass looks for a straight road: these distances ahead (m), as a (1, 3) row.
@@ -108,7 +114,8 @@ class OvertakingDriver(Driver):
         ahead = view.s[:, None] + _PASS_LOOKAHEAD_M
         straight = np.abs(track.curvature_at(ahead)).max(axis=1) < 1.0 / 250.0
         alongside = (view.opp_ds < 8.0) & (view.opp_ds > -12.0)
-        committed = alongside & (np.abs(view.n - view.opp_n) > 2.6)  # finish the pass
+        apart = np.abs(view.n - view.opp_n)
+        committed = alongside & (apart > 2.6)  # finish the pass
         left = view.opp_n + self.pass_offset
         right = view.opp_n - self.pass_offset
         room_left = wl - margin - left
@@ -120,7 +127,7 @@ class OvertakingDriver(Driver):
         fits = (np.where(go_left, room_left, room_right) >= 0.0) & (straight | committed)
         own = self.line.offset_at(view.s)
         shift = np.where(near & fits, lane - own, 0.0)
-        overlap = np.abs(view.n - view.opp_n) < 2.6
+        overlap = apart < 2.6
         behind = (view.opp_ds > 0.0) & (view.opp_ds < 150.0) & overlap
         # Keep a gap of follow_gap plus a 0.8 s headway; brake in time if it closes.
         room = view.opp_ds - self.follow_gap - 0.8 * view.speed
@@ -137,7 +144,7 @@ class OvertakingDriver(Driver):
         if self._shift is None or self._shift.shape != target.shape:
             self._shift = np.zeros_like(target)
         step = self.shift_rate / 30.0
-        self._shift = self._shift + np.clip(target - self._shift, -step, step)
+        self._shift = self._shift + _clip(target - self._shift, -step, step)
         return self._shift.copy(), cap
 
     def reset(self, rows: Array | None = None) -> None:
@@ -228,6 +235,10 @@ class SyntheticDriver(Driver):
         if self.personas.shape != (n_cars,) or (self.personas < 0).any():
             raise ValueError(f"personas must be {n_cars} indices >= 0")
         self.n_personas = int(self.personas.max()) + 1
+        #: Every car its own person (the usual case): draws need no spreading over cars.
+        self._own_person = self.n_personas == n_cars and bool(
+            (self.personas == np.arange(n_cars)).all()
+        )
         self.dt = 1.0 / control_hz
         self.rng = np.random.default_rng(seed)
         p = self.profile
@@ -267,11 +278,15 @@ class SyntheticDriver(Driver):
     def _draw_late(self) -> Array:
         p = self.profile
         late = self.rng.normal(p.brake_late_mean, p.brake_late_std, self.n_personas)
-        return np.maximum(late, -5.0)[self.personas]
+        return self._spread(np.maximum(late, -5.0))
 
     def _uniform(self) -> Array:
         """One uniform draw per persona, given to each of its cars."""
-        return self.rng.random(self.n_personas)[self.personas]
+        return self._spread(self.rng.random(self.n_personas))
+
+    def _spread(self, per_persona: Array) -> Array:
+        """Per-persona values given to each car of that persona."""
+        return per_persona if self._own_person else per_persona[self.personas]
 
     def act(self, view: CarView) -> Array:
         p = self.profile
@@ -289,16 +304,16 @@ class SyntheticDriver(Driver):
         # Otherwise passes are set up where the road is straight, or the driver follows.
         shift, cap = self.passer.smoothed_pass(view)
         odd = view.opp_n + self.passing - self.line.offset_at(view.s)
-        shift = np.where(self.passing != 0.0, odd, shift)
-        cap = np.where(self.passing != 0.0, np.inf, cap)
+        oddly = self.passing != 0.0
+        shift = np.where(oddly, odd, shift)
+        cap = np.where(oddly, np.inf, cap)
         scale = p.speed_scale * off_line_speed(shift)
         target = follow(self.line, view, shift, scale, cap, self.gains, self.late * braking)
         # Steering wobble: an Ornstein-Uhlenbeck process with a ~1 s time constant.
-        self.noise += (
-            -self.noise * self.dt
-            + self._noise_gain * (self.rng.standard_normal(self.n_personas)[self.personas])
+        self.noise += -self.noise * self.dt + self._noise_gain * self._spread(
+            self.rng.standard_normal(self.n_personas)
         )
-        target[:, 0] = np.clip(target[:, 0] + self.noise, -1.0, 1.0)
+        target[:, 0] = _clip(target[:, 0] + self.noise, -1.0, 1.0)
         # Reaction delay on the pedals: braking and throttle answer what was seen
         # delay_steps ago. Steering is a continuous tracking task that people do by
         # preview, so it is not delayed (its error shows up as noise and late corrections).
@@ -307,5 +322,5 @@ class SyntheticDriver(Driver):
         delayed[:, 1:] = self.queue[0][:, 1:]
         # Hands and feet move smoothly and no faster than their rate limits.
         limit = self._limit
-        self.out = self.out + np.clip(delayed - self.out, -limit, limit)
+        self.out = self.out + _clip(delayed - self.out, -limit, limit)
         return self.out.copy()

@@ -189,7 +189,13 @@ class Track:
         y = np.atleast_1d(np.asarray(y, float))
         if guess is None:
             guess = self.closest_index(x, y)
-        guess = np.ascontiguousarray(np.broadcast_to(np.asarray(guess, np.int64), x.shape))
+        if not (  # the per-step call passes last step's indices: no conversion needed
+            isinstance(guess, np.ndarray)
+            and guess.dtype == np.int64
+            and guess.shape == x.shape
+            and guess.flags.c_contiguous
+        ):
+            guess = np.ascontiguousarray(np.broadcast_to(np.asarray(guess, np.int64), x.shape))
         i = np.empty(x.shape, np.int64)
         tk, n = np.empty(x.shape), np.empty(x.shape)
         kernels.project_local(
