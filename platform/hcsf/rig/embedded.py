@@ -117,21 +117,22 @@ class EmbeddedRig:
         """
         self._check_open()
         core, state = self.core, self._state
-        x, y, yaw = core.state.data[:3]
+        data = core.state.data  # rows x, y, yaw, vx, vy, ... (VehicleState.names)
         opponent, opponent_speed = None, None
         if core.m:
             if core.m == 1:
                 j = 1
             else:
+                x, y = data[0], data[1]
                 rows = np.arange(core.n, core.k)
                 j = rows[np.argmin(np.hypot(x[rows] - x[0], y[rows] - y[0]))]
-            opponent = Pose(float(x[j]), float(y[j]), float(yaw[j]))
-            opponent_speed = float(np.hypot(core.state.vx[j], core.state.vy[j]))
+            opponent = Pose(float(data[0, j]), float(data[1, j]), float(data[2, j]))
+            opponent_speed = float(np.hypot(data[3, j], data[4, j]))
         c = state.controls
         return Telemetry(
             seq=state.seq,
             time=state.time,
-            pose=Pose(float(x[0]), float(y[0]), float(yaw[0])),
+            pose=Pose(float(data[0, 0]), float(data[1, 0]), float(data[2, 0])),
             speed=state.speed,
             controls=(float(c[0]), float(c[1]), float(c[2])),
             margin=state.margin,

@@ -276,15 +276,14 @@ class SafetyFilter(ABC):
     def _probe(self, obs: np.ndarray, u_human: np.ndarray) -> _Probe:
         """u_fb(x), the critic's per-state layer, and Q at u_human and u_fb in one 2-row block."""
         assert self.monitor is not None
-        with np.errstate(over="ignore", invalid="ignore"):
+        with np.errstate(over="ignore", invalid="ignore"):  # one context: ~1 µs each
             u_fb = self.monitor.np_policy.action(obs)
-        if not np.isfinite(u_fb).all():
-            raise NonFiniteInputError("the fallback policy returned a non-finite action")
-        self._last_fallback = u_fb
-        base = self.monitor.np_critic.base(obs)
-        pair = self._pair
-        pair[0], pair[1] = u_human, u_fb
-        with np.errstate(over="ignore", invalid="ignore"):
+            if not np.isfinite(u_fb).all():
+                raise NonFiniteInputError("the fallback policy returned a non-finite action")
+            self._last_fallback = u_fb
+            base = self.monitor.np_critic.base(obs)
+            pair = self._pair
+            pair[0], pair[1] = u_human, u_fb
             twins = self.monitor.np_critic.q_pair(base, pair)
         if not np.isfinite(twins).all():
             raise NonFiniteInputError("the monitor's Q is not finite for this observation")
@@ -536,11 +535,14 @@ def _as_vector(value: object, size: int) -> np.ndarray | None:
 
 def _checked_vector(name: str, value: object, size: int) -> np.ndarray:
     """``value`` as a finite float32 vector of ``size``, or InvalidInputError naming the problem."""
-    try:
-        with np.errstate(over="ignore", invalid="ignore"):
-            arr = np.array(value, dtype=F32)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} is not numeric ({exc})") from exc
+    if isinstance(value, np.ndarray) and value.dtype == F32:
+        arr = value.copy()  # a float32 array (the rig's observation): nothing to convert
+    else:
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                arr = np.array(value, dtype=F32)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"{name} is not numeric ({exc})") from exc
     if arr.shape != (size,):
         raise InvalidInputError(f"{name} has shape {arr.shape}, expected ({size},)")
     if not np.isfinite(arr).all():

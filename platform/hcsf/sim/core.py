@@ -584,20 +584,24 @@ class BatchedRaceCore:
             opp_ds = (self.s[other] - self.s[rows] + length / 2) % length - length / 2
             opp_n = self.n_lat[other]
             opp_v = np.hypot(st.vx[other], st.vy[other])
+        # one copy of the cars' state and controls; the fields are rows of these copies
+        d = st.data[:, rows]
+        x, y, yaw, vx, vy, r = d[0], d[1], d[2], d[3], d[4], d[5]
+        controls = self.controls[rows].T.copy()
         return CarView(
-            x=st.x[rows],
-            y=st.y[rows],
-            yaw=st.yaw[rows],
-            speed=np.hypot(st.vx[rows], st.vy[rows]),
-            vx=st.vx[rows],
-            vy=st.vy[rows],
-            yaw_rate=st.r[rows],
+            x=x,
+            y=y,
+            yaw=yaw,
+            speed=np.hypot(vx, vy),
+            vx=vx,
+            vy=vy,
+            yaw_rate=r,
             s=self.s[rows],
             n=self.n_lat[rows],
-            heading_error=wrap_angle(st.yaw[rows] - self.track.heading[self.idx[rows]]),
-            steer=self.controls[rows, 0],
-            throttle=self.controls[rows, 1],
-            brake=self.controls[rows, 2],
+            heading_error=wrap_angle(yaw - self.track.heading[self.idx[rows]]),
+            steer=controls[0],
+            throttle=controls[1],
+            brake=controls[2],
             wheelbase=p.wheelbase[rows],
             max_steer=p.max_steer[rows],
             time=self.time[env],

@@ -215,7 +215,7 @@ def decide_safely(safety_filter: SafetyFilter, obs: np.ndarray, u_human: np.ndar
         reason = f"filter raised {type(exc).__name__}: {exc}"
         return safety_filter.fallback_decision(obs, u_human, reason)
     u = np.asarray(decision.u, dtype=float)
-    if u.shape != (3,) or not (np.isfinite(u).all() and (np.abs(u) <= 1.0).all()):
+    if u.shape != (3,) or not (np.abs(u) <= 1.0).all():  # NaN and infinities fail it too
         reason = f"filter returned {u.tolist()}, not a finite input in [-1, 1]"
         return safety_filter.fallback_decision(obs, u_human, reason)
     return decision
