@@ -11,8 +11,10 @@ from hcsf.sim.drivers import (
     SKILL_PROFILES,
     OvertakingDriver,
     SyntheticDriver,
+    follow_speed,
     skill_profile,
 )
+from hcsf.sim.follower import CarView
 from hcsf.sim.track import Track
 
 
@@ -107,3 +109,49 @@ def test_overtaking_policy_passes_the_opponent(ring: Track) -> None:
             ahead = True
             break
     assert ahead
+
+
+def _numpy_passing_offset(driver: OvertakingDriver, view: CarView) -> tuple[np.ndarray, ...]:
+    """The numpy expressions ``kernels.passing_offsets`` replaced (kept here as the reference)."""
+    track = driver.line.track
+    wl, wr = track.widths_at(view.s)
+    margin = driver.line.edge_margin + 0.8
+    near = (view.opp_ds > -12.0) & (view.opp_ds < driver.engage)
+    ahead = view.s[:, None] + np.array([0.0, 30.0, 60.0])[None, :]
+    straight = np.abs(track.curvature_at(ahead)).max(axis=1) < 1.0 / 250.0
+    alongside = (view.opp_ds < 8.0) & (view.opp_ds > -12.0)
+    committed = alongside & (np.abs(view.n - view.opp_n) > 2.6)
+    left = view.opp_n + driver.pass_offset
+    right = view.opp_n - driver.pass_offset
+    room_left = wl - margin - left
+    room_right = right - (-wr + margin)
+    side = view.n - view.opp_n
+    go_left = np.where(np.abs(side) > 1.0, side > 0.0, room_left >= room_right)
+    lane = np.where(go_left, left, right)
+    fits = (np.where(go_left, room_left, room_right) >= 0.0) & (straight | committed)
+    shift = np.where(near & fits, lane - driver.line.offset_at(view.s), 0.0)
+    behind = (view.opp_ds > 0.0) & (view.opp_ds < 150.0) & (np.abs(view.n - view.opp_n) < 2.6)
+    room = view.opp_ds - driver.follow_gap - 0.8 * view.speed
+    return shift, np.where(behind, follow_speed(view.opp_speed, room, 5.0), np.inf)
+
+
+def test_passing_offsets_are_the_numpy_expressions_to_the_bit(ring: Track) -> None:
+    # 20,000 cars around the lap, near and far from an opponent (and one without: inf gap)
+    core = BatchedRaceCore(ring, 1, seed=0)
+    driver = OvertakingDriver(core.line, engage=45.0)
+    rng = np.random.default_rng(7)
+    k = 20_000
+    s = rng.uniform(0.0, ring.length, k)
+    opp_ds = rng.uniform(-30.0, 200.0, k)
+    opp_ds[::97] = np.inf
+    fields = {name: np.zeros(k) for name in CarView.__dataclass_fields__}
+    fields.update(
+        s=s, n=rng.uniform(-8.0, 8.0, k), speed=rng.uniform(0.0, 70.0, k), opp_ds=opp_ds,
+        opp_n=rng.uniform(-8.0, 8.0, k), opp_speed=rng.uniform(0.0, 70.0, k),
+    )  # fmt: skip
+    view = CarView(**fields)
+    shift, cap = driver.passing_offset(view)
+    want_shift, want_cap = _numpy_passing_offset(driver, view)
+    assert (shift != 0.0).sum() > 100 and np.isfinite(cap).sum() > 100  # both rules at work
+    np.testing.assert_array_equal(shift, want_shift)
+    np.testing.assert_array_equal(cap, want_cap)

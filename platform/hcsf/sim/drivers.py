@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hcsf.sim import kernels
 from hcsf.sim.controls import increment_from_absolute
 from hcsf.sim.follower import CarView, FollowerGains, follow
 from hcsf.sim.raceline import BRAKE, RacingLine
@@ -105,33 +106,25 @@ class OvertakingDriver(Driver):
         self.follow_gap = follow_gap
 
     def passing_offset(self, view: CarView) -> tuple[Array, Array]:
-        """Lateral shift of the line for a pass, and a speed cap while a pass does not fit."""
+        """Lateral shift of the line for a pass, and a speed cap while a pass does not fit.
+
+        Near an opponent (12 m behind it to ``engage`` m ahead) where the road is straight for
+        60 m (curvature under 1/250 m), or already alongside and 2.6 m apart (finishing a pass),
+        the car moves to a lane ``pass_offset`` m beside the opponent: on the side it is already
+        on (more than 1 m off), otherwise the roomier one, if the lane fits inside the edges
+        less the line's margin and 0.8 m. Behind an opponent in its lane (within 150 m, under
+        2.6 m apart) the speed is capped to keep ``follow_gap`` plus a 0.8 s headway
+        (``follow_speed`` at 5 m/s²). The loop over cars is ``kernels.passing_offsets``.
+        """
         track = self.line.track
-        wl, wr = track.widths_at(view.s)
-        margin = self.line.edge_margin + 0.8
-        near = (view.opp_ds > -12.0) & (view.opp_ds < self.engage)
-        # Pass where the road ahead is nearly straight; in corners wait behind.
-        ahead = view.s[:, None] + _PASS_LOOKAHEAD_M
-        straight = np.abs(track.curvature_at(ahead)).max(axis=1) < 1.0 / 250.0
-        alongside = (view.opp_ds < 8.0) & (view.opp_ds > -12.0)
-        apart = np.abs(view.n - view.opp_n)
-        committed = alongside & (apart > 2.6)  # finish the pass
-        left = view.opp_n + self.pass_offset
-        right = view.opp_n - self.pass_offset
-        room_left = wl - margin - left
-        room_right = right - (-wr + margin)
-        # Stay on the side the car is already on; otherwise take the roomier side.
-        side = view.n - view.opp_n
-        go_left = np.where(np.abs(side) > 1.0, side > 0.0, room_left >= room_right)
-        lane = np.where(go_left, left, right)
-        fits = (np.where(go_left, room_left, room_right) >= 0.0) & (straight | committed)
-        own = self.line.offset_at(view.s)
-        shift = np.where(near & fits, lane - own, 0.0)
-        overlap = apart < 2.6
-        behind = (view.opp_ds > 0.0) & (view.opp_ds < 150.0) & overlap
-        # Keep a gap of follow_gap plus a 0.8 s headway; brake in time if it closes.
-        room = view.opp_ds - self.follow_gap - 0.8 * view.speed
-        cap = np.where(behind, follow_speed(view.opp_speed, room, 5.0), np.inf)
+        k = view.s.shape[0]
+        shift, cap = np.empty(k), np.empty(k)
+        kernels.passing_offsets(
+            view.s, view.n, view.speed, view.opp_ds, view.opp_n, view.opp_speed,
+            track.curvature, self.line.offset, track.wl, track.wr, 1.0 / track.ds,
+            _PASS_LOOKAHEAD_M[0], self.line.edge_margin + 0.8, float(self.engage),
+            float(self.pass_offset), float(self.follow_gap), shift, cap,
+        )  # fmt: skip
         return shift, cap
 
     def act(self, view: CarView) -> Array:

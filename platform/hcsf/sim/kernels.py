@@ -576,3 +576,61 @@ def slip_angles(
         out[i, 1] = delta - math.atan2(front_vy, vxs + half)
         out[i, 2] = -math.atan2(rear_vy, vxs - half)
         out[i, 3] = -math.atan2(rear_vy, vxs + half)
+
+
+@njit(cache=True)
+def passing_offsets(
+    s: np.ndarray,
+    n: np.ndarray,
+    speed: np.ndarray,
+    opp_ds: np.ndarray,
+    opp_n: np.ndarray,
+    opp_speed: np.ndarray,
+    curvature: np.ndarray,
+    offset: np.ndarray,
+    wl: np.ndarray,
+    wr: np.ndarray,
+    inv_ds: float,
+    lookahead: np.ndarray,
+    margin: float,
+    engage: float,
+    pass_offset: float,
+    follow_gap: float,
+    shift_out: np.ndarray,
+    cap_out: np.ndarray,
+) -> None:
+    """The overtaking driver's lateral shift and speed cap per car (``drivers.OvertakingDriver``).
+
+    The same operations, in the same order, as the numpy expressions it replaced (the values
+    are the same to the bit): pass beside the opponent on the side with more room where the
+    road ahead is straight (or alongside, to finish a pass), else follow at a gap.
+    """
+    for k in range(s.shape[0]):
+        ds, on = opp_ds[k], opp_n[k]
+        near = ds > -12.0 and ds < engage
+        bend = 0.0
+        for j in range(lookahead.shape[0]):
+            bend = max(bend, abs(_sample(curvature, s[k] + lookahead[j], inv_ds)))
+        straight = bend < 1.0 / 250.0
+        alongside = ds < 8.0 and ds > -12.0
+        apart = abs(n[k] - on)
+        committed = alongside and apart > 2.6
+        left = on + pass_offset
+        right = on - pass_offset
+        room_left = _sample(wl, s[k], inv_ds) - margin - left
+        room_right = right - (-_sample(wr, s[k], inv_ds) + margin)
+        side = n[k] - on
+        go_left = side > 0.0 if abs(side) > 1.0 else room_left >= room_right
+        fits = (room_left if go_left else room_right) >= 0.0 and (straight or committed)
+        own = _sample(offset, s[k], inv_ds)
+        shift_out[k] = ((left if go_left else right) - own) if (near and fits) else 0.0
+        behind = ds > 0.0 and ds < 150.0 and apart < 2.6
+        room = ds - follow_gap - 0.8 * speed[k]
+        cap = np.inf
+        if behind:  # follow_speed(opp_speed, room, 5.0)
+            lead = opp_speed[k]
+            if room > 0.0:
+                cap = math.sqrt(lead * lead + 2.0 * 5.0 * room)
+            else:
+                cap = max(lead + 0.5 * room, 0.0)
+        cap_out[k] = cap
