@@ -91,3 +91,13 @@ def test_outline_errors() -> None:
     eight_x, eight_y = 100 * np.sin(t), 100 * np.sin(t) * np.cos(t)
     with pytest.raises(TrackError, match="crosses itself"):
         Track(eight_x, eight_y, np.full(50, 5.0), np.full(50, 5.0))
+
+
+def test_sample_keeps_the_shape_of_its_arc_lengths() -> None:
+    track = circle(100.0)
+    one = track.curvature_at(12.5)  # a number in, a number out
+    assert np.ndim(one) == 0 and float(one) == pytest.approx(0.01, rel=2e-3)
+    grid = np.linspace(0.0, 2 * track.length, 12).reshape(3, 4)  # any lap, any shape
+    assert track.curvature_at(grid).shape == (3, 4)
+    strided = grid[:, ::2]  # not contiguous: sampled like a copy of it
+    np.testing.assert_array_equal(track.curvature_at(strided), track.curvature_at(strided.copy()))

@@ -133,11 +133,11 @@ class Track:
     def sample(self, table: Array, s: ArrayLike) -> Array:
         """Linear interpolation of a per-table-point quantity at arc length ``s`` (any lap)."""
         s = np.asarray(s, float)
+        out = np.empty(s.shape)
         if s.ndim == 0 or not s.flags.c_contiguous:
             s = np.ascontiguousarray(s)
         if not (isinstance(table, np.ndarray) and table.dtype == np.float64):
             table = np.asarray(table, float)  # the track's own tables are float64 already
-        out = np.empty(s.shape)
         kernels.sample_closed(table, s, self._inv_ds, out)
         return out if out.ndim else out[()]
 
