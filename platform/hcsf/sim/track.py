@@ -134,7 +134,11 @@ class Track:
         """Linear interpolation of a per-table-point quantity at arc length ``s`` (any lap)."""
         s = np.asarray(s, float)
         out = np.empty(s.shape)
-        kernels.sample_closed(np.asarray(table, float), np.ascontiguousarray(s), self._inv_ds, out)
+        if s.ndim == 0 or not s.flags.c_contiguous:
+            s = np.ascontiguousarray(s)
+        if not (isinstance(table, np.ndarray) and table.dtype == np.float64):
+            table = np.asarray(table, float)  # the track's own tables are float64 already
+        kernels.sample_closed(table, s, self._inv_ds, out)
         return out if out.ndim else out[()]
 
     def curvature_at(self, s: ArrayLike) -> Array:
@@ -189,7 +193,13 @@ class Track:
         y = np.atleast_1d(np.asarray(y, float))
         if guess is None:
             guess = self.closest_index(x, y)
-        guess = np.ascontiguousarray(np.broadcast_to(np.asarray(guess, np.int64), x.shape))
+        if not (  # the per-step call passes last step's indices: no conversion needed
+            isinstance(guess, np.ndarray)
+            and guess.dtype == np.int64
+            and guess.shape == x.shape
+            and guess.flags.c_contiguous
+        ):
+            guess = np.ascontiguousarray(np.broadcast_to(np.asarray(guess, np.int64), x.shape))
         i = np.empty(x.shape, np.int64)
         tk, n = np.empty(x.shape), np.empty(x.shape)
         kernels.project_local(
