@@ -146,6 +146,19 @@ def test_a_session_is_driven_once(engine, protocol, people, monitor):
     assert rig.calls == 0
 
 
+def test_the_progress_says_running_at_the_first_tick_then_once_a_second(
+    sqlite_engine, protocol, monitor
+):
+    # a view (the drive page, the dashboard) must never take the first second for the countdown
+    reports = []
+    r = _drive(sqlite_engine, protocol, monitor, "P003", 1, scale=0.01, progress=reports.append)
+    assert r.status == "completed"
+    running = [p for p in reports if p.status == "running"]
+    assert running[0].t == 0.0
+    assert [p.t for p in running[1:4]] == [1.0, 2.0, 3.0]
+    assert reports[-1].status == "completed"
+
+
 def test_a_whole_protocol_records_every_tick_with_every_decision_field(
     sqlite_engine, protocol, monitor
 ):

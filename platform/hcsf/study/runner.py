@@ -286,9 +286,8 @@ class _Loop:
         try:
             state = self._observe_or_pause()
             clock.start()
-            self.report(
-                "running"
-            )  # at once: the views must not take the first second for the countdown
+            # at once: a view must not take the first second's ticks for the countdown
+            self.report("running")
             while self.k < self.ticks:
                 if control.aborted.is_set():
                     return "aborted", control.message
