@@ -10,6 +10,7 @@ from hcsf.safety.training.config import (
     DEVIATIONS,
     ConfigError,
     TrainConfig,
+    departures,
     load_config,
     packaged_config,
 )
@@ -34,6 +35,19 @@ def test_every_departure_from_the_paper_has_a_reason() -> None:
     for key in ("replay_size", "grad_steps_per_batch_step", "n_cars", "total_env_steps"):
         assert key in DEVIATIONS and len(DEVIATIONS[key]) > 20
     assert set(DEVIATIONS) <= set(TrainConfig().to_dict())
+
+
+def test_the_departures_name_the_update_ratio_a_run_had() -> None:
+    assert (
+        "here 2 per batched step of n_cars = 32 cars (1/16 per environment step)"
+        in (departures()["grad_steps_per_batch_step"])
+    )
+    shipped = departures({"grad_steps_per_batch_step": 4, "n_cars": 32})
+    assert (
+        "here 4 per batched step of n_cars = 32 cars (1/8 per environment step)"
+        in (shipped["grad_steps_per_batch_step"])
+    )
+    assert departures()["replay_size"] == DEVIATIONS["replay_size"]
 
 
 def test_packaged_configs_load() -> None:

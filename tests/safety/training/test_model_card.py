@@ -8,6 +8,7 @@ from importlib import resources
 
 from hcsf.safety.loading import load_monitor
 from hcsf.safety.shaping import monitor_shaping
+from hcsf.safety.training.config import load_config, packaged_config
 from hcsf.safety.training.model_card import _shaping_departures
 
 
@@ -26,6 +27,18 @@ def test_the_shipped_monitor_was_trained_with_the_shipped_configs_shaping() -> N
     assert training["config"]["init_q_term"] == config["init_q_term"]
     assert training["config"]["max_wall_seconds"] == config["max_wall_seconds"]
     assert float(training["wall_s"]) <= 3 * 3600 + 60  # issue 16: within 3 h of training
+
+
+def test_the_shipped_monitor_was_trained_with_the_shipped_config_key_for_key() -> None:
+    shipped = load_config(packaged_config("default")).to_dict()
+    recorded = load_monitor().info.training["config"]
+    differ = {k for k in shipped | recorded if _plain(shipped.get(k)) != _plain(recorded.get(k))}
+    assert differ == set()
+
+
+def _plain(value: object) -> object:
+    """Tuples as lists, as a config reads back from the monitor's JSON."""
+    return list(value) if isinstance(value, tuple) else value
 
 
 def test_a_shaped_run_lists_its_shaping_among_the_departures_and_a_raw_one_does_not() -> None:

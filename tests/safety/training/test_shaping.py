@@ -30,7 +30,7 @@ def test_the_default_is_the_papers_raw_margin_and_the_shipped_run_is_capped() ->
     assert TrainConfig().shaping == MarginShaping("raw")
     # The shipped monitor's config departs from the paper (issue 16, docs/training.md).
     shipped = load_config(packaged_config("default"))
-    assert shipped.shaping == MarginShaping("capped", cap_m=0.5, failure_value=-0.5)
+    assert shipped.shaping == MarginShaping("capped", cap_m=0.5, failure_value=-1.0)
     assert shipped.init_q_term < shipped.margin_cap_m
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import asdict, dataclass, fields
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -216,16 +217,18 @@ _RULES: tuple[tuple[str, Any, str], ...] = (
 
 _FIELDS = {f.name: f for f in fields(TrainConfig)}
 
-#: Where the defaults depart from the paper, and why (repeated in docs/model-card.md).
+#: Where the defaults depart from the paper, and why (repeated in docs/model-card.md). A text
+#: may name config keys in braces (and ``{update_ratio}``): `departures` fills in a run's values.
 DEVIATIONS: dict[str, str] = {
     "replay_size": (
         "paper 2e7; here 1e6 by default: 2e7 transitions of two 133-float observations are "
         "about 22 GB, more memory than a lab PC can spare beside the simulator"
     ),
     "grad_steps_per_batch_step": (
-        "paper N_UTD = 1 gradient step per environment step; here 2 per batched step of "
-        "n_cars = 32 cars (1/16 per environment step): on a CPU one gradient step of the "
-        "paper-sized networks costs hundreds of times a simulated car step (docs/training.md)"
+        "paper N_UTD = 1 gradient step per environment step; here {grad_steps_per_batch_step} "
+        "per batched step of n_cars = {n_cars} cars ({update_ratio} per environment step): on "
+        "a CPU one gradient step of the paper-sized networks costs hundreds of times a "
+        "simulated car step (docs/training.md)"
     ),
     "n_cars": (
         "paper: one Assetto Corsa car in real time; here 32 simulated cars stepped as one batch"
@@ -253,6 +256,17 @@ DEVIATIONS: dict[str, str] = {
     "init_max_s": "not in the paper: an initialization phase ends after 10 s at the latest",
     "alpha_init": "not in the paper (alpha is learned); initial value 0.1, clamped at alpha_min",
 }
+
+
+def departures(config: dict[str, Any] | None = None) -> dict[str, str]:
+    """`DEVIATIONS` with a run's values filled in (``config``: its config.json; default: the
+    defaults of `TrainConfig`), so that a card names the update ratio the run had."""
+    values = {f.name: f.default for f in fields(TrainConfig)}
+    values.update(config or {})
+    steps, cars = int(values["grad_steps_per_batch_step"]), int(values["n_cars"])
+    ratio = Fraction(steps, cars) if steps else Fraction(0)
+    values["update_ratio"] = str(ratio)
+    return {key: why.format(**values) for key, why in DEVIATIONS.items()}
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> TrainConfig:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.safety.shaping import monitor_shaping
-from hcsf.safety.training.config import DEVIATIONS
+from hcsf.safety.training.config import departures
 from hcsf.safety.training.evaluate import EvalResult, format_kinds, format_share, format_table
 
 
@@ -93,7 +93,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         "",
         "### Departures from the paper",
         "",
-        *[f"- `{key}`: {why}." for key, why in DEVIATIONS.items()],
+        *[f"- `{key}`: {why}." for key, why in departures(t.get("config")).items()],
         *_shaping_departures(t),
         "",
         "## Evaluation (`hcsf evaluate-monitor`)",
