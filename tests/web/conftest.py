@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import re
 import socket
 import threading
@@ -54,6 +55,18 @@ def serve(
     """Run create_app under uvicorn in a thread until the caller is done."""
     settings = settings_from(database_url=db_url, protocol_dir=packaged_protocol_dir())
     app = create_app(settings, setup, live)
+    engine = make_engine(db_url)
+    try:
+        with uvicorn_thread(app, host) as port:
+            yield Server(f"http://127.0.0.1:{port}", engine, setup, port)
+    finally:
+        engine.dispose()
+
+
+@contextlib.contextmanager
+def uvicorn_thread(app: object, host: str = "127.0.0.1", stop_s: float = 30.0) -> Iterator[int]:
+    """Serve ``app`` with uvicorn in a thread on a free port (yielded) until the block ends;
+    the stop waits up to ``stop_s`` (a live session still running is aborted and stored first)."""
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -63,13 +76,11 @@ def serve(
         if time.monotonic() > deadline or not thread.is_alive():
             raise RuntimeError("uvicorn did not start")
         time.sleep(0.02)
-    engine = make_engine(db_url)
     try:
-        yield Server(f"http://127.0.0.1:{port}", engine, setup, port)
+        yield port
     finally:
         server.should_exit = True
-        thread.join(30)  # a live session still running is aborted and stored first
-        engine.dispose()
+        thread.join(stop_s)
 
 
 @pytest.fixture

@@ -13,7 +13,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import uvicorn
 from sqlalchemy import Engine, select
 
 from hcsf.context import settings_from
@@ -27,7 +26,7 @@ from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.web.app import create_app
 from hcsf.web.live import LiveHost, LiveOptions
-from tests.web.conftest import PASSWORD, free_port
+from tests.web.conftest import PASSWORD, uvicorn_thread
 
 
 @dataclass
@@ -85,22 +84,14 @@ def serve_rig(
     app.state.live = host
     if warm_up:
         host.warm_up().join()
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        if time.monotonic() > deadline or not thread.is_alive():
-            raise RuntimeError("uvicorn did not start")
-        time.sleep(0.02)
     engine = make_engine(url)
     try:
-        yield ServedRig(f"http://127.0.0.1:{port}", engine, host, data_dir, port, app)
+        with uvicorn_thread(app, stop_s=10.0) as port:
+            try:
+                yield ServedRig(f"http://127.0.0.1:{port}", engine, host, data_dir, port, app)
+            finally:
+                host.close()
     finally:
-        host.close()
-        server.should_exit = True
-        thread.join(10)
         engine.dispose()
 
 
