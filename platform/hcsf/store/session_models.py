@@ -32,17 +32,32 @@ from hcsf.store import step_columns
 from hcsf.store.models import EVENT_KINDS, SESSION_STATUSES, Base, sql_in, utcnow
 
 
-class SessionRun(Base):
-    """One driven session of one participant; never re-run."""
-
-    __tablename__ = "session_run"
-    __table_args__ = (
+def _participant_session_keys() -> tuple[ForeignKeyConstraint, ForeignKeyConstraint]:
+    """The composite keys of a row about one participant's session: the participant (within
+    its study) and the protocol's session."""
+    return (
         ForeignKeyConstraint(
             ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
         ),
         ForeignKeyConstraint(
             ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
         ),
+    )
+
+
+def _item_key() -> ForeignKeyConstraint:
+    """The composite key of a row about one questionnaire item of the study."""
+    return ForeignKeyConstraint(
+        ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
+    )
+
+
+class SessionRun(Base):
+    """One driven session of one participant; never re-run."""
+
+    __tablename__ = "session_run"
+    __table_args__ = (
+        *_participant_session_keys(),
         ForeignKeyConstraint(["study_id", "condition"], ["condition.study_id", "condition.code"]),
         UniqueConstraint("participant_id", "session"),
         CheckConstraint(sql_in("status", SESSION_STATUSES), name="status"),
@@ -102,15 +117,8 @@ class QuestionnaireResponse(Base):
 
     __tablename__ = "questionnaire_response"
     __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
-        ),
+        *_participant_session_keys(),
+        _item_key(),
         UniqueConstraint("participant_id", "session", "item_id"),
         CheckConstraint("rating BETWEEN 1 AND 5", name="rating_range"),
     )
@@ -129,15 +137,8 @@ class AnswerTap(Base):
 
     __tablename__ = "answer_tap"
     __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "item_id"], ["questionnaire_item.study_id", "questionnaire_item.item_id"]
-        ),
+        *_participant_session_keys(),
+        _item_key(),
         CheckConstraint("rating BETWEEN 1 AND 5", name="rating_range"),
         Index("ix_answer_tap_participant_session", "participant_id", "session"),
     )
@@ -155,14 +156,7 @@ class QuestionnaireFinish(Base):
     """A questionnaire the participant finished (every item answered): its answers are final."""
 
     __tablename__ = "questionnaire_finish"
-    __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-    )
+    __table_args__ = (*_participant_session_keys(),)
     participant_id: Mapped[int] = mapped_column(Integer, primary_key=True)
     session: Mapped[int] = mapped_column(Integer, primary_key=True)
     study_id: Mapped[str] = mapped_column(String(64))
@@ -204,14 +198,7 @@ class TabletToken(Base):
     its URL token, the CSRF token of its form, who opened it and when it expires."""
 
     __tablename__ = "tablet_token"
-    __table_args__ = (
-        ForeignKeyConstraint(
-            ["participant_id", "study_id"], ["participant.id", "participant.study_id"]
-        ),
-        ForeignKeyConstraint(
-            ["study_id", "session"], ["protocol_session.study_id", "protocol_session.number"]
-        ),
-    )
+    __table_args__ = (*_participant_session_keys(),)
     token_sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
     study_id: Mapped[str] = mapped_column(String(64))
     participant_id: Mapped[int] = mapped_column(Integer, index=True)
