@@ -10,7 +10,8 @@ Two measurements on one monitor (default: the shipped one), on the default circu
 - ``handover``: synthetic drivers of skills 1-3 behind HCSF (γ = 0.7); for every tick of the
   5 s before each failure (since the car's last reset), whether V ≤ 0, whether HCSF acted
   (λ > 0), the mean λ, whether it applied the fallback (λ = 1), the margin and the speed,
-  in the windows 0-0.5, 0.5-1, 1-2, 2-4 and 4-5 s before the failure.
+  in the windows 0-0.5, 0.5-1, 1-2, 2-4 and 4-5 s before the failure (the failure's
+  episode only, the windows of ``warnings.csv``).
 
 Run: ``make bench BENCH=handover`` or
 ``PYTHONPATH=platform:analysis python tests/bench/bench_handover.py [--monitor FILE]``.
@@ -35,10 +36,11 @@ from hcsf.sim.track import Track
 from hcsf.sim.track_io import default_circuit
 from hcsf.study.filter_eval import simulate_filters
 from hcsf.study.simulated_drive import drive
+from hcsf.study.warning_windows import WINDOWS_S, lead_times
 from hcsf_analysis.metrics import step_measures
 
 SKILLS = (1, 2, 3)
-WINDOWS = (0.0, 0.5, 1.0, 2.0, 4.0, 5.0)
+WINDOWS = (*WINDOWS_S, (4.0, 5.0))  # warnings.csv's windows, and the 5 s looked back
 FAILURES = ("out_of_track", "collision")
 NEVER = 1e9  # an LRSF threshold no V reaches: the fallback drives every tick
 
@@ -70,22 +72,25 @@ def bound(track: Track, monitor: SafetyMonitor, minutes: float, drivers: int) ->
 
 
 def failure_ticks(steps: pd.DataFrame, events: pd.DataFrame, window_s: float) -> pd.DataFrame:
-    """The ticks of the ``window_s`` seconds before each failure, since the car's last reset,
-    with ``before_s`` (time to the failure) and ``failure`` (an index per failure)."""
+    """The ticks of the ``window_s`` seconds before each failure, in its episode (the lead
+    times of `hcsf.study.warning_windows.lead_times`), with ``before_s`` and ``failure`` (the
+    failure's time, per car)."""
     parts = []
-    for k, f in enumerate(events[events["kind"].isin(FAILURES)].itertuples()):
-        car = events[(events["participant"] == f.participant) & (events["kind"] == "reset")]
-        since = float(car.loc[car["t"] < f.t, "t"].max()) if (car["t"] < f.t).any() else -1.0
-        mine = steps[(steps["participant"] == f.participant) & (steps["t"] < f.t)]
-        mine = mine[(mine["t"] > since) & (mine["t"] >= f.t - window_s)]
-        parts.append(mine.assign(before_s=f.t - mine["t"], failure=k))
-    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+    for code, mine in steps.groupby("participant", sort=False):
+        ev = events[events["participant"] == code]
+        t = mine["t"].to_numpy(float)
+        failures = ev.loc[ev["kind"].isin(FAILURES), "t"].to_numpy(float)
+        resets = np.sort(ev.loc[ev["kind"] == "reset", "t"].to_numpy(float))
+        lead, _ = lead_times(t, failures, resets, end_s=np.inf)
+        near = lead <= window_s
+        parts.append(mine[near].assign(before_s=lead[near], failure=(t + lead)[near].round(6)))
+    return pd.concat(parts, ignore_index=True)
 
 
 def handover(track: Track, monitor: SafetyMonitor, minutes: float, drivers: int) -> dict:
     """Per window before the failures HCSF did not prevent: what V and the filter did."""
     line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
-    ticks, failures = [], 0
+    ticks = []
     for skill in SKILLS:
         driver = SyntheticDriver(
             line, skill, n_cars=drivers, session=1, seed=7 + skill, personas=list(range(drivers))
@@ -98,14 +103,14 @@ def handover(track: Track, monitor: SafetyMonitor, minutes: float, drivers: int)
         record = drive(
             track, driver, filters, codes, minutes * 60.0, seed=7 + skill, opponent_gap=gaps
         )
-        found = failure_ticks(record.steps, record.events, WINDOWS[-1])
-        if len(found):
-            ticks.append(found.assign(failure=found["failure"] + failures))
-            failures += int(found["failure"].max()) + 1
-    if not ticks:
-        raise SystemExit("handover: no failure behind HCSF to look at; drive longer (--minutes)")
+        ticks.append(failure_ticks(record.steps, record.events, WINDOWS[-1][1]))
     data = pd.concat(ticks, ignore_index=True)
-    data["window"] = pd.cut(data["before_s"], WINDOWS, right=False)
+    if data.empty:
+        raise SystemExit("handover: no failure behind HCSF to look at; drive longer (--minutes)")
+    data["failure"] = list(zip(data["participant"], data["failure"], strict=True))
+    failures = data["failure"].nunique()
+    edges = [WINDOWS[0][0], *(hi for _, hi in WINDOWS)]
+    data["window"] = pd.cut(data["before_s"], edges)  # (lo, hi], as warnings.csv
     lam = data["lam"].astype(float)
     data = data.assign(
         v_le0=data["v"].astype(float) <= 0,
@@ -124,7 +129,7 @@ def handover(track: Track, monitor: SafetyMonitor, minutes: float, drivers: int)
             "speed_median": g["speed"].median(),
         }
     )
-    last_s = data[data["before_s"] < 1.0].groupby("failure")["steer_error"].any()
+    last_s = data[data["before_s"] <= 1.0].groupby("failure")["steer_error"].any()
     return {
         "failures": failures,
         "driver_minutes": len(SKILLS) * drivers * minutes,

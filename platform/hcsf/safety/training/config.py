@@ -261,8 +261,7 @@ DEVIATIONS: dict[str, str] = {
 def departures(config: dict[str, Any] | None = None) -> dict[str, str]:
     """`DEVIATIONS` with a run's values filled in (``config``: its config.json; default: the
     defaults of `TrainConfig`), so that a card names the update ratio the run had."""
-    values = {f.name: f.default for f in fields(TrainConfig)}
-    values.update(config or {})
+    values = {**TrainConfig().to_dict(), **(config or {})}
     steps, cars = int(values["grad_steps_per_batch_step"]), int(values["n_cars"])
     ratio = Fraction(steps, cars) if steps else Fraction(0)
     values["update_ratio"] = str(ratio)
