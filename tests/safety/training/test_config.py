@@ -111,3 +111,20 @@ def test_cli_refuses_a_bad_config_with_one_line(tmp_path: Path, run_cli) -> None
     assert code == 2
     assert "'tau'" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "run").exists()
+
+
+def test_novice_warmup_keys_are_read_and_checked(tmp_path) -> None:
+    path = tmp_path / "novice.toml"
+    path.write_text("warmup_p_novice = 0.3\nwarmup_novice_skills = [1, 2, 3]\n")
+    cfg = load_config(path)
+    assert (cfg.warmup_p_novice, cfg.warmup_novice_skills) == (0.3, (1, 2, 3))
+    assert cfg.to_dict()["warmup_novice_skills"] == [1, 2, 3]
+    assert TrainConfig().warmup_p_novice == 0.0  # the paper: experts only
+    for bad in (
+        "warmup_novice_skills = [0]\n",
+        "warmup_novice_skills = []\n",
+        "warmup_novice_skills = [2, 6]\n",
+    ):
+        path.write_text(bad)
+        with pytest.raises(ConfigError, match="'warmup_novice_skills'"):
+            load_config(path)

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from hcsf.safety.training.config import TrainConfig
-from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases
+from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases, warmup_policies
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
-from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
+from hcsf.sim.drivers import ExpertDriver
+from hcsf.sim.raceline import RacingLine
 from hcsf.sim.track_io import default_circuit
 
 
@@ -103,9 +104,54 @@ def test_warmup_drives_real_cars_with_the_expert_policies() -> None:
     core.reset(seed=0)
     ph = Phases(cfg, 6, np.random.default_rng(0), 30.0)
     ph.warmup_len[:] = 10_000
-    nominal, overtaking = ExpertDriver(core.line), OvertakingDriver(core.line)
+    policies = warmup_policies(cfg, core.line, 6, seed=0)
+    assert isinstance(policies.nominal, ExpertDriver) and not policies.novices
     for _ in range(90):
-        _, _, terminated, _, info = core.step(ph.warmup_actions(core, nominal, overtaking))
+        _, _, terminated, _, info = core.step(ph.warmup_actions(core, policies))
         assert not terminated.any()
     # Three seconds of expert driving from rest; an overtaking car may be following its opponent.
     assert (info["speed"] > 5.0).all() and np.median(info["speed"]) > 20.0
+
+
+def test_the_papers_warmup_has_no_novices() -> None:
+    ph = Phases(TrainConfig(), 1_000, np.random.default_rng(0), 30.0)
+    assert (ph.novice == 0).all()
+    assert not warmup_policies(TrainConfig(), default_circuit_line(), 4, seed=0).novices
+
+
+def test_novice_warmups_follow_their_probability_and_skills() -> None:
+    cfg = TrainConfig(warmup_p_novice=0.3, warmup_novice_skills=(1, 2))
+    ph = Phases(cfg, 20_000, np.random.default_rng(5), 30.0)
+    assert (ph.novice > 0).mean() == pytest.approx(0.3, abs=0.02)
+    assert set(np.unique(ph.novice)) == {0, 1, 2}
+    assert (ph.novice == 1).sum() / (ph.novice > 0).sum() == pytest.approx(0.5, abs=0.03)
+    policies = warmup_policies(cfg, default_circuit_line(), 8, seed=0)
+    assert sorted(policies.novices) == [1, 2]
+    assert all(d.skill == k and d.n == 8 for k, d in policies.novices.items())
+
+
+def test_a_novice_warmup_drives_real_cars_slower_than_the_experts() -> None:
+    speeds = {}
+    for p_novice in (0.0, 1.0):
+        cfg = TrainConfig(warmup_p_novice=p_novice, warmup_novice_skills=(1,), warmup_p_overtake=0)
+        core = BatchedRaceCore(default_circuit(), 6, CoreConfig(n_opponents=0), seed=0)
+        core.reset(seed=0)
+        ph = Phases(cfg, 6, np.random.default_rng(0), 30.0)
+        ph.warmup_len[:] = 10_000
+        policies = warmup_policies(cfg, core.line, 6, seed=0)
+        for _ in range(240):
+            _, _, terminated, _, info = core.step(ph.warmup_actions(core, policies))
+            assert not terminated.any()
+        speeds[p_novice] = np.median(info["speed"])
+        if p_novice:
+            # A car that starts a new episode is a new drive for the novice too.
+            policies.reset(np.array([2]))
+            assert policies.novices[1].out[2].tolist() == [0.0, -1.0, -1.0]
+            assert policies.novices[1].out[3].tolist() != [0.0, -1.0, -1.0]
+    # Skill 1 aims for 84% of the racing line's speed; the expert for all of it.
+    assert 5.0 < speeds[1.0] < speeds[0.0]
+
+
+def default_circuit_line() -> RacingLine:
+    """The racing line of the default circuit."""
+    return BatchedRaceCore(default_circuit(), 1).line

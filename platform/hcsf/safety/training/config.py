@@ -75,6 +75,10 @@ class TrainConfig:
     warmup_p_brake_step: float = 0.25
     warmup_brake_threshold: float = 0.6
     warmup_brake_speed: float = 40.0
+    #: Not in the paper (0 = its experts only): the share of warmups driven by a synthetic
+    #: novice (hcsf.sim.drivers.SyntheticDriver) of a skill drawn from warmup_novice_skills.
+    warmup_p_novice: float = 0.0
+    warmup_novice_skills: tuple[int, ...] = (1, 2)
     # --- initialization phase -------------------------------------------------------------------
     init_p_term: float = 0.2
     init_q_term: float = 2.0
@@ -94,6 +98,9 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        object.__setattr__(
+            self, "warmup_novice_skills", tuple(int(k) for k in self.warmup_novice_skills)
+        )
         for key, check, rule in _RULES:
             value = getattr(self, key)
             if not check(value):
@@ -128,6 +135,7 @@ class TrainConfig:
         """A JSON- and TOML-friendly dict of every field."""
         d = asdict(self)
         d["hidden"] = list(self.hidden)
+        d["warmup_novice_skills"] = list(self.warmup_novice_skills)
         return d
 
     def discount_at(self, env_steps: int) -> float:
@@ -199,6 +207,12 @@ _RULES: tuple[tuple[str, Any, str], ...] = (
     ("warmup_p_brake_step", _prob, "a probability in [0, 1]"),
     ("warmup_brake_threshold", lambda v: _prob(abs(v)), "a brake position in [-1, 1]"),
     ("warmup_brake_speed", _nonneg, ">= 0 m/s"),
+    ("warmup_p_novice", _prob, "a probability in [0, 1]"),
+    (
+        "warmup_novice_skills",
+        lambda v: len(v) >= 1 and all(1 <= k <= 5 for k in v),
+        "one or more skill levels 1-5",
+    ),
     ("init_p_term", _prob, "a probability in [0, 1]"),
     ("init_q_term", lambda v: isinstance(v, int | float) and math.isfinite(v), "finite"),
     ("init_p_full_throttle", _prob, "a probability in [0, 1]"),

@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ from hcsf.safety.loading import load_monitor
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.safety.shaping import monitor_shaping
 from hcsf.safety.training.config import TrainConfig
-from hcsf.safety.training.phases import INIT, TRAIN, Phases
+from hcsf.safety.training.phases import INIT, TRAIN, Phases, warmup_policies
 from hcsf.sim import observation as ob
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
@@ -117,9 +117,13 @@ class StartStates:
         self.cfg = cfg
         self.core_cfg = CoreConfig(n_opponents=n_opponents, max_episode_steps=None)
         self.core = BatchedRaceCore(track, cars, self.core_cfg, seed=seed)
-        self.phases = Phases(cfg, cars, np.random.default_rng(seed + 1), self.core_cfg.control_hz)
-        self.nominal = ExpertDriver(self.core.line)
-        self.overtaking = OvertakingDriver(self.core.line)
+        # The paper's expert warmups only, whatever the run drew: every monitor is evaluated
+        # from start states drawn the same way.
+        paper_warmup = replace(cfg, warmup_p_novice=0.0)
+        self.phases = Phases(
+            paper_warmup, cars, np.random.default_rng(seed + 1), self.core_cfg.control_hz
+        )
+        self.warmup = warmup_policies(paper_warmup, self.core.line, cars, seed)
         self.critic = monitor.critic.cpu().eval()
         self.obs = self.core.reset(seed=seed)
         self.steps = 0
@@ -144,7 +148,7 @@ class StartStates:
                 raise EvaluationError(
                     f"only {found} of {count} start states after {max_steps} simulated steps"
                 )
-            action = phases.warmup_actions(core, self.nominal, self.overtaking)
+            action = phases.warmup_actions(core, self.warmup)
             init_rows, init_act, init_q = phases.init_actions(self.obs, self._q)
             action[init_rows] = init_act
             before = phases.phase.copy()

@@ -6,7 +6,10 @@ drives for a time drawn from [0, T_max]; it ends early, with probability ``warmu
 per step, when the car is within a distance drawn per episode from [d_min, d_max] of an
 opponent, and, in episodes gated by ``warmup_p_brake_episode``, with probability
 ``warmup_p_brake_step`` per step of heavy braking (brake above the threshold at more than the
-speed threshold). The **initialization** phase then steers the car towards danger: per episode
+speed threshold). With probability ``warmup_p_novice`` (not in the paper; 0 by default) a
+synthetic novice of a skill drawn from ``warmup_novice_skills`` drives the warmup instead, so
+that the states its errors lead to (late braking, steering corrections) are in the replay
+buffer too. The **initialization** phase then steers the car towards danger: per episode
 an adversarial, random or mixed scheme, and with probability ``init_p_full_throttle`` the
 full-throttle mode (throttle +1, brake -1, steering free). When the chosen action's Q falls
 below ``init_q_term`` the phase ends with probability ``init_p_term``. The **training** phase
@@ -15,13 +18,15 @@ follows: the learner's policy drives until a failure (or ``train_phase_max_s``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hcsf.safety.training.config import TrainConfig
 from hcsf.sim.core import BatchedRaceCore
-from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
+from hcsf.sim.drivers import ExpertDriver, OvertakingDriver, SyntheticDriver
+from hcsf.sim.raceline import RacingLine
 
 WARMUP, INIT, TRAIN = 0, 1, 2
 ADVERSARIAL, RANDOM, MIXED = 0, 1, 2
@@ -29,6 +34,32 @@ PHASE_NAMES = ("warmup", "init", "train")
 
 #: Q for each car's candidate actions: (obs (m, D), actions (m, k, 3)) -> (m, k).
 QFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass
+class WarmupPolicies:
+    """The drivers of the warmup phase: the paper's two experts and any synthetic novices."""
+
+    nominal: ExpertDriver
+    overtaking: OvertakingDriver
+    novices: dict[int, SyntheticDriver] = field(default_factory=dict)  # by skill
+
+    def reset(self, rows: np.ndarray) -> None:
+        """Forget the novices' memory of cars that start a new episode."""
+        for driver in self.novices.values():
+            driver.reset(rows)
+
+
+def warmup_policies(
+    cfg: TrainConfig, line: RacingLine, n: int, seed: int | Sequence[int]
+) -> WarmupPolicies:
+    """The warmup drivers of a run of ``n`` cars; novices only where ``warmup_p_novice`` > 0."""
+    novices = {}
+    if cfg.warmup_p_novice > 0:
+        seeds = np.random.SeedSequence(seed).spawn(len(cfg.warmup_novice_skills))
+        for skill, ss in zip(cfg.warmup_novice_skills, seeds, strict=True):
+            novices[skill] = SyntheticDriver(line, skill, n_cars=n, seed=ss)
+    return WarmupPolicies(ExpertDriver(line), OvertakingDriver(line), novices)
 
 
 class Phases:
@@ -56,6 +87,7 @@ class Phases:
         self.overtake = np.zeros(n, bool)
         self.d_opponent = np.zeros(n)
         self.brake_gate = np.zeros(n, bool)
+        self.novice = np.zeros(n, np.int64)  # skill of the warmup's novice; 0 = an expert
         self.scheme = np.zeros(n, np.int64)
         self.full_throttle = np.zeros(n, bool)
         self.start(np.arange(n))
@@ -75,17 +107,23 @@ class Phases:
         probs = [cfg.init_p_adversarial, cfg.init_p_random, cfg.init_p_mixed]
         self.scheme[rows] = rng.choice(3, size=k, p=np.asarray(probs) / sum(probs))
         self.full_throttle[rows] = rng.random(k) < cfg.init_p_full_throttle
+        if cfg.warmup_p_novice > 0:  # no draws otherwise: the paper's runs keep their streams
+            novice = rng.random(k) < cfg.warmup_p_novice
+            skills = rng.choice(np.asarray(cfg.warmup_novice_skills, np.int64), size=k)
+            self.novice[rows] = np.where(novice, skills, 0)
 
     # ------------------------------------------------------------------ actions
-    def warmup_actions(
-        self, core: BatchedRaceCore, nominal: ExpertDriver, overtaking: OvertakingDriver
-    ) -> np.ndarray:
+    def warmup_actions(self, core: BatchedRaceCore, policies: WarmupPolicies) -> np.ndarray:
         """Increments of the warmup policies for every car (n, 3); only warmup rows are used."""
         view = core.view()
         controls = core.controls[: self.n]
-        a_nom = nominal.action(view, controls)
-        a_ovt = overtaking.action(view, controls)
-        return np.where(self.overtake[:, None], a_ovt, a_nom)
+        a_nom = policies.nominal.action(view, controls)
+        a_ovt = policies.overtaking.action(view, controls)
+        out = np.where(self.overtake[:, None], a_ovt, a_nom)
+        for skill, driver in policies.novices.items():
+            # Every novice drives every car, so that its memory follows each car's state.
+            out = np.where((self.novice == skill)[:, None], driver.action(view, controls), out)
+        return out
 
     def sample_actions(self, rows: np.ndarray, k: int) -> np.ndarray:
         """k candidate actions per row (len(rows), k, 3): from U_FT or the whole box."""
@@ -165,5 +203,5 @@ class Phases:
     # ----------------------------------------------------------------- state
     def state_dict(self) -> dict[str, np.ndarray]:
         """Per-car arrays (for checkpoints; the RNG is saved by the trainer)."""
-        names = ("phase", "steps", "warmup_len", "overtake", "d_opponent", "brake_gate")
+        names = ("phase", "steps", "warmup_len", "overtake", "d_opponent", "brake_gate", "novice")
         return {k: getattr(self, k).copy() for k in (*names, "scheme", "full_throttle")}

@@ -48,10 +48,9 @@ from hcsf.safety.training.checkpoint import (
 )
 from hcsf.safety.training.config import TrainConfig
 from hcsf.safety.training.logs import CsvLog, write_report
-from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases
+from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases, warmup_policies
 from hcsf.safety.training.setup import open_track
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
-from hcsf.sim.drivers import ExpertDriver, OvertakingDriver
 from hcsf.sim.observation import OBS_DIM
 
 ACTION_DIM = 3
@@ -298,7 +297,8 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
 
     obs = core.reset().astype(np.float32)  # the core's generator: seeded, or restored
     phases = Phases(cfg, cfg.n_cars, rng, core_cfg.control_hz)
-    nominal, overtaking = ExpertDriver(core.line), OvertakingDriver(core.line)
+    # Seeded from the run's seed and step count, so that a resumed run draws fresh novices.
+    policies = warmup_policies(cfg, core.line, cfg.n_cars, seed=[cfg.seed, env_steps])
 
     def checkpoint() -> None:
         payload = agent.state_dict() | {
@@ -334,7 +334,7 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
     n = cfg.n_cars
     while env_steps < cfg.total_env_steps:
         # 1. Every car acts according to its phase.
-        action = phases.warmup_actions(core, nominal, overtaking)
+        action = phases.warmup_actions(core, policies)
         init_rows, init_act, init_q = phases.init_actions(obs, agent.q_candidates)
         action[init_rows] = init_act
         training = phases.phase == TRAIN
@@ -359,6 +359,7 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
         if done.size:
             core.reset_envs(done)
             phases.start(done)
+            policies.reset(done)
             next_obs = core.observe().astype(np.float32)
         obs = next_obs
         # 4. Learn.
