@@ -8,8 +8,8 @@ from importlib import resources
 
 from hcsf.safety.loading import load_monitor
 from hcsf.safety.shaping import monitor_shaping
-from hcsf.safety.training.config import load_config, packaged_config
-from hcsf.safety.training.model_card import _shaping_departures
+from hcsf.safety.training.config import TrainConfig, load_config, packaged_config
+from hcsf.safety.training.model_card import _novice_departures, _shaping_departures
 
 
 def _shipped_config() -> dict[str, object]:
@@ -31,7 +31,8 @@ def test_the_shipped_monitor_was_trained_with_the_shipped_configs_shaping() -> N
 
 def test_the_shipped_monitor_was_trained_with_the_shipped_config_key_for_key() -> None:
     shipped = load_config(packaged_config("default")).to_dict()
-    recorded = load_monitor().info.training["config"]
+    # Keys added since the run (e.g. the novice warmups) take their defaults, as on resume.
+    recorded = TrainConfig().to_dict() | load_monitor().info.training["config"]
     differ = {k for k in shipped | recorded if _plain(shipped.get(k)) != _plain(recorded.get(k))}
     assert differ == set()
 
@@ -55,3 +56,13 @@ def test_a_shaped_run_lists_its_shaping_among_the_departures_and_a_raw_one_does_
         lines[1]
         == "- `init_q_term`: the initialization phase's Q_term in V's shaped units, 0.25 (2 on the plain margin)."
     )
+
+
+def test_a_run_with_novice_warmups_lists_them_among_the_departures() -> None:
+    assert _novice_departures({"config": {}}) == []  # a run before the key: the paper's
+    assert _novice_departures({"config": {"warmup_p_novice": 0.0}}) == []
+    (line,) = _novice_departures(
+        {"config": {"warmup_p_novice": 0.5, "warmup_novice_skills": [1, 2]}}
+    )
+    assert line.startswith("- `warmup_p_novice`: paper: the warmup is driven by its two experts")
+    assert "50% of the warmups by a synthetic novice of skill 1 or 2" in line

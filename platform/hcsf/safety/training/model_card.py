@@ -49,6 +49,23 @@ def _shaping_departures(training: dict[str, object]) -> list[str]:
     ]
 
 
+def _novice_departures(training: dict[str, object]) -> list[str]:
+    """The departure line of a run whose warmups a synthetic novice drove in part (none for
+    the paper's expert warmups)."""
+    config = dict(training.get("config", {}))
+    share = float(config.get("warmup_p_novice", 0.0))
+    if share <= 0:
+        return []
+    skills = [str(k) for k in config.get("warmup_novice_skills", [])]
+    which = ", ".join(skills[:-1]) + f" or {skills[-1]}" if len(skills) > 1 else skills[0]
+    return [
+        "- `warmup_p_novice`: paper: the warmup is driven by its two experts (nominal and "
+        f"overtaking); here {share:.0%} of the warmups by a synthetic novice of skill {which} "
+        "(hcsf.sim.drivers.SyntheticDriver), so that the states novices' errors lead to are "
+        'in the training data (docs/training.md, "Novice warmups").'
+    ]
+
+
 def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) -> str:
     """Markdown for the monitor file at ``path`` and its evaluation ``result``."""
     info = monitor.info
@@ -95,6 +112,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         "",
         *[f"- `{key}`: {why}." for key, why in departures(t.get("config")).items()],
         *_shaping_departures(t),
+        *_novice_departures(t),
         "",
         "## Evaluation (`hcsf evaluate-monitor`)",
         "",
