@@ -155,3 +155,15 @@ def test_a_novice_warmup_drives_real_cars_slower_than_the_experts() -> None:
 def default_circuit_line() -> RacingLine:
     """The racing line of the default circuit."""
     return BatchedRaceCore(default_circuit(), 1).line
+
+
+def test_novices_are_seeded_by_the_run_and_the_step_it_starts_at() -> None:
+    cfg = TrainConfig(warmup_p_novice=1.0, warmup_novice_skills=(1,))
+    line = default_circuit_line()
+
+    def late_braking(seed: list[int]) -> np.ndarray:
+        return warmup_policies(cfg, line, 8, seed=seed).novices[1].late
+
+    # The same run start draws the same novices; a resumed run (another step) new ones.
+    assert np.array_equal(late_braking([0, 0]), late_braking([0, 0]))
+    assert not np.array_equal(late_braking([0, 0]), late_braking([0, 1_685_536]))
