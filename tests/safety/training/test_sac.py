@@ -66,6 +66,21 @@ def test_same_seed_gives_the_same_losses(tmp_path: Path) -> None:
     assert [r["critic_loss"] for r in read_log(c.log_path)] != [r["critic_loss"] for r in la]
 
 
+def test_novice_warmups_train_end_to_end_and_reproducibly(tmp_path: Path) -> None:
+    # The trainer's loop with novices driving every warmup (the shipped config's path):
+    # same seed, same losses; other data than the paper's expert warmups.
+    novice = dict(warmup_p_novice=1.0, warmup_novice_skills=[1])
+    a = train(_tiny(**novice), tmp_path / "a", echo=lambda _: None)
+    b = train(_tiny(**novice), tmp_path / "b", echo=lambda _: None)
+    experts = train(_tiny(), tmp_path / "experts", echo=lambda _: None)
+    keys = ("critic_loss", "mean_q", "failures")
+    la, lb = read_log(a.log_path), read_log(b.log_path)
+    assert [[r[k] for k in keys] for r in la] == [[r[k] for k in keys] for r in lb]
+    assert [r["critic_loss"] for r in la] != [r["critic_loss"] for r in read_log(experts.log_path)]
+    recorded = SafetyMonitor.load(a.monitor_path).info.training["config"]
+    assert (recorded["warmup_p_novice"], recorded["warmup_novice_skills"]) == (1.0, [1])
+
+
 def test_resume_continues_the_counters_and_the_log(tmp_path: Path) -> None:
     out = tmp_path / "run"
     first = train(_tiny(total_env_steps=2400, checkpoint_every_env_steps=800), out, echo=print)
