@@ -762,6 +762,20 @@ def train_command(
     train(cfg, out, resume=resume, echo=typer.echo)
 
 
+@app.command("export-monitor")
+def export_monitor_command(
+    checkpoint: Path = typer.Argument(
+        ..., help="A checkpoint's ckpt-*.json, or a run folder (its newest good checkpoint)."
+    ),
+    out: Path = typer.Option(..., "--out", help="The monitor file to write (must not exist)."),
+) -> None:
+    """Write the monitor of a training checkpoint, to evaluate or ship a point of a run."""
+    from hcsf.safety.training.sac import export_monitor
+
+    path = export_monitor(checkpoint, out)
+    typer.echo(f"wrote {path}")
+
+
 @app.command("evaluate-monitor")
 def evaluate_monitor_command(
     monitor: Path = typer.Option(

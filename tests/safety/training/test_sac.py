@@ -122,3 +122,37 @@ def test_a_run_folder_is_not_overwritten_without_resume(smoke_run: Path, tmp_pat
         _table(read_log(smoke_run / "train_log.csv")),
         equal_nan=True,
     )
+
+
+def test_export_monitor_writes_the_monitor_of_a_checkpoint(
+    smoke_run: Path, tmp_path: Path, run_cli
+) -> None:
+    out = tmp_path / "exported.safetensors"
+    code, stdout, _ = run_cli("export-monitor", smoke_run, "--out", out)
+    assert code == 0 and str(out) in stdout
+    track = default_circuit()
+    exported = SafetyMonitor.load(out, **monitor_expectation(track))
+    final = SafetyMonitor.load(smoke_run / "monitor.safetensors", **monitor_expectation(track))
+    for obs in np.random.default_rng(0).normal(size=(8, 133)).astype(np.float32):
+        assert exported.value(obs) == final.value(obs)  # the run's last checkpoint
+    newest = list_checkpoints(smoke_run / "checkpoints")[0]
+    assert exported.info.training["exported_from"] == newest.name
+    assert exported.info.training["env_steps"] == final.info.training["env_steps"]
+    assert exported.info.training["config"] == final.info.training["config"]
+
+
+def test_export_monitor_refuses_an_existing_file_and_a_bad_checkpoint(
+    smoke_run: Path, tmp_path: Path, run_cli
+) -> None:
+    existing = tmp_path / "m.safetensors"
+    existing.write_bytes(b"keep me")
+    code, _, err = run_cli("export-monitor", smoke_run, "--out", existing)
+    assert code == 2 and "already exists" in err and existing.read_bytes() == b"keep me"
+    code, _, err = run_cli("export-monitor", tmp_path / "nope.json", "--out", tmp_path / "a")
+    assert code == 2 and "no such checkpoint" in err
+    ckpts = shutil.copytree(smoke_run / "checkpoints", tmp_path / "ckpts")
+    manifest = list_checkpoints(ckpts)[0]
+    payload = manifest.with_suffix(".pt")
+    payload.write_bytes(payload.read_bytes()[:1000])
+    code, _, err = run_cli("export-monitor", manifest, "--out", tmp_path / "b")
+    assert code == 2 and "truncated" in err and not (tmp_path / "b").exists()

@@ -44,9 +44,10 @@ from hcsf.safety.training.checkpoint import (
     CheckpointError,
     list_checkpoints,
     load_latest_good,
+    read_checkpoint,
     save_checkpoint,
 )
-from hcsf.safety.training.config import TrainConfig
+from hcsf.safety.training.config import TrainConfig, load_config
 from hcsf.safety.training.logs import CsvLog, write_report
 from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases, warmup_policies
 from hcsf.safety.training.setup import open_track
@@ -417,7 +418,9 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
     bar.close()
     checkpoint()
     wall = wall_before + time.perf_counter() - t_start
-    monitor_path = save_monitor(agent, cfg, track.name, env_steps, grad_steps, wall, out_dir)
+    monitor_path = save_monitor(
+        agent, cfg, track.name, env_steps, grad_steps, wall, out_dir / "monitor.safetensors"
+    )
     report = write_report(out_dir / "train_log.csv", out_dir / "report.html")
     echo(
         f"trained {env_steps} environment steps, {grad_steps} gradient steps in {wall:.0f} s; "
@@ -443,9 +446,11 @@ def save_monitor(
     env_steps: int,
     grad_steps: int,
     wall_s: float,
-    out_dir: Path,
+    path: Path,
+    source: str | None = None,
 ) -> Path:
-    """Write the trained critic and policy as a monitor file with what it was trained for."""
+    """Write the trained critic and policy as a monitor file with what it was trained for
+    (``source``: the checkpoint it was exported from, when it was)."""
     import platform
 
     info = MonitorInfo(
@@ -465,13 +470,66 @@ def save_monitor(
             "machine": f"{platform.machine()} {platform.processor() or ''}".strip()
             + f", {os.cpu_count()} CPUs, device {agent.device}",
             "torch": torch.__version__,
-        },
+        }
+        | ({"exported_from": source} if source else {}),
     )
     critic = TwinQNetwork(info.shape)
     policy = SquashedGaussianPolicy(info.shape)
     critic.load_state_dict({k: v.cpu() for k, v in agent.critic.state_dict().items()})
     policy.load_state_dict({k: v.cpu() for k, v in agent.policy.state_dict().items()})
-    return SafetyMonitor(critic, policy, info).save(out_dir / "monitor.safetensors")
+    return SafetyMonitor(critic, policy, info).save(path)
 
 
-__all__ = ["INIT", "TRAIN", "WARMUP", "SafetySAC", "TrainResult", "save_monitor", "train"]
+def export_monitor(checkpoint: Path, out: Path) -> Path:
+    """Write the monitor of one training checkpoint to ``out`` (a new file).
+
+    ``checkpoint`` is a checkpoint's manifest (``ckpt-*.json``) or payload (``.pt``), or a run
+    folder or its ``checkpoints/`` folder (then the newest good checkpoint). The networks are
+    the checkpoint's exactly: a run's last checkpoint exports the run's own monitor.
+
+    Raises
+    ------
+    CheckpointError
+        The checkpoint is missing, corrupt or refused, or ``out`` already exists.
+    """
+    if out.exists():
+        raise CheckpointError(f"{out} already exists; choose another --out")
+    manifest, payload = _checkpoint_at(checkpoint)
+    cfg = load_config(None, **(TrainConfig().to_dict() | payload["config"]))
+    agent = SafetySAC(cfg, torch.device("cpu"))
+    agent.critic.load_state_dict(payload["critic"])
+    agent.policy.load_state_dict(payload["policy"])
+    return save_monitor(
+        agent,
+        cfg,
+        open_track(cfg.track).name,
+        int(payload["env_steps"]),
+        int(payload["grad_steps"]),
+        float(payload["counters"]["wall_s"]),
+        out,
+        source=manifest.name,
+    )
+
+
+def _checkpoint_at(path: Path) -> tuple[Path, dict[str, Any]]:
+    """The manifest and payload ``export_monitor`` reads for ``path`` (see there)."""
+    if path.is_dir():
+        folder = path / "checkpoints" if (path / "checkpoints").is_dir() else path
+        loaded = load_latest_good(folder)
+        return loaded.path, loaded.payload
+    manifest = path.with_suffix(".json") if path.suffix == ".pt" else path
+    if not manifest.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint (give a ckpt-*.json or a run folder)")
+    return manifest, read_checkpoint(manifest)
+
+
+__all__ = [
+    "INIT",
+    "TRAIN",
+    "WARMUP",
+    "SafetySAC",
+    "TrainResult",
+    "export_monitor",
+    "save_monitor",
+    "train",
+]
