@@ -840,6 +840,18 @@ def _skills(text: str) -> list[int]:
     return skills
 
 
+def _sweep_skill(driver: str) -> int | None:
+    """``overtaking`` → None (the paper's sweep driver); ``synthetic:2`` → 2."""
+    if driver == "overtaking":
+        return None
+    kind, _, level = driver.partition(":")
+    if kind != "synthetic" or level not in {"1", "2", "3", "4", "5"}:
+        raise HcsfError(
+            f"--sweep-driver must be overtaking or synthetic:SKILL with SKILL 1-5, got {driver!r}"
+        )
+    return int(level)
+
+
 @app.command("evaluate-filters")
 def evaluate_filters_command(
     ctx: typer.Context,
@@ -852,6 +864,12 @@ def evaluate_filters_command(
     seed: int = typer.Option(0, "--seed", help="Seed of drivers and opponents."),
     gamma_sweep: bool = typer.Option(
         False, "--gamma-sweep", help="Run the paper's γ ablation instead (overtaking policy)."
+    ),
+    sweep_driver: str = typer.Option(
+        "overtaking",
+        "--sweep-driver",
+        help="Who drives the γ sweep: overtaking (the paper's) or synthetic:SKILL "
+        "(--drivers people of that skill, each at every γ).",
     ),
     monitor: Path = typer.Option(
         None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
@@ -872,6 +890,7 @@ def evaluate_filters_command(
     if drivers < 1:
         raise HcsfError(f"--drivers must be >= 1, got {drivers}")
     levels = _skills(skills)
+    sweep_skill = _sweep_skill(sweep_driver)
     safety = _monitor_for(monitor)
     track = default_circuit()
     meta = {"track": track.name, "minutes per driver": f"{minutes:g}", "seed": str(seed)}
@@ -879,7 +898,11 @@ def evaluate_filters_command(
     if gamma_sweep:
         hcsf_at = filter_eval.protocol_hcsf_at(protocol, safety)
         sweep = filter_eval.gamma_sweep(
-            track, hcsf_at, measures=step_measures, minutes=minutes, seed=seed
+            track, hcsf_at, measures=step_measures, minutes=minutes, seed=seed,
+            skill=sweep_skill, drivers=drivers,
+        )  # fmt: skip
+        meta["sweep driver"] = sweep_driver + (
+            f", {drivers} drivers per γ" if sweep_skill is not None else ""
         )
         typer.echo(filter_report.format_table(sweep))
         typer.echo(filter_report.format_checks(filter_report.sweep_against_paper(sweep)))

@@ -228,6 +228,8 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
         (("--skills", "one"), "--skills must be comma-separated integers"),
         (("--minutes", "0"), "--minutes must be > 0"),
         (("--drivers", "0"), "--drivers must be >= 1"),
+        (("--gamma-sweep", "--sweep-driver", "human"), "--sweep-driver must be overtaking or"),
+        (("--gamma-sweep", "--sweep-driver", "synthetic:7"), "--sweep-driver must be"),
     ],
 )
 def test_cli_refuses_bad_options(run_cli, args, message) -> None:
@@ -254,6 +256,24 @@ def test_gamma_sweep_cars_start_from_the_same_scene(track) -> None:
     )  # fmt: skip
     for col in ("im_mean", "id_mean", "jerk_mean", "failures_per_min"):
         assert sweep[col].nunique() == 1, col
+
+
+@pytest.mark.slow  # minutes of simulated driving
+def test_gamma_sweep_with_synthetic_drivers_gives_each_person_every_gamma(track) -> None:
+    # Two skill-1 people, each at both γ: with filters that never act, the rows are equal.
+    sweep = gamma_sweep(
+        track, lambda g: make_filter("none", None), measures=step_measures,
+        gammas=(0.1, 0.9), minutes=0.5, skill=1, drivers=2,
+    )  # fmt: skip
+    assert sweep["gamma"].tolist() == [0.1, 0.9]
+    assert sweep["minutes"].tolist() == [1.0, 1.0]  # two drivers x 0.5 min per γ
+    for col in ("im_mean", "jerk_mean", "failures_per_min"):
+        assert sweep[col].nunique() == 1, col
+    alone = gamma_sweep(
+        track, lambda g: make_filter("none", None), measures=step_measures,
+        gammas=(0.1,), minutes=0.5,
+    )  # fmt: skip
+    assert alone["jerk_mean"].iloc[0] != sweep["jerk_mean"].iloc[0]  # not the overtaking policy
 
 
 def test_the_protocol_sets_the_studys_filters_and_defaults(protocol, monitor) -> None:

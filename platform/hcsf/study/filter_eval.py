@@ -290,19 +290,38 @@ def gamma_sweep(
     gammas: Sequence[float] = PAPER_GAMMAS,
     minutes: float = 10.0,
     seed: int = 0,
+    skill: int | None = None,
+    drivers: int = 1,
 ) -> pd.DataFrame:
-    """``gamma_sweep.csv``: the overtaking policy drives ``minutes`` through HCSF at each γ.
+    """``gamma_sweep.csv``: a driver drives ``minutes`` through HCSF at each γ.
 
-    All γ run side by side in one batched race (one car each, same driver policy, the
-    opponent starting 60 m ahead of every car): where no filter intervenes the cars drive
-    identically, so the rows differ only by what γ changes. I.D.
-    here is the mean over all steps (as ``ablation.csv`` of the export format defines it).
-    Extra columns: ``intervention_rate``, ``failures_per_min``.
+    The driver is the overtaking policy (the paper's ablation) or, with ``skill``, ``drivers``
+    synthetic people of that skill, each driving one car at every γ (the same person:
+    `SyntheticDriver`'s ``personas``). All cars run side by side in one batched race, each
+    opponent starting 60 m ahead: where no filter intervenes the cars of one driver drive
+    identically, so the rows differ only by what γ changes. I.D. here is the mean over all
+    steps (as ``ablation.csv`` of the export format defines it). Extra columns:
+    ``intervention_rate``, ``failures_per_min``, ``minutes`` (driven at that γ, all drivers).
     """
     line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
-    cars = [Car(f"hcsf-gamma{g:g}", "hcsf", gamma=float(g)) for g in gammas]
-    filters = [hcsf_at(float(g)) for g in gammas]
-    driver = OvertakingDriver(line)
+    people = 1 if skill is None else drivers
+    cars = [
+        Car(f"hcsf-gamma{g:g}" + (f"-d{k}" if people > 1 else ""), "hcsf", skill, float(g))
+        for k in range(people)
+        for g in gammas
+    ]
+    filters = [hcsf_at(float(c.gamma)) for c in cars]  # type: ignore[arg-type]
+    if skill is None:
+        driver: OvertakingDriver | SyntheticDriver = OvertakingDriver(line)
+    else:
+        driver = SyntheticDriver(
+            line,
+            skill,
+            n_cars=len(cars),
+            session=1,
+            seed=seed,
+            personas=np.repeat(np.arange(people), len(gammas)).tolist(),
+        )
     codes = [c.participant for c in cars]
     record = drive(track, driver, filters, codes, minutes * 60.0, seed=seed, opponent_gap=60.0)
     table = (
@@ -312,5 +331,5 @@ def gamma_sweep(
     )
     table["id_mean"] = table["id_mean_all"]
     table["combined"] = combined_metric(table)
-    extra = ["intervention_rate", "failures_per_min"]
+    extra = ["intervention_rate", "failures_per_min", "minutes"]
     return table[[*SWEEP_COLUMNS, *extra]]
