@@ -764,15 +764,17 @@ def train_command(
 
 @app.command("export-monitor")
 def export_monitor_command(
-    checkpoint: Path = typer.Argument(
-        ..., help="A checkpoint's ckpt-*.json, or a run folder (its newest good checkpoint)."
+    checkpoints: list[Path] = typer.Argument(
+        ...,
+        help="A checkpoint's ckpt-*.json, or a run folder (its newest good checkpoint); "
+        "several of one run: their weights averaged.",
     ),
     out: Path = typer.Option(..., "--out", help="The monitor file to write (must not exist)."),
 ) -> None:
-    """Write the monitor of a training checkpoint, to evaluate or ship a point of a run."""
+    """Write the monitor of a training checkpoint (or the weight average of several)."""
     from hcsf.safety.training.sac import export_monitor
 
-    path = export_monitor(checkpoint, out)
+    path = export_monitor(checkpoints, out)
     typer.echo(f"wrote {path}")
 
 

@@ -7,13 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from hcsf.safety.loading import OBS_LAYOUT_ID, monitor_expectation, obs_layout_hash
 from hcsf.safety.monitor import MonitorMismatchError, SafetyMonitor
-from hcsf.safety.training.checkpoint import list_checkpoints
+from hcsf.safety.training.checkpoint import CheckpointError, list_checkpoints
 from hcsf.safety.training.config import load_config
 from hcsf.safety.training.logs import read_log
-from hcsf.safety.training.sac import train
+from hcsf.safety.training.sac import export_monitor, train
 from hcsf.sim.track_io import default_circuit
 
 pytestmark = pytest.mark.slow
@@ -156,3 +157,23 @@ def test_export_monitor_refuses_an_existing_file_and_a_bad_checkpoint(
     payload.write_bytes(payload.read_bytes()[:1000])
     code, _, err = run_cli("export-monitor", manifest, "--out", tmp_path / "b")
     assert code == 2 and "truncated" in err and not (tmp_path / "b").exists()
+
+
+def test_export_monitor_averages_the_weights_of_one_runs_checkpoints(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train(_tiny(checkpoint_every_env_steps=800), run, echo=lambda _: None)
+    older, newer = sorted((run / "checkpoints").glob("ckpt-*.json"))
+    singles = [export_monitor([m], tmp_path / f"{m.stem}.safetensors") for m in (older, newer)]
+    both = export_monitor([older, newer], tmp_path / "avg.safetensors")
+    a, b, avg = (SafetyMonitor.load(p) for p in (*singles, both))
+    for name, tensor in avg.critic.state_dict().items():
+        mean = (a.critic.state_dict()[name] + b.critic.state_dict()[name]) / 2
+        assert torch.allclose(tensor, mean), name
+    assert avg.info.training["averaged_from"] == [older.name, newer.name]
+    assert avg.info.training["env_steps"] == b.info.training["env_steps"] == 1600
+
+    other = tmp_path / "other"
+    train(_tiny(seed=1), other, echo=lambda _: None)
+    with pytest.raises(CheckpointError, match="another run's config"):
+        export_monitor([newer, other], tmp_path / "mixed.safetensors")
+    assert not (tmp_path / "mixed.safetensors").exists()

@@ -26,6 +26,7 @@ import math
 import os
 import random
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -447,10 +448,10 @@ def save_monitor(
     grad_steps: int,
     wall_s: float,
     path: Path,
-    source: str | None = None,
+    source: dict[str, Any] | None = None,
 ) -> Path:
     """Write the trained critic and policy as a monitor file with what it was trained for
-    (``source``: the checkpoint it was exported from, when it was)."""
+    (``source``: the checkpoints it was exported from, when it was)."""
     import platform
 
     info = MonitorInfo(
@@ -471,7 +472,7 @@ def save_monitor(
             + f", {os.cpu_count()} CPUs, device {agent.device}",
             "torch": torch.__version__,
         }
-        | ({"exported_from": source} if source else {}),
+        | (source or {}),
     )
     critic = TwinQNetwork(info.shape)
     policy = SquashedGaussianPolicy(info.shape)
@@ -480,35 +481,60 @@ def save_monitor(
     return SafetyMonitor(critic, policy, info).save(path)
 
 
-def export_monitor(checkpoint: Path, out: Path) -> Path:
-    """Write the monitor of one training checkpoint to ``out`` (a new file).
+def export_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
+    """Write the monitor of one training checkpoint, or the weight average of several, to
+    ``out`` (a new file).
 
-    ``checkpoint`` is a checkpoint's manifest (``ckpt-*.json``) or payload (``.pt``), or a run
-    folder or its ``checkpoints/`` folder (then the newest good checkpoint). The networks are
-    the checkpoint's exactly: a run's last checkpoint exports the run's own monitor.
+    Each checkpoint is a manifest (``ckpt-*.json``) or payload (``.pt``), or a run folder or
+    its ``checkpoints/`` folder (then the newest good checkpoint). One checkpoint exports its
+    networks exactly: a run's last checkpoint exports the run's own monitor. Several, of one
+    run (the same config), export the element-wise mean of their critic and policy weights
+    (stochastic weight averaging), with the newest one's steps and wall time.
 
     Raises
     ------
     CheckpointError
-        The checkpoint is missing, corrupt or refused, or ``out`` already exists.
+        A checkpoint is missing, corrupt or refused, the checkpoints' configs differ, or
+        ``out`` already exists.
     """
     if out.exists():
         raise CheckpointError(f"{out} already exists; choose another --out")
-    manifest, payload = _checkpoint_at(checkpoint)
-    cfg = load_config(None, **(TrainConfig().to_dict() | payload["config"]))
+    if not checkpoints:
+        raise CheckpointError("no checkpoint to export")
+    loaded = [_networks_at(path) for path in checkpoints]
+    newest = max(loaded, key=lambda item: item[1]["env_steps"])
+    config = newest[1]["config"]
+    for manifest, payload in loaded:
+        if payload["config"] != config:
+            raise CheckpointError(
+                f"{manifest}: another run's config than {newest[0]}; average one run's checkpoints"
+            )
+    cfg = load_config(None, **(TrainConfig().to_dict() | config))
     agent = SafetySAC(cfg, torch.device("cpu"))
-    agent.critic.load_state_dict(payload["critic"])
-    agent.policy.load_state_dict(payload["policy"])
+    for net in ("critic", "policy"):
+        states = [payload[net] for _, payload in loaded]
+        mean = {k: torch.stack([s[k].float() for s in states]).mean(0) for k in states[0]}
+        getattr(agent, net).load_state_dict(mean)
+    names = [manifest.name for manifest, _ in loaded]
+    source = {"exported_from": names[0]} if len(names) == 1 else {"averaged_from": names}
     return save_monitor(
         agent,
         cfg,
         open_track(cfg.track).name,
-        int(payload["env_steps"]),
-        int(payload["grad_steps"]),
-        float(payload["counters"]["wall_s"]),
+        int(newest[1]["env_steps"]),
+        int(newest[1]["grad_steps"]),
+        float(newest[1]["wall_s"]),
         out,
-        source=manifest.name,
+        source=source,
     )
+
+
+def _networks_at(path: Path) -> tuple[Path, dict[str, Any]]:
+    """The manifest of the checkpoint at ``path`` and what ``export_monitor`` keeps of it
+    (the networks, config, steps and wall time; the replay buffer is dropped at once)."""
+    manifest, payload = _checkpoint_at(path)
+    keep = {k: payload[k] for k in ("critic", "policy", "config", "env_steps", "grad_steps")}
+    return manifest, keep | {"wall_s": float(payload["counters"]["wall_s"])}
 
 
 def _checkpoint_at(path: Path) -> tuple[Path, dict[str, Any]]:
