@@ -91,6 +91,8 @@ def _write(tmp_path: Path, text: str) -> Path:
         ("hidden = [256, 0]\n", "'hidden'"),
         ("device = 'tpu'\n", "'device'"),
         ("init_p_random = 0.5\n", "'init_p_adversarial'"),
+        ("monitor_average_checkpoints = 0\n", "'monitor_average_checkpoints'"),
+        ("monitor_average_checkpoints = 3\n", "must not exceed 'checkpoints_kept' (2)"),
     ],
 )
 def test_bad_configs_are_refused_naming_the_key(tmp_path: Path, text: str, named: str) -> None:

@@ -9,7 +9,11 @@ from importlib import resources
 from hcsf.safety.loading import load_monitor
 from hcsf.safety.shaping import monitor_shaping
 from hcsf.safety.training.config import TrainConfig, load_config, packaged_config
-from hcsf.safety.training.model_card import _novice_departures, _shaping_departures
+from hcsf.safety.training.model_card import (
+    _averaging_departures,
+    _novice_departures,
+    _shaping_departures,
+)
 
 
 def _shipped_config() -> dict[str, object]:
@@ -66,3 +70,12 @@ def test_a_run_with_novice_warmups_lists_them_among_the_departures() -> None:
     )
     assert line.startswith("- `warmup_p_novice`: paper: the warmup is driven by its two experts")
     assert "50% of the warmups by a synthetic novice of skill 1 or 2" in line
+
+
+def test_an_averaged_monitor_lists_the_average_among_the_departures() -> None:
+    assert _averaging_departures({}) == []  # one checkpoint's networks: the paper's
+    assert _averaging_departures({"exported_from": "ckpt-000000000800.json"}) == []
+    names = ["ckpt-000000000800.json", "ckpt-000000001600.json"]
+    (line,) = _averaging_departures({"averaged_from": names})
+    assert line.startswith("- `monitor_average_checkpoints`: paper: the monitor is the trained")
+    assert "of the run's 2 newest checkpoints (ckpt-000000000800.json to" in line

@@ -174,6 +174,17 @@ def test_export_monitor_averages_the_weights_of_one_runs_checkpoints(tmp_path: P
 
     other = tmp_path / "other"
     train(_tiny(seed=1), other, echo=lambda _: None)
-    with pytest.raises(CheckpointError, match="another run's config"):
+    with pytest.raises(CheckpointError, match=r"not of the same run .*\(seed differ\)"):
         export_monitor([newer, other], tmp_path / "mixed.safetensors")
     assert not (tmp_path / "mixed.safetensors").exists()
+
+
+def test_training_can_write_the_average_of_its_newest_checkpoints(tmp_path: Path) -> None:
+    notes: list[str] = []
+    cfg = _tiny(checkpoint_every_env_steps=800, monitor_average_checkpoints=2)
+    result = train(cfg, tmp_path / "run", echo=notes.append)
+    monitor = SafetyMonitor.load(result.monitor_path)
+    names = ["ckpt-000000000800.json", "ckpt-000000001600.json"]
+    assert monitor.info.training["averaged_from"] == names
+    assert monitor.info.training["env_steps"] == 1600
+    assert any("weight average of" in n for n in notes)

@@ -94,6 +94,9 @@ class TrainConfig:
     checkpoint_every_env_steps: int = 0  # 0 = by time only
     checkpoints_kept: int = 2
     checkpoint_buffer_max: int = 1_000_000
+    #: Not in the paper (1 = the last checkpoint's networks): monitor.safetensors is the
+    #: weight average of the newest this many checkpoints (at most checkpoints_kept).
+    monitor_average_checkpoints: int = 1
     progress_bar: bool = True
 
     def __post_init__(self) -> None:
@@ -114,6 +117,12 @@ class TrainConfig:
         if self.warmup_d_opponent_min > self.warmup_d_opponent_max:
             raise ConfigError(
                 "config key 'warmup_d_opponent_min' must not exceed 'warmup_d_opponent_max'"
+            )
+        if self.monitor_average_checkpoints > self.checkpoints_kept:
+            raise ConfigError(
+                f"config key 'monitor_average_checkpoints' ({self.monitor_average_checkpoints}) "
+                f"must not exceed 'checkpoints_kept' ({self.checkpoints_kept}): only the kept "
+                "checkpoints can be averaged"
             )
         if self.discount_start > self.discount:
             raise ConfigError("config key 'discount_start' must not exceed 'discount'")
@@ -225,6 +234,7 @@ _RULES: tuple[tuple[str, Any, str], ...] = (
     ("checkpoint_every_seconds", _nonneg, ">= 0 seconds; 0 = by steps only"),
     ("checkpoint_every_env_steps", _nonneg_int, "an integer >= 0; 0 = by time only"),
     ("checkpoints_kept", _pos_int, "an integer >= 1"),
+    ("monitor_average_checkpoints", _pos_int, "an integer >= 1"),
     ("checkpoint_buffer_max", _nonneg_int, "an integer >= 0"),
     ("progress_bar", lambda v: isinstance(v, bool), "true or false"),
 )

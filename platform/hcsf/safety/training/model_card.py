@@ -66,6 +66,21 @@ def _novice_departures(training: dict[str, object]) -> list[str]:
     ]
 
 
+def _averaging_departures(training: dict[str, object]) -> list[str]:
+    """The departure line of a monitor whose weights average several checkpoints (none for
+    one checkpoint's networks, the paper's)."""
+    names = list(training.get("averaged_from", []))  # type: ignore[call-overload]
+    if len(names) < 2:
+        return []
+    return [
+        "- `monitor_average_checkpoints`: paper: the monitor is the trained networks; here the "
+        f"element-wise mean of the critic and policy weights of the run's {len(names)} newest "
+        f"checkpoints ({names[0]} to {names[-1]}; stochastic weight averaging), because "
+        "single checkpoints of one run differ by 20 points of failure cut "
+        '(docs/training.md, "Averaging checkpoints").'
+    ]
+
+
 def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) -> str:
     """Markdown for the monitor file at ``path`` and its evaluation ``result``."""
     info = monitor.info
@@ -113,6 +128,7 @@ def render_model_card(monitor: SafetyMonitor, path: Path, result: EvalResult) ->
         *[f"- `{key}`: {why}." for key, why in departures(t.get("config")).items()],
         *_shaping_departures(t),
         *_novice_departures(t),
+        *_averaging_departures(t),
         "",
         "## Evaluation (`hcsf evaluate-monitor`)",
         "",

@@ -419,9 +419,13 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
     bar.close()
     checkpoint()
     wall = wall_before + time.perf_counter() - t_start
-    monitor_path = save_monitor(
-        agent, cfg, track.name, env_steps, grad_steps, wall, out_dir / "monitor.safetensors"
-    )
+    monitor_path = out_dir / "monitor.safetensors"
+    if cfg.monitor_average_checkpoints > 1:
+        newest = list_checkpoints(ckpt_dir)[: cfg.monitor_average_checkpoints]
+        write_averaged_monitor(newest[::-1], monitor_path)
+        echo(f"monitor: the weight average of {', '.join(p.name for p in newest[::-1])}")
+    else:
+        save_monitor(agent, cfg, track.name, env_steps, grad_steps, wall, monitor_path)
     report = write_report(out_dir / "train_log.csv", out_dir / "report.html")
     echo(
         f"trained {env_steps} environment steps, {grad_steps} gradient steps in {wall:.0f} s; "
@@ -481,6 +485,20 @@ def save_monitor(
     return SafetyMonitor(critic, policy, info).save(path)
 
 
+#: Config keys that must agree for checkpoints to be averaged: one run (seed), one network
+#: shape, one meaning of Q (shaping, γ, track). Others may change between sittings.
+SAME_RUN_KEYS = (
+    "seed",
+    "hidden",
+    "track",
+    "discount",
+    "margin_shaping",
+    "margin_cap_m",
+    "margin_scale_m",
+    "margin_failure_value",
+)
+
+
 def export_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
     """Write the monitor of one training checkpoint, or the weight average of several, to
     ``out`` (a new file).
@@ -488,28 +506,36 @@ def export_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
     Each checkpoint is a manifest (``ckpt-*.json``) or payload (``.pt``), or a run folder or
     its ``checkpoints/`` folder (then the newest good checkpoint). One checkpoint exports its
     networks exactly: a run's last checkpoint exports the run's own monitor. Several, of one
-    run (the same config), export the element-wise mean of their critic and policy weights
-    (stochastic weight averaging), with the newest one's steps and wall time.
+    run (`SAME_RUN_KEYS` equal), export the element-wise mean of their critic and policy
+    weights (stochastic weight averaging), with the newest one's config, steps and wall time.
 
     Raises
     ------
     CheckpointError
-        A checkpoint is missing, corrupt or refused, the checkpoints' configs differ, or
+        A checkpoint is missing, corrupt or refused, the checkpoints are not of one run, or
         ``out`` already exists.
     """
     if out.exists():
         raise CheckpointError(f"{out} already exists; choose another --out")
+    return write_averaged_monitor(checkpoints, out)
+
+
+def write_averaged_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
+    """``export_monitor`` without the check that ``out`` is new (training's own monitor)."""
     if not checkpoints:
         raise CheckpointError("no checkpoint to export")
     loaded = [_networks_at(path) for path in checkpoints]
     newest = max(loaded, key=lambda item: item[1]["env_steps"])
-    config = newest[1]["config"]
     for manifest, payload in loaded:
-        if payload["config"] != config:
+        differ = [
+            k for k in SAME_RUN_KEYS if payload["config"].get(k) != newest[1]["config"].get(k)
+        ]
+        if differ:
             raise CheckpointError(
-                f"{manifest}: another run's config than {newest[0]}; average one run's checkpoints"
+                f"{manifest}: not of the same run as {newest[0]} ({', '.join(differ)} differ); "
+                "average one run's checkpoints"
             )
-    cfg = load_config(None, **(TrainConfig().to_dict() | config))
+    cfg = load_config(None, **(TrainConfig().to_dict() | newest[1]["config"]))
     agent = SafetySAC(cfg, torch.device("cpu"))
     for net in ("critic", "policy"):
         states = [payload[net] for _, payload in loaded]
@@ -558,4 +584,5 @@ __all__ = [
     "export_monitor",
     "save_monitor",
     "train",
+    "write_averaged_monitor",
 ]
