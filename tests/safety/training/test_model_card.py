@@ -36,9 +36,14 @@ def test_the_shipped_monitor_was_trained_with_the_shipped_configs_shaping() -> N
 def test_the_shipped_monitor_was_trained_with_the_shipped_config_key_for_key() -> None:
     shipped = load_config(packaged_config("default")).to_dict()
     # Keys added since the run (e.g. the novice warmups) take their defaults, as on resume.
-    recorded = TrainConfig().to_dict() | load_monitor().info.training["config"]
+    training = load_monitor().info.training
+    recorded = TrainConfig().to_dict() | training["config"]
     differ = {k for k in shipped | recorded if _plain(shipped.get(k)) != _plain(recorded.get(k))}
-    assert differ == set()
+    # The keys that decide which checkpoints are kept and averaged into the monitor file came
+    # after the run, whose checkpoints were kept aside and averaged with `hcsf export-monitor`
+    # (docs/model-card.md): the file's own record shows the average the config asks for.
+    assert differ <= {"checkpoints_kept", "monitor_average_checkpoints"}
+    assert len(training.get("averaged_from", [None])) == shipped["monitor_average_checkpoints"]
 
 
 def _plain(value: object) -> object:
