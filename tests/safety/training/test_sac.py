@@ -151,6 +151,10 @@ def test_export_monitor_refuses_an_existing_file_and_a_bad_checkpoint(
     assert code == 2 and "already exists" in err and existing.read_bytes() == b"keep me"
     code, _, err = run_cli("export-monitor", tmp_path / "nope.json", "--out", tmp_path / "a")
     assert code == 2 and "no such checkpoint" in err
+    code, _, err = run_cli("export-monitor", tmp_path, "--out", tmp_path / "a")
+    assert code == 2 and "no training checkpoint in this folder" in err
+    code, _, err = run_cli("export-monitor", smoke_run, "--out", tmp_path / "no" / "m")
+    assert code == 2 and "no such folder for the monitor file" in err
     ckpts = shutil.copytree(smoke_run / "checkpoints", tmp_path / "ckpts")
     manifest = list_checkpoints(ckpts)[0]
     payload = manifest.with_suffix(".pt")

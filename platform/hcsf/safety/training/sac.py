@@ -517,6 +517,8 @@ def export_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
     """
     if out.exists():
         raise CheckpointError(f"{out} already exists; choose another --out")
+    if not out.parent.is_dir():
+        raise CheckpointError(f"{out.parent}: no such folder for the monitor file")
     return write_averaged_monitor(checkpoints, out)
 
 
@@ -567,6 +569,8 @@ def _checkpoint_at(path: Path) -> tuple[Path, dict[str, Any]]:
     """The manifest and payload ``export_monitor`` reads for ``path`` (see there)."""
     if path.is_dir():
         folder = path / "checkpoints" if (path / "checkpoints").is_dir() else path
+        if not list_checkpoints(folder):
+            raise CheckpointError(f"{path}: no training checkpoint in this folder")
         loaded = load_latest_good(folder)
         return loaded.path, loaded.payload
     manifest = path.with_suffix(".json") if path.suffix == ".pt" else path
