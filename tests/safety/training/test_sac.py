@@ -192,3 +192,14 @@ def test_training_can_write_the_average_of_its_newest_checkpoints(tmp_path: Path
     assert monitor.info.training["averaged_from"] == names
     assert monitor.info.training["env_steps"] == 1600
     assert any("weight average of" in n for n in notes)
+
+
+def test_training_leaves_another_runs_checkpoints_out_of_its_average(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    cfg = dict(checkpoint_every_env_steps=800, monitor_average_checkpoints=2)
+    train(_tiny(total_env_steps=800, **cfg), out, echo=lambda _: None)
+    notes: list[str] = []
+    result = train(_tiny(seed=5, **cfg), out, resume=True, echo=notes.append)  # another seed
+    monitor = SafetyMonitor.load(result.monitor_path)
+    assert monitor.info.training["exported_from"] == "ckpt-000000001600.json"
+    assert any("ckpt-000000000800.json left out of the average (seed differ)" in n for n in notes)

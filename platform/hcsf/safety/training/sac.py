@@ -422,8 +422,7 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
     monitor_path = out_dir / "monitor.safetensors"
     if cfg.monitor_average_checkpoints > 1:
         newest = list_checkpoints(ckpt_dir)[: cfg.monitor_average_checkpoints]
-        write_averaged_monitor(newest[::-1], monitor_path)
-        echo(f"monitor: the weight average of {', '.join(p.name for p in newest[::-1])}")
+        write_averaged_monitor(newest[::-1], monitor_path, echo=echo)
     else:
         save_monitor(agent, cfg, track.name, env_steps, grad_steps, wall, monitor_path)
     report = write_report(out_dir / "train_log.csv", out_dir / "report.html")
@@ -522,21 +521,29 @@ def export_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
     return write_averaged_monitor(checkpoints, out)
 
 
-def write_averaged_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
-    """``export_monitor`` without the check that ``out`` is new (training's own monitor)."""
+def write_averaged_monitor(checkpoints: Sequence[Path], out: Path, echo: Any = None) -> Path:
+    """``export_monitor`` without the check that ``out`` is new. With ``echo`` (training's
+    own monitor, which must not be lost at the end of a run) checkpoints not of the newest
+    one's run are left out with a notice instead of refused."""
     if not checkpoints:
         raise CheckpointError("no checkpoint to export")
     loaded = [_networks_at(path) for path in checkpoints]
     newest = max(loaded, key=lambda item: item[1]["env_steps"])
+    kept = []
     for manifest, payload in loaded:
         differ = [
             k for k in SAME_RUN_KEYS if payload["config"].get(k) != newest[1]["config"].get(k)
         ]
-        if differ:
+        if differ and echo is None:
             raise CheckpointError(
                 f"{manifest}: not of the same run as {newest[0]} ({', '.join(differ)} differ); "
                 "average one run's checkpoints"
             )
+        if differ:
+            echo(f"note: {manifest.name} left out of the average ({', '.join(differ)} differ)")
+        else:
+            kept.append((manifest, payload))
+    loaded = kept
     cfg = load_config(None, **(TrainConfig().to_dict() | newest[1]["config"]))
     agent = SafetySAC(cfg, torch.device("cpu"))
     for net in ("critic", "policy"):
@@ -545,6 +552,8 @@ def write_averaged_monitor(checkpoints: Sequence[Path], out: Path) -> Path:
         getattr(agent, net).load_state_dict(mean)
     names = [manifest.name for manifest, _ in loaded]
     source = {"exported_from": names[0]} if len(names) == 1 else {"averaged_from": names}
+    if echo is not None:
+        echo(f"monitor: the weight average of {', '.join(names)}")
     return save_monitor(
         agent,
         cfg,
