@@ -187,6 +187,7 @@ def outputs(
 ) -> dict[str, str]:
     """filters.csv/.html, warnings.csv and gamma_sweep.csv/.txt with its two figures, as file
     name → text, in that order (the caller writes them: ``hcsf evaluate-filters --out``).
+    ``meta`` heads filters.html and gamma_sweep.txt (track, minutes, seed, who drove).
 
     ``kinds`` (condition code → filter kind) tells the checks of filters.html which is which;
     ``warnings`` (evaluate-filters' warning windows) goes to warnings.csv and a table of
@@ -216,5 +217,6 @@ def outputs(
         files["gamma_sweep.csv"] = sweep.to_csv(index=False)
         for name, fig in ablation_figures(sweep).items():
             files[f"{name}.html"] = fig.to_html(include_plotlyjs=True, full_html=True)
-        files["gamma_sweep.txt"] = format_checks(sweep_against_paper(sweep)) + "\n"
+        about = "".join(f"{k}: {v}\n" for k, v in meta.items())  # who drove, how long, seed
+        files["gamma_sweep.txt"] = about + format_checks(sweep_against_paper(sweep)) + "\n"
     return files

@@ -327,10 +327,16 @@ def _synthetic_skill(driver: str | None) -> int:
             "the browser drive view); pass --driver synthetic:SKILL to drive the live loop with "
             "a synthetic driver"
         )
-    kind, _, level = driver.partition(":")
-    if kind != "synthetic" or level not in {"1", "2", "3", "4", "5"}:
+    level = _synthetic_level(driver)
+    if level is None:
         raise HcsfError(f"--driver must be synthetic:SKILL with SKILL 1-5, got {driver!r}")
-    return int(level)
+    return level
+
+
+def _synthetic_level(driver: str) -> int | None:
+    """``synthetic:3`` → 3; anything else → None (the caller names the option)."""
+    kind, _, level = driver.partition(":")
+    return int(level) if kind == "synthetic" and level in {"1", "2", "3", "4", "5"} else None
 
 
 @session_app.command("run")
@@ -846,12 +852,12 @@ def _sweep_skill(driver: str) -> int | None:
     """``overtaking`` → None (the paper's sweep driver); ``synthetic:2`` → 2."""
     if driver == "overtaking":
         return None
-    kind, _, level = driver.partition(":")
-    if kind != "synthetic" or level not in {"1", "2", "3", "4", "5"}:
+    level = _synthetic_level(driver)
+    if level is None:
         raise HcsfError(
             f"--sweep-driver must be overtaking or synthetic:SKILL with SKILL 1-5, got {driver!r}"
         )
-    return int(level)
+    return level
 
 
 @app.command("evaluate-filters")
@@ -893,6 +899,8 @@ def evaluate_filters_command(
         raise HcsfError(f"--drivers must be >= 1, got {drivers}")
     levels = _skills(skills)
     sweep_skill = _sweep_skill(sweep_driver)
+    if sweep_driver != "overtaking" and not gamma_sweep:
+        raise HcsfError("--sweep-driver applies only with --gamma-sweep")
     safety = _monitor_for(monitor)
     track = default_circuit()
     meta = {"track": track.name, "minutes per driver": f"{minutes:g}", "seed": str(seed)}
@@ -906,6 +914,7 @@ def evaluate_filters_command(
         meta["sweep driver"] = sweep_driver + (
             f", {drivers} drivers per γ" if sweep_skill is not None else ""
         )
+        typer.echo(f"sweep driver: {meta['sweep driver']}")
         typer.echo(filter_report.format_table(sweep))
         typer.echo(filter_report.format_checks(filter_report.sweep_against_paper(sweep)))
     else:

@@ -47,7 +47,9 @@ HZ = 30.0
 
 def unassisted(track: Track, skill: int, drivers: int, minutes: float, seed: int) -> dict:
     """Drive ``drivers`` synthetic drivers without a filter; keep every tick's snapshot, the
-    driver's action and each car's lead time to the failure ending its episode."""
+    driver's action and each car's lead time to the failure ending its episode. (The loop of
+    `hcsf.study.simulated_drive.drive`, without filters and with snapshots, which it has no
+    place for.)"""
     core = BatchedRaceCore(track, drivers, CoreConfig(n_opponents=1, max_episode_steps=None))
     gaps = np.random.default_rng([seed, skill]).uniform(*CoreConfig().opponent_start_gap, drivers)
     core.reset(seed=seed, opponent_gap=gaps)

@@ -221,6 +221,22 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
     assert "combined" in stdout and "rises with" in stdout
 
 
+@pytest.mark.slow  # minutes of simulated driving
+def test_cli_gamma_sweep_with_synthetic_drivers_says_who_drove(
+    run_cli, smoke_monitor, tmp_path
+) -> None:
+    out = tmp_path / "sweep"
+    code, stdout, err = run_cli(
+        "evaluate-filters", "--gamma-sweep", "--sweep-driver", "synthetic:2", "--drivers", "2",
+        "--monitor", smoke_monitor, "--minutes", "0.05", "--out", out,
+    )  # fmt: skip
+    assert code == 0, err
+    sweep = pd.read_csv(out / "gamma_sweep.csv")
+    assert sweep["minutes"].round(3).eq(0.1).all()  # two drivers x 0.05 min at every γ
+    assert "sweep driver: synthetic:2, 2 drivers per γ" in stdout
+    assert "sweep driver: synthetic:2, 2 drivers per γ" in (out / "gamma_sweep.txt").read_text()
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -230,6 +246,7 @@ def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -
         (("--drivers", "0"), "--drivers must be >= 1"),
         (("--gamma-sweep", "--sweep-driver", "human"), "--sweep-driver must be overtaking or"),
         (("--gamma-sweep", "--sweep-driver", "synthetic:7"), "--sweep-driver must be"),
+        (("--sweep-driver", "synthetic:1"), "--sweep-driver applies only with --gamma-sweep"),
     ],
 )
 def test_cli_refuses_bad_options(run_cli, args, message) -> None:
