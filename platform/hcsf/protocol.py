@@ -1,8 +1,9 @@
 """Load and validate the study protocol (study_protocol/*.toml) into typed objects.
 
 The default protocol, the paper's study, ships in the package (hcsf/data/study_protocol);
-a lab's own protocol is a copy of that folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR
-or found as ./study_protocol.
+a lab's own protocol is a copy of that folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR.
+No folder is ever picked up from the working directory: once a study exists, the copy pinned
+to it in the database is the one in use (docs/protocol-format.md, "Which protocol is in use").
 
 The protocol is data: a lab changes durations, conditions or questionnaire items
 by editing TOML, never code. Anything malformed or inconsistent is refused at
@@ -18,7 +19,14 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    model_validator,
+)
 
 from hcsf.errors import HcsfError
 
@@ -27,6 +35,8 @@ NA_LIKE = {"", "none", "na", "n/a", "nan", "null", "nil", "<na>", "-nan"}
 
 ASSIGNED = "assigned"
 PROTOCOL_FILES = ("protocol.toml", "questionnaire.toml", "skill_scale.toml")
+PACKAGED = "packaged"
+"""The source of the protocol shipped in the package (else a source is a folder's full path)."""
 
 
 class ProtocolError(HcsfError):
@@ -176,6 +186,18 @@ class Protocol(_Strict):
     sessions: list[Session]
     questionnaire: Questionnaire
     skill_scale: SkillScale
+    _source: str = PrivateAttr(default=PACKAGED)
+
+    @property
+    def source(self) -> str:
+        """Where this protocol was read from: a folder's full path, or "packaged" (not part of
+        its content, so not of its fingerprint)."""
+        return self._source
+
+    def from_source(self, source: str) -> Protocol:
+        """This protocol, marked as read from `source`."""
+        self._source = source
+        return self
 
     @property
     def condition_codes(self) -> list[str]:
@@ -225,14 +247,35 @@ def packaged_protocol_dir() -> Path:
 
 
 def default_protocol_dir() -> Path:
-    """HCSF_PROTOCOL_DIR, else ./study_protocol, else the protocol shipped in the package."""
+    """HCSF_PROTOCOL_DIR, else the protocol shipped in the package (never the working directory)."""
     env = os.environ.get("HCSF_PROTOCOL_DIR")
-    if env:
-        return Path(env)
-    local = Path.cwd() / "study_protocol"
-    if (local / "protocol.toml").exists():
-        return local
-    return packaged_protocol_dir()
+    return Path(env) if env else packaged_protocol_dir()
+
+
+def source_of(directory: Path) -> str:
+    """How a protocol folder is named in the study row and in messages: "packaged" for the
+    shipped one, else its full path."""
+    resolved = directory.resolve()
+    return PACKAGED if resolved == packaged_protocol_dir() else str(resolved)
+
+
+def fingerprint(sha256: str) -> str:
+    """The short form of a protocol's sha256 that messages show (its first 12 hex digits)."""
+    return sha256[:12]
+
+
+def stored_protocol(data: dict, source: str) -> Protocol:
+    """The protocol a study row keeps (its JSON), rebuilt and validated; `source` is where it
+    first came from."""
+    try:
+        return Protocol.model_validate(data).from_source(source)
+    except ValidationError as e:
+        err = e.errors()[0]
+        raise ProtocolError(
+            f"the protocol stored with the study no longer validates "
+            f"({_format_loc(err['loc']) or '(top level)'}: {err['msg']}); name its folder with "
+            "--protocol or HCSF_PROTOCOL_DIR"
+        ) from None
 
 
 def _read_toml(path: Path) -> dict:
@@ -304,7 +347,7 @@ def load_protocol(directory: Path | str | None = None) -> Protocol:
     questionnaire = _parse(Questionnaire, paths[1], _read_toml(paths[1]))
     skill_scale = _parse(SkillScale, paths[2], _read_toml(paths[2]))
     _check_cross_file(paths[0], study, questionnaire)
-    return Protocol(
+    protocol = Protocol(
         study=study.study,
         assignment=study.assignment,
         conditions=study.conditions,
@@ -312,3 +355,4 @@ def load_protocol(directory: Path | str | None = None) -> Protocol:
         questionnaire=questionnaire,
         skill_scale=skill_scale,
     )
+    return protocol.from_source(source_of(root))

@@ -1,9 +1,27 @@
-"""Small builders for store tests: a participant with a session run, and step rows."""
+"""Small builders for store tests: a study as an older schema holds it, a participant with a
+session run, and step rows."""
 
 from __future__ import annotations
 
+from sqlalchemy import insert
+from sqlalchemy.orm import Session
+
+from hcsf.protocol import Protocol
 from hcsf.store.db import transaction
-from hcsf.store.models import Participant, SessionRun
+from hcsf.store.models import Participant, SessionRun, Study
+from hcsf.store.studies import sync_protocol_tables
+
+
+def old_study(session: Session, protocol: Protocol) -> str:
+    """The study of `protocol` written with the columns every revision has (an older database
+    has no `protocol_source`), with its protocol tables; returns its id."""
+    session.execute(
+        insert(Study).values(id=protocol.study.id, title=protocol.study.title,
+                             protocol=protocol.to_json(), protocol_sha256=protocol.sha256(),
+                             allocation_seed=1)  # fmt: skip
+    )
+    sync_protocol_tables(session, protocol)
+    return protocol.study.id
 
 
 def make_run(

@@ -10,11 +10,11 @@ from sqlalchemy.exc import IntegrityError
 
 from hcsf.store import migrate
 from hcsf.store.db import DatabaseError, make_engine, sqlite_path, transaction
-from hcsf.store.models import Participant, all_models
+from hcsf.store.models import Participant, Study, all_models
 from hcsf.store.participants import add_participant
 from hcsf.store.steps import StepWriter
 from hcsf.store.studies import ensure_study
-from tests.store.helpers import make_run, step_row
+from tests.store.helpers import make_run, old_study, step_row
 
 TABLES = {
     "study", "protocol_session", "condition", "questionnaire_item", "participant", "assignment",
@@ -30,7 +30,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision() == "0006"
+    assert migrate.current_revision(engine) == migrate.head_revision() == "0007"
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)
@@ -52,8 +52,7 @@ def test_an_older_database_is_upgraded_keeping_its_rows(db_url, protocol):
     engine = make_engine(db_url)
     migrate.upgrade(engine, "0001")
     with transaction(engine) as s:
-        study = ensure_study(s, protocol, "tester")
-        add_participant(s, study.id, "P001", 3, "tester")
+        add_participant(s, old_study(s, protocol), "P001", 3, "tester")
     with pytest.raises(DatabaseError, match=r"revision 0001.*hcsf db upgrade"):
         migrate.require_head(engine)
     migrate.upgrade(engine)
@@ -77,7 +76,7 @@ def test_steps_recorded_before_0004_are_kept_with_empty_decision_fields(db_url, 
     engine = make_engine(db_url)
     migrate.upgrade(engine, "0002")
     with transaction(engine) as s:
-        study_id = ensure_study(s, protocol, "tester").id
+        study_id = old_study(s, protocol)
     run_id = make_run(engine, study_id)
     marks = ", ".join(f":{c}" for c in OLD_STEP.split(", "))
     with engine.begin() as conn:  # as a 0002 database holds them: without the decision columns
@@ -144,7 +143,7 @@ def test_sqlite_connections_are_safe(sqlite_url):
 def _driven_study(engine, protocol) -> None:
     """One participant with a session run of 90 steps: rows that 0002's downgrade would drop."""
     from hcsf.store.steps import StepWriter
-    from tests.store.helpers import make_run, step_row
+    from tests.store.helpers import make_run, old_study, step_row
 
     with transaction(engine) as s:
         ensure_study(s, protocol, "t")
@@ -199,8 +198,8 @@ def test_a_downgrade_that_loses_nothing_needs_no_confirm(db_url, protocol):
 def _insert_codes(engine, protocol, codes: list[str]) -> None:
     """Participants written as an older version could (0002 compared codes exactly)."""
     with transaction(engine) as s:
-        study = ensure_study(s, protocol, "t")
-        s.add_all(Participant(study_id=study.id, code=c, skill=2) for c in codes)
+        study_id = old_study(s, protocol)
+        s.add_all(Participant(study_id=study_id, code=c, skill=2) for c in codes)
 
 
 def test_0003_refuses_codes_that_differ_only_by_case_and_lists_them(db_url, protocol):
@@ -269,8 +268,7 @@ def test_0005_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_log
     engine = make_engine(db_url)
     migrate.upgrade(engine, "0004")
     with transaction(engine) as s:
-        study = ensure_study(s, protocol, "tester")
-        add_participant(s, study.id, "P001", 3, "tester")
+        add_participant(s, old_study(s, protocol), "P001", 3, "tester")
     migrate.upgrade(engine, "0005")
     assert {"login_session", "tablet_token"} <= _tables(engine)
     with transaction(engine) as s:
@@ -292,14 +290,14 @@ def test_0006_adds_the_tap_tables_keeping_every_row_and_its_downgrade_guards_tap
     engine = make_engine(db_url)
     migrate.upgrade(engine, "0005")
     with transaction(engine) as s:
-        study = ensure_study(s, protocol, "tester")
-        add_participant(s, study.id, "P001", 3, "tester")
+        study_id = old_study(s, protocol)
+        add_participant(s, study_id, "P001", 3, "tester")
     migrate.upgrade(engine, "0006")
     assert {"answer_tap", "questionnaire_finish"} <= _tables(engine)
     with transaction(engine) as s:
         assert [p.code for p in s.query(Participant)] == ["P001"]
         item = asked_items(protocol, 1)[0]
-        save_answer(s, protocol, study.id, "P001", 1, item, 4, "tap-00001", "tablet")
+        save_answer(s, protocol, study_id, "P001", 1, item, 4, "tap-00001", "tablet")
     with pytest.raises(DatabaseError, match=r"answer_tap \(1 rows\)"):
         migrate.downgrade(engine, "0005")
     assert migrate.current_revision(engine) == "0006"
@@ -307,3 +305,29 @@ def test_0006_adds_the_tap_tables_keeping_every_row_and_its_downgrade_guards_tap
     assert not {"answer_tap", "questionnaire_finish"} & _tables(engine)
     with transaction(engine) as s:
         assert [p.code for p in s.query(Participant)] == ["P001"]
+
+
+def _revision_named(name: str) -> tuple[str, str]:
+    """(revision, the one it revises) of the migration file `NNNN_name.py`: tests name a
+    revision by what it does, so renumbering at a merge changes no test."""
+    file = next((migrate.migrations_dir() / "versions").glob(f"*_{name}.py"))
+    revision = file.name.split("_", 1)[0]
+    return revision, migrate.revision_graph()[revision]
+
+
+def test_the_protocol_source_revision_keeps_each_study_reading_unrecorded(db_url, protocol):
+    revision, before = _revision_named("protocol_source")
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, before)
+    with transaction(engine) as s:
+        add_participant(s, old_study(s, protocol), "P001", 3, "tester")
+    migrate.upgrade(engine, revision)
+    with transaction(engine) as s:
+        study = s.get(Study, protocol.study.id)
+        assert (study.protocol_sha256, study.protocol_source) == (protocol.sha256(), "unrecorded")
+        assert [p.code for p in s.query(Participant)] == ["P001"]
+    migrate.downgrade(engine, before)  # drops a column, no row: no --yes needed
+    assert "protocol_source" not in [c["name"] for c in inspect(engine).get_columns("study")]
+    with engine.connect() as conn:
+        rows = conn.execute(text("SELECT id, protocol_sha256 FROM study")).all()
+    assert [tuple(r) for r in rows] == [(protocol.study.id, protocol.sha256())]

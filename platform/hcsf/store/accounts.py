@@ -119,6 +119,12 @@ def authenticate(session: Session, username: str, password: str) -> Experimenter
     return person
 
 
+def record_failed_login(session: Session, username: str, client: str) -> None:
+    """One `login_failed` audit row: the username as typed (its first 80 characters) and the
+    client's address; the actor is "unknown", as no one was logged in."""
+    audit.record(session, "login_failed", "unknown", username=username[:80], client=client)
+
+
 def start_login(session: Session, person: Experimenter, now: datetime | None = None) -> str:
     """Open a login for `person`; returns the cookie token (stored only as its hash)."""
     token = secrets.token_urlsafe(32)

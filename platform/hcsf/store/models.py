@@ -78,14 +78,20 @@ class Base(DeclarativeBase):
     metadata = MetaData(naming_convention=NAMING)
 
 
+UNRECORDED_SOURCE = "unrecorded"
+"""The protocol source of a study made before the source was kept (revision 0006 and older)."""
+
+
 class Study(Base):
-    """One study: its id and the protocol it was created with."""
+    """One study: its id and the protocol it is pinned to (its JSON, sha256 and source)."""
 
     __tablename__ = "study"
     id: Mapped[str] = mapped_column(String(64), primary_key=True)
     title: Mapped[str] = mapped_column(Text, default="")
     protocol: Mapped[dict] = mapped_column(JSON)
     protocol_sha256: Mapped[str] = mapped_column(String(64))
+    protocol_source: Mapped[str] = mapped_column(Text, server_default=UNRECORDED_SOURCE)
+    """Where the pinned protocol came from: a folder's full path, or "packaged"."""
     allocation_seed: Mapped[int] = mapped_column(Integer)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 

@@ -30,6 +30,7 @@ from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
+from hcsf.store.studies import ProtocolMismatch
 from hcsf.store.tablets import TabletError, TabletScope, tablet_scope
 from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto
@@ -280,7 +281,8 @@ class TabletLink(BaseModel):
 def _refused(e: HcsfError) -> HTTPException:
     text = str(e)
     missing = "no participant" in text or "unknown session" in text
-    return HTTPException(404 if missing else 409 if "not due" in text else 400, text)
+    conflict = "not due" in text or isinstance(e, ProtocolMismatch)
+    return HTTPException(404 if missing else 409 if conflict else 400, text)
 
 
 @router.get("/study", responses=_problems(401), tags=["dashboard"])

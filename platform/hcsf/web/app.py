@@ -28,6 +28,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.settings import Settings
+from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import LoginRequired
 from hcsf.web.limits import BodyLimit, validation_message
 from hcsf.web.live import LiveOptions
@@ -118,7 +119,7 @@ def create_app(
 
     @app.exception_handler(HcsfError)
     async def refused(request: Request, exc: HcsfError) -> Response:
-        return _error(request, 400, str(exc))
+        return _error(request, 409 if isinstance(exc, ProtocolMismatch) else 400, str(exc))
 
     return app
 

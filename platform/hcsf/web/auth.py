@@ -16,6 +16,7 @@ from hcsf.store.accounts import (
     authenticate,
     end_login,
     has_active_account,
+    record_failed_login,
     start_login,
 )
 from hcsf.store.db import read_only, transaction
@@ -65,7 +66,10 @@ def login(
     password: Annotated[str, Form()] = "",
     form_token: Annotated[str, Form()] = "",
 ) -> Response:
-    """Check the password; after 5 failures from one address within 5 minutes, answer 429."""
+    """Check the password; after 5 failures from one address within 5 minutes, answer 429.
+
+    Each failed check is a `login_failed` audit row (the username as typed, the address); a
+    429 checks nothing and writes nothing."""
     _check_form_token(request, form_token)
     limit, client = request.app.state.login_limit, client_address(request)
     wait = limit.retry_after(client)
@@ -79,6 +83,8 @@ def login(
         person = authenticate(s, username, password)
     if person is None:
         limit.failed(client)
+        with transaction(db) as s:  # same for an unknown name and a wrong password
+            record_failed_login(s, username, client)
         return _form_page(request, "login.html", 401, error="wrong username or password",
                           username=username)  # fmt: skip
     limit.succeeded(client)

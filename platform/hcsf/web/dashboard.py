@@ -23,6 +23,7 @@ from hcsf.errors import HcsfError
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
 from hcsf.store.participants import list_participants
+from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
 
 router = APIRouter()
@@ -99,6 +100,8 @@ def register(
         with transaction(db) as s:
             study = ensure_study(s, protocol, login.username)
             add_participant(s, study.id, code, level, login.username)
+    except ProtocolMismatch:
+        raise  # the study's protocol changed under this server: 409 (app.py)
     except HcsfError as e:
         return _participants_page(request, db, protocol, login, 400, code=code, error=str(e))
     return RedirectResponse(f"/participants?registered={code}", status_code=303)
@@ -116,6 +119,8 @@ def assign_participant(
         with transaction(db) as s:
             study = ensure_study(s, protocol, login.username)
             assign(s, protocol, study, code, login.username)
+    except ProtocolMismatch:
+        raise  # the study's protocol changed under this server: 409 (app.py)
     except HcsfError as e:
         return _participants_page(request, db, protocol, login, 400, error=str(e))
     return RedirectResponse(f"/participants/{code}", status_code=303)
