@@ -16,9 +16,13 @@ def old_study(session: Session, protocol: Protocol) -> str:
     """The study of `protocol` written with the columns every revision has (an older database
     has no `protocol_source`), with its protocol tables; returns its id."""
     session.execute(
-        insert(Study).values(id=protocol.study.id, title=protocol.study.title,
-                             protocol=protocol.to_json(), protocol_sha256=protocol.sha256(),
-                             allocation_seed=1)  # fmt: skip
+        insert(Study).values(
+            id=protocol.study.id,
+            title=protocol.study.title,
+            protocol=protocol.to_json(),
+            protocol_sha256=protocol.sha256(),
+            allocation_seed=1,
+        )  # fmt: skip
     )
     sync_protocol_tables(session, protocol)
     return protocol.study.id
