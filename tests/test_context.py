@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from hcsf.context import AppContext, settings_from
-from hcsf.protocol import ProtocolError
+from hcsf.protocol import ProtocolError, packaged_protocol_dir
 from hcsf.store import migrate
 from hcsf.store.db import DatabaseError
 
@@ -48,3 +48,30 @@ def test_the_context_module_does_not_load_typer_or_the_database_layer(modules_af
     loaded = modules_after("import hcsf.context")
     assert "hcsf.context" in loaded
     assert not {"typer", "click", "sqlalchemy", "hcsf.protocol"} & loaded
+
+
+def test_the_protocol_in_use_is_the_named_folder_else_the_pin_else_the_package(
+    tmp_path, protocol_dir
+):
+    from hcsf.store.db import transaction
+    from hcsf.store.participants import add_participant
+    from hcsf.store.studies import ProtocolMismatch, ensure_study
+
+    url = f"sqlite:///{tmp_path / 'study.sqlite'}"
+    fresh = AppContext(settings_from(database_url=url)).protocol_in_use
+    assert (fresh.chosen_by, fresh.protocol.source, fresh.pin) == ("packaged", "packaged", None)
+    assert not (tmp_path / "study.sqlite").exists()  # looking created no database
+    toml = protocol_dir / "protocol.toml"
+    toml.write_text(toml.read_text().replace("duration_min = 10", "duration_min = 12"))
+    ctx = AppContext(settings_from(database_url=url, protocol_dir=protocol_dir))
+    migrate.upgrade(ctx.engine)
+    with transaction(ctx.engine) as s:
+        add_participant(s, ensure_study(s, ctx.protocol, "t").id, "P001", 2, "t")
+    pinned = AppContext(settings_from(database_url=url)).protocol_in_use
+    assert pinned.chosen_by == "pinned" and pinned.protocol.source == str(protocol_dir.resolve())
+    assert pinned.protocol.sha256() == ctx.protocol.sha256() == pinned.pin.sha256
+    assert pinned.protocol.session(2).duration_min == 12
+    with pytest.raises(ProtocolMismatch, match=r"\(from packaged\) was loaded"):
+        _ = AppContext(
+            settings_from(database_url=url, protocol_dir=packaged_protocol_dir())
+        ).protocol

@@ -50,6 +50,22 @@ def test_a_wrong_password_is_refused_without_saying_which_part_was_wrong(server)
         assert client.get("/").status_code == 303
 
 
+def test_each_failed_login_is_audited_with_the_username_as_typed_and_the_address(server):
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
+        assert log_in(client, password="not the password").status_code == 401
+        assert log_in(client, username=" Mallory'; --").status_code == 401
+        for _ in range(3):
+            log_in(client, password="guess")
+        assert log_in(client).status_code == 429  # the limit is as before: 5 failures
+    with read_only(server.engine) as s:
+        rows = s.scalars(select(AuditLog).where(AuditLog.action == "login_failed")).all()
+    assert [(r.actor, r.detail) for r in rows[:2]] == [
+        ("unknown", {"username": "alice", "client": "127.0.0.1"}),
+        ("unknown", {"username": " Mallory'; --", "client": "127.0.0.1"}),
+    ]
+    assert len(rows) == 5  # the refused (429) attempt checked nothing and wrote nothing
+
+
 def test_the_login_cookie_is_httponly_and_samesite_strict(server):
     with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
         response = log_in(client)
