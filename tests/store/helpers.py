@@ -15,15 +15,9 @@ from hcsf.store.studies import sync_protocol_tables
 def old_study(session: Session, protocol: Protocol) -> str:
     """The study of `protocol` written with the columns every revision has (an older database
     has no `protocol_source`), with its protocol tables; returns its id."""
-    session.execute(
-        insert(Study).values(
-            id=protocol.study.id,
-            title=protocol.study.title,
-            protocol=protocol.to_json(),
-            protocol_sha256=protocol.sha256(),
-            allocation_seed=1,
-        )  # fmt: skip
-    )
+    row = dict(id=protocol.study.id, title=protocol.study.title, protocol=protocol.to_json(),
+               protocol_sha256=protocol.sha256(), allocation_seed=1)  # fmt: skip
+    session.execute(insert(Study).values(**row))
     sync_protocol_tables(session, protocol)
     return protocol.study.id
 

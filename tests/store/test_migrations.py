@@ -143,7 +143,7 @@ def test_sqlite_connections_are_safe(sqlite_url):
 def _driven_study(engine, protocol) -> None:
     """One participant with a session run of 90 steps: rows that 0002's downgrade would drop."""
     from hcsf.store.steps import StepWriter
-    from tests.store.helpers import make_run, old_study, step_row
+    from tests.store.helpers import make_run, step_row
 
     with transaction(engine) as s:
         ensure_study(s, protocol, "t")

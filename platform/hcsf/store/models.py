@@ -79,7 +79,7 @@ class Base(DeclarativeBase):
 
 
 UNRECORDED_SOURCE = "unrecorded"
-"""The protocol source of a study made before the source was kept (revision 0006 and older)."""
+"""The protocol source of a study made before the study row kept one (an older schema)."""
 
 
 class Study(Base):
