@@ -218,3 +218,12 @@ def test_several_studies_in_one_database_need_a_named_protocol(hcsf, tmp_path):
     assert "holds 2 studies (hcsf-racing, own-study): name the protocol" in err
     out = hcsf("--protocol", own, "participant", "list")[1]
     assert "Q001" in out and "P001" not in out
+
+
+def test_serve_refuses_a_folder_other_than_the_pin_before_it_opens_the_port(hcsf, tmp_path):
+    from tests.web.conftest import free_port
+
+    hcsf("participant", "add", "P001", "--skill", "2")
+    lab = edited_copy(tmp_path / "lab")
+    err = one_line_error(hcsf("--protocol", lab, "serve", "--port", str(free_port())))
+    assert f"(from {lab.resolve()}) was loaded; refused" in err

@@ -110,6 +110,21 @@ class AppContext:
             return ProtocolInUse(pinned_protocol(pins[0]), "pinned", pins[0])
         return ProtocolInUse(load_protocol(packaged_protocol_dir()), "packaged", None)
 
+    def follow_pin(self) -> None:
+        """Choose the protocol again if the study's pin changed since it was chosen (someone
+        adopted another protocol while a server ran): the new pin when no folder is named,
+        else `ProtocolMismatch` for the named folder."""
+        from hcsf.store.db import read_only
+        from hcsf.store.studies import pinned_sha256
+
+        chosen = self.protocol
+        with read_only(self.engine) as s:
+            pinned = pinned_sha256(s, chosen.study.id)
+        if pinned is not None and pinned != chosen.sha256():
+            self.__dict__.pop("protocol_in_use", None)
+            self.__dict__.pop("protocol", None)
+            _ = self.protocol
+
     def stored_pins(self) -> list[Pin]:
         """The studies of the database and their pinned protocols; none when the database is
         missing, empty or not at the newest revision (creating nothing)."""

@@ -66,6 +66,11 @@ def study_pins(session: Session) -> list[Pin]:
     ]
 
 
+def pinned_sha256(session: Session, study_id: str) -> str | None:
+    """The fingerprint of the protocol the study is pinned to (None: no such study yet)."""
+    return session.scalar(select(Study.protocol_sha256).where(Study.id == study_id))
+
+
 def participant_count(session: Session, study_id: str) -> int:
     """How many participants the study has registered."""
     query = select(func.count()).select_from(Participant).where(Participant.study_id == study_id)

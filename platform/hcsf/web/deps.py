@@ -3,6 +3,7 @@ logged-in experimenter, CSRF checks and the tablet token's scope."""
 
 from __future__ import annotations
 
+import time
 from typing import Annotated
 
 from fastapi import Depends, Form, HTTPException, Request
@@ -43,10 +44,23 @@ async def engine(request: Request, ctx: Annotated[AppContext, Depends(context)])
     return ctx.engine
 
 
-async def protocol(ctx: Annotated[AppContext, Depends(context)]) -> Protocol:
-    """The study protocol (loaded in a thread the first time: it reads and checks files)."""
+PIN_CHECK_S = 1.0
+"""How often (at most) a request checks that the study's pin is still the protocol in use."""
+
+
+async def protocol(request: Request, ctx: Annotated[AppContext, Depends(context)]) -> Protocol:
+    """The study protocol (loaded in a thread the first time: it reads and checks files).
+
+    At most every `PIN_CHECK_S` a request also checks the study's pin, so that a protocol
+    adopted while the server runs is followed (no folder named) or refused with 409 (a folder
+    named: `ProtocolMismatch`) rather than served stale.
+    """
     if "protocol" not in ctx.__dict__:
         return await run_in_threadpool(lambda: ctx.protocol)
+    state, now = request.app.state, time.monotonic()
+    if now >= getattr(state, "pin_check_due", 0.0):
+        state.pin_check_due = now + PIN_CHECK_S
+        await run_in_threadpool(ctx.follow_pin)
     return ctx.protocol
 
 
