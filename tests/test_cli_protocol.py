@@ -227,3 +227,19 @@ def test_serve_refuses_a_folder_other_than_the_pin_before_it_opens_the_port(hcsf
     lab = edited_copy(tmp_path / "lab")
     err = one_line_error(hcsf("--protocol", lab, "serve", "--port", str(free_port())))
     assert f"(from {lab.resolve()}) was loaded; refused" in err
+
+
+def test_a_pinned_copy_that_no_longer_validates_or_matches_its_fingerprint_is_refused(hcsf):
+    hcsf("participant", "add", "P001", "--skill", "2")
+    with sqlite3.connect(hcsf.db) as conn:  # anyone with the file can edit the row
+        conn.execute(
+            "UPDATE study SET protocol = json_set(protocol, '$.sessions[1].duration_min', 99)"
+        )
+    err = one_line_error(hcsf("participant", "list"))
+    assert f"no longer matches its fingerprint {fingerprint(PACKAGED_SHA)}" in err
+    assert f"`hcsf protocol adopt {packaged_protocol_dir()} --yes`" in err
+    with sqlite3.connect(hcsf.db) as conn:
+        conn.execute("UPDATE study SET protocol = json_remove(protocol, '$.sessions')")
+    assert "no longer validates (sessions: Field required)" in one_line_error(hcsf("balance"))
+    assert hcsf("protocol", "adopt", packaged_protocol_dir(), "--yes")[0] == 0
+    assert hcsf("participant", "list")[0] == 0

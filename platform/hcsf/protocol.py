@@ -259,6 +259,11 @@ def source_of(directory: Path) -> str:
     return PACKAGED if resolved == packaged_protocol_dir() else str(resolved)
 
 
+def folder_of(source: str) -> str:
+    """The folder a source names, as a command line takes it (the packaged one's full path)."""
+    return str(packaged_protocol_dir()) if source == PACKAGED else source
+
+
 def fingerprint(sha256: str) -> str:
     """The short form of a protocol's sha256 that messages show (its first 12 hex digits)."""
     return sha256[:12]
@@ -273,8 +278,8 @@ def stored_protocol(data: dict, source: str) -> Protocol:
         err = e.errors()[0]
         raise ProtocolError(
             f"the protocol stored with the study no longer validates "
-            f"({_format_loc(err['loc']) or '(top level)'}: {err['msg']}); name its folder with "
-            "--protocol or HCSF_PROTOCOL_DIR"
+            f"({_format_loc(err['loc']) or '(top level)'}: {err['msg']}); pin the study again "
+            f"with `hcsf protocol adopt {folder_of(source)} --yes`"
         ) from None
 
 

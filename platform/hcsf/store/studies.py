@@ -17,7 +17,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
-from hcsf.protocol import Protocol, fingerprint, stored_protocol
+from hcsf.protocol import Protocol, fingerprint, folder_of, stored_protocol
 from hcsf.store import audit
 from hcsf.store.models import Condition, Participant, ProtocolSession, QuestionnaireItem, Study
 
@@ -36,10 +36,9 @@ class Adoption:
     old_source: str | None
     new_sha256: str
     new_source: str
-
-    @property
-    def changed(self) -> bool:
-        return self.old_sha256 != self.new_sha256
+    changed: bool
+    """Whether the pin was written: another fingerprint, or a stored copy that no longer
+    matches its own fingerprint (edited in the database) repaired."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +83,8 @@ def pinned_protocol(pin: Pin) -> Protocol:
     if protocol.sha256() != pin.sha256:
         raise HcsfError(
             f"the protocol stored with study {pin.study_id!r} no longer matches its fingerprint "
-            f"{fingerprint(pin.sha256)}; name its folder with --protocol or HCSF_PROTOCOL_DIR"
+            f"{fingerprint(pin.sha256)} in this version of hcsf; pin the study again with "
+            f"`hcsf protocol adopt {folder_of(pin.source)} --yes`"
         )
     return protocol
 
@@ -96,7 +96,7 @@ def mismatch_message(pin: Pin, protocol: Protocol) -> str:
         f"{fingerprint(pin.sha256)} (from {pin.source}), but protocol "
         f"{fingerprint(protocol.sha256())} (from {protocol.source}) was loaded; refused, nothing "
         f"was changed: to change the study's protocol run `hcsf protocol adopt "
-        f"{protocol.source} --yes`, else leave out --protocol and HCSF_PROTOCOL_DIR to use the "
+        f"{folder_of(protocol.source)} --yes`, else leave out --protocol and HCSF_PROTOCOL_DIR to use the "
         "pinned one"
     )
 
@@ -160,11 +160,13 @@ def adopt_protocol(session: Session, protocol: Protocol, actor: str) -> Adoption
     study = session.get(Study, protocol.study.id)
     if study is None:
         study = ensure_study(session, protocol, actor)
-        return Adoption(study.id, 0, None, None, study.protocol_sha256, study.protocol_source)
+        return Adoption(study.id, 0, None, None, study.protocol_sha256, study.protocol_source,
+                        changed=True)  # fmt: skip
     participants = participant_count(session, study.id)
+    changed = study.protocol_sha256 != protocol.sha256() or study.protocol != protocol.to_json()
     adoption = Adoption(study.id, participants, study.protocol_sha256, study.protocol_source,
-                        protocol.sha256(), protocol.source)  # fmt: skip
-    if not adoption.changed:
+                        protocol.sha256(), protocol.source, changed)  # fmt: skip
+    if not changed:
         return adoption
     audit.record(session, "protocol_adopted", actor, study_id=study.id,
                  old_sha256=adoption.old_sha256, new_sha256=adoption.new_sha256,
