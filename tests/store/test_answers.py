@@ -59,9 +59,11 @@ def test_a_tap_is_stored_once_changed_with_its_history_and_final_once_finished(
         state = questionnaire_state(s, protocol, study_id, "P001", 1)
         assert state.finished and state.missing == [] and state.ratings[items[0]] == 4
         assert participant_progress(s, protocol, study_id, "P001")[0].questionnaire_done
-    with pytest.raises(AnswerConflict, match="is finished; answers are not changed"):
-        _save(engine, protocol, study_id, items[0], 1, "tap-20000")
-    assert _save(engine, protocol, study_id, items[0], 4, "tap-20001").outcome == "unchanged"
+    for rating in (1, 4):  # a new rating and the stored one: after Finish every tap is refused
+        with pytest.raises(AnswerConflict, match="is finished: this link takes no more answers"):
+            _save(engine, protocol, study_id, items[0], rating, f"tap-2000{rating}")
+    with transaction(engine) as s:
+        assert s.scalar(select(func.count()).select_from(AnswerTap)) == len(items) + 2
 
 
 def test_a_refused_answer_writes_nothing(engine, protocol, study_id, lrsf_participant):

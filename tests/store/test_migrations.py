@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import inspect, text
+from sqlalchemy import inspect, select, text
 from sqlalchemy.exc import IntegrityError
 
 from hcsf.store import migrate
@@ -30,7 +30,7 @@ def _tables(engine) -> set[str]:
 def test_upgrade_downgrade_round_trip(db_url):
     engine = make_engine(db_url)
     migrate.upgrade(engine)
-    assert migrate.current_revision(engine) == migrate.head_revision() == "0006"
+    assert migrate.current_revision(engine) == migrate.head_revision() == "0007"
     assert _tables(engine) == TABLES
     migrate.downgrade(engine, "0001")
     assert "step" not in _tables(engine) and "participant" in _tables(engine)
@@ -287,7 +287,7 @@ def test_0005_adds_the_web_tables_keeping_every_row_and_its_downgrade_guards_log
 
 
 def test_0006_adds_the_tap_tables_keeping_every_row_and_its_downgrade_guards_taps(db_url, protocol):
-    from hcsf.store.answers import asked_items, save_answer
+    from hcsf.store.answers import asked_items
 
     engine = make_engine(db_url)
     migrate.upgrade(engine, "0005")
@@ -298,8 +298,7 @@ def test_0006_adds_the_tap_tables_keeping_every_row_and_its_downgrade_guards_tap
     assert {"answer_tap", "questionnaire_finish"} <= _tables(engine)
     with transaction(engine) as s:
         assert [p.code for p in s.query(Participant)] == ["P001"]
-        item = asked_items(protocol, 1)[0]
-        save_answer(s, protocol, study.id, "P001", 1, item, 4, "tap-00001", "tablet")
+    _tap_as_0006_stored_it(engine, protocol, asked_items(protocol, 1)[0], 4, None)
     with pytest.raises(DatabaseError, match=r"answer_tap \(1 rows\)"):
         migrate.downgrade(engine, "0005")
     assert migrate.current_revision(engine) == "0006"
@@ -307,3 +306,63 @@ def test_0006_adds_the_tap_tables_keeping_every_row_and_its_downgrade_guards_tap
     assert not {"answer_tap", "questionnaire_finish"} & _tables(engine)
     with transaction(engine) as s:
         assert [p.code for p in s.query(Participant)] == ["P001"]
+
+
+def _tap_as_0006_stored_it(engine, protocol, item, rating, previous, answer_id="tap-00001"):
+    """One tap and its answer as revision 0006 wrote them: no device, no instant, no outcome."""
+    at = "2026-12-20 10:00:00"
+    with engine.begin() as conn:
+        person = conn.execute(text("SELECT id FROM participant WHERE code = 'P001'")).scalar()
+        keys = {"study": protocol.study.id, "person": person, "item": item, "at": at}
+        if previous is None:
+            conn.execute(text(
+                "INSERT INTO questionnaire_response (study_id, participant_id, session, item_id, "
+                "rating, answered_at) VALUES (:study, :person, 1, :item, :rating, :at)"
+            ), {**keys, "rating": rating})  # fmt: skip
+        conn.execute(text(
+            "INSERT INTO answer_tap (answer_id, study_id, participant_id, session, item_id, rating, "
+            "previous_rating, tapped_at) VALUES (:id, :study, :person, 1, :item, :rating, :previous, :at)"
+        ), {**keys, "id": answer_id, "rating": rating, "previous": previous})  # fmt: skip
+
+
+def _revision_named(suffix: str) -> tuple[str, str]:
+    """The revision, and the one it revises, of the file ending in `suffix` (numbers may be
+    renumbered when branches meet, so tests name revisions by what they do)."""
+    file = next((migrate.migrations_dir() / "versions").glob(f"*_{suffix}.py"))
+    revision = next(r for r in migrate.revision_graph() if file.name.startswith(r))
+    return revision, migrate.revision_graph()[revision]
+
+
+def test_tap_order_gives_existing_taps_sensible_devices_instants_and_outcomes(db_url, protocol):
+    from datetime import UTC, datetime
+
+    from hcsf.store.accounts import aware
+    from hcsf.store.answers import Tap, asked_items, save_answer
+    from hcsf.store.models import AnswerTap, QuestionnaireResponse
+
+    revision, before = _revision_named("tap_order")
+    engine = make_engine(db_url)
+    migrate.upgrade(engine, before)
+    with transaction(engine) as s:
+        add_participant(s, ensure_study(s, protocol, "tester").id, "P001", 3, "tester")
+    item = asked_items(protocol, 1)[0]
+    _tap_as_0006_stored_it(engine, protocol, item, 4, None, "tap-00001")
+    _tap_as_0006_stored_it(engine, protocol, item, 4, 4, "tap-00002")
+    migrate.upgrade(engine, revision)
+    at = datetime(2026, 12, 20, 10, tzinfo=UTC)
+    with transaction(engine) as s:
+        taps = s.scalars(select(AnswerTap).order_by(AnswerTap.answer_id)).all()
+        assert [(t.device_id, aware(t.made_at), t.outcome) for t in taps] == [
+            ("unrecorded", at, "new"),
+            ("unrecorded", at, "unchanged"),
+        ]
+        assert aware(s.scalars(select(QuestionnaireResponse.made_at)).one()) == at
+        older = Tap("dtablet", datetime(2026, 12, 20, 9, tzinfo=UTC))  # made before the kept one
+        assert save_answer(s, protocol, protocol.study.id, "P001", 1, item, 2, "tap-00003",
+                           "tablet", older).outcome == "older"  # fmt: skip
+    migrate.downgrade(engine, before)
+    assert "device_id" not in {c["name"] for c in inspect(engine).get_columns("answer_tap")}
+    with engine.connect() as conn:
+        kept = conn.execute(text("SELECT answer_id, rating FROM answer_tap ORDER BY answer_id"))
+        assert [tuple(r) for r in kept] == [("tap-00001", 4), ("tap-00002", 4), ("tap-00003", 2)]
+        assert conn.execute(text("SELECT rating FROM questionnaire_response")).scalar() == 4

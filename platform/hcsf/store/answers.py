@@ -1,12 +1,18 @@
 """Questionnaire answers saved one tap at a time, changeable until the questionnaire is finished.
 
 Each answer the tablet sends carries its own id (`answer_id`, made by the tablet): the first
-time an id arrives its rating is stored, and every later arrival of the same id (a retry
-after a dropped connection, a double send) is a no-op, whatever was tapped since, so a late
-retry never undoes a newer tap. The ids are the primary key of `answer_tap`, which also keeps
-every tap's rating and the one it replaced: a changed answer is audited there and in the
-audit log. Once every item is answered the participant finishes the questionnaire
-(`finish_questionnaire`): from then on its answers are final.
+time an id arrives it is stored, and every later arrival of the same id (a retry after a
+dropped connection, a double send) is a no-op. Each tap also carries the tablet's device id
+and when it was made (`Tap.made_at`, on the server's clock: the web layer turns the tablet's
+"made this long ago" into an instant, so tablets whose clocks disagree are ordered alike).
+**Last tap wins by time**: a tap older than the one that gave the stored rating is kept in
+the history (outcome `older`) but never replaces it, so a tap made offline on one tablet
+cannot undo a newer tap made on another when it is finally sent. `answer_tap` keeps every
+tap (device, instant, rating, the rating it found, outcome): a changed answer is audited
+there and in the audit log, and the first tap of a second tablet on a questionnaire is
+audited as `tablet_joined`. Once every item is answered the participant finishes the
+questionnaire (`finish_questionnaire`): from then on its answers are final and every tap is
+refused.
 """
 
 from __future__ import annotations
@@ -14,13 +20,15 @@ from __future__ import annotations
 import re
 import uuid
 from dataclasses import dataclass, field
+from datetime import datetime, timedelta
 
-from sqlalchemy import bindparam, insert, select, update
+from sqlalchemy import bindparam, func, insert, select, update
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol
 from hcsf.store import audit
+from hcsf.store.accounts import aware
 from hcsf.store.models import (
     AnswerTap,
     Participant,
@@ -34,6 +42,8 @@ ANSWER_ID = re.compile(r"[A-Za-z0-9_-]{8,64}")
 """What a tablet's answer id looks like: a UUID, or any 8–64 URL-safe characters."""
 
 RATINGS = range(1, 6)
+PAGE_DEVICE = "page"
+"""The device of answers from the page without script (whole pages, made when submitted)."""
 
 
 class AnswerError(HcsfError):
@@ -61,15 +71,41 @@ class QuestionnaireState:
 
 
 @dataclass(frozen=True)
+class Tap:
+    """Where and when one tap was made: the tablet's device id and the instant, server clock."""
+
+    device_id: str
+    made_at: datetime
+
+
+@dataclass(frozen=True)
 class SavedAnswer:
-    """What one answer did: `new`, `changed`, `unchanged` (the same rating again, a new id)
-    or `repeat` (an id stored before: nothing done); `rating` is the item's stored rating."""
+    """What one answer did: `new`, `changed`, `unchanged` (the same rating again, a new id),
+    `older` (made before the tap that gave the stored rating: kept in the history only) or
+    `repeat` (an id stored before: nothing done); `rating` is the item's stored rating and
+    `ratings` every stored rating of the questionnaire, for a tablet to show."""
 
     item_id: str
     rating: int
     outcome: str
     answered: int
     asked: int
+    ratings: dict[str, int] = field(default_factory=dict)
+
+
+def tap_made_at(received: datetime, age_ms: int, link_opened: datetime) -> datetime:
+    """The server-clock instant of a tap that reached the server at `received`, made `age_ms`
+    before it was sent (measured on the tablet); one in the future or before its link was
+    opened is refused."""
+    if age_ms < 0:
+        raise AnswerError(f"age_ms {age_ms} is negative: a tap cannot be made in the future")
+    oldest_ms = (received - aware(link_opened)) / timedelta(milliseconds=1)
+    if age_ms > oldest_ms:
+        raise AnswerError(
+            f"age_ms {age_ms} puts the tap before its tablet link was opened "
+            f"({max(oldest_ms, 0):.0f} ms ago): it is not this link's"
+        )
+    return received - timedelta(milliseconds=age_ms)
 
 
 def asked_items(protocol: Protocol, number: int) -> tuple[str, ...]:
@@ -95,6 +131,14 @@ _PERSON_ID = select(_PERSON.id).where(
 _RATINGS = select(_RESPONSE.item_id, _RESPONSE.rating).where(
     _RESPONSE.participant_id == bindparam("person"), _RESPONSE.session == bindparam("number")
 )
+_MADE_AT = select(func.coalesce(_RESPONSE.made_at, _RESPONSE.answered_at)).where(
+    _RESPONSE.participant_id == bindparam("person"),
+    _RESPONSE.session == bindparam("number"),
+    _RESPONSE.item_id == bindparam("item"),
+)
+_DEVICES = select(_TAP.device_id).distinct().where(
+    _TAP.participant_id == bindparam("person"), _TAP.session == bindparam("number")
+)
 _FINISHED = select(_FINISH.answers).where(
     _FINISH.participant_id == bindparam("person"), _FINISH.session == bindparam("number")
 )
@@ -109,7 +153,16 @@ _CHANGE_RESPONSE = (
         _RESPONSE.session == bindparam("number"),
         _RESPONSE.item_id == bindparam("item"),
     )
-    .values(rating=bindparam("new_rating"), answered_at=bindparam("now"))
+    .values(rating=bindparam("new_rating"), answered_at=bindparam("now"), made_at=bindparam("made"))
+)
+_RETIME_RESPONSE = (
+    update(QuestionnaireResponse.__table__)
+    .where(
+        _RESPONSE.participant_id == bindparam("person"),
+        _RESPONSE.session == bindparam("number"),
+        _RESPONSE.item_id == bindparam("item"),
+    )
+    .values(made_at=bindparam("made"))
 )
 _ADD_TAP = insert(AnswerTap.__table__)
 
@@ -146,49 +199,90 @@ def save_answer(
     rating: int,
     answer_id: str | None,
     actor: str,
+    tap: Tap | None = None,
 ) -> SavedAnswer:
     """Store one answer (in the caller's transaction); see the module's docstring.
 
-    `answer_id` None (the page without script, which sends whole pages) stores a tap only
-    when the rating is new or changed, under an id made here.
+    `tap` None means made now on no tablet (`PAGE_DEVICE`). `answer_id` None (the page
+    without script, which sends whole pages) stores a tap only when the rating is new or
+    changed, under an id made here, and a same rating after Finish is a harmless no-op there;
+    a tablet's tap (an `answer_id`) after Finish is refused, so a finished link reads nothing.
     """
     check_answer(protocol, number, item_id, rating)
     if answer_id is not None and not ANSWER_ID.fullmatch(answer_id):
         raise AnswerError("answer_id must be 8–64 characters of A–Z a–z 0–9 _ -")
     person_id = _participant_id(session, study_id, code)
     state = _state(session, protocol, person_id, number)
+    now = utcnow()  # after the flush in _state: rows the ORM added are older than this tap
+    tap = tap or Tap(PAGE_DEVICE, now)
+    if state.finished and answer_id is not None:
+        raise AnswerConflict(
+            f"the questionnaire after session {number} is finished: this link takes no more "
+            "answers and shows none"
+        )
     if answer_id is not None:
         known = session.execute(_KNOWN_TAP, {"answer_id": answer_id}).first()
         if known is not None:
             if tuple(known) != (person_id, number, item_id, rating):
                 raise AnswerConflict(f"answer id {answer_id!r} was already used for another answer")
-            current = state.ratings[item_id]
-            return SavedAnswer(item_id, current, "repeat", len(state.ratings), len(state.items))
+            return _saved(state, item_id, "repeat", state.ratings)
     before = state.ratings.get(item_id)
-    outcome = "new" if before is None else "unchanged" if before == rating else "changed"
+    where = {"person": person_id, "number": number, "item": item_id}
+    stored_at = None if before is None else session.scalar(_MADE_AT, where)
+    outcome = _outcome(before, rating, stored_at, tap.made_at)
     if outcome == "unchanged" and (answer_id is None or state.finished):
-        return SavedAnswer(item_id, rating, outcome, len(state.ratings), len(state.items))
+        return _saved(state, item_id, outcome, state.ratings)
     if state.finished:
         raise AnswerConflict(
             f"the questionnaire after session {number} is finished; answers are not changed"
         )
-    now = utcnow()
     if outcome == "new":
         session.execute(_ADD_RESPONSE, {"study_id": study_id, "participant_id": person_id,
                                         "session": number, "item_id": item_id, "rating": rating,
-                                        "answered_at": now})  # fmt: skip
+                                        "answered_at": now, "made_at": tap.made_at})  # fmt: skip
+    elif outcome == "unchanged":
+        session.execute(_RETIME_RESPONSE, {**where, "made": tap.made_at})
     elif outcome == "changed":
-        session.execute(_CHANGE_RESPONSE, {"person": person_id, "number": number, "item": item_id,
-                                           "new_rating": rating, "now": now})  # fmt: skip
+        session.execute(_CHANGE_RESPONSE, {**where, "new_rating": rating, "now": now,
+                                           "made": tap.made_at})  # fmt: skip
         audit.record(session, "answer_changed", actor, study_id=study_id,
                      participant_id=person_id, session_number=number, item=item_id,
-                     previous=before, rating=rating)  # fmt: skip
+                     previous=before, rating=rating, device=tap.device_id)  # fmt: skip
+    if answer_id is not None:
+        _audit_a_joining_tablet(session, study_id, person_id, number, tap.device_id, actor)
     session.execute(_ADD_TAP, {"answer_id": answer_id or uuid.uuid4().hex, "study_id": study_id,
                                "participant_id": person_id, "session": number,
                                "item_id": item_id, "rating": rating, "previous_rating": before,
-                               "tapped_at": now})  # fmt: skip
-    answered = len(state.ratings) + (outcome == "new")
-    return SavedAnswer(item_id, rating, outcome, answered, len(state.items))
+                               "tapped_at": now, "device_id": tap.device_id,
+                               "made_at": tap.made_at, "outcome": outcome})  # fmt: skip
+    ratings = state.ratings if outcome == "older" else {**state.ratings, item_id: rating}
+    return _saved(state, item_id, outcome, ratings)
+
+
+def _outcome(before: int | None, rating: int, stored_at: datetime | None, made_at: datetime) -> str:
+    """What a tap does to the stored rating `before`, given when each was made: last tap wins."""
+    if before is None:
+        return "new"
+    if stored_at is not None and made_at < aware(stored_at):
+        return "older"
+    return "unchanged" if before == rating else "changed"
+
+
+def _saved(state: QuestionnaireState, item_id: str, outcome: str, ratings: dict[str, int]):
+    return SavedAnswer(item_id, ratings[item_id], outcome, len(ratings), len(state.items), ratings)
+
+
+def _audit_a_joining_tablet(
+    session: Session, study_id: str, person_id: int, number: int, device_id: str, actor: str
+) -> None:
+    """The first tap of a device on a questionnaire another device has answered: a take-over,
+    or a second tablet beside the first (both are allowed; docs/web.md), audited once."""
+    devices = set(session.scalars(_DEVICES, {"person": person_id, "number": number}))
+    if device_id in devices or not devices - {PAGE_DEVICE, "unrecorded"}:
+        return
+    audit.record(session, "tablet_joined", actor, study_id=study_id, participant_id=person_id,
+                 session_number=number, device=device_id,
+                 devices_before=sorted(devices))  # fmt: skip
 
 
 def finish_questionnaire(

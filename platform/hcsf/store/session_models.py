@@ -129,11 +129,16 @@ class QuestionnaireResponse(Base):
     item_id: Mapped[str] = mapped_column(String(40))
     rating: Mapped[int] = mapped_column(Integer)
     answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    made_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    """When the tap that gave this rating was made (server clock); an older tap never replaces
+    it. NULL only for rows the ORM adds without it (whole pages): then `answered_at` counts."""
 
 
 class AnswerTap(Base):
     """One answer as the tablet sent it, keyed by the tablet's own id for it: the history of
-    every rating an item was given, and why a retried tap is stored once (the primary key)."""
+    every rating an item was given, and why a retried tap is stored once (the primary key).
+    `made_at` is when it was made (server clock), `tapped_at` when it reached the server;
+    `outcome` says what it did (`older`: kept here, not applied: a newer tap was stored)."""
 
     __tablename__ = "answer_tap"
     __table_args__ = (
@@ -150,6 +155,9 @@ class AnswerTap(Base):
     rating: Mapped[int] = mapped_column(Integer)
     previous_rating: Mapped[int | None] = mapped_column(Integer, nullable=True)
     tapped_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    device_id: Mapped[str] = mapped_column(String(64), server_default="unrecorded")
+    made_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    outcome: Mapped[str] = mapped_column(String(10), server_default="new")
 
 
 class QuestionnaireFinish(Base):

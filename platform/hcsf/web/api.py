@@ -30,7 +30,8 @@ from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
-from hcsf.store.tablets import TabletError, TabletScope, tablet_scope
+from hcsf.store.models import utcnow
+from hcsf.store.tablets import DeviceError, TabletError, TabletScope, new_device_id, tablet_scope
 from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto
 from hcsf.web.security import LOGIN_COOKIE, same_token
@@ -111,7 +112,14 @@ def checked_experimenter(
     return login
 
 
+async def arrival() -> datetime:
+    """When the request reached the app (on the event loop, before any queue): a tap's age is
+    counted back from here."""
+    return utcnow()
+
+
 TabletToken = Annotated[TabletScope, Depends(tablet)]
+Arrival = Annotated[datetime, Depends(arrival)]
 Experimenter = Annotated[Login, Depends(experimenter)]
 CheckedExperimenter = Annotated[Login, Depends(checked_experimenter)]
 Session = Annotated[int, Path(ge=1, le=99, description="a protocol session number")]
@@ -128,7 +136,9 @@ class Item(BaseModel):
 
 class Questionnaire(BaseModel):
     """The questionnaire after one session: its statements in order, the scale's labels
-    (rating k is label k), the answers stored so far, and whether it is finished."""
+    (rating k is label k), the answers stored so far, and whether it is finished (then no
+    answers are shown: a finished link reads nothing), and a fresh device id of this link
+    for a tablet that has none yet."""
 
     session: int
     items: list[Item]
@@ -136,6 +146,7 @@ class Questionnaire(BaseModel):
     answers: dict[str, int]
     missing: list[str]
     finished: bool
+    device_id: str
 
 
 class AnswerIn(BaseModel):
@@ -145,21 +156,35 @@ class AnswerIn(BaseModel):
         description="the tablet's own id for this tap: a retry sends the same id, and an id "
         "is stored once",
     )
+    device_id: str = Field(
+        max_length=64, description="this tablet's device id of the link (GET /api/v1/tablet)"
+    )
+    age_ms: int = Field(
+        description="how long ago the tap was made, in ms, measured on the tablet's own clock "
+        "when this request is sent (so tablets whose clocks disagree are ordered alike); "
+        "negative, or older than the link, is refused"
+    )
 
 
 class AnswerOut(BaseModel):
     item_id: str
     rating: int = Field(description="the item's stored rating now")
-    outcome: Literal["new", "changed", "unchanged", "repeat"]
+    outcome: Literal["new", "changed", "unchanged", "older", "repeat"] = Field(
+        description="`older`: a newer tap was stored before this one arrived, which is kept "
+        "in the history only; show `rating`"
+    )
     answered: int
     asked: int
+    answers: dict[str, int] = Field(description="every stored answer: what the screen shows")
 
 
-def _questionnaire(protocol, state) -> Questionnaire:
+def _questionnaire(protocol, state, scope: TabletScope) -> Questionnaire:
     items = protocol.questionnaire.items_for(protocol.session(state.session).questionnaire)
+    shown = {} if state.finished else state.ratings
     return Questionnaire(session=state.session, items=[Item(id=i.id, text=i.text) for i in items],
-                         labels=list(protocol.questionnaire.scale.labels), answers=state.ratings,
-                         missing=state.missing, finished=state.finished)  # fmt: skip
+                         labels=list(protocol.questionnaire.scale.labels), answers=shown,
+                         missing=[] if state.finished else state.missing,
+                         finished=state.finished, device_id=new_device_id(scope))  # fmt: skip
 
 
 def _own_session(scope: TabletScope, session: int) -> None:
@@ -173,8 +198,8 @@ def _own_session(scope: TabletScope, session: int) -> None:
 
 @router.get("/tablet", responses=_problems(401), tags=["tablet"])
 def tablet_questionnaire(db: Db, protocol: Proto, scope: TabletToken) -> Questionnaire:
-    """The tablet link's questionnaire, with the answers stored so far."""
-    return _questionnaire(protocol, questionnaire.state(db, protocol, scope))
+    """The tablet link's questionnaire, with the answers stored so far (none once finished)."""
+    return _questionnaire(protocol, questionnaire.state(db, protocol, scope), scope)
 
 
 @router.put(
@@ -183,6 +208,7 @@ def tablet_questionnaire(db: Db, protocol: Proto, scope: TabletToken) -> Questio
     tags=["tablet"],
 )
 def put_answer(
+    received: Arrival,
     db: Db,
     protocol: Proto,
     scope: TabletToken,
@@ -190,18 +216,24 @@ def put_answer(
     item_id: Annotated[str, Path(min_length=1, max_length=40)],
     body: AnswerIn,
 ) -> AnswerOut:
-    """Save one tapped answer. Until the questionnaire is finished a new rating replaces the
-    stored one (audited); the same `answer_id` again is a no-op (`repeat`)."""
+    """Save one tapped answer. Until the questionnaire is finished the last tap by time wins: a
+    tap replaces the stored rating (audited) unless it was made before the tap that gave it
+    (`older`, kept in the history only); the same `answer_id` again is a no-op (`repeat`).
+    After Finish every tap is refused (409)."""
     _own_session(scope, session)
     try:
-        saved = questionnaire.answer(db, protocol, scope, item_id, body.rating, body.answer_id)
+        saved = questionnaire.answer(db, protocol, scope, item_id, body.rating, body.answer_id,
+                                     body.device_id, body.age_ms, received)  # fmt: skip
+    except DeviceError as e:
+        raise HTTPException(403, str(e)) from None
     except AnswerConflict as e:
         raise HTTPException(409, str(e)) from None
     except AnswerError as e:
         status = 404 if "is not asked" in str(e) else 400
         raise HTTPException(status, str(e)) from None
     return AnswerOut(item_id=saved.item_id, rating=saved.rating, outcome=saved.outcome,
-                     answered=saved.answered, asked=saved.asked)  # fmt: skip
+                     answered=saved.answered, asked=saved.asked,
+                     answers=saved.ratings)  # fmt: skip
 
 
 @router.post(
@@ -218,7 +250,7 @@ def finish(db: Db, protocol: Proto, scope: TabletToken, session: Session) -> Que
     except AnswerConflict as e:
         missing = questionnaire.state(db, protocol, scope).missing
         return JSONResponse({"detail": str(e), "missing": missing}, status_code=409)
-    return _questionnaire(protocol, state)
+    return _questionnaire(protocol, state, scope)
 
 
 # --- the dashboard's read views --------------------------------------------------------------

@@ -12,6 +12,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from contextlib import nullcontext
+from datetime import datetime
 from typing import TypeVar
 
 from sqlalchemy import Engine
@@ -22,13 +23,15 @@ from hcsf.protocol import Protocol
 from hcsf.store.answers import (
     QuestionnaireState,
     SavedAnswer,
+    Tap,
     check_answer,
     finish_questionnaire,
     questionnaire_state,
     save_answer,
+    tap_made_at,
 )
 from hcsf.store.db import read_only, transaction
-from hcsf.store.tablets import TabletScope
+from hcsf.store.tablets import TabletScope, check_device
 
 T = TypeVar("T")
 ACTOR = "tablet"
@@ -53,13 +56,25 @@ def state(db: Engine, protocol: Protocol, scope: TabletScope) -> QuestionnaireSt
 
 
 def answer(
-    db: Engine, protocol: Protocol, scope: TabletScope, item_id: str, rating: int, answer_id: str
+    db: Engine,
+    protocol: Protocol,
+    scope: TabletScope,
+    item_id: str,
+    rating: int,
+    answer_id: str,
+    device_id: str,
+    age_ms: int,
+    received: datetime,
 ) -> SavedAnswer:
-    """Store one tapped answer (idempotent by `answer_id`)."""
+    """Store one tapped answer (idempotent by `answer_id`), made `age_ms` before it was sent
+    by device `device_id` and received at `received`: the last tap by time wins."""
+    check_device(scope, device_id)
+    check_answer(protocol, scope.session, item_id, rating)
+    tap = Tap(device_id, tap_made_at(received, age_ms, scope.opened_at))
 
     def work(s: Session) -> SavedAnswer:
         return save_answer(s, protocol, scope.study_id, scope.code, scope.session, item_id,
-                           rating, answer_id, ACTOR)  # fmt: skip
+                           rating, answer_id, ACTOR, tap)  # fmt: skip
 
     return _once_more_on_a_race(db, work)
 

@@ -15,7 +15,7 @@ from fastapi.responses import RedirectResponse, Response
 
 from hcsf.protocol import Protocol
 from hcsf.store.answers import AnswerConflict, AnswerError, QuestionnaireState
-from hcsf.store.tablets import TabletScope
+from hcsf.store.tablets import TabletScope, new_device_id
 from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto, Tablet
 from hcsf.web.security import same_token
@@ -34,7 +34,8 @@ def _page(request: Request, protocol: Protocol, scope: TabletScope, token: str,
     return render(request, "tablet.html", status_code, items=items,
                   chosen=chosen if chosen is not None else state.ratings, stored=state.ratings,
                   labels=protocol.questionnaire.scale.labels, token=token,
-                  session=scope.session, csrf=scope.csrf_token, **values)  # fmt: skip
+                  session=scope.session, csrf=scope.csrf_token, device=new_device_id(scope),
+                  **values)  # fmt: skip
 
 
 @router.get("/t/{token}")
