@@ -21,8 +21,11 @@ def tap_id() -> str:
     return uuid.uuid4().hex
 
 
-def put(tablet: httpx.Client, item: str, rating, answer_id: str | None = None, session: int = 1):
-    body = {"rating": rating, "answer_id": answer_id or tap_id()}
+def put(tablet: httpx.Client, item: str, rating, answer_id: str | None = None, session: int = 1,
+        age_ms: int = 0, device: str | None = None):  # fmt: skip
+    """One tap of the tablet's device (or `device`), made `age_ms` before it is sent."""
+    body = {"rating": rating, "answer_id": answer_id or tap_id(),
+            "device_id": device or tablet.device, "age_ms": age_ms}  # fmt: skip
     return tablet.put(f"/api/v1/tablet/questionnaires/{session}/answers/{item}", json=body)
 
 
@@ -53,6 +56,7 @@ def tablet(server, experimenter):
     headers = {"Authorization": f"Bearer {token}"}
     with httpx.Client(base_url=server.url, timeout=TIMEOUT_S, headers=headers) as client:
         client.token = token
+        client.device = client.get("/api/v1/tablet").json()["device_id"]
         yield client
 
 
@@ -61,8 +65,10 @@ def test_answers_are_saved_tap_by_tap_and_a_reload_resumes_where_it_was(server, 
     for k, item in enumerate(items[:4]):
         saved = put(tablet, item, 1 + k % 5)
         assert saved.status_code == 200, saved.text
+        so_far = {i: 1 + j % 5 for j, i in enumerate(items[: k + 1])}
         assert saved.json() == {"item_id": item, "rating": 1 + k % 5, "outcome": "new",
-                                "answered": k + 1, "asked": len(items)}  # fmt: skip
+                                "answered": k + 1, "asked": len(items),
+                                "answers": so_far}  # fmt: skip
     resumed = tablet.get("/api/v1/tablet").json()  # a reload, or a tablet that lost its page
     assert resumed["answers"] == {item: 1 + k % 5 for k, item in enumerate(items[:4])}
     assert resumed["missing"] == items[4:] and resumed["finished"] is False
@@ -88,7 +94,7 @@ def test_a_retried_tap_is_stored_once_and_a_late_retry_never_undoes_a_newer_tap(
     assert put(tablet, item, 4).json()["outcome"] == "changed"  # the participant changes it
     late = put(tablet, item, 2, first)  # the first tap's retry arrives after the change
     assert late.json() == {"item_id": item, "rating": 4, "outcome": "repeat", "answered": 1,
-                           "asked": len(_items(1))}  # fmt: skip
+                           "asked": len(_items(1)), "answers": {item: 4}}  # fmt: skip
     assert _answers(server) == [(1, item, 4)]
     with read_only(server.engine) as s:
         taps = s.scalars(select(AnswerTap).order_by(AnswerTap.tapped_at)).all()
@@ -118,10 +124,20 @@ def test_finishing_needs_every_item_and_makes_the_answers_final(server, tablet):
     put(tablet, items[-1], 1)
     assert tablet.post("/api/v1/tablet/questionnaires/1/finish").json()["finished"] is True
     after = _counts(server)
-    changed = put(tablet, items[0], 1)
-    assert changed.status_code == 409 and "is finished; answers are not changed" in changed.text
-    assert put(tablet, items[0], 5).json()["outcome"] == "unchanged"  # the same rating: harmless
+    for rating in (1, 5):  # a change, and the stored rating again: a finished link takes none
+        refused = put(tablet, items[0], rating)
+        assert refused.status_code == 409
+        assert refused.json()["detail"] == (
+            "the questionnaire after session 1 is finished: this link takes no more answers "
+            "and shows none"
+        )
     assert _counts(server) == after
+    for read in (tablet.get("/api/v1/tablet"), tablet.post("/api/v1/tablet/questionnaires/1/finish")):
+        assert read.status_code == 200  # a finished link reads nothing
+        assert (read.json()["finished"], read.json()["answers"], read.json()["missing"]) == (
+            True, {}, []
+        )  # fmt: skip
+    assert "Thank you" in httpx.get(f"{server.url}/t/{tablet.token}", timeout=TIMEOUT_S).text
 
 
 BAD_REQUESTS = [
@@ -147,6 +163,16 @@ BAD_REQUESTS = [
      "a tablet link's token is needed"),
     ("unknown token", "PUT", "/1/answers/ITEM", {"rating": 3}, {"Authorization": "Bearer nope"},
      401, "this tablet link is not valid"),
+    ("a tap made in the future", "PUT", "/1/answers/ITEM", {"rating": 3, "age_ms": -20}, {}, 400,
+     "age_ms -20 is negative: a tap cannot be made in the future"),
+    ("a tap older than the link", "PUT", "/1/answers/ITEM", {"rating": 3, "age_ms": 86_400_000},
+     {}, 400, "age_ms 86400000 puts the tap before its tablet link was opened"),
+    ("no tap age", "PUT", "/1/answers/ITEM", {"rating": 3, "age_ms": None}, {}, 422, "age_ms"),
+    ("another link's device", "PUT", "/1/answers/ITEM",
+     {"rating": 3, "device_id": "d0123456789abcdef.0123456789abcdef"}, {}, 403,
+     "is not one of this tablet link's; reload the page"),
+    ("not a device id", "PUT", "/1/answers/ITEM", {"rating": 3, "device_id": "ipad-1"}, {}, 403,
+     "device_id 'ipad-1' is not a device id"),
 ]  # fmt: skip
 
 
@@ -157,8 +183,8 @@ def test_every_bad_request_is_a_4xx_saying_what_is_wrong_and_writes_nothing(serv
     filter_item = next(i for i in _items(2) if i not in _items(1))
     path = path.replace("FILTER", filter_item).replace("ITEM", item)
     before = _counts(server)
-    if isinstance(body, dict) and "answer_id" not in body:
-        body = {**body, "answer_id": tap_id()}
+    if isinstance(body, dict):
+        body = {"answer_id": tap_id(), "device_id": tablet.device, "age_ms": 0, **body}
     kwargs = {"content": body} if isinstance(body, bytes) else {"json": body}
     if body is None:
         kwargs = {}
@@ -193,9 +219,11 @@ def test_the_dashboard_reads_and_opens_links_through_the_api(server, experimente
     link = experimenter.post("/api/v1/participants/P001/tablet-links/1", headers=csrf)
     assert link.status_code == 201 and link.json()["path"] == f"/t/{link.json()['token']}"
     tablet = {"Authorization": f"Bearer {link.json()['token']}"}
+    device = httpx.get(f"{server.url}/api/v1/tablet", headers=tablet, timeout=TIMEOUT_S).json()
     for item in _items(1):
         httpx.put(f"{server.url}/api/v1/tablet/questionnaires/1/answers/{item}", headers=tablet,
-                  json={"rating": 4, "answer_id": tap_id()}, timeout=TIMEOUT_S)  # fmt: skip
+                  json={"rating": 4, "answer_id": tap_id(), "device_id": device["device_id"],
+                        "age_ms": 0}, timeout=TIMEOUT_S)  # fmt: skip
     answers = experimenter.get("/api/v1/participants/P001/questionnaires/1").json()
     assert answers["answers"] == {i: 4 for i in _items(1)} and answers["finished"] is False
     detail = experimenter.get("/api/v1/participants/P001").json()
@@ -209,3 +237,35 @@ def test_the_dashboard_reads_and_opens_links_through_the_api(server, experimente
     schema = experimenter.get("/api/v1/openapi.json").json()
     assert "/api/v1/tablet/questionnaires/{session}/answers/{item_id}" in schema["paths"]
     assert not any(p.startswith(("/t/", "/participants")) for p in schema["paths"])
+
+
+def test_two_tablets_on_one_link_keep_the_last_tap_by_time_and_see_the_stored_answer(
+    server, tablet
+):
+    """Tablet B's tap made 5 s ago (it was offline) arrives after A's tap made just now: it is
+    kept in the history, the stored answer stays A's, and B's reply shows it. B's first tap
+    is audited as a second tablet joining the link."""
+    item, other = _items(1)[:2]
+    with transaction(server.engine) as s:  # the link was opened a minute ago
+        s.execute(update(TabletToken).values(created_at=utcnow() - timedelta(minutes=1)))
+    device_b = tablet.get("/api/v1/tablet").json()["device_id"]
+    assert device_b != tablet.device
+    assert put(tablet, item, 4).json()["outcome"] == "new"
+    late = put(tablet, item, 2, age_ms=5000, device=device_b)
+    assert late.status_code == 200
+    assert late.json() == {"item_id": item, "rating": 4, "outcome": "older", "answered": 1,
+                           "asked": len(_items(1)), "answers": {item: 4}}  # fmt: skip
+    assert _answers(server) == [(1, item, 4)]
+    newer = put(tablet, item, 2, device=device_b)  # B taps 2 again, now: the newest tap
+    assert (newer.json()["outcome"], newer.json()["rating"]) == ("changed", 2)
+    assert put(tablet, other, 1, device=device_b).json()["answers"] == {item: 2, other: 1}
+    assert tablet.get("/api/v1/tablet").json()["answers"] == {item: 2, other: 1}
+    with read_only(server.engine) as s:
+        joined = s.scalars(select(AuditLog).where(AuditLog.action == "tablet_joined")).all()
+        taps = s.execute(select(AnswerTap.device_id, AnswerTap.outcome).order_by(AnswerTap.made_at))
+        assert [tuple(t) for t in taps] == [
+            (device_b, "older"), (tablet.device, "new"), (device_b, "changed"), (device_b, "new")
+        ]  # fmt: skip
+    assert [(j.detail["device"], j.detail["devices_before"]) for j in joined] == [
+        (device_b, [tablet.device])
+    ]

@@ -93,21 +93,28 @@ def test_a_tablet_token_reaches_only_its_own_participant(server):
     item = _items(1)[0]
     bearer = {"Authorization": f"Bearer {other}"}
     with httpx.Client(base_url=server.url, timeout=TIMEOUT_S, headers=bearer) as p2:
+        p2_device = p2.get("/api/v1/tablet").json()["device_id"]
         p2.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
-               json={"rating": 5, "answer_id": "p2-tap-0001"})  # fmt: skip
+               json={"rating": 5, "answer_id": "p2-tap-0001", "device_id": p2_device,
+                     "age_ms": 0})  # fmt: skip
     before = _answers(server)
     bearer = {"Authorization": f"Bearer {own}"}
     with httpx.Client(base_url=server.url, timeout=TIMEOUT_S, headers=bearer) as p1:
-        assert p1.get("/api/v1/tablet").json()["answers"] == {}  # P002's answer is not shown
+        shown = p1.get("/api/v1/tablet").json()
+        assert shown["answers"] == {}  # P002's answer is not shown
         for path in ("/api/v1/participants/P002", "/api/v1/participants/P002/questionnaires/1",
                      "/api/v1/participants", "/api/v1/audit"):  # fmt: skip
             assert p1.get(path).status_code == 401  # a tablet token is no login
         assert p1.get("/participants/P002").status_code == 303
+        tap = {"rating": 1, "device_id": shown["device_id"], "age_ms": 0}
         reused = p1.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
-                        json={"rating": 1, "answer_id": "p2-tap-0001"})  # P002's tap id  # fmt: skip
+                        json={**tap, "answer_id": "p2-tap-0001"})  # P002's tap id  # fmt: skip
         assert reused.status_code == 409
+        foreign = p1.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
+                         json={**tap, "answer_id": uuid.uuid4().hex, "device_id": p2_device})
+        assert foreign.status_code == 403 and "not one of this tablet link's" in foreign.text
         mine = p1.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
-                      json={"rating": 1, "answer_id": uuid.uuid4().hex})  # fmt: skip
+                      json={**tap, "answer_id": uuid.uuid4().hex})  # fmt: skip
         assert mine.status_code == 200
         assert p1.get(f"/t/{other}").status_code == 200  # the link itself is the credential
     assert _answers(server) == [*before, (1, item, 1)]
