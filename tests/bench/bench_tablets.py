@@ -118,12 +118,14 @@ async def tablet(
     base = f"/api/v1/tablet/questionnaires/{number}"
     first = await again(lambda: client.get("/api/v1/tablet", headers=headers), tally)
     items = [i["id"] for i in first.json()["items"]]
+    device = first.json()["device_id"]
     chosen: dict[str, int] = {}
 
     async def send(item: str, rating: int, answer_id: str) -> None:
         start = time.perf_counter()
         response = await again(lambda: client.put(f"{base}/answers/{item}", headers=headers,
-                               json={"rating": rating, "answer_id": answer_id}), tally)  # fmt: skip
+                               json={"rating": rating, "answer_id": answer_id,
+                                     "device_id": device, "age_ms": 0}), tally)  # fmt: skip
         latencies.append(time.perf_counter() - start)
         response.raise_for_status()
 
@@ -163,13 +165,15 @@ async def alone(base_url: str, token: str) -> list[float]:
 
 async def answer_all(client, token: str, number: int, latencies: list[float], tally) -> None:
     headers = {"Authorization": f"Bearer {token}"}
-    items = [i["id"] for i in (await client.get("/api/v1/tablet", headers=headers)).json()["items"]]
+    questionnaire = (await client.get("/api/v1/tablet", headers=headers)).json()
+    items = [i["id"] for i in questionnaire["items"]]
     for k, item in enumerate(items):
         start = time.perf_counter()
         response = await client.put(f"/api/v1/tablet/questionnaires/{number}/answers/{item}",
                                     headers=headers,
                                     json={"rating": 1 + (k + len(latencies)) % 5,
-                                          "answer_id": uuid.uuid4().hex})  # fmt: skip
+                                          "answer_id": uuid.uuid4().hex, "age_ms": 0,
+                                          "device_id": questionnaire["device_id"]})  # fmt: skip
         latencies.append(time.perf_counter() - start)
         response.raise_for_status()
 

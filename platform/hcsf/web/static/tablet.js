@@ -116,6 +116,7 @@
       if (response && response.status === 403 && device !== form.dataset.device) {
         device = form.dataset.device;  // a device id kept from before is not the link's: use the page's
         remember(deviceKey, device);
+        form.dataset.tablet = device;
         continue;
       }
       if (response && response.status >= 400 && response.status < 500 && response.status !== 408 && response.status !== 429) {
@@ -187,6 +188,7 @@
   }
 
   remember(deviceKey, device);
+  form.dataset.tablet = device;  // which tablet this is, for whoever reads the page (and tests)
   for (const tap of pending) {  // taps from before a reload: show them, then send them
     choose(tap.item, tap.rating);
     mark(tap.item, "pending");
