@@ -14,6 +14,7 @@ from when the script tapped. Writes out/bench/two_tablets.json; exit 1 on any mi
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import platform
@@ -45,6 +46,9 @@ SPELL_TAPS = (2, 8)
 """Per tap, on an online tablet: go offline first, for this many of its own taps."""
 GAP_S = (0.02, 0.12)
 """Between two taps of the script (real participants on two tablets are seconds apart)."""
+SAME_ITEM_GAP_S = 0.1
+"""At least this between taps on one item on the two tablets: the order of taps closer than
+a request's trip to the server (the instant's error) is not defined (docs/web.md)."""
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
          "--disable-component-update", "--no-first-run"]  # fmt: skip
@@ -112,6 +116,9 @@ def stress(browser, url: str, items: list[str], taps: int, seed: int) -> Stress:
             result.offline_spells += 1
         item, rating = rng.choice(items), rng.randint(1, 5)
         page.locator(f"#item-{item}").scroll_into_view_if_needed()
+        previous = result.taps[-1] if result.taps else None
+        if previous and (previous.item, previous.tablet) == (item, 1 - t):
+            time.sleep(max(0.0, SAME_ITEM_GAP_S - (time.time() - previous.after)))
         before = time.time()
         _tap(page, item, rating, labels)
         result.taps.append(ScriptTap(t, item, rating, before, time.time()))
@@ -159,11 +166,11 @@ def compare(engine: Engine, run: Stress) -> dict:
         for tap, row in zip(script, kept, strict=False):
             at = aware(row.made_at).timestamp()
             errors_ms.append(1000 * max(at - tap.after, tap.before - at, 0.0))
-    same_item_gaps = [
-        b.before - a.after
-        for a, b in zip(run.taps, run.taps[1:])  # noqa: RUF007
-        if a.item == b.item and a.tablet != b.tablet
-    ]
+    same_item_gaps = []  # between a tap and the next on the same item, from the other tablet
+    for item in last:
+        on_item = [t for t in run.taps if t.item == item]
+        same_item_gaps += [b.before - a.after for a, b in itertools.pairwise(on_item)
+                           if a.tablet != b.tablet]  # fmt: skip
     return {
         "taps": len(run.taps), "rows": len(rows), "reloads": run.reloads,
         "offline_spells": run.offline_spells, "offline_taps": run.offline_taps,
@@ -238,7 +245,8 @@ def main() -> int:
     result = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cpus",
-        "seed": SEED, **counts,
+        "seed": SEED,
+        **counts,
     }
     (OUT / "two_tablets.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
     print(json.dumps(result, indent=2))

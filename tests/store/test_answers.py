@@ -195,9 +195,9 @@ def test_an_older_tap_arriving_late_never_overwrites_a_newer_one(
             ("dB", 3, 3, "unchanged"),
         ]
         changed = s.scalars(select(AuditLog).where(AuditLog.action == "answer_changed")).all()
-        assert [(c.detail["previous"], c.detail["rating"], c.detail["device"]) for c in changed] == [
-            (5, 3, "dA")
-        ]
+        assert [
+            (c.detail["previous"], c.detail["rating"], c.detail["device"]) for c in changed
+        ] == [(5, 3, "dA")]
 
 
 def test_a_same_rating_tapped_again_is_the_newest_tap_an_older_change_cannot_undo(
@@ -238,7 +238,9 @@ def test_a_tap_time_in_the_future_or_before_its_link_is_refused():
     received = T0 + timedelta(minutes=5)
     assert tap_made_at(received, 1500, link_opened) == received - timedelta(milliseconds=1500)
     assert tap_made_at(received, 300_000, link_opened) == link_opened
-    with pytest.raises(AnswerError, match="age_ms -1 is negative: a tap cannot be made in the future"):
+    with pytest.raises(
+        AnswerError, match="age_ms -1 is negative: a tap cannot be made in the future"
+    ):
         tap_made_at(received, -1, link_opened)
     with pytest.raises(AnswerError, match=r"before its tablet link was opened \(300000 ms ago\)"):
         tap_made_at(received, 300_001, link_opened)

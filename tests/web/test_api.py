@@ -132,7 +132,10 @@ def test_finishing_needs_every_item_and_makes_the_answers_final(server, tablet):
             "and shows none"
         )
     assert _counts(server) == after
-    for read in (tablet.get("/api/v1/tablet"), tablet.post("/api/v1/tablet/questionnaires/1/finish")):
+    for read in (
+        tablet.get("/api/v1/tablet"),
+        tablet.post("/api/v1/tablet/questionnaires/1/finish"),
+    ):
         assert read.status_code == 200  # a finished link reads nothing
         assert (read.json()["finished"], read.json()["answers"], read.json()["missing"]) == (
             True, {}, []

@@ -110,8 +110,10 @@ def test_a_tablet_token_reaches_only_its_own_participant(server):
         reused = p1.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
                         json={**tap, "answer_id": "p2-tap-0001"})  # P002's tap id  # fmt: skip
         assert reused.status_code == 409
-        foreign = p1.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
-                         json={**tap, "answer_id": uuid.uuid4().hex, "device_id": p2_device})
+        foreign = p1.put(
+            f"/api/v1/tablet/questionnaires/1/answers/{item}",
+            json={**tap, "answer_id": uuid.uuid4().hex, "device_id": p2_device},
+        )
         assert foreign.status_code == 403 and "not one of this tablet link's" in foreign.text
         mine = p1.put(f"/api/v1/tablet/questionnaires/1/answers/{item}",
                       json={**tap, "answer_id": uuid.uuid4().hex})  # fmt: skip

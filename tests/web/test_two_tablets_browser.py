@@ -64,8 +64,12 @@ def test_two_tablets_on_one_link_keep_the_last_tap_and_show_it(server, link, bro
 
     # A tap on A is shown on B at once, without B doing anything.
     _tap(a, items[1], 5)
-    b.wait_for_selector(f'#item-{items[1]} input[value="5"]:checked', state="attached", timeout=10_000)
-    a.wait_for_selector(f'#item-{items[0]} input[value="2"]:checked', state="attached", timeout=10_000)
+    b.wait_for_selector(
+        f'#item-{items[1]} input[value="5"]:checked', state="attached", timeout=10_000
+    )
+    a.wait_for_selector(
+        f'#item-{items[0]} input[value="2"]:checked', state="attached", timeout=10_000
+    )
 
     # An older tap made offline never overwrites a newer one from the other tablet.
     context_b.set_offline(True)
@@ -79,7 +83,9 @@ def test_two_tablets_on_one_link_keep_the_last_tap_and_show_it(server, link, bro
     _tap(a, items[-1], 4)  # made later, on A, online
     assert _stored(server, items[-1], 4)[items[-1]] == 4
     context_b.set_offline(False)
-    b.wait_for_selector(f'#item-{items[-1]} input[value="4"]:checked', state="attached", timeout=20_000)
+    b.wait_for_selector(
+        f'#item-{items[-1]} input[value="4"]:checked', state="attached", timeout=20_000
+    )
     time.sleep(0.5)
     assert {i: r for _, i, r in _answers(server)}[items[-1]] == 4
     with read_only(server.engine) as s:

@@ -136,8 +136,10 @@ _MADE_AT = select(func.coalesce(_RESPONSE.made_at, _RESPONSE.answered_at)).where
     _RESPONSE.session == bindparam("number"),
     _RESPONSE.item_id == bindparam("item"),
 )
-_DEVICES = select(_TAP.device_id).distinct().where(
-    _TAP.participant_id == bindparam("person"), _TAP.session == bindparam("number")
+_DEVICES = (
+    select(_TAP.device_id)
+    .distinct()
+    .where(_TAP.participant_id == bindparam("person"), _TAP.session == bindparam("number"))
 )
 _FINISHED = select(_FINISH.answers).where(
     _FINISH.participant_id == bindparam("person"), _FINISH.session == bindparam("number")

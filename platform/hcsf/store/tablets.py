@@ -93,8 +93,14 @@ def open_tablet(
 
 _TABLET, _PERSON = TabletToken.__table__.c, Participant.__table__.c
 _SCOPE = (
-    select(_TABLET.study_id, _PERSON.code, _TABLET.session, _TABLET.csrf_token,
-           _TABLET.created_at, _TABLET.expires_at)  # fmt: skip
+    select(
+        _TABLET.study_id,
+        _PERSON.code,
+        _TABLET.session,
+        _TABLET.csrf_token,
+        _TABLET.created_at,
+        _TABLET.expires_at,
+    )
     .join_from(TabletToken.__table__, Participant.__table__, _PERSON.id == _TABLET.participant_id)
     .where(_TABLET.token_sha256 == bindparam("token_sha256"))
 )

@@ -29,8 +29,7 @@ from hcsf.errors import HcsfError
 from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
-from hcsf.store.models import utcnow
+from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study, utcnow
 from hcsf.store.tablets import DeviceError, TabletError, TabletScope, new_device_id, tablet_scope
 from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto
