@@ -223,7 +223,8 @@ def main() -> int:
     from hcsf.store.db import make_engine
     from tests.bench.bench_tablets import free_port, start_server
 
-    taps = int(sys.argv[1]) if len(sys.argv) > 1 else TAPS
+    taps = int(sys.argv[1]) if len(sys.argv) > 1 else TAPS  # e.g. `bench_two_tablets.py 400 7`
+    seed = int(sys.argv[2]) if len(sys.argv) > 2 else SEED
     items = list(asked_items(load_protocol(packaged_protocol_dir()), 1))
     OUT.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hcsf-bench-two-tablets-") as tmp:
@@ -234,7 +235,7 @@ def main() -> int:
         try:
             with sync_playwright() as p:
                 browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-                run = stress(browser, f"http://127.0.0.1:{port}/t/{token}", items, taps, SEED)
+                run = stress(browser, f"http://127.0.0.1:{port}/t/{token}", items, taps, seed)
                 browser.close()
         finally:
             server.terminate()
@@ -245,7 +246,7 @@ def main() -> int:
     result = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} cpus",
-        "seed": SEED,
+        "seed": seed,
         **counts,
     }
     (OUT / "two_tablets.json").write_text(json.dumps(result, indent=2), encoding="utf-8")

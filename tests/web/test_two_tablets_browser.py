@@ -49,6 +49,7 @@ def _stored(server, item: str, rating: int, timeout_s: float = 20.0) -> dict[str
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_two_tablets_on_one_link_keep_the_last_tap_and_show_it(server, link, browser):  # noqa: F811
     items = _items(1)
     context_a, a = _open(browser, server, link)

@@ -2,8 +2,10 @@
 
 The link's token (in the path) is the only credential: it reads and writes that
 participant's answers after that session and nothing else. With script (static/tablet.js)
-each tap is saved at once through the JSON API (`hcsf.web.api`), so a reload or a dropped
-connection loses nothing; **Finish** then closes the questionnaire. Without script the same
+each tap is saved at once through the JSON API (`hcsf.web.api`), with the device id the page
+gives the tablet (`data-device`) and the tap's age, so a reload or a dropped connection loses
+nothing and two tablets on the link keep the last tap by time; **Finish** then closes the
+questionnaire. Without script the same
 page is a form: Submit saves every answer on it (changes included) and finishes the
 questionnaire once every statement is answered, or comes back with the missing ones marked.
 """
