@@ -2,8 +2,10 @@
 
 The link's token (in the path) is the only credential: it reads and writes that
 participant's answers after that session and nothing else. With script (static/tablet.js)
-each tap is saved at once through the JSON API (`hcsf.web.api`), so a reload or a dropped
-connection loses nothing; **Finish** then closes the questionnaire. Without script the same
+each tap is saved at once through the JSON API (`hcsf.web.api`), with the device id the page
+gives the tablet (`data-device`) and the tap's age, so a reload or a dropped connection loses
+nothing and two tablets on the link keep the last tap by time; **Finish** then closes the
+questionnaire. Without script the same
 page is a form: Submit saves every answer on it (changes included) and finishes the
 questionnaire once every statement is answered, or comes back with the missing ones marked.
 """
@@ -15,7 +17,7 @@ from fastapi.responses import RedirectResponse, Response
 
 from hcsf.protocol import Protocol
 from hcsf.store.answers import AnswerConflict, AnswerError, QuestionnaireState
-from hcsf.store.tablets import TabletScope
+from hcsf.store.tablets import TabletScope, new_device_id
 from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto, Tablet
 from hcsf.web.security import same_token
@@ -34,7 +36,8 @@ def _page(request: Request, protocol: Protocol, scope: TabletScope, token: str,
     return render(request, "tablet.html", status_code, items=items,
                   chosen=chosen if chosen is not None else state.ratings, stored=state.ratings,
                   labels=protocol.questionnaire.scale.labels, token=token,
-                  session=scope.session, csrf=scope.csrf_token, **values)  # fmt: skip
+                  session=scope.session, csrf=scope.csrf_token, device=new_device_id(scope),
+                  **values)  # fmt: skip
 
 
 @router.get("/t/{token}")
