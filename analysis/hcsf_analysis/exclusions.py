@@ -1,6 +1,6 @@
 """One exclusion policy for every analysis, applied once, before any metric is computed.
 
-A session whose status is not ``completed`` (``aborted`` or ``interrupted``) is left out of
+A session whose status is not ``completed`` (``running``, ``aborted``, ``interrupted``) is left out of
 every measure: its trajectory metrics, its steps and events, and its questionnaire
 answers. A participant missing a session is then missing from the repeated-measures tests
 that need it (a mixed ANOVA needs both sessions), exactly as for the trajectory metrics.
@@ -20,7 +20,7 @@ from hcsf_analysis.load import StudyData
 __all__ = ["POLICY", "apply_exclusions"]
 
 POLICY = (
-    "Sessions not completed (aborted or interrupted) are excluded from every analysis: "
+    "Sessions not completed (running, aborted or interrupted) are excluded from every analysis: "
     "their trajectory metrics, steps, events and questionnaire answers."
 )
 

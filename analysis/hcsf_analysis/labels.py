@@ -21,7 +21,9 @@ FILTER_METRICS: tuple[str, ...] = (
 )
 LIKERT_METRICS: tuple[str, ...] = CORE_METRICS + FILTER_METRICS
 
-SESSION_STATUSES: tuple[str, ...] = ("completed", "aborted", "interrupted")
+SESSION_STATUSES: tuple[str, ...] = ("running", "completed", "aborted", "interrupted")
+"""What sessions.csv's ``status`` may hold (``running``: exported mid-session); only
+``completed`` sessions are analysed (``hcsf_analysis.exclusions``)."""
 EVENT_KINDS: tuple[str, ...] = ("out_of_track", "collision", "reset", "lap")
 POLARITIES: tuple[str, ...] = ("affirmative", "negated")
 

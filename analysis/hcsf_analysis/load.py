@@ -96,10 +96,12 @@ def empty_frame(file: str) -> pd.DataFrame:
     return pd.DataFrame({c.name: pd.Series(dtype=_nullable_dtype(c)) for c in cols})
 
 
-def _nullable_dtype(col: Column) -> str:
-    if col.kind == "int" and col.nullable:
+def _nullable_dtype(col: Column, *, absent: bool = False) -> str:
+    """The dtype of ``col``: one that holds missing values where it may be empty, or is
+    ``absent`` from the file (an optional column left out reads as empty)."""
+    if col.kind == "int" and (col.nullable or absent):
         return "Int64"
-    if col.kind == "bool" and col.nullable:
+    if col.kind == "bool" and (col.nullable or absent):
         return "boolean"
     return _DTYPES[col.kind]
 
@@ -235,7 +237,8 @@ def _validate(raw: pd.DataFrame, file: str) -> pd.DataFrame:
         elif col.kind == "str":  # an absent text column reads as empty, as an empty cell does
             out[col.name] = pd.Series("", index=out.index, dtype="str")
         else:
-            out[col.name] = pd.Series(np.nan, index=out.index).astype(_nullable_dtype(col))
+            missing = pd.Series(np.nan, index=out.index)
+            out[col.name] = missing.astype(_nullable_dtype(col, absent=True))
     return out
 
 

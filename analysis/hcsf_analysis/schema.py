@@ -1,6 +1,8 @@
 """The export format's columns as data: type, range, allowed values, required or not.
 
-One place that says what `load.py` checks; it mirrors docs/data-format.md.
+One place that says what `load.py` checks; it mirrors docs/data-format.md. A column that is
+present must hold its type, within its bounds and choices, and be empty only where
+``nullable``; one that is not ``required`` may be left out, and then reads as empty.
 """
 
 from __future__ import annotations
@@ -39,23 +41,24 @@ PARTICIPANTS: tuple[Column, ...] = (
     Column("assigned_at", "str", required=False, nullable=True),
 )
 
+# The platform declares the columns of sessions.csv, steps.parquet and events.csv once
+# (hcsf.store.export_columns, hcsf.store.step_columns); this package may not import it, so it
+# keeps this copy: the same names, order, types, bounds, nullability and allowed values, which
+# tests/analysis/test_step_schema.py holds equal to the platform's. `required` is the
+# analysis's own: a column an export from another rig may leave out (read as empty then).
 SESSIONS: tuple[Column, ...] = (
     Column("participant", "str"),
-    Column("session", "int", lo=1, hi=3),
+    Column("session", "int", lo=1),
     Column("condition", "str"),
     Column("status", "str", choices=SESSION_STATUSES),
-    Column("started_at", "str", required=False, nullable=True),
+    Column("started_at", "str", required=False),
     Column("ended_at", "str", required=False, nullable=True),
-    Column("duration_s", "float", lo=0.0),
+    Column("duration_s", "float", nullable=True, lo=0.0),
 )
 
-# The platform declares these columns once (hcsf.store.step_columns); this package may not
-# import it, so it keeps its own reading: the same names, types and order, with its own ranges,
-# and columns that an export from another rig may lack marked not required.
-# tests/analysis/test_step_schema.py checks the two agree.
 STEPS: tuple[Column, ...] = (
     Column("participant", "str"),
-    Column("session", "int", lo=1, hi=3),
+    Column("session", "int", lo=1),
     Column("step", "int", lo=0),
     Column("t", "float", lo=0.0),
     *_inputs("human_"),
@@ -65,13 +68,15 @@ STEPS: tuple[Column, ...] = (
     Column("v", "float", required=False, nullable=True),
     Column("lam", "float", required=False, nullable=True, lo=0.0, hi=1.0),
     Column("latency_ms", "float", required=False, nullable=True, lo=0.0),
-    Column("margin", "float", required=False, nullable=True),
+    # Signed, in metres: negative off the track or in contact with the opponent (no minimum).
+    Column("margin", "float", required=False),
     Column("x", "float"),
     Column("y", "float"),
     Column("z", "float"),
-    Column("speed", "float", required=False, nullable=True, lo=0.0),
-    Column("opponent_distance", "float", nullable=True, lo=0.0),
-    Column("lap", "int", required=False, nullable=True, lo=0),
+    Column("speed", "float", required=False, lo=0.0),
+    # Signed box gap, in metres: negative = overlap (a collision); empty without an opponent.
+    Column("opponent_distance", "float", nullable=True),
+    Column("lap", "int", required=False, lo=0),
     Column("candidate_index", "int", required=False, nullable=True, lo=0),
     Column("constraint_met", "bool", required=False, nullable=True),
     Column("fault", "str", required=False, nullable=True),
@@ -79,7 +84,7 @@ STEPS: tuple[Column, ...] = (
 
 EVENTS: tuple[Column, ...] = (
     Column("participant", "str"),
-    Column("session", "int", lo=1, hi=3),
+    Column("session", "int", lo=1),
     Column("t", "float", lo=0.0),
     Column("kind", "str", choices=EVENT_KINDS),
     Column("value", "float", nullable=True, lo=0.0),
@@ -87,7 +92,7 @@ EVENTS: tuple[Column, ...] = (
 
 RESPONSES: tuple[Column, ...] = (
     Column("participant", "str"),
-    Column("session", "int", lo=1, hi=3),
+    Column("session", "int", lo=1),
     Column("item", "str", required=False, nullable=True),
     Column("metric", "str", choices=LIKERT_METRICS),
     Column("polarity", "str", choices=POLARITIES),

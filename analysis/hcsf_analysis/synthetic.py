@@ -188,18 +188,10 @@ def _sessions(cfg: SyntheticConfig, participants: pd.DataFrame) -> pd.DataFrame:
         for s, minutes in enumerate(cfg.minutes, start=1):
             cond = g if s == cfg.assisted_session else unassisted
             n = round(minutes * 60 * cfg.hz)
-            rows.append((p, s, cond, "completed", "", "", n / cfg.hz))
+            rows.append((p, s, cond, "completed", n / cfg.hz))
+    # No clock times: an export built elsewhere may leave out started_at and ended_at.
     return pd.DataFrame(
-        rows,
-        columns=[
-            "participant",
-            "session",
-            "condition",
-            "status",
-            "started_at",
-            "ended_at",
-            "duration_s",
-        ],
+        rows, columns=["participant", "session", "condition", "status", "duration_s"]
     )
 
 
@@ -405,7 +397,7 @@ def synthetic_study(cfg: SyntheticConfig | None = None) -> SyntheticStudy:
         zip(participants["participant"], rng.normal(7.0, 0.5, len(participants)), strict=True)
     )
     step_frames, events = [], []
-    for p, s, cond, _, _, _, seconds in sessions.itertuples(index=False):
+    for p, s, cond, _, seconds in sessions.itertuples(index=False):
         rate = _rates(cfg, groups[p], s, frailty[p])
         speed = pace[p] * (1.0 + 0.03 * (s - 1))
         if cfg.steps:

@@ -52,8 +52,8 @@ SESSIONS_ROWS = [
 
 
 def sessions_csv() -> str:
-    lines = ["participant,session,condition,status,started_at,ended_at,duration_s"]
-    lines += [f"{p},{s},{c},{st},,,{d}" for p, s, c, st, d in SESSIONS_ROWS]
+    lines = ["participant,session,condition,status,duration_s"]
+    lines += [f"{p},{s},{c},{st},{d}" for p, s, c, st, d in SESSIONS_ROWS]
     return "\n".join(lines) + "\n"
 
 

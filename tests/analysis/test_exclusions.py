@@ -17,9 +17,9 @@ pytestmark = pytest.mark.filterwarnings("ignore")
 
 
 def _sessions_with(status: dict[tuple[str, int], str]) -> str:
-    lines = ["participant,session,condition,status,started_at,ended_at,duration_s"]
+    lines = ["participant,session,condition,status,duration_s"]
     for p, s, c, st, d in SESSIONS_ROWS:
-        lines.append(f"{p},{s},{c},{status.get((p, s), st)},,,{d}")
+        lines.append(f"{p},{s},{c},{status.get((p, s), st)},{d}")
     return "\n".join(lines) + "\n"
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hcsf_analysis.load import ExportError, load_export
@@ -14,6 +15,7 @@ from .exports import (
     CONDITIONS,
     PARTICIPANTS,
     QUESTIONNAIRE,
+    SESSIONS_ROWS,
     sessions_csv,
     steps_frame,
     write_export,
@@ -119,7 +121,7 @@ def test_bad_session_condition_and_unknown_participant(tmp_path: Path) -> None:
     bad = sessions_csv().replace("P02,2,lrsf", "P02,2,LRSF")
     with pytest.raises(ExportError, match=r"sessions.csv: column 'condition', line 6"):
         load_export(write_export(tmp_path / "a", sessions_csv=bad))
-    stray = sessions_csv() + "P99,1,unassisted,completed,,,300\n"
+    stray = sessions_csv() + "P99,1,unassisted,completed,300\n"
     with pytest.raises(ExportError, match=r"sessions.csv: line 11: participant 'P99'"):
         load_export(write_export(tmp_path / "b", sessions_csv=stray))
 
@@ -233,7 +235,7 @@ def test_the_groups_are_the_conditions_study_json_declares(tmp_path: Path) -> No
     # A lab's fourth condition is a group like any other once its protocol lists it.
     people = PARTICIPANTS + "P04,hcsf_g09,2,2026-01-01T13:00:00Z,\n"
     sessions = sessions_csv() + "".join(
-        f"P04,{s},{c},completed,,,{d}\n"
+        f"P04,{s},{c},completed,{d}\n"
         for s, c, d in ((1, "unassisted", 300), (2, "hcsf_g09", 600), (3, "unassisted", 300))
     )
     four = [*CONDITIONS, G09]
@@ -362,3 +364,22 @@ def test_malformed_metric_labels_in_study_json_are_refused(
     study = json.dumps({"protocol": {"conditions": CONDITIONS, "questionnaire": questionnaire}})
     with pytest.raises(ExportError, match=rf"^study\.json: protocol\.questionnaire\.{message}"):
         load_export(write_export(tmp_path / "e", study_json=study))
+
+
+def test_a_session_exported_mid_run_is_read_and_a_blank_start_is_refused(tmp_path: Path) -> None:
+    """sessions.csv follows the platform's facts: ``running`` with no end and no driven time
+    yet is valid; a run always has a start, so a present but empty ``started_at`` is not."""
+    header = "participant,session,condition,status,started_at,ended_at,duration_s\n"
+    rows = [f"{p},{s},{c},{st},2026-01-01T10:00:00Z,2026-01-01T10:05:00Z,{d}"
+            for p, s, c, st, d in SESSIONS_ROWS[:-1]]  # fmt: skip
+    running = "P03,3,unassisted,running,2026-01-01T12:20:00Z,,\n"
+    data = load_export(
+        write_export(tmp_path / "a", sessions_csv=header + "\n".join(rows) + "\n" + running)
+    )
+    last = data.sessions.iloc[-1]
+    assert last["status"] == "running" and last["ended_at"] == "" and np.isnan(last["duration_s"])
+    blank = header + "P01,1,unassisted,completed,,,300\n"
+    with pytest.raises(
+        ExportError, match=r"sessions.csv: column 'started_at', line 2: empty value"
+    ):
+        load_export(write_export(tmp_path / "b", sessions_csv=blank))

@@ -55,6 +55,23 @@ def test_collisions_are_normalised_by_minutes_near_the_opponent(tmp_path: Path) 
     assert any("never came within 3 m" in n for n in notes)
 
 
+def test_ticks_in_contact_count_as_near_the_opponent(tmp_path: Path) -> None:
+    """opponent_distance is a signed gap: a negative one (the cars overlap) is within 3 m, and
+    a tick without an opponent (empty) is not."""
+    steps = steps_frame(n=1800)
+    s2 = steps["session"] == 2
+    steps.loc[s2 & (steps["step"] < 450), "opponent_distance"] = -0.03  # 15 s in contact
+    steps.loc[s2 & steps["step"].between(450, 899), "opponent_distance"] = 1.0  # 15 s near
+    steps.loc[s2 & (steps["step"] >= 900), "opponent_distance"] = np.nan  # no opponent
+    steps.loc[s2 & (steps["step"] < 450), "margin"] = -0.03
+    events = "participant,session,t,kind,value\nP01,2,5.0,collision,\nP01,2,5.1,reset,\n"
+    data = load_export(write_export(tmp_path / "e", events_csv=events, **{"steps.parquet": steps}))
+    assert data.steps["opponent_distance"].min() == pytest.approx(-0.03)
+    m = session_metrics(data)
+    assert _row(m, "P01", 2)["minutes_within"] == pytest.approx(0.5)
+    assert _row(m, "P01", 2)["collisions_per_min_3m"] == pytest.approx(1 / 0.5)
+
+
 def test_input_modification_and_difference_per_step() -> None:
     steps = steps_frame(n=4)
     steps["participant"] = steps["participant"].astype("category")

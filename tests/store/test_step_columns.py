@@ -1,17 +1,16 @@
-"""The step's one declaration: the table, the writer, the export and the docs follow it."""
+"""The export's one declaration: the step table, the writer, the export and the docs follow it."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import pyarrow as pa
 import pytest
 from sqlalchemy import Boolean, Float, Integer, Text
 
-from hcsf.store import step_columns
-from hcsf.store.export import STEP_SCHEMA
-from hcsf.store.models import Step
+from hcsf.store import export_columns, step_columns
+from hcsf.store.export import EVENT_COLUMNS, SESSION_COLUMNS, STEP_SCHEMA
+from hcsf.store.models import EVENT_KINDS, SESSION_STATUSES, Step
 from hcsf.store.step_columns import EXPORT_KEYS, NAMES, STEP_COLUMNS, column, markdown_table
 from hcsf.store.steps import REQUIRED, VALUE_COLUMNS
 
@@ -20,24 +19,54 @@ SQL = {"int": Integer, "float": Float, "bool": Boolean, "str": Text}
 ARROW = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "str": pa.string()}
 
 
-def _doc_steps_table() -> str:
-    """The lines of the table under docs/data-format.md's steps.parquet heading."""
+def test_the_docs_tables_are_the_declarations() -> None:
+    """docs/data-format.md's sessions, steps and events tables are exactly their rendering;
+    on a difference, re-render: ``python -m hcsf.store.export_columns docs/data-format.md``."""
     text = DOC.read_text(encoding="utf-8")
-    section = re.search(r"^## steps\.parquet.*?$(.*?)^## ", text, re.S | re.M)
-    assert section, "docs/data-format.md has no steps.parquet section"
-    rows = [line for line in section.group(1).splitlines() if line.startswith("|")]
-    return "\n".join(rows) + "\n"
+    assert export_columns.render_docs(text) == text
+    assert markdown_table() in text
 
 
-def test_the_docs_step_table_is_the_declaration() -> None:
-    assert _doc_steps_table() == markdown_table()
+def test_rendering_replaces_a_stale_table_and_names_a_missing_section(tmp_path: Path) -> None:
+    text = DOC.read_text(encoding="utf-8")
+    stale = text.replace(
+        "| opponent_distance | float | m |  | yes |",
+        "| opponent_distance | float | m | ≥ 0 | yes |",
+    )
+    assert stale != text and export_columns.render_docs(stale) == text
+    page = tmp_path / "data-format.md"
+    page.write_text(stale, encoding="utf-8")
+    assert export_columns.main([str(page)]) == 0
+    assert page.read_text(encoding="utf-8") == text
+    with pytest.raises(ValueError, match=r"no '## events\.csv' section"):
+        export_columns.render_docs(text.replace("## events.csv", "## events"))
+
+
+def test_the_bounds_read_as_the_docs_print_them() -> None:
+    assert column("steer").values() == "[-1, 1]"
+    assert column("speed").values() == "≥ 0"
+    assert column("opponent_distance").values() == ""  # signed: negative on contact
+    assert column("margin").values() == ""
+    assert export_columns.SESSION_COLUMNS[3].values().startswith("`running`, `completed`")
+
+
+def test_the_export_writes_the_declared_csv_columns_in_order() -> None:
+    assert export_columns.names("sessions.csv") == SESSION_COLUMNS
+    assert export_columns.names("events.csv") == EVENT_COLUMNS
+    statuses = {c.name: c.choices for c in export_columns.SESSION_COLUMNS}["status"]
+    assert statuses == SESSION_STATUSES
+    kinds = {c.name: c.choices for c in export_columns.EVENT_COLUMNS}["kind"]
+    assert kinds == EVENT_KINDS
 
 
 def test_every_column_is_declared_once_with_a_type_and_a_meaning() -> None:
     assert len(set(NAMES)) == len(NAMES)
     assert NAMES[:2] == ("step", "t")
-    for c in (*EXPORT_KEYS, *STEP_COLUMNS):
+    for c in (*EXPORT_KEYS, *STEP_COLUMNS, *export_columns.EVENT_COLUMNS,
+              *export_columns.SESSION_COLUMNS):  # fmt: skip
         assert c.type in SQL and c.meaning and "|" not in c.meaning, c
+        assert c.lo is None or c.hi is None or c.lo < c.hi, c
+        assert not c.choices or c.type == "str", c
     assert column("fault").nullable and column("fault").type == "str"
     with pytest.raises(KeyError, match="no step column 'gear'"):
         column("gear")

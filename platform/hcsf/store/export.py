@@ -27,7 +27,7 @@ from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
-from hcsf.store import audit, step_columns
+from hcsf.store import audit, export_columns
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import (
     Assignment,
@@ -42,17 +42,12 @@ from hcsf.store.models import (
 from hcsf.store.participants import current_arms
 
 PARTICIPANT_COLUMNS = ("participant", "group", "skill", "assigned_at")
-SESSION_COLUMNS = (
-    "participant", "session", "condition", "status", "started_at", "ended_at", "duration_s",
-)  # fmt: skip
-EVENT_COLUMNS = ("participant", "session", "t", "kind", "value")
+SESSION_COLUMNS = export_columns.names("sessions.csv")
+EVENT_COLUMNS = export_columns.names("events.csv")
 RESPONSE_COLUMNS = ("participant", "session", "item", "metric", "polarity", "rating", "answered_at")
 _ARROW_TYPES = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "str": pa.string()}
 STEP_SCHEMA = pa.schema(
-    [
-        (c.name, _ARROW_TYPES[c.type])
-        for c in (*step_columns.EXPORT_KEYS, *step_columns.STEP_COLUMNS)
-    ]
+    [(c.name, _ARROW_TYPES[c.type]) for c in export_columns.FILES["steps.parquet"]]
 )
 """steps.parquet: the run's keys, then every declared step column (``hcsf.store.step_columns``)."""
 STEP_BATCH = 200_000
