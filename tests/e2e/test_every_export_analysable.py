@@ -132,7 +132,7 @@ def plans(draw: st.DrawFn) -> Plan:
     )
 
 
-EXAMPLES = 12
+EXAMPLES = 20
 
 
 @pytest.mark.slow

@@ -18,7 +18,8 @@ class Tick(NamedTuple):
 
     ``step`` counts ticks from 0 and ``t`` is seconds since the session's start; ``margin``
     (m) is g(x), ``x, y, z`` (m) the ego position, ``speed`` in m/s, ``opponent_distance``
-    (m) None without an opponent, ``lap`` the lap counter.
+    (m) the signed gap to the nearest opponent (negative in contact) or None without one,
+    ``lap`` the lap counter (``hcsf.store.step_columns`` says each column's bounds).
     """
 
     step: int
