@@ -98,10 +98,10 @@ def check_study(studio: Studio, plan: Plan, folder: Path) -> None:
     kinds = set(files["events"][files["events"]["participant"] == code(plan.contact)]["kind"])
     assert {"collision", "reset"} <= kinds
     assert rows_of(files["steps"], plan.faulty)["fault"].notna().any()
-    if status[plan.unfinished] == "completed":
-        answered, asked = made.answers[plan.unfinished]
-        assert 0 < answered < asked
-        assert len(rows_of(files["responses"], plan.unfinished)) == answered
+    assert status[plan.unfinished] == "completed"
+    answered, asked = made.answers[plan.unfinished]
+    assert 0 < answered < asked
+    assert len(rows_of(files["responses"], plan.unfinished)) == answered
 
 
 FIXED = Plan(seed=3, participants=2, paused=(1, 2), aborted=(2, 2), interrupted=(1, 3),
