@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import gc
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -360,11 +362,9 @@ def session_run(
 ) -> None:
     """Drive session N of participant CODE on the wall clock at the protocol's rate.
 
-    Ctrl-C aborts the session (status aborted, its data kept). A rig that stops answering
-    pauses it; press Enter to resume once the rig is back (on a terminal).
+    Ctrl-C or SIGTERM stops the session (status aborted, its data kept, exit 1). A rig that
+    stops answering pauses it; press Enter to resume once the rig is back (on a terminal).
     """
-    import signal
-
     from hcsf.rig import SyntheticInput
     from hcsf.store.run_lock import sweep_orphans
     from hcsf.study.clock import WallClock
@@ -387,20 +387,17 @@ def session_run(
         safety = _monitor_for(monitor, rig.track)
         source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
         control = SessionControl()
-        previous = signal.signal(
-            signal.SIGINT, lambda *_: control.abort("aborted by Ctrl-C; the data so far is kept")
-        )
         line = _ProgressLine(f"session {number} {code} [{condition}]", sys.stderr)
         _resume_on_enter(control)
         try:
-            result = run_session(
-                engine, c.protocol, code, number, rig=rig, source=source,
-                clock=WallClock(c.protocol.study.control_rate_hz), monitor=safety,
-                actor=c.settings.operator, minutes_scale=minutes_scale, control=control,
-                progress=line, countdown_s=countdown,
-            )  # fmt: skip
+            with _stopped_by_signals(control):
+                result = run_session(
+                    engine, c.protocol, code, number, rig=rig, source=source,
+                    clock=WallClock(c.protocol.study.control_rate_hz), monitor=safety,
+                    actor=c.settings.operator, minutes_scale=minutes_scale, control=control,
+                    progress=line, countdown_s=countdown,
+                )  # fmt: skip
         finally:
-            signal.signal(signal.SIGINT, previous)
             line.end()
     finally:
         rig.close()
@@ -410,9 +407,33 @@ def session_run(
         f"{result.failures} failures, {result.interventions} interventions, "
         f"{result.late_ticks} late ticks (run {result.run_id})"
         + (f"; {result.message}" if result.message else "")
+        + (f"; {result.steps} steps kept" if result.status != "completed" else "")
     )
     if result.status != "completed":
         raise typer.Exit(1)
+
+
+STOP_SIGNALS = {"SIGINT": "Ctrl-C", "SIGTERM": "SIGTERM"}
+"""The signals that stop a running session (SIGTERM: what `kill` and `systemctl stop` send)."""
+
+
+@contextmanager
+def _stopped_by_signals(control) -> Iterator[None]:
+    """While the block runs, SIGINT and SIGTERM abort ``control``'s session after the current
+    tick ("stopped by the operator"), so that it is closed with its data; the previous handlers
+    come back after."""
+    import signal
+
+    def stop(signum: int, _frame: object) -> None:
+        name = STOP_SIGNALS.get(signal.Signals(signum).name, signal.Signals(signum).name)
+        control.abort(f"stopped by the operator ({name})")
+
+    previous = {name: signal.signal(getattr(signal, name), stop) for name in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for name, handler in previous.items():
+            signal.signal(getattr(signal, name), handler)
 
 
 def _open_rig(kind: str, seed: int, ac_host: str):
@@ -1070,12 +1091,56 @@ def _check_port(host: str, port: int) -> None:
 
 
 def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
+    """Serve until SIGINT or SIGTERM; a session they stop is closed as aborted ("stopped by
+    the operator"), reported, and the command exits 1 (0 when no session was running)."""
+    import signal
+
     import uvicorn
 
     from hcsf.web.app import create_app
 
     app = create_app(c.settings, setup, live)
-    uvicorn.run(app, host=host, port=port, log_level="warning", proxy_headers=False)
+    host_ = app.state.live
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: object) -> None:
+            name = signal.Signals(sig).name
+            host_.stop_reason = f"stopped by the operator ({STOP_SIGNALS.get(name, name)}): the server was shut down"
+            super().handle_exit(sig, frame)  # type: ignore[arg-type]
+
+    server = Server(uvicorn.Config(app, host=host, port=port, log_level="warning",
+                                   proxy_headers=False))  # fmt: skip
+    # uvicorn raises the stop signal again once it has shut down, with the handlers it found:
+    # these, which let the command report the stopped session and choose its exit code
+    previous = {
+        name: signal.signal(getattr(signal, name), lambda *_: None) for name in STOP_SIGNALS
+    }
+    try:
+        server.run()
+    finally:
+        for name, handler in previous.items():
+            signal.signal(getattr(signal, name), handler)
+    if not server.started:
+        raise HcsfError(f"the server on {host}:{port} did not start")
+    _report_stopped(host_.stopped)
+
+
+def _report_stopped(live) -> None:
+    """Say what became of the session a stopped server aborted; exit 1 if there was one."""
+    if live is None:
+        return
+    what = f"session {live.number} of {live.code}"
+    r = live.result
+    if r is not None:
+        line = (f"{what} ({r.condition}) {r.status}: {r.duration_s:.1f} s, {r.steps} steps kept "
+                f"(run {r.run_id}); {r.message}")  # fmt: skip
+    elif live.active:
+        line = (f"{what} was stopped but did not close in time; its run stays running until the "
+                "next `hcsf serve` or session start marks it interrupted, keeping its steps")  # fmt: skip
+    else:
+        line = f"{what} {live.status}: {live.message}"
+    typer.echo(line, err=True)
+    raise typer.Exit(1)
 
 
 def _read_password(from_stdin: bool) -> str:

@@ -2,7 +2,8 @@
 
 A SQLite engine never creates a file or a folder: only `hcsf.store.migrate.upgrade` does.
 A file or folder the process cannot write is opened read-only, so listings and checks
-still work; every failure is a DatabaseError naming the file and the cause.
+still work; every failure is a DatabaseError naming the file (or the URL) and the cause, and
+on a filesystem that is (nearly) full, how much room is left.
 """
 
 from __future__ import annotations
@@ -27,6 +28,13 @@ BUSY_TIMEOUT_S = 60
 SQLITE_PRAGMAS = ("PRAGMA journal_mode=WAL", "PRAGMA synchronous=FULL", "PRAGMA foreign_keys=ON")
 READ_ONLY_PRAGMAS = ("PRAGMA foreign_keys=ON", "PRAGMA query_only=ON")
 NOTHING_WRITTEN = "nothing was written, so the command can be rerun"
+SPARE_PAGES = 64
+"""Pages a closing write may use beyond a connection's `PRAGMA max_page_count` (SQLite's own
+size limit): closing a session run must not fail for want of the few pages it needs."""
+MAX_PAGE_COUNT = 4294967294
+"""SQLite's largest page limit (its default)."""
+NEARLY_FULL_BYTES = 1024 * 1024
+"""Below this much free space, a database error also says how full the filesystem is."""
 
 
 class DatabaseError(HcsfError):
@@ -132,6 +140,10 @@ def explain(error: BaseException, where: Engine | URL | str) -> str:
     path = _file_of(url) if url.get_backend_name() == "sqlite" else None
     if path is None:
         return f"database {describe(url)}: {cause}"
+    return _explain_sqlite(path, cause) + _disk_note(path)
+
+
+def _explain_sqlite(path: Path, cause: str) -> str:
     lowered = cause.lower()
     if "locked" in lowered or "busy" in lowered:
         return (
@@ -145,6 +157,21 @@ def explain(error: BaseException, where: Engine | URL | str) -> str:
     if "unable to open" in lowered:
         return f"database {path} cannot be opened: {_why_unopenable(path)}"
     return f"database {path}: {cause}"
+
+
+def _disk_note(path: Path) -> str:
+    """'; its filesystem has N bytes free' where that is (nearly) nothing, else ''."""
+    folder = path.parent if path.parent.is_dir() else None
+    if folder is None:
+        return ""
+    try:
+        stat = os.statvfs(folder)
+    except OSError:
+        return ""
+    free = stat.f_bavail * stat.f_frsize
+    if free >= NEARLY_FULL_BYTES:
+        return ""
+    return f" (the filesystem holding {folder} is full: {free} bytes free)"
 
 
 def _why_read_only(path: Path) -> str:
@@ -189,6 +216,29 @@ def transaction(engine: Engine) -> Iterator[Session]:
     """One ORM session in one transaction: committed on success, rolled back on any error."""
     with database_errors(engine), _factories(engine)[0]() as session, session.begin():
         yield session
+
+
+@contextmanager
+def spare_room(engine: Engine, pages: int = SPARE_PAGES) -> Iterator[Session]:
+    """`transaction`, on a SQLite connection whose page limit is raised by `pages` for it.
+
+    For a write that must succeed even where the database reached `PRAGMA max_page_count`
+    (closing a session run after its writer failed); the limit is put back afterwards. On
+    PostgreSQL and on a connection without a limit it is `transaction`.
+    """
+    if engine.dialect.name != "sqlite":
+        with transaction(engine) as session:
+            yield session
+        return
+    with database_errors(engine), engine.connect() as conn:
+        raw = conn.connection.driver_connection
+        limit = int(raw.execute("PRAGMA max_page_count").fetchone()[0])
+        raw.execute(f"PRAGMA max_page_count={min(limit + int(pages), MAX_PAGE_COUNT)}")
+        try:
+            with Session(bind=conn, expire_on_commit=False) as session, session.begin():
+                yield session
+        finally:
+            raw.execute(f"PRAGMA max_page_count={limit}")
 
 
 @contextmanager

@@ -89,8 +89,10 @@ def finish_session(
     actor: str,
     *,
     ended_at: datetime | None = None,
+    reason: str = "",
 ) -> SessionRun:
-    """Close a running session as completed, aborted or interrupted, with its driven time."""
+    """Close a running session as completed, aborted or interrupted, with its driven time;
+    ``reason`` (why it was aborted or interrupted) goes into the ``session_stop`` audit row."""
     if status not in FINAL_STATUSES:
         raise SessionError(f"status {status!r} is not one of {', '.join(FINAL_STATUSES)}")
     if not duration_s >= 0:
@@ -101,8 +103,9 @@ def finish_session(
     if run.status != "running":
         raise SessionError(f"session run {run_id} is already {run.status}")
     run.status, run.duration_s, run.ended_at = status, float(duration_s), ended_at or utcnow()
+    why = {"reason": reason[:500]} if reason else {}
     audit.record(session, "session_stop", actor, study_id=run.study_id, participant_id=run.participant_id,
-                 session_run_id=run.id, status=status, duration_s=float(duration_s))  # fmt: skip
+                 session_run_id=run.id, status=status, duration_s=float(duration_s), **why)  # fmt: skip
     return run
 
 

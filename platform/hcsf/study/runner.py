@@ -13,7 +13,10 @@ The run is opened through ``hcsf.study.schedule.start_session`` (which refuses a
 of order, a second time, for an unknown or unassigned participant) before the rig is touched,
 and closed as ``completed``, ``aborted`` or ``interrupted``. While it runs the process holds the
 run's lock (``hcsf.store.run_lock``): a runner that dies leaves a ``running`` run whose lock is
-free, and the next start marks it ``interrupted``, keeping its steps. See docs/sessions.md.
+free, and the next start (or ``hcsf serve``, within seconds) marks it ``interrupted``, keeping
+its steps. A writer that fails (a full disk, a lost database) stops the loop and the run is
+closed as ``aborted`` with the writer's message, using the run's closing reserve where the
+disk is full. See docs/sessions.md.
 """
 
 from __future__ import annotations
@@ -35,8 +38,9 @@ from hcsf.safety.filters import Decision, SafetyFilter
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.controls import increment_from_absolute
 from hcsf.store import audit
-from hcsf.store.db import database_errors, transaction
-from hcsf.store.run_lock import RunLock, sweep_orphans
+from hcsf.store.db import database_errors, spare_room, transaction
+from hcsf.store.models import SessionRun
+from hcsf.store.run_lock import RunLock, driven_seconds, sweep_orphans
 from hcsf.store.sessions import finish_session
 from hcsf.store.studies import ensure_study
 from hcsf.study.clock import Clock
@@ -51,11 +55,21 @@ from hcsf.study.writer import SessionWriter, WriterError
 DEFAULT_COUNTDOWN_S = 5.0
 """Seconds counted down on the wall clock before tick 0 (the participant's hands on the wheel)."""
 
+CLOSE_RETRY_S = 5.0
+"""How long a run whose closing write failed is retried (a database that comes back, room
+freed) before the runner gives up and leaves it to the sweep (``interrupted``)."""
+CTRL_C = "stopped by the operator (Ctrl-C)"
+"""The message of a run ended by Ctrl-C (SIGINT) without a handler of the caller's own."""
+
 _NAN3 = np.full(3, np.nan)
 
 
 class RunnerError(HcsfError):
     """A session cannot be run as asked (bad arguments, a rig at another rate)."""
+
+
+class RunCloseError(RunnerError):
+    """A run could not be closed (its database failed even for the closing write)."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +184,11 @@ def run_session(
     sweep_orphans(engine, study_id, actor, hz)  # a dead runner's run counts as driven
     condition = check_can_start(engine, protocol, code, number)
     safety_filter = filter_for(protocol.condition(condition), monitor)
+    if control is not None and control.aborted.is_set():  # a stop before the run was opened
+        raise RunnerError(
+            f"session {number} of {code} was not started: {control.message or 'aborted'}; "
+            "nothing was recorded"
+        )
     run_id, participant_id, lock = _open_run(engine, protocol, code, number, rig_label(rig), actor)
     loop = _Loop(
         rig, source, clock, safety_filter, control or SessionControl(), publish, progress,
@@ -195,11 +214,11 @@ def run_session(
                                      ticks=ticks, minutes_scale=minutes_scale)  # fmt: skip
                     status, message = loop.run()
             except KeyboardInterrupt:
-                status, message = "aborted", "aborted by Ctrl-C"
+                status, message = "aborted", CTRL_C
     except WriterError as exc:
         status, message = "aborted", str(exc)
     finally:
-        steps = _close_run(engine, run_id, status, loop, actor, lock)
+        steps = _close_run(engine, run_id, status, message, loop, actor, lock)
     return RunResult(
         run_id=run_id, status=status, duration_s=steps / hz, steps=steps, laps=loop.laps,
         failures=loop.failures, interventions=loop.interventions, condition=condition,
@@ -235,6 +254,7 @@ def _open_run(
         if not lock.acquire():
             raise RunnerError(f"the lock of session run {run.id} is held by another process")
         try:
+            lock.reserve()  # a disk without room for the run's own close refuses it here
             s.flush()
         except BaseException:
             lock.release(remove=True)
@@ -243,17 +263,66 @@ def _open_run(
 
 
 def _close_run(
-    engine: Engine, run_id: int, status: str, loop: _Loop, actor: str, lock: RunLock
+    engine: Engine,
+    run_id: int,
+    status: str,
+    message: str,
+    loop: _Loop,
+    actor: str,
+    lock: RunLock,
 ) -> int:
-    """Close the run with its driven time (its recorded steps / rate); returns the steps. If
-    even that fails, releasing the lock lets the next start mark the run interrupted."""
+    """Close the run with its driven time (its recorded steps / rate); returns the steps.
+
+    A closing write that fails is retried for ``CLOSE_RETRY_S`` with the run's closing
+    reserve freed and SQLite's page limit raised (``spare_room``). If it still fails, the
+    ``RunCloseError`` says how many steps are kept; releasing the lock then lets the sweep
+    mark the run interrupted."""
     steps = loop.writer.rows_written if loop.writer is not None else 0
     try:
-        with transaction(engine) as s:
-            finish_session(s, run_id, status, steps / loop.hz, actor)
+        try:
+            return _finish(engine, run_id, status, message, loop.hz, actor, room=False)
+        except RunCloseError:
+            raise
+        except HcsfError as first:
+            lock.free_reserve()
+            deadline = time.monotonic() + CLOSE_RETRY_S
+            while True:
+                try:
+                    return _finish(engine, run_id, status, message, loop.hz, actor, room=True)
+                except RunCloseError:
+                    raise
+                except HcsfError as again:
+                    if time.monotonic() >= deadline:
+                        raise RunCloseError(
+                            f"session run {run_id} could not be closed as {status}"
+                            + (f" ({message})" if message else "")
+                            + f": {again}; the {steps} steps recorded before are kept, and the "
+                            "run stays running until `hcsf serve` or the next session start "
+                            "marks it interrupted"
+                        ) from first
+                time.sleep(0.5)
     finally:
         lock.release(remove=True)
-    return steps
+
+
+def _finish(
+    engine: Engine, run_id: int, status: str, message: str, hz: float, actor: str, *, room: bool
+) -> int:
+    """One closing write: the run's status, its driven time from its stored steps, the reason.
+
+    Returns the steps stored. A retry finds the run already closed where the last try's
+    commit went through but SQLite's checkpoint after it failed (reported as an error)."""
+    with spare_room(engine) if room else transaction(engine) as s:
+        seconds = driven_seconds(s, run_id, hz)
+        run = s.get(SessionRun, run_id)
+        if run is not None and run.status not in ("running", status):
+            raise RunCloseError(
+                f"session run {run_id} was closed meanwhile as {run.status} (its runner's lock "
+                f"was lost); its {round(seconds * hz)} recorded steps are kept"
+            )
+        if run is None or run.status == "running":
+            finish_session(s, run_id, status, seconds, actor, reason=message)
+        return round(seconds * hz)
 
 
 class _Loop:
@@ -301,7 +370,7 @@ class _Loop:
             self.report("completed")
             return "completed", ""
         except KeyboardInterrupt:
-            return "aborted", "aborted by Ctrl-C"
+            return "aborted", CTRL_C
 
     def counting_down(self, left: float) -> None:
         """The countdown's report, once a second."""

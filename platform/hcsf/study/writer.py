@@ -12,14 +12,16 @@ rows and events of the last batch (about a second).
 from __future__ import annotations
 
 import queue
+import sqlite3
 import threading
 import time
 from collections.abc import Mapping
 
 from sqlalchemy import Engine
+from sqlalchemy import exc as sa_exc
 
 from hcsf.errors import HcsfError
-from hcsf.store.db import transaction
+from hcsf.store.db import explain, transaction
 from hcsf.store.sessions import record_events
 from hcsf.store.steps import StepWriter
 
@@ -71,7 +73,7 @@ class SessionWriter:
     def step(self, row: Mapping[str, object]) -> None:
         """Queue one complete step row."""
         if self.error is not None:
-            raise WriterError(f"recording stopped: {self.error}") from self.error
+            raise WriterError(self.failure) from self.error
         chunk = self._chunk
         chunk.append(row)
         if len(chunk) >= self.handover_rows or time.monotonic() - self._chunk_at >= self.handover_s:
@@ -96,7 +98,23 @@ class SessionWriter:
             self._queue.put(_STOP)
             self._thread.join()
         if self.error is not None:
-            raise WriterError(f"recording failed: {self.error}") from self.error
+            raise WriterError(self.failure) from self.error
+
+    @property
+    def failure(self) -> str:
+        """The thread's failure in one line naming the database (``''`` while it has none)."""
+        error = self.error
+        if error is None:
+            return ""
+        if isinstance(error, HcsfError):
+            cause = str(error)
+        elif isinstance(error, sqlite3.Error | sa_exc.DBAPIError) or type(
+            error
+        ).__module__.startswith("psycopg"):
+            cause = explain(error, self.engine)
+        else:
+            cause = f"{type(error).__name__}: {error}"
+        return f"recording failed: {cause}"
 
     def __enter__(self) -> SessionWriter:
         return self

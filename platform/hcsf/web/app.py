@@ -133,6 +133,7 @@ def _error(request: Request, status_code: int, message: str) -> Response:
 @asynccontextmanager
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     app.state.live.server_thread = threading.get_native_id()  # the event loop's thread
+    app.state.live.watch_orphans()  # runs a dead runner left running: interrupted, at once
     if app.state.live.options.warm_up:
         app.state.live.warm_up()
     try:

@@ -13,11 +13,16 @@ Example::
     live.publisher.latest()      # the newest telemetry Frame, or None during the countdown
     host.pause("alice"); host.resume("alice"); host.abort("alice", "participant felt unwell")
     host.close()                 # on shutdown: aborts a running session, its data kept
+
+While the server runs, ``watch_orphans`` marks every run of the study left ``running`` by a
+runner that died (a killed server, a killed ``hcsf session run``) as ``interrupted``: at once
+when the server starts, then every ``LiveOptions.orphan_sweep_s`` seconds.
 """
 
 from __future__ import annotations
 
 import gc
+import logging
 import math
 import secrets
 import threading
@@ -48,6 +53,12 @@ STATUSES = ("countdown", "running", "paused", "finished", "aborted", "failed")
 _ENDED = ("finished", "aborted", "failed")
 CLOSE_WAIT_S = 15.0
 """How long shutdown waits for an aborted session to store its last steps and close its run."""
+STOPPED = "stopped by the operator: the server was shut down"
+"""Why a session still running when the server stops was aborted (its data is kept)."""
+SWEEPER = "hcsf serve"
+"""The actor of the audit rows of runs the server finds without a runner."""
+
+log = logging.getLogger(__name__)
 
 
 class LiveError(HcsfError):
@@ -68,12 +79,16 @@ class LiveOptions:
     warm_up: bool = False
     """Load the runner, the simulator and the monitor when the server starts (in a thread), so
     the first Start does not wait for them (``hcsf serve`` does; tests need not)."""
+    orphan_sweep_s: float = 2.0
+    """How often the server looks for runs whose runner died (and at its start); 0: never."""
 
     def __post_init__(self) -> None:
         if not (self.minutes_scale > 0 and math.isfinite(self.minutes_scale)):
             raise LiveError(f"minutes_scale must be a positive number, got {self.minutes_scale!r}")
         if not (self.countdown_s >= 0 and math.isfinite(self.countdown_s)):
             raise LiveError(f"countdown_s must be >= 0 s, got {self.countdown_s!r}")
+        if not (self.orphan_sweep_s >= 0 and math.isfinite(self.orphan_sweep_s)):
+            raise LiveError(f"orphan_sweep_s must be >= 0 s, got {self.orphan_sweep_s!r}")
 
 
 @dataclass
@@ -180,6 +195,14 @@ class LiveHost:
         self.server_thread: int | None = None
         """The native id of the web server's event-loop thread (set by the app at its start):
         real-time while a session runs, as the loop is (``hcsf.study.runtime``)."""
+        self.stop_reason = STOPPED
+        """Why ``close`` aborts a running session (``hcsf serve`` names the signal)."""
+        self.stopped: LiveSession | None = None
+        """The session ``close`` aborted, if any (``hcsf serve`` reports it and exits 1)."""
+        self.interrupted: list[int] = []
+        """The runs ``watch_orphans`` marked interrupted, oldest first."""
+        self._watch_stop = threading.Event()
+        self._watch: threading.Thread | None = None
 
     def warm_up(self) -> threading.Thread:
         """Import the runner and the rig, load the monitor and step the simulator once (its
@@ -297,12 +320,57 @@ class LiveHost:
         return live
 
     def close(self) -> None:
-        """On shutdown: abort a running session and wait for it to store what it drove."""
+        """On shutdown: stop watching for orphans, abort a running session ("stopped by the
+        operator") and wait for it to store what it drove and close its run."""
+        self._watch_stop.set()
         live = self.running()
         if live is None:
             return
-        live.control.abort("aborted: the server was shut down; the data so far is kept")
+        self.stopped = live
+        live.control.abort(self.stop_reason)
         live.wait(CLOSE_WAIT_S)
+
+    # --- runs whose runner died --------------------------------------------------------------
+
+    def watch_orphans(self) -> threading.Thread | None:
+        """Sweep the study's runs left ``running`` by a dead runner now, and every
+        ``orphan_sweep_s`` seconds in a background thread until ``close``."""
+        interval = self.options.orphan_sweep_s
+        if interval <= 0 or self._watch is not None:
+            return self._watch
+        self._watch = threading.Thread(target=self._watch_loop, args=(interval,),
+                                       name="hcsf-orphan-watch", daemon=True)  # fmt: skip
+        self._watch.start()
+        return self._watch
+
+    def sweep(self) -> list[int]:
+        """Mark the study's runs whose runner died ``interrupted`` (audited); their ids."""
+        from hcsf.store.run_lock import sweep_orphans
+
+        protocol = self.context.protocol
+        engine = self.context.engine  # checked at the newest revision by the first sweep
+        marked = sweep_orphans(engine, protocol.study.id, SWEEPER, protocol.study.control_rate_hz)
+        for run_id in marked:
+            log.warning("session run %d had no runner any more: marked interrupted", run_id)
+        self.interrupted.extend(marked)
+        return marked
+
+    def _watch_loop(self, interval: float) -> None:
+        last_error = ""
+        try:
+            self.context.ready_engine()
+        except Exception as exc:  # the pages say what is wrong with the database
+            log.warning("not watching for interrupted runs: %s", exc)
+            return
+        while not self._watch_stop.is_set():
+            try:
+                self.sweep()
+                last_error = ""
+            except Exception as exc:  # a full disk, a database away: said once, tried again
+                if str(exc) != last_error:
+                    log.warning("looking for interrupted runs failed: %s", exc)
+                last_error = str(exc)
+            self._watch_stop.wait(interval)
 
     # --- the session thread ------------------------------------------------------------------
 
