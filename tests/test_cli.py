@@ -192,8 +192,12 @@ def test_session_run_drives_on_the_wall_clock_and_session_list_shows_it(hcsf):
     assert listing[-1] == "1 session runs"
 
 
-def test_ctrl_c_aborts_a_session_and_keeps_its_data(tmp_path):
-    """A real `hcsf session run` process interrupted with SIGINT, as Ctrl-C does."""
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "name"), [("SIGINT", "Ctrl-C"), ("SIGTERM", "SIGTERM")])
+def test_ctrl_c_or_sigterm_stops_a_session_and_keeps_its_data(tmp_path, sig, name):
+    """A real `hcsf session run` process sent SIGINT, as Ctrl-C does, or SIGTERM, as `kill` and
+    `systemctl stop` do: the run is closed as aborted with every step, and the command exits 1
+    saying how many steps are kept."""
     import os
     import signal
     import subprocess
@@ -221,16 +225,20 @@ def test_ctrl_c_aborts_a_session_and_keeps_its_data(tmp_path):
         if db.exists():
             with sqlite3.connect(db) as conn:
                 steps = conn.execute("SELECT count(*) FROM step").fetchone()[0]
-    child.send_signal(signal.SIGINT)
+    child.send_signal(getattr(signal, sig))
     out, err = child.communicate(timeout=60)
     assert child.returncode == 1, err
-    assert "session 1 of P001 (unassisted) aborted" in out and "aborted by Ctrl-C" in out
     with sqlite3.connect(db) as conn:
         status, driven = conn.execute("SELECT status, duration_s FROM session_run").fetchone()
         stored = conn.execute("SELECT count(*) FROM step").fetchone()[0]
+        [reason] = conn.execute(
+            "SELECT json_extract(detail, '$.reason') FROM audit_log WHERE action = 'session_stop'"
+        ).fetchone()
     assert status == "aborted" and stored >= steps >= 60
     assert driven == pytest.approx(stored / 30)
-    assert f"{stored} steps" in out
+    assert out.startswith(f"session 1 of P001 (unassisted) aborted: {driven:.1f} s, {stored} steps")
+    assert out.rstrip().endswith(f"; stopped by the operator ({name}); {stored} steps kept")
+    assert reason == f"stopped by the operator ({name})"
 
 
 def test_the_global_options_win_over_the_environment(hcsf, tmp_path, monkeypatch):

@@ -176,3 +176,37 @@ def test_creating_a_database_in_a_read_only_folder_says_so(tmp_path):
         f"error: cannot create the database {folder / 'study.sqlite'}: Permission denied"
     )
     assert list(folder.iterdir()) == []
+
+
+def test_session_list_writes_nothing_even_for_a_run_without_a_runner(tmp_path, protocol):
+    """A listing checks a dead runner's lock without writing (nothing in a read-only folder, as
+    nothing on a full disk): the run is shown as `running*`, and every file is as it was."""
+    from hcsf.store.run_lock import RunLock
+    from hcsf.study.assignment import override
+    from hcsf.study.schedule import start_session
+
+    folder = tmp_path / "lab"
+    folder.mkdir()
+    path = _study_file(folder, protocol)
+    engine = make_engine(f"sqlite:///{path}")
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "tester")
+        override(s, protocol, study, "P001", "hcsf", "test fixture", "tester")
+        run_id = start_session(s, protocol, study, "P001", 1, "embedded", "tester").id
+    dead = RunLock(engine, run_id)  # what a killed runner leaves: its lock file, free
+    assert dead.acquire()
+    dead.release()
+    engine.dispose()
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    for p in folder.iterdir():
+        p.chmod(0o444)
+    folder.chmod(0o555)
+    try:
+        listed = _hcsf_process(path, "session", "list")
+    finally:
+        folder.chmod(0o755)
+        for p in folder.iterdir():
+            p.chmod(0o644)
+    assert listed.returncode == 0, listed.stderr
+    assert "running*" in listed.stdout and "no runner holds this run" in listed.stdout
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before

@@ -408,3 +408,82 @@ def test_a_filter_that_fails_takes_the_safe_path_recorded_as_such(monitor):
         assert np.isfinite(d.u).all() and d.intervened
     good = decide_safely(make_filter("hcsf", monitor), obs, u_human)
     assert good.fault is None
+
+
+def _page_limited(url: str, spare_pages: int):
+    """An engine whose every connection may grow the database by only ``spare_pages`` pages
+    (SQLite's ``PRAGMA max_page_count``): a real SQLITE_FULL, "database or disk is full"."""
+    from sqlalchemy import event
+
+    with make_engine(url).connect() as conn:
+        pages = conn.exec_driver_sql("PRAGMA page_count").scalar()
+    engine = make_engine(url)
+    event.listen(engine, "connect",
+                 lambda dbapi, _: dbapi.execute(f"PRAGMA max_page_count={pages + spare_pages}"))  # fmt: skip
+    return engine
+
+
+def test_a_full_database_mid_session_closes_the_run_aborted_keeping_every_step(
+    sqlite_engine, sqlite_url, protocol, monitor
+):
+    """The disk (here SQLite's page limit) fills while the session records: the loop stops, the
+    run is closed as aborted at once with the writer's message naming the file, and every step
+    committed before the failure is kept, contiguous; the database stays sound."""
+    full = _page_limited(sqlite_url, 40)  # about a thousand steps of a 9,000-step session
+    try:
+        r = _drive(full, protocol, monitor, "P001", 1, scale=1.0)
+    finally:
+        full.dispose()
+    db = sqlite_url.removeprefix("sqlite:///")
+    assert r.status == "aborted"
+    assert r.message == f"recording failed: database {db}: database or disk is full"
+    assert 0 < r.steps < 9000 and r.duration_s == pytest.approx(r.steps / 30)
+    assert [row["step"] for row in _steps(sqlite_engine, r.run_id)] == list(range(r.steps))
+    run = _run(sqlite_engine, r.run_id)
+    assert run.status == "aborted" and run.duration_s == pytest.approx(r.steps / 30)
+    with read_only(sqlite_engine) as s:
+        stop = s.scalars(select(AuditLog).where(AuditLog.action == "session_stop")).one()
+        assert s.connection().exec_driver_sql("PRAGMA integrity_check").scalar() == "ok"
+    assert stop.detail["status"] == "aborted" and stop.detail["reason"] == r.message
+    assert not Path(f"{db}.run-{r.run_id}.lock").exists()  # the lock and its reserve are gone
+
+
+def test_a_run_whose_close_keeps_failing_says_what_is_kept_and_is_found_later(
+    sqlite_engine, sqlite_url, protocol, monitor, monkeypatch
+):
+    """When even the closing write fails (here SQLite refuses it through a trigger), the error
+    says how many steps are kept and what becomes of the run; its lock is let go, so the next
+    sweep marks it interrupted with those steps."""
+    from hcsf.store.run_lock import sweep_orphans
+    from hcsf.study import runner
+
+    monkeypatch.setattr(runner, "CLOSE_RETRY_S", 0.6)
+    with sqlite_engine.begin() as conn:
+        conn.exec_driver_sql(
+            "CREATE TRIGGER refuse_close BEFORE UPDATE OF status ON session_run "
+            "BEGIN SELECT RAISE(FAIL, 'the disk went away'); END"
+        )
+    with pytest.raises(runner.RunCloseError) as refused:
+        _drive(sqlite_engine, protocol, monitor, "P001", 1, scale=0.005)
+    message = str(refused.value)
+    assert message.startswith("session run 1 could not be closed as completed: ")
+    assert "the disk went away" in message
+    assert message.endswith(
+        "the 45 steps recorded before are kept, and the run stays running until `hcsf serve` "
+        "or the next session start marks it interrupted"
+    )
+    assert _run(sqlite_engine, 1).status == "running"
+    with sqlite_engine.begin() as conn:
+        conn.exec_driver_sql("DROP TRIGGER refuse_close")
+    assert sweep_orphans(sqlite_engine, protocol.study.id, "op", 30) == [1]
+    assert _run(sqlite_engine, 1).status == "interrupted" and len(_steps(sqlite_engine, 1)) == 45
+
+
+def test_a_stop_before_the_run_is_opened_records_nothing(sqlite_engine, protocol, monitor):
+    control = SessionControl()
+    control.abort("stopped by the operator (SIGTERM)")
+    with pytest.raises(HcsfError, match=r"session 1 of P001 was not started: stopped by the "
+                                        r"operator \(SIGTERM\); nothing was recorded"):  # fmt: skip
+        _drive(sqlite_engine, protocol, monitor, "P001", 1, control=control)
+    with read_only(sqlite_engine) as s:
+        assert s.scalar(select(func.count()).select_from(SessionRun)) == 0

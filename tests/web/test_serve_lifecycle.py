@@ -18,10 +18,12 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.web import test_serve
 from tests.web.conftest import PASSWORD, TIMEOUT_S, csrf_of, free_port, log_in
-from tests.web.test_serve import env, hcsf, start, stop, wait_for  # noqa: F401 - env: a fixture
+from tests.web.test_serve import hcsf, start, stop, wait_for
 
 pytestmark = pytest.mark.slow
+env = test_serve.env  # the same fixture: the environment of a real `hcsf` on a fresh database
 
 PREPARE_S = 180.0
 """The first start loads torch, the monitor and the simulator's kernels: slow on a busy machine."""

@@ -223,8 +223,8 @@ def spare_room(engine: Engine, pages: int = SPARE_PAGES) -> Iterator[Session]:
     """`transaction`, on a SQLite connection whose page limit is raised by `pages` for it.
 
     For a write that must succeed even where the database reached `PRAGMA max_page_count`
-    (closing a session run after its writer failed); the limit is put back afterwards. On
-    PostgreSQL and on a connection without a limit it is `transaction`.
+    (closing a session run after its writer failed); the limit is put back afterwards (SQLite
+    keeps it at no less than the pages then in use). On PostgreSQL it is `transaction`.
     """
     if engine.dialect.name != "sqlite":
         with transaction(engine) as session:

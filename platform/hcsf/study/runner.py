@@ -38,7 +38,7 @@ from hcsf.safety.filters import Decision, SafetyFilter
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.controls import increment_from_absolute
 from hcsf.store import audit
-from hcsf.store.db import database_errors, spare_room, transaction
+from hcsf.store.db import database_errors, explain, spare_room, transaction
 from hcsf.store.models import SessionRun
 from hcsf.store.run_lock import RunLock, driven_seconds, sweep_orphans
 from hcsf.store.sessions import finish_session
@@ -283,7 +283,7 @@ def _close_run(
             return _finish(engine, run_id, status, message, loop.hz, actor, room=False)
         except RunCloseError:
             raise
-        except HcsfError as first:
+        except Exception as first:  # a full disk, a lost database, a refused write
             lock.free_reserve()
             deadline = time.monotonic() + CLOSE_RETRY_S
             while True:
@@ -291,12 +291,15 @@ def _close_run(
                     return _finish(engine, run_id, status, message, loop.hz, actor, room=True)
                 except RunCloseError:
                     raise
-                except HcsfError as again:
+                except Exception as again:
                     if time.monotonic() >= deadline:
+                        cause = (
+                            str(again) if isinstance(again, HcsfError) else explain(again, engine)
+                        )
                         raise RunCloseError(
                             f"session run {run_id} could not be closed as {status}"
                             + (f" ({message})" if message else "")
-                            + f": {again}; the {steps} steps recorded before are kept, and the "
+                            + f": {cause}; the {steps} steps recorded before are kept, and the "
                             "run stays running until `hcsf serve` or the next session start "
                             "marks it interrupted"
                         ) from first
