@@ -531,8 +531,8 @@ def session_list(ctx: typer.Context) -> None:
     typer.echo(f"{len(rows)} session runs")
     if orphans:
         typer.echo(
-            "* no runner holds this run any more (its process died): the next `hcsf session "
-            "run` marks it interrupted, keeping its steps"
+            "* no runner holds this run any more (its process died): `hcsf serve` (within "
+            "seconds) or the next session start marks it interrupted, keeping its steps"
         )
 
 

@@ -138,8 +138,39 @@ def test_a_person_drives_through_live_input_and_close_aborts_keeping_the_data(ho
         time.sleep(0.03)
     _until(lambda: live.publisher.latest().telemetry["controls"][1] > 0)  # the throttle applied
     host.close()
-    assert live.status == "aborted" and "shut down" in live.message
+    assert live.status == "aborted" and host.stopped is live
+    assert live.message == "stopped by the operator: the server was shut down"
     assert live.result.steps > 0 and _steps(context, live.result.run_id) == live.result.steps
+
+
+def test_the_host_marks_a_run_interrupted_within_seconds_of_its_runners_death(context):
+    """A run whose lock another (real) process holds is left alone while that process lives;
+    once it is killed, the host's watch marks the run interrupted within its interval."""
+    from hcsf.study.schedule import start_session
+    from tests.store.test_run_lock import _holder
+
+    with transaction(context.engine) as s:
+        study = ensure_study(s, context.protocol, "t")
+        run_id = start_session(s, context.protocol, study, "P001", 1, "embedded", "t").id
+    runner = _holder(context.engine, run_id)
+    host = LiveHost(context, LiveOptions(orphan_sweep_s=0.2))
+    try:
+        host.watch_orphans()
+        time.sleep(1.0)  # five sweeps
+        assert host.interrupted == []
+        runner.kill()
+        runner.wait()
+        killed = time.monotonic()
+        _until(lambda: host.interrupted == [run_id], timeout=10)
+        assert time.monotonic() - killed < 1.0
+    finally:
+        runner.kill()
+        host.close()
+    with read_only(context.engine) as s:
+        assert s.get(SessionRun, run_id).status == "interrupted"
+        stop = s.scalars(select(AuditLog).where(AuditLog.action == "session_stop")).one()
+    assert stop.actor == "hcsf serve" and stop.detail["status"] == "interrupted"
+    assert not host._watch.is_alive()  # close() ended the watch
 
 
 def test_a_sessions_start_never_stops_the_server_to_collect_its_whole_heap(host, context):

@@ -95,8 +95,8 @@ class RunLock:
             free = _free_bytes(self.path.parent)
             raise DatabaseError(
                 f"cannot start a session on database {describe(self.engine)}: its disk has "
-                f"{free / 2**20:.1f} MiB free, less than the {nbytes / 2**20:.0f} MiB a run keeps "
-                f"in reserve to close itself ({self.path}: {exc.strerror}); free some space first"
+                f"{free // 1024} KiB free, less than the {nbytes // 1024} KiB a run keeps in "
+                f"reserve to close itself ({self.path}: {exc.strerror}); free some space first"
             ) from exc
 
     def free_reserve(self) -> bool:

@@ -324,11 +324,12 @@ class LiveHost:
         operator") and wait for it to store what it drove and close its run."""
         self._watch_stop.set()
         live = self.running()
-        if live is None:
-            return
-        self.stopped = live
-        live.control.abort(self.stop_reason)
-        live.wait(CLOSE_WAIT_S)
+        if live is not None:
+            self.stopped = live
+            live.control.abort(self.stop_reason)
+            live.wait(CLOSE_WAIT_S)
+        if self._watch is not None:
+            self._watch.join(CLOSE_WAIT_S)  # a sweep in progress ends first
 
     # --- runs whose runner died --------------------------------------------------------------
 
