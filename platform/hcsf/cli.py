@@ -1009,6 +1009,7 @@ def serve_command(
         live = LiveOptions(minutes_scale=minutes_scale, countdown_s=3.0, warm_up=True)
     with read_only(c.ready_engine()) as s:
         accounts = has_active_account(s)
+    _sweep_before_serving(c)
     if not is_loopback(host):
         typer.echo(
             f"warning: --host {host} serves the dashboard and the tablet to the whole network, "
@@ -1034,6 +1035,22 @@ def serve_command(
         typer.echo(f"demo: open {base}/login and {login_hint}")
     sys.stdout.flush()
     _run_server(c, host, port, setup, live)
+
+
+def _sweep_before_serving(c: AppContext) -> None:
+    """Mark the runs a dead runner left running (a killed server) interrupted before the web
+    app even loads; the server goes on doing it every few seconds (docs/web.md)."""
+    from hcsf.store.run_lock import sweep_orphans
+    from hcsf.web.live import SWEEPER
+
+    study = c.protocol.study
+    try:
+        marked = sweep_orphans(c.ready_engine(), study.id, SWEEPER, study.control_rate_hz)
+    except HcsfError as e:  # a full disk: the pages can still be read; the server tries again
+        typer.echo(f"warning: looking for interrupted runs failed: {e}", err=True)
+        return
+    for run_id in marked:
+        typer.echo(f"session run {run_id} had no runner any more: marked interrupted", err=True)
 
 
 def _demo_context(

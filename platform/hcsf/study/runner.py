@@ -277,7 +277,6 @@ def _close_run(
     reserve freed and SQLite's page limit raised (``spare_room``). If it still fails, the
     ``RunCloseError`` says how many steps are kept; releasing the lock then lets the sweep
     mark the run interrupted."""
-    steps = loop.writer.rows_written if loop.writer is not None else 0
     try:
         try:
             return _finish(engine, run_id, status, message, loop.hz, actor, room=False)
@@ -285,27 +284,40 @@ def _close_run(
             raise
         except Exception as first:  # a full disk, a lost database, a refused write
             lock.free_reserve()
-            deadline = time.monotonic() + CLOSE_RETRY_S
-            while True:
-                try:
-                    return _finish(engine, run_id, status, message, loop.hz, actor, room=True)
-                except RunCloseError:
-                    raise
-                except Exception as again:
-                    if time.monotonic() >= deadline:
-                        cause = (
-                            str(again) if isinstance(again, HcsfError) else explain(again, engine)
-                        )
-                        raise RunCloseError(
-                            f"session run {run_id} could not be closed as {status}"
-                            + (f" ({message})" if message else "")
-                            + f": {cause}; the {steps} steps recorded before are kept, and the "
-                            "run stays running until `hcsf serve` or the next session start "
-                            "marks it interrupted"
-                        ) from first
-                time.sleep(0.5)
+            return _retry_close(engine, run_id, status, message, loop, actor, first)
     finally:
         lock.release(remove=True)
+
+
+def _retry_close(
+    engine: Engine,
+    run_id: int,
+    status: str,
+    message: str,
+    loop: _Loop,
+    actor: str,
+    first: Exception,
+) -> int:
+    """Try the closing write again, with room, every 0.5 s for ``CLOSE_RETRY_S``; then a
+    ``RunCloseError`` naming the cause and the steps kept."""
+    deadline = time.monotonic() + CLOSE_RETRY_S
+    while True:
+        try:
+            return _finish(engine, run_id, status, message, loop.hz, actor, room=True)
+        except RunCloseError:
+            raise
+        except Exception as again:
+            if time.monotonic() >= deadline:
+                cause = str(again) if isinstance(again, HcsfError) else explain(again, engine)
+                steps = loop.writer.rows_written if loop.writer is not None else 0
+                raise RunCloseError(
+                    f"session run {run_id} could not be closed as {status}"
+                    + (f" ({message})" if message else "")
+                    + f": {cause}; the {steps} steps recorded before are kept, and the run "
+                    "stays running until `hcsf serve` or the next session start marks it "
+                    "interrupted"
+                ) from first
+        time.sleep(0.5)
 
 
 def _finish(
