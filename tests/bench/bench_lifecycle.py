@@ -6,6 +6,7 @@ signals, a real small filesystem:
 1. **kill -9 of `hcsf serve` mid-session, then a restart**: seconds from the restart until the
    run reads `interrupted` in the database (no request made; goal ≤ 10 s), and until the
    server answers its first request, for comparison. ``BENCH_LIFECYCLE_REPEATS`` (3) times.
+   And a `hcsf session run` killed beside a running server: seconds until its watch marks it.
 2. **SIGTERM to `hcsf serve` mid-session**: the run's status when the process has exited
    (goal: `aborted`), seconds from the signal to the exit, steps kept and contiguous, the exit
    code. As often.
@@ -176,6 +177,38 @@ def killed_server(work: Path) -> list[dict]:
     return out
 
 
+def killed_runner_while_serving(work: Path) -> list[dict]:
+    """`hcsf session run` killed with SIGKILL while `hcsf serve` runs beside it: seconds until
+    the server's watch (every 2 s) marks the run interrupted."""
+    db = work / "watch.sqlite"
+    codes = [f"W{k:03d}" for k in range(REPEATS)]
+    prepare(db, codes)
+    port = free_port()
+    server = serve(db, port)
+    answering(port, server)
+    out = []
+    try:
+        for k, code in enumerate(codes, start=1):
+            runner = subprocess.Popen([sys.executable, "-m", "hcsf.cli", "session", "run", code,
+                                       "1", "--driver", "synthetic:3", "--countdown", "0"],
+                                      env=_env(db), stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL)  # fmt: skip
+            until_steps(db, k, runner, STEPS_BEFORE)
+            runner.kill()
+            runner.wait()
+            killed = time.monotonic()
+            while run_state(db, k)[0] == "running" and time.monotonic() - killed < 60:
+                time.sleep(0.05)
+            status, _, steps, contiguous = run_state(db, k)
+            out.append({"interrupted_after_s": round(time.monotonic() - killed, 3),
+                        "status": status, "steps": steps, "contiguous": contiguous})  # fmt: skip
+            print(f"kill -9 of a runner beside the server: {out[-1]}", flush=True)
+    finally:
+        server.send_signal(signal.SIGTERM)
+        server.communicate(timeout=60)
+    return out
+
+
 # --- 2. SIGTERM --------------------------------------------------------------------------------
 
 
@@ -333,6 +366,7 @@ def main() -> None:
             "date": datetime.now(UTC).isoformat(timespec="seconds"),
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
             "kill_9_then_restart": killed_server(work),
+            "kill_9_of_a_runner_while_serving": killed_runner_while_serving(work),
             "sigterm_mid_session": stopped_server(work),
             "full_disk": full_disk_anywhere(),
             "page_limit": page_limit(work),
