@@ -1107,6 +1107,11 @@ def _check_port(host: str, port: int) -> None:
         raise HcsfError(f"cannot listen on {host}:{port}: {cause}") from None
 
 
+SHUTDOWN_GRACE_S = 5
+"""How long a stopping server waits for open connections (a live page's WebSocket) before it
+closes them and aborts the running session."""
+
+
 def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
     """Serve until SIGINT or SIGTERM; a session they stop is closed as aborted ("stopped by
     the operator"), reported, and the command exits 1 (0 when no session was running)."""
@@ -1126,7 +1131,8 @@ def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
             super().handle_exit(sig, frame)  # type: ignore[arg-type]
 
     server = Server(uvicorn.Config(app, host=host, port=port, log_level="warning",
-                                   proxy_headers=False))  # fmt: skip
+                                   proxy_headers=False,
+                                   timeout_graceful_shutdown=SHUTDOWN_GRACE_S))  # fmt: skip
     # uvicorn raises the stop signal again once it has shut down, with the handlers it found:
     # these, which let the command report the stopped session and choose its exit code
     previous = {
@@ -1137,6 +1143,7 @@ def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
     finally:
         for name, handler in previous.items():
             signal.signal(getattr(signal, name), handler)
+        host_.close()  # where a second Ctrl-C skipped the app's shutdown: the session closes all the same
     if not server.started:
         raise HcsfError(f"the server on {host}:{port} did not start")
     _report_stopped(host_.stopped)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+from websockets.sync.client import connect
 
 from tests.web import test_serve
 from tests.web.conftest import PASSWORD, TIMEOUT_S, csrf_of, free_port, log_in
@@ -47,13 +48,14 @@ def _query(db: Path, sql: str) -> list[tuple]:
         return conn.execute(sql).fetchall()
 
 
-def _start_session(port: int) -> None:
-    """Log in and start P001's session 1 with a synthetic driver."""
+def _start_session(port: int) -> str:
+    """Log in and start P001's session 1 with a synthetic driver; the login's cookie."""
     with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=TIMEOUT_S) as client:
         assert log_in(client).status_code == 303
         started = client.post("/participants/P001/sessions/1/start",
                               data={"csrf": csrf_of(client), "driver": "synthetic", "skill": "3"})  # fmt: skip
         assert started.status_code == 303, started.text
+        return client.cookies["hcsf_login"]
 
 
 def _until_steps(db: Path, process: subprocess.Popen, steps: int) -> None:
@@ -73,10 +75,12 @@ def test_a_signal_to_the_server_mid_session_closes_the_run_aborted_with_its_data
     server = start(env, "--port", str(port))
     try:
         wait_for(f"http://127.0.0.1:{port}/login", server)
-        _start_session(port)
-        _until_steps(db, server, 60)
-        server.send_signal(sig)
-        out, _ = server.communicate(timeout=60)
+        cookie = _start_session(port)
+        with connect(f"ws://127.0.0.1:{port}/live/ws", open_timeout=TIMEOUT_S,
+                     additional_headers={"Cookie": f"hcsf_login={cookie}"}):  # fmt: skip
+            _until_steps(db, server, 60)  # the live page watching, as it would be
+            server.send_signal(sig)
+            out, _ = server.communicate(timeout=60)
     finally:
         if server.poll() is None:
             server.kill()
