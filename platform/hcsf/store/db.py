@@ -160,7 +160,8 @@ def _explain_sqlite(path: Path, cause: str) -> str:
 
 
 def _disk_note(path: Path) -> str:
-    """'; its filesystem has N bytes free' where that is (nearly) nothing, else ''."""
+    """' (the filesystem holding FOLDER is full: N bytes free)' where (nearly) nothing is
+    free, else '': the cause of many a failure that SQLite reports otherwise."""
     folder = path.parent if path.parent.is_dir() else None
     if folder is None:
         return ""

@@ -6,7 +6,7 @@ PostgreSQL, a session-level advisory lock on a connection of its own) drops it t
 the process dies, whatever killed it. So a run still ``running`` in the database whose lock
 can be taken has no runner any more: ``sweep_orphans`` marks it ``interrupted``, keeping its
 steps, the next time a session is started and, while ``hcsf serve`` runs, every few seconds
-(``hcsf.web.live.OrphanWatch``). No heartbeat, no pid that could be reused, and nothing to
+(``hcsf.web.live.LiveHost.watch_orphans``). No heartbeat, no pid that could be reused, and nothing to
 clean up after a crash.
 
 On SQLite the lock file also holds the run's closing reserve (``RESERVE_BYTES`` allocated on
