@@ -487,3 +487,84 @@ def test_a_stop_before_the_run_is_opened_records_nothing(sqlite_engine, protocol
         _drive(sqlite_engine, protocol, monitor, "P001", 1, control=control)
     with read_only(sqlite_engine) as s:
         assert s.scalar(select(func.count()).select_from(SessionRun)) == 0
+
+
+class PrivateServer:
+    """A PostgreSQL cluster of this test's own, to stop and start, in a folder that the
+    `postgres` user of tests/conftest.py's server may enter (as root the server runs as it)."""
+
+    def __init__(self) -> None:
+        import pwd
+        import tempfile
+
+        from tests.conftest import PG_BIN, _free_port
+
+        self.user = "postgres" if os.getuid() == 0 else None
+        self.root = Path(tempfile.mkdtemp(prefix="hcsf-pg-lost-"))
+        if self.user:
+            os.chown(self.root, pwd.getpwnam(self.user).pw_uid, -1)
+        self.bin, self.data, self.port = PG_BIN, self.root / "data", _free_port()
+        self._pg("initdb", "-A", "trust", "-U", "postgres", "-D", str(self.data))
+        self.start()
+        self.url = f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/postgres"
+
+    def _pg(self, tool: str, *args: str) -> None:
+        cmd = [str(self.bin / tool), *args]
+        if self.user:
+            cmd = ["runuser", "-u", self.user, "--", *cmd]
+        subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=120)
+
+    def start(self) -> None:
+        options = f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1 -c fsync=off"
+        self._pg("pg_ctl", "-D", str(self.data), "-o", options, "-l", str(self.root / "log"),
+                 "-w", "start")  # fmt: skip
+
+    def stop(self, mode: str = "immediate") -> None:
+        """`immediate`: the server goes away at once, as a crashed or unplugged one does."""
+        self._pg("pg_ctl", "-D", str(self.data), "-m", mode, "-w", "stop")
+
+    def remove(self) -> None:
+        import shutil
+
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_a_database_lost_mid_session_and_back_closes_the_run_aborted(
+    postgres_server, protocol, monitor
+):
+    """PostgreSQL stopped mid-session (an immediate shutdown: a crashed server) and started
+    again a second later: the writer's failure names the URL, the close is retried until the
+    server is back, and the run reads aborted with every step stored before the loss."""
+    server = PrivateServer()  # postgres_server: the `postgres` user and the binaries exist
+    try:
+        engine = make_engine(server.url)
+        migrate.upgrade(engine)
+        _people(engine, protocol)
+        results = {}
+        thread = threading.Thread(target=lambda: results.update(
+            r=_drive(engine, protocol, monitor, "P001", 1, scale=2.0)))  # fmt: skip
+        thread.start()
+        watcher = make_engine(server.url)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            with read_only(watcher) as s:
+                if s.scalar(select(func.count()).select_from(Step)) >= 300:
+                    break
+            time.sleep(0.02)
+        watcher.dispose()
+        server.stop()
+        time.sleep(1.0)
+        server.start()
+        thread.join(120)
+        r = results["r"]
+        assert r.status == "aborted" and 300 <= r.steps < 18000
+        shown = f"postgresql+psycopg://postgres@127.0.0.1:{server.port}/postgres"
+        assert r.message.startswith(f"recording failed: database {shown}: "), r.message
+        assert [row["step"] for row in _steps(engine, r.run_id)] == list(range(r.steps))
+        run = _run(engine, r.run_id)
+        assert run.status == "aborted" and run.duration_s == pytest.approx(r.steps / 30)
+        engine.dispose()
+    finally:
+        server.stop("fast")
+        server.remove()

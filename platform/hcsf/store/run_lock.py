@@ -121,12 +121,16 @@ class RunLock:
     def release(self, *, remove: bool = False) -> None:
         """Let the lock go; ``remove`` deletes a SQLite lock file of a run that is closed."""
         if self._conn is not None:
-            self._conn.execute(
-                text("SELECT pg_advisory_unlock(:k, :r)"), {"k": _PG_KEY, "r": self.run_id}
-            )
-            self._conn.commit()
-            self._conn.close()
-            self._conn = None
+            conn, self._conn = self._conn, None
+            try:
+                conn.execute(
+                    text("SELECT pg_advisory_unlock(:k, :r)"), {"k": _PG_KEY, "r": self.run_id}
+                )
+                conn.commit()
+            except Exception:  # the connection died (a lost server): so did its lock
+                pass
+            finally:
+                conn.close()
         if self._fd is not None:
             if self._fd >= 0:
                 if remove and self.path is not None:

@@ -55,7 +55,7 @@ from hcsf.study.writer import SessionWriter, WriterError
 DEFAULT_COUNTDOWN_S = 5.0
 """Seconds counted down on the wall clock before tick 0 (the participant's hands on the wheel)."""
 
-CLOSE_RETRY_S = 5.0
+CLOSE_RETRY_S = 10.0
 """How long a run whose closing write failed is retried (a database that comes back, room
 freed) before the runner gives up and leaves it to the sweep (``interrupted``)."""
 CTRL_C = "stopped by the operator (Ctrl-C)"
