@@ -10,7 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from sqlalchemy import select
+from sqlalchemy import select, text
 
 from hcsf.store import migrate
 from hcsf.store.db import DatabaseError, make_engine, read_only, spare_room, transaction
@@ -125,3 +125,32 @@ def test_spare_room_lets_a_write_past_sqlites_page_limit_and_puts_the_limit_back
         full.dispose()
     with read_only(engine) as s:
         assert len(s.scalars(select(AuditLog).where(AuditLog.action == "x")).all()) == 1
+
+
+def test_a_postgres_lock_lost_with_its_connection_is_taken_again(postgres_url, protocol):
+    """PostgreSQL drops an advisory lock with its connection (a restarted server, here the
+    connection's backend terminated): `keep` takes it again before a sweep can take the live
+    run for a dead one, and says False once another process took it and closed the run."""
+    engine = make_engine(postgres_url)
+    migrate.upgrade(engine)
+    try:
+        run_id = _running_run(engine, protocol)
+        lock = RunLock(engine, run_id)
+        assert lock.acquire() and lock.keep()
+
+        def cut() -> None:  # the lock's connection ends, as on a server restart
+            pid = lock._conn.execute(text("SELECT pg_backend_pid()")).scalar()
+            lock._conn.commit()
+            with engine.connect() as other:
+                other.execute(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
+                other.commit()
+
+        cut()
+        assert lock.keep()  # taken again on a new connection
+        assert not RunLock(engine, run_id).acquire() and not is_orphan(engine, run_id)
+        cut()
+        assert sweep_orphans(engine, protocol.study.id, "sweeper", 30) == [run_id]
+        assert not lock.keep()  # free again, but the run was closed meanwhile
+        lock.release()
+    finally:
+        engine.dispose()

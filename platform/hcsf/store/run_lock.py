@@ -84,6 +84,36 @@ class RunLock:
         self._fd = fd
         return True
 
+    def keep(self) -> bool:
+        """Whether this process still holds the lock of its running run (the session writer
+        asks after each batch).
+
+        On PostgreSQL the lock lives as long as its connection: one that died (a restarted
+        server) took the lock with it, and a sweep could then take the live run for a dead
+        one. The lock is taken again at once on a new connection; False when another process
+        took it meanwhile or the run is no longer ``running``. An unreachable server raises.
+        """
+        if self.engine.dialect.name != "postgresql":
+            return self.held
+        conn = self._conn
+        if conn is not None:
+            try:
+                conn.execute(text("SELECT 1"))
+                conn.commit()
+                return True
+            except Exception:  # the connection (and with it the lock) is gone
+                with suppress(Exception):
+                    conn.close()
+                self._conn = None
+        if not self.acquire():
+            return False
+        with transaction(self.engine) as s:
+            status = s.scalar(select(SessionRun.status).where(SessionRun.id == self.run_id))
+        if status != "running":
+            self.release()
+            return False
+        return True
+
     def reserve(self, nbytes: int = RESERVE_BYTES) -> None:
         """Allocate the closing reserve in the held lock file (SQLite; nothing elsewhere); a disk
         without that much room refuses the run before it starts, naming the file."""

@@ -196,7 +196,7 @@ def run_session(
     )  # fmt: skip
     status, message, counted = "interrupted", "", 0.0
     try:
-        with SessionWriter(engine, run_id) as writer:
+        with SessionWriter(engine, run_id, lock=lock) as writer:
             loop.writer = writer
             try:
                 # a wall clock's one full collection comes before the countdown, not at tick 0

@@ -22,6 +22,7 @@ from sqlalchemy import exc as sa_exc
 
 from hcsf.errors import HcsfError
 from hcsf.store.db import explain, transaction
+from hcsf.store.run_lock import RunLock
 from hcsf.store.sessions import record_events
 from hcsf.store.steps import StepWriter
 
@@ -39,7 +40,9 @@ class SessionWriter:
     own commit time still fits in the second a crash may lose. Use as a context manager (or
     call ``close``): closing writes everything still queued.
     ``error`` holds the first failure of the thread; ``step`` then raises it, so the loop
-    stops instead of driving on without recording.
+    stops instead of driving on without recording. With the run's ``lock``, the thread checks
+    after each batch that it still holds it (``RunLock.keep``: PostgreSQL's lock dies with a
+    lost connection and is taken again); a lock lost to another process is a failure too.
     """
 
     def __init__(
@@ -51,9 +54,11 @@ class SessionWriter:
         max_age_s: float = 0.5,
         handover_s: float = 0.1,
         handover_rows: int = 64,
+        lock: RunLock | None = None,
     ) -> None:
         self.engine = engine
         self.run_id = run_id
+        self.lock = lock
         self.max_age_s = max_age_s
         self.handover_s, self.handover_rows = handover_s, handover_rows
         self._chunk: list[Mapping[str, object]] = []
@@ -142,12 +147,22 @@ class SessionWriter:
                 self._writer.extend(item)
                 if self._writer.rows_written != before:
                     self._write_events()
+                    self._keep_lock()
         except BaseException as exc:  # handed to the loop, which stops
             self.error = exc
 
     def _flush(self) -> None:
         self._writer.flush()
         self._write_events()
+        self._keep_lock()
+
+    def _keep_lock(self) -> None:
+        """After a batch: the run's lock still held (taken again after a lost connection)."""
+        if self.lock is not None and not self.lock.keep():
+            raise WriterError(
+                f"session run {self.run_id} lost its run lock to another process while its "
+                "database connection was down (a sweep took it for a dead run)"
+            )
 
     def _write_events(self) -> None:
         if not self._events:
