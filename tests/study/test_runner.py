@@ -408,3 +408,163 @@ def test_a_filter_that_fails_takes_the_safe_path_recorded_as_such(monitor):
         assert np.isfinite(d.u).all() and d.intervened
     good = decide_safely(make_filter("hcsf", monitor), obs, u_human)
     assert good.fault is None
+
+
+def _page_limited(url: str, spare_pages: int):
+    """An engine whose every connection may grow the database by only ``spare_pages`` pages
+    (SQLite's ``PRAGMA max_page_count``): a real SQLITE_FULL, "database or disk is full"."""
+    from sqlalchemy import event
+
+    with make_engine(url).connect() as conn:
+        pages = conn.exec_driver_sql("PRAGMA page_count").scalar()
+    engine = make_engine(url)
+    event.listen(engine, "connect",
+                 lambda dbapi, _: dbapi.execute(f"PRAGMA max_page_count={pages + spare_pages}"))  # fmt: skip
+    return engine
+
+
+def test_a_full_database_mid_session_closes_the_run_aborted_keeping_every_step(
+    sqlite_engine, sqlite_url, protocol, monitor
+):
+    """The disk (here SQLite's page limit) fills while the session records: the loop stops, the
+    run is closed as aborted at once with the writer's message naming the file, and every step
+    committed before the failure is kept, contiguous; the database stays sound."""
+    full = _page_limited(sqlite_url, 40)  # about a thousand steps of a 9,000-step session
+    try:
+        r = _drive(full, protocol, monitor, "P001", 1, scale=1.0)
+    finally:
+        full.dispose()
+    db = sqlite_url.removeprefix("sqlite:///")
+    assert r.status == "aborted"
+    assert r.message == f"recording failed: database {db}: database or disk is full"
+    assert 0 < r.steps < 9000 and r.duration_s == pytest.approx(r.steps / 30)
+    assert [row["step"] for row in _steps(sqlite_engine, r.run_id)] == list(range(r.steps))
+    run = _run(sqlite_engine, r.run_id)
+    assert run.status == "aborted" and run.duration_s == pytest.approx(r.steps / 30)
+    with read_only(sqlite_engine) as s:
+        stop = s.scalars(select(AuditLog).where(AuditLog.action == "session_stop")).one()
+        assert s.connection().exec_driver_sql("PRAGMA integrity_check").scalar() == "ok"
+    assert stop.detail["status"] == "aborted" and stop.detail["reason"] == r.message
+    assert not Path(f"{db}.run-{r.run_id}.lock").exists()  # the lock and its reserve are gone
+
+
+def test_a_run_whose_close_keeps_failing_says_what_is_kept_and_is_found_later(
+    sqlite_engine, sqlite_url, protocol, monitor, monkeypatch
+):
+    """When even the closing write fails (here SQLite refuses it through a trigger), the error
+    says how many steps are kept and what becomes of the run; its lock is let go, so the next
+    sweep marks it interrupted with those steps."""
+    from hcsf.store.run_lock import sweep_orphans
+    from hcsf.study import runner
+
+    monkeypatch.setattr(runner, "CLOSE_RETRY_S", 0.6)
+    with sqlite_engine.begin() as conn:
+        conn.exec_driver_sql(
+            "CREATE TRIGGER refuse_close BEFORE UPDATE OF status ON session_run "
+            "BEGIN SELECT RAISE(FAIL, 'the disk went away'); END"
+        )
+    with pytest.raises(runner.RunCloseError) as refused:
+        _drive(sqlite_engine, protocol, monitor, "P001", 1, scale=0.005)
+    message = str(refused.value)
+    assert message.startswith("session run 1 could not be closed as completed: ")
+    assert "the disk went away" in message
+    assert message.endswith(
+        "the 45 steps recorded before are kept, and the run stays running until `hcsf serve` "
+        "or the next session start marks it interrupted"
+    )
+    assert _run(sqlite_engine, 1).status == "running"
+    with sqlite_engine.begin() as conn:
+        conn.exec_driver_sql("DROP TRIGGER refuse_close")
+    assert sweep_orphans(sqlite_engine, protocol.study.id, "op", 30) == [1]
+    assert _run(sqlite_engine, 1).status == "interrupted" and len(_steps(sqlite_engine, 1)) == 45
+
+
+def test_a_stop_before_the_run_is_opened_records_nothing(sqlite_engine, protocol, monitor):
+    control = SessionControl()
+    control.abort("stopped by the operator (SIGTERM)")
+    with pytest.raises(HcsfError, match=r"session 1 of P001 was not started: stopped by the "
+                                        r"operator \(SIGTERM\); nothing was recorded"):  # fmt: skip
+        _drive(sqlite_engine, protocol, monitor, "P001", 1, control=control)
+    with read_only(sqlite_engine) as s:
+        assert s.scalar(select(func.count()).select_from(SessionRun)) == 0
+
+
+class PrivateServer:
+    """A PostgreSQL cluster of this test's own, to stop and start, in a folder that the
+    `postgres` user of tests/conftest.py's server may enter (as root the server runs as it)."""
+
+    def __init__(self) -> None:
+        import pwd
+        import tempfile
+
+        from tests.conftest import PG_BIN, _free_port
+
+        self.user = "postgres" if os.getuid() == 0 else None
+        self.root = Path(tempfile.mkdtemp(prefix="hcsf-pg-lost-"))
+        if self.user:
+            os.chown(self.root, pwd.getpwnam(self.user).pw_uid, -1)
+        self.bin, self.data, self.port = PG_BIN, self.root / "data", _free_port()
+        self._pg("initdb", "-A", "trust", "-U", "postgres", "-D", str(self.data))
+        self.start()
+        self.url = f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/postgres"
+
+    def _pg(self, tool: str, *args: str) -> None:
+        cmd = [str(self.bin / tool), *args]
+        if self.user:
+            cmd = ["runuser", "-u", self.user, "--", *cmd]
+        subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=120)
+
+    def start(self) -> None:
+        options = f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1 -c fsync=off"
+        self._pg("pg_ctl", "-D", str(self.data), "-o", options, "-l", str(self.root / "log"),
+                 "-w", "start")  # fmt: skip
+
+    def stop(self, mode: str = "immediate") -> None:
+        """`immediate`: the server goes away at once, as a crashed or unplugged one does."""
+        self._pg("pg_ctl", "-D", str(self.data), "-m", mode, "-w", "stop")
+
+    def remove(self) -> None:
+        import shutil
+
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_a_database_lost_mid_session_and_back_closes_the_run_aborted(
+    postgres_server, protocol, monitor
+):
+    """PostgreSQL stopped mid-session (an immediate shutdown: a crashed server) and started
+    again a second later: the writer's failure names the URL, the close is retried until the
+    server is back, and the run reads aborted with every step stored before the loss."""
+    server = PrivateServer()  # postgres_server: the `postgres` user and the binaries exist
+    try:
+        engine = make_engine(server.url)
+        migrate.upgrade(engine)
+        _people(engine, protocol)
+        results = {}
+        thread = threading.Thread(target=lambda: results.update(
+            r=_drive(engine, protocol, monitor, "P001", 1, scale=2.0)))  # fmt: skip
+        thread.start()
+        watcher = make_engine(server.url)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            with read_only(watcher) as s:
+                if s.scalar(select(func.count()).select_from(Step)) >= 300:
+                    break
+            time.sleep(0.02)
+        watcher.dispose()
+        server.stop()
+        time.sleep(1.0)
+        server.start()
+        thread.join(120)
+        r = results["r"]
+        assert r.status == "aborted" and 300 <= r.steps < 18000
+        shown = f"postgresql+psycopg://postgres@127.0.0.1:{server.port}/postgres"
+        assert r.message.startswith(f"recording failed: database {shown}: "), r.message
+        assert [row["step"] for row in _steps(engine, r.run_id)] == list(range(r.steps))
+        run = _run(engine, r.run_id)
+        assert run.status == "aborted" and run.duration_s == pytest.approx(r.steps / 30)
+        engine.dispose()
+    finally:
+        server.stop("fast")
+        server.remove()
