@@ -1,26 +1,15 @@
-"""Fixtures of the rig tests: the default circuit and plugin stand-ins on loopback."""
+"""Fixtures of the rig tests: the default circuit and the real plugin on loopback."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
-from hcsf.rig.assetto import AcConfig, AssettoCorsaRig
 from hcsf.sim.track import Track
 from hcsf.sim.track_io import default_circuit
-from tests.rig.ac_peer import AcPeer
-
-#: Short waits: a loopback peer answers in well under a millisecond.
-FAST = AcConfig(
-    state_timeout=0.3,
-    connect_timeout=2.0,
-    connect_retry=0.05,
-    reconnect_delay=0.02,
-    management_timeout=2.0,
-    opponent_timeout=0.5,
-)
+from tests.rig.ac_plugin import PluginProcess
 
 
 @pytest.fixture(scope="session")
@@ -29,31 +18,28 @@ def ring() -> Track:
     return default_circuit()
 
 
-@pytest.fixture
-def make_peer(ring: Track) -> Iterator[Callable[..., AcPeer]]:
-    """Start plugin stand-ins (``AcPeer(ring, **kwargs)``); all are closed afterwards."""
-    peers: list[AcPeer] = []
-
-    def make(**kwargs: object) -> AcPeer:
-        peer = AcPeer(ring, **kwargs)  # type: ignore[arg-type]
-        peers.append(peer)
-        return peer
-
-    yield make
-    for peer in peers:
-        peer.close()
+def on_ring(ring: Track, i: int = 0, **car: object) -> dict[str, object]:
+    """A stand-in car's spec at centre-line point ``i`` of the ring, heading along it."""
+    return {"x": float(ring.x[i]), "y": float(ring.y[i]), "yaw": float(ring.heading[i]), **car}
 
 
 @pytest.fixture
-def connect(ring: Track) -> Iterator[Callable[..., AssettoCorsaRig]]:
-    """Connect adapters to a peer (``connect(peer, track=..., **config)``); closed afterwards."""
-    rigs: list[AssettoCorsaRig] = []
+def make_plugin(tmp_path: Path, ring: Track) -> Iterator[Callable[..., PluginProcess]]:
+    """Start the real plugin behind a stand-in game (``make_plugin(**spec)``); killed afterwards.
 
-    def make(peer: AcPeer, track: Track | None = ring, **config: object) -> AssettoCorsaRig:
-        rig = AssettoCorsaRig(replace(FAST, **{**peer.ports, **config}), track=track)  # type: ignore[arg-type]
-        rigs.append(rig)
-        return rig
+    By default the ego car drives the ring's centre line at 15 m/s, with no opponents.
+    """
+    plugins: list[PluginProcess] = []
+
+    def make(start: bool = True, **spec: object) -> PluginProcess:
+        spec.setdefault("ego", on_ring(ring, speed=15.0))
+        spec.setdefault("track_length", float(ring.length))
+        plugin = PluginProcess(tmp_path / f"plugin{len(plugins)}", **spec)
+        plugins.append(plugin)
+        if start:
+            plugin.start()
+        return plugin
 
     yield make
-    for rig in rigs:
-        rig.close()
+    for plugin in plugins:
+        plugin.close()

@@ -1,29 +1,59 @@
-"""The Assetto Corsa messages: parsed as JSON, validated field by field, never evaluated."""
+"""The Assetto Corsa messages: validated field by field, never evaluated.
+
+The samples are what the real plugin sends (captured from it, run behind the stand-in game),
+so the parsers are checked against the plugin's own framing and literals.
+"""
 
 from __future__ import annotations
 
 import json
+import socket
+import time
 
 import pytest
 
 from hcsf.rig import ac_messages as msg
-from tests.rig.ac_peer import AcPeer
+from tests.rig.ac_plugin import PluginProcess
+from tests.rig.conftest import on_ring
 
 
 @pytest.fixture(scope="module")
-def state(ring) -> dict[str, object]:
-    """A real state datagram's fields, as the loopback peer writes them."""
-    peer = AcPeer(ring, hz=None)
+def captured(tmp_path_factory, ring) -> dict[str, bytes]:
+    """One state datagram, the get_config reply and 4 kB of the opponents' stream of the plugin."""
+    plugin = PluginProcess(
+        tmp_path_factory.mktemp("plugin"),
+        ego=on_ring(ring, speed=15.0),
+        opponents=[on_ring(ring, 12, speed=14.0), on_ring(ring, 40, speed=9.0)],
+    )
+    plugin.start()
     try:
-        obs, _, _, _, info = peer.core.step([[0.0, 1.0, -1.0]])
-        return peer.state_message(obs[0], info)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as ego:
+            ego.settimeout(5)
+            ego.sendto(b"connect", ("127.0.0.1", plugin.ego_port))
+            assert ego.recv(100) == b"identified"
+            state = ego.recv(65536)
+        with socket.create_connection(("127.0.0.1", plugin.management_port)) as mgmt:
+            mgmt.sendall(b"get_config")
+            time.sleep(0.3)
+            config = mgmt.recv(65536)
+        with socket.create_connection(("127.0.0.1", plugin.opponents_port)) as opp:
+            stream = b""
+            while len(stream) < 4096:
+                stream += opp.recv(4096)
+        return {"state": state, "config": config, "opponents": stream}
     finally:
-        peer.close()
+        plugin.kill()
 
 
-def test_a_state_datagram_parses(state: dict[str, object]) -> None:
+@pytest.fixture
+def state(captured) -> dict[str, object]:
+    return json.loads(captured["state"])
+
+
+def test_the_plugins_state_datagram_parses(state) -> None:
     parsed = msg.parse_ego_state(json.dumps({**state, "someFieldAcAdds": [1, 2]}))
-    assert parsed.steps == state["steps"]
+    assert parsed.steps == state["steps"] == 1
+    assert parsed.local_velocity_x == pytest.approx(15.0)
     assert parsed.world_position_x == state["world_position_x"]
 
 
@@ -39,19 +69,18 @@ def test_a_state_datagram_parses(state: dict[str, object]) -> None:
         ({"numberOfTyresOut": 5}, "numberOfTyresOut"),
         ({"yaw": None}, "yaw"),
         ({"world_position_x": [1.0]}, "world_position_x"),
+        ({"angular_velocity_y": "0"}, "angular_velocity_y"),
     ],
 )
-def test_a_wrong_field_rejects_the_message(
-    state: dict[str, object], change: dict[str, object], reason: str
-) -> None:
+def test_a_wrong_field_rejects_the_state(state, change: dict[str, object], reason: str) -> None:
     with pytest.raises(msg.MessageError, match=reason):
         msg.parse_ego_state(json.dumps({**state, **change}))
 
 
-def test_a_missing_field_rejects_the_message(state: dict[str, object]) -> None:
+def test_a_missing_field_rejects_the_state(state) -> None:
     fields = dict(state)
-    del fields["LapCount"]
-    with pytest.raises(msg.MessageError, match="LapCount"):
+    del fields["local_velocity_y"]
+    with pytest.raises(msg.MessageError, match="local_velocity_y"):
         msg.parse_ego_state(json.dumps(fields))
 
 
@@ -64,6 +93,7 @@ def test_a_missing_field_rejects_the_message(state: dict[str, object]) -> None:
         '{"speed": Infinity}',
         "[" * 100_000,  # nesting bomb
         '{"a": ' * 10_000,
+        '{"steps": 1, "speed"',  # truncated
         "",
         "null",
         "[1, 2, 3]",
@@ -74,7 +104,7 @@ def test_hostile_text_is_rejected(text: str) -> None:
         msg.parse_ego_state(text)
 
 
-def test_non_finite_numbers_are_rejected(state: dict[str, object]) -> None:
+def test_non_finite_numbers_are_rejected(state) -> None:
     text = json.dumps({**state, "RPM": float("nan")})  # json writes NaN
     with pytest.raises(msg.MessageError, match="RPM"):
         msg.parse_ego_state(text)
@@ -88,67 +118,142 @@ def test_bytes_must_be_utf8_and_not_oversized() -> None:
     assert msg.decode_text(b"identified") == msg.IDENTIFIED
 
 
-def test_controls_round_trip_and_range() -> None:
-    reply = msg.Controls(steer=0.25, acc=-1.0, brake=0.5, server_steps=12)
-    text = reply.model_dump_json()
-    assert json.loads(text) == {
-        "steer": 0.25,
-        "acc": -1.0,
-        "brake": 0.5,
-        "enable_gear_shift": False,
-        "shift_up": False,
-        "shift_down": False,
-        "server_steps": 12,
-    }
-    assert msg.parse_controls(text) == reply
-    with pytest.raises(msg.MessageError, match="steer"):
-        msg.parse_controls(text.replace("0.25", "1.5"))
+def test_the_plugins_config_is_a_python_literal_read_without_eval(captured) -> None:
+    text = captured["config"].decode()
+    assert text.startswith("{'version'")  # str(config.__dict__): not JSON
+    config = msg.parse_config(text)
+    assert (config.sampling_freq, config.ego_sampling_freq, config.state_hz) == (50, 25, 25)
+    assert config.vjoy_executed_by_server is False
 
 
-def test_opponents_frames() -> None:
-    payload = json.dumps(
-        [{"id": 0, "world_position": [1.0, 2.0, 0.0], "speedKMH": 90.0, "yaw": 0.5}]
-    ).encode()
-    (opponent,) = msg.parse_opponents(payload)
-    assert opponent.world_position == (1.0, 2.0, 0.0)
-    assert msg.parse_opponent_count(b"1") == 1
-    for bad in (b'[{"id": 0}]', b'{"id": 0}', b"[" + b"{}," * 100 + b"{}]", b"1"):
-        with pytest.raises(msg.MessageError):
-            msg.parse_opponents(bad)
-    with pytest.raises(msg.MessageError):
-        msg.parse_opponent_count(b'"1"')
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("__import__('os').getcwd()", "not a Python literal"),
+        ("{'sampling_freq': 50, 'ego_sampling_freq': float('nan')}", "not a Python literal"),
+        ("{'sampling_freq': 50}", "ego_sampling_freq"),
+        ("{'sampling_freq': 50, 'ego_sampling_freq': 0}", "ego_sampling_freq"),
+        ("{'sampling_freq': 50, 'ego_sampling_freq': '25'}", "ego_sampling_freq"),
+        ("[1, 2]", "not a dict"),
+        ("{'a': '" + "x" * 70_000 + "'}", "over the"),
+        ("(" * 5_000 + ")" * 5_000, "not a Python literal"),
+    ],
+)
+def test_a_bad_config_is_refused(text: str, reason: str) -> None:
+    with pytest.raises(msg.MessageError, match=reason):
+        msg.parse_config(text)
 
 
-def test_frame_reader_splits_a_stream_at_any_boundary() -> None:
-    stream = msg.frame(b"1") + msg.frame(b"[]") + msg.frame(b'[{"x": 1}]')
-    for cut in range(1, len(stream)):
-        reader = msg.FrameReader()
-        got = reader.feed(stream[:cut]) + reader.feed(stream[cut:])
-        assert got == [b"1", b"[]", b'[{"x": 1}]']
+def test_the_state_rate_is_the_frames_between_states() -> None:
+    config = msg.PluginConfig(sampling_freq=50, ego_sampling_freq=30)
+    assert config.state_hz == 50  # 50 // 30 = 1: every frame
+    assert msg.PluginConfig(sampling_freq=100, ego_sampling_freq=25).state_hz == 25
+
+
+@pytest.mark.parametrize(
+    "reply",
+    [
+        b'{"a": "x}\\"]", "b": [1, {"c": []}]}',
+        b"{'a': 'it\\'s }', 'b': None, 'c': \"q'\"}",
+        b"[[1, 2], [3, 4]]",
+    ],
+)
+def test_a_reply_is_complete_when_its_brackets_close_at_any_split(reply: bytes) -> None:
+    for cut in range(1, len(reply)):
+        reader = msg.ReplyReader()
+        assert reader.feed(reply[:cut]) is None
+        assert reader.feed(reply[cut:]) == reply
+
+
+def test_a_reply_that_is_not_a_literal_or_too_long_is_refused() -> None:
+    with pytest.raises(msg.MessageError, match="starts with"):
+        msg.ReplyReader().feed(b"hello")
+    with pytest.raises(msg.MessageError, match="limit"):
+        msg.ReplyReader(limit=100).feed(b"[" + b"1," * 100)
+
+
+def test_the_plugins_opponent_stream_splits_at_any_boundary(captured) -> None:
+    stream = captured["opponents"]
+    assert stream[:1] == b"2"  # the count, running into the first frame's length
+    whole = msg.OpponentStream()
+    frames, newest = whole.feed(stream)
+    assert whole.count == 2 and frames >= 10
+    for cut in range(1, 400, 7):
+        split = msg.OpponentStream()
+        a, _ = split.feed(stream[:cut])
+        b, last = split.feed(stream[cut:])
+        assert (split.count, a + b, last) == (2, frames, newest)
+    first, second = msg.parse_opponents(newest)
+    assert (first.id, second.id) == (1, 2) and first.speedKMH == pytest.approx(14.0 * 3.6)
+
+
+def plugin_frame(opponents: list[dict]) -> bytes:
+    """A frame as the plugin builds it: str(len(str(list))) + "HEADER-END" + str(list)."""
+    return (str(len(str(opponents))) + "HEADER-END" + str(opponents)).encode()
+
+
+def test_a_count_of_several_digits_runs_into_the_length() -> None:
+    opponents = [{"id": i, "world_position": [i, 0.0, 0.0], "speedKMH": 1.0, "yaw": 0.0}
+                 for i in range(1, 13)]  # fmt: skip
+    stream = b"12" + plugin_frame(opponents) + plugin_frame(opponents)
+    reader = msg.OpponentStream()
+    frames, newest = reader.feed(stream)
+    assert (reader.count, frames) == (12, 2) and len(msg.parse_opponents(newest)) == 12
 
 
 @pytest.mark.parametrize(
     "garbage",
     [
-        b"abcHEADER-END{}",
+        b"1abcHEADER-END[]",
         b"12HEADXR",
-        b"99999999999HEADER-END",
-        b"-5HEADER-END",
-        b"5000000HEADER-END",
+        b"9" * 40 + b"HEADER-END",
+        b"1-5HEADER-END",
+        b"13HEADER-END[1, 2]",  # a 6-byte payload: the digits do not end in 6
+        b"HEADER-END[]",
     ],
 )
-def test_frame_reader_refuses_garbled_headers(garbage: bytes) -> None:
+def test_a_garbled_stream_is_a_framing_error(garbage: bytes) -> None:
     with pytest.raises(msg.FramingError):
-        msg.FrameReader().feed(garbage)
+        msg.OpponentStream().feed(garbage)
 
 
-def test_static_and_track_info(ring) -> None:
-    info = msg.parse_static_info(
-        '{"TrackName": "ks_silverstone", "TrackConfiguration": "gp", '
-        '"TrackLength": 5891.0, "CarName": "bmw_z4_gt3", "Other": 1}'
-    )
-    assert info.TrackConfiguration == "gp"
+def test_a_frame_that_does_not_end_where_its_length_says_is_a_framing_error() -> None:
+    reader = msg.OpponentStream()
+    reader.feed(b"1" + plugin_frame([]))
+    with pytest.raises(msg.FramingError, match="length"):
+        reader.feed(b"4HEADER-END[1,2]")
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"[{'id': 1, 'world_position': [nan, 0.0, 0.0], 'speedKMH': 1.0, 'yaw': 0.0}]",
+        b"[{'id': 1, 'world_position': [inf, 0.0, 0.0], 'speedKMH': 1.0, 'yaw': 0.0}]",
+        b"[__import__('os').getcwd()]",
+        b"[{'id': 1}]",
+        b"[{'id': 1, 'world_position': [0.0, 0.0], 'speedKMH': 1.0, 'yaw': 0.0}]",
+        b"[" + b"{}," * 100 + b"{}]",
+        b"[\xff]",
+    ],
+)
+def test_bad_opponents_are_refused(payload: bytes) -> None:
+    with pytest.raises(msg.MessageError):
+        msg.parse_opponents(payload)
+
+
+def test_static_info_with_and_without_a_layout() -> None:
+    base = '"TrackName": "ks_silverstone", "TrackLength": 5891.0, "CarName": "bmw_z4_gt3"'
+    info = msg.parse_static_info("{" + base + ', "TrackConfiguration": "gp", "Other": 1}')
+    assert (info.layout, info.track_full_name) == ("gp", "ks_silverstone-gp")
+    info = msg.parse_static_info("{" + base + ', "TrackConfiguration": -1}')
+    assert (info.layout, info.track_full_name) == ("", "ks_silverstone")
+    with pytest.raises(msg.MessageError, match="TrackConfiguration"):
+        msg.parse_static_info("{" + base + ', "TrackConfiguration": 3}')
     with pytest.raises(msg.MessageError, match="TrackLength"):
         msg.parse_static_info('{"TrackName": "x", "TrackLength": 0, "CarName": "y"}')
+
+
+def test_track_info_and_no_track() -> None:
+    assert msg.parse_track_info("{}") is None  # the plugin found no fast_lane.ai
     with pytest.raises(msg.MessageError, match="left_lane"):
         msg.parse_track_info('{"left_lane": [[0, 0]], "right_lane": [], "fast_lane": []}')

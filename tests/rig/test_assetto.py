@@ -1,284 +1,309 @@
-"""The Assetto Corsa adapter against a protocol-faithful plugin stand-in on loopback.
+"""The Assetto Corsa adapter against the real plugin, run unmodified under CPython.
 
-The peer (tests/rig/ac_peer.py) runs the embedded simulator behind the plugin's UDP and
-TCP sockets and injects lost, duplicated and reordered datagrams, hostile messages and
-silence; the adapter must count each, deliver only fresh states, and say clearly when
-the plugin stops answering.
+Each test starts assetto_corsa_gym's ``plugin/sensors_par`` (from ../shared; skipped, naming
+the path, when it is absent) behind the stand-in game of tests/rig/ac_game/, on loopback
+ports of its own. The stand-in car has known kinematics, so each field's axis and sign is
+checked against what the car does; faults are real: the plugin process killed and started
+again, a datagram it cannot parse, a slow management reply, opponents joining. Hostile bytes
+the plugin never sends come through a relay (tests/rig/udp_relay.py).
 """
 
 from __future__ import annotations
 
+import contextlib
+import math
+import socket
 import time
 
 import numpy as np
 import pytest
 
-from hcsf.rig import (
-    AcConfig,
-    AssettoCorsaRig,
-    Rig,
-    RigNotResponding,
-    RigProtocolError,
-    SyntheticInput,
-    human_action,
-)
+from hcsf.rig import AssettoCorsaRig, Rig, RigNotResponding, RigProtocolError
 from hcsf.rig import ac_messages as msg
-from hcsf.sim.observation import OBS_DIM, index
-from tests.rig.ac_peer import Faults
+from hcsf.sim.observation import index, physical
+from tests.rig.conftest import on_ring
+from tests.rig.udp_relay import Faults, UdpRelay
 
 
-def lockstep(rig: AssettoCorsaRig, peer, action) -> None:
-    """Apply an action and tick the manual peer once its control reply has arrived."""
-    before = peer.controls_received
-    rig.apply(action)
-    assert peer.wait_controls(before + 1)
-    peer.manual_tick()
+def connect(plugin, track, **changes) -> AssettoCorsaRig:
+    """An adapter on ``plugin`` (short waits), on ``track`` (None: get_track_info)."""
+    return AssettoCorsaRig(plugin.config(**changes), track=track)
 
 
-def test_observation_matches_the_simulator_behind_the_plugin(make_peer, connect) -> None:
-    peer = make_peer(hz=None)
-    # Lockstep: the opponents' stream speaks only when the test steps, however slowly a
-    # loaded machine runs it; this test is about the observation, not that timeout.
-    rig = connect(peer, opponent_timeout=5.0)
-    assert isinstance(rig, Rig)
-    assert peer.connects == 1 and rig.static_info.TrackName == "hcsf-ring"
-    state = rig.observe()
-    assert state.obs.shape == (OBS_DIM,)
-    compared = np.r_[0 : index("opponent_brake")]  # AC's opponent frames carry no brake
-    for k in range(45):
-        lockstep(rig, peer, [0.3 * np.sin(k / 7), 1.0, -1.0])
+def observe_until_back(rig: AssettoCorsaRig, within: float = 15.0):
+    """Call observe as the paused runner does until the plugin answers again."""
+    deadline = time.monotonic() + within
+    while True:
+        try:
+            return rig.observe()
+        except RigNotResponding:
+            if time.monotonic() > deadline:
+                raise
+
+
+def wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+CARS = {
+    "left circle with sideslip": dict(speed=15.0, radius=60.0, beta=0.05),
+    "right circle": dict(speed=12.0, radius=-40.0),
+    "straight, accelerating": dict(speed=10.0, accel=2.0),
+}
+
+
+@pytest.mark.parametrize("car", CARS.values(), ids=CARS.keys())
+def test_each_field_has_the_axis_and_sign_of_the_car(make_plugin, ring, car) -> None:
+    spec = on_ring(ring, **car)
+    plugin = make_plugin(ego=spec)
+    with connect(plugin, ring) as rig:
+        assert isinstance(rig, Rig)
+        v0, radius, beta = car["speed"], car.get("radius"), car.get("beta", 0.0)
+        rate = 0.0 if radius is None else v0 / radius
+        for _ in range(8):
+            state = rig.observe()
+            f, value = rig._frame, physical(state.obs)
+            speed = state.speed
+            if radius is None:  # v = v0 + a t gives the game time
+                t = (speed - v0) / car["accel"]
+                s = v0 * t + car["accel"] * t * t / 2
+                x = spec["x"] + s * math.cos(spec["yaw"])
+                y = spec["y"] + s * math.sin(spec["yaw"])
+            else:  # yaw = yaw0 + r t gives it
+                t = wrap(f.yaw - spec["yaw"]) / rate
+                c0, c = spec["yaw"] + beta, spec["yaw"] + beta + rate * t
+                x = spec["x"] + v0 / rate * (math.sin(c) - math.sin(c0))
+                y = spec["y"] - v0 / rate * (math.cos(c) - math.cos(c0))
+            assert (f.x, f.y) == pytest.approx((x, y), abs=2e-3)
+            expect = {
+                "velocity_long": speed * math.cos(beta),
+                "velocity_lat": speed * math.sin(beta),  # + = toward the left
+                "yaw_rate": rate,  # + = turning left
+                "accel_long": car.get("accel", 0.0) - speed * rate * math.sin(beta),
+                "accel_lat": speed * rate * math.cos(beta),  # toward the centre of a left turn
+                "speed": speed,
+                "gear": 2.0,  # the stand-in's actualGear 3: second gear
+                "rpm": 5000.0,
+                "force_feedback": 0.3,
+                "slip_angle_fl": math.radians(1.0),
+                "slip_angle_rr": math.radians(4.0),
+            }
+            for name, want in expect.items():
+                assert value[index(name)] == pytest.approx(want, abs=1e-4), name
+            assert value[index("yaw")] == pytest.approx(wrap(f.yaw), abs=1e-5)
+        c = rig.counters
+        assert (c.lost, c.late, c.duplicates, c.rejected) == (0, 0, 0, 0)
+
+
+def test_track_without_layouts_and_the_track_from_get_track_info(make_plugin, ring) -> None:
+    points = np.c_[ring.x, ring.y][::4].tolist()
+    plugin = make_plugin(fast_lane=points, half_width=6.0, track_config=-1)
+    with connect(plugin, None) as rig:
+        info = rig.static_info
+        assert info.TrackConfiguration == -1 and info.layout == ""
+        assert rig.track.name == "hcsf_ring"
+        assert rig.track.length == pytest.approx(ring.length, rel=0.01)
+        assert float(np.median(rig.track.width_left)) == pytest.approx(6.0, rel=0.01)
         state = rig.observe()
-        assert rig.plugin_steps == k + 2
-        if k >= 3:  # once the four-step stack holds states the adapter saw
-            np.testing.assert_allclose(state.obs[compared], peer.last_obs[compared], atol=1e-5)
-    info = peer.last_info
-    assert state.margin == pytest.approx(info["margin"][0], abs=1e-6)
-    assert state.speed == pytest.approx(info["speed"][0])
-    assert state.progress == pytest.approx(info["nsp"][0])
-    np.testing.assert_allclose(state.controls, peer.core.controls[0], atol=1e-12)
-    tel = rig.telemetry()
-    assert (tel.pose.x, tel.pose.y) == pytest.approx((peer.core.state.x[0], peer.core.state.y[0]))
-    assert tel.opponent is not None and tel.opponent_speed is not None
-    c = rig.counters
-    assert (c.lost, c.late, c.duplicates, c.rejected) == (0, 0, 0, 0)
-    assert c.delivered == 46 and peer.last_server_steps == 45  # replies echo their state
-
-
-def test_lost_duplicated_and_reordered_datagrams_are_counted(make_peer, connect) -> None:
-    faults = Faults(loss=0.1, duplicate=0.1, reorder=0.1, seed=4)
-    peer = make_peer(hz=150.0, faults=faults)
-    rig = connect(peer)
-    driver = SyntheticInput.of_skill(rig, 3, seed=2)
-    seqs, steps = [], []
-    for _ in range(150):
-        state = rig.observe()
-        seqs.append(state.seq)
-        steps.append(rig.plugin_steps)
-        rig.apply(human_action(driver, state))
-    peer.faults = Faults()  # let a held datagram out, stop, then read everything
-    time.sleep(0.05)
-    peer.set_silent(True)
-    rig.observe()
-    assert np.all(np.diff(seqs) > 0) and np.all(np.diff(steps) > 0)  # nothing stale
-    log, c = peer.log, rig.counters
-    assert log.dropped > 5 and log.duplicated > 5 and log.reordered > 5
-    assert c.lost == log.dropped
-    assert c.duplicates == log.duplicated
-    assert c.late == log.reordered
-    assert c.accepted == log.sent - log.dropped - log.reordered
-    assert c.received == log.sent - log.dropped + log.duplicated
-    assert c.rejected == 0
-    assert rig.telemetry().speed > 3.0  # the synthetic driver drove the AC car
-
-
-def test_hostile_messages_are_rejected_counted_and_survived(make_peer, connect) -> None:
-    peer = make_peer(hz=None)
-    rig = connect(peer)
-    rig.observe()
-    hostile = [
-        b"__import__('os').system('touch /tmp/hcsf-pwned')",
-        b"{'steps': 999999}",
-        b"\xff\xfe\x00garbage",
-        b"[" * 60_000,
-        b'{"steps": 999999, "speed": "fast"}',
-        b'{"steps": 999999}',
-        b"null",
-        b" " * (msg.MAX_DATAGRAM - 10),
-    ]
-    for raw in hostile:
-        peer.inject(raw)
-    lockstep(rig, peer, [0.0, 1.0, -1.0])
-    state = rig.observe()
-    assert rig.plugin_steps == 2  # the hostile "steps": 999999 never became the baseline
-    c = rig.counters
-    assert c.rejected == len(hostile) and len(c.reasons) == len(hostile)
-    assert all("\n" not in reason and len(reason) < 300 for reason in c.reasons)
-    assert np.isfinite(state.obs).all()
-    lockstep(rig, peer, [0.0, 1.0, -1.0])
-    rig.observe()
-    assert rig.plugin_steps == 3  # and the loop goes on
-
-
-def test_hostile_opponent_frames_are_rejected_and_the_stream_resynced(make_peer, connect) -> None:
-    peer = make_peer(hz=None)
-    rig = connect(peer)
-    rig.observe()
-    peer.inject(msg.frame(b'[{"id": "x"}]'), channel="opponents")  # framed, but invalid
-    lockstep(rig, peer, [0.0, 1.0, -1.0])
-    rig.observe()
-    assert rig.counters.opponent_rejected == 1 and peer.opp_connects == 1
-    peer.inject(b"GARBAGE" * 4, channel="opponents")  # the framing is lost
-    lockstep(rig, peer, [0.0, 1.0, -1.0])
-    rig.observe()
-    assert rig.counters.opponent_rejected == 2
-    deadline = time.monotonic() + 2.0
-    while peer.opp_connects < 2 and time.monotonic() < deadline:
-        time.sleep(0.005)
-    assert peer.opp_connects == 2  # reconnected to resync
-    before = rig.counters.opponent_frames
-    for _ in range(3):
-        lockstep(rig, peer, [0.0, 1.0, -1.0])
+        assert state.edge_distance > 0.0  # the car on the centre line is on the track
+        rig.reset()
         rig.observe()
-    assert rig.counters.opponent_frames > before
-    assert rig.telemetry().opponent is not None
+        assert rig._management.connections == 1  # get_config, static and track info, reset
+    log = plugin.log()
+    assert "Unknown command" not in log and "stand-in: car reset" in log
 
 
-def test_a_peer_that_stops_answering_raises_a_clear_error(make_peer, connect) -> None:
-    peer = make_peer(hz=120.0)
-    rig = connect(peer)
-    for _ in range(10):
-        rig.apply([0.0, 1.0, -1.0])
+def test_a_track_with_a_layout_is_named_as_the_gym_names_it(make_plugin, ring) -> None:
+    points = np.c_[ring.x, ring.y][::4].tolist()
+    plugin = make_plugin(fast_lane=points, track_config="gp")
+    with connect(plugin, None) as rig:
+        assert rig.static_info.layout == "gp" and rig.track.name == "hcsf_ring-gp"
+
+
+def test_a_plugin_without_a_track_file_is_a_clear_error(make_plugin) -> None:
+    plugin = make_plugin()
+    with pytest.raises(RigProtocolError, match=r"no track file for hcsf_ring.*--track FILE"):
+        connect(plugin, None)
+
+
+@pytest.mark.parametrize(("ego_hz", "states_hz"), [(25, 25.0), (10, 10.0)])
+def test_the_rate_is_the_plugins(make_plugin, ring, ego_hz: int, states_hz: float) -> None:
+    plugin = make_plugin(config={"ego_sampling_freq": ego_hz})
+    with connect(plugin, ring) as rig:
+        assert rig.control_hz == states_hz and rig.plugin_config.sampling_freq == 50
         rig.observe()
-    peer.set_silent(True)
-    started = time.monotonic()
-    seqs = []
-    with pytest.raises(RigNotResponding, match=r"sent no fresh state for 0\.3 s"):
-        for _ in range(3):  # what was in flight, then nothing: the last state never repeats
-            seqs.append(rig.observe().seq)
-    assert len(seqs) <= 1 and time.monotonic() - started < 1.5
-    assert rig.counters.timeouts == 1
-    peer.set_silent(False)  # it comes back: the loop can go on after a pause
-    assert rig.observe().seq > max(seqs, default=0)
-
-
-def test_the_plugin_saying_disconnect_is_reported(make_peer, connect) -> None:
-    peer = make_peer(hz=120.0)
-    rig = connect(peer)
-    rig.observe()
-    peer.send_disconnect()
-    with pytest.raises(RigNotResponding, match="disconnect"):
-        for _ in range(30):
+        first, started = rig.plugin_steps, time.monotonic()
+        while time.monotonic() - started < 1.0:
             rig.observe()
+        per_second = (rig.plugin_steps - first) / (time.monotonic() - started)
+        assert per_second == pytest.approx(states_hz, rel=0.2)
 
 
-def test_a_silent_opponent_stream_is_stale_state(make_peer, connect) -> None:
-    peer = make_peer(hz=120.0)
-    rig = connect(peer)
-    rig.observe()
-    peer.opponents_silent = True
-    with pytest.raises(RigNotResponding, match="opponents' stream"):
-        for _ in range(200):
-            rig.observe()
+def test_a_rate_the_plugin_cannot_keep_is_refused(make_plugin, ring) -> None:
+    plugin = make_plugin(config={"ego_sampling_freq": 30})  # 50 // 30 = 1: every frame
+    with pytest.raises(RigProtocolError, match=r"ego_sampling_freq 30 Hz does not divide.*50 per"):
+        connect(plugin, ring)
 
 
-def test_reset_reconnects_and_starts_at_rest(make_peer, connect) -> None:
-    peer = make_peer(hz=120.0)
-    rig = connect(peer)
-    for _ in range(60):
-        rig.observe()
-        rig.apply([0.0, 1.0, -1.0])
-    moving = rig.observe()
-    assert moving.speed > 5.0
-    state = rig.reset()
-    assert peer.resets == 1 and peer.connects == 2 and rig.counters.reconnects == 1
-    assert "reset" in peer.commands
-    assert state.seq > moving.seq
-    assert state.speed < 1.0
-    assert abs(state.obs[index("gap_to_reference")]) * 10.0 < 0.5
-    np.testing.assert_array_equal(state.controls, [0.0, -1.0, -1.0])
-    np.testing.assert_array_equal(state.obs[:28], state.obs[28:56])  # a fresh stack
-    assert rig.plugin_steps < 10  # the plugin restarted its counter for the new socket
-    for _ in range(30):  # the new connection drives on
-        rig.apply([0.0, 1.0, -1.0])
+def test_opponents_are_read_from_their_stream(make_plugin, ring) -> None:
+    opponents = [on_ring(ring, 12, speed=14.0), on_ring(ring, 200, speed=10.0)]
+    plugin = make_plugin(opponents=opponents)
+    with connect(plugin, ring) as rig:
+        assert rig.opponent_count == 2  # "2" ran into the first frame's length
+        for _ in range(5):
+            state = rig.observe()
+        tel = rig.telemetry()
+        assert tel.opponent is not None and tel.opponent_speed == pytest.approx(14.0)
+        gap = math.dist((tel.pose.x, tel.pose.y), (tel.opponent.x, tel.opponent.y))
+        assert gap == pytest.approx(ring.length * 12 / len(ring.x) - 1.0, abs=3.0)
+        assert math.isfinite(state.opponent_distance)
+        assert rig.counters.opponent_frames > 5 and rig.counters.opponent_rejected == 0
+
+
+def test_a_race_without_opponents(make_plugin, ring) -> None:
+    plugin = make_plugin()
+    with connect(plugin, ring) as rig:
         state = rig.observe()
-    assert state.speed > 2.0
-    c = rig.counters
-    assert (c.lost, c.late, c.rejected) == (0, 0, 0)
+        assert rig.opponent_count == 0 and rig.telemetry().opponent is None
+        assert np.isinf(state.opponent_distance) and state.margin == state.edge_distance
 
 
-def test_the_track_comes_from_get_track_info(make_peer, connect, ring) -> None:
-    peer = make_peer(hz=None)
-    rig = connect(peer, track=None)
-    assert rig.track.length == pytest.approx(ring.length, rel=0.005)
-    assert "get_track_info" in peer.commands
-    lockstep(rig, peer, [0.0, 1.0, -1.0])
-    state = rig.observe()
-    assert state.margin == pytest.approx(peer.last_info["margin"][0], abs=0.5)
-
-
-@pytest.mark.parametrize(
-    ("command", "answer", "reason"),
-    [
-        ("get_static_info", b"{'TrackName': __import__('os').getcwd()}", "get_static_info"),
-        ("get_static_info", b'{"TrackName": "x"}', "TrackLength"),
-        ("get_track_info", b'{"left_lane": [], "right_lane": [], "fast_lane": []}', "left_lane"),
-        ("get_track_info", b"\xff" * 10, "UTF-8"),
-    ],
-)
-def test_bad_management_answers_are_protocol_errors(
-    make_peer, connect, command: str, answer: bytes, reason: str
+@pytest.mark.slow
+def test_a_killed_and_restarted_plugin_pauses_then_resumes_with_opponents_joining(
+    make_plugin, ring
 ) -> None:
-    peer = make_peer(hz=None)
-    peer.answers[command] = answer
-    with pytest.raises(RigProtocolError, match=reason):
-        connect(peer, track=None)
+    plugin = make_plugin()
+    with connect(plugin, ring) as rig:
+        seqs = [rig.observe().seq for _ in range(10)]
+        assert rig.opponent_count == 0
+        plugin.kill()
+        with pytest.raises(
+            RigNotResponding, match=r"sent no fresh state for 0\.5 s.*'connect' resent"
+        ):
+            for _ in range(20):
+                seqs.append(rig.observe().seq)
+        plugin.start(opponents=[on_ring(ring, 12, speed=14.0)])  # the race now has one
+        state = observe_until_back(rig)
+        assert state.seq > max(seqs)
+        assert rig.plugin_steps < 10  # the new plugin counts from 0 for its new client
+        for _ in range(5):
+            rig.observe()
+        c = rig.counters
+        assert c.links == 2 and c.resumes == 1 and c.timeouts >= 1
+        assert rig.opponent_count == 1 and rig.telemetry().opponent is not None
 
 
-def test_no_plugin_is_a_clear_error() -> None:
-    import socket
-
-    with socket.socket() as s:  # a port nobody listens on
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    config = AcConfig(ego_port=port, opponents_port=port, management_port=port)
-    with pytest.raises(RigNotResponding, match=f"cannot reach Assetto Corsa at 127.0.0.1:{port}"):
-        AssettoCorsaRig(config)
-
-
-def test_an_unanswered_connect_times_out(make_peer, connect) -> None:
-    peer = make_peer(hz=120.0)
-    with pytest.raises(RigNotResponding, match="did not answer 'connect'"):
-        connect(peer, connect_timeout=0.2, ego_port=_closed_udp_port())
-
-
-def _closed_udp_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_close_is_idempotent_and_says_disconnect(make_peer, connect) -> None:
-    peer = make_peer(hz=120.0)
-    rig = connect(peer)
-    rig.observe()
-    rig.close()
-    rig.close()
-    deadline = time.monotonic() + 1.0
-    while peer.client is not None and time.monotonic() < deadline:
-        time.sleep(0.005)
-    assert peer.client is None
-    with pytest.raises(RuntimeError, match="closed"):
+@pytest.mark.slow
+def test_a_stray_datagram_ends_the_plugins_ego_link_and_a_restart_resumes(
+    make_plugin, ring
+) -> None:
+    plugin = make_plugin()
+    with connect(plugin, ring) as rig:
         rig.observe()
+        plugin.stray()  # another tool on the plugin's port: its ego thread ends for good
+        with pytest.raises(RigNotResponding, match=r"said 'disconnect'.*restart the plugin"):
+            for _ in range(20):
+                rig.observe()
+        with pytest.raises(RigNotResponding):  # it stays silent: the thread is gone
+            rig.observe()
+        plugin.kill()
+        plugin.start()
+        observe_until_back(rig)
+        assert rig.counters.resumes == 1
+    assert "An error occurred" in plugin.log()
 
 
-def test_a_race_without_opponents(make_peer, connect) -> None:
-    peer = make_peer(hz=None, n_opponents=0)
-    rig = connect(peer)
-    state = rig.observe()
-    assert np.isinf(state.opponent_distance) and state.margin == state.edge_distance
-    assert state.obs[index("opponent_distance")] == pytest.approx(2.0)  # 200 m, scaled
-    assert rig.telemetry().opponent is None
-    lockstep(rig, peer, [0.0, 1.0, -1.0])
-    assert rig.observe().speed > 0.0
+def test_a_stray_datagram_to_the_adapter_never_reaches_it(make_plugin, ring) -> None:
+    plugin = make_plugin()
+    with connect(plugin, ring) as rig:
+        rig.observe()
+        port = rig._ego.getsockname()[1]
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
+            other.sendto(b'{"steps": 999999}', ("127.0.0.1", port))
+        for _ in range(5):
+            rig.observe()
+        assert rig.counters.rejected == 0 and rig.plugin_steps < 1000
+
+
+def test_a_slow_management_reply_is_waited_for(make_plugin, ring) -> None:
+    plugin = make_plugin(slow_management_s=1.0)
+    started = time.monotonic()
+    with connect(plugin, ring, management_timeout=3.0) as rig:
+        assert time.monotonic() - started > 1.0  # get_static_info took its second
+        assert rig.static_info.TrackName == "hcsf_ring"
+
+
+def test_a_reply_later_than_the_timeout_is_never_taken_for_the_next_one(make_plugin, ring) -> None:
+    plugin = make_plugin(slow_management_s=1.5)
+    with pytest.raises(RigNotResponding, match=r"did not answer 'get_static_info' within 0\.5 s"):
+        connect(plugin, ring, management_timeout=0.5)
+    with connect(plugin, ring, management_timeout=4.0) as rig:  # a new connection, its own reply
+        assert rig.static_info.CarName == "ks_standin_gt3"
+
+
+def test_nan_from_the_plugin_is_counted_and_the_loop_goes_on(make_plugin, ring) -> None:
+    plugin = make_plugin(ego=on_ring(ring, speed=15.0, nan_every=5))  # json.dumps writes NaN
+    with connect(plugin, ring) as rig:
+        for _ in range(20):
+            state = rig.observe()
+            assert np.isfinite(state.obs).all()
+        assert rig.counters.rejected >= 3
+        assert any("world_position_x" in reason for reason in rig.counters.reasons)
+
+
+def test_hostile_datagrams_are_counted_never_evaluated(make_plugin, ring, tmp_path) -> None:
+    plugin = make_plugin()
+    relay = UdpRelay(plugin.ego_port)
+    pwned = tmp_path / "pwned"
+    try:
+        with connect(plugin, ring, ego_port=relay.port) as rig:
+            rig.observe()
+            hostile = [
+                f"__import__('os').system('touch {pwned}')".encode(),
+                b"{'steps': 999999}",  # a Python literal
+                b'{"steps": 999999, "speed": NaN}',
+                b"\xff\xfe\x00garbage",
+                b"[" * 60_000,
+                b'{"steps": 999999, "speed": "fast"}',
+                b'{"steps": 99',  # truncated
+                b" " * (msg.MAX_DATAGRAM - 10),  # giant
+                b"null",
+            ]
+            for raw in hostile:
+                relay.inject(raw)
+            for _ in range(10):
+                state = rig.observe()
+            c = rig.counters
+            assert c.rejected == len(hostile) and len(c.reasons) == len(hostile)
+            assert all("\n" not in reason and len(reason) < 300 for reason in c.reasons)
+            assert rig.plugin_steps < 1000 and np.isfinite(state.obs).all()
+    finally:
+        relay.close()
+    assert not pwned.exists()
+
+
+@pytest.mark.slow
+def test_lost_duplicated_and_reordered_states_are_counted(make_plugin, ring) -> None:
+    plugin = make_plugin()
+    relay = UdpRelay(plugin.ego_port, Faults(loss=0.1, duplicate=0.1, reorder=0.1, seed=4))
+    try:
+        with connect(plugin, ring, ego_port=relay.port) as rig:
+            seqs, steps = [], []
+            for _ in range(100):
+                seqs.append(rig.observe().seq)
+                steps.append(rig.plugin_steps)
+            relay.faults = Faults()  # let a held datagram out; then the plugin stops
+            time.sleep(0.1)
+            plugin.kill()
+            time.sleep(0.1)
+            with contextlib.suppress(RigNotResponding):
+                rig.observe()  # reads everything that arrived
+            assert np.all(np.diff(seqs) > 0) and np.all(np.diff(steps) > 0)  # nothing stale
+            log, c = relay.log, rig.counters
+            assert log.dropped > 3 and log.duplicated > 3 and log.reordered > 3
+            assert c.lost == log.dropped
+            assert c.duplicates == log.duplicated and c.late == log.reordered
+            assert c.accepted == log.states - log.dropped - log.reordered
+            assert c.sent_by_plugin == rig.plugin_steps == log.states  # what the plugin sent
+    finally:
+        relay.close()

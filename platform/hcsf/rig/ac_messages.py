@@ -1,62 +1,73 @@
-"""Messages of the Assetto Corsa plugin (shared/docs/assetto-corsa-protocol.md), validated.
+"""Messages of the Assetto Corsa plugin (assetto_corsa_gym's ``sensors_par``), validated.
 
-Every message is parsed as JSON (never evaluated) and validated against the documented
-fields with pydantic: numbers must be finite numbers (a string, a bool or NaN is
-refused), counters non-negative integers, the normalised spline position in [0, 1].
-Fields beyond the documented subset are ignored; a documented field of the wrong type
-rejects the whole message. ``FrameReader`` splits the opponents' TCP stream of
-``<length>HEADER-END<payload>`` frames, refusing oversized or garbled headers.
+The plugin's code is the specification (shared/docs/assetto-corsa-protocol.md says where
+it is). What it sends, and how each is read here, never evaluated:
+
+- ego states (UDP): ``json.dumps`` of a dict, parsed as JSON and validated with pydantic
+  (numbers finite numbers, counters non-negative integers, the spline position in [0, 1]);
+  fields beyond the ones read are ignored, a read field of the wrong type rejects the state.
+- management replies (TCP, one persistent connection): JSON, except ``get_config``, which is
+  ``str(config.__dict__)``, a Python literal: read with ``ast.literal_eval`` after a size
+  bound, never ``eval``. ``ReplyReader`` says when a reply is complete (its brackets close),
+  since the plugin keeps the connection open.
+- opponents (TCP): the count as bare digits, then ``str(len(p)) + "HEADER-END" + p`` with
+  ``p`` the Python repr of a list of dicts, sent without pause, so the count and the first
+  length run together (``1`` and ``77`` arrive as ``177HEADER-END[...``). ``OpponentStream``
+  splits them by the first payload's real extent, and reads payloads with a bounded
+  ``ast.literal_eval`` (``nan`` and ``inf`` are names there: refused).
 """
 
 from __future__ import annotations
 
-from typing import Annotated, TypeVar
+import ast
+import re
+from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-#: Largest datagram or frame the adapter reads (bytes); anything longer is refused.
+#: Largest datagram, opponents frame, management reply the adapter reads (bytes).
 MAX_DATAGRAM = 65_507
-MAX_FRAME = 1 << 20
+MAX_FRAME = 1 << 16
+MAX_REPLY = 1 << 23
+MAX_LITERAL = 1 << 16  # get_config and opponents payloads: the bound before literal_eval
 #: Most opponents a frame may list, most points of a track polyline.
 MAX_OPPONENTS = 64
 MAX_POLYLINE = 200_000
-#: Text messages of the ego channel.
+#: Text messages of the ego channel (the only ones besides JSON control replies).
 CONNECT, IDENTIFIED, DISCONNECT = "connect", "identified", "disconnect"
 FRAME_MARK = b"HEADER-END"
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Count = Annotated[int, Field(ge=0)]
+Rate = Annotated[float, Field(gt=0.0, le=1000.0, allow_inf_nan=False)]
 
 
 class _Message(BaseModel):
-    """Strict JSON: numbers are numbers, booleans are booleans, unknown keys ignored."""
+    """Strict: numbers are numbers, booleans are booleans, unknown keys ignored."""
 
     model_config = ConfigDict(strict=True, extra="ignore", frozen=True)
 
 
 class EgoState(_Message):
-    """One state datagram of the ego car (the documented subset that matters here)."""
+    """One state datagram of the ego car: the fields the adapter reads (``structures.py``).
+
+    Axes as the plugin sends them and the gym reads them: ``local_velocity_x`` forward,
+    ``local_velocity_y`` lateral (m/s, car frame), ``angular_velocity_y`` the yaw rate
+    (rad/s; AC's y is up), ``accelX`` lateral and ``accelY`` forward (g). The world
+    ``velocity_*`` (Y up) are not read.
+    """
 
     steps: Count
     currentTime: Finite
     world_position_x: Finite
     world_position_y: Finite
-    world_position_z: Finite
     speed: Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-    velocity_x: Finite
-    velocity_y: Finite
-    velocity_z: Finite
-    angular_velocity_x: Finite = 0.0
-    angular_velocity_y: Finite = 0.0
-    angular_velocity_z: Finite
-    local_velocity_x: Finite | None = None
-    local_velocity_y: Finite | None = None
-    local_velocity_z: Finite | None = None
+    local_velocity_x: Finite
+    local_velocity_y: Finite
+    angular_velocity_y: Finite
     accelX: Finite
     accelY: Finite
     yaw: Finite
-    pitch: Finite = 0.0
-    roll: Finite = 0.0
     accStatus: Finite | None = None
     brakeStatus: Finite | None = None
     steerAngle: Finite | None = None
@@ -65,10 +76,8 @@ class EgoState(_Message):
     LastFF: Finite
     NormalizedSplinePosition: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
     LapCount: Count
-    BestLap: Finite | None = None
     iLastTime: Finite | None = None
     numberOfTyresOut: Annotated[int, Field(ge=0, le=4)]
-    LapInvalidated: bool | int | None = None
     SlipAngle_fl: Finite
     SlipAngle_fr: Finite
     SlipAngle_rl: Finite
@@ -76,21 +85,35 @@ class EgoState(_Message):
 
 
 class OpponentState(_Message):
-    """One opponent of an opponents frame."""
+    """One opponent of an opponents frame: plane position [X, Y, up], km/h, yaw (rad)."""
 
     id: Count
-    world_position: tuple[Finite, Finite, Finite]
+    world_position: Annotated[list[Finite], Field(min_length=3, max_length=3)]
     speedKMH: Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
     yaw: Finite
 
 
 class StaticInfo(_Message):
-    """Answer to ``get_static_info`` (the fields the adapter uses; the rest ignored)."""
+    """Answer to ``get_static_info`` (the fields the adapter uses; the rest ignored).
+
+    ``TrackConfiguration`` is the layout's name, or -1 (an integer) for a track without
+    layouts; ``layout`` gives "" for the latter.
+    """
 
     TrackName: Annotated[str, Field(max_length=200)]
-    TrackConfiguration: Annotated[str, Field(max_length=200)] = ""
+    TrackConfiguration: Annotated[str, Field(max_length=200)] | Literal[-1] = ""
     TrackLength: Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
     CarName: Annotated[str, Field(max_length=200)]
+
+    @property
+    def layout(self) -> str:
+        """The layout name, "" when the track has none (-1)."""
+        return self.TrackConfiguration if isinstance(self.TrackConfiguration, str) else ""
+
+    @property
+    def track_full_name(self) -> str:
+        """``TrackName`` or ``TrackName-layout``, as the gym names track files."""
+        return f"{self.TrackName}-{self.layout}" if self.layout else self.TrackName
 
 
 Point = tuple[Finite, Finite]
@@ -98,27 +121,28 @@ Polyline = Annotated[list[Point], Field(min_length=10, max_length=MAX_POLYLINE)]
 
 
 class TrackInfo(_Message):
-    """Answer to ``get_track_info``: left and right borders and the fast lane (AC frame, m)."""
+    """Answer to ``get_track_info``: left and right borders and the fast lane (plane, m)."""
 
     left_lane: Polyline
     right_lane: Polyline
     fast_lane: Polyline
 
 
-class Controls(_Message):
-    """The client's control reply on the ego channel (absolute positions in [-1, 1])."""
+class PluginConfig(_Message):
+    """The fields of ``get_config`` the adapter checks (``config.py`` of the plugin)."""
 
-    steer: Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
-    acc: Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
-    brake: Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)]
-    enable_gear_shift: bool = False
-    shift_up: bool = False
-    shift_down: bool = False
-    server_steps: Count
+    sampling_freq: Rate
+    ego_sampling_freq: Rate
+    vjoy_executed_by_server: bool = False
+
+    @property
+    def state_hz(self) -> float:
+        """States per second: the plugin sends every ``sampling_freq // ego_sampling_freq`` frames."""
+        every = max(int(self.sampling_freq // self.ego_sampling_freq), 1)
+        return self.sampling_freq / every
 
 
 OPPONENTS = TypeAdapter(Annotated[list[OpponentState], Field(max_length=MAX_OPPONENTS)])
-OPPONENT_COUNT = TypeAdapter(Annotated[int, Field(strict=True, ge=0, le=MAX_OPPONENTS)])
 
 
 class MessageError(ValueError):
@@ -138,13 +162,17 @@ def decode_text(data: bytes, limit: int = MAX_DATAGRAM) -> str:
 M = TypeVar("M", bound=BaseModel)
 
 
+def _first_error(name: str, exc: ValidationError) -> MessageError:
+    first = exc.errors()[0]
+    where = ".".join(str(p) for p in first["loc"]) or "message"
+    return MessageError(f"{name}: {where}: {first['msg']}")
+
+
 def _validate(model: type[M], text: str | bytes) -> M:
     try:
         return model.model_validate_json(text)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "message"
-        raise MessageError(f"{model.__name__}: {where}: {first['msg']}") from None
+        raise _first_error(model.__name__, exc) from None
 
 
 def parse_ego_state(text: str) -> EgoState:
@@ -152,78 +180,203 @@ def parse_ego_state(text: str) -> EgoState:
     return _validate(EgoState, text)
 
 
-def parse_controls(text: str) -> Controls:
-    """A control reply's text as ``Controls`` (the test peer reads them with this)."""
-    return _validate(Controls, text)
-
-
 def parse_static_info(text: str) -> StaticInfo:
-    """The ``get_static_info`` answer."""
+    """The ``get_static_info`` answer (JSON)."""
     return _validate(StaticInfo, text)
 
 
-def parse_track_info(text: str) -> TrackInfo:
-    """The ``get_track_info`` answer."""
+def parse_track_info(text: str) -> TrackInfo | None:
+    """The ``get_track_info`` answer (JSON); None for ``{}``: the plugin found no track file."""
+    if text.strip() == "{}":
+        return None
     return _validate(TrackInfo, text)
 
 
+def literal(text: str, what: str, limit: int = MAX_LITERAL) -> Any:
+    """A Python literal read with ``ast.literal_eval`` after a size bound (never ``eval``)."""
+    if len(text) > limit:
+        raise MessageError(f"{what}: {len(text)} characters is over the {limit} limit")
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError) as exc:
+        reason = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+        raise MessageError(f"{what}: not a Python literal ({reason})") from None
+
+
+def parse_config(text: str) -> PluginConfig:
+    """The ``get_config`` answer: ``str(config.__dict__)``, a Python dict literal."""
+    value = literal(text, "get_config")
+    if not isinstance(value, dict):
+        raise MessageError(f"get_config: a {type(value).__name__}, not a dict")
+    try:
+        return PluginConfig.model_validate(value)
+    except ValidationError as exc:
+        raise _first_error("get_config", exc) from None
+
+
 def parse_opponents(payload: bytes) -> list[OpponentState]:
-    """An opponents frame's payload: a JSON list of opponents."""
+    """An opponents payload: the Python repr of a list of dicts (bounded literal_eval)."""
     try:
-        return OPPONENTS.validate_json(payload)
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "payload"
-        raise MessageError(f"opponents: {where}: {first['msg']}") from None
-
-
-def parse_opponent_count(payload: bytes) -> int:
-    """The first frame of the opponents stream: the number of opponents."""
+        text = payload.decode("ascii")
+    except UnicodeDecodeError:
+        raise MessageError("opponents: not ASCII text") from None
+    value = literal(text, "opponents")
     try:
-        return OPPONENT_COUNT.validate_json(payload)
+        return OPPONENTS.validate_python(value)
     except ValidationError as exc:
-        raise MessageError(f"opponent count: {exc.errors()[0]['msg']}") from None
+        raise _first_error("opponents", exc) from None
 
 
-def frame(payload: bytes) -> bytes:
-    """One ``<length>HEADER-END<payload>`` frame (the peer writes, tests build with it)."""
-    return str(len(payload)).encode() + FRAME_MARK + payload
+_SPECIAL = re.compile(rb"[\[\]{}\"'\\]")
+
+
+class ReplyReader:
+    """Finds where a JSON or Python-literal reply ends: when its outer brackets close.
+
+    ``feed`` returns the whole reply's bytes once complete (None until then); text after it
+    is kept for ``rest``. Strings (single or double quoted, with escapes) are skipped; a
+    reply that does not start with ``{`` or ``[``, or grows over ``limit``, is refused.
+    """
+
+    def __init__(self, limit: int = MAX_REPLY) -> None:
+        self.limit = limit
+        self.buf = bytearray()
+        self._pos = 0
+        self._depth = 0
+        self._quote: int | None = None
+        self._started = False
+
+    def feed(self, data: bytes) -> bytes | None:
+        """Add bytes; the complete reply, or None while it is incomplete."""
+        self.buf += data
+        end = self._scan()
+        if end is None:
+            if len(self.buf) > self.limit:
+                raise MessageError(f"reply over the {self.limit}-byte limit")
+            return None
+        reply, rest = bytes(self.buf[:end]), bytes(self.buf[end:])
+        self.__init__(self.limit)  # type: ignore[misc]
+        self.buf += rest
+        return reply
+
+    def _scan(self) -> int | None:
+        buf = self.buf
+        if not self._started:
+            stripped = len(buf) - len(buf.lstrip())
+            if stripped == len(buf):
+                return None
+            if buf[stripped] not in b"{[":
+                raise MessageError(f"reply starts with {bytes(buf[stripped : stripped + 12])!r}")
+            self._started = True
+            self._pos = stripped
+        pos = self._pos
+        while (m := _SPECIAL.search(buf, pos)) is not None:
+            ch, pos = buf[m.start()], m.start() + 1
+            if self._quote is not None:
+                if ch == 0x5C:  # backslash: skip the escaped byte
+                    if pos >= len(buf):
+                        self._pos = m.start()
+                        return None
+                    pos += 1
+                elif ch == self._quote:
+                    self._quote = None
+                continue
+            if ch in b"\"'":
+                self._quote = ch
+            elif ch in b"{[":
+                self._depth += 1
+            elif ch in b"}]":
+                self._depth -= 1
+                if self._depth == 0:
+                    return pos
+        self._pos = len(buf)
+        return None
 
 
 class FramingError(MessageError):
-    """The stream lost its framing (garbled or oversized header): reconnect to resync."""
+    """The opponents' stream lost its framing: reconnect to resync."""
 
 
-class FrameReader:
-    """Splits a TCP byte stream into frame payloads; keeps partial frames between feeds."""
+class OpponentStream:
+    """Splits the opponents' TCP stream: the count, then ``<length>HEADER-END<payload>`` frames.
+
+    ``feed`` returns how many frames completed and the newest complete payload (bytes, not yet
+    parsed: the plugin sends frames without pause, and only the newest matters). The count is
+    known after the first frame (``count``): its digits run into the first length, so the
+    first payload is measured by its own brackets, its length's digits taken off the end, and
+    what is left is the count. A header that is not digits and the mark, a length over
+    ``max_frame`` or a payload that does not close where its length says raise
+    ``FramingError``.
+    """
 
     def __init__(self, max_frame: int = MAX_FRAME) -> None:
         self.max_frame = max_frame
+        self.count: int | None = None
         self._buf = bytearray()
+        self._window = len(str(max_frame)) * 2 + len(FRAME_MARK)
 
-    def feed(self, data: bytes) -> list[bytes]:
-        """Add received bytes; return every complete payload (``FramingError`` if garbled)."""
-        self._buf += data
-        out: list[bytes] = []
-        digits = len(str(self.max_frame))
-        window = digits + len(FRAME_MARK)
-        while self._buf:
-            mark = self._buf.find(FRAME_MARK, 0, window)
-            if mark < 0:  # header incomplete: digits, then the start of the mark
-                head = bytes(self._buf[:window])
-                rest = head.lstrip(b"0123456789")
-                if len(head) - len(rest) > digits or not FRAME_MARK.startswith(rest):
-                    raise FramingError(f"garbled frame header {head[:24]!r}")
-                return out
-            header = bytes(self._buf[:mark])
-            if not header.isdigit():
-                raise FramingError(f"frame length {header[:24]!r} is not a number")
-            length = int(header)
-            if length > self.max_frame:
-                raise FramingError(f"frame of {length} bytes is over the {self.max_frame} limit")
-            start = mark + len(FRAME_MARK)
-            if len(self._buf) < start + length:
-                return out
-            out.append(bytes(self._buf[start : start + length]))
-            del self._buf[: start + length]
-        return out
+    def feed(self, data: bytes) -> tuple[int, bytes | None]:
+        """Add received bytes; (frames completed, the newest complete payload or None)."""
+        buf = self._buf
+        buf += data
+        frames, newest, pos = 0, None, 0
+        try:
+            while pos < len(buf):
+                found = self._frame_at(pos)
+                if found is None:
+                    break
+                start, length = found
+                frames += 1
+                newest = (start, length)
+                pos = start + length
+        finally:
+            payload = None if newest is None else bytes(buf[newest[0] : newest[0] + newest[1]])
+            del buf[:pos]
+        return frames, payload
+
+    def _frame_at(self, pos: int) -> tuple[int, int] | None:
+        """(payload start, length) of the frame at ``pos``; None while it is incomplete."""
+        buf = self._buf
+        mark = buf.find(FRAME_MARK, pos, pos + self._window)
+        if mark < 0:
+            head = bytes(buf[pos : pos + self._window])
+            rest = head.lstrip(b"0123456789")
+            too_long = len(head) - len(rest) > self._window - len(FRAME_MARK)
+            if too_long or not FRAME_MARK.startswith(rest):
+                raise FramingError(f"garbled frame header {head[:24]!r}")
+            return None
+        digits = bytes(buf[pos:mark])
+        if not digits.isdigit():
+            raise FramingError(f"frame header {digits[:24]!r} is not a number")
+        start = mark + len(FRAME_MARK)
+        if self.count is None:
+            length = self._first_length(digits, start)
+            return None if length is None else (start, length)
+        length = int(digits)
+        if length > self.max_frame:
+            raise FramingError(f"frame of {length} bytes is over the {self.max_frame} limit")
+        if len(buf) < start + length:
+            return None
+        if not (buf[start] == 0x5B and buf[start + length - 1] == 0x5D):  # [ ... ]
+            raise FramingError("a frame's payload does not end where its length says")
+        return start, length
+
+    def _first_length(self, digits: bytes, start: int) -> int | None:
+        """The first payload's length (setting ``count``), None while it is incomplete."""
+        reader = ReplyReader(self.max_frame)
+        try:
+            payload = reader.feed(bytes(self._buf[start:]))
+        except MessageError as exc:
+            raise FramingError(f"first opponents frame: {exc}") from None
+        if payload is None:
+            return None
+        length = str(len(payload)).encode()
+        if not (digits.endswith(length) and len(digits) > len(length)):
+            raise FramingError(
+                f"count and length {digits[:24]!r} do not fit a {len(payload)}-byte payload"
+            )
+        count = int(digits[: -len(length)])
+        if count > MAX_OPPONENTS:
+            raise FramingError(f"{count} opponents is over the {MAX_OPPONENTS} limit")
+        self.count = count
+        return len(payload)

@@ -4,7 +4,8 @@ The plugin gives world-frame values; the rest of the observation (gap to the ref
 path, rays to the edges, curvature ahead, heading error, the opponent's relations, the
 margin) is computed on the rig's ``Track`` exactly as the embedded simulator computes it,
 with the same layout and scales (``hcsf.sim.observation``). How each plugin field is read
-is the table ``FIELD_READING`` (docs/rig.md); check it against a real rig's log once.
+is the table ``FIELD_READING`` (docs/rig.md), checked against the plugin's code run with a
+stand-in car of known kinematics (tests/rig/test_assetto_plugin.py).
 """
 
 from __future__ import annotations
@@ -25,18 +26,20 @@ from hcsf.sim.vehicle import VehicleParams
 G = 9.80665
 KMH = 1.0 / 3.6
 
-#: How the adapter reads the plugin's fields (the simulator's conventions on the left).
+#: How the adapter reads the plugin's fields (the simulator's conventions on the left), as
+#: ``structures.py`` sends them and the gym's ``ac_env.py`` reads them.
 FIELD_READING: dict[str, str] = {
-    "x, y": "world_position_x, world_position_y (m; the track files' plane; z ignored)",
-    "yaw": "yaw (rad, from +x toward +y)",
-    "velocity_long, velocity_lat": "velocity_x, velocity_y (m/s, world) turned into the body frame by yaw",
-    "yaw_rate": "angular_velocity_z (rad/s about the plane's normal, + = left)",
-    "accel_long, accel_lat": "accelX, accelY (g, body frame, + = forward, + = left) x 9.80665",
+    "x, y": "world_position_x, world_position_y (m; the track plane: AC's z and x)",
+    "yaw": "yaw (rad; the plugin sends -heading)",
+    "velocity_long, velocity_lat": "local_velocity_x, local_velocity_y (m/s, car frame; AC's local z and x)",
+    "yaw_rate": "angular_velocity_y (rad/s about AC's y, which is up)",
+    "accel_long, accel_lat": "accelY, accelX (g; AC's AccG z and x) x 9.80665",
     "gear": "actualGear - 1 (AC counts 0 = reverse, 1 = neutral, 2 = first)",
     "rpm": "RPM",
     "force_feedback": "LastFF, clipped to [-1, 1]",
     "slip_angle_*": "SlipAngle_fl/fr/rl/rr (degrees) in radians",
     "out_of_track": "numberOfTyresOut / 4",
+    "opponent x, y, yaw": "world_position[0], world_position[1], yaw (the plugin reorders AC's axes)",
     "opponent_speed": "speedKMH / 3.6",
     "opponent_brake": "0 (the opponents' frames carry no brake)",
 }
@@ -93,9 +96,7 @@ class ObservationStack:
     ) -> AcFrame:
         """The observation after ``state`` (pushed onto the stack) and the nearest opponent."""
         yaw = state.yaw
-        c, s_ = np.cos(yaw), np.sin(yaw)
-        vx = c * state.velocity_x + s_ * state.velocity_y
-        vy = -s_ * state.velocity_x + c * state.velocity_y
+        vx, vy = state.local_velocity_x, state.local_velocity_y
         x, y = state.world_position_x, state.world_position_y
         s, n, idx = self._project(x, y, self._index)
         self._index = idx
@@ -111,10 +112,10 @@ class ObservationStack:
         frame[1] = n - float(self.line.offset_at(s))
         frame[2] = min(max(state.LastFF, -1.0), 1.0)
         frame[3] = state.RPM
-        frame[4] = state.accelX * G
-        frame[5] = state.accelY * G
+        frame[4] = state.accelY * G
+        frame[5] = state.accelX * G
         frame[6] = max(state.actualGear - 1, 0)
-        frame[7] = state.angular_velocity_z
+        frame[7] = state.angular_velocity_y
         frame[8], frame[9] = vx, vy
         frame[10:14] = slips
         frame[14:25] = rays
@@ -156,7 +157,7 @@ class ObservationStack:
             speed=state.speed,
             vx=float(vx),
             vy=float(vy),
-            yaw_rate=state.angular_velocity_z,
+            yaw_rate=state.angular_velocity_y,
             s=s,
             n=n,
             index=idx,

@@ -1,20 +1,30 @@
-"""The Assetto Corsa rig: an adapter for the plugin of shared/docs/assetto-corsa-protocol.md.
+"""The Assetto Corsa rig: an adapter for assetto_corsa_gym's plugin (``sensors_par``).
 
-Three sockets to the plugin: the ego channel (UDP: ``connect`` / ``identified``, one
-JSON state per plugin tick, one JSON control reply per ``apply``), the opponents'
-stream (TCP: a count, then ``<length>HEADER-END<payload>`` frames) and the management
-port (TCP, one command per connection: ``reset``, ``get_static_info``,
-``get_track_info``). Every message is parsed as JSON and validated
-(``hcsf.rig.ac_messages``), never evaluated.
+The plugin's own code is the specification (shared/docs/assetto-corsa-protocol.md); this
+adapter is tested against it, run unmodified under CPython with stand-ins for the game
+(tests/rig/ac_game/). Three sockets:
+
+- management (TCP): one persistent connection (``hcsf.rig.ac_management``): ``get_config``
+  (a Python literal: the plugin's rate, ``ego_sampling_freq``), ``get_static_info``,
+  ``get_track_info`` when no track is given, ``reset``.
+- opponents (TCP): opened by the plugin only when the race has opponents, so optional: a
+  refused connection is a race without them. The stream is split by
+  ``ac_messages.OpponentStream`` and only the newest frame of each read is parsed.
+- ego (UDP): ``connect`` / ``identified``, then one JSON state every
+  ``sampling_freq // ego_sampling_freq`` game frames. The adapter sends nothing else but
+  ``disconnect``: the plugin reads control replies only when its config runs vJoy on the
+  server side, and any datagram it cannot parse ends its ego thread for good.
 
 Stale state never reaches the filter: a state is delivered only if its ``steps`` counter
-is above every one seen since the last connect (the plugin restarts it at 0 on each
+is above every one seen since the last ``identified`` (the plugin restarts it at 0 on each
 ``connect``); older ones are dropped as ``late``, repeats as ``duplicates``, gaps counted
-as ``lost``, bad messages as ``rejected`` (``AcCounters``). ``observe`` waits for a
-fresh state up to ``state_timeout`` and then raises ``RigNotResponding``. ``reset``
-asks the plugin to reset the car, then reconnects the ego channel on a new socket (so
-that no datagram of the old connection can arrive after it) and sends two neutral steps,
-as the stock client does.
+as ``lost``, bad messages as ``rejected`` (``AcCounters``). ``observe`` waits for a fresh
+state up to ``state_timeout``; when none came it resends ``connect`` (the plugin forgets its
+client when it restarts) and raises ``RigNotResponding``, and the next ``observe`` resumes as
+soon as the plugin answers again. After a new ``identified`` that the adapter did not cause
+by ``reset``, it checks that the plugin still runs the same track at the same rate, and
+looks for the opponents' stream again (opponents join only with a plugin restart: the
+plugin lists them once, in ``acMain``).
 
 Only the live loop uses this rig; it waits on sockets (and, in ``reset``, for the
 plugin's reconnect delay), which a simulated study never calls.
@@ -33,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hcsf.rig import ac_messages as msg
+from hcsf.rig.ac_management import Management
 from hcsf.rig.ac_observation import AcFrame, ObservationStack
 from hcsf.rig.base import Pose, RigNotResponding, RigProtocolError, RigState, Telemetry
 from hcsf.sim.controls import NEUTRAL, apply_increment, check_action
@@ -41,6 +52,14 @@ from hcsf.sim.follower import CarView
 from hcsf.sim.raceline import RacingLine
 from hcsf.sim.track import Track, TrackError
 from hcsf.sim.vehicle import GT3, ROADSTER, VehicleParams
+
+#: Where each rate is set, for the line that refuses a session whose rates differ.
+RATE_ORIGIN = "the plugin's ego_sampling_freq, plugin/sensors_par/config.py"
+#: Bytes the opponents' socket buffers: the plugin sends frames without pause, so a small
+#: buffer holds it back instead of queueing old frames.
+OPPONENT_BUFFER = 1 << 15
+#: Bytes the ego socket buffers: a few seconds of states (2-4 kB each) across a stall.
+EGO_BUFFER = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -51,10 +70,9 @@ class AcConfig:
     ego_port: int = 2345
     opponents_port: int = 2346
     management_port: int = 2347
-    control_hz: float = 30.0
-    state_timeout: float = 0.5  # longest wait for a fresh state in observe
-    connect_timeout: float = 5.0  # longest wait for "identified" (connect is resent)
-    connect_retry: float = 0.25  # resend "connect" this often until identified
+    state_timeout: float = 0.5  # longest wait for a fresh state in observe; then connect is resent
+    connect_timeout: float = 5.0  # at start: longest wait for "identified" and the first state
+    connect_retry: float = 0.5  # resend "connect" this often while unanswered (plugin: 0.1 s pause)
     reconnect_delay: float = 1.0  # wait after "reset" before reconnecting (stock client: ~1 s)
     management_timeout: float = 5.0
     opponent_timeout: float = 1.0  # longest silence of the opponents' stream (when it has any)
@@ -76,10 +94,14 @@ class AcCounters:
     late: int = 0  # states older than one already seen: dropped
     duplicates: int = 0  # states with steps already seen: dropped
     rejected: int = 0  # datagrams that were not a valid message
-    opponent_frames: int = 0
+    sent_by_plugin: int = 0  # states the plugin sent (its steps counter, summed over links)
+    connects: int = 0  # "connect" datagrams sent
+    links: int = 0  # "identified" received: the first link, resets, restarts
+    resumes: int = 0  # links after the plugin stopped answering or restarted
+    opponent_frames: int = 0  # frames read on the opponents' stream (only the newest parsed)
     opponent_rejected: int = 0  # bad opponent frames (garbled framing: stream reconnected)
     timeouts: int = 0  # observe found no fresh state in time
-    reconnects: int = 0
+    reconnects: int = 0  # resets (a new ego socket)
     last_rejection: str = ""
     reasons: deque[str] = field(default_factory=lambda: deque(maxlen=20))
 
@@ -139,37 +161,48 @@ class AssettoCorsaRig:
     Parameters
     ----------
     config : hosts, ports and timeouts (``AcConfig``).
-    track : the circuit in AC's frame (e.g. ``load_track("ac_ks_silverstone-gp.csv")``);
+    track : the circuit in the plugin's plane (e.g. ``load_track("ac_ks_silverstone-gp.csv")``);
         by default it is built from the plugin's ``get_track_info`` answer.
+
+    ``control_hz`` is the plugin's state rate (``get_config``); the session runner refuses a
+    protocol at another rate. ``rate_origin`` says where it is set.
     """
+
+    rate_origin = RATE_ORIGIN
 
     def __init__(self, config: AcConfig | None = None, track: Track | None = None) -> None:
         self.config = cfg = config or AcConfig()
-        self.control_hz = cfg.control_hz
         self.counters = AcCounters()
+        self._management = Management(cfg.host, cfg.management_port, cfg.management_timeout)
+        self._ego: socket.socket | None = None
+        self._opp: socket.socket | None = None
+        self._closed = False
         try:
-            self.static_info = msg.parse_static_info(self._management("get_static_info"))
-        except msg.MessageError as exc:
-            raise RigProtocolError(f"get_static_info: {exc}") from None
-        self.track = track or self._fetch_track()
+            self.plugin_config = self._read_config()
+            self.control_hz = self.plugin_config.state_hz
+            self.static_info = self._read_static_info()
+            self.track = track or self._fetch_track()
+        except BaseException:
+            self.close()
+            raise
         self.line: RacingLine = racing_line(self.track, cfg.ego, cfg.line_grip)
         self._stack = ObservationStack(self.track, self.line, cfg.ego, cfg.opponent)
         self._controls = NEUTRAL.copy()
         self._seq = 0
         self._t0 = time.monotonic()
-        self._ego: socket.socket | None = None
-        self._opp: socket.socket | None = None
-        self._opp_reader = msg.FrameReader()
-        self._opp_count: int | None = None
-        self._opponents: list[msg.OpponentState] = []
-        self._closed = False
         self._returned = 0
-        self._opp_retry_at = 0.0
+        self._opp_stream = msg.OpponentStream()
+        self._opponents: list[msg.OpponentState] = []
+        self._opp_expected = False
         self._opp_time = time.monotonic()
+        self._opp_retry_at = 0.0
+        self._resetting = False
+        self._ever_identified = False
+        self._refusal: RigProtocolError | None = None
+        self._recheck = False
         try:
-            self._connect_opponents()
-            self._wait_opponent_count()
-            self._connect_ego()
+            self._probe_opponents()
+            self._open_ego()
             self._state, self._frame = self._first_state()
         except BaseException:
             self.close()
@@ -180,42 +213,50 @@ class AssettoCorsaRig:
         """The newest state not returned before; waits up to state_timeout for one.
 
         States that arrived since the last call are all pushed onto the observation stack;
-        only the newest is returned. The first call after construction returns the first
-        state unless a newer one has arrived.
+        only the newest is returned.
 
         Raises
         ------
         RigNotResponding
-            No fresh state within ``state_timeout``, or the plugin sent ``disconnect``.
+            No fresh state within ``state_timeout`` (``connect`` is resent: call again to
+            resume once the plugin answers), or the plugin said ``disconnect``.
+        RigProtocolError
+            The plugin came back with another track or rate.
         """
         self._check_open()
+        if self._refusal is not None:
+            raise self._refusal
         fresh = self._drain()
         if fresh is not None:
             self._state, self._frame = fresh
         if self._state.seq == self._returned:
             self._state, self._frame = self._wait_fresh(self.config.state_timeout)
+        if self._recheck:
+            self._check_resumed()
         self._check_opponents_fresh()
         return self._deliver()
 
     def apply(self, action: ArrayLike) -> None:
-        """Move the controls by one increment (rate-limited, NaN refused) and send them."""
+        """Move the controls by one increment (rate-limited, NaN refused).
+
+        The controls are kept as ``RigState.controls``; the plugin is sent nothing (see
+        docs/rig.md: controls reach the game through a virtual joystick, not this channel).
+        """
         self._check_open()
         a = check_action(action, 1)[0]
         self._controls = apply_increment(self._controls, a, self.control_hz)
-        self._send_controls()
 
     def reset(self) -> RigState:
-        """Reset the car in AC (closest point of the reference path), reconnect, first state."""
+        """Reset the car in AC, reconnect on a new socket, the first state after it."""
         self._check_open()
-        self._management("reset", answer=False)
+        self._management.request("reset")
         self._close_ego()
-        time.sleep(self.config.reconnect_delay)  # the plugin's reset takes about a second
+        time.sleep(self.config.reconnect_delay)  # the stock client waits a second too
         self.counters.reconnects += 1
         self._controls = NEUTRAL.copy()
         self._stack.reset()
-        self._connect_ego()
-        for _ in range(2):  # two neutral steps, as the stock client sends
-            self._send_controls()
+        self._resetting = True
+        self._open_ego()
         self._state, self._frame = self._first_state()
         self._check_opponents_fresh()
         return self._deliver()
@@ -269,16 +310,19 @@ class AssettoCorsaRig:
             opp_ds=one(opp_ds), opp_n=one(opp_n), opp_speed=one(opp_v),
         )  # fmt: skip
 
+    @property
+    def opponent_count(self) -> int:
+        """Opponents in the race, as the plugin's stream said (0 without a stream)."""
+        return (self._opp_stream.count or 0) if self._opp_expected else 0
+
     def close(self) -> None:
         """Send ``disconnect`` and close every socket (idempotent)."""
         if self._closed:
             return
         self._closed = True
-        if self._ego is not None:
-            self._close_ego()
-        if self._opp is not None:
-            self._opp.close()
-            self._opp = None
+        self._close_ego()
+        self._close_opponents()
+        self._management.close()
 
     def __enter__(self) -> AssettoCorsaRig:
         return self
@@ -286,46 +330,108 @@ class AssettoCorsaRig:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    # ------------------------------------------------------------ management
+    def _read_config(self, retry_for: float = 0.0) -> msg.PluginConfig:
+        """``get_config``: the plugin's rates, refused when its rate is not what it says."""
+        try:
+            config = msg.parse_config(self._management.request("get_config", retry_for=retry_for))
+        except msg.MessageError as exc:
+            raise RigProtocolError(str(exc)) from None
+        if not np.isclose(config.state_hz, config.ego_sampling_freq):
+            raise RigProtocolError(
+                f"the plugin's ego_sampling_freq {config.ego_sampling_freq:g} Hz does not divide "
+                f"its sampling_freq {config.sampling_freq:g} Hz: it sends a state every "
+                f"{int(config.sampling_freq // config.ego_sampling_freq)} frames, "
+                f"{config.state_hz:g} per second (plugin/sensors_par/config.py)"
+            )
+        return config
+
+    def _read_static_info(self, retry_for: float = 0.0) -> msg.StaticInfo:
+        try:
+            return msg.parse_static_info(
+                self._management.request("get_static_info", retry_for=retry_for)
+            )
+        except msg.MessageError as exc:
+            raise RigProtocolError(f"get_static_info: {exc}") from None
+
+    def _check_resumed(self) -> None:
+        """After a restart: the same race (else refused for good), the opponents' stream again."""
+        try:
+            self._check_same_race()
+        except RigProtocolError as exc:
+            self._refusal = exc  # every later observe refuses too: the session cannot go on
+            raise
+        self._recheck = False
+        if self._opp is None:
+            self._probe_opponents()
+            self._wait_opponents()
+
+    def _wait_opponents(self) -> None:
+        """Read the opponents' stream (if the race has one) until its first valid frame."""
+        cfg = self.config
+        deadline = time.monotonic() + cfg.connect_timeout
+        while self._opp_expected and not self._opponents:
+            if time.monotonic() > deadline:
+                raise RigNotResponding(
+                    f"the opponents' stream at {cfg.host}:{cfg.opponents_port} sent no "
+                    f"opponents within {cfg.connect_timeout:g} s"
+                )
+            time.sleep(0.01)
+            self._read_opponents()
+
+    def _check_same_race(self) -> None:
+        """After a restart: the same track and rate as at start, or a protocol error."""
+        retry = self.config.management_timeout
+        config, info = self._read_config(retry), self._read_static_info(retry)
+        if not np.isclose(config.state_hz, self.control_hz):
+            raise RigProtocolError(
+                f"the plugin came back at {config.state_hz:g} Hz, the session runs at "
+                f"{self.control_hz:g} Hz ({RATE_ORIGIN})"
+            )
+        if info.track_full_name != self.static_info.track_full_name:
+            raise RigProtocolError(
+                f"the plugin came back on {info.track_full_name}, the session drives "
+                f"{self.static_info.track_full_name}"
+            )
+
     # ------------------------------------------------------------ ego channel
-    def _connect_ego(self) -> None:
-        """A new UDP socket to the plugin; ``connect`` resent until ``identified``."""
+    def _open_ego(self) -> None:
+        """A new UDP socket to the plugin; ``connect`` sent (resent until ``identified``)."""
         cfg = self.config
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, EGO_BUFFER)
         sock.connect((cfg.host, cfg.ego_port))  # only the plugin's datagrams reach us
         sock.setblocking(False)
         self._ego = sock
         self._sequencer = _Sequencer(self.counters)
+        self._identified = False
         self._peer_disconnected = False
         self._stationary_since: float | None = None
         self._last_lap: int | None = None
         self._lap_start = 0.0
-        deadline = time.monotonic() + cfg.connect_timeout
-        while True:
-            self._send_text(msg.CONNECT)
-            until = min(time.monotonic() + cfg.connect_retry, deadline)
-            while time.monotonic() < until:
-                if not self._readable(until - time.monotonic()):
-                    continue
-                data = self._recv()
-                if data is None:
-                    continue
-                if data == msg.IDENTIFIED.encode():
-                    return
-                self.counters.received += 1
-                self.counters.reject("state or text before identified: ignored")
-            if time.monotonic() >= deadline:
-                raise RigNotResponding(
-                    f"Assetto Corsa at {cfg.host}:{cfg.ego_port} did not answer 'connect' "
-                    f"within {cfg.connect_timeout:g} s"
-                )
+        self._link_steps = 0
+        self._send_connect()
+
+    def _send_connect(self) -> None:
+        self._connect_sent = time.monotonic()
+        self.counters.connects += 1
+        self._send_text(msg.CONNECT)
 
     def _first_state(self) -> tuple[RigState, AcFrame]:
-        """The first fresh state that knows the opponents (if the race has any)."""
+        """The first fresh state after ``identified`` that knows the opponents (if any)."""
         cfg = self.config
         deadline = time.monotonic() + cfg.connect_timeout
         while True:
-            fresh = self._wait_fresh(cfg.connect_timeout)
-            if not self._opp_count or self._opponents:
+            try:
+                fresh = self._wait_fresh(max(deadline - time.monotonic(), 0.0), resend=False)
+            except RigNotResponding:
+                if not self._identified:
+                    raise RigNotResponding(
+                        f"Assetto Corsa at {cfg.host}:{cfg.ego_port} did not answer 'connect' "
+                        f"within {cfg.connect_timeout:g} s"
+                    ) from None
+                raise
+            if not self._opp_expected or self._opponents:
                 return fresh
             if time.monotonic() > deadline:
                 raise RigNotResponding(
@@ -333,45 +439,46 @@ class AssettoCorsaRig:
                     f"opponents within {cfg.connect_timeout:g} s"
                 )
 
-    def _wait_opponent_count(self) -> None:
-        """Read the opponents' stream until its first frame, the count, has come."""
-        cfg = self.config
-        deadline = time.monotonic() + cfg.connect_timeout
-        while self._opp_count is None:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise RigNotResponding(
-                    f"the opponents' stream at {cfg.host}:{cfg.opponents_port} sent no "
-                    f"opponent count within {cfg.connect_timeout:g} s"
-                )
-            if self._opp is not None:
-                select.select([self._opp], [], [], left)
-            self._read_opponents()
-
     def _deliver(self) -> RigState:
         """Mark the current state returned and count it."""
         self._returned = self._state.seq
         self.counters.delivered += 1
         return self._state
 
-    def _wait_fresh(self, timeout: float) -> tuple[RigState, AcFrame]:
-        """Read everything queued; the newest fresh state, waiting up to ``timeout``."""
+    def _wait_fresh(self, timeout: float, resend: bool = True) -> tuple[RigState, AcFrame]:
+        """Read everything queued; the newest fresh state, waiting up to ``timeout``.
+
+        ``connect`` is resent every ``connect_retry`` while no link is up, and once more on a
+        timeout (``resend``): a restarted plugin has no client until it hears one.
+        """
+        cfg = self.config
         deadline = time.monotonic() + timeout
         while True:
             newest = self._drain()
             if self._peer_disconnected:
-                raise RigNotResponding("Assetto Corsa sent 'disconnect': the plugin ended the run")
+                self._peer_disconnected = False
+                self._identified = False
+                raise RigNotResponding(
+                    f"Assetto Corsa at {cfg.host}:{cfg.ego_port} said 'disconnect': its ego "
+                    "thread ended (a datagram it cannot parse ends it); restart the plugin "
+                    "(restart the session in Assetto Corsa), the session resumes when it answers"
+                )
             if newest is not None:
                 return newest
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            if not self._identified and now - self._connect_sent >= cfg.connect_retry:
+                self._send_connect()
+            left = deadline - now
             if left <= 0:
                 self.counters.timeouts += 1
-                cfg = self.config
+                if resend:
+                    self._identified = False  # a restarted plugin needs "connect" again
+                    self._send_connect()
                 raise RigNotResponding(
                     f"Assetto Corsa at {cfg.host}:{cfg.ego_port} sent no fresh state for "
-                    f"{timeout:g} s (last steps {self._sequencer.newest})"
+                    f"{timeout:g} s (last steps {self._sequencer.newest}); 'connect' resent"
                 )
-            self._readable(left)
+            self._readable(min(left, cfg.connect_retry))
 
     def _drain(self) -> tuple[RigState, AcFrame] | None:
         """Handle every datagram and opponent byte waiting; the newest fresh state, if any."""
@@ -392,17 +499,36 @@ class AssettoCorsaRig:
             if text == msg.DISCONNECT:
                 self._peer_disconnected = True
                 return None
-            if text == msg.IDENTIFIED:  # answer to a resent connect: the plugin restarted steps
-                self._sequencer = _Sequencer(c)
+            if text == msg.IDENTIFIED:
+                self._new_link()
                 return None
             state = msg.parse_ego_state(text)
         except msg.MessageError as exc:
             c.reject(str(exc))
             return None
+        if not self._identified:
+            c.reject("a state before 'identified': ignored")
+            return None
         if not self._sequencer.fresh(state.steps):
             return None
+        c.sent_by_plugin += max(state.steps - self._link_steps, 0)
+        self._link_steps = max(self._link_steps, state.steps)
         c.accepted += 1
         return state
+
+    def _new_link(self) -> None:
+        """``identified``: the plugin restarted its counter for us; after a restart, re-check."""
+        c = self.counters
+        c.links += 1
+        resumed = self._ever_identified and not self._resetting
+        self._identified = True
+        self._ever_identified = True
+        self._resetting = False
+        self._sequencer = _Sequencer(c)
+        self._link_steps = 0
+        if resumed:
+            c.resumes += 1
+            self._recheck = True  # done by observe before it delivers a state of this link
 
     def _accept(self, state: msg.EgoState) -> tuple[RigState, AcFrame]:
         """Push a fresh state onto the observation stack; its ``RigState``."""
@@ -445,26 +571,20 @@ class AssettoCorsaRig:
         )
         return rig_state, f
 
-    def _send_controls(self) -> None:
-        c = self._controls
-        reply = msg.Controls(
-            steer=float(c[0]),
-            acc=float(c[1]),
-            brake=float(c[2]),
-            server_steps=self._sequencer.newest or 0,
-        )
-        self._send_text(reply.model_dump_json())
-
     def _send_text(self, text: str) -> None:
+        """Send a text the plugin parses (``connect``, ``disconnect``); a dead port is silence."""
         assert self._ego is not None
         try:
             self._ego.send(text.encode())
+        except ConnectionRefusedError:
+            return  # ICMP port unreachable: the plugin is down; the silence says the rest
         except OSError as exc:
             raise RigNotResponding(f"cannot send to Assetto Corsa: {exc}") from None
 
     def _recv(self) -> bytes | None:
         """One datagram, or None when none is waiting (or the port is unreachable)."""
-        assert self._ego is not None
+        if self._ego is None:
+            return None
         try:
             return self._ego.recv(msg.MAX_DATAGRAM + 1)
         except (BlockingIOError, InterruptedError):
@@ -473,8 +593,11 @@ class AssettoCorsaRig:
             return None
 
     def _readable(self, timeout: float) -> bool:
-        socks = [s for s in (self._ego, self._opp) if s is not None]
-        ready, _, _ = select.select(socks, [], [], max(timeout, 0.0))
+        """Wait for a datagram (the opponents' stream is always readable: read per drain)."""
+        if self._ego is None:
+            time.sleep(max(timeout, 0.0))
+            return False
+        ready, _, _ = select.select([self._ego], [], [], max(timeout, 0.0))
         return bool(ready)
 
     def _close_ego(self) -> None:
@@ -486,69 +609,78 @@ class AssettoCorsaRig:
         self._ego = None
 
     # ---------------------------------------------------------- opponents
-    def _connect_opponents(self) -> None:
+    def _probe_opponents(self) -> None:
+        """Connect to the opponents' stream if the plugin opened it (a race with opponents)."""
         cfg = self.config
+        self._close_opponents()
         try:
-            sock = socket.create_connection(
-                (cfg.host, cfg.opponents_port), timeout=cfg.management_timeout
-            )
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, OPPONENT_BUFFER)
+            sock.settimeout(cfg.management_timeout)
+            sock.connect((cfg.host, cfg.opponents_port))
+        except ConnectionRefusedError:
+            sock.close()
+            self._opp_expected, self._opponents = False, []
+            return
         except OSError as exc:
+            sock.close()
             raise RigNotResponding(
                 f"cannot reach the opponents' stream at {cfg.host}:{cfg.opponents_port}: {exc}"
             ) from None
         sock.setblocking(False)
         self._opp = sock
-        self._opp_reader = msg.FrameReader()
-        self._opp_count = None
+        self._opp_stream = msg.OpponentStream()
+        self._opp_expected = True
+        self._opp_time = time.monotonic()
+
+    def _close_opponents(self) -> None:
+        if self._opp is not None:
+            with contextlib.suppress(OSError):
+                self._opp.close()
+            self._opp = None
 
     def _read_opponents(self) -> None:
-        """Read the opponents' stream; the latest valid frame replaces the opponents."""
+        """Read the opponents' stream; the newest valid frame replaces the opponents."""
         if self._opp is None:
-            if time.monotonic() < self._opp_retry_at:
-                return
-            self._reconnect_opponents()
+            if self._opp_expected and time.monotonic() >= self._opp_retry_at:
+                self._opp_retry_at = time.monotonic() + 1.0
+                self._probe_opponents()
             if self._opp is None:
                 return
-        while True:
+        frames, newest = 0, None
+        for _ in range(4):  # a few buffers a call: the plugin never pauses
             try:
-                data = self._opp.recv(65536)
+                data = self._opp.recv(OPPONENT_BUFFER)
             except (BlockingIOError, InterruptedError):
-                return
+                break
             except OSError:
                 data = b""
-            if not data:  # the plugin closed the stream: reconnect once per drain
-                self._opp.close()
-                self._opp = None
-                self._reconnect_opponents()
-                return
+            if not data:  # the plugin closed the stream (it restarted or ended the race)
+                self._close_opponents()
+                break
             try:
-                payloads = self._opp_reader.feed(data)
+                n, payload = self._opp_stream.feed(data)
             except msg.FramingError as exc:
                 self.counters.reject(str(exc), opponent=True)
-                self._opp.close()
-                self._opp = None
-                self._reconnect_opponents()
-                return
-            for payload in payloads:
-                self._handle_opponent_payload(payload)
+                self._close_opponents()  # resynchronised by a new connection
+                break
+            frames, newest = frames + n, payload or newest
+        if newest is not None:
+            self.counters.opponent_frames += frames
+            self._handle_opponent_payload(newest)
 
     def _handle_opponent_payload(self, payload: bytes) -> None:
         try:
-            if self._opp_count is None:
-                self._opp_count = msg.parse_opponent_count(payload)
-                self._opp_time = time.monotonic()
-                return
             opponents = msg.parse_opponents(payload)
         except msg.MessageError as exc:
             self.counters.reject(str(exc), opponent=True)
             return
-        self.counters.opponent_frames += 1
         self._opponents = opponents
         self._opp_time = time.monotonic()
 
     def _check_opponents_fresh(self) -> None:
         """Raise if the opponents' stream, which has opponents, went silent (stale margins)."""
-        if not self._opp_count:
+        if not self._opp_expected:
             return
         silent = time.monotonic() - self._opp_time
         if silent > self.config.opponent_timeout:
@@ -559,55 +691,24 @@ class AssettoCorsaRig:
                 f"valid for {silent:.2f} s"
             )
 
-    def _reconnect_opponents(self) -> None:
-        try:
-            self._connect_opponents()
-        except RigNotResponding:
-            self._opp = None  # keep the last opponents; retried a second later
-            self._opp_retry_at = time.monotonic() + 1.0
-
-    # --------------------------------------------------------- management
-    def _management(self, command: str, answer: bool = True) -> str:
-        """One command on its own TCP connection; the answer text (read to the end)."""
-        cfg = self.config
-        where = f"{cfg.host}:{cfg.management_port}"
-        try:
-            with socket.create_connection(
-                (cfg.host, cfg.management_port), timeout=cfg.management_timeout
-            ) as sock:
-                sock.sendall(command.encode())
-                if not answer:
-                    return ""
-                sock.shutdown(socket.SHUT_WR)
-                chunks, size = [], 0
-                while chunk := sock.recv(65536):
-                    size += len(chunk)
-                    if size > msg.MAX_FRAME * 8:
-                        raise RigProtocolError(f"'{command}' answer from {where} is too long")
-                    chunks.append(chunk)
-        except TimeoutError:
-            raise RigNotResponding(f"Assetto Corsa at {where} did not answer '{command}'") from None
-        except OSError as exc:
-            raise RigNotResponding(f"cannot reach Assetto Corsa at {where}: {exc}") from None
-        try:
-            return msg.decode_text(b"".join(chunks), msg.MAX_FRAME * 8)
-        except msg.MessageError as exc:
-            raise RigProtocolError(f"'{command}' answer: {exc}") from None
-
+    # --------------------------------------------------------- management (track)
     def _fetch_track(self) -> Track:
         """The circuit from ``get_track_info`` (borders; the fast lane as reference path)."""
         try:
-            info = msg.parse_track_info(self._management("get_track_info"))
+            info = msg.parse_track_info(self._management.request("get_track_info"))
         except msg.MessageError as exc:
             raise RigProtocolError(f"get_track_info: {exc}") from None
+        name = self.static_info.track_full_name
+        if info is None:
+            raise RigProtocolError(
+                f"get_track_info: the plugin found no track file for {name} "
+                "(content/tracks/.../ai/fast_lane.ai); give the track as a file (--track FILE)"
+            )
         left, right = np.array(info.left_lane), np.array(info.right_lane)
         if left.shape != right.shape:
             raise RigProtocolError("get_track_info: left and right borders differ in length")
         centre = 0.5 * (left + right)
         half = 0.5 * np.hypot(*(left - right).T)
-        name = self.static_info.TrackName
-        if self.static_info.TrackConfiguration:
-            name += f"-{self.static_info.TrackConfiguration}"
         try:
             return Track(
                 centre[:, 0], centre[:, 1], half, half, name=name,

@@ -135,6 +135,23 @@ def session_ticks(protocol: Protocol, number: int, minutes_scale: float = 1.0) -
     return ticks
 
 
+def check_rates(rig: Rig, clock: Clock, hz: float) -> None:
+    """Refuse (before any countdown) a rig or clock at another rate than the protocol's.
+
+    The line names both rates and where each is set: the rig's ``rate_origin`` where it has
+    one (Assetto Corsa: the plugin's config), the protocol's ``study.control_rate_hz``.
+    """
+    for what, rate in (("rig", rig.control_hz), ("clock", clock.hz)):
+        if not math.isclose(rate, hz):
+            origin = getattr(rig, "rate_origin", "") if what == "rig" else ""
+            raise RunnerError(
+                f"the {what} runs at {rate:g} Hz"
+                + (f" ({origin})" if origin else "")
+                + f", the protocol at {hz:g} Hz (study.control_rate_hz, protocol.toml): "
+                "set one to the other (docs/rig.md, Rates)"
+            )
+
+
 def run_session(
     engine: Engine,
     protocol: Protocol,
@@ -162,9 +179,7 @@ def run_session(
     """
     hz = float(protocol.study.control_rate_hz)
     ticks = session_ticks(protocol, number, minutes_scale)
-    for what, rate in (("rig", rig.control_hz), ("clock", clock.hz)):
-        if not math.isclose(rate, hz):
-            raise RunnerError(f"the {what} runs at {rate:g} Hz, the protocol at {hz:g} Hz")
+    check_rates(rig, clock, hz)
     configure_process()
     study_id = protocol.study.id
     sweep_orphans(engine, study_id, actor, hz)  # a dead runner's run counts as driven
@@ -358,10 +373,12 @@ class _Loop:
     # --- pauses -------------------------------------------------------------------------------
 
     def _rig_failed(self, exc: RigError) -> None:
-        self.control.pause(
+        self.control.pause(self._pause_message(exc), by="rig")
+
+    def _pause_message(self, exc: RigError) -> str:
+        return (
             f"rig not responding: {exc}; session paused at {self.k / self.hz:.1f} s, "
-            "the data so far is kept; resume once the rig is back, or abort",
-            by="rig",
+            "the data so far is kept; it resumes when the rig answers again, or abort"
         )
 
     def _observe_or_pause(self) -> RigState | None:
@@ -371,17 +388,34 @@ class _Loop:
             self._rig_failed(exc)
             return None
 
+    def _observe_quietly(self) -> RigState | None:
+        """A fresh state, or None while the rig still does not answer (the pause goes on)."""
+        try:
+            return self.rig.observe()
+        except RigError as exc:
+            self.control.message = self._pause_message(exc)
+            return None
+
     def _paused(self) -> RigState | None:
         """Wait while paused (reporting once a second); then a fresh state, or None."""
         control = self.control
         if self.writer is not None:
             self.writer.hand_over()  # what was driven before the pause is stored meanwhile
+        state = None
         while control.paused and not control.aborted.is_set():
             self.report("paused", control.message)
-            control.wait_while_paused(1.0)
+            if control.paused_by == "rig":  # it resumes by itself once the rig answers again
+                state = self._observe_quietly()
+                if state is not None and control.paused_by == "rig":
+                    control.resume()
+                    break
+                control.wait_while_paused(0.2)
+            else:
+                control.wait_while_paused(1.0)
         if control.aborted.is_set():
             return None
-        state = self._observe_or_pause()
+        if state is None:
+            state = self._observe_or_pause()
         self.clock.hold(self.k)
         return state
 
