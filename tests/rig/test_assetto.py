@@ -189,7 +189,7 @@ def test_a_killed_and_restarted_plugin_pauses_then_resumes_with_opponents_joinin
         for _ in range(5):
             rig.observe()
         c = rig.counters
-        assert c.links == 2 and c.resumes == 1 and c.timeouts >= 1
+        assert c.links >= 2 and c.resumes == 1 and c.timeouts >= 1
         assert rig.opponent_count == 1 and rig.telemetry().opponent is not None
 
 

@@ -10,7 +10,6 @@ import sys
 import textwrap
 import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -265,51 +264,95 @@ def test_pause_and_abort_from_another_thread(sqlite_engine, protocol, monitor):
     assert r.pauses == 1
 
 
-def test_a_rig_that_stops_answering_pauses_the_session_and_keeps_its_data(
-    sqlite_engine, protocol, monitor
+@pytest.fixture
+def protocol_25hz(protocol_dir):
+    """The packaged protocol at the plugin's default 25 Hz (as a lab sets it for the game)."""
+    from hcsf.protocol import load_protocol
+
+    path = protocol_dir / "protocol.toml"
+    path.write_text(path.read_text().replace("control_rate_hz = 30", "control_rate_hz = 25"))
+    return load_protocol(protocol_dir)
+
+
+def test_a_protocol_at_another_rate_than_the_plugin_is_refused_before_the_countdown(
+    sqlite_engine, protocol, monitor, tmp_path
 ):
     from hcsf.rig import AssettoCorsaRig
     from hcsf.sim.track_io import default_circuit
-    from tests.rig.ac_peer import AcPeer
-    from tests.rig.conftest import FAST
+    from tests.rig.ac_plugin import PluginProcess
 
+    plugin = PluginProcess(tmp_path / "plugin")
+    plugin.start()
+    rig = AssettoCorsaRig(plugin.config(), track=default_circuit())
+    progress, before = [], _counts(sqlite_engine)
+    try:
+        source = SyntheticInput.of_skill(rig, 3, session=0, seed=0)
+        with pytest.raises(HcsfError) as refused:
+            run_session(sqlite_engine, protocol, "P001", 1, rig=rig, source=source,
+                        clock=WallClock(30), monitor=monitor, actor="op", countdown_s=5.0,
+                        progress=progress.append)  # fmt: skip
+    finally:
+        rig.close()
+        plugin.kill()
+    line = str(refused.value)
+    assert "\n" not in line and progress == []  # one line, before any countdown
+    assert "the rig runs at 25 Hz (the plugin's ego_sampling_freq" in line
+    assert "the protocol at 30 Hz (study.control_rate_hz, protocol.toml)" in line
+    assert _counts(sqlite_engine) == before  # nothing written
+
+
+@pytest.mark.slow
+def test_a_plugin_killed_mid_session_pauses_it_with_its_data_and_it_resumes_by_itself(
+    protocol_25hz, sqlite_url, monitor, tmp_path
+):
+    from hcsf.rig import AssettoCorsaRig
+    from hcsf.sim.track_io import default_circuit
+    from tests.rig.ac_plugin import PluginProcess
+    from tests.rig.conftest import on_ring
+
+    engine = make_engine(sqlite_url)
+    migrate.upgrade(engine)
+    _people(engine, protocol_25hz)
     ring = default_circuit()
-    peer = AcPeer(ring, hz=30.0)
-    rig = AssettoCorsaRig(replace(FAST, **peer.ports), track=ring)
+    plugin = PluginProcess(tmp_path / "plugin", ego=on_ring(ring, speed=15.0))
+    plugin.start()
+    rig = AssettoCorsaRig(plugin.config(), track=ring)
     control, frames = SessionControl(), Publisher()
     seen: dict[str, object] = {}
 
-    def rig_goes_silent() -> None:
+    def plugin_crashes_and_comes_back() -> None:
         while (f := frames.latest()) is None or f.step < 30:
             time.sleep(0.01)
-        peer.set_silent(True)
+        plugin.kill()
         while not control.paused:
             time.sleep(0.01)
         seen["message"], seen["by"] = control.message, control.paused_by
         time.sleep(1.0)  # the writer flushes what it holds while the session is paused
-        with read_only(sqlite_engine) as s:
+        with read_only(engine) as s:
             seen["stored"] = s.scalar(select(func.count()).select_from(Step))
             seen["status"] = s.scalar(select(SessionRun.status))
         seen["published"] = frames.published
-        peer.set_silent(False)
-        control.resume()
+        plugin.start()  # nobody presses resume: the session goes on once the plugin answers
 
-    thread = threading.Thread(target=rig_goes_silent)
+    thread = threading.Thread(target=plugin_crashes_and_comes_back)
     thread.start()
     try:
         source = SyntheticInput.of_skill(rig, 3, session=0, seed=0)
-        r = run_session(sqlite_engine, protocol, "P001", 1, rig=rig, source=source,
-                        clock=WallClock(30), monitor=monitor, actor="op", minutes_scale=0.01,
+        r = run_session(engine, protocol_25hz, "P001", 1, rig=rig, source=source,
+                        clock=WallClock(25), monitor=monitor, actor="op", minutes_scale=0.02,
                         control=control, publish=frames, countdown_s=0.0)  # fmt: skip
     finally:
         thread.join(30)
         rig.close()
-        peer.close()
+        plugin.kill()
     assert "rig not responding" in seen["message"] and "data so far is kept" in seen["message"]
+    assert "resumes when the rig answers again" in seen["message"]
     assert seen["by"] == "rig" and seen["status"] == "running"
-    assert seen["stored"] == seen["published"]  # every tick before the silence is stored, whole
-    assert r.status == "completed" and r.steps == 90
-    assert [row["step"] for row in _steps(sqlite_engine, r.run_id)] == list(range(90))
+    assert seen["stored"] == seen["published"]  # every tick before the crash is stored, whole
+    assert r.status == "completed" and r.steps == 150 and r.pauses == 1
+    assert [row["step"] for row in _steps(engine, r.run_id)] == list(range(150))
+    assert rig.counters.resumes == 1
+    engine.dispose()
 
 
 CHILD = """

@@ -405,6 +405,7 @@ class AssettoCorsaRig:
         self._ego = sock
         self._sequencer = _Sequencer(self.counters)
         self._identified = False
+        self._identified_at = -np.inf
         self._peer_disconnected = False
         self._stationary_since: float | None = None
         self._last_lap: int | None = None
@@ -471,12 +472,16 @@ class AssettoCorsaRig:
             left = deadline - now
             if left <= 0:
                 self.counters.timeouts += 1
-                if resend:
+                # a starting plugin answers "connect" a second before it ticks: no resend then
+                starting = self._link_steps == 0 and now - self._identified_at < cfg.connect_timeout
+                resent = resend and not starting
+                if resent:
                     self._identified = False  # a restarted plugin needs "connect" again
                     self._send_connect()
                 raise RigNotResponding(
                     f"Assetto Corsa at {cfg.host}:{cfg.ego_port} sent no fresh state for "
-                    f"{timeout:g} s (last steps {self._sequencer.newest}); 'connect' resent"
+                    f"{timeout:g} s (last steps {self._sequencer.newest})"
+                    + ("; 'connect' resent" if resent else "")
                 )
             self._readable(min(left, cfg.connect_retry))
 
@@ -520,8 +525,10 @@ class AssettoCorsaRig:
         """``identified``: the plugin restarted its counter for us; after a restart, re-check."""
         c = self.counters
         c.links += 1
-        resumed = self._ever_identified and not self._resetting
+        # a second "identified" of one outage (two queued connects) is no second resume
+        resumed = self._ever_identified and not self._resetting and not self._identified
         self._identified = True
+        self._identified_at = time.monotonic()
         self._ever_identified = True
         self._resetting = False
         self._sequencer = _Sequencer(c)
