@@ -400,6 +400,9 @@ def session_run(
     ),
     countdown: float = typer.Option(5.0, "--countdown", help="Seconds counted down first."),
     ac_host: str = typer.Option("127.0.0.1", "--ac-host", help="Assetto Corsa plugin's host."),
+    ac_track: Path = typer.Option(
+        None, "--ac-track", help="Assetto Corsa: the track file (default: the plugin's track)."
+    ),
     monitor: Path = typer.Option(
         None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
     ),
@@ -428,7 +431,7 @@ def session_run(
     for run_id in sweep_orphans(engine, c.protocol.study.id, c.settings.operator, rate):
         typer.echo(f"session run {run_id} had no runner any more: marked interrupted", err=True)
     condition = check_can_start(engine, c.protocol, code, number)  # before touching a rig
-    rig = _open_rig(rig_kind, seed, ac_host)
+    rig = _open_rig(rig_kind, seed, ac_host, ac_track)
     try:
         safety = _monitor_for(monitor, rig.track)
         source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
@@ -461,15 +464,17 @@ def session_run(
         raise typer.Exit(1)
 
 
-def _open_rig(kind: str, seed: int, ac_host: str):
+def _open_rig(kind: str, seed: int, ac_host: str, ac_track: Path | None = None):
     """The rig of ``--rig``; a rig that cannot be reached is one clear error."""
     from hcsf.rig import AcConfig, AssettoCorsaRig, EmbeddedRig, RigError
+    from hcsf.sim.track_io import TrackFileError, load_track
 
     if kind == "embedded":
         return EmbeddedRig(seed=seed)
     try:
-        return AssettoCorsaRig(AcConfig(host=ac_host))
-    except RigError as exc:
+        track = None if ac_track is None else load_track(ac_track)
+        return AssettoCorsaRig(AcConfig(host=ac_host), track=track)
+    except (RigError, TrackFileError) as exc:
         raise HcsfError(f"Assetto Corsa rig: {exc}") from None
 
 

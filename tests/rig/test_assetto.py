@@ -122,7 +122,7 @@ def test_a_track_with_a_layout_is_named_as_the_gym_names_it(make_plugin, ring) -
 
 def test_a_plugin_without_a_track_file_is_a_clear_error(make_plugin) -> None:
     plugin = make_plugin()
-    with pytest.raises(RigProtocolError, match=r"no track file for hcsf_ring.*--track FILE"):
+    with pytest.raises(RigProtocolError, match=r"no track file for hcsf_ring.*--ac-track FILE"):
         connect(plugin, None)
 
 

@@ -709,7 +709,7 @@ class AssettoCorsaRig:
         if info is None:
             raise RigProtocolError(
                 f"get_track_info: the plugin found no track file for {name} "
-                "(content/tracks/.../ai/fast_lane.ai); give the track as a file (--track FILE)"
+                "(content/tracks/.../ai/fast_lane.ai); give the track as a file (--ac-track FILE)"
             )
         left, right = np.array(info.left_lane), np.array(info.right_lane)
         if left.shape != right.shape:
