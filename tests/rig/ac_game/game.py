@@ -7,7 +7,8 @@ checks beside ``sys.executable``, applies the spec's config lines to the plugin'
 ``config`` (as a lab edits ``config.py``), calls ``acMain`` and then ``acUpdate`` at the
 game's frame rate, drift-free, as AC does. The ego car follows known kinematics so that a
 test can check each field the plugin sends: a circle of signed radius (+ = left) at constant
-speed with a constant sideslip, or a straight line with constant acceleration.
+speed with a constant sideslip, or a straight line with constant acceleration; or, for a
+long session, a closed path (the circuit's centre line) driven at constant speed.
 
 Frames of the stand-in (the plugin's own reading, ``structures.py``): the track plane is
 (X, Y) = (AC z, AC x), AC's y is up. The car's plane pose is (x, y, yaw), yaw from +X toward
@@ -22,6 +23,7 @@ It prints ``READY`` once the plugin's sockets are open, and ``frames N`` every s
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 import os
@@ -56,14 +58,30 @@ class Car:
         self.beta = float(spec.get("beta", 0.0))  # sideslip (rad), + = moving toward the left
         self.accel = float(spec.get("accel", 0.0))  # m/s^2 along the path (straight only)
         self.nan_every = int(spec.get("nan_every", 0))  # every n-th frame's position is NaN
+        self.path = [tuple(p) for p in spec.get("path", [])]  # a closed line driven at speed
         self.t = 0.0
         self.frame = 0
+        if self.path:
+            self._arc = [0.0]
+            for a, b in zip(self.path, self.path[1:] + self.path[:1], strict=True):
+                self._arc.append(self._arc[-1] + math.dist(a, b))
 
     def at(self, t: float, frame: int) -> None:
         self.t, self.frame = t, frame
 
+    def _on_path(self, t: float) -> tuple[float, float, float]:
+        """(x, y, heading) ``v0 t`` along the closed path."""
+        s = (self.v0 * t) % self._arc[-1]
+        i = min(bisect.bisect_right(self._arc, s) - 1, len(self.path) - 1)
+        (ax, ay), (bx, by) = self.path[i], self.path[(i + 1) % len(self.path)]
+        u = (s - self._arc[i]) / max(self._arc[i + 1] - self._arc[i], 1e-9)
+        return ax + u * (bx - ax), ay + u * (by - ay), math.atan2(by - ay, bx - ax)
+
     @property
     def rate(self) -> float:
+        if self.path:  # the heading's change over the next tenth of a second
+            a, b = self._on_path(self.t)[2], self._on_path(self.t + 0.1)[2]
+            return ((b - a + math.pi) % (2 * math.pi) - math.pi) / 0.1
         return 0.0 if self.radius is None else self.v0 / float(self.radius)
 
     @property
@@ -72,12 +90,16 @@ class Car:
 
     @property
     def yaw(self) -> float:
+        if self.path:
+            return self._on_path(self.t)[2]
         return self.yaw0 + self.rate * self.t
 
     def position(self) -> tuple[float, float]:
         t, course0 = self.t, self.yaw0 + self.beta
         if self.nan_every and self.frame % self.nan_every == 0:
             return math.nan, math.nan
+        if self.path:
+            return self._on_path(t)[:2]
         if self.radius is None:
             s = self.v0 * t + 0.5 * self.accel * t * t
             return self.x0 + s * math.cos(course0), self.y0 + s * math.sin(course0)
@@ -90,7 +112,8 @@ class Car:
 
     def body_accel(self) -> tuple[float, float]:
         """(forward, lateral) acceleration in m/s^2 (lateral + toward the left)."""
-        along, normal = (self.accel if self.radius is None else 0.0), self.speed * self.rate
+        along = self.accel if self.radius is None and not self.path else 0.0
+        normal = self.speed * self.rate
         b = self.beta
         return along * math.cos(b) - normal * math.sin(b), along * math.sin(b) + normal * math.cos(
             b
