@@ -433,7 +433,7 @@ def session_run(
     condition = check_can_start(engine, c.protocol, code, number)  # before touching a rig
     rig = _open_rig(rig_kind, seed, ac_host, ac_track)
     try:
-        safety = _monitor_for(monitor, rig.track)
+        safety = _session_monitor(monitor, rig.track, c.protocol.condition(condition).filter)
         source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
         control = SessionControl()
         previous = signal.signal(
@@ -810,12 +810,19 @@ def train_command(
     resume: bool = typer.Option(
         False, "--resume", help="Continue from the newest good checkpoint in --out."
     ),
+    track: Path = typer.Option(
+        None, "--track", help="Train on this track file (TUMFTM or assetto_corsa_gym CSV)."
+    ),
 ) -> None:
     """Train the safety monitor (SAC on the discounted safety Bellman equation)."""
+    from dataclasses import replace
+
     from hcsf.safety.training.config import load_config, packaged_config
     from hcsf.safety.training.sac import train
 
     cfg = load_config(config if config is not None else packaged_config("default"))
+    if track is not None:
+        cfg = replace(cfg, track=str(track))
     train(cfg, out, resume=resume, echo=typer.echo)
 
 
@@ -885,6 +892,24 @@ def _monitor_for(path: Path | None, track: Track | None = None) -> SafetyMonitor
     return load_monitor(
         path if path is not None else packaged_monitor(), track or default_circuit()
     )
+
+
+def _session_monitor(path: Path | None, track: Track, kind: str) -> SafetyMonitor | None:
+    """The monitor of a session on ``track``: an unassisted one (kind ``none``) needs none of
+    its track (Q and V are then not logged); an assisted one without one is refused, naming
+    the command that trains one."""
+    from hcsf.safety.loading import MonitorLoadError
+
+    try:
+        return _monitor_for(path, track)
+    except MonitorLoadError as exc:
+        if kind == "none":
+            return None
+        raise HcsfError(
+            f"no monitor for track {track.name!r} ({exc}): train one in the embedded simulator "
+            "with `hcsf train --track FILE` (FILE: the track as a CSV, e.g. the one the "
+            "plugin describes), export it with `hcsf export-monitor` and pass it with --monitor"
+        ) from None
 
 
 def _skills(text: str) -> list[int]:

@@ -85,6 +85,12 @@ class ObservationStack:
         self._angles = np.radians(ob.RAY_ANGLES_DEG)
         self.reset()
 
+    def warm_up(self) -> None:
+        """Build the track's distance grid and compile the kernels once (about a second)."""
+        x, y = np.array([self.track.x[0]]), np.array([self.track.y[0]])
+        self.track.cast_rays(x, y, self._angles[None, :], ob.RAY_RANGE, 16)
+        self.track.project(x, y)
+
     def reset(self) -> None:
         """Forget the stack and the projection guess."""
         self._history: np.ndarray | None = None

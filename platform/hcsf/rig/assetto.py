@@ -187,6 +187,7 @@ class AssettoCorsaRig:
             raise
         self.line: RacingLine = racing_line(self.track, cfg.ego, cfg.line_grip)
         self._stack = ObservationStack(self.track, self.line, cfg.ego, cfg.opponent)
+        self._stack.warm_up()  # the track's distance grid and kernels, before states queue
         self._controls = NEUTRAL.copy()
         self._seq = 0
         self._t0 = time.monotonic()

@@ -62,6 +62,7 @@ def test_cli_writes_monitor_json_consistent_with_its_confusion(
     card = (out / "model-card.md").read_text(encoding="utf-8")
     assert f"fallback failure rate: {data['failure_rate']:.1%}" in card
     assert "sha256" in card and "`replay_size`" in card and "track `hcsf-ring`" in card
+    assert "trained in the embedded simulator" in card and "not in Assetto Corsa" in card
 
 
 def test_evaluation_is_reproducible(smoke_run: Path) -> None:
