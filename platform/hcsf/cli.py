@@ -410,7 +410,7 @@ def session_run(
     """Drive session N of participant CODE on the wall clock at the protocol's rate.
 
     Ctrl-C aborts the session (status aborted, its data kept). A rig that stops answering
-    pauses it; press Enter to resume once the rig is back (on a terminal).
+    pauses it and it resumes by itself once the rig answers again.
     """
     import signal
 
