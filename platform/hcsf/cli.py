@@ -402,6 +402,9 @@ def session_run(
     ),
     countdown: float = typer.Option(5.0, "--countdown", help="Seconds counted down first."),
     ac_host: str = typer.Option("127.0.0.1", "--ac-host", help="Assetto Corsa plugin's host."),
+    ac_track: Path = typer.Option(
+        None, "--ac-track", help="Assetto Corsa: the track file (default: the plugin's track)."
+    ),
     monitor: Path = typer.Option(
         None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
     ),
@@ -409,7 +412,7 @@ def session_run(
     """Drive session N of participant CODE on the wall clock at the protocol's rate.
 
     Ctrl-C or SIGTERM stops the session (status aborted, its data kept, exit 1). A rig that
-    stops answering pauses it; press Enter to resume once the rig is back (on a terminal).
+    stops answering pauses it and it resumes by itself once the rig answers again.
     """
     from hcsf.rig import SyntheticInput
     from hcsf.store.run_lock import sweep_orphans
@@ -428,9 +431,9 @@ def session_run(
     for run_id in sweep_orphans(engine, c.protocol.study.id, c.settings.operator, rate):
         typer.echo(f"session run {run_id} had no runner any more: marked interrupted", err=True)
     condition = check_can_start(engine, c.protocol, code, number)  # before touching a rig
-    rig = _open_rig(rig_kind, seed, ac_host)
+    rig = _open_rig(rig_kind, seed, ac_host, ac_track)
     try:
-        safety = _monitor_for(monitor, rig.track)
+        safety = _session_monitor(monitor, rig.track, c.protocol.condition(condition).filter)
         source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
         control = SessionControl()
         line = _ProgressLine(f"session {number} {code} [{condition}]", sys.stderr)
@@ -482,15 +485,17 @@ def _stopped_by_signals(control) -> Iterator[None]:
             signal.signal(getattr(signal, name), handler)
 
 
-def _open_rig(kind: str, seed: int, ac_host: str):
+def _open_rig(kind: str, seed: int, ac_host: str, ac_track: Path | None = None):
     """The rig of ``--rig``; a rig that cannot be reached is one clear error."""
     from hcsf.rig import AcConfig, AssettoCorsaRig, EmbeddedRig, RigError
+    from hcsf.sim.track_io import TrackFileError, load_track
 
     if kind == "embedded":
         return EmbeddedRig(seed=seed)
     try:
-        return AssettoCorsaRig(AcConfig(host=ac_host))
-    except RigError as exc:
+        track = None if ac_track is None else load_track(ac_track)
+        return AssettoCorsaRig(AcConfig(host=ac_host), track=track)
+    except (RigError, TrackFileError) as exc:
         raise HcsfError(f"Assetto Corsa rig: {exc}") from None
 
 
@@ -826,12 +831,19 @@ def train_command(
     resume: bool = typer.Option(
         False, "--resume", help="Continue from the newest good checkpoint in --out."
     ),
+    track: Path = typer.Option(
+        None, "--track", help="Train on this track file (TUMFTM or assetto_corsa_gym CSV)."
+    ),
 ) -> None:
     """Train the safety monitor (SAC on the discounted safety Bellman equation)."""
+    from dataclasses import replace
+
     from hcsf.safety.training.config import load_config, packaged_config
     from hcsf.safety.training.sac import train
 
     cfg = load_config(config if config is not None else packaged_config("default"))
+    if track is not None:
+        cfg = replace(cfg, track=str(track))
     train(cfg, out, resume=resume, echo=typer.echo)
 
 
@@ -901,6 +913,24 @@ def _monitor_for(path: Path | None, track: Track | None = None) -> SafetyMonitor
     return load_monitor(
         path if path is not None else packaged_monitor(), track or default_circuit()
     )
+
+
+def _session_monitor(path: Path | None, track: Track, kind: str) -> SafetyMonitor | None:
+    """The monitor of a session on ``track``: an unassisted one (kind ``none``) needs none of
+    its track (Q and V are then not logged); an assisted one without one is refused, naming
+    the command that trains one."""
+    from hcsf.safety.loading import MonitorLoadError
+
+    try:
+        return _monitor_for(path, track)
+    except MonitorLoadError as exc:
+        if kind == "none":
+            return None
+        raise HcsfError(
+            f"no monitor for track {track.name!r} ({exc}): train one in the embedded simulator "
+            "with `hcsf train --track FILE` (FILE: the track as a CSV, e.g. the one the "
+            "plugin describes), export it with `hcsf export-monitor` and pass it with --monitor"
+        ) from None
 
 
 def _skills(text: str) -> list[int]:
