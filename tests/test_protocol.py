@@ -7,7 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from hcsf.protocol import ProtocolError, load_protocol
+from hcsf.protocol import (
+    ProtocolError,
+    default_analysis,
+    load_protocol,
+    stored_protocol,
+)
 from tests.shared_files import shared_file
 
 
@@ -110,3 +115,72 @@ def test_fingerprint_follows_content(protocol, protocol_dir):
     assert load_protocol(protocol_dir).sha256() == protocol.sha256()
     _edit(protocol_dir, "protocol.toml", "duration_min = 10", "duration_min = 11")
     assert load_protocol(protocol_dir).sha256() != protocol.sha256()
+
+
+_IM = 'im_mean = { unit = "action", margin = 0.05, filters = ["hcsf", "lrsf"] }'
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (_IM, 'im_mean = { unit = "action", filters = ["hcsf", "lrsf"] }',
+         "analysis.metrics.im_mean: margin missing (in action)"),
+        (_IM, 'im_mean = { unit = "action", margin = -0.05 }',
+         "analysis.metrics.im_mean: margin must be greater than 0, got -0.05"),
+        (_IM, 'im_mean = { unit = "points", margin = 0.05 }',
+         "analysis.metrics.im_mean: margin given in 'points', but im_mean is in 'action'"),
+        ('agency = { unit = "points", margin = 0.5 }\n', "",
+         "analysis.metrics.agency: margin missing (in points)"),
+        ('jerk_mean = { unit = "m/s^3"', 'jerk_mean = { unit = "m/s"',
+         "analysis.metrics.jerk_mean: margin given in 'm/s', but jerk_mean is in 'm/s^3'"),
+        (_IM, 'im_mean = { unit = "action", margin = 0.05, filters = ["manual"] }',
+         "analysis.metrics.im_mean.filters[0]"),
+        (_IM, 'speed = { unit = "m/s", margin = 1 }',
+         "analysis.metrics.speed: not a metric of this study"),
+    ],
+)  # fmt: skip
+def test_a_bad_margin_is_refused_in_one_line_naming_the_metric(protocol_dir, old, new, message):
+    _edit(protocol_dir, "protocol.toml", old, new)
+    with pytest.raises(ProtocolError) as err:
+        load_protocol(protocol_dir)
+    assert str(err.value).startswith(str(protocol_dir / "protocol.toml"))
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_packaged_analysis_section_states_the_defaults(protocol):
+    assert protocol.analysis == default_analysis(protocol.questionnaire)
+    assert protocol.analysis.metrics["im_mean"].filters == ["hcsf", "lrsf"]
+    assert protocol.analysis.metrics["agency"].margin == 0.5
+
+
+def test_a_protocol_without_analysis_section_gets_the_defaults_and_keeps_its_fingerprint(
+    protocol, protocol_dir
+):
+    text = (protocol_dir / "protocol.toml").read_text()
+    (protocol_dir / "protocol.toml").write_text(text[: text.index("# How the analysis judges")])
+    bare = load_protocol(protocol_dir)
+    assert bare.analysis == protocol.analysis
+    assert bare.sha256() == protocol.sha256()
+
+
+def test_a_study_pinned_before_the_analysis_section_still_validates_and_matches(protocol):
+    old = protocol.to_json()
+    del old["analysis"]  # the JSON a study row kept before the section existed
+    rebuilt = stored_protocol(old, "packaged")
+    assert rebuilt.analysis == protocol.analysis
+    assert rebuilt.sha256() == protocol.sha256()
+
+
+def test_a_changed_margin_changes_the_fingerprint(protocol, protocol_dir):
+    _edit(protocol_dir, "protocol.toml", "agency = { unit = \"points\", margin = 0.5 }",
+          "agency = { unit = \"points\", margin = 0.3 }")  # fmt: skip
+    changed = load_protocol(protocol_dir)
+    assert changed.analysis.metrics["agency"].margin == 0.3
+    assert changed.sha256() != protocol.sha256()
+
+
+def test_a_stored_protocol_with_a_bad_margin_is_refused_naming_the_metric(protocol):
+    stored = protocol.to_json()
+    stored["analysis"]["metrics"]["comfort"]["margin"] = -1
+    with pytest.raises(ProtocolError, match=r"analysis\.metrics\.comfort: margin must be"):
+        stored_protocol(stored, "packaged")

@@ -38,6 +38,30 @@ PROTOCOL_FILES = ("protocol.toml", "questionnaire.toml", "skill_scale.toml")
 PACKAGED = "packaged"
 """The source of the protocol shipped in the package (else a source is a folder's full path)."""
 
+FILTER_KINDS = ("hcsf", "lrsf", "none")
+"""The filter kinds a condition can run (``conditions.filter``)."""
+
+LIKERT_UNIT = "points"
+"""The unit of every questionnaire metric's score and margin (Likert points)."""
+
+TRAJECTORY_METRICS: dict[str, tuple[str, float, tuple[str, ...]]] = {
+    "failures_per_min": ("1/min", 0.1, FILTER_KINDS),
+    "out_of_track_per_min": ("1/min", 0.1, FILTER_KINDS),
+    "collisions_per_min_3m": ("1/min", 0.5, FILTER_KINDS),
+    "final_lap_time": ("s", 2.0, FILTER_KINDS),
+    "im_mean": ("action", 0.05, ("hcsf", "lrsf")),
+    "intervention_frequency": ("fraction", 0.05, ("hcsf", "lrsf")),
+    "id_mean": ("action^2", 0.001, FILTER_KINDS),
+    "id_mean_intervened": ("action^2", 0.005, ("hcsf", "lrsf")),
+    "jerk_mean": ("m/s^3", 0.5, FILTER_KINDS),
+    "jerk_mean_intervened": ("m/s^3", 0.5, ("hcsf", "lrsf")),
+}
+"""The trajectory metrics the analysis tests: id → (unit, default equivalence margin, the
+filter kinds of the conditions it exists under). docs/protocol-format.md, "[analysis]"."""
+
+LIKERT_MARGIN = 0.5
+"""The default equivalence margin of a questionnaire metric: half a Likert point."""
+
 
 class ProtocolError(HcsfError):
     """The study protocol is malformed or inconsistent."""
@@ -170,11 +194,66 @@ class SkillScale(_Strict):
         return self
 
 
+class MetricAnalysis(_Strict):
+    """One row of the metric table: the unit of the margin, the equivalence margin (the
+    largest difference still called "no worse"), and the filter kinds it exists under."""
+
+    unit: str | None = None
+    margin: float | None = None
+    filters: Annotated[list[Literal["hcsf", "lrsf", "none"]], Field(min_length=1)] = list(
+        FILTER_KINDS
+    )
+
+
+class AnalysisSpec(_Strict):
+    """The [analysis] section: the TOST level and the metric table (docs/protocol-format.md)."""
+
+    equivalence_alpha: Annotated[float, Field(gt=0, lt=0.5)] = 0.05
+    metrics: dict[str, MetricAnalysis] = {}
+
+
+def default_analysis(questionnaire: Questionnaire) -> AnalysisSpec:
+    """The documented defaults: half a Likert point for every questionnaire metric, the
+    `TRAJECTORY_METRICS` margins for the trajectory metrics."""
+    rows = {
+        m.id: MetricAnalysis(unit=LIKERT_UNIT, margin=LIKERT_MARGIN) for m in questionnaire.metrics
+    }
+    for metric, (unit, margin, kinds) in TRAJECTORY_METRICS.items():
+        rows[metric] = MetricAnalysis(unit=unit, margin=margin, filters=list(kinds))
+    return AnalysisSpec(metrics=rows)
+
+
+def analysis_problem(analysis: AnalysisSpec, questionnaire: Questionnaire) -> str | None:
+    """What is wrong with the metric table, in one line naming the metric (None: nothing):
+    a metric without a row or a margin, a margin not above 0, a unit not the metric's."""
+    units = {m.id: LIKERT_UNIT for m in questionnaire.metrics}
+    units.update({metric: row[0] for metric, row in TRAJECTORY_METRICS.items()})
+    for metric, row in analysis.metrics.items():
+        where = f"analysis.metrics.{metric}"
+        if metric not in units:
+            return f"{where}: not a metric of this study (known: {', '.join(units)})"
+        if row.margin is None:
+            return f"{where}: margin missing (in {units[metric]})"
+        if not row.margin > 0:
+            return f"{where}: margin must be greater than 0, got {row.margin:g}"
+        if row.unit != units[metric]:
+            return (
+                f"{where}: margin given in {row.unit!r}, but {metric} is in {units[metric]!r}"
+                if row.unit
+                else f"{where}: unit missing (the margin is in {units[metric]!r})"
+            )
+    for metric, unit in units.items():
+        if metric not in analysis.metrics:
+            return f"analysis.metrics.{metric}: margin missing (in {unit})"
+    return None
+
+
 class StudyFile(_Strict):
     study: StudyInfo
     assignment: AssignmentSpec = AssignmentSpec()
     conditions: list[Condition]
     sessions: list[Session]
+    analysis: AnalysisSpec | None = None
 
 
 class Protocol(_Strict):
@@ -186,7 +265,27 @@ class Protocol(_Strict):
     sessions: list[Session]
     questionnaire: Questionnaire
     skill_scale: SkillScale
+    analysis: AnalysisSpec
     _source: str = PrivateAttr(default=PACKAGED)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_analysis(cls, data: object) -> object:
+        """A protocol stored before the [analysis] section existed gets the defaults."""
+        if not isinstance(data, dict) or data.get("analysis") is not None:
+            return data
+        try:
+            questionnaire = Questionnaire.model_validate(data.get("questionnaire"))
+        except ValidationError:
+            return data  # the questionnaire's own error is reported
+        return {**data, "analysis": default_analysis(questionnaire)}
+
+    @model_validator(mode="after")
+    def _analysis_fits(self) -> Protocol:
+        problem = analysis_problem(self.analysis, self.questionnaire)
+        if problem:
+            raise ValueError(problem)
+        return self
 
     @property
     def source(self) -> str:
@@ -228,8 +327,15 @@ class Protocol(_Strict):
         return self.model_dump(mode="json")
 
     def sha256(self) -> str:
-        """A fingerprint of the protocol's content, stored with the study."""
-        text = json.dumps(self.to_json(), sort_keys=True, separators=(",", ":"))
+        """A fingerprint of the protocol's content, stored with the study.
+
+        The [analysis] section counts only where it differs from the defaults
+        (`default_analysis`): a study pinned before the section existed keeps its
+        fingerprint, and so does a protocol that states the defaults."""
+        body = self.to_json()
+        if self.analysis == default_analysis(self.questionnaire):
+            body.pop("analysis")
+        text = json.dumps(body, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -335,6 +441,10 @@ def _check_cross_file(path: Path, study: StudyFile, questionnaire: Questionnaire
                 raise ProtocolError(
                     f"{path}: sessions[{k}].questionnaire: unknown metric group {group!r}"
                 )
+    if study.analysis is not None:
+        problem = analysis_problem(study.analysis, questionnaire)
+        if problem:
+            raise ProtocolError(f"{path}: {problem}")
 
 
 def _wrap(path: Path, key: str, check) -> None:
@@ -359,5 +469,6 @@ def load_protocol(directory: Path | str | None = None) -> Protocol:
         sessions=sorted(study.sessions, key=lambda s: s.number),
         questionnaire=questionnaire,
         skill_scale=skill_scale,
+        analysis=study.analysis or default_analysis(questionnaire),
     )
     return protocol.from_source(source_of(root))
