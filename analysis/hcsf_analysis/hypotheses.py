@@ -1,34 +1,89 @@
-"""Which of the paper's hypotheses the test records support.
+"""Which of the paper's hypotheses the data support, and which test carried each verdict.
 
 H1: HCSF improves safety and satisfaction without compromising agency and comfort,
 compared with no filter. H2: HCSF improves agency, comfort and satisfaction without
-compromising robustness, compared with LRSF. A claim "improves" needs a significant
-Tukey pair in HCSF's favour on one of its measures (session 2 or the session 1 → 2
-change); "does not compromise" holds when no pair is significant against HCSF — which
-is absence of evidence of harm, not a test of equivalence; the summary says so.
+compromising robustness, compared with LRSF. Each claim has pieces of evidence (a Likert
+score in session 2, its session 1 → 2 change, a trajectory proxy), and each piece is judged
+by two tests (`evidence_records`):
+
+- **difference**: the paper's procedure for the pair (mixed ANOVA interaction → simple main
+  effect in session 2 → Tukey HSD; one-way ANOVA → Tukey for change scores and
+  single-session measures); its p is the largest p along that chain (the pair is
+  significant only when every gate is), its direction the sign of the group means;
+- **equivalence**: TOST (two one-sided Welch tests, `hcsf_analysis.stats.tost`) of the
+  same values against the metric's margin in the protocol's metric table, with the
+  1 − 2α (90%) CI.
+
+Both kinds of p are Holm-adjusted together within the hypothesis' family (every test of
+every claim of that hypothesis and pairing); a family of one test is not adjusted, and
+says so. A piece, with the adjusted p-values at the procedure's level:
+
+- "does not compromise": *supports* when the difference is significant in HCSF's favour, or
+  (no significant difference) equivalence is shown; *contradicts* when the difference is
+  significant against HCSF; else *inconclusive*;
+- "improves": *supports* when the difference is significant in HCSF's favour;
+  *contradicts* when it is significant against HCSF, or equivalence is shown (no
+  difference as large as the margin); else *inconclusive*.
+
+A piece whose measure does not exist under one of the pair's conditions (I.M. without a
+filter: the metric table's ``filters``) is *not applicable*; one without data *not tested*.
+
+The claim's verdict combines its tested pieces by one rule (`combine`): *supported* when
+every one supports; *not supported* when at least one contradicts and none supports;
+*mixed* when the pieces disagree (some support while others contradict or are
+inconclusive); *inconclusive* when all are inconclusive; *not testable* when none was
+tested. Non-significance alone never supports a claim.
 
 Which groups are "HCSF", "LRSF" and "no filter" is read from the study's conditions by
 their filter kind (``hcsf``, ``lrsf``, ``none``), never by code. With one condition of each
 kind a hypothesis is judged once, under its plain name (``H1``). With several conditions of
 one kind (say HCSF at γ = 0.7 and at γ = 0.9) every claim is judged for every pairing of an
-HCSF condition with a condition of the other kind, and each pairing is its own hypothesis,
-named after the pair's labels (``H1 (HCSF vs None)``, ``H1 (HCSF γ 0.9 vs None)``). Without
-a condition of a kind the claim needs (or when the export declares no kinds) it is "not
-testable".
+HCSF condition with a condition of the other kind, and each pairing is its own hypothesis
+(and family), named after the pair's labels (``H1 (HCSF vs None)``). Without a condition of
+a kind the claim needs (or when the export declares no kinds) it is "not testable".
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hcsf_analysis.conditions import Condition, Conditions
-from hcsf_analysis.labels import MetricLabels, format_p, measure_label, upper_first
+import numpy as np
+import pandas as pd
 
-__all__ = ["CLAIMS", "SUBJECT_KIND", "Claim", "comparisons", "evaluate", "prose", "summary"]
+from hcsf_analysis.conditions import Condition, Conditions
+from hcsf_analysis.labels import (
+    CORE_METRICS,
+    MetricLabels,
+    format_p,
+    measure_label,
+    stars,
+    upper_first,
+)
+from hcsf_analysis.metric_table import MetricTable, table_key
+from hcsf_analysis.procedure import TRAJECTORY_REPEATED, ProcedureConfig
+from hcsf_analysis.stats import cohen_d_ci, holm, tost
+
+__all__ = [
+    "CLAIMS",
+    "SUBJECT_KIND",
+    "VERDICTS",
+    "Claim",
+    "combine",
+    "comparisons",
+    "evaluate",
+    "evidence_records",
+    "judge_piece",
+    "piece_values",
+    "prose",
+    "summary",
+]
 
 SUBJECT_KIND = "hcsf"
 """The filter kind the hypotheses are about (the human-centred filter)."""
+
+VERDICTS = ("supported", "not supported", "mixed", "inconclusive", "not testable")
 
 # measure → (metric, lower is better); Likert measures: higher is better
 _LOWER = {
@@ -40,7 +95,10 @@ _LOWER = {
     "jerk_mean",
     "id_mean_intervened",
     "jerk_mean_intervened",
+    "intervention_frequency",
+    "final_lap_time",
 }
+_REPEATED = {m.measure for m in TRAJECTORY_REPEATED}
 
 
 @dataclass(frozen=True)
@@ -127,12 +185,6 @@ CLAIMS: tuple[Claim, ...] = (
 )
 
 
-def _favours(rec: dict[str, Any], subject: str) -> bool:
-    diff = rec["diff"] if rec["a"] == subject else -rec["diff"]
-    base = rec["measure"].removesuffix("_change")
-    return diff < 0 if base in _LOWER else diff > 0
-
-
 def comparisons(conditions: Conditions, other_kind: str) -> list[tuple[Condition, Condition]]:
     """Every (HCSF condition, condition of ``other_kind``) pair, in protocol order."""
     return [
@@ -149,103 +201,414 @@ def _untestable_because(conditions: Conditions, claim: Claim) -> str:
     return f"no condition with filter kind {missing!r} in the study"
 
 
-def _pairs(
-    records: list[dict[str, Any]], claim: Claim, subject: str, other: str
-) -> tuple[list[dict], bool]:
-    """Tukey records ``subject`` vs ``other`` on the claim's measures, and whether any of
-    its measures was tested at all (an ANOVA or mixed ANOVA record exists)."""
-    wanted = set(claim.measures)
-    tested = any(
-        (r["metric"], r["measure"]) in wanted and r["test"] in ("anova", "mixed_anova")
-        for r in records
+def _repeated(metric: str, measure: str) -> bool:
+    base = measure.removesuffix("_change")
+    return base in _REPEATED or (base == "likert" and metric in CORE_METRICS)
+
+
+def piece_values(
+    metrics: pd.DataFrame,
+    likert: pd.DataFrame,
+    metric: str,
+    measure: str,
+    cfg: ProcedureConfig | None = None,
+) -> pd.DataFrame:
+    """The per-participant values a piece compares (participant, group, value): the
+    assisted session's value, or for a ``_change`` measure session 2 − session 1, over the
+    participants complete in both sessions for a repeated measure (as the procedure)."""
+    cfg = cfg or ProcedureConfig()
+    base = measure.removesuffix("_change")
+    if base == "likert":
+        src = likert[likert["metric"] == metric] if not likert.empty else likert
+        src = src.rename(columns={"score": "value"})
+    elif not metrics.empty and base in metrics:
+        src = metrics[["participant", "group", "session", base]].rename(columns={base: "value"})
+    else:
+        src = pd.DataFrame(columns=["participant", "group", "session", "value"])
+    if src.empty:
+        return pd.DataFrame(columns=["participant", "group", "value"])
+    src = src.dropna(subset=["value", "group"])
+    if not _repeated(metric, measure):
+        rows = src[src["session"] == cfg.assisted_session]
+        return rows[["participant", "group", "value"]].reset_index(drop=True)
+    s1, s2 = cfg.sessions
+    wide = src[src["session"].isin([s1, s2])].pivot_table(
+        index=["participant", "group"], columns="session", values="value", aggfunc="mean"
     )
-    pairs = [
-        r
-        for r in records
-        if r["test"] == "tukey"
-        and (r["metric"], r["measure"]) in wanted
-        and {r["a"], r["b"]} == {subject, other}
-        and r["session"] in (2, None)
-    ]
-    return pairs, tested
+    wide = wide.reindex(columns=[s1, s2]).dropna()
+    value = wide[s2] - wide[s1] if measure.endswith("_change") else wide[s2]
+    return value.rename("value").reset_index()
 
 
-def _describe(rec: dict[str, Any], names: MetricLabels) -> str:
-    where = "change 1→2" if rec["session"] is None else f"session {rec['session']}"
-    what = upper_first(measure_label(rec["metric"], rec["measure"].removesuffix("_change"), names))
-    return f"{what} ({where}, {format_p(rec['p'])}{rec['stars']})"
+def _find(records: list[dict[str, Any]], **keys: Any) -> dict[str, Any] | None:
+    return next((r for r in records if all(r.get(k) == v for k, v in keys.items())), None)
 
 
-def _judge(
-    records: list[dict[str, Any]], claim: Claim, subject: str, other: str, names: MetricLabels
-) -> tuple[str, str]:
-    """(verdict, evidence) of ``claim`` for the pair ``subject`` vs ``other``."""
-    pairs, tested = _pairs(records, claim, subject, other)
-    sig = [r for r in pairs if r["stars"]]
-    good = [r for r in sig if _favours(r, subject)]
-    bad = [r for r in sig if not _favours(r, subject)]
-    if not tested:
-        return "not testable", "no data for its measures"
-    if claim.kind == "improves":
-        return (
-            "supported" if good else "not supported",
-            "; ".join(_describe(r, names) for r in good) or "no significant difference",
-        )
-    if bad:
-        return "not supported", "; ".join(_describe(r, names) for r in bad)
-    return "supported", "no significant difference against HCSF (not a test of equivalence)"
+def _pair(records: list[dict[str, Any]], pair: set[str], **keys: Any) -> dict[str, Any] | None:
+    return next(
+        (
+            r
+            for r in records
+            if r["test"] == "tukey"
+            and {r["a"], r["b"]} == pair
+            and all(r.get(k) == v for k, v in keys.items())
+        ),
+        None,
+    )
 
 
-def evaluate(
-    records: list[dict[str, Any]], conditions: Conditions, names: MetricLabels | None = None
+def _gated(
+    records: list[dict[str, Any]],
+    metric: str,
+    measure: str,
+    pair: set[str],
+    cfg: ProcedureConfig,
+) -> tuple[list[tuple[str, float]], dict[str, Any] | None] | None:
+    """The chain of gates the paper's procedure passes to reach the pair's Tukey test, as
+    (test, p), and the Tukey record (None when a gate closed); None when never tested."""
+    chain: list[tuple[str, float]] = []
+    same = {"metric": metric, "measure": measure}
+    if measure.endswith("_change") or not _repeated(metric, measure):
+        session = None if measure.endswith("_change") else cfg.assisted_session
+        anova = _find(records, test="anova", session=session, **same)
+        if anova is None:
+            return None
+        chain.append(("one-way ANOVA", anova["p"]))
+        if anova["p"] >= cfg.level:
+            return chain, None
+        return chain, _pair(records, pair, session=session, **same)
+    s2 = cfg.sessions[1]
+    inter = _find(records, test="mixed_anova", effect="interaction", **same)
+    if inter is None or "sessions" in inter:
+        return None
+    chain.append(("group × session interaction", inter["p"]))
+    if not inter["p"] < cfg.level:
+        return chain, None
+    sme = _find(records, test="sme", session=s2, **same)
+    if sme is None:
+        return chain, None
+    chain.append((f"simple main effect in session {s2}", sme["p"]))
+    if not sme["p"] < cfg.level:
+        return chain, None
+    return chain, _pair(records, pair, session=s2, **same)
+
+
+def _piece(
+    records: list[dict[str, Any]],
+    metrics: pd.DataFrame,
+    likert: pd.DataFrame,
+    metric: str,
+    measure: str,
+    subject: str,
+    other: str,
+    table: MetricTable,
+    cfg: ProcedureConfig,
 ) -> list[dict[str, Any]]:
-    """Verdict for each claim and pairing: ``supported``, ``not supported`` or ``not
-    testable``, with the evidence (the significant Tukey pairs that decided it).
+    """The difference and TOST records of one piece (empty when it was never tested)."""
+    gate = _gated(records, metric, measure, {subject, other}, cfg)
+    if gate is None:
+        return []
+    chain, tukey = gate
+    values = piece_values(metrics, likert, metric, measure, cfg)
+    x = values.loc[values["group"] == subject, "value"].to_numpy(float)
+    y = values.loc[values["group"] == other, "value"].to_numpy(float)
+    rule = table.rule(table_key(metric, measure))
+    eq = tost(x, y, rule.margin, table.equivalence_alpha)
+    session = None if measure.endswith("_change") else cfg.assisted_session
+    if tukey is not None:
+        chain = [*chain, ("Tukey HSD", tukey["p"])]
+    p_diff = max(p for _, p in chain)
+    d_ci = cohen_d_ci(eq["d"], eq["n_a"], eq["n_b"])
+    common = {
+        "metric": metric,
+        "measure": measure,
+        "session": session,
+        "a": subject,
+        "b": other,
+        "diff": eq["diff"],
+        "d": eq["d"],
+        "d_ci": list(d_ci),
+        "n": eq["n_a"] + eq["n_b"],
+        "n_a": eq["n_a"],
+        "n_b": eq["n_b"],
+        "lower_is_better": measure.removesuffix("_change") in _LOWER,
+    }
+    difference = {
+        **common,
+        "test": "difference",
+        "p": p_diff,
+        "chain": [{"test": t, "p": p} for t, p in chain],
+        "ci": [tukey["ci"][0], tukey["ci"][1]] if tukey else None,
+    }
+    if tukey is not None and tukey["a"] != subject:
+        difference["ci"] = [-tukey["ci"][1], -tukey["ci"][0]]
+    equivalence = {
+        **common,
+        "test": "tost",
+        "p": eq["p"],
+        "df2": eq["df"],
+        "margin": rule.margin,
+        "unit": rule.unit,
+        "ci": [eq["ci_low"], eq["ci_high"]],
+        "ci_level": 1 - 2 * table.equivalence_alpha,
+    }
+    return [difference, equivalence]
+
+
+def _not_applicable(
+    table: MetricTable, conditions: Conditions, metric: str, measure: str, other: Condition
+) -> bool:
+    return conditions.declared and other.kind not in table.rule(table_key(metric, measure)).filters
+
+
+def evidence_records(
+    records: list[dict[str, Any]],
+    metrics: pd.DataFrame,
+    likert: pd.DataFrame,
+    conditions: Conditions,
+    table: MetricTable | None = None,
+    cfg: ProcedureConfig | None = None,
+    notes: list[str] | None = None,
+) -> list[dict[str, Any]]:
+    """One difference and one TOST record per piece of every claim and pairing, with its
+    ``family`` (the hypothesis), ``family_size`` and Holm-adjusted ``p_holm``.
 
     Parameters
     ----------
     records : list of dict
-        `hcsf_analysis.procedure` records.
+        `hcsf_analysis.procedure` records (the gates of the difference tests).
+    metrics, likert : DataFrame
+        The session metrics and Likert scores the procedure ran on (the TOST's values).
+    conditions : Conditions
+    table : MetricTable, optional
+        Margins and the conditions each metric exists under (default: the documented one).
+    cfg : ProcedureConfig, optional
+    notes : list of str, optional
+        Receives a line for each family that holds a single test (not adjusted).
+    """
+    table = table or MetricTable()
+    cfg = cfg or ProcedureConfig()
+    notes = notes if notes is not None else []
+    out: list[dict[str, Any]] = []
+    for claim in CLAIMS:
+        pairs = comparisons(conditions, claim.other)
+        for subject, other in pairs:
+            family = _family(claim, subject, other, len(pairs))
+            for metric, measure in claim.measures:
+                if _not_applicable(table, conditions, metric, measure, other):
+                    continue
+                found = _piece(records, metrics, likert, metric, measure, subject.code,
+                               other.code, table, cfg)  # fmt: skip
+                for rec in found:
+                    rec.update({"family": family, "claim": claim.text})
+                out += found
+    for family in dict.fromkeys(r["family"] for r in out):
+        members = [r for r in out if r["family"] == family]
+        adjusted = holm([np.nan if r["p"] is None else r["p"] for r in members])
+        size = int(np.isfinite(adjusted).sum())
+        for r, p in zip(members, adjusted, strict=True):
+            r["p_holm"] = float(p)
+            r["family_size"] = size
+            r["stars"] = stars(float(p))
+        if size == 1:
+            notes.append(f"{family}: its family holds a single test, reported without adjustment.")
+    return out
+
+
+def _family(claim: Claim, subject: Condition, other: Condition, n_pairs: int) -> str:
+    if n_pairs == 1:
+        return claim.hypothesis
+    return f"{claim.hypothesis} ({subject.label} vs {other.label})"
+
+
+def _favours(rec: dict[str, Any]) -> bool:
+    return rec["diff"] < 0 if rec["lower_is_better"] else rec["diff"] > 0
+
+
+def judge_piece(
+    kind: str, difference: dict[str, Any], equivalence: dict[str, Any], level: float = 0.05
+) -> tuple[str, str]:
+    """(verdict, the test that carried it) of one piece, from its Holm-adjusted p-values:
+    ``supports``, ``contradicts`` or ``inconclusive`` (rules in the module docstring)."""
+    sig = difference["p_holm"] < level
+    equivalent = bool(equivalence["p_holm"] < level)
+    if sig and _favours(difference):
+        return "supports", "difference"
+    if sig:
+        return "contradicts", "difference"
+    if equivalent:
+        return ("supports" if kind == "not_worse" else "contradicts"), "tost"
+    return "inconclusive", "neither"
+
+
+def combine(pieces: Sequence[str]) -> str:
+    """A claim's verdict from its pieces' verdicts (``supports``, ``contradicts``,
+    ``inconclusive``; others are ignored): the one rule of the module docstring.
+
+    Examples
+    --------
+    >>> combine(["supports", "supports"]), combine(["supports", "inconclusive"])
+    ('supported', 'mixed')
+    >>> combine(["contradicts", "inconclusive"]), combine(["not applicable"])
+    ('not supported', 'not testable')
+    """
+    tested = [p for p in pieces if p in ("supports", "contradicts", "inconclusive")]
+    if not tested:
+        return "not testable"
+    if all(p == "supports" for p in tested):
+        return "supported"
+    if "supports" in tested:
+        return "mixed"
+    if "contradicts" in tested:
+        return "not supported"
+    return "inconclusive"
+
+
+def _what(rec: dict[str, Any], names: MetricLabels) -> str:
+    where = "change 1→2" if rec["session"] is None else f"session {rec['session']}"
+    label = measure_label(rec["metric"], rec["measure"].removesuffix("_change"), names)
+    return f"{upper_first(label)} ({where})"
+
+
+def _number(x: float) -> str:
+    return f"{x:.3g}".replace("-", "−")
+
+
+def _carried(verdict: str, by: str, diff: dict[str, Any], eq: dict[str, Any]) -> str:
+    """The test that carried a piece's verdict, in words with its adjusted p."""
+    p_diff, p_eq = format_p(diff["p_holm"]), format_p(eq["p_holm"])
+    if by == "difference":
+        test = diff["chain"][-1]["test"]
+        side = "in HCSF's favour" if verdict == "supports" else "against HCSF"
+        return f"{test} {side}, Holm {p_diff}{diff['stars']}"
+    ci = eq["ci"]
+    if ci is None or ci[0] is None or not np.isfinite(ci[0]):
+        tost_text = "TOST not computable (no spread in the values)"
+        return f"neither: difference Holm {p_diff}; {tost_text}"
+    interval = f"{round(eq['ci_level'] * 100)}% CI [{_number(ci[0])}, {_number(ci[1])}]"
+    margin = f"±{eq['margin']:g} {eq['unit']}"
+    if by == "tost":
+        return f"TOST {margin}: equivalent, Holm {p_eq}, {interval}"
+    return f"neither: difference Holm {p_diff}; TOST {margin} Holm {p_eq}, {interval}"
+
+
+def _judge(
+    evidence: list[dict[str, Any]],
+    claim: Claim,
+    subject: Condition,
+    other: Condition,
+    table: MetricTable,
+    conditions: Conditions,
+    names: MetricLabels,
+    level: float,
+) -> tuple[str, list[dict[str, Any]]]:
+    pieces = []
+    for metric, measure in claim.measures:
+        label = upper_first(measure_label(metric, measure, names))
+        if _not_applicable(table, conditions, metric, measure, other):
+            why = f"not applicable: {label} exists only under a filter"
+            pieces.append({"metric": metric, "measure": measure, "verdict": "not applicable",
+                           "carried_by": why, "text": why})  # fmt: skip
+            continue
+        mine = [
+            r
+            for r in evidence
+            if r["metric"] == metric
+            and r["measure"] == measure
+            and r["claim"] == claim.text
+            and (r["a"], r["b"]) == (subject.code, other.code)
+        ]
+        diff = next((r for r in mine if r["test"] == "difference"), None)
+        eq = next((r for r in mine if r["test"] == "tost"), None)
+        if diff is None or eq is None:
+            pieces.append({"metric": metric, "measure": measure, "verdict": "not tested",
+                           "carried_by": "no data", "text": f"{label}: no data"})  # fmt: skip
+            continue
+        verdict, by = judge_piece(claim.kind, diff, eq, level)
+        carried = _carried(verdict, by, diff, eq)
+        pieces.append(
+            {
+                "metric": metric,
+                "measure": measure,
+                "verdict": verdict,
+                "test": by,
+                "carried_by": carried,
+                "text": f"{_what(diff, names)}: {verdict} — {carried}",
+            }
+        )
+    return combine([p["verdict"] for p in pieces]), pieces
+
+
+def evaluate(
+    evidence: list[dict[str, Any]],
+    conditions: Conditions,
+    names: MetricLabels | None = None,
+    table: MetricTable | None = None,
+    level: float = 0.05,
+) -> list[dict[str, Any]]:
+    """Verdict for each claim and pairing, with every piece and the test that carried it.
+
+    Parameters
+    ----------
+    evidence : list of dict
+        `evidence_records` output (procedure records are ignored).
     conditions : Conditions
         The study's conditions; HCSF, LRSF and no filter are found by their filter kind.
     names : MetricLabels, optional
-        The questionnaire metrics' labels the evidence names them by (by default a
-        readable form of each id).
+        The questionnaire metrics' labels the evidence names them by.
+    table : MetricTable, optional
+        Which conditions each metric exists under (the pieces not applicable).
+    level : float
+        The level the Holm-adjusted p-values are compared with.
 
     Returns
     -------
     list of dict
         hypothesis (``H1``, or ``H1 (<label> vs <label>)`` when a kind has several
-        conditions), claim, verdict, evidence, subject and other (the pair's codes; None
-        when the claim has no pair to judge).
+        conditions), claim, kind, verdict (one of `VERDICTS`), pieces (metric, measure,
+        verdict, carried_by, text), evidence (the pieces in one line), carried_by (the
+        tests of the pieces that decided the verdict), subject and other.
     """
     names = names or MetricLabels()
+    table = table or MetricTable()
+    evidence = [r for r in evidence if r.get("test") in ("difference", "tost")]
     out = []
     for claim in CLAIMS:
         pairs = comparisons(conditions, claim.other)
         if not pairs:
             why = _untestable_because(conditions, claim)
-            out.append(_verdict(claim.hypothesis, claim, "not testable", why, None, None))
+            out.append(_verdict(claim.hypothesis, claim, "not testable", [], why, None, None))
             continue
         for subject, other in pairs:
-            name = (
-                claim.hypothesis
-                if len(pairs) == 1
-                else f"{claim.hypothesis} ({subject.label} vs {other.label})"
+            name = _family(claim, subject, other, len(pairs))
+            verdict, pieces = _judge(
+                evidence, claim, subject, other, table, conditions, names, level
             )
-            verdict, evidence = _judge(records, claim, subject.code, other.code, names)
-            out.append(_verdict(name, claim, verdict, evidence, subject.code, other.code))
+            text = "; ".join(p["text"] for p in pieces)
+            if verdict == "not testable":
+                text = "no data for its measures"
+            out.append(_verdict(name, claim, verdict, pieces, text, subject.code, other.code))
     return out
 
 
 def _verdict(
-    name: str, claim: Claim, verdict: str, evidence: str, subject: str | None, other: str | None
+    name: str,
+    claim: Claim,
+    verdict: str,
+    pieces: list[dict[str, Any]],
+    evidence: str,
+    subject: str | None,
+    other: str | None,
 ) -> dict[str, Any]:
+    deciding = [p for p in pieces if p["verdict"] in ("supports", "contradicts", "inconclusive")]
     return {
         "hypothesis": name,
         "claim": claim.text,
+        "kind": claim.kind,
         "verdict": verdict,
+        "pieces": pieces,
         "evidence": evidence,
+        "carried_by": "; ".join(p["text"] for p in deciding) or evidence,
         "subject": subject,
         "other": other,
     }
@@ -274,21 +637,24 @@ def prose(verdicts: list[dict[str, Any]]) -> list[str]:
     out = []
     for h, overall in summary(verdicts).items():
         claims = [v for v in verdicts if v["hypothesis"] == h]
-        held = [v["claim"].removeprefix("HCSF ") for v in claims if v["verdict"] == "supported"]
-        failed = [v for v in claims if v["verdict"] == "not supported"]
-        untested = [
-            v["claim"].removeprefix("HCSF ") for v in claims if v["verdict"] == "not testable"
-        ]
+
+        def listed(verdict: str, claims: list[dict[str, Any]] = claims) -> list[str]:
+            return [v["claim"].removeprefix("HCSF ") for v in claims if v["verdict"] == verdict]
+
         text = f"{_NAMES.get(h, h)} is {overall}."
-        if held:
+        if held := listed("supported"):
             text += " The data support that HCSF " + "; ".join(held) + "."
-        if failed:
+        if failed := listed("not supported"):
+            text += " They do not support that HCSF " + "; ".join(failed) + "."
+        if mixed := listed("mixed"):
+            text += " The evidence is mixed on whether HCSF " + "; ".join(mixed) + "."
+        if open_ := listed("inconclusive"):
             text += (
-                " They do not support that HCSF "
-                + "; ".join(f"{v['claim'].removeprefix('HCSF ')} ({v['evidence']})" for v in failed)
+                " Inconclusive (neither a difference nor equivalence shown): "
+                + "; ".join(open_)
                 + "."
             )
-        if untested:
+        if untested := listed("not testable"):
             text += " Not testable with this export: " + "; ".join(untested) + "."
         out.append(text)
     return out

@@ -8,11 +8,17 @@ measures of sessions 1 and 3 (both unassisted) through the same repeated-measure
 under the metric `RELIANCE_METRIC` with ``sessions`` [1, 3] in each record. Every record has the keys of `RECORD_KEYS`. ``order`` is the
 study's condition codes in protocol order (``StudyData.conditions.codes``): Tukey pairs are
 (a, b) with a before b; without it the codes are sorted.
+
+``scope`` (the protocol's metric table, `hcsf_analysis.metric_table.MetricTable.scope`)
+names the conditions a measure compares when it exists only under some filters: I.M. is
+zero by construction without a filter, so its ANOVA and Tukey pairs take the filter
+conditions only, and its records list them under ``groups``. A measure that gives no test
+is noted with the cause (which session has no values, or how few groups have data).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -21,7 +27,9 @@ import pandas as pd
 
 from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, MetricLabels, stars
 from hcsf_analysis.stats import (
+    cohen_d_ci,
     cronbach_alpha,
+    cronbach_alpha_clustered,
     mixed_anova,
     one_way_anova,
     simple_main_effects,
@@ -113,6 +121,8 @@ class ProcedureConfig:
     reliance_sessions : tuple of int or None
         The two unassisted sessions of the over-reliance check (paper: 1 and 3); None
         skips it.
+    bootstrap_replicates, bootstrap_seed : int
+        The participant-clustered bootstrap of the pooled Cronbach's alpha (2000, seed 0).
     """
 
     level: float = 0.05
@@ -120,6 +130,8 @@ class ProcedureConfig:
     sessions: tuple[int, int] = (1, 2)
     assisted_session: int = 2
     reliance_sessions: tuple[int, int] | None = (1, 3)
+    bootstrap_replicates: int = 2000
+    bootstrap_seed: int = 0
 
 
 def _record(**fields: Any) -> dict[str, Any]:
@@ -169,6 +181,9 @@ def _tukey_records(
             q=float(row.q),
             k=int(row.k),
             d=float(row.d),
+            d_ci=list(cohen_d_ci(float(row.d), int(row.n_a), int(row.n_b))),
+            n_a=int(row.n_a),
+            n_b=int(row.n_b),
             ci=[float(row.ci_low), float(row.ci_high)],
         )
         for row in table.itertuples(index=False)
@@ -328,32 +343,113 @@ def skill_tests(
     )
 
 
-def cronbach_records(items: pd.DataFrame) -> list[dict[str, Any]]:
-    """Cronbach's alpha of each metric's two statements over all answered sessions.
+def cronbach_records(
+    items: pd.DataFrame, cfg: ProcedureConfig | None = None
+) -> list[dict[str, Any]]:
+    """Cronbach's alpha of each metric's two statements, per session and pooled.
 
-    ``items`` is `hcsf_analysis.metrics.likert_items` output (negated already reversed).
+    Per session the rows are independent (one per participant): Feldt's interval. Pooled
+    over the sessions the same people answer several times, so the pooled interval is a
+    participant-clustered percentile bootstrap (`cronbach_alpha_clustered`, seeded by
+    ``cfg``); the record says which (``ci_method``). ``items`` is
+    `hcsf_analysis.metrics.likert_items` output (negated already reversed); a pooled record
+    (``session`` None, ``sessions`` listed) is written only for a metric asked in several
+    sessions.
     """
+    cfg = cfg or ProcedureConfig()
     recs = []
+    cols = ["affirmative", "negated_reversed"]
+    boot = (
+        f"participant-clustered percentile bootstrap ({cfg.bootstrap_replicates} replicates, "
+        f"seed {cfg.bootstrap_seed})"
+    )
     for metric in (*CORE_METRICS, *FILTER_METRICS):
-        sub = items[items["metric"] == metric][["affirmative", "negated_reversed"]].dropna()
-        if len(sub) < 3:
-            continue
-        alpha, ci = cronbach_alpha(sub)
-        recs.append(
-            _record(
-                metric=metric,
-                measure="likert",
-                test="cronbach_alpha",
-                alpha=alpha,
-                ci=[float(ci[0]), float(ci[1])],
-                n=len(sub),
+        sub = items[items["metric"] == metric].dropna(subset=cols)
+        sessions = sorted(int(x) for x in sub["session"].unique())
+        for session in sessions:
+            rows = sub[sub["session"] == session]
+            if len(rows) < 3:
+                continue
+            alpha, ci = cronbach_alpha(rows[cols])
+            recs.append(_alpha_record(metric, alpha, ci, len(rows), session, "Feldt"))
+        if len(sessions) > 1 and len(sub) >= 3:
+            alpha, ci = cronbach_alpha_clustered(
+                sub[cols], sub["participant"], cfg.bootstrap_replicates, cfg.bootstrap_seed
             )
-        )
+            rec = _alpha_record(metric, alpha, ci, len(sub), None, boot)
+            rec["sessions"] = sessions
+            rec["participants"] = int(sub["participant"].nunique())
+            recs.append(rec)
     return recs
+
+
+def _alpha_record(
+    metric: str, alpha: float, ci: Any, n: int, session: int | None, method: str
+) -> dict[str, Any]:
+    rec = _record(
+        metric=metric,
+        measure="likert",
+        test="cronbach_alpha",
+        session=session,
+        alpha=alpha,
+        ci=[float(ci[0]), float(ci[1])],
+        n=n,
+    )
+    rec["ci_method"] = method
+    return rec
 
 
 def _long(frame: pd.DataFrame, column: str) -> pd.DataFrame:
     return frame[["participant", "group", "session", column]].rename(columns={column: "value"})
+
+
+_NO_VALUE = {"final_lap_time": "no completed lap"}
+"""How a missing value of a measure reads in a note (else "no values")."""
+
+
+def _scoped(
+    long: pd.DataFrame, key: str, scope: Mapping[str, Sequence[str]] | None
+) -> tuple[pd.DataFrame, list[str] | None]:
+    """``long`` restricted to the conditions the metric table lets ``key`` compare."""
+    if not scope or key not in scope:
+        return long, None
+    codes = list(scope[key])
+    return long[long["group"].isin(codes)], codes
+
+
+def _with_groups(recs: list[dict[str, Any]], codes: list[str] | None) -> list[dict[str, Any]]:
+    if codes is not None:
+        for r in recs:
+            r["groups"] = codes
+    return recs
+
+
+def _why_untested(long: pd.DataFrame, sessions: Sequence[int], key: str) -> str:
+    """Why a measure gave no test, in words without a comma or a colon (`notes.tidy`)."""
+    data = long.dropna(subset=["value", "group"])
+    data = data[data["session"].isin(sessions)]
+    missing = [s for s in sessions if not (data["session"] == s).any()]
+    nothing = _NO_VALUE.get(key, "no values")
+    both = " and ".join(str(s) for s in sessions)
+    if missing:
+        where = " or ".join(str(s) for s in missing)
+        need = f" (the test needs sessions {both})" if len(sessions) > 1 else ""
+        return f"{nothing} in session {where}{need}"
+    per = data.groupby("participant")["session"].nunique()
+    complete = data[data["participant"].isin(per[per == len(sessions)].index)]
+    groups = complete["group"].nunique()
+    if groups < 2:
+        what = f"values in both sessions {both}" if len(sessions) > 1 else "values"
+        return f"{'no group' if groups == 0 else 'only one group'} has participants with {what}"
+    return "too few participants for a residual degree of freedom"
+
+
+def _note_untested(
+    recs: list[dict[str, Any]], label: str, why: str, notes: list[str]
+) -> list[dict[str, Any]]:
+    if not recs:
+        notes.append(f"{label}: {why}, not tested.")
+    return recs
 
 
 def run_procedure(
@@ -363,6 +459,7 @@ def run_procedure(
     notes: list[str] | None = None,
     order: Sequence[str] | None = None,
     names: MetricLabels | None = None,
+    scope: Mapping[str, Sequence[str]] | None = None,
 ) -> list[dict[str, Any]]:
     """Every test of the paper on the session metrics and Likert scores.
 
@@ -374,11 +471,14 @@ def run_procedure(
         `hcsf_analysis.metrics.likert_scores` output (may be empty).
     cfg : ProcedureConfig, optional
     notes : list of str, optional
-        Receives a line for each measure that could not be tested.
+        Receives a line for each measure that could not be tested, with the cause.
     order : sequence of str, optional
         Condition codes in protocol order (the order of Tukey pairs).
     names : MetricLabels, optional
         The questionnaire metrics' labels, for the notes.
+    scope : mapping, optional
+        Metric-table row → the condition codes it compares (`MetricTable.scope`); rows
+        not listed compare every group.
     """
     cfg = cfg or ProcedureConfig()
     notes = notes if notes is not None else []
@@ -388,44 +488,57 @@ def run_procedure(
         if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
             notes.append(f"{m.label}: no data, not tested.")
             continue
-        recs += _tested(
-            repeated_tests(_long(metrics, m.measure), m.metric, m.measure, cfg, order),
-            m.label,
-            notes,
-        )
-    recs += reliance_tests(metrics, cfg, notes, order)
+        long, codes = _scoped(_long(metrics, m.measure), m.measure, scope)
+        found = repeated_tests(long, m.metric, m.measure, cfg, order)
+        if not found:
+            found = _assisted_only(long, m, cfg, order, notes)
+        recs += _with_groups(found, codes)
+    recs += reliance_tests(metrics, cfg, notes, order, scope)
     for m in TRAJECTORY_SINGLE:
         if metrics.empty or m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
             notes.append(f"{m.label}: no data, not tested.")
             continue
-        recs += _tested(
-            single_session_tests(
-                _long(metrics, m.measure), m.metric, m.measure, cfg.assisted_session, cfg, order
-            ),
-            m.label,
-            notes,
-        )
-    for metric in CORE_METRICS:
+        long, codes = _scoped(_long(metrics, m.measure), m.measure, scope)
+        found = single_session_tests(long, m.metric, m.measure, cfg.assisted_session, cfg, order)
+        why = _why_untested(long, [cfg.assisted_session], m.measure)
+        recs += _with_groups(_note_untested(found, m.label, why, notes), codes)
+    for metric in (*CORE_METRICS, *FILTER_METRICS):
         sub = likert[likert["metric"] == metric] if not likert.empty else likert
         label = f"{names.label(metric)} score"
         if sub.empty:
             notes.append(f"{label}: no responses, not tested.")
             continue
-        long = sub.rename(columns={"score": "value"})
-        recs += _tested(repeated_tests(long, metric, "likert", cfg, order), label, notes)
-    for metric in FILTER_METRICS:
-        sub = likert[likert["metric"] == metric] if not likert.empty else likert
-        label = f"{names.label(metric)} score"
-        if sub.empty:
-            notes.append(f"{label}: no responses, not tested.")
-            continue
-        long = sub.rename(columns={"score": "value"})
-        recs += _tested(
-            single_session_tests(long, metric, "likert", cfg.assisted_session, cfg, order),
-            label,
-            notes,
-        )
+        long, codes = _scoped(sub.rename(columns={"score": "value"}), metric, scope)
+        if metric in CORE_METRICS:
+            found = repeated_tests(long, metric, "likert", cfg, order)
+            why = _why_untested(long, cfg.sessions, metric)
+        else:
+            found = single_session_tests(long, metric, "likert", cfg.assisted_session, cfg, order)
+            why = _why_untested(long, [cfg.assisted_session], metric)
+        recs += _with_groups(_note_untested(found, label, why, notes), codes)
     return recs
+
+
+def _assisted_only(
+    long: pd.DataFrame,
+    m: Measure,
+    cfg: ProcedureConfig,
+    order: Sequence[str] | None,
+    notes: list[str],
+) -> list[dict[str, Any]]:
+    """A repeated measure that cannot be compared across sessions (say, no completed lap
+    in session 1) is still tested in the assisted session alone, with a note saying why."""
+    why = _why_untested(long, cfg.sessions, m.measure)
+    found = single_session_tests(long, m.metric, m.measure, cfg.assisted_session, cfg, order)
+    if found:
+        notes.append(
+            f"{m.label}: {why}; session {cfg.assisted_session} alone was tested "
+            "(one-way ANOVA, then Tukey HSD)."
+        )
+        return found
+    single = _why_untested(long, [cfg.assisted_session], m.measure)
+    notes.append(f"{m.label}: {why} and {single}, not tested.")
+    return []
 
 
 def reliance_tests(
@@ -433,6 +546,7 @@ def reliance_tests(
     cfg: ProcedureConfig | None = None,
     notes: list[str] | None = None,
     order: Sequence[str] | None = None,
+    scope: Mapping[str, Sequence[str]] | None = None,
 ) -> list[dict[str, Any]]:
     """The over-reliance check: each trajectory measure, session 1 against session 3 by
     group (mixed ANOVA → simple main effects → Tukey; change 3 − 1 → ANOVA → Tukey).
@@ -453,16 +567,10 @@ def reliance_tests(
     for m in TRAJECTORY_REPEATED:
         if m.measure not in metrics or metrics[m.measure].notna().sum() == 0:
             continue
-        found = repeated_tests(
-            _long(metrics, m.measure), RELIANCE_METRIC, m.measure, reliance, order
-        )
-        recs += _tested(found, f"{label}: {m.label}", notes)
+        long, codes = _scoped(_long(metrics, m.measure), m.measure, scope)
+        found = repeated_tests(long, RELIANCE_METRIC, m.measure, reliance, order)
+        why = _why_untested(long, (first, last), m.measure)
+        recs += _with_groups(_note_untested(found, f"{label}: {m.label}", why, notes), codes)
     for r in recs:
         r["sessions"] = [first, last]
-    return recs
-
-
-def _tested(recs: list[dict[str, Any]], label: str, notes: list[str]) -> list[dict[str, Any]]:
-    if not recs:
-        notes.append(f"{label}: fewer than two groups with data, not tested.")
     return recs

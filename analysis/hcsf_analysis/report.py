@@ -26,9 +26,10 @@ from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
 from hcsf_analysis.exclusions import POLICY, apply_exclusions
 from hcsf_analysis.folder import check_target, discard, staging, swap_in
-from hcsf_analysis.hypotheses import evaluate, prose, summary
+from hcsf_analysis.hypotheses import evaluate, evidence_records, prose, summary
 from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels
 from hcsf_analysis.load import ExportError, StudyData, load_export
+from hcsf_analysis.metric_table import NO_SECTION, MetricTable, metric_table
 from hcsf_analysis.metrics import (
     MetricConfig,
     likert_items,
@@ -38,6 +39,8 @@ from hcsf_analysis.metrics import (
 )
 from hcsf_analysis.notes import tidy
 from hcsf_analysis.procedure import (
+    TRAJECTORY_REPEATED,
+    TRAJECTORY_SINGLE,
     ProcedureConfig,
     cronbach_records,
     run_procedure,
@@ -45,6 +48,7 @@ from hcsf_analysis.procedure import (
 )
 from hcsf_analysis.provenance import provenance
 from hcsf_analysis.tables import (
+    CRONBACH_CAPTION,
     cronbach_table,
     group_table,
     results_caption,
@@ -106,6 +110,8 @@ class ReportResult:
     notes: list[str]
     hypotheses: dict[str, str]
     seconds: dict[str, float]
+    verdicts: list[dict[str, Any]] = field(default_factory=list)
+    equivalence_alpha: float = 0.05
 
 
 def _clean(value: Any) -> Any:
@@ -133,13 +139,43 @@ def _labels(data: StudyData, records: list[dict[str, Any]]) -> dict[str, dict[st
 
 
 def _write_stats(
-    records: list[dict[str, Any]], origin: dict[str, Any], labels: dict[str, Any], out: Path
+    records: list[dict[str, Any]],
+    origin: dict[str, Any],
+    labels: dict[str, Any],
+    out: Path,
+    verdicts: list[dict[str, Any]],
+    table: MetricTable,
 ) -> Path:
-    """stats.json: the provenance, the labels of the ids, then one record per test."""
+    """stats.json: the provenance, the labels of the ids, the metric table in use, one
+    record per test, then the verdicts with their pieces."""
     path = out / "stats.json"
-    body = {"provenance": _clean(origin), "labels": labels, "records": _clean(records)}
+    body = {
+        "provenance": _clean(origin),
+        "labels": labels,
+        "metric_table": _clean(_table_json(table)),
+        "records": _clean(records),
+        "verdicts": _clean(verdicts),
+    }
     path.write_text(json.dumps(body, indent=1), encoding="utf-8")
     return path
+
+
+_TABLE_KEYS = (
+    *(m.measure for m in (*TRAJECTORY_REPEATED, *TRAJECTORY_SINGLE)),
+    *LIKERT_METRICS,
+)
+
+
+def _table_json(table: MetricTable) -> dict[str, Any]:
+    """The metric table the verdicts used, and where it came from."""
+    return {
+        "source": "study.json" if table.declared else "defaults (study.json states none)",
+        "equivalence_alpha": table.equivalence_alpha,
+        "metrics": {
+            key: {"unit": r.unit, "margin": r.margin, "filters": list(r.filters)}
+            for key, r in table.rules.items()
+        },
+    }
 
 
 def _options(cfg: ReportConfig) -> dict[str, Any]:
@@ -155,6 +191,8 @@ def _options(cfg: ReportConfig) -> dict[str, Any]:
         "jerk_window": m.jerk_window,
         "jerk_polyorder": m.jerk_polyorder,
         "static_images": cfg.static,
+        "bootstrap_replicates": p.bootstrap_replicates,
+        "bootstrap_seed": p.bootstrap_seed,
         "exclusion_policy": POLICY,
     }
 
@@ -184,10 +222,7 @@ def _tables(
     if len(numeric):
         numeric.to_csv(folder / "cronbach_alpha.csv", index=False)
         written += [
-            p.name
-            for p in write_table(
-                display, folder, "cronbach_alpha_display", "Cronbach's alpha per metric"
-            )
+            p.name for p in write_table(display, folder, "cronbach_alpha_display", CRONBACH_CAPTION)
         ]
         written.append("cronbach_alpha.csv")
     else:
@@ -304,7 +339,7 @@ def _provenance_html(origin: dict[str, Any]) -> list[str]:
 _TABLE_TITLES = {
     "group_sizes": "Participants and initial skill per group",
     "group_sizes_display": "Participants and initial skill per group (as in the paper)",
-    "cronbach_alpha": "Cronbach's alpha per metric",
+    "cronbach_alpha": "Cronbach's alpha per metric, per session and pooled",
     "cronbach_alpha_display": "Cronbach's alpha per metric (as in the paper)",
     "results": "Every test, one row each",
     "session_metrics": "Per participant and session: the trajectory metrics the tests ran on",
@@ -355,14 +390,18 @@ def _index_html(
     ]
     parts += [f"<p>{esc(text)}</p>" for text in prose(verdicts)]
     parts.append(
-        "<table><tr><th>Hypothesis</th><th>Claim</th><th>Verdict</th><th>Evidence</th></tr>"
+        "<table class='verdicts'><tr><th>Hypothesis</th><th>Claim</th><th>Verdict</th>"
+        "<th>Pieces of evidence and the test that carried each</th></tr>"
     )
     for v in verdicts:
+        pieces = "".join(f"<li>{esc(p['text'])}</li>" for p in v["pieces"])
+        body = f"<ul>{pieces}</ul>" if pieces else esc(v["evidence"])
         parts.append(
             f"<tr><td>{esc(v['hypothesis'])}</td><td>{esc(v['claim'])}</td>"
-            f"<td>{esc(v['verdict'])}</td><td>{esc(v['evidence'])}</td></tr>"
+            f"<td class='verdict'>{esc(v['verdict'])}</td><td>{body}</td></tr>"
         )
     p = cfg.procedure
+    cfg_alpha = result.equivalence_alpha
     parts += [
         "</table>",
         "<h2>Method</h2><p>",
@@ -379,6 +418,23 @@ def _index_html(
             else "(not run)"
         )
         + " through the same procedure (metric over_reliance in stats.json). "
+        "Measures that exist only under a filter (the protocol's metric table, "
+        "stats.json's metric_table) compare the filter conditions only. "
+        "<b>Verdicts.</b> Each piece of evidence of a claim has a difference test (the "
+        "procedure above for the pair: its p is the largest along the chain of gates) and an "
+        "equivalence test (TOST: two one-sided Welch tests against the metric's margin, "
+        f"{round((1 - 2 * cfg_alpha) * 100)}% CI). Within each hypothesis (its family) all "
+        "these p-values are Holm-adjusted together, and the verdicts use the adjusted ones. "
+        "A piece supports a 'does not compromise' claim when the difference is significant in "
+        "HCSF's favour or equivalence is shown, and contradicts it when the difference is "
+        "significant against HCSF; it supports an 'improves' claim only through a significant "
+        "difference in HCSF's favour, and equivalence contradicts it. A claim is supported "
+        "when every piece supports it, not supported when some contradict and none "
+        "supports, mixed when its pieces disagree, inconclusive when none decides; "
+        "non-significance alone supports nothing. "
+        "Cronbach's alpha: per session with Feldt's interval; pooled over sessions with a "
+        f"participant-clustered percentile bootstrap ({p.bootstrap_replicates} replicates, "
+        f"seed {p.bootstrap_seed}). "
         "Stars: * p &lt; .05, ** p &lt; .01, *** p &lt; .001. Bar charts show group means "
         "with error bars of one standard error of the mean (SEM).",
         f"</p><p><b>Exclusions.</b> {esc(POLICY)}</p><h2>Figures</h2>",
@@ -500,10 +556,18 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     has_skill = data.participants["skill"].notna().any()
     records = skill_tests(data.participants, order) if has_skill else []
     names = data.metric_labels
-    records += run_procedure(metrics, likert, cfg.procedure, notes, order, names)
-    records += cronbach_records(likert_items(data.responses))
+    table = metric_table(data.study)
+    if not table.declared:
+        notes.append(NO_SECTION)
+    scope = table.scope(data.conditions, _TABLE_KEYS)
+    records += run_procedure(metrics, likert, cfg.procedure, notes, order, names, scope)
+    records += cronbach_records(likert_items(data.responses), cfg.procedure)
+    evidence = evidence_records(
+        records, metrics, likert, data.conditions, table, cfg.procedure, notes
+    )
+    records += evidence
     origin = provenance(export, cfg.source, data.study, _options(cfg), excluded, cfg.software)
-    verdicts = evaluate(records, data.conditions, names)
+    verdicts = evaluate(evidence, data.conditions, names, table, cfg.procedure.level)
     seconds["statistics"] = time.perf_counter() - t
     bar.update()
 
@@ -515,7 +579,7 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
             f"{export or 'the data'}: nothing to analyse: no test and no figure can be made "
             f"({'; '.join(tidy(notes)[:3])})"
         )
-    _write_stats(records, origin, _labels(data, records), out)
+    _write_stats(records, origin, _labels(data, records), out, verdicts, table)
     if figs:
         (figures_dir / PLOTLY_JS).write_text(get_plotlyjs(), encoding="utf-8")
     for name, fig in figs.items():
@@ -539,7 +603,16 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
 
     notes = tidy(notes)
     result = ReportResult(
-        out, records, origin, list(figs), tables, notes, summary(verdicts), seconds
+        out,
+        records,
+        origin,
+        list(figs),
+        tables,
+        notes,
+        summary(verdicts),
+        seconds,
+        verdicts,
+        table.equivalence_alpha,
     )
     titles = {name: fig.layout.title.text for name, fig in figs.items()}
     _index_html(out, data, result, verdicts, static, cfg, titles)

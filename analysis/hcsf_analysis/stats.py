@@ -1,6 +1,8 @@
 """Statistical tests of the paper: one-way ANOVA, Tukey–Kramer HSD, the 2-level mixed
 ANOVA (Type III from difference scores, Type II through pingouin), simple main effects
-and Cronbach's alpha.
+and Cronbach's alpha; and what the verdicts need besides: the two one-sided tests of
+equivalence (TOST, Welch), Holm's adjustment, Cohen's d's interval and a
+participant-clustered bootstrap interval of Cronbach's alpha.
 
 Each function takes plain arrays or a tidy frame and returns plain numbers, so that a
 reviewer can re-run any of them in SPSS, JASP or R and compare.
@@ -18,10 +20,14 @@ import pandas as pd
 from scipy import stats as sps
 
 __all__ = [
+    "cohen_d_ci",
     "cronbach_alpha",
+    "cronbach_alpha_clustered",
+    "holm",
     "mixed_anova",
     "one_way_anova",
     "simple_main_effects",
+    "tost",
     "tukey_hsd",
 ]
 
@@ -126,10 +132,12 @@ def tukey_hsd(values: Any, groups: Any, order: tuple[str, ...] | None = None) ->
                 "ci_high": diff + half,
                 "k": k,
                 "d": diff / np.sqrt(mse) if mse > 0 else np.nan,
+                "n_a": int(stats.at[a, "size"]),
+                "n_b": int(stats.at[b, "size"]),
             }
         )
     columns = ["a", "b", "mean_a", "mean_b", "diff", "se", "q", "df", "p"]
-    return pd.DataFrame(rows, columns=[*columns, "ci_low", "ci_high", "k", "d"])
+    return pd.DataFrame(rows, columns=[*columns, "ci_low", "ci_high", "k", "d", "n_a", "n_b"])
 
 
 @lru_cache(maxsize=256)
@@ -300,3 +308,149 @@ def cronbach_alpha(items: pd.DataFrame, confidence: float = 0.95) -> tuple[float
         warnings.simplefilter("ignore")
         alpha, ci = pg.cronbach_alpha(data=complete, ci=confidence)
     return float(alpha), np.asarray(ci, dtype="float64")
+
+
+def tost(x: Any, y: Any, margin: float, alpha: float = 0.05) -> dict[str, float]:
+    """Two one-sided Welch t-tests of equivalence: is mean(x) − mean(y) within ±margin?
+
+    H0 is |diff| ≥ margin; the p-value is the larger of the two one-sided p-values, and
+    equivalence is shown at level ``alpha`` exactly when the 1 − 2·alpha confidence interval
+    of the difference (the 90% CI for alpha = .05) lies inside (−margin, margin). Welch's
+    standard error and degrees of freedom, as statsmodels' ``ttost_ind(usevar="unequal")``
+    and R TOSTER's default.
+
+    Returns
+    -------
+    dict
+        ``diff``, ``se``, ``df``, ``t_lower`` (against −margin), ``t_upper`` (against
+        +margin), ``p``, ``ci_low``, ``ci_high`` (the 1 − 2·alpha interval), ``margin``,
+        ``n_a``, ``n_b``, ``d`` (Cohen's d with the pooled SD). NaN where a group has fewer
+        than two values or no spread.
+
+    Examples
+    --------
+    >>> r = tost([4.1, 3.9, 4.0, 4.2, 3.8], [4.0, 4.1, 3.9, 4.0, 4.0], margin=0.5)
+    >>> round(r["p"], 5), round(r["ci_low"], 3), round(r["ci_high"], 3)
+    (0.00045, -0.153, 0.153)
+    """
+    a = np.asarray(x, dtype="float64")
+    b = np.asarray(y, dtype="float64")
+    a, b = a[~np.isnan(a)], b[~np.isnan(b)]
+    out = dict.fromkeys(["diff", "se", "df", "t_lower", "t_upper", "p", "ci_low", "ci_high", "d"],
+                        np.nan)  # fmt: skip
+    out.update({"margin": float(margin), "n_a": len(a), "n_b": len(b)})
+    if len(a) < 2 or len(b) < 2:
+        return out
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    diff = float(a.mean() - b.mean())
+    out["diff"] = diff
+    pooled = ((len(a) - 1) * a.var(ddof=1) + (len(b) - 1) * b.var(ddof=1)) / (len(a) + len(b) - 2)
+    out["d"] = diff / np.sqrt(pooled) if pooled > 0 else np.nan
+    se = float(np.sqrt(va + vb))
+    if se == 0:
+        return out
+    df = float((va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)))
+    t_lower, t_upper = (diff + margin) / se, (diff - margin) / se
+    half = float(sps.t.ppf(1 - alpha, df)) * se
+    out.update(
+        {
+            "se": se,
+            "df": df,
+            "t_lower": t_lower,
+            "t_upper": t_upper,
+            "p": float(max(sps.t.sf(t_lower, df), sps.t.cdf(t_upper, df))),
+            "ci_low": diff - half,
+            "ci_high": diff + half,
+        }
+    )
+    return out
+
+
+def holm(pvalues: Any) -> np.ndarray:
+    """Holm's step-down adjustment of a family of p-values (R's ``p.adjust(p, "holm")``);
+    NaNs stay NaN and do not count towards the family's size.
+
+    Examples
+    --------
+    >>> holm([0.01, 0.04, 0.03, 0.005]).round(3).tolist()
+    [0.03, 0.06, 0.06, 0.02]
+    """
+    p = np.asarray(pvalues, dtype="float64")
+    out = np.full_like(p, np.nan)
+    ok = ~np.isnan(p)
+    m = int(ok.sum())
+    if m == 0:
+        return out
+    order = np.argsort(p[ok], kind="stable")
+    scaled = p[ok][order] * (m - np.arange(m))
+    adjusted = np.minimum(np.maximum.accumulate(scaled), 1.0)
+    values = np.empty(m)
+    values[order] = adjusted
+    out[ok] = values
+    return out
+
+
+def cohen_d_ci(d: float, n_a: int, n_b: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Confidence interval of Cohen's d for two independent groups by the normal
+    approximation of Hedges & Olkin (1985), se = √((n_a + n_b)/(n_a n_b) + d²/(2(n_a + n_b))),
+    with the t quantile on n_a + n_b − 2 degrees of freedom, as pingouin's
+    ``compute_esci(eftype="cohen")`` (which rounds to two decimals)."""
+    if not np.isfinite(d) or n_a < 2 or n_b < 2:
+        return np.nan, np.nan
+    se = np.sqrt((n_a + n_b) / (n_a * n_b) + d**2 / (2 * (n_a + n_b)))
+    crit = float(sps.t.ppf(0.5 + confidence / 2, n_a + n_b - 2))
+    return float(d - crit * se), float(d + crit * se)
+
+
+def _alpha_from_sums(n: np.ndarray, s1: np.ndarray, s2: np.ndarray, k: int) -> np.ndarray:
+    """Cronbach's alpha from weighted row counts ``n`` and sums (columns: k items, then the
+    total) of the values ``s1`` and of their squares ``s2``."""
+    var = (s2 - s1**2 / n[:, None]) / (n[:, None] - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return k / (k - 1) * (1 - var[:, :k].sum(axis=1) / var[:, k])
+
+
+def cronbach_alpha_clustered(
+    items: pd.DataFrame,
+    clusters: Any,
+    n_boot: int = 2000,
+    seed: int = 0,
+    confidence: float = 0.95,
+) -> tuple[float, np.ndarray]:
+    """Cronbach's alpha of rows that are not independent (several sessions of the same
+    participant) with a percentile bootstrap interval that resamples whole clusters.
+
+    Each of ``n_boot`` replicates draws as many clusters as there are, with replacement
+    (numpy ``default_rng(seed)``), and takes every row of each drawn cluster; rows with a
+    missing item are dropped first. Vectorised: a replicate is a weight per cluster.
+
+    Returns
+    -------
+    alpha : float
+        The alpha of all the rows (equal to `cronbach_alpha`'s).
+    ci : ndarray of shape (2,)
+        The ``confidence`` percentile interval of the replicates (NaN below 3 clusters).
+    """
+    frame = items.assign(_cluster=np.asarray(clusters)).dropna()
+    values = frame.drop(columns="_cluster").to_numpy(dtype="float64")
+    k = values.shape[1]
+    if len(values) < 3 or k < 2:
+        return np.nan, np.array([np.nan, np.nan])
+    x = np.column_stack([values, values.sum(axis=1)])
+    codes, uniques = pd.factorize(frame["_cluster"])
+    g = len(uniques)
+    per_s1 = np.zeros((g, k + 1))
+    per_s2 = np.zeros((g, k + 1))
+    np.add.at(per_s1, codes, x)
+    np.add.at(per_s2, codes, x**2)
+    per_n = np.bincount(codes, minlength=g).astype("float64")
+    alpha = float(_alpha_from_sums(per_n.sum(keepdims=True), per_s1.sum(0, keepdims=True),
+                                   per_s2.sum(0, keepdims=True), k)[0])  # fmt: skip
+    if g < 3:
+        return alpha, np.array([np.nan, np.nan])
+    rng = np.random.default_rng(seed)
+    weights = rng.multinomial(g, np.full(g, 1.0 / g), size=n_boot).astype("float64")
+    reps = _alpha_from_sums(weights @ per_n, weights @ per_s1, weights @ per_s2, k)
+    tail = (1 - confidence) / 2 * 100
+    ci = np.nanpercentile(reps, [tail, 100 - tail])
+    return alpha, np.asarray(ci, dtype="float64")

@@ -17,6 +17,8 @@ from hcsf_analysis.conditions import Conditions
 from hcsf_analysis.labels import MetricLabels, format_p, measure_label, upper_first
 
 __all__ = [
+    "CRONBACH_CAPTION",
+    "RESULT_COLUMNS",
     "cronbach_table",
     "group_table",
     "results_caption",
@@ -137,31 +139,55 @@ def skill_caption(records: list[dict[str, Any]]) -> str:
     )
 
 
+def _alpha_where(r: dict[str, Any]) -> str:
+    if r["session"] is not None:
+        return f"session {r['session']}"
+    sessions = r.get("sessions") or []
+    return "pooled" + (f" (sessions {', '.join(map(str, sessions))})" if sessions else "")
+
+
 def cronbach_table(
     records: list[dict[str, Any]], names: MetricLabels | None = None
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Cronbach's alpha per metric with its 95% CI (numeric: ids; display: labels)."""
+    """Cronbach's alpha per metric, per session and pooled, with its 95% CI and how the
+    interval was made (Feldt per session; a participant-clustered bootstrap pooled, since
+    the pooled rows repeat the same people). Numeric: ids; display: labels."""
     names = names or MetricLabels()
     rows = [r for r in records if r["test"] == "cronbach_alpha"]
     numeric = pd.DataFrame(
         {
             "metric": [r["metric"] for r in rows],
             "label": [names.label(r["metric"]) for r in rows],
+            "session": [r["session"] if r["session"] is not None else "pooled" for r in rows],
             "alpha": [r["alpha"] for r in rows],
             "ci_low": [r["ci"][0] for r in rows],
             "ci_high": [r["ci"][1] for r in rows],
+            "ci_method": [r.get("ci_method", "Feldt") for r in rows],
             "n": [r["n"] for r in rows],
+            "participants": [r.get("participants", r["n"]) for r in rows],
         }
     )
     display = pd.DataFrame(
         {
             "Metric": [names.label(r["metric"]) for r in rows],
+            "Sessions": [_alpha_where(r) for r in rows],
             "Cronbach's alpha": [f"{r['alpha']:.3f}" for r in rows],
             "95% CI": [f"[{r['ci'][0]:.3f}, {r['ci'][1]:.3f}]" for r in rows],
-            "n": [str(r["n"]) for r in rows],
+            "CI method": [r.get("ci_method", "Feldt") for r in rows],
+            "n (rows / participants)": [
+                f"{r['n']} / {r.get('participants', r['n'])}" for r in rows
+            ],
         }
     )
     return numeric, display
+
+
+CRONBACH_CAPTION = (
+    "Cronbach's alpha of each metric's two statements, per session (one row per participant, "
+    "Feldt's 95% CI) and pooled over the sessions (the same participants answer in each, so "
+    "the rows are not independent: 95% CI by a participant-clustered percentile bootstrap, "
+    "seeded as stated)."
+)
 
 
 def _fmt_p(p: Any) -> str:
@@ -175,6 +201,8 @@ _TESTS = {
     "sme": "Simple main effect",
     "anova": "One-way ANOVA",
     "tukey": "Tukey HSD",
+    "difference": "Difference (the procedure's chain)",
+    "tost": "Equivalence (TOST)",
 }
 _EFFECTS = {"group": "Group", "session": "Session", "interaction": "Group × session"}
 
@@ -189,8 +217,11 @@ def results_caption(metric: str, ss_type: int, names: MetricLabels | None = None
         f"{what}: mixed ANOVA (Type {'III' if ss_type == 3 else 'II'} sums of squares; "
         "within: session, between: group), simple main effects (one-way ANOVA per session), "
         "one-way ANOVA of change scores and single-session measures, Tukey HSD "
-        "(Tukey–Kramer) with the mean difference and its simultaneous 95% CI. "
-        "* p < .05, ** p < .01, *** p < .001."
+        "(Tukey–Kramer) with the mean difference and its simultaneous 95% CI; the verdicts' "
+        "difference and equivalence (TOST, 90% CI, margin of the protocol's metric table) "
+        "tests with Holm-adjusted p within their hypothesis' family. Measures that exist "
+        "only under a filter compare the filter conditions only. "
+        "* p < .05, ** p < .01, *** p < .001 (the adjusted p where there is one)."
     )
 
 
@@ -203,30 +234,95 @@ def _where(r: dict[str, Any]) -> str:
     return "" if r["session"] is None else str(r["session"])
 
 
+def _fmt_d(r: dict[str, Any]) -> str:
+    d = r.get("d")
+    if _missing(d):
+        return ""
+    ci = r.get("d_ci")
+    inside = "" if not ci or _missing(ci[0]) else f" [{ci[0]:.2f}, {ci[1]:.2f}]"
+    return f"d = {d:.2f}{inside}"
+
+
 def _display_row(r: dict[str, Any], conditions: Conditions, names: MetricLabels) -> dict[str, str]:
-    if r["test"] == "tukey":
+    holm = ""
+    if r["test"] in ("tukey", "difference", "tost"):
         what = f"{conditions.label(r['a'])} − {conditions.label(r['b'])}"
         ci = r.get("ci")
-        diff = f"{r['diff']:.3g}" + (f" [{ci[0]:.3g}, {ci[1]:.3g}]" if ci else "")
-        q = r.get("q")
-        stat = "" if q is None else f"q({r.get('k')}, {r['df2']}) = {q:.2f}"
-        size = "" if _missing(r.get("d")) else f"d = {r['d']:.2f}"
+        diff = "" if _missing(r.get("diff")) else f"{r['diff']:.3g}"
+        if diff and ci and not _missing(ci[0]):
+            diff += f" [{ci[0]:.3g}, {ci[1]:.3g}]"
+        if r["test"] == "tukey":
+            q = r.get("q")
+            stat = "" if q is None else f"q({r.get('k')}, {r['df2']}) = {q:.2f}"
+        elif r["test"] == "tost":
+            stat = f"margin ±{r['margin']:g} {r['unit']} (90% CI)"
+        else:
+            stat = " → ".join(step["test"] for step in r.get("chain", []))
+        size = _fmt_d(r)
+        if r.get("family"):
+            holm = f"{_fmt_p(r.get('p_holm'))} ({r['family']}, {r.get('family_size')} tests)"
+            if r.get("family_size") == 1:
+                holm = f"{_fmt_p(r['p'])} (single test in {r['family']}: not adjusted)"
     else:
-        what = _EFFECTS.get(r["effect"] or "", "Group")
+        what = _EFFECTS.get(r.get("effect") or "", "Group")
         diff = ""
         stat = "" if _missing(r["F"]) else f"F({r['df1']}, {r['df2']}) = {r['F']:.2f}"
         size = "" if _missing(r["np2"]) else f"η²p = {r['np2']:.3f}"
+    if r.get("groups"):
+        what += " (" + ", ".join(conditions.label(g) for g in r["groups"]) + ")"
     return {
         "Measure": upper_first(measure_label(r["metric"], r["measure"], names)),
         "Test": _TESTS.get(r["test"], r["test"]),
         "Session": _where(r),
         "Effect / pair": what,
-        "Difference [95% CI]": diff,
+        "Difference [CI]": diff,
         "Statistic": stat,
         "p": _fmt_p(r["p"]),
+        "p (Holm, family)": holm,
         "Effect size": size,
         "Sig.": r["stars"],
     }
+
+
+RESULT_COLUMNS: tuple[str, ...] = (
+    "metric",
+    "measure",
+    "test",
+    "effect",
+    "session",
+    "a",
+    "b",
+    "groups",
+    "df1",
+    "df2",
+    "F",
+    "p",
+    "family",
+    "family_size",
+    "p_holm",
+    "np2",
+    "diff",
+    "ci_low",
+    "ci_high",
+    "margin",
+    "d",
+    "d_ci_low",
+    "d_ci_high",
+    "ss_type",
+    "n",
+    "stars",
+)
+"""results.csv's columns: every test's statistic, its Holm-adjusted p and family where it
+is a verdict's test, and its effect size (η²p of an ANOVA effect; Cohen's d with its 95% CI
+for a pair)."""
+
+
+def _numeric_row(r: dict[str, Any]) -> dict[str, Any]:
+    row = {k: r.get(k) for k in RESULT_COLUMNS}
+    ci, d_ci = r.get("ci") or [None, None], r.get("d_ci") or [None, None]
+    row.update({"ci_low": ci[0], "ci_high": ci[1], "d_ci_low": d_ci[0], "d_ci_high": d_ci[1]})
+    row["groups"] = " ".join(r["groups"]) if r.get("groups") else None
+    return row
 
 
 def results_table(
@@ -241,24 +337,6 @@ def results_table(
     """
     names = names or MetricLabels()
     rows = [r for r in records if r["test"] != "cronbach_alpha"]
-    keys = [
-        "metric",
-        "measure",
-        "test",
-        "effect",
-        "session",
-        "a",
-        "b",
-        "df1",
-        "df2",
-        "F",
-        "p",
-        "np2",
-        "diff",
-        "ss_type",
-        "n",
-        "stars",
-    ]
-    numeric = pd.DataFrame([{k: r.get(k) for k in keys} for r in rows], columns=keys)
+    numeric = pd.DataFrame([_numeric_row(r) for r in rows], columns=list(RESULT_COLUMNS))
     display = [{"Metric": r["metric"], **_display_row(r, conditions, names)} for r in rows]
     return numeric, pd.DataFrame(display)
