@@ -11,7 +11,7 @@ questionnaire metrics carry their labels from ``names`` (`hcsf_analysis.labels.M
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -335,9 +335,14 @@ def box_figure(
     measure: str | None = None,
     *,
     conditions: Conditions,
+    only: Sequence[str] | None = None,
 ) -> go.Figure | None:
-    """Per-participant values of one session as box plots per group, with Tukey brackets."""
+    """Per-participant values of one session as box plots per group, with Tukey brackets;
+    ``only`` keeps the conditions a measure compares (the metric table's scope: I.M. is
+    drawn for the filter conditions only)."""
     data = frame[frame["session"] == session].dropna(subset=[column])
+    if only is not None:
+        data = data[data["group"].isin(list(only))]
     if data.empty:
         return None
     groups = _present(data["group"], conditions)

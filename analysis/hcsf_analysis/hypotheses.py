@@ -67,6 +67,7 @@ from hcsf_analysis.stats import cohen_d_ci, holm, tost
 
 __all__ = [
     "CLAIMS",
+    "adjust_families",
     "SUBJECT_KIND",
     "VERDICTS",
     "Claim",
@@ -402,8 +403,18 @@ def evidence_records(
                 for rec in found:
                     rec.update({"family": family, "claim": claim.text})
                 out += found
-    for family in dict.fromkeys(r["family"] for r in out):
-        members = [r for r in out if r["family"] == family]
+    return adjust_families(out, notes)
+
+
+def adjust_families(
+    records: list[dict[str, Any]], notes: list[str] | None = None
+) -> list[dict[str, Any]]:
+    """Holm within each ``family``: ``p_holm``, ``family_size`` (the tests with a p) and
+    ``stars`` (of the adjusted p) set on every record; a family of a single test keeps its
+    p unadjusted and is noted as such."""
+    notes = notes if notes is not None else []
+    for family in dict.fromkeys(r["family"] for r in records):
+        members = [r for r in records if r["family"] == family]
         adjusted = holm([np.nan if r["p"] is None else r["p"] for r in members])
         size = int(np.isfinite(adjusted).sum())
         for r, p in zip(members, adjusted, strict=True):
@@ -411,8 +422,8 @@ def evidence_records(
             r["family_size"] = size
             r["stars"] = stars(float(p))
         if size == 1:
-            notes.append(f"{family}: its family holds a single test, reported without adjustment.")
-    return out
+            notes.append(f"{family}: a family of a single test, reported without adjustment.")
+    return records
 
 
 def _family(claim: Claim, subject: Condition, other: Condition, n_pairs: int) -> str:

@@ -29,6 +29,7 @@ from hcsf_analysis.conditions import (
 )
 from hcsf_analysis.export_folder import ExportError, check_export_folder
 from hcsf_analysis.labels import MetricLabels
+from hcsf_analysis.metric_table import metric_table
 from hcsf_analysis.questionnaire import (
     NO_QUESTIONNAIRE,
     check_against,
@@ -574,6 +575,7 @@ def load_export(path: str | Path) -> StudyData:
     check_export_folder(folder)
     notes: list[str] = []
     study = _read_study(folder / "study.json", notes)
+    metric_table(study)  # a malformed metric table is refused here, naming the metric
     declared = _study_conditions(study)
     frames = {
         name: _load_file(folder, name, declared, notes) for name in FILES if name != "ablation.csv"

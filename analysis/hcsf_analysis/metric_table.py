@@ -28,6 +28,7 @@ __all__ = [
     "NO_SECTION",
     "MetricRule",
     "MetricTable",
+    "default_section",
     "metric_table",
     "table_key",
 ]
@@ -100,6 +101,16 @@ class MetricTable:
                 continue
             out[key] = tuple(c.code for c in conditions.items if c.kind in kinds)
         return out
+
+
+def default_section(likert_metrics: Iterable[str]) -> dict[str, Any]:
+    """The defaults as study.json's ``protocol.analysis`` states them (the platform's
+    packaged protocol writes the same), for the given questionnaire metrics."""
+    rows: dict[str, Any] = {m: {"unit": LIKERT_UNIT, "margin": LIKERT_MARGIN,
+                                "filters": list(FILTER_KINDS)} for m in likert_metrics}  # fmt: skip
+    for key, r in DEFAULTS.items():
+        rows[key] = {"unit": r.unit, "margin": r.margin, "filters": list(r.filters)}
+    return {"equivalence_alpha": 0.05, "metrics": rows}
 
 
 def _fail(where: str, problem: str) -> ExportError:

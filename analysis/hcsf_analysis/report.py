@@ -247,8 +247,10 @@ def _figures(
     records: list[dict[str, Any]],
     session: int,
     notes: list[str],
+    scope: dict[str, tuple[str, ...]] | None = None,
 ) -> dict[str, go.Figure]:
     conditions, names = data.conditions, data.metric_labels
+    scope = scope or {}
     figs: dict[str, go.Figure] = {}
     figs.update(F.robustness_figures(metrics, records, conditions=conditions))
     if not likert.empty:
@@ -277,6 +279,7 @@ def _figures(
                 unit,
                 session,
                 conditions=conditions,
+                only=scope.get(column),
             )
             if fig is not None:
                 figs[name] = fig
@@ -572,7 +575,9 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     bar.update()
 
     t = stage("figures")
-    figs = _figures(metrics, likert, measures, data, records, cfg.procedure.assisted_session, notes)
+    figs = _figures(
+        metrics, likert, measures, data, records, cfg.procedure.assisted_session, notes, scope
+    )
     if not records and not figs:
         bar.close()
         raise NothingToAnalyse(

@@ -22,6 +22,7 @@ from scipy.signal import lfilter
 from hcsf_analysis.conditions import Conditions, parse_conditions
 from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS
 from hcsf_analysis.load import StudyData, empty_frame
+from hcsf_analysis.metric_table import default_section
 
 __all__ = [
     "SyntheticConfig",
@@ -87,6 +88,9 @@ class SyntheticConfig:
         The session driven with the assigned filter.
     lap_m : float
         Length of the oval track (shorter: laps complete in short test sessions).
+    analysis : dict or None
+        study.json's ``protocol.analysis`` (margins and metric table); by default the
+        documented defaults; None writes none (an export made before the section existed).
     seed : int
     """
 
@@ -101,6 +105,9 @@ class SyntheticConfig:
     filters: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(PAPER_FILTERS))
     assisted_session: int = 2
     lap_m: float = 1200.0
+    analysis: dict[str, Any] | None = field(
+        default_factory=lambda: default_section((*CORE_METRICS, *FILTER_METRICS))
+    )
     seed: int = 0
 
     @classmethod
@@ -420,6 +427,7 @@ def synthetic_study(cfg: SyntheticConfig | None = None) -> SyntheticStudy:
                 "hz": cfg.hz,
                 "conditions": [dict(c) for c in cfg.conditions],
                 "questionnaire": synthetic_questionnaire(),
+                **({} if cfg.analysis is None else {"analysis": cfg.analysis}),
             },
             "software": {"hcsf_analysis.synthetic": "1"},
         },

@@ -60,9 +60,10 @@ def test_cronbach_and_results_display() -> None:
             metric="agency",
             measure="likert",
             test="cronbach_alpha",
+            session=2,
             alpha=0.716,
             ci=[0.6, 0.8],
-            n=166,
+            n=83,
         ),
         _record(
             metric="agency",
@@ -94,7 +95,9 @@ def test_cronbach_and_results_display() -> None:
         ),
     ]
     numeric, display = cronbach_table(recs)
-    assert display.iloc[0].tolist() == ["Agency", "0.716", "[0.600, 0.800]", "166"]
+    assert display.iloc[0].tolist() == [
+        "Agency", "session 2", "0.716", "[0.600, 0.800]", "Feldt", "83 / 83"
+    ]  # fmt: skip
     numeric, display = results_table(recs, conditions=paper_conditions())
     assert len(numeric) == 2
     mixed, tukey = display.iloc[0], display.iloc[1]
@@ -103,7 +106,7 @@ def test_cronbach_and_results_display() -> None:
     assert mixed["Statistic"] == "F(2, 80) = 5.12" and mixed["Effect size"] == "η²p = 0.110"
     assert mixed["p"] == ".008" and mixed["Sig."] == "**"
     assert tukey["Test"] == "Tukey HSD" and tukey["Effect / pair"] == "HCSF − LRSF"
-    assert tukey["Difference [95% CI]"] == "0.8 [0.35, 1.25]"
+    assert tukey["Difference [CI]"] == "0.8 [0.35, 1.25]"
     assert tukey["Statistic"] == "q(3, 80) = 5.20" and tukey["Effect size"] == "d = 1.10"
     assert tukey["p"] == "< .001" and tukey["Session"] == "2"
 
@@ -152,3 +155,38 @@ def test_tables_name_the_metrics_by_the_questionnaires_labels() -> None:
 
     assert results_caption("agency", 3, named).startswith("Sense of control: mixed ANOVA")
     assert results_caption("agency", 3).startswith("Agency: mixed ANOVA")  # no label
+
+
+def test_pooled_alpha_rows_say_sessions_and_the_bootstrap() -> None:
+    pooled = _record(metric="comfort", measure="likert", test="cronbach_alpha", alpha=0.7,
+                     ci=[0.6, 0.78], n=249)  # fmt: skip
+    pooled.update(sessions=[1, 2, 3], participants=83, ci_method="participant-clustered "
+                  "percentile bootstrap (2000 replicates, seed 0)")  # fmt: skip
+    numeric, display = cronbach_table([pooled])
+    row = display.iloc[0]
+    assert row["Sessions"] == "pooled (sessions 1, 2, 3)"
+    assert row["CI method"].startswith("participant-clustered") and "seed 0" in row["CI method"]
+    assert row["n (rows / participants)"] == "249 / 83"
+    assert numeric.iloc[0]["session"] == "pooled"
+
+
+def test_results_carry_holm_family_and_effect_sizes() -> None:
+    tost = _record(metric="agency", measure="likert", test="tost", session=2, a="hcsf",
+                   b="unassisted", p=0.01, diff=0.05, d=0.06, n=54)  # fmt: skip
+    tost.update(ci=[-0.2, 0.3], d_ci=[-0.47, 0.6], margin=0.5, unit="points", family="H1",
+                family_size=22, p_holm=0.2)  # fmt: skip
+    single = dict(tost, family="H2", family_size=1, p_holm=0.01)
+    tukey = _record(metric="im", measure="im_mean", test="tukey", session=2, a="hcsf",
+                    b="lrsf", p=0.001, diff=-0.1, d=-0.9, df2=56, q=4.0, k=2)  # fmt: skip
+    tukey.update(d_ci=[-1.44, -0.36], groups=["hcsf", "lrsf"])
+    numeric, display = results_table([tost, single, tukey], conditions=paper_conditions())
+    first = numeric.iloc[0]
+    assert (first["family"], first["family_size"], first["p_holm"]) == ("H1", 22, 0.2)
+    assert (first["d"], first["d_ci_low"], first["d_ci_high"]) == (0.06, -0.47, 0.6)
+    assert (first["ci_low"], first["margin"]) == (-0.2, 0.5)
+    assert display.iloc[0]["p (Holm, family)"] == ".200 (H1, 22 tests)"
+    assert display.iloc[0]["Test"] == "Equivalence (TOST)"
+    assert display.iloc[0]["Effect size"] == "d = 0.06 [-0.47, 0.60]"
+    assert display.iloc[1]["p (Holm, family)"] == ".010 (single test in H2: not adjusted)"
+    assert display.iloc[2]["Effect / pair"] == "HCSF − LRSF (HCSF, LRSF)"
+    assert numeric.iloc[2]["groups"] == "hcsf lrsf"
