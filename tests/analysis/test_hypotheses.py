@@ -127,7 +127,11 @@ def test_holm_runs_within_each_hypothesis_family() -> None:
 
 def test_a_family_of_one_test_is_reported_as_such_and_not_adjusted() -> None:
     notes: list[str] = []
-    records = [{"family": "H2", "p": 0.03}, {"family": "H1", "p": 0.03}, {"family": "H1", "p": 0.02}]
+    records = [
+        {"family": "H2", "p": 0.03},
+        {"family": "H1", "p": 0.03},
+        {"family": "H1", "p": 0.02},
+    ]
     adjust_families(records, notes)
     assert records[0]["p_holm"] == 0.03 and records[0]["family_size"] == 1
     assert records[1]["p_holm"] == pytest.approx(0.04) and records[1]["family_size"] == 2
@@ -239,12 +243,16 @@ def test_two_conditions_of_one_kind_are_each_judged_in_their_own_family() -> Non
     evidence, verdicts, _ = _judged(*_frames(cfg))
     safety = [v["hypothesis"] for v in verdicts if v["claim"].startswith("HCSF improves safety")]
     assert safety == ["H1 (HCSF vs None)", "H1 (HCSF (gamma 0.9) vs None)"]
-    assert {r["family"] for r in evidence} == set(summary(verdicts)) == {
-        "H1 (HCSF vs None)",
-        "H1 (HCSF (gamma 0.9) vs None)",
-        "H2 (HCSF vs LRSF)",
-        "H2 (HCSF (gamma 0.9) vs LRSF)",
-    }
+    assert (
+        {r["family"] for r in evidence}
+        == set(summary(verdicts))
+        == {
+            "H1 (HCSF vs None)",
+            "H1 (HCSF (gamma 0.9) vs None)",
+            "H2 (HCSF vs LRSF)",
+            "H2 (HCSF (gamma 0.9) vs LRSF)",
+        }
+    )
 
 
 def test_without_a_kind_or_without_declared_kinds_the_claims_are_not_testable() -> None:

@@ -120,7 +120,11 @@ def test_skill_and_cronbach_records() -> None:
     study = synthetic_study(SyntheticConfig(steps=False, seed=4))
     skill = skill_tests(study.participants)
     assert skill[0]["test"] == "anova" and len(skill) == 4  # ANOVA and all three pairs
-    alphas = {r["metric"]: r for r in cronbach_records(likert_items(study.responses))}
+    alphas = {
+        r["metric"]: r
+        for r in cronbach_records(likert_items(study.responses))
+        if r["session"] in (None, 2)
+    }
     assert len(alphas) == 8
     assert alphas["predictability"]["alpha"] < alphas["agency"]["alpha"]  # noisier items
     lo, hi = alphas["agency"]["ci"]
@@ -233,3 +237,57 @@ def test_over_reliance_without_session_3_is_noted() -> None:
     ]
     off = ProcedureConfig(reliance_sessions=None)
     assert reliance_tests(times, off) == []
+
+
+def test_alpha_per_session_and_pooled_each_labelled() -> None:
+    """Core metrics are asked in sessions 1–3: one Feldt alpha per session plus the pooled
+    one, whose interval resamples participants (seeded, stated); filter-specific metrics
+    are asked in session 2 only: one alpha, no pooled row."""
+    study = synthetic_study(SyntheticConfig(steps=False, seed=4))
+    cfg = ProcedureConfig(bootstrap_replicates=500, bootstrap_seed=9)
+    recs = cronbach_records(likert_items(study.responses), cfg)
+    agency = [r for r in recs if r["metric"] == "agency"]
+    assert [r["session"] for r in agency] == [1, 2, 3, None]
+    assert {r["ci_method"] for r in agency[:3]} == {"Feldt"}
+    pooled = agency[3]
+    assert pooled["sessions"] == [1, 2, 3] and (pooled["n"], pooled["participants"]) == (249, 83)
+    assert pooled["ci_method"] == (
+        "participant-clustered percentile bootstrap (500 replicates, seed 9)"
+    )
+    again = cronbach_records(likert_items(study.responses), cfg)
+    assert pooled["ci"] == next(r["ci"] for r in again if r["metric"] == "agency" and r is not None
+                                and r["session"] is None)  # fmt: skip
+    trust = [r["session"] for r in recs if r["metric"] == "trustworthiness"]
+    assert trust == [2]
+
+
+def test_a_repeated_measure_without_session_1_values_says_so_and_tests_session_2() -> None:
+    """Short sessions 1 and 3 hold no completed lap: the note names that cause (not "fewer
+    than two groups") and session 2, where every group has laps, is tested alone."""
+    times = _lap_times(0.0)
+    times.loc[times["session"] != 2, "final_lap_time"] = np.nan
+    metrics = times.assign(failures_per_min=0.5)
+    notes: list[str] = []
+    recs = run_procedure(metrics, pd.DataFrame(), notes=notes)
+    laps = [r for r in recs if r["measure"] == "final_lap_time"]
+    assert [(r["test"], r["session"]) for r in laps] == [("anova", 2)]
+    assert (
+        "Final lap time (s): no completed lap in session 1 (the test needs sessions 1 and 2); "
+        "session 2 alone was tested (one-way ANOVA, then Tukey HSD)."
+    ) in notes
+    assert (
+        "Over-reliance (session 1 vs 3): Final lap time (s): no completed lap in session 1 or 3 "
+        "(the test needs sessions 1 and 3), not tested."
+    ) in notes
+    assert not any("fewer than two groups" in n for n in notes)
+
+
+def test_a_measure_of_one_group_says_that_is_why() -> None:
+    times = _lap_times(0.0)
+    metrics = times[times["group"] == "hcsf"].assign(failures_per_min=0.5)
+    notes: list[str] = []
+    run_procedure(metrics.drop(columns="final_lap_time"), pd.DataFrame(), notes=notes)
+    assert (
+        "Failures per minute: only one group has participants with values in both sessions "
+        "1 and 2 and only one group has participants with values, not tested."
+    ) in notes

@@ -9,10 +9,14 @@ import pytest
 from scipy import stats as sps
 
 from hcsf_analysis.stats import (
+    cohen_d_ci,
     cronbach_alpha,
+    cronbach_alpha_clustered,
+    holm,
     mixed_anova,
     one_way_anova,
     simple_main_effects,
+    tost,
     tukey_hsd,
 )
 
@@ -209,3 +213,101 @@ def test_cronbach_alpha_drops_incomplete_rows_like_r_psych(pg) -> None:
     lower = 1 - (1 - alpha) * sps.f.isf(0.025, n - 1, (n - 1) * (k - 1))
     assert ci[0] == pytest.approx(lower, abs=5e-4)
     assert np.isnan(cronbach_alpha(data.dropna().iloc[:2])[0])
+
+
+def test_tost_matches_statsmodels_and_pingouin(pg) -> None:
+    """Welch TOST: the same p as statsmodels' ttost_ind(usevar="unequal") and pingouin's
+    tost(correction=True) (R TOSTER's default); the 90% CI is scipy's Welch interval."""
+    from statsmodels.stats.weightstats import ttost_ind
+
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(0.0, 1.0, 40), rng.normal(0.3, 1.5, 30)
+    r = tost(a, b, margin=0.8)
+    p_sm, lower, upper = ttost_ind(a, b, -0.8, 0.8, usevar="unequal")
+    assert r["p"] == pytest.approx(p_sm, rel=1e-10)
+    assert (r["t_lower"], r["df"]) == pytest.approx((lower[0], lower[2]), rel=1e-10)
+    assert r["t_upper"] == pytest.approx(upper[0], rel=1e-10)
+    assert r["p"] == pytest.approx(pg.tost(a, b, bound=0.8, correction=True)["pval"].iloc[0])
+    ci = sps.ttest_ind(a, b, equal_var=False).confidence_interval(0.90)
+    assert (r["ci_low"], r["ci_high"]) == pytest.approx((ci.low, ci.high), rel=1e-10)
+
+
+def test_tost_shows_equivalence_exactly_when_the_90_ci_lies_inside_the_margin() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        a, b = rng.normal(0.0, 1.0, 25), rng.normal(rng.uniform(-0.6, 0.6), 1.0, 25)
+        r = tost(a, b, margin=0.5)
+        inside = -0.5 < r["ci_low"] and r["ci_high"] < 0.5
+        assert (r["p"] < 0.05) == inside
+
+
+def test_tost_of_too_few_values_is_not_computed() -> None:
+    assert np.isnan(tost([1.0], [1.0, 2.0], margin=1.0)["p"])
+    assert np.isnan(tost([1.0, 1.0], [1.0, 1.0], margin=1.0)["p"])  # no spread
+
+
+def test_holm_matches_r_p_adjust() -> None:
+    """R: p.adjust(c(0.01, 0.04, 0.03, 0.005), "holm") = 0.03 0.06 0.06 0.02; and
+    p.adjust(c(0.02, 0.5, 0.001), "holm") = 0.04 0.50 0.003 (capped at 1, monotone)."""
+    assert holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert holm([0.02, 0.5, 0.001]) == pytest.approx([0.04, 0.5, 0.003])
+    assert holm([0.6, 0.9]) == pytest.approx([1.0, 1.0])
+    from statsmodels.stats.multitest import multipletests
+
+    p = np.random.default_rng(0).uniform(0, 0.2, 30)
+    assert holm(p) == pytest.approx(multipletests(p, method="holm")[1])
+
+
+def test_holm_leaves_missing_p_values_out_of_the_family() -> None:
+    out = holm([0.01, np.nan, 0.02])
+    assert np.isnan(out[1]) and out[[0, 2]] == pytest.approx([0.02, 0.02])
+    assert holm([0.03]) == pytest.approx([0.03])  # a family of one: unadjusted
+
+
+def test_cohen_d_interval_matches_pingouin(pg) -> None:
+    for d, na, nb in ((0.5, 20, 25), (-1.2, 29, 25), (0.0, 10, 10)):
+        low, high = cohen_d_ci(d, na, nb)
+        np.testing.assert_allclose([low, high], pg.compute_esci(d, na, nb, eftype="cohen"),
+                                   atol=0.005)  # fmt: skip
+    assert np.isnan(cohen_d_ci(np.nan, 10, 10)[0])
+
+
+def _repeated_items(participants: int, sessions: int, seed: int) -> tuple[pd.DataFrame, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    person = np.repeat(rng.normal(size=participants), sessions)
+    who = np.repeat(np.arange(participants), sessions)
+    items = pd.DataFrame({"a": person + rng.normal(0, 0.8, len(who)),
+                          "b": person + rng.normal(0, 0.8, len(who))})  # fmt: skip
+    return items, who
+
+
+def test_clustered_alpha_is_the_pooled_alpha_with_a_bootstrap_over_participants() -> None:
+    items, who = _repeated_items(30, 3, seed=4)
+    alpha, ci = cronbach_alpha_clustered(items, who, n_boot=2000, seed=7)
+    assert alpha == pytest.approx(cronbach_alpha(items)[0], abs=1e-12)
+    assert ci[0] < alpha < ci[1]
+    again = cronbach_alpha_clustered(items, who, n_boot=2000, seed=7)[1]
+    np.testing.assert_array_equal(ci, again)  # seeded: the same interval every run
+    # One replicate by hand: draw participants, take all their rows, alpha of those.
+    rng = np.random.default_rng(11)
+    counts = rng.multinomial(30, np.full(30, 1 / 30))
+    rows = np.concatenate([np.flatnonzero(who == p).repeat(c) for p, c in enumerate(counts)])
+    by_hand = cronbach_alpha(items.iloc[rows].reset_index(drop=True))[0]
+    from hcsf_analysis.stats import _alpha_from_sums
+
+    x = np.column_stack([items.to_numpy(), items.sum(axis=1).to_numpy()])
+    w = counts[who].astype(float)
+    one = _alpha_from_sums(w.sum(keepdims=True), (w @ x)[None], (w @ x**2)[None], 2)[0]
+    assert one == pytest.approx(by_hand, abs=1e-3)  # pingouin rounds alpha to 6 places
+
+
+def test_the_clustered_interval_is_wider_than_feldts_when_rows_repeat_people() -> None:
+    """Feldt's interval treats the 3 × 40 rows as 120 independent people; resampling the
+    40 participants gives the honest, wider interval (checked over 20 seeds)."""
+    wider = 0
+    for seed in range(20):
+        items, who = _repeated_items(40, 3, seed)
+        _, feldt = cronbach_alpha(items)
+        _, boot = cronbach_alpha_clustered(items, who, n_boot=500, seed=seed)
+        wider += (boot[1] - boot[0]) > (feldt[1] - feldt[0])
+    assert wider >= 16
