@@ -62,15 +62,15 @@ from hcsf_analysis.labels import (
     upper_first,
 )
 from hcsf_analysis.metric_table import MetricTable, table_key
-from hcsf_analysis.procedure import TRAJECTORY_REPEATED, ProcedureConfig
+from hcsf_analysis.procedure import RECORD_KEYS, TRAJECTORY_REPEATED, ProcedureConfig
 from hcsf_analysis.stats import cohen_d_ci, holm, tost
 
 __all__ = [
     "CLAIMS",
-    "adjust_families",
     "SUBJECT_KIND",
     "VERDICTS",
     "Claim",
+    "adjust_families",
     "combine",
     "comparisons",
     "evaluate",
@@ -321,6 +321,7 @@ def _piece(
     p_diff = max(p for _, p in chain)
     d_ci = cohen_d_ci(eq["d"], eq["n_a"], eq["n_b"])
     common = {
+        **dict.fromkeys(RECORD_KEYS),
         "metric": metric,
         "measure": measure,
         "session": session,

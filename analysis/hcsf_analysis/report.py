@@ -173,7 +173,8 @@ def _table_json(table: MetricTable) -> dict[str, Any]:
         "equivalence_alpha": table.equivalence_alpha,
         "metrics": {
             key: {"unit": r.unit, "margin": r.margin, "filters": list(r.filters)}
-            for key, r in table.rules.items()
+            for key in dict.fromkeys([*table.rules, *_TABLE_KEYS])
+            if (r := table.rule(key))
         },
     }
 

@@ -383,3 +383,52 @@ def test_a_session_exported_mid_run_is_read_and_a_blank_start_is_refused(tmp_pat
         ExportError, match=r"sessions.csv: column 'started_at', line 2: empty value"
     ):
         load_export(write_export(tmp_path / "b", sessions_csv=blank))
+
+
+def _with_analysis(analysis: object) -> str:
+    return json.dumps(
+        {
+            "study": "tiny",
+            "protocol": {
+                "conditions": CONDITIONS,
+                "questionnaire": QUESTIONNAIRE,
+                "analysis": analysis,
+            },
+        }
+    )
+
+
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        ({"unit": "action"}, "protocol.analysis.metrics.im_mean: margin missing or not a number"),
+        ({"unit": "action", "margin": -0.1},
+         "protocol.analysis.metrics.im_mean: margin must be greater than 0, got -0.1"),
+        ({"unit": "points", "margin": 0.1},
+         "protocol.analysis.metrics.im_mean: margin given in 'points', but im_mean is in 'action'"),
+        ({"unit": "action", "margin": 0.1, "filters": ["manual"]},
+         "protocol.analysis.metrics.im_mean: filters must be a non-empty list"),
+    ],
+)  # fmt: skip
+def test_a_malformed_metric_table_is_refused_naming_the_metric(
+    tmp_path: Path, row: dict, message: str
+) -> None:
+    folder = write_export(tmp_path / "e", study_json=_with_analysis({"metrics": {"im_mean": row}}))
+    with pytest.raises(ExportError) as err:
+        load_export(folder)
+    assert str(err.value).startswith("study.json: " + message)
+    assert "\n" not in str(err.value)
+
+
+def test_the_metric_table_study_json_states_is_the_one_used(tmp_path: Path) -> None:
+    from hcsf_analysis.metric_table import metric_table
+
+    section = {"equivalence_alpha": 0.025,
+               "metrics": {"agency": {"unit": "points", "margin": 0.3},
+                           "im_mean": {"unit": "action", "margin": 0.1,
+                                       "filters": ["hcsf", "lrsf"]}}}  # fmt: skip
+    data = load_export(write_export(tmp_path / "e", study_json=_with_analysis(section)))
+    table = metric_table(data.study)
+    assert table.declared and table.equivalence_alpha == 0.025
+    assert table.rule("agency").margin == 0.3 and table.rule("comfort").margin == 0.5
+    assert table.scope(data.conditions, ["im_mean", "agency"]) == {"im_mean": ("hcsf", "lrsf")}

@@ -122,6 +122,26 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert not re.search(r"\blikert_change\b|Likert: agency|>likert_agency<", index)
     assert not re.search(r"p = [0-9.]+e-|p = 0\*", index)  # "p < .001", never 6.88e-15
     assert any("ablation.csv" in n for n in result.notes)
+    # Verdicts: every piece beside its claim with the test that carried it (issue 29).
+    body = json.loads((tmp_path / "r" / "stats.json").read_text())
+    assert body["metric_table"]["source"] == "study.json"
+    assert body["metric_table"]["metrics"]["im_mean"]["filters"] == ["hcsf", "lrsf"]
+    assert [v["claim"] for v in body["verdicts"]] == [c.text for c in CLAIMS]
+    assert "Pieces of evidence and the test that carried each" in index
+    assert "TOST ±0.5 points" in index and "Holm p" in index
+    assert {r["family"] for r in stats if r["test"] in ("difference", "tost")} == {"H1", "H2"}
+    im = [r for r in stats if r["measure"] == "im_mean" and r["test"] in ("anova", "tukey")]
+    assert im and all(r["groups"] == ["hcsf", "lrsf"] for r in im)
+    import pandas as pd
+
+    results = pd.read_csv(tables / "results.csv", keep_default_na=False)
+    assert {"family", "p_holm", "np2", "d", "d_ci_low", "d_ci_high", "margin"} <= set(results)
+    tukey = results[results["test"] == "tukey"]
+    assert (tukey["d"] != "").all() and (tukey["d_ci_low"] != "").all()
+    alpha = pd.read_csv(tables / "cronbach_alpha.csv", keep_default_na=False)
+    agency = alpha[alpha["metric"] == "agency"]
+    assert agency["session"].tolist() == ["1", "2", "3", "pooled"]
+    assert agency["ci_method"].iloc[-1].startswith("participant-clustered percentile bootstrap")
 
 
 @pytest.mark.slow  # a whole report
@@ -286,3 +306,24 @@ def test_the_report_names_the_metrics_by_the_protocols_labels(export: Path, tmp_
     assert stats["labels"]["metrics"]["over_reliance"] == "Over-reliance"
     assert stats["labels"]["conditions"] == {"hcsf": "HCSF", "lrsf": "LRSF", "unassisted": "None"}
     assert "agency" in {r["metric"] for r in stats["records"]}
+
+
+@pytest.mark.slow  # a whole report
+def test_an_export_made_before_the_analysis_section_uses_the_defaults_and_says_so(
+    tmp_path: Path,
+) -> None:
+    from hcsf_analysis.metric_table import NO_SECTION
+
+    cfg = SyntheticConfig(sizes=SMALL, steps=False, analysis=None, seed=3)
+    data = synthetic_study(cfg).to_study_data()
+    assert "analysis" not in data.study["protocol"]
+    result = build_report(data, tmp_path / "r", ReportConfig(static=False, progress=False))
+    assert NO_SECTION in result.notes
+    body = json.loads((tmp_path / "r" / "stats.json").read_text())
+    assert body["metric_table"]["source"] == "defaults (study.json states none)"
+    assert body["metric_table"]["metrics"]["agency"]["margin"] == 0.5
+    index = (tmp_path / "r" / "index.html").read_text()
+    assert "no analysis section" in index
+    assert all(v["verdict"] != "supported" or v["kind"] == "improves" or
+               all(p.get("test") in ("tost", "difference") for p in v["pieces"])
+               for v in body["verdicts"])  # fmt: skip

@@ -237,7 +237,7 @@ def test_tost_shows_equivalence_exactly_when_the_90_ci_lies_inside_the_margin() 
     for _ in range(50):
         a, b = rng.normal(0.0, 1.0, 25), rng.normal(rng.uniform(-0.6, 0.6), 1.0, 25)
         r = tost(a, b, margin=0.5)
-        inside = -0.5 < r["ci_low"] and r["ci_high"] < 0.5
+        inside = r["ci_low"] > -0.5 and r["ci_high"] < 0.5
         assert (r["p"] < 0.05) == inside
 
 
