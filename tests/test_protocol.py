@@ -184,3 +184,15 @@ def test_a_stored_protocol_with_a_bad_margin_is_refused_naming_the_metric(protoc
     stored["analysis"]["metrics"]["comfort"]["margin"] = -1
     with pytest.raises(ProtocolError, match=r"analysis\.metrics\.comfort: margin must be"):
         stored_protocol(stored, "packaged")
+
+
+def test_the_analysis_reads_the_same_defaults_the_protocol_states(protocol):
+    """The analysis may not import the platform: its copy of the defaults (for exports made
+    before the section existed) must equal the packaged protocol's section."""
+    from hcsf_analysis.metric_table import MetricTable, metric_table
+
+    stated = metric_table({"protocol": protocol.to_json()})
+    fallback = MetricTable()
+    keys = [*protocol.analysis.metrics]
+    assert [stated.rule(k) for k in keys] == [fallback.rule(k) for k in keys]
+    assert stated.equivalence_alpha == fallback.equivalence_alpha

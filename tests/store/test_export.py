@@ -102,6 +102,19 @@ def test_study_json_carries_the_questionnaire_the_analysis_checks_answers_agains
     assert not [n for n in data.notes if "questionnaire" in n]
 
 
+def test_study_json_carries_the_metric_table_the_analysis_judges_with(
+    engine, recorded_study, protocol, tmp_path
+):
+    from hcsf_analysis.metric_table import metric_table
+
+    out = export_study(engine, recorded_study, tmp_path / "export", "tester").path
+    study = json.loads((out / "study.json").read_text())
+    assert study["protocol"]["analysis"] == protocol.to_json()["analysis"]
+    table = metric_table(study)
+    assert table.declared and table.rule("agency").margin == 0.5
+    assert table.rule("im_mean").filters == ("hcsf", "lrsf")
+
+
 def test_exported_values_read_back_as_the_analysis_reads_them(engine, recorded_study, tmp_path):
     out = export_study(engine, recorded_study, tmp_path / "export", "tester").path
     people = pd.read_csv(out / "participants.csv", keep_default_na=False)
