@@ -7,6 +7,11 @@ resident memory (ru_maxrss of the Python process; Chromium's own memory during t
 export is not included, and a forked child's ru_maxrss would only echo the parent's).
 
     PYTHONPATH=platform:analysis python tests/bench/bench_analysis.py [--participants 83]
+
+``--baseline-tree DIR`` also times the report of another source tree (DIR/platform and
+DIR/analysis, e.g. ``git archive <commit> platform analysis | tar -x -C DIR``) on the same
+export in the same run, alternating with this tree ``--rounds`` times, to compare a change
+with the code before it on the same (shared) machine.
 """
 
 from __future__ import annotations
@@ -51,17 +56,17 @@ app(["analyze", sys.argv[1], "--out", sys.argv[2], "--quiet", *sys.argv[3:]],
 """
 
 
-def _env() -> dict[str, str]:
+def _env(tree: Path = REPO) -> dict[str, str]:
     env = dict(os.environ)
-    paths = [str(REPO / "platform"), str(REPO / "analysis"), env.get("PYTHONPATH", "")]
+    paths = [str(tree / "platform"), str(tree / "analysis"), env.get("PYTHONPATH", "")]
     env["PYTHONPATH"] = os.pathsep.join(p for p in paths if p)
     return env
 
 
-def _measure(body: str, *args: str) -> dict[str, float]:
+def _measure(body: str, *args: str, tree: Path = REPO) -> dict[str, float]:
     code = RUNNER.format(body=body)
     proc = subprocess.run(
-        [sys.executable, "-c", code, *args], env=_env(), capture_output=True, text=True
+        [sys.executable, "-c", code, *args], env=_env(tree), capture_output=True, text=True
     )
     if proc.returncode != 0:
         raise SystemExit(f"benchmark step failed:\n{proc.stderr[-3000:]}")
@@ -86,7 +91,12 @@ def main() -> None:
     parser.add_argument("--participants", type=int, default=83)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-static-only", action="store_true")
+    parser.add_argument("--baseline-tree", type=Path, default=None)
+    parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
+    if args.baseline_tree is not None:
+        compare(args)
+        return
     with tempfile.TemporaryDirectory(prefix="bench_analysis_") as tmp:
         export, report = Path(tmp) / "export", Path(tmp) / "report"
         gen_s, n_steps = _make_export(export, args.participants, args.seed)
@@ -116,6 +126,29 @@ def main() -> None:
         f"goals (≤{GOALS['no_static']:.0f} s, ≤{GOALS['static']:.0f} s with images, "
         f"≤{GOALS['memory_gb']:.0f} GB): {'met' if ok else 'NOT met'}"
     )
+
+
+def compare(args: argparse.Namespace) -> None:
+    """`hcsf analyze --no-static` of this tree and of ``--baseline-tree`` on one export,
+    alternating, ``--rounds`` times each: the before/after of a change in one run."""
+    with tempfile.TemporaryDirectory(prefix="bench_analysis_") as tmp:
+        export, report = Path(tmp) / "export", Path(tmp) / "report"
+        _, n_steps = _make_export(export, args.participants, args.seed)
+        times: dict[str, list[dict[str, float]]] = {"before": [], "after": []}
+        for i in range(args.rounds):
+            for name, tree in (("before", args.baseline_tree), ("after", REPO)):
+                out = str(report / f"{name}{i}")
+                times[name].append(_measure(ANALYZE, str(export), out, "--no-static", tree=tree))
+    print(f"## analysis before/after ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} CPU; export: {args.participants} "
+          f"participants, {n_steps:,} steps; baseline tree {args.baseline_tree}")  # fmt: skip
+    print("| tree | `hcsf analyze --no-static` wall (s), each round | peak RSS (MiB) |")
+    print("|---|---|---|")
+    for name, runs in times.items():
+        walls = ", ".join(f"{m['wall_s']:.1f}" for m in runs)
+        print(f"| {name} | {walls} | {max(m['peak_mb'] for m in runs):.0f} |")
+    best = {name: min(m["wall_s"] for m in runs) for name, runs in times.items()}
+    print(f"ratio after/before (best of each): {best['after'] / best['before']:.2f}")
 
 
 if __name__ == "__main__":
