@@ -293,3 +293,17 @@ def test_prose_names_each_verdict() -> None:
     assert "mixed on whether HCSF improves comfort" in h2
     assert "Inconclusive (neither a difference nor equivalence shown): does not compromise" in h2
     assert "do not support that HCSF improves satisfaction" in h2
+
+
+@pytest.mark.slow  # 40 studies of the paper's size, about a minute
+def test_over_40_null_label_studies_no_claim_is_supported_more_than_5_percent() -> None:
+    """Issue 29's goal: the false "supported" rate of every claim over 40 null-label
+    studies (the paper's effects planted, then the labels shuffled) is at most 5% (2 of
+    40). docs/analysis.md, "Measured", reports the rates (bench_null_verdicts.py)."""
+    supported = {c.text: 0 for c in CLAIMS}
+    for seed in range(40):
+        metrics, likert, conditions = _frames(SyntheticConfig(steps=False, seed=seed))
+        _, verdicts, _ = _judged(*_shuffled(metrics, likert, seed), conditions)
+        for v in verdicts:
+            supported[v["claim"]] += v["verdict"] == "supported"
+    assert max(supported.values()) <= 2, supported

@@ -56,6 +56,27 @@ app(["analyze", sys.argv[1], "--out", sys.argv[2], "--quiet", *sys.argv[3:]],
 """
 
 
+STAGES = """
+from hcsf_analysis.report import ReportConfig, analyze
+r = analyze(sys.argv[1], sys.argv[2], ReportConfig(static=False, progress=False))
+print("STAGES" + json.dumps(r.seconds))
+"""
+
+
+def _stages(*args: str, tree: Path) -> dict[str, float]:
+    """The in-process split of one report (metrics, statistics, figures, tables)."""
+    proc = subprocess.run(
+        [sys.executable, "-c", "import json, sys" + STAGES, *args],
+        env=_env(tree),
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode != 0:
+        raise SystemExit(f"benchmark step failed:\n{proc.stderr[-3000:]}")
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("STAGES"))
+    return json.loads(line[6:])
+
+
 def _env(tree: Path = REPO) -> dict[str, str]:
     env = dict(os.environ)
     paths = [str(tree / "platform"), str(tree / "analysis"), env.get("PYTHONPATH", "")]
@@ -139,6 +160,10 @@ def compare(args: argparse.Namespace) -> None:
             for name, tree in (("before", args.baseline_tree), ("after", REPO)):
                 out = str(report / f"{name}{i}")
                 times[name].append(_measure(ANALYZE, str(export), out, "--no-static", tree=tree))
+        split = {
+            name: _stages(str(export), str(report / f"{name}-split"), tree=tree)
+            for name, tree in (("before", args.baseline_tree), ("after", REPO))
+        }
     print(f"## analysis before/after ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPU; export: {args.participants} "
           f"participants, {n_steps:,} steps; baseline tree {args.baseline_tree}")  # fmt: skip
@@ -147,6 +172,9 @@ def compare(args: argparse.Namespace) -> None:
     for name, runs in times.items():
         walls = ", ".join(f"{m['wall_s']:.1f}" for m in runs)
         print(f"| {name} | {walls} | {max(m['peak_mb'] for m in runs):.0f} |")
+    for name, stages in split.items():
+        parts = ", ".join(f"{k} {v:.2f} s" for k, v in stages.items())
+        print(f"in-process split, {name}: {parts}")
     best = {name: min(m["wall_s"] for m in runs) for name, runs in times.items()}
     print(f"ratio after/before (best of each): {best['after'] / best['before']:.2f}")
 
