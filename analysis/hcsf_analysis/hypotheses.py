@@ -313,12 +313,19 @@ def _piece(
     values = piece_values(metrics, likert, metric, measure, cfg)
     x = values.loc[values["group"] == subject, "value"].to_numpy(float)
     y = values.loc[values["group"] == other, "value"].to_numpy(float)
+    if not len(x) or not len(y):
+        return []  # one of the pair has no values: the piece is not tested
     rule = table.rule(table_key(metric, measure))
     eq = tost(x, y, rule.margin, table.equivalence_alpha)
     session = None if measure.endswith("_change") else cfg.assisted_session
     if tukey is not None:
         chain = [*chain, ("Tukey HSD", tukey["p"])]
-    p_diff = max(p for _, p in chain)
+    ps = [p for _, p in chain]
+    # The largest p along the chain; NaN when a step has none, or when every gate opened
+    # but the pair has no Tukey test (then the pair itself was never tested).
+    missing = any(p is None or np.isnan(p) for p in ps)
+    untested = not missing and tukey is None and all(p < cfg.level for p in ps)
+    p_diff = np.nan if missing or untested else max(ps)
     d_ci = cohen_d_ci(eq["d"], eq["n_a"], eq["n_b"])
     common = {
         **dict.fromkeys(RECORD_KEYS),

@@ -307,3 +307,15 @@ def test_over_40_null_label_studies_no_claim_is_supported_more_than_5_percent() 
         for v in verdicts:
             supported[v["claim"]] += v["verdict"] == "supported"
     assert max(supported.values()) <= 2, supported
+
+
+def test_a_pair_the_procedure_never_compared_is_not_called_significant() -> None:
+    """The ANOVA over the groups with values is significant, but LRSF has no values of the
+    measure: the HCSF vs LRSF piece is not tested, never 'significant' by its gate alone."""
+    metrics, likert, conditions = _paper()
+    likert = likert[~((likert["group"] == "lrsf") & (likert["metric"] == "satisfaction"))]
+    evidence, verdicts, _ = _judged(metrics, likert, conditions)
+    assert not [r for r in evidence if r["metric"] == "satisfaction" and r["b"] == "lrsf"]
+    h2 = _claim(verdicts, "HCSF improves satisfaction compared with LRSF")
+    assert h2["verdict"] == "not testable"
+    assert [p["verdict"] for p in h2["pieces"]] == ["not tested", "not tested"]
