@@ -25,8 +25,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS, MetricLabels, stars
+from hcsf_analysis.labels import (
+    CORE_METRICS,
+    FILTER_METRICS,
+    MetricLabels,
+    measure_label,
+    stars,
+    upper_first,
+)
 from hcsf_analysis.stats import (
+    assumption_checks,
     cohen_d_ci,
     cronbach_alpha,
     cronbach_alpha_clustered,
@@ -43,6 +51,7 @@ __all__ = [
     "TRAJECTORY_SINGLE",
     "Measure",
     "ProcedureConfig",
+    "assumption_note",
     "cronbach_records",
     "reliance_tests",
     "repeated_tests",
@@ -147,6 +156,56 @@ def _record(**fields: Any) -> dict[str, Any]:
     return rec
 
 
+def _checks(values: pd.Series, groups: pd.Series) -> dict[str, float]:
+    """The ANOVA's residual normality and equal-variance checks, as record fields."""
+    c = assumption_checks(values, groups)
+    return {"normality_p": c["normality_p"], "variance_p": c["variance_p"]}
+
+
+def _checked_where(r: dict[str, Any]) -> str:
+    """Which test of a measure a record is, for the assumptions note."""
+    prefix = "over-reliance, " if r["metric"] == RELIANCE_METRIC else ""
+    if r["measure"].endswith("_change"):
+        return prefix + "change"
+    if r["test"] == "mixed_anova":
+        return prefix + ("subject means" if r["effect"] == "group" else "session differences")
+    return prefix + ("" if r["session"] is None else f"session {r['session']}")
+
+
+def assumption_note(records: list[dict[str, Any]], names: MetricLabels | None = None) -> str | None:
+    """One note naming the ANOVAs whose residuals look non-normal (Shapiro–Wilk p < .05) or
+    whose group variances differ (Brown–Forsythe p < .05): a note, not a gate. A mixed
+    ANOVA is checked on the subject means (its group effect) and on the session
+    differences (its session and interaction effects)."""
+    names = names or MetricLabels()
+
+    def flagged(key: str) -> list[str]:
+        out = []
+        for r in records:
+            p = r.get(key)
+            if r["test"] not in ("anova", "mixed_anova", "sme") or r.get("effect") == "session":
+                continue
+            if p is not None and p < 0.05:
+                what = upper_first(measure_label(r["metric"], r["measure"], names))
+                where = _checked_where(r)
+                out.append(f"{what} ({where})" if where else what)
+        return list(dict.fromkeys(out))
+
+    normal, variance = flagged("normality_p"), flagged("variance_p")
+    if not normal and not variance:
+        return None
+    parts = []
+    if normal:
+        parts.append("residuals not normal (Shapiro–Wilk p < .05): " + "; ".join(normal))
+    if variance:
+        parts.append("group variances unequal (Brown–Forsythe p < .05): " + "; ".join(variance))
+    return (
+        "ANOVA assumptions, checked as a note and not a gate (the tests stand as run): "
+        + "; and ".join(parts)
+        + "."
+    )
+
+
 def _usable(values: pd.Series, groups: pd.Series) -> bool:
     """At least two groups with data and one residual degree of freedom."""
     ok = values.notna()
@@ -214,6 +273,7 @@ def _anova_then_tukey(
             p=r["p"],
             np2=r["np2"],
             n=r["n"],
+            **_checks(values, groups),
         )
     ]
     if r["p"] < level:
@@ -256,6 +316,13 @@ def repeated_tests(
         return []
     complete = data[data["participant"].isin(wide["participant"])]
     table = mixed_anova(complete, "value", "session", "participant", "group", cfg.ss_type)
+    # The group effect is the ANOVA of the subject means, session and interaction that of
+    # the differences (Type III from difference scores): their assumptions are checked there.
+    checks = {
+        "group": _checks((wide[s1] + wide[s2]) / 2, wide["group"]),
+        "session": _checks(wide[s2] - wide[s1], wide["group"]),
+        "interaction": _checks(wide[s2] - wide[s1], wide["group"]),
+    }
     recs = [
         _record(
             metric=metric,
@@ -269,6 +336,7 @@ def repeated_tests(
             np2=row.np2,
             ss_type=cfg.ss_type,
             n=row.n,
+            **checks[row.effect],
         )
         for row in table.itertuples(index=False)
     ]
@@ -288,6 +356,7 @@ def repeated_tests(
                     p=row.p,
                     np2=row.np2,
                     n=row.n,
+                    **_checks(wide[row.session], wide["group"]),
                 )
             )
             if row.p < cfg.level:

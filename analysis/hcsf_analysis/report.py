@@ -42,6 +42,7 @@ from hcsf_analysis.procedure import (
     TRAJECTORY_REPEATED,
     TRAJECTORY_SINGLE,
     ProcedureConfig,
+    assumption_note,
     cronbach_records,
     run_procedure,
     skill_tests,
@@ -566,6 +567,9 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     scope = table.scope(data.conditions, _TABLE_KEYS)
     records += run_procedure(metrics, likert, cfg.procedure, notes, order, names, scope)
     records += cronbach_records(likert_items(data.responses), cfg.procedure)
+    checked = assumption_note(records, names)
+    if checked:
+        notes.append(checked)
     evidence = evidence_records(
         records, metrics, likert, data.conditions, table, cfg.procedure, notes
     )

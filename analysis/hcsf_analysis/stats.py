@@ -20,6 +20,7 @@ import pandas as pd
 from scipy import stats as sps
 
 __all__ = [
+    "assumption_checks",
     "cohen_d_ci",
     "cronbach_alpha",
     "cronbach_alpha_clustered",
@@ -454,3 +455,32 @@ def cronbach_alpha_clustered(
     tail = (1 - confidence) / 2 * 100
     ci = np.nanpercentile(reps, [tail, 100 - tail])
     return alpha, np.asarray(ci, dtype="float64")
+
+
+def assumption_checks(values: Any, groups: Any) -> dict[str, float]:
+    """The one-way ANOVA's assumptions, checked (a note, not a gate): Shapiro–Wilk on the
+    residuals (each value minus its group's mean) and the Brown–Forsythe test of equal
+    group variances (Levene's test about the group medians, scipy's ``levene(center=
+    "median")``, R's ``car::leveneTest`` default).
+
+    Returns
+    -------
+    dict
+        ``normality_W``, ``normality_p``, ``variance_F``, ``variance_p``; NaN where a test
+        cannot run (fewer than 3 residuals, constant data, a group of one).
+    """
+    frame = pd.DataFrame({"y": np.asarray(values, dtype="float64"), "g": np.asarray(groups)})
+    frame = frame.dropna()
+    out = dict.fromkeys(["normality_W", "normality_p", "variance_F", "variance_p"], np.nan)
+    resid = frame["y"] - frame.groupby("g")["y"].transform("mean")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if len(resid) >= 3 and np.ptp(resid.to_numpy()) > 0:
+            w, p = sps.shapiro(resid.to_numpy())
+            out.update({"normality_W": float(w), "normality_p": float(p)})
+        samples = [g.to_numpy() for _, g in frame.groupby("g")["y"] if len(g) >= 2]
+        if len(samples) >= 2 and np.ptp(frame["y"].to_numpy()) > 0:
+            f, p = sps.levene(*samples, center="median")
+            if np.isfinite(f):
+                out.update({"variance_F": float(f), "variance_p": float(p)})
+    return out

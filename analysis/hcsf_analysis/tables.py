@@ -308,13 +308,16 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "d",
     "d_ci_low",
     "d_ci_high",
+    "normality_p",
+    "variance_p",
     "ss_type",
     "n",
     "stars",
 )
 """results.csv's columns: every test's statistic, its Holm-adjusted p and family where it
-is a verdict's test, and its effect size (η²p of an ANOVA effect; Cohen's d with its 95% CI
-for a pair)."""
+is a verdict's test, its effect size (η²p of an ANOVA effect; Cohen's d with its 95% CI
+for a pair), and for an ANOVA its assumption checks (Shapiro–Wilk p of the residuals,
+Brown–Forsythe p of equal variances; a note, not a gate)."""
 
 
 def _numeric_row(r: dict[str, Any]) -> dict[str, Any]:

@@ -291,3 +291,31 @@ def test_a_measure_of_one_group_says_that_is_why() -> None:
         "Failures per minute: only one group has participants with values in both sessions "
         "1 and 2 and only one group has participants with values, not tested."
     ) in notes
+
+
+def test_every_anova_carries_its_assumption_checks_and_the_note_names_failures() -> None:
+    """Failures per minute are sparse counts: their residuals fail Shapiro–Wilk and the
+    note says so, as a note (the tests still run); the Likert scores' checks are recorded
+    too. A mixed ANOVA is checked on the subject means and on the session differences."""
+    from hcsf_analysis.procedure import assumption_note
+    from hcsf_analysis.stats import assumption_checks
+
+    study = synthetic_study(SyntheticConfig(steps=False, seed=4))
+    data = study.to_study_data()
+    metrics = session_metrics(data)
+    likert = likert_scores(data.responses, data.group_of())
+    recs = run_procedure(metrics, likert)
+    anovas = [r for r in recs if r["test"] in ("anova", "mixed_anova", "sme")]
+    assert anovas and all("normality_p" in r and "variance_p" in r for r in anovas)
+    group = next(r for r in recs if r["metric"] == "agency" and r.get("effect") == "group")
+    wide = (
+        likert[likert["metric"] == "agency"]
+        .pivot_table(index=["participant", "group"], columns="session", values="score")[[1, 2]]
+        .dropna()
+        .reset_index()
+    )
+    means = assumption_checks((wide[1] + wide[2]) / 2, wide["group"])
+    assert group["normality_p"] == pytest.approx(means["normality_p"])
+    note = assumption_note(recs)
+    assert note.startswith("ANOVA assumptions, checked as a note and not a gate")
+    assert "Failures per minute (session differences)" in note

@@ -9,6 +9,7 @@ import pytest
 from scipy import stats as sps
 
 from hcsf_analysis.stats import (
+    assumption_checks,
     cohen_d_ci,
     cronbach_alpha,
     cronbach_alpha_clustered,
@@ -311,3 +312,26 @@ def test_the_clustered_interval_is_wider_than_feldts_when_rows_repeat_people() -
         _, boot = cronbach_alpha_clustered(items, who, n_boot=500, seed=seed)
         wider += (boot[1] - boot[0]) > (feldt[1] - feldt[0])
     assert wider >= 16
+
+
+def test_assumption_checks_are_shapiro_on_residuals_and_brown_forsythe(hair) -> None:
+    """Residuals of the one-way model into scipy's Shapiro–Wilk; Levene about the medians
+    (Brown–Forsythe, R car::leveneTest's default) across the groups."""
+    y, g = hair["Pain threshold"], hair["Hair color"]
+    c = assumption_checks(y, g)
+    resid = y - y.groupby(g).transform("mean")
+    w, p = sps.shapiro(resid)
+    assert (c["normality_W"], c["normality_p"]) == pytest.approx((w, p))
+    f, p = sps.levene(*[v.to_numpy() for _, v in y.groupby(g)], center="median")
+    assert (c["variance_F"], c["variance_p"]) == pytest.approx((f, p))
+
+
+def test_assumption_checks_flag_skewed_counts_and_pass_normal_data() -> None:
+    rng = np.random.default_rng(5)
+    groups = np.repeat(["a", "b", "c"], 30)
+    counts = rng.poisson(np.repeat([0.2, 0.5, 3.0], 30))
+    skewed = assumption_checks(counts, groups)
+    assert skewed["normality_p"] < 0.05 and skewed["variance_p"] < 0.05
+    normal = assumption_checks(rng.normal(size=90), groups)
+    assert normal["normality_p"] > 0.05 and normal["variance_p"] > 0.05
+    assert np.isnan(assumption_checks([1.0, 1.0, 1.0], ["a", "b", "b"])["normality_p"])
