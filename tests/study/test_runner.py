@@ -30,7 +30,8 @@ from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.study.clock import VirtualClock, WallClock
 from hcsf.study.control import SessionControl
-from hcsf.study.runner import check_can_start, decide_safely, run_session
+from hcsf.study.runner import decide_safely, run_session
+from hcsf.study.starts import check_can_start
 from hcsf.study.telemetry import Publisher
 
 SCALE = 0.02  # 6, 12 and 6 s of the protocol's 5, 10 and 5 minutes

@@ -29,7 +29,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from sqlalchemy import Engine
-from sqlalchemy.orm import sessionmaker
 
 from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol
@@ -38,9 +37,9 @@ from hcsf.safety.filters import Decision, SafetyFilter
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.controls import increment_from_absolute
 from hcsf.store import audit
-from hcsf.store.db import database_errors, explain, spare_room, transaction
+from hcsf.store.db import explain, spare_room, transaction
 from hcsf.store.models import SessionRun
-from hcsf.store.run_lock import RunLock, driven_seconds, sweep_orphans
+from hcsf.store.run_lock import RunLock, driven_seconds
 from hcsf.store.sessions import finish_session
 from hcsf.store.studies import ensure_study
 from hcsf.study.clock import Clock
@@ -49,6 +48,7 @@ from hcsf.study.control import SessionControl
 from hcsf.study.recorder import Tick, step_row
 from hcsf.study.runtime import collector_frozen, configure_process, realtime_scheduling
 from hcsf.study.schedule import start_session
+from hcsf.study.starts import StartCheck, check_start
 from hcsf.study.telemetry import Frame
 from hcsf.study.writer import SessionWriter, WriterError
 
@@ -122,22 +122,6 @@ def rig_label(rig: Rig) -> str:
     return getattr(rig, "label", None) or names.get(type(rig).__name__, type(rig).__name__)
 
 
-def check_can_start(engine: Engine, protocol: Protocol, code: str, number: int) -> str:
-    """The condition session ``number`` of ``code`` would run, or the store's refusal.
-
-    Runs the store's own checks (unknown session or participant, no group, out of order,
-    already started) in a transaction that is rolled back: nothing is written. Call it before
-    building a rig, so that a refused start never touches one.
-    """
-    factory = sessionmaker(engine, expire_on_commit=False)
-    with database_errors(engine), factory() as s:
-        try:
-            study = ensure_study(s, protocol, "check")
-            return start_session(s, protocol, study, code, number, "check", "check").condition
-        finally:
-            s.rollback()
-
-
 def session_ticks(protocol: Protocol, number: int, minutes_scale: float = 1.0) -> int:
     """How many control ticks session ``number`` lasts (its duration × ``minutes_scale`` × rate)."""
     if not (minutes_scale > 0 and math.isfinite(minutes_scale)):
@@ -165,11 +149,13 @@ def run_session(
     publish: Callable[[Frame], None] | None = None,
     progress: Callable[[Progress], None] | None = None,
     countdown_s: float = DEFAULT_COUNTDOWN_S,
+    checked: StartCheck | None = None,
 ) -> RunResult:
     """Drive session ``number`` of participant ``code`` and record every tick; see the module.
 
-    Runs left ``running`` by a dead runner are first marked ``interrupted`` (so that they count
-    as driven). Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all
+    ``checked`` is the caller's ``check_start`` of this start (hcsf.services.sessions); without
+    one it is made here: runs left ``running`` by a dead runner are first marked ``interrupted``
+    (so that they count as driven). Refusals (``SessionError``, ``ParticipantError``, ``ProtocolError``: all
     ``HcsfError``) then come before the rig is touched and write nothing. ``minutes_scale`` shortens (or lengthens) the
     protocol's duration, for simulated sessions. ``countdown_s`` is counted on a wall clock
     only and stored in the audit row ``session_clock_start``.
@@ -181,8 +167,9 @@ def run_session(
             raise RunnerError(f"the {what} runs at {rate:g} Hz, the protocol at {hz:g} Hz")
     configure_process()
     study_id = protocol.study.id
-    sweep_orphans(engine, study_id, actor, hz)  # a dead runner's run counts as driven
-    condition = check_can_start(engine, protocol, code, number)
+    if checked is None or (checked.code, checked.number) != (code, number):
+        checked = check_start(engine, protocol, code, number, actor)
+    condition = checked.condition
     safety_filter = filter_for(protocol.condition(condition), monitor)
     if control is not None and control.aborted.is_set():  # a stop before the run was opened
         raise RunnerError(

@@ -26,13 +26,13 @@ from pydantic import BaseModel, Field
 from sqlalchemy import func, select
 
 from hcsf.errors import HcsfError
+from hcsf.services import questionnaires
 from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
 from hcsf.store.db import read_only, transaction
 from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study, utcnow
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.store.tablets import DeviceError, TabletError, TabletScope, new_device_id, tablet_scope
-from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto
 from hcsf.web.security import LOGIN_COOKIE, same_token
 
@@ -199,7 +199,7 @@ def _own_session(scope: TabletScope, session: int) -> None:
 @router.get("/tablet", responses=_problems(401), tags=["tablet"])
 def tablet_questionnaire(db: Db, protocol: Proto, scope: TabletToken) -> Questionnaire:
     """The tablet link's questionnaire, with the answers stored so far (none once finished)."""
-    return _questionnaire(protocol, questionnaire.state(db, protocol, scope), scope)
+    return _questionnaire(protocol, questionnaires.state(db, protocol, scope), scope)
 
 
 @router.put(
@@ -222,7 +222,7 @@ def put_answer(
     After Finish every tap is refused (409)."""
     _own_session(scope, session)
     try:
-        saved = questionnaire.answer(db, protocol, scope, item_id, body.rating, body.answer_id,
+        saved = questionnaires.answer(db, protocol, scope, item_id, body.rating, body.answer_id,
                                      body.device_id, body.age_ms, received)  # fmt: skip
     except DeviceError as e:
         raise HTTPException(403, str(e)) from None
@@ -246,9 +246,9 @@ def finish(db: Db, protocol: Proto, scope: TabletToken, session: Session) -> Que
     Finishing again is a no-op; with items unanswered, 409 lists them."""
     _own_session(scope, session)
     try:
-        state = questionnaire.finish(db, protocol, scope)
+        state = questionnaires.finish(db, protocol, scope)
     except AnswerConflict as e:
-        missing = questionnaire.state(db, protocol, scope).missing
+        missing = questionnaires.state(db, protocol, scope).missing
         return JSONResponse({"detail": str(e), "missing": missing}, status_code=409)
     return _questionnaire(protocol, state, scope)
 

@@ -16,9 +16,9 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import RedirectResponse, Response
 
 from hcsf.protocol import Protocol
+from hcsf.services import questionnaires
 from hcsf.store.answers import AnswerConflict, AnswerError, QuestionnaireState
 from hcsf.store.tablets import TabletScope, new_device_id
-from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto, Tablet
 from hcsf.web.security import same_token
 
@@ -45,7 +45,7 @@ def questionnaire_page(
     request: Request, token: str, db: Db, protocol: Proto, scope: Tablet
 ) -> Response:
     """The statements with the answers stored so far, or the done screen once finished."""
-    return _page(request, protocol, scope, token, questionnaire.state(db, protocol, scope))
+    return _page(request, protocol, scope, token, questionnaires.state(db, protocol, scope))
 
 
 @router.post("/t/{token}")
@@ -62,7 +62,7 @@ async def submit(request: Request, token: str, db: Db, protocol: Proto, scope: T
             raise HTTPException(400, f"the answer to {key[:40]!r} must be a number 1–5")
         ratings[key] = int(str(value))
     try:
-        state = questionnaire.answer_page(db, protocol, scope, ratings)
+        state = questionnaires.answer_page(db, protocol, scope, ratings)
     except AnswerConflict as e:
         raise HTTPException(409, str(e)) from None
     except AnswerError as e:

@@ -1,4 +1,5 @@
-"""The tablet's questionnaire operations, each one transaction, shared by the page and the API.
+"""The tablet's questionnaire use cases (read it, answer an item, answer a page, finish it),
+each one transaction, shared by the tablet page and the API.
 
 Two requests racing to store the same answer (a retry overtaking its original on
 PostgreSQL) meet at a unique constraint; the loser is rolled back and run once more, when it

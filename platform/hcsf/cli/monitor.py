@@ -1,0 +1,199 @@
+"""The safety monitor's commands (`hcsf train`, `export-monitor`, `evaluate-monitor`) and the
+simulated filter study (`hcsf evaluate-filters`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import typer
+
+from hcsf.cli.options import app_context, levels_text, skill_levels, synthetic_level
+from hcsf.errors import HcsfError
+
+if TYPE_CHECKING:
+    from hcsf.safety.monitor import SafetyMonitor
+    from hcsf.sim.track import Track
+
+
+def train_command(
+    config: Path = typer.Option(
+        None, "--config", help="Training config (TOML); default: the shipped default config."
+    ),
+    out: Path = typer.Option(Path("hcsf-train"), "--out", help="Folder for the run's files."),
+    resume: bool = typer.Option(
+        False, "--resume", help="Continue from the newest good checkpoint in --out."
+    ),
+) -> None:
+    """Train the safety monitor (SAC on the discounted safety Bellman equation)."""
+    from hcsf.safety.training.config import load_config, packaged_config
+    from hcsf.safety.training.sac import train
+
+    cfg = load_config(config if config is not None else packaged_config("default"))
+    train(cfg, out, resume=resume, echo=typer.echo)
+
+
+def export_monitor_command(
+    checkpoints: list[Path] = typer.Argument(
+        ...,
+        help="A checkpoint's ckpt-*.json, or a run folder (its newest good checkpoint); "
+        "several of one run: their weights averaged.",
+    ),
+    out: Path = typer.Option(..., "--out", help="The monitor file to write (must not exist)."),
+) -> None:
+    """Write the monitor of a training checkpoint (or the weight average of several)."""
+    from hcsf.safety.training.sac import export_monitor
+
+    path = export_monitor(checkpoints, out)
+    typer.echo(f"wrote {path}")
+
+
+def evaluate_monitor_command(
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+    out: Path = typer.Option(None, "--out", help="Folder for monitor.json and monitor.html."),
+    states: int = typer.Option(1000, "--states", help="Dangerous start states to draw."),
+    horizon: float = typer.Option(5.0, "--horizon", help="Seconds the fallback must survive."),
+    cars: int = typer.Option(100, "--cars", help="Cars simulated at once."),
+    seed: int = typer.Option(12345, "--seed", help="Seed of the start-state draw."),
+    draw_with: Path = typer.Option(
+        None,
+        "--draw-with",
+        help="Monitor whose Q draws the start states (default: the evaluated one); "
+        "monitors evaluated with the same one and seed share their start states.",
+    ),
+) -> None:
+    """Fallback failure rate and V's sign calibration from dangerous start states.
+
+    With --out: monitor.json, monitor.html and model-card.md (the monitor's card).
+    """
+    from hcsf.safety.loading import packaged_monitor
+    from hcsf.safety.training.evaluate import evaluate, format_table, write_outputs
+    from hcsf.safety.training.model_card import render_model_card
+    from hcsf.sim.track_io import default_circuit
+
+    path = monitor if monitor is not None else packaged_monitor()
+    loaded = monitor_for(path)
+    result = evaluate(
+        loaded, default_circuit(), states=states, horizon_s=horizon, cars=cars, seed=seed,
+        draw_with=draw_with,
+    )  # fmt: skip
+    typer.echo(format_table(result))
+    if out is not None:
+        written = [*write_outputs(result, out), out / "model-card.md"]
+        written[-1].write_text(render_model_card(loaded, path, result), encoding="utf-8")
+        for file in written:
+            typer.echo(f"wrote {file}")
+
+
+def monitor_for(path: Path | None, track: Track | None = None) -> SafetyMonitor:
+    """A monitor file checked against this simulator and ``track`` (default: the default
+    circuit; file default: the shipped monitor); an unreadable or mismatched file is one
+    clear error."""
+    from hcsf.safety.loading import load_monitor, packaged_monitor
+    from hcsf.sim.track_io import default_circuit
+
+    return load_monitor(
+        path if path is not None else packaged_monitor(), track or default_circuit()
+    )
+
+
+def _skills(text: str, scale: list[int]) -> list[int]:
+    """``"1,3"`` → [1, 3]; each a level of the protocol's skill scale."""
+    try:
+        skills = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise HcsfError(f"--skills must be comma-separated integers, got {text!r}") from None
+    bad = [k for k in skills if k not in scale]
+    if not skills or bad:
+        raise HcsfError(f"--skills must name levels {levels_text(scale)}, got {text!r}")
+    return skills
+
+
+def _sweep_skill(driver: str, scale: list[int]) -> int | None:
+    """``overtaking`` → None (the paper's sweep driver); ``synthetic:2`` → 2."""
+    if driver == "overtaking":
+        return None
+    level = synthetic_level(driver, scale)
+    if level is None:
+        raise HcsfError(
+            "--sweep-driver must be overtaking or synthetic:SKILL with SKILL "
+            f"{levels_text(scale)}, got {driver!r}"
+        )
+    return level
+
+
+def evaluate_filters_command(
+    ctx: typer.Context,
+    out: Path = typer.Option(None, "--out", help="Folder for filters.csv, gamma_sweep.csv, pages."),
+    minutes: float = typer.Option(
+        None, "--minutes", help="Minutes per driver; default: the protocol's session 2."
+    ),
+    skills: str = typer.Option("1,2,3,4,5", "--skills", help="Skill levels, e.g. 1,3."),
+    drivers: int = typer.Option(2, "--drivers", help="Synthetic drivers per condition and skill."),
+    seed: int = typer.Option(0, "--seed", help="Seed of drivers and opponents."),
+    gamma_sweep: bool = typer.Option(
+        False, "--gamma-sweep", help="Run the paper's γ ablation instead (overtaking policy)."
+    ),
+    sweep_driver: str = typer.Option(
+        "overtaking",
+        "--sweep-driver",
+        help="Who drives the γ sweep: overtaking (the paper's) or synthetic:SKILL "
+        "(--drivers people of that skill, each at every γ).",
+    ),
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+) -> None:
+    """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
+    from hcsf.services.filters import evaluate_filters
+    from hcsf.study.filter_eval import assisted_minutes
+    from hcsf_analysis import filter_report
+    from hcsf_analysis.metrics import step_measures
+
+    protocol = app_context(ctx).protocol
+    minutes = assisted_minutes(protocol) if minutes is None else minutes
+    if not minutes > 0:
+        raise HcsfError(f"--minutes must be > 0, got {minutes}")
+    if drivers < 1:
+        raise HcsfError(f"--drivers must be >= 1, got {drivers}")
+    scale = skill_levels(protocol)
+    levels = _skills(skills, scale)
+    sweep_skill = _sweep_skill(sweep_driver, scale)
+    if sweep_driver != "overtaking" and not gamma_sweep:
+        raise HcsfError("--sweep-driver applies only with --gamma-sweep")
+    run = evaluate_filters(
+        protocol, measures=step_measures, minutes=minutes, skills=levels, drivers=drivers,
+        seed=seed, monitor=monitor, gamma_sweep=gamma_sweep, sweep_skill=sweep_skill,
+        progress=lambda line: typer.echo(line, err=True),
+    )  # fmt: skip
+    if gamma_sweep:
+        run.meta["sweep driver"] = sweep_driver + (
+            f", {drivers} drivers per γ" if sweep_skill is not None else ""
+        )
+        typer.echo(f"sweep driver: {run.meta['sweep driver']}")
+        typer.echo(filter_report.format_table(run.sweep))
+        typer.echo(filter_report.format_checks(filter_report.sweep_against_paper(run.sweep)))
+    else:
+        typer.echo(filter_report.format_table(run.table))
+        checks = filter_report.hcsf_against_paper(run.table, run.kinds)
+        typer.echo(filter_report.format_checks(checks))
+        typer.echo("\nwarning windows (the monitor watching the unassisted drives):")
+        typer.echo(filter_report.format_warnings(run.warnings))
+    if out is not None:
+        from hcsf.files import write_atomic
+
+        out.mkdir(parents=True, exist_ok=True)
+        files = filter_report.outputs(run.table, run.sweep, run.meta, kinds=run.kinds,
+                                      warnings=run.warnings)  # fmt: skip
+        for name, text in files.items():
+            typer.echo(f"wrote {write_atomic(out / name, text)}")
+
+
+COMMANDS = (
+    ("train", train_command),
+    ("export-monitor", export_monitor_command),
+    ("evaluate-monitor", evaluate_monitor_command),
+    ("evaluate-filters", evaluate_filters_command),
+)

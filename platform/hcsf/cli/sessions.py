@@ -1,0 +1,232 @@
+"""`hcsf session`: drive session N of a participant on the wall clock (`run`), and list the runs.
+
+A person drives through the browser's drive view (`hcsf serve`); from the command line a
+synthetic driver drives the live loop, at the protocol's rate, on the embedded rig or Assetto
+Corsa.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import typer
+
+from hcsf.cli.monitor import monitor_for
+from hcsf.cli.options import app_context, command_group, levels_text, skill_levels, synthetic_level
+from hcsf.errors import HcsfError
+
+group = command_group("Drive and list study sessions.")
+
+RIG_KINDS = ("embedded", "assetto-corsa")
+
+
+def _synthetic_skill(driver: str | None, levels: list[int]) -> int:
+    """``synthetic:3`` → 3; no driver is refused: the command line has no live input source."""
+    if driver is None:
+        raise HcsfError(
+            "no live input source is available from the command line (a person drives through "
+            "the browser drive view); pass --driver synthetic:SKILL to drive the live loop with "
+            "a synthetic driver"
+        )
+    level = synthetic_level(driver, levels)
+    if level is None:
+        raise HcsfError(
+            f"--driver must be synthetic:SKILL with SKILL {levels_text(levels)}, got {driver!r}"
+        )
+    return level
+
+
+@group.command("run")
+def session_run(
+    ctx: typer.Context,
+    code: str = typer.Argument(..., help="The participant's code."),
+    number: int = typer.Argument(..., help="The protocol's session number (1, 2, 3)."),
+    rig_kind: str = typer.Option("embedded", "--rig", help="embedded or assetto-corsa."),
+    driver: str = typer.Option(
+        None, "--driver", help="synthetic:SKILL (1-5): a synthetic driver instead of a person."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the embedded rig and synthetic driver."),
+    minutes_scale: float = typer.Option(
+        1.0, "--minutes-scale", help="Scale the protocol's duration (a shortened trial run)."
+    ),
+    countdown: float = typer.Option(5.0, "--countdown", help="Seconds counted down first."),
+    ac_host: str = typer.Option("127.0.0.1", "--ac-host", help="Assetto Corsa plugin's host."),
+    monitor: Path = typer.Option(
+        None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+) -> None:
+    """Drive session N of participant CODE on the wall clock at the protocol's rate.
+
+    Ctrl-C or SIGTERM stops the session (status aborted, its data kept, exit 1). A rig that
+    stops answering pauses it; press Enter to resume once the rig is back (on a terminal).
+    """
+    from hcsf.rig import SyntheticInput
+    from hcsf.services.sessions import check_start, run_checked
+    from hcsf.study.clock import WallClock
+    from hcsf.study.control import SessionControl
+
+    if rig_kind not in RIG_KINDS:
+        raise HcsfError(f"--rig must be one of {', '.join(RIG_KINDS)}, got {rig_kind!r}")
+    c = app_context(ctx)
+    skill = _synthetic_skill(driver, skill_levels(c.protocol))
+    if not (minutes_scale > 0 and countdown >= 0):
+        raise HcsfError("--minutes-scale must be > 0 and --countdown >= 0")
+    engine = c.ready_engine()
+    operator = c.settings.operator
+    start = check_start(engine, c.protocol, code, number, operator, swept=_report_interrupted)
+    condition = start.condition
+    rig = _open_rig(rig_kind, seed, ac_host)
+    try:
+        safety = monitor_for(monitor, rig.track)
+        source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
+        control = SessionControl()
+        line = _ProgressLine(f"session {number} {code} [{condition}]", sys.stderr)
+        _resume_on_enter(control)
+        try:
+            with _stopped_by_signals(control):
+                result = run_checked(
+                    engine, c.protocol, start, rig=rig, source=source,
+                    clock=WallClock(c.protocol.study.control_rate_hz), monitor=safety,
+                    actor=c.settings.operator, minutes_scale=minutes_scale, control=control,
+                    progress=line, countdown_s=countdown,
+                )  # fmt: skip
+        finally:
+            line.end()
+    finally:
+        rig.close()
+    typer.echo(
+        f"session {number} of {code} ({result.condition}) {result.status}: "
+        f"{result.duration_s:.1f} s, {result.steps} steps, {result.laps} laps, "
+        f"{result.failures} failures, {result.interventions} interventions, "
+        f"{result.late_ticks} late ticks (run {result.run_id})"
+        + (f"; {result.message}" if result.message else "")
+        + (f"; {result.steps} steps kept" if result.status != "completed" else "")
+    )
+    if result.status != "completed":
+        raise typer.Exit(1)
+
+
+STOP_SIGNALS = {"SIGINT": "Ctrl-C", "SIGTERM": "SIGTERM"}
+"""The signals that stop a running session (SIGTERM: what `kill` and `systemctl stop` send)."""
+
+
+@contextmanager
+def _stopped_by_signals(control) -> Iterator[None]:
+    """While the block runs, SIGINT and SIGTERM abort ``control``'s session after the current
+    tick ("stopped by the operator"), so that it is closed with its data; the previous handlers
+    come back after."""
+    import signal
+
+    def stop(signum: int, _frame: object) -> None:
+        name = STOP_SIGNALS.get(signal.Signals(signum).name, signal.Signals(signum).name)
+        control.abort(f"stopped by the operator ({name})")
+
+    previous = {name: signal.signal(getattr(signal, name), stop) for name in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for name, handler in previous.items():
+            signal.signal(getattr(signal, name), handler)
+
+
+def _open_rig(kind: str, seed: int, ac_host: str):
+    """The rig of ``--rig``; a rig that cannot be reached is one clear error."""
+    from hcsf.rig import AcConfig, AssettoCorsaRig, EmbeddedRig, RigError
+
+    if kind == "embedded":
+        return EmbeddedRig(seed=seed)
+    try:
+        return AssettoCorsaRig(AcConfig(host=ac_host))
+    except RigError as exc:
+        raise HcsfError(f"Assetto Corsa rig: {exc}") from None
+
+
+class _ProgressLine:
+    """The running session's progress: one line rewritten in place on a terminal, else a plain
+    line every ten seconds of driving (and at every change of state)."""
+
+    def __init__(self, prefix: str, stream) -> None:
+        self.prefix, self.stream = prefix, stream
+        self.tty = stream.isatty()
+        self._last_t: float | None = None
+        self._last_status = ""
+        self._width = 0
+
+    def __call__(self, p) -> None:
+        left = round(p.time_left)
+        if p.status == "countdown":
+            text = f"{self.prefix} starts in {p.message} s"
+        else:
+            text = (
+                f"{self.prefix} {p.status} {left // 60:02d}:{left % 60:02d} left, {p.laps} laps, "
+                f"{p.failures} failures, {p.interventions} interventions"
+                + (f", {p.late_ticks} late ticks" if p.late_ticks else "")
+                + (f" - {p.message}" if p.message and p.status == "paused" else "")
+            )
+        if self.tty:
+            self.stream.write("\r" + text.ljust(self._width))
+            self._width = len(text)
+            self.stream.flush()
+            return
+        changed = p.status != self._last_status
+        if changed or (p.status == "running" and p.t - (self._last_t or 0.0) >= 10.0):
+            if not (p.status == "paused" and not changed):
+                self.stream.write(text + "\n")
+                self.stream.flush()
+            self._last_t, self._last_status = p.t, p.status
+
+    def end(self) -> None:
+        if self.tty and self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _resume_on_enter(control) -> None:
+    """On a terminal, Enter resumes a paused session (a daemon thread reading stdin)."""
+    import threading
+
+    if not sys.stdin.isatty():
+        return
+
+    def read() -> None:
+        for _ in sys.stdin:
+            if control.paused:
+                control.resume()
+
+    threading.Thread(target=read, name="hcsf-session-keys", daemon=True).start()
+
+
+@group.command("list")
+def session_list(ctx: typer.Context) -> None:
+    """List the study's session runs: status, condition, steps recorded, driven time."""
+    from hcsf.services.sessions import listed_runs
+
+    c = app_context(ctx)
+    runs = listed_runs(c.ready_engine(), c.protocol)
+    typer.echo(
+        f"{'run':>5}  {'code':<12}{'session':>7}  {'condition':<12}{'status':<13}{'rig':<15}"
+        f"{'steps':>8}{'driven':>10}  started"
+    )
+    for listed in runs:
+        r = listed.run
+        status = "running*" if listed.orphan else r.status
+        driven = "-" if r.duration_s is None else f"{r.duration_s:.1f} s"
+        typer.echo(
+            f"{r.id:>5}  {r.code:<12}{r.session:>7}  {r.condition:<12}{status:<13}{r.rig:<15}"
+            f"{r.steps:>8}{driven:>10}  {r.started_at.isoformat(timespec='seconds')}"
+        )
+    typer.echo(f"{len(runs)} session runs")
+    if any(listed.orphan for listed in runs):
+        typer.echo(
+            "* no runner holds this run any more (its process died): `hcsf serve` (within "
+            "seconds) or the next session start marks it interrupted, keeping its steps"
+        )
+
+
+def _report_interrupted(run_ids: list[int]) -> None:
+    """Say which runs a start found without a runner (and marked interrupted)."""
+    for run_id in run_ids:
+        typer.echo(f"session run {run_id} had no runner any more: marked interrupted", err=True)

@@ -1,0 +1,103 @@
+"""`hcsf demo` (register, assign, balance and export a demo study) and `hcsf simulate-study`
+(the whole protocol for synthetic participants: docs/simulate.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from hcsf.cli.options import app_context
+from hcsf.errors import HcsfError
+
+
+def demo_command(
+    ctx: typer.Context,
+    participants: int = typer.Option(83, help="How many participants to register."),
+    seed: int = typer.Option(0, help="Seed of the simulated skill levels."),
+) -> None:
+    """Run a demo study on a fresh database of its own: register, assign, balance, export."""
+    from datetime import UTC, datetime
+
+    from hcsf.store.db import make_engine
+    from hcsf.study.balance import balance_labels, format_balance
+    from hcsf.study.demo import run_demo
+
+    c = app_context(ctx)
+    folder = c.settings.data_dir / "demo" / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    engine = make_engine(f"sqlite:///{folder / 'study.sqlite'}")
+    result = run_demo(engine, c.protocol, folder / "export", n=participants, seed=seed)
+    typer.echo(f"demo study database: {folder / 'study.sqlite'}")
+    typer.echo(format_balance(result.balance, balance_labels(c.protocol)))
+    typer.echo(f"export: {result.export.path} ({result.export.participants} participants)")
+    typer.echo(
+        f"inspect it with: HCSF_DATABASE_URL=sqlite:///{folder / 'study.sqlite'} hcsf participant list"
+    )
+
+
+def simulate_study_command(
+    ctx: typer.Context,
+    participants: int = typer.Option(
+        ..., "--participants", help="How many synthetic participants."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of everything drawn (same seed, same study)."),
+    minutes_scale: float = typer.Option(
+        1.0, "--minutes-scale", help="Session lengths × this (0.1: 30 s, 60 s, 30 s)."
+    ),
+    workers: int = typer.Option(
+        None, "--workers", help="Worker processes (default: one per core)."
+    ),
+    model: Path = typer.Option(
+        None, "--model", help="Response model (TOML); default: the shipped one (docs/simulate.md)."
+    ),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Run the whole protocol for N synthetic participants into a new study database.
+
+    Registration and assignment, every session through the session runner on the virtual
+    clock, and the questionnaire answers of the response model after each (docs/simulate.md).
+    The database must be named (--db or HCSF_DATABASE_URL) and hold no participants yet.
+    """
+    from tqdm.auto import tqdm
+
+    from hcsf.study.simulate import SimulationConfig, SimulationError, prepare, run_participants
+
+    c = app_context(ctx)
+    if not c.settings.database_url:
+        raise SimulationError(
+            "simulate-study writes a whole synthetic study: name a new database with --db or "
+            "HCSF_DATABASE_URL (never the lab's default database)"
+        )
+    if workers is not None and workers < 1:
+        raise SimulationError(f"--workers must be at least 1, got {workers}")
+    protocol_dir = c.settings.protocol_dir
+    cfg = SimulationConfig(
+        url=c.settings.url,
+        protocol_dir=str(protocol_dir) if protocol_dir is not None else None,
+        seed=seed,
+        minutes_scale=minutes_scale,
+        model_path=str(model) if model is not None else None,
+    )
+    prepared = prepare(cfg, participants)
+    with tqdm(total=participants, desc="participants", unit="p", disable=quiet) as bar:
+        outcomes = run_participants(prepared, workers=workers, on_done=lambda _: bar.update())
+    failed = [o for o in outcomes if o.error]
+    for o in failed:
+        typer.echo(f"{o.code}: {o.error}", err=True)
+    sizes: dict[str, int] = {}
+    for o in outcomes:
+        sizes[o.group] = sizes.get(o.group, 0) + 1
+    runs = sum(len(o.sessions) for o in outcomes)
+    typer.echo(
+        f"simulated {len(outcomes) - len(failed)} of {len(outcomes)} participants "
+        f"({', '.join(f'{g} {n}' for g, n in sizes.items())}): {runs} sessions, "
+        f"{sum(o.answers for o in outcomes)} answers in {c.engine.url.render_as_string(hide_password=True)}"
+    )
+    if failed:
+        raise HcsfError(
+            f"{len(failed)} participants failed ({', '.join(o.code for o in failed)}); "
+            "the others are stored"
+        )
+
+
+COMMANDS = (("demo", demo_command), ("simulate-study", simulate_study_command))
