@@ -1,7 +1,7 @@
 """The two packages meet only at the export format and at the composition root.
 
 ``hcsf_analysis`` reads the export format: it imports nothing from the platform. The platform
-(``hcsf``) never imports the analysis package, with one exception: ``hcsf/cli.py``, the
+(``hcsf``) never imports the analysis package, with one exception: ``hcsf/cli/``, the
 composition root, which wires the analysis into commands (``hcsf analyze``, the metrics
 ``hcsf evaluate-filters`` hands to ``hcsf.study.filter_eval``). Lazy imports inside functions
 count too: every ``import`` node of every module is checked.
@@ -15,7 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 ANALYSIS = ROOT / "analysis" / "hcsf_analysis"
 PLATFORM = ROOT / "platform" / "hcsf"
-COMPOSITION_ROOT = PLATFORM / "cli.py"
+COMPOSITION_ROOT = PLATFORM / "cli"
 
 
 def _imports(path: Path) -> list[str]:
@@ -29,11 +29,12 @@ def _imports(path: Path) -> list[str]:
     return names
 
 
-def _offenders(package: Path, forbidden: str, allowed: tuple[Path, ...] = ()) -> list[str]:
+def _offenders(package: Path, forbidden: str, allowed: Path | None = None) -> list[str]:
+    """Every import of ``forbidden`` in ``package``, but in the folder ``allowed``."""
     return [
         f"{path.relative_to(package)}: {name}"
         for path in sorted(package.rglob("*.py"))
-        if path not in allowed
+        if allowed is None or allowed not in path.parents
         for name in _imports(path)
         if name.split(".")[0] == forbidden
     ]
@@ -46,7 +47,8 @@ def test_the_analysis_never_imports_the_platform() -> None:
 
 def test_the_platform_never_imports_the_analysis_but_at_its_composition_root() -> None:
     assert len(list(PLATFORM.rglob("*.py"))) >= 40
-    assert _offenders(PLATFORM, "hcsf_analysis", allowed=(COMPOSITION_ROOT,)) == []
+    assert _offenders(PLATFORM, "hcsf_analysis", allowed=COMPOSITION_ROOT) == []
+    assert _offenders(PLATFORM, "hcsf_analysis") != []  # the composition root does import it
 
 
 def test_the_check_sees_a_lazy_import(tmp_path: Path) -> None:

@@ -56,6 +56,15 @@ class Group(TyperGroup):
         params = list(attrs.get("params") or [])  # type: ignore[call-overload]
         attrs["params"] = [GroupOption.like(p) if _plain_optional(p) else p for p in params]
         super().__init__(**attrs)
+        self._group_help: TyperOption | None = None
+
+    def get_help_option(self, ctx: typer.Context) -> TyperOption | None:
+        """The group's --help, a `GroupOption` (made once: click tells options apart by
+        identity)."""
+        if self._group_help is None:
+            option = super().get_help_option(ctx)
+            self._group_help = GroupOption.like(option) if _plain_optional(option) else option
+        return self._group_help
 
 
 def _plain_optional(param: object) -> bool:

@@ -48,7 +48,7 @@ def assign(
         return override(s, protocol, study, code, arm, reason or "", actor)
 
 
-def open_tablet_link(engine: Engine, protocol: Protocol, code: str, number: int, actor: str) -> str:
+def tablet_link(engine: Engine, protocol: Protocol, code: str, number: int, actor: str) -> str:
     """A new tablet link token for ``code``'s questionnaire after session ``number`` (refused
     until that session was driven)."""
     from hcsf.store.tablets import open_tablet

@@ -23,14 +23,15 @@ from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
 from fastapi.responses import JSONResponse
 from fastapi.security import APIKeyCookie, APIKeyHeader, HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import BaseModel, Field
-from sqlalchemy import func, select
 
 from hcsf.errors import HcsfError
 from hcsf.services import questionnaires
+from hcsf.services.overview import audit_page, study_overview
+from hcsf.services.participants import tablet_link
 from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
-from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study, utcnow
+from hcsf.store.db import read_only
+from hcsf.store.models import utcnow
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.store.tablets import DeviceError, TabletError, TabletScope, new_device_id, tablet_scope
 from hcsf.web.deps import Db, Proto
@@ -319,24 +320,11 @@ def _refused(e: HcsfError) -> HTTPException:
 @router.get("/study", responses=_problems(401), tags=["dashboard"])
 def study(db: Db, protocol: Proto, login: Experimenter) -> Overview:
     """The study at a glance (the dashboard's overview)."""
-    from hcsf.store.participants import list_participants
-
-    sid = protocol.study.id
-    with read_only(db) as s:
-        row = s.get(Study, sid)
-        people = list_participants(s, sid)
-        runs = dict(s.execute(select(SessionRun.status, func.count())
-                              .where(SessionRun.study_id == sid)
-                              .group_by(SessionRun.status)).all())  # fmt: skip
-        answers = s.scalar(select(func.count()).where(QuestionnaireResponse.study_id == sid))
-    groups = {c.code: 0 for c in protocol.conditions}
-    for p in people:
-        if p.group is not None:
-            groups[p.group] = groups.get(p.group, 0) + 1
-    return Overview(study_id=sid, title=protocol.study.title or "",
-                    protocol_sha256=row.protocol_sha256 if row else None,
-                    participants=len(people), groups=groups, sessions=runs,
-                    answers=answers or 0)  # fmt: skip
+    o = study_overview(db, protocol)
+    return Overview(study_id=protocol.study.id, title=protocol.study.title or "",
+                    protocol_sha256=o.study.protocol_sha256 if o.study else None,
+                    participants=o.participants, groups=o.groups, sessions=o.runs,
+                    answers=o.answers)  # fmt: skip
 
 
 @router.get("/participants", responses=_problems(401), tags=["dashboard"])
@@ -389,8 +377,7 @@ def audit(
     db: Db, login: Experimenter, limit: Annotated[int, Query(ge=1, le=AUDIT_LIMIT)] = 200
 ) -> list[AuditRow]:
     """The newest audit rows, newest first."""
-    with read_only(db) as s:
-        rows = s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(limit)).all()
+    rows = audit_page(db, limit)
     return [AuditRow(id=r.id, at=aware(r.at), actor=r.actor, action=r.action,
                      participant_id=r.participant_id, detail=r.detail or {}) for r in rows]  # fmt: skip
 
@@ -407,13 +394,10 @@ def open_tablet_link(
 ) -> TabletLink:  # fmt: skip
     """A new tablet link for the participant's questionnaire after `session`; 409 until that
     session has been driven."""
-    from hcsf.store.studies import ensure_study
-    from hcsf.store.tablets import TABLET_LIFETIME, open_tablet
+    from hcsf.store.tablets import TABLET_LIFETIME
 
     try:
-        with transaction(db) as s:
-            row = ensure_study(s, protocol, login.username)
-            token = open_tablet(s, protocol, row, code, session, login.username)
+        token = tablet_link(db, protocol, code, session, login.username)
     except HcsfError as e:
         raise _refused(e) from None
     return TabletLink(token=token, path=f"/t/{token}",

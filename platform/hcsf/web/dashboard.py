@@ -16,12 +16,13 @@ from typing import Annotated
 
 from fastapi import APIRouter, Form, Request
 from fastapi.responses import FileResponse, RedirectResponse, Response
-from sqlalchemy import func, select
 from starlette.background import BackgroundTask
 
 from hcsf.errors import HcsfError
-from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
+from hcsf.services.overview import audit_page, study_overview
+from hcsf.services.participants import assign, tablet_link
+from hcsf.services.participants import register as register_participant
+from hcsf.store.db import read_only
 from hcsf.store.participants import list_participants
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
@@ -39,24 +40,10 @@ def _page(request: Request, name: str, login, status_code: int = 200, **values) 
 @router.get("/")
 def overview(request: Request, db: Db, protocol: Proto, login: CurrentLogin) -> Response:
     """The study at a glance: participants per group, sessions driven, questionnaires answered."""
-    sid = protocol.study.id
-    with read_only(db) as s:
-        study = s.get(Study, sid)
-        people = list_participants(s, sid)
-        runs = dict(
-            s.execute(
-                select(SessionRun.status, func.count())
-                .where(SessionRun.study_id == sid)
-                .group_by(SessionRun.status)
-            ).all()
-        )
-        answers = s.scalar(select(func.count()).where(QuestionnaireResponse.study_id == sid))
-    groups = {c.code: 0 for c in protocol.conditions}
-    for p in people:
-        if p.group is not None:
-            groups[p.group] = groups.get(p.group, 0) + 1
-    return _page(request, "overview.html", login, protocol=protocol, study=study,
-                 participants=len(people), groups=groups, runs=runs, answers=answers or 0)  # fmt: skip
+    o = study_overview(db, protocol)
+    return _page(request, "overview.html", login, protocol=protocol, study=o.study,
+                 participants=o.participants, groups=o.groups, runs=o.runs,
+                 answers=o.answers)  # fmt: skip
 
 
 def _participants_page(
@@ -87,9 +74,6 @@ def register(
     skill: Annotated[str, Form()] = "",
 ) -> Response:
     """Register a participant (hcsf participant add): one transaction and its audit row."""
-    from hcsf.store.participants import add_participant
-    from hcsf.store.studies import ensure_study
-
     code = code.strip()
     try:
         level = int(skill)
@@ -97,9 +81,7 @@ def register(
         return _participants_page(request, db, protocol, login, 400, code=code,
                                   error=f"skill {skill[:10]!r} must be a whole number 1–5")  # fmt: skip
     try:
-        with transaction(db) as s:
-            study = ensure_study(s, protocol, login.username)
-            add_participant(s, study.id, code, level, login.username)
+        register_participant(db, protocol, code, level, login.username)
     except ProtocolMismatch:
         raise  # the study's protocol changed under this server: 409 (app.py)
     except HcsfError as e:
@@ -112,13 +94,8 @@ def assign_participant(
     request: Request, db: Db, protocol: Proto, login: CheckedLogin, code: str
 ) -> Response:
     """Allocate a participant by the protocol's method (hcsf assign): concealed until done."""
-    from hcsf.store.studies import ensure_study
-    from hcsf.study.assignment import assign
-
     try:
-        with transaction(db) as s:
-            study = ensure_study(s, protocol, login.username)
-            assign(s, protocol, study, code, login.username)
+        assign(db, protocol, code, login.username)
     except ProtocolMismatch:
         raise  # the study's protocol changed under this server: 409 (app.py)
     except HcsfError as e:
@@ -160,12 +137,7 @@ def open_tablet_link(
     request: Request, db: Db, protocol: Proto, login: CheckedLogin, code: str, number: int
 ) -> Response:
     """A new tablet link for this participant's questionnaire after session `number`."""
-    from hcsf.store.studies import ensure_study
-    from hcsf.store.tablets import open_tablet
-
-    with transaction(db) as s:
-        study = ensure_study(s, protocol, login.username)
-        token = open_tablet(s, protocol, study, code, number, login.username)
+    token = tablet_link(db, protocol, code, number, login.username)
     return RedirectResponse(f"/participants/{code}?tablet={token}", status_code=303)
 
 
@@ -195,6 +167,5 @@ def export_download(db: Db, protocol: Proto, login: CheckedLogin) -> Response:
 @router.get("/audit")
 def audit_log(request: Request, db: Db, login: CurrentLogin) -> Response:
     """The newest audit rows, newest first."""
-    with read_only(db) as s:
-        rows = s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(AUDIT_PAGE)).all()
+    rows = audit_page(db, AUDIT_PAGE)
     return _page(request, "audit.html", login, rows=rows, limit=AUDIT_PAGE)

@@ -21,13 +21,12 @@ from typing import Any
 import numpy as np
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import JSONResponse, Response
-from sqlalchemy import select
 from starlette.websockets import WebSocketDisconnect, WebSocketState
 
+from hcsf.services.sessions import record_run_event
 from hcsf.store import audit
 from hcsf.store.accounts import find_login
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import Participant, SessionRun
 from hcsf.web.calibration import (
     CalibrationError,
     load_calibration,
@@ -445,18 +444,5 @@ def _lost(app, link: DriveLink, why: str) -> None:
 
 def _audit_lost(app, live, why: str, t: float) -> None:
     ctx = app.state.context
-    study_id = ctx.protocol.study.id
-    with transaction(ctx.ready_engine()) as s:
-        participant_id = s.scalar(
-            select(Participant.id).where(
-                Participant.study_id == study_id, Participant.code == live.code
-            )
-        )
-        run_id = s.scalar(
-            select(SessionRun.id).where(
-                SessionRun.participant_id == participant_id, SessionRun.session == live.number
-            )
-        )
-        audit.record(s, "drive_view_lost", "drive view", study_id=study_id,
-                     participant_id=participant_id, session_run_id=run_id,
-                     session_number=live.number, t=round(t, 2), reason=why)  # fmt: skip
+    record_run_event(ctx.ready_engine(), ctx.protocol, live.code, live.number, "drive_view_lost",
+                     "drive view", t=round(t, 2), reason=why)  # fmt: skip

@@ -32,13 +32,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from sqlalchemy import select
-
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
-from hcsf.store import audit
-from hcsf.store.db import transaction
-from hcsf.store.models import Participant, SessionRun
+from hcsf.services.sessions import (
+    StartCheck,
+    check_start,
+    record_run_event,
+    run_checked,
+    sweep_interrupted,
+)
 from hcsf.study.control import SessionControl
 from hcsf.study.telemetry import Frame, Publisher
 
@@ -247,14 +249,12 @@ class LiveHost:
         actor: str = "dashboard",
     ) -> LiveSession:
         """Start session ``number`` of ``code``; refused while one runs or when the store's
-        rules refuse it (``check_can_start``: out of order, already driven, no group...).
+        rules refuse it (``check_start``: out of order, already driven, no group...).
 
         The rig and monitor are prepared and the session driven in a background thread;
         the call returns at once with the session in ``countdown``.
         """
         from hcsf.rig import LiveInput
-        from hcsf.store.run_lock import sweep_orphans
-        from hcsf.study.runner import check_can_start
 
         if driver not in DRIVERS:
             raise LiveError(f"driver must be one of {', '.join(DRIVERS)}, got {driver!r}")
@@ -268,14 +268,12 @@ class LiveHost:
                     f"session {busy.number} of {busy.code} is {busy.status} on the rig; "
                     "abort it (or wait for its end) before starting another"
                 )
-            rate = protocol.study.control_rate_hz
-            sweep_orphans(engine, protocol.study.id, actor, rate)
-            condition = check_can_start(engine, protocol, code, number)
+            start = check_start(engine, protocol, code, number, actor)
             session = protocol.session(number)
             live = LiveSession(
                 code=code,
                 number=number,
-                condition=condition,
+                condition=start.condition,
                 driver=driver,
                 control=SessionControl(),
                 publisher=Publisher(),
@@ -285,7 +283,7 @@ class LiveHost:
                 started_by=actor,
             )
             live._thread = threading.Thread(
-                target=self._drive, args=(live, skill, actor), name=f"hcsf-live-{code}-{number}",
+                target=self._drive, args=(live, start, skill, actor), name=f"hcsf-live-{code}-{number}",
                 daemon=True,
             )  # fmt: skip
             self._current = live
@@ -346,11 +344,8 @@ class LiveHost:
 
     def sweep(self) -> list[int]:
         """Mark the study's runs whose runner died ``interrupted`` (audited); their ids."""
-        from hcsf.store.run_lock import sweep_orphans
-
-        protocol = self.context.protocol
         engine = self.context.engine  # checked at the newest revision by the first sweep
-        marked = sweep_orphans(engine, protocol.study.id, SWEEPER, protocol.study.control_rate_hz)
+        marked = sweep_interrupted(engine, self.context.protocol, SWEEPER)
         for run_id in marked:
             log.warning("session run %d had no runner any more: marked interrupted", run_id)
         self.interrupted.extend(marked)
@@ -375,11 +370,11 @@ class LiveHost:
 
     # --- the session thread ------------------------------------------------------------------
 
-    def _drive(self, live: LiveSession, skill: int, actor: str) -> None:
-        """Prepare the rig and monitor, then run the session to its end (in its own thread)."""
+    def _drive(self, live: LiveSession, start: StartCheck, skill: int, actor: str) -> None:
+        """Prepare the rig and monitor, then run the checked session to its end (in its own
+        thread)."""
         from hcsf.rig import EmbeddedRig, SyntheticInput
         from hcsf.study.clock import WallClock
-        from hcsf.study.runner import run_session
 
         engine, protocol = self.context.ready_engine(), self.context.protocol
         rig: Rig | None = None
@@ -404,8 +399,8 @@ class LiveHost:
                             server_realtime=server_realtime)  # fmt: skip
                 live.clock = WallClock(protocol.study.control_rate_hz)
                 keep_server_answering()
-                result = run_session(
-                    engine, protocol, live.code, live.number, rig=rig, source=source,
+                result = run_checked(
+                    engine, protocol, start, rig=rig, source=source,
                     clock=live.clock, monitor=monitor, actor=actor,
                     minutes_scale=self.options.minutes_scale, control=live.control,
                     publish=live.publisher, progress=live._progress,
@@ -456,23 +451,10 @@ class LiveHost:
 
     def _audit(self, live: LiveSession, action: str, actor: str, **detail: object) -> None:
         """An audit row naming the run (once it is open) and the session's time."""
-        engine, study_id = self.context.ready_engine(), self.context.protocol.study.id
         t = live.progress.t if live.progress else 0.0
-        with transaction(engine) as s:
-            participant_id = s.scalar(
-                select(Participant.id).where(
-                    Participant.study_id == study_id, Participant.code == live.code
-                )
-            )
-            run_id = s.scalar(
-                select(SessionRun.id).where(
-                    SessionRun.participant_id == participant_id, SessionRun.session == live.number
-                )
-            )
-            live.run_id = live.run_id or run_id
-            audit.record(s, action, actor, study_id=study_id, participant_id=participant_id,
-                         session_run_id=run_id, session_number=live.number, t=round(t, 2),
-                         **detail)  # fmt: skip
+        run_id = record_run_event(self.context.ready_engine(), self.context.protocol, live.code,
+                                  live.number, action, actor, t=round(t, 2), **detail)  # fmt: skip
+        live.run_id = live.run_id or run_id
 
 
 def keep_server_answering() -> None:
