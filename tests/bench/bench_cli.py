@@ -9,6 +9,11 @@ over the rounds. Goals (issues 11 and 17): `--help` and `analyze --help` within 
 `python -c pass`; `participant add` and `assign` within 0.3 s of the import baseline, as
 wall-clock time; the processes' CPU time is printed beside it (on a machine shared with
 other work it is the steadier figure). Prints a table and writes out/bench/cli.json.
+
+With `BENCH_CLI_BEFORE=DIR` (a folder holding an older tree's `platform/` and `analysis/`,
+e.g. `git archive OLD platform analysis | tar -x -C DIR`), each round also runs that tree's
+`hcsf --help` and `hcsf analyze --help` (through the same `entry` as the console script, its
+source roots first on the path), so that a change is measured before and after in one run.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ ROUNDS = int(os.environ.get("BENCH_ROUNDS", "10"))
 IMPORTS = "import typer, sqlalchemy.orm, pydantic_settings"
 GOALS = {  # command: (baseline, most seconds over its median)
     "hcsf --help": ("python -c pass", 0.5),
+    "hcsf --help (before)": ("python -c pass", 0.5),
+    "hcsf analyze --help (before)": ("python -c pass", 0.5),
     "hcsf analyze --help": ("python -c pass", 0.5),
     "hcsf participant add": (f'python -c "{IMPORTS}"', 0.3),
     "hcsf assign": (f'python -c "{IMPORTS}"', 0.3),
@@ -39,6 +46,21 @@ def hcsf_command() -> list[str]:
     """The `hcsf` console script beside this Python (what a lab runs), else `python -m hcsf.cli`."""
     script = Path(sys.executable).parent / "hcsf"
     return [str(script)] if script.exists() else [sys.executable, "-m", "hcsf.cli"]
+
+
+def before_runs(folder: str, env: dict[str, str]) -> dict[str, tuple[list[str], dict[str, str]]]:
+    """The older tree's help pages, each with the environment that puts that tree first."""
+    roots = [str(Path(folder) / "platform"), str(Path(folder) / "analysis")]
+    env = {**env, "PYTHONPATH": os.pathsep.join(roots)}
+    launch = [
+        sys.executable,
+        "-c",
+        "import sys; from hcsf.cli import entry; sys.argv[0] = 'hcsf'; entry()",
+    ]
+    return {
+        "hcsf --help (before)": ([*launch, "--help"], env),
+        "hcsf analyze --help (before)": ([*launch, "analyze", "--help"], env),
+    }
 
 
 def timed(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
@@ -75,6 +97,11 @@ def main() -> None:
         ["assign", "W000"],
     ):
         subprocess.run([*hcsf, *warm_up], env=env, check=True, capture_output=True)
+    before = os.environ.get("BENCH_CLI_BEFORE")
+    extra = before_runs(before, env) if before else {}
+    if before:
+        for argv, before_env in extra.values():  # compile the older tree's byte code, untimed
+            subprocess.run(argv, env=before_env, check=True, capture_output=True)
     load_before = os.getloadavg()
     times: dict[str, list[float]] = {}
     cpu: dict[str, list[float]] = {}
@@ -88,8 +115,9 @@ def main() -> None:
             "hcsf participant add": [*hcsf, "participant", "add", code, "--skill", skill],
             "hcsf assign": [*hcsf, "assign", code],
         }
-        for name, argv in runs.items():
-            wall, used = timed(argv, env)
+        timed_runs = {name: (argv, env) for name, argv in runs.items()} | extra
+        for name, (argv, run_env) in timed_runs.items():
+            wall, used = timed(argv, run_env)
             times.setdefault(name, []).append(wall)
             cpu.setdefault(name, []).append(used)
     load_after = os.getloadavg()
@@ -106,6 +134,8 @@ def main() -> None:
     print()
     goals = {}
     for name, (baseline, budget) in GOALS.items():
+        if name not in medians:  # an older tree's page, not asked for
+            continue
         over = medians[name] - medians[baseline]
         cpu_over = cpu_medians[name] - cpu_medians[baseline]
         goals[name] = {
@@ -127,6 +157,7 @@ def main() -> None:
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         "load_average_1min": {"before": load_before[0], "after": load_after[0]},
         "hcsf": " ".join(hcsf),
+        "before": before,
         "rounds": ROUNDS,
         "wall_s": times,
         "cpu_s": cpu,
