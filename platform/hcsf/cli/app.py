@@ -14,20 +14,19 @@ from typing import TYPE_CHECKING
 import typer
 
 from hcsf import __version__
-from hcsf.cli import (
-    audit,
-    data,
-    db,
-    monitor,
-    participants,
-    protocol,
-    serve,
-    sessions,
-    simulation,
-    tracks,
-    users,
-)
+from hcsf.cli.audit import group as audit_group
+from hcsf.cli.data import COMMANDS as DATA_COMMANDS
+from hcsf.cli.db import group as db_group
+from hcsf.cli.monitor import COMMANDS as MONITOR_COMMANDS
 from hcsf.cli.options import Group, Invocation
+from hcsf.cli.participants import COMMANDS as PARTICIPANT_COMMANDS
+from hcsf.cli.participants import group as participant_group
+from hcsf.cli.protocol import group as protocol_group
+from hcsf.cli.serve import COMMANDS as SERVE_COMMANDS
+from hcsf.cli.sessions import group as session_group
+from hcsf.cli.simulation import COMMANDS as SIMULATION_COMMANDS
+from hcsf.cli.tracks import group as track_group
+from hcsf.cli.users import group as user_group
 from hcsf.errors import HcsfError
 
 if TYPE_CHECKING:
@@ -80,21 +79,23 @@ def version() -> None:
 
 COMMANDS = (
     ("version", version),
-    *participants.COMMANDS,
-    *data.COMMANDS,
-    *simulation.COMMANDS,
-    *monitor.COMMANDS,
-    *serve.COMMANDS,
+    *PARTICIPANT_COMMANDS,
+    *DATA_COMMANDS,
+    *SIMULATION_COMMANDS,
+    *MONITOR_COMMANDS,
+    *SERVE_COMMANDS,
 )
+"""The commands of `hcsf` itself, in the order `hcsf --help` lists them (before the groups)."""
 GROUPS = (
-    ("db", db.group),
-    ("participant", participants.group),
-    ("protocol", protocol.group),
-    ("audit", audit.group),
-    ("track", tracks.group),
-    ("user", users.group),
-    ("session", sessions.group),
+    ("db", db_group),
+    ("participant", participant_group),
+    ("protocol", protocol_group),
+    ("audit", audit_group),
+    ("track", track_group),
+    ("user", user_group),
+    ("session", session_group),
 )
+"""The command groups, in the order `hcsf --help` lists them."""
 for _name, _command in COMMANDS:
     app.command(_name)(_command)
 for _name, _group in GROUPS:
