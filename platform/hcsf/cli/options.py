@@ -33,15 +33,24 @@ class GroupOption(TyperOption):
 
     @classmethod
     def like(cls, option: TyperOption) -> GroupOption:
-        """A new GroupOption declared as typer declared ``option``."""
+        """A new GroupOption declared as typer declared ``option`` (a text option or a flag:
+        no prompt, one value)."""
         return cls(
             param_decls=[option.name or "", *option.opts, *option.secondary_opts],
-            type_descriptor=option.type_descriptor, default=option.default, callback=option.callback, metavar=option.metavar,
-            expose_value=option.expose_value, is_eager=option.is_eager, envvar=option.envvar,
-            show_default=option.show_default, is_flag=option.is_flag or None,
-            allow_from_autoenv=option.allow_from_autoenv, help=option.help,
-            hidden=option.hidden, show_envvar=option.show_envvar,
-        )  # fmt: skip
+            type_descriptor=option.type_descriptor,
+            default=option.default,
+            callback=option.callback,
+            metavar=option.metavar,
+            expose_value=option.expose_value,
+            is_eager=option.is_eager,
+            envvar=option.envvar,
+            show_default=option.show_default,
+            is_flag=option.is_flag or None,
+            allow_from_autoenv=option.allow_from_autoenv,
+            help=option.help,
+            hidden=option.hidden,
+            show_envvar=option.show_envvar,
+        )
 
     def process_value(self, ctx: typer.Context, value: object) -> object:
         if value is not None and not isinstance(value, str):
@@ -68,8 +77,11 @@ class Group(TyperGroup):
 
 
 def _plain_optional(param: object) -> bool:
-    """A TyperOption as typer makes it (not a subclass), and not required."""
-    return type(param) is TyperOption and not param.required
+    """A TyperOption as typer makes it (not a subclass), not required, without a prompt, of
+    one value: what `GroupOption.like` declares again."""
+    if type(param) is not TyperOption:
+        return False
+    return not (param.required or param.prompt or param.multiple or param.nargs != 1)
 
 
 def command_group(help: str) -> typer.Typer:
