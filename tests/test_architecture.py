@@ -98,3 +98,8 @@ def test_the_map_refuses_an_upward_arrow() -> None:
     assert _room("hcsf.safety.training.sac", rooms) not in rules["hcsf.safety"]  # type: ignore[operator]
     assert _room("hcsf.safety.loading", rooms) == "hcsf.safety"
     assert rules["hcsf.cli"] is None and "hcsf_analysis" not in rules["hcsf.study"]  # type: ignore[operator]
+    # the use cases sit above the store and the study, below the web app and the CLI
+    assert {"hcsf.store", "hcsf.study"} <= rules["hcsf.services"]  # type: ignore[operator]
+    assert not {"hcsf.web", "hcsf.cli", "hcsf_analysis"} & rules["hcsf.services"]  # type: ignore[operator]
+    assert "hcsf.services" in rules["hcsf.web"]  # type: ignore[operator]
+    assert "hcsf.services" not in rules["hcsf.study"] | rules["hcsf.store"]  # type: ignore[operator]
