@@ -283,8 +283,8 @@ class LiveHost:
                 started_by=actor,
             )
             live._thread = threading.Thread(
-                target=self._drive, args=(live, start, skill, actor), name=f"hcsf-live-{code}-{number}",
-                daemon=True,
+                target=self._drive, args=(live, start, skill, actor),
+                name=f"hcsf-live-{code}-{number}", daemon=True,
             )  # fmt: skip
             self._current = live
             keep_server_answering()
