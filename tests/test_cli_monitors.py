@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hcsf.cli import _session_monitor
+from hcsf.cli.sessions import _session_monitor
 from hcsf.errors import HcsfError
 from hcsf.sim.track import Track
 
