@@ -1,5 +1,7 @@
-"""A normal (non-editable) install works from any folder: the wheel carries the migrations
-and the default protocol, and `hcsf db upgrade`, `protocol check` and `demo` run from it.
+"""A normal install works from any folder: the wheel carries the migrations and the default
+protocol (the top-level migrations/ and study_protocol/, mapped into it by setup.py, no copy
+in the tree), and `hcsf db upgrade`, `protocol check` and `demo` run from it. An editable
+install reads the same two folders of its source tree, from any folder too.
 
 The wheel is built from a copy of the source and installed into a fresh venv. To stay fast
 and offline, the venv sees the third-party packages of the interpreter running the tests
@@ -21,7 +23,8 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-SOURCE = ("pyproject.toml", "README.md", "platform", "analysis")
+SOURCE = ("pyproject.toml", "setup.py", "README.md", "platform", "analysis", "study_protocol",
+          "migrations")  # fmt: skip
 WHERE_FROM = """
 import hcsf, hcsf_analysis
 from hcsf.protocol import default_protocol_dir
@@ -52,10 +55,11 @@ def _third_party_dirs() -> list[str]:
     return list(dict.fromkeys(p for p in paths if Path(p).is_dir()))
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A fresh venv with the project's wheel installed; returns the venv folder."""
-    root = tmp_path_factory.mktemp("install")
+PIP = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
+
+
+def _copy_source(root: Path) -> Path:
+    """A copy of what the build reads (no build outputs, no caches); returns its folder."""
     src = root / "src"
     src.mkdir()
     for name in SOURCE:
@@ -64,22 +68,45 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
             shutil.copytree(item, src / name, ignore=JUNK)
         else:
             shutil.copy2(item, src / name)
-    env = _clean_env(root / "data")
-    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
-    build = ["wheel", "--no-deps", "--no-build-isolation", "-w", str(root / "dist"), str(src)]
-    _run([*pip, *build], root, env)
-    (wheel,) = (root / "dist").glob("hcsf_study-*.whl")
-    prefix = root / "venv"
+    return src
+
+
+def _fresh_venv(prefix: Path, env: dict[str, str]) -> Path:
+    """A new venv that sees the running interpreter's third-party packages; returns its python."""
     venv.create(prefix, with_pip=False)
     python = prefix / "bin" / "python"
-    _run(
-        [*pip, "--python", str(python), "install", "--no-deps", "--no-index", str(wheel)], root, env
-    )
     purelib = _run(
-        [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], root, env
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], prefix, env
     ).strip()
     (Path(purelib) / "zz_third_party.pth").write_text("\n".join(_third_party_dirs()) + "\n")
+    return python
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh venv with the project's wheel installed; returns the venv folder."""
+    root = tmp_path_factory.mktemp("install")
+    src = _copy_source(root)
+    env = _clean_env(root / "data")
+    build = ["wheel", "--no-deps", "--no-build-isolation", "-w", str(root / "dist"), str(src)]
+    _run([*PIP, *build], root, env)
+    (wheel,) = (root / "dist").glob("hcsf_study-*.whl")
+    prefix = root / "venv"
+    python = _fresh_venv(prefix, env)
+    _run([*PIP, "--python", str(python), "install", "--no-deps", "--no-index", str(wheel)], root,
+         env)  # fmt: skip
     return prefix
+
+
+def test_the_protocol_and_the_migrations_have_one_copy_at_the_top() -> None:
+    """The card's layout: study_protocol/ and migrations/ at the top, none inside the package."""
+    assert (REPO_ROOT / "study_protocol" / "protocol.toml").is_file()
+    assert (REPO_ROOT / "migrations" / "env.py").is_file()
+    inside = [
+        p for p in (REPO_ROOT / "platform").rglob("*") if p.name in ("study_protocol", "migrations")
+    ]
+    assert inside == []
+    assert not list((REPO_ROOT / "platform").rglob("protocol.toml"))
 
 
 @pytest.mark.slow
@@ -126,6 +153,26 @@ def test_the_wheel_takes_a_labs_own_protocol(installed: Path, tmp_path: Path) ->
     assert out.startswith("protocol lab-pilot ok")
     out = _run([hcsf, "protocol", "check"], tmp_path, env)
     assert out.startswith(f"protocol {study_id} ok")
+
+
+@pytest.mark.slow
+def test_an_editable_install_reads_the_top_level_folders_from_any_folder(tmp_path: Path) -> None:
+    src = _copy_source(tmp_path)
+    env = _clean_env(tmp_path / "data")
+    python = _fresh_venv(tmp_path / "venv", env)
+    _run([*PIP, "--python", str(python), "install", "--no-deps", "--no-index",
+          "--no-build-isolation", "-e", str(src)], tmp_path, env)  # fmt: skip
+    elsewhere = tmp_path / "lab"
+    elsewhere.mkdir()
+    where = [Path(p) for p in _run([str(python), "-c", WHERE_FROM], elsewhere, env).splitlines()]
+    assert where == [src / "platform" / "hcsf" / "__init__.py",
+                     src / "analysis" / "hcsf_analysis" / "__init__.py",
+                     src / "migrations", src / "study_protocol"]  # fmt: skip
+    hcsf = str(tmp_path / "venv" / "bin" / "hcsf")
+    out = _run([hcsf, "db", "upgrade"], elsewhere, env)
+    assert out.strip().endswith("None -> " + _head(str(python), env, elsewhere))
+    assert _run([hcsf, "protocol", "check"], elsewhere, env).startswith("protocol ")
+    assert list(elsewhere.iterdir()) == []
 
 
 def _head(python: str, env: dict[str, str], cwd: Path) -> str:

@@ -1,7 +1,8 @@
 """Load and validate the study protocol (study_protocol/*.toml) into typed objects.
 
-The default protocol, the paper's study, ships in the package (hcsf/data/study_protocol);
-a lab's own protocol is a copy of that folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR.
+The default protocol, the paper's study, is the top-level study_protocol/ of the source tree
+(in the wheel: the package ``hcsf.study_protocol``); a lab's own protocol is a copy of that
+folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR.
 No folder is ever picked up from the working directory: once a study exists, the copy pinned
 to it in the database is the one in use (docs/protocol-format.md, "Which protocol is in use").
 
@@ -16,6 +17,7 @@ import hashlib
 import json
 import os
 import tomllib
+from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -242,8 +244,9 @@ def _no_duplicates(key: str, ids: list) -> None:
 
 
 def packaged_protocol_dir() -> Path:
-    """The default protocol (the paper's study), shipped as package data."""
-    return Path(__file__).resolve().parent / "data" / "study_protocol"
+    """The default protocol (the paper's study): the top-level study_protocol/ of the source
+    tree, carried into the wheel as the package ``hcsf.study_protocol`` (setup.py)."""
+    return Path(str(resources.files("hcsf.study_protocol"))).resolve()
 
 
 def default_protocol_dir() -> Path:

@@ -41,8 +41,8 @@ from hcsf.sim.drivers import SyntheticDriver
 from hcsf.sim.track_io import default_circuit
 from hcsf.store import migrate, steps
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import Step
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import Step
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.study.clock import VirtualClock, WallClock

@@ -31,8 +31,8 @@ from sqlalchemy import func, select
 from hcsf.protocol import load_protocol, packaged_protocol_dir
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import AnswerTap, QuestionnaireFinish, QuestionnaireResponse
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import AnswerTap, QuestionnaireFinish, QuestionnaireResponse
 from hcsf.store.sessions import finish_session
 from hcsf.store.studies import ensure_study
 from hcsf.store.tablets import open_tablet

@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))  # the tests' helpers: tests.bench.bench_tablets
 from hcsf.protocol import load_protocol, packaged_protocol_dir  # noqa: E402
 from hcsf.store.accounts import aware  # noqa: E402
 from hcsf.store.db import read_only  # noqa: E402
-from hcsf.store.models import AnswerTap, QuestionnaireResponse  # noqa: E402
+from hcsf.store.session_models import AnswerTap, QuestionnaireResponse  # noqa: E402
 
 TAPS = 200
 SEED = 26

@@ -8,7 +8,8 @@ from sqlalchemy.orm import Session
 
 from hcsf.protocol import Protocol
 from hcsf.store.db import transaction
-from hcsf.store.models import Participant, SessionRun, Study
+from hcsf.store.models import Participant, Study
+from hcsf.store.session_models import SessionRun
 from hcsf.store.studies import sync_protocol_tables
 
 

@@ -18,8 +18,10 @@ from hcsf.store.accounts import (
     sha256,
     start_login,
 )
+from hcsf.store.base import utcnow
 from hcsf.store.db import transaction
-from hcsf.store.models import AuditLog, Experimenter, LoginSession, utcnow
+from hcsf.store.models import AuditLog
+from hcsf.store.session_models import Experimenter, LoginSession
 
 PASSWORD = "correct horse battery"
 

@@ -23,9 +23,10 @@ from hcsf.store.answers import (
     tap_made_at,
 )
 from hcsf.store.db import transaction
-from hcsf.store.models import AnswerTap, AuditLog, QuestionnaireResponse
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import get_participant
 from hcsf.store.progress import participant_progress
+from hcsf.store.session_models import AnswerTap, QuestionnaireResponse
 from hcsf.store.sessions import record_answers
 from hcsf.store.studies import ensure_study
 

@@ -7,7 +7,8 @@ from sqlalchemy import text, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from hcsf.store.db import transaction
-from hcsf.store.models import AuditLog, Participant, QuestionnaireResponse, SessionRun
+from hcsf.store.models import AuditLog, Participant
+from hcsf.store.session_models import QuestionnaireResponse, SessionRun
 
 
 def _participant(engine, study_id: str, code: str = "P001", skill: int = 2) -> int:

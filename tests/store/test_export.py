@@ -13,8 +13,9 @@ import pytest
 
 from hcsf.store.db import transaction
 from hcsf.store.export import ExportError, export_study
-from hcsf.store.models import AuditLog, Event, QuestionnaireResponse, SessionRun
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import add_participant, get_participant
+from hcsf.store.session_models import Event, QuestionnaireResponse, SessionRun
 from hcsf.store.steps import StepWriter
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import assign, override

@@ -18,7 +18,7 @@ from hcsf.protocol import Protocol
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, transaction
 from hcsf.store.export import INCOMPLETE_MARKER, ExportError, export_study
-from hcsf.store.models import SessionRun
+from hcsf.store.session_models import SessionRun
 from hcsf.store.steps import StepWriter
 from hcsf.store.studies import ensure_study
 from hcsf_analysis.load import ExportError as AnalysisExportError

@@ -354,7 +354,7 @@ def test_tap_order_gives_existing_taps_sensible_devices_instants_and_outcomes(db
 
     from hcsf.store.accounts import aware
     from hcsf.store.answers import Tap, asked_items, save_answer
-    from hcsf.store.models import AnswerTap, QuestionnaireResponse
+    from hcsf.store.session_models import AnswerTap, QuestionnaireResponse
 
     revision, before = _revision_named("tap_order")
     engine = make_engine(db_url)

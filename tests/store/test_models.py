@@ -1,23 +1,26 @@
-"""The models: the session tables are mapped on first use, and reachable from hcsf.store.models."""
+"""The models: the study tables in hcsf.store.models, the session tables in
+hcsf.store.session_models (mapped on first use), both on the base of hcsf.store.base."""
 
 from __future__ import annotations
 
 import pytest
 
-from hcsf.store import models, session_models
+from hcsf.store import base, models, session_models
 
 
-def test_the_session_tables_are_reachable_from_models() -> None:
-    from hcsf.store.models import QuestionnaireResponse, SessionRun, Step
+def test_the_two_model_modules_share_the_base_and_neither_imports_the_other() -> None:
+    assert models.Study.metadata is base.Base.metadata is session_models.SessionRun.metadata
+    assert session_models.QuestionnaireResponse.__table__.name == "questionnaire_response"
+    for name in ("SessionRun", "Step", "Event", "QuestionnaireResponse", "TabletToken"):
+        assert not hasattr(models, name)  # no re-export: each model has one home
+    with pytest.raises(AttributeError, match="has no attribute 'SessionRun'"):
+        models.SessionRun  # noqa: B018
 
-    assert SessionRun is session_models.SessionRun and Step is session_models.Step
-    assert QuestionnaireResponse.__table__.name == "questionnaire_response"
-    assert set(models.SESSION_MODELS) == {
-        name for name, value in vars(session_models).items()
-        if isinstance(value, type) and issubclass(value, models.Base) and value is not models.Base
-    }  # fmt: skip
-    with pytest.raises(AttributeError, match="has no attribute 'Sessionrun'"):
-        models.Sessionrun  # noqa: B018
+
+def test_a_session_is_driven_once_its_run_has_ended() -> None:
+    assert [base.is_driven(s) for s in (None, "running")] == [False, False]
+    assert all(base.is_driven(s) for s in ("completed", "aborted", "interrupted"))
+    assert set(base.DRIVEN_STATUSES) == set(base.SESSION_STATUSES) - {"running"}
 
 
 def test_all_models_puts_every_table_on_the_metadata() -> None:

@@ -14,9 +14,10 @@ from sqlalchemy import select, text
 
 from hcsf.store import migrate
 from hcsf.store.db import DatabaseError, make_engine, read_only, spare_room, transaction
-from hcsf.store.models import AuditLog, SessionRun
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import add_participant
 from hcsf.store.run_lock import RESERVE_BYTES, RunLock, is_orphan, sweep_orphans
+from hcsf.store.session_models import SessionRun
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.study.schedule import start_session

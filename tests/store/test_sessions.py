@@ -10,8 +10,9 @@ import pytest
 from sqlalchemy import select
 
 from hcsf.store.db import transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import get_participant
+from hcsf.store.session_models import QuestionnaireResponse
 from hcsf.store.sessions import (
     SessionError,
     driven_sessions,

@@ -9,8 +9,9 @@ import pytest
 from sqlalchemy import Boolean, Float, Integer, Text
 
 from hcsf.store import export_columns, step_columns
+from hcsf.store.base import EVENT_KINDS, SESSION_STATUSES
 from hcsf.store.export import EVENT_COLUMNS, SESSION_COLUMNS, STEP_SCHEMA
-from hcsf.store.models import EVENT_KINDS, SESSION_STATUSES, Step
+from hcsf.store.session_models import Step
 from hcsf.store.step_columns import EXPORT_KEYS, NAMES, STEP_COLUMNS, column, markdown_table
 from hcsf.store.steps import REQUIRED, VALUE_COLUMNS
 

@@ -8,7 +8,7 @@ import pytest
 from sqlalchemy import func, select
 
 from hcsf.store.db import transaction
-from hcsf.store.models import Step
+from hcsf.store.session_models import Step
 from hcsf.store.steps import StepWriteError, StepWriter
 from tests.store.helpers import make_run, step_row
 

@@ -6,8 +6,9 @@ from datetime import timedelta
 
 import pytest
 
+from hcsf.store.base import utcnow
 from hcsf.store.db import transaction
-from hcsf.store.models import Study, utcnow
+from hcsf.store.models import Study
 from hcsf.store.participants import add_participant
 from hcsf.store.sessions import finish_session
 from hcsf.store.tablets import (

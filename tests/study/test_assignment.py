@@ -6,8 +6,9 @@ import pytest
 from sqlalchemy import select
 
 from hcsf.store.db import transaction
-from hcsf.store.models import Assignment, AuditLog, SessionRun
+from hcsf.store.models import Assignment, AuditLog
 from hcsf.store.participants import add_participant, get_participant, list_participants
+from hcsf.store.session_models import SessionRun
 from hcsf.store.studies import ensure_study
 from hcsf.study import assignment
 from hcsf.study.assignment import AssignmentError, assign, override, verify_allocations

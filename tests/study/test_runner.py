@@ -23,8 +23,9 @@ from hcsf.safety.filters import UnassistedFilter, make_filter
 from hcsf.safety.loading import load_monitor
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import AuditLog, Event, SessionRun, Step
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import Event, SessionRun, Step
 from hcsf.store.step_columns import NAMES
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override

@@ -1,5 +1,5 @@
-"""The process-wide settings of a control loop: BLAS threads, the collector frozen while it
-runs, and real-time scheduling for its thread where the OS allows it."""
+"""The run time of a control loop, in one module: BLAS threads, the heap frozen while it runs
+(holds that nest), and real-time scheduling for the calling thread where the OS allows it."""
 
 from __future__ import annotations
 
@@ -7,13 +7,20 @@ import gc
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
 from threadpoolctl import threadpool_info
 
 import hcsf
-from hcsf.study.runtime import collector_frozen, configure_process, realtime_scheduling
+from hcsf.study.runtime import (
+    configure_process,
+    heap_freeze_holds,
+    heap_frozen,
+    realtime_scheduling,
+    this_thread_realtime,
+)
 
 
 def test_configure_process_limits_blas_and_refuses_zero_threads():
@@ -31,11 +38,11 @@ class Cycle:
         self.me = self
 
 
-def test_collector_frozen_collects_first_freezes_the_heap_and_gives_it_back():
+def test_heap_frozen_collects_first_freezes_the_heap_and_gives_it_back():
     gc.unfreeze()
     leftover = Cycle()
     del leftover  # garbage from before the loop: collected, not frozen for good
-    with collector_frozen():
+    with heap_frozen(collect_first=True):
         assert gc.get_freeze_count() > 1000  # the modules, numpy, the store: out of reach
         assert not any(isinstance(o, Cycle) for o in gc.get_objects())
         during = Cycle()
@@ -44,11 +51,33 @@ def test_collector_frozen_collects_first_freezes_the_heap_and_gives_it_back():
     assert gc.get_freeze_count() == 0
 
 
-def test_collector_frozen_unfreezes_when_the_loop_raises():
+def test_heap_frozen_unfreezes_when_the_loop_raises():
     gc.unfreeze()
-    with pytest.raises(RuntimeError), collector_frozen():
+    with pytest.raises(RuntimeError), heap_frozen(collect_first=True):
         raise RuntimeError("the loop failed")
-    assert gc.get_freeze_count() == 0
+    assert gc.get_freeze_count() == 0 and heap_freeze_holds() == 0
+
+
+def test_heap_frozen_nests_and_only_the_last_release_unfreezes():
+    """The live host holds the freeze for a session, the runner again around its loop: the
+    runner's end leaves the server's heap frozen, the host's end gives it back, once."""
+    gc.unfreeze()
+    outer = heap_frozen()
+    with heap_frozen(collect_first=True):
+        assert heap_freeze_holds() == 2
+    assert gc.get_freeze_count() > 1000 and heap_freeze_holds() == 1  # still frozen
+    outer.release()
+    outer.release()  # a second release of the same hold changes nothing
+    assert gc.get_freeze_count() == 0 and heap_freeze_holds() == 0
+
+
+def test_a_hold_taken_by_one_thread_is_released_by_another():
+    gc.unfreeze()
+    hold = heap_frozen()
+    worker = threading.Thread(target=hold.release)
+    worker.start()
+    worker.join(10)
+    assert not worker.is_alive() and gc.get_freeze_count() == 0
 
 
 def _realtime_granted() -> bool:
@@ -90,6 +119,27 @@ def test_realtime_scheduling_without_the_right_runs_the_block_as_it_was():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
     )
     assert out.stdout.split() == ["False", "True"]
+
+
+@needs_linux_root
+def test_a_grant_is_given_back_only_by_its_own_thread():
+    grant = this_thread_realtime(6)
+    assert grant is not None and os.sched_getscheduler(0) == os.SCHED_FIFO
+    failed: list[BaseException] = []
+
+    def other() -> None:
+        try:
+            grant.restore()
+        except RuntimeError as exc:
+            failed.append(exc)
+
+    thread = threading.Thread(target=other)
+    thread.start()
+    thread.join(10)
+    assert "given back by the thread it was granted to" in str(failed[0])
+    assert os.sched_getscheduler(0) == os.SCHED_FIFO  # untouched by the other thread
+    grant.restore()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
 def test_realtime_scheduling_refuses_a_priority_outside_1_to_99():

@@ -20,8 +20,8 @@ from hcsf.protocol import packaged_protocol_dir
 from hcsf.store import migrate
 from hcsf.store.accounts import add_experimenter
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import SessionRun, Step
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import SessionRun, Step
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.web.app import create_app

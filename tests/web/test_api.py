@@ -11,8 +11,10 @@ import httpx
 import pytest
 from sqlalchemy import func, select, update
 
+from hcsf.store.base import utcnow
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AnswerTap, AuditLog, QuestionnaireFinish, TabletToken, utcnow
+from hcsf.store.models import AuditLog
+from hcsf.store.session_models import AnswerTap, QuestionnaireFinish, TabletToken
 from tests.web.conftest import TIMEOUT_S, csrf_of, log_in
 from tests.web.test_tablet import _answers, _items, drive, registered, tablet_link
 
@@ -31,7 +33,7 @@ def put(tablet: httpx.Client, item: str, rating, answer_id: str | None = None, s
 
 def _counts(server) -> tuple[int, int, int, int]:
     """Rows of answers, taps, finishes and audit: what a refused request must leave alone."""
-    from hcsf.store.models import QuestionnaireResponse
+    from hcsf.store.session_models import QuestionnaireResponse
 
     with read_only(server.engine) as s:
         return tuple(

@@ -13,7 +13,7 @@ import httpx
 import pytest
 
 from hcsf.store.db import read_only
-from hcsf.store.models import QuestionnaireResponse
+from hcsf.store.session_models import QuestionnaireResponse
 from tests.web.conftest import TIMEOUT_S, csrf_of, log_in
 from tests.web.test_tablet import _items, drive, registered, tablet_link
 

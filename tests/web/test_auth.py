@@ -9,7 +9,8 @@ import pytest
 from sqlalchemy import select
 
 from hcsf.store.db import read_only
-from hcsf.store.models import AuditLog, Experimenter, Participant
+from hcsf.store.models import AuditLog, Participant
+from hcsf.store.session_models import Experimenter
 from tests.web.conftest import PASSWORD, TIMEOUT_S, csrf_of, hidden, log_in, serve
 
 

@@ -16,8 +16,9 @@ from sqlalchemy import update
 
 from hcsf.context import settings_from
 from hcsf.protocol import packaged_protocol_dir
+from hcsf.store.base import utcnow
 from hcsf.store.db import transaction
-from hcsf.store.models import LoginSession, utcnow
+from hcsf.store.session_models import LoginSession
 from hcsf.web.app import create_app
 from tests.web.conftest import TIMEOUT_S, csrf_of, log_in
 from tests.web.test_api import _counts

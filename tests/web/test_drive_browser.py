@@ -373,7 +373,8 @@ def test_a_dropped_websocket_pauses_the_session_keeping_its_data(rig, browser):
 def _run_id(rig, live) -> int:
     from sqlalchemy import select
 
-    from hcsf.store.models import Participant, SessionRun
+    from hcsf.store.models import Participant
+    from hcsf.store.session_models import SessionRun
 
     with read_only(rig.engine) as s:
         return s.scalar(

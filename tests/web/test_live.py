@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import gc
 import math
 import os
@@ -18,8 +19,9 @@ from hcsf.protocol import packaged_protocol_dir
 from hcsf.rig import LiveInput
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import AuditLog, SessionRun, Step
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import SessionRun, Step
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.study.runtime import RELAY_PRIORITY, realtime_scheduling
@@ -207,35 +209,38 @@ def test_a_sessions_start_never_stops_the_server_to_collect_its_whole_heap(host,
     reason="real-time scheduling needs root with CAP_SYS_NICE on Linux (a container may drop it)",
 )
 def test_a_session_runs_its_loop_and_the_servers_thread_real_time_and_nothing_after(host, context):
-    spawn, done, born = threading.Event(), threading.Event(), []
+    """The server's event loop puts its own thread under real-time scheduling (a callback the
+    session asks it to run) and gives it back the same way: no thread sets another's policy."""
+    loop = asyncio.new_event_loop()
+    server = threading.Thread(target=loop.run_forever)  # stands for the web server's loop
+    server.start()
+    host.server_loop = loop
+    born: list[threading.Thread] = []
+    done = threading.Event()
 
-    def server() -> None:  # stands for the web server's event loop (its thread id is given)
-        spawn.wait()
-        child = threading.Thread(target=done.wait)  # started while real-time: inherits it
+    def spawn() -> None:  # on the loop's thread, while real-time: the child inherits it
+        child = threading.Thread(target=done.wait)
         child.start()
         born.append(child)
-        done.wait()
 
-    thread = threading.Thread(target=server)
-    thread.start()
-    host.server_thread = thread.native_id
     try:
         live = host.start("P001", 1, driver="synthetic", actor="alice")
         _until(lambda: live.status == "running")
         assert os.sched_getscheduler(live._thread.native_id) == os.SCHED_FIFO  # the loop
-        assert os.sched_getscheduler(thread.native_id) == os.SCHED_FIFO  # the relay
-        assert os.sched_getparam(thread.native_id).sched_priority == RELAY_PRIORITY
-        spawn.set()
+        assert os.sched_getscheduler(server.native_id) == os.SCHED_FIFO  # the relay
+        assert os.sched_getparam(server.native_id).sched_priority == RELAY_PRIORITY
+        loop.call_soon_threadsafe(spawn)
         _until(lambda: born)
         assert os.sched_getscheduler(born[0].native_id) == os.SCHED_FIFO
         host.abort("alice")
         assert live.wait(30)
-        assert os.sched_getscheduler(thread.native_id) == os.SCHED_OTHER
+        _until(lambda: os.sched_getscheduler(server.native_id) == os.SCHED_OTHER)
         assert os.sched_getscheduler(born[0].native_id) == os.SCHED_OTHER  # reset, not kept
     finally:
         done.set()
-        spawn.set()
-        thread.join()
+        loop.call_soon_threadsafe(loop.stop)
+        server.join(10)
+        loop.close()
     with read_only(make_engine(context.settings.url)) as s:
         rows = {a.action: a.detail for a in s.scalars(select(AuditLog))}
     assert rows["live_session_start"]["server_realtime"] is True

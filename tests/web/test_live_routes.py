@@ -17,8 +17,9 @@ from websockets.sync.client import ClientConnection, connect
 from hcsf.protocol import load_protocol, packaged_protocol_dir
 from hcsf.store.accounts import add_experimenter
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import AuditLog, SessionRun, Step
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import SessionRun, Step
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.web.live import LiveOptions

@@ -11,7 +11,8 @@ from sqlalchemy import func, select
 
 from hcsf.protocol import load_protocol, packaged_protocol_dir
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse, Study
+from hcsf.store.models import AuditLog, Study
+from hcsf.store.session_models import QuestionnaireResponse
 from hcsf.store.sessions import finish_session
 from hcsf.study.schedule import start_session
 from tests.web.conftest import TIMEOUT_S, csrf_of, hidden, log_in

@@ -10,7 +10,8 @@ import pytest
 from sqlalchemy import select
 
 from hcsf.store.db import read_only
-from hcsf.store.models import AnswerTap, AuditLog
+from hcsf.store.models import AuditLog
+from hcsf.store.session_models import AnswerTap
 from tests.web.conftest import TIMEOUT_S, log_in
 from tests.web.test_browser import TABLET, browser  # noqa: F401  (the fixture)
 from tests.web.test_tablet import PROTOCOL, _answers, _items, drive, registered, tablet_link

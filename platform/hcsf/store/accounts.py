@@ -20,7 +20,8 @@ from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
 from hcsf.store import audit
-from hcsf.store.models import Experimenter, LoginSession, utcnow
+from hcsf.store.base import utcnow
+from hcsf.store.session_models import Experimenter, LoginSession
 
 USERNAME = re.compile(r"[a-z][a-z0-9._-]{1,39}")
 USERNAME_RULE = "a username is 2–40 characters: a lower-case letter, then a–z, 0–9, '.', '_' or '-'"

@@ -29,14 +29,10 @@ from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol
 from hcsf.store import audit
 from hcsf.store.accounts import aware
-from hcsf.store.models import (
-    AnswerTap,
-    Participant,
-    QuestionnaireFinish,
-    QuestionnaireResponse,
-    utcnow,
-)
+from hcsf.store.base import utcnow
+from hcsf.store.models import Participant
 from hcsf.store.participants import get_participant
+from hcsf.store.session_models import AnswerTap, QuestionnaireFinish, QuestionnaireResponse
 
 ANSWER_ID = re.compile(r"[A-Za-z0-9_-]{8,64}")
 """What a tablet's answer id looks like: a UUID, or any 8–64 URL-safe characters."""

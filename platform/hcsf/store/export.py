@@ -29,17 +29,9 @@ from sqlalchemy.orm import Session
 from hcsf.errors import HcsfError
 from hcsf.store import audit, export_columns
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import (
-    Assignment,
-    Event,
-    Participant,
-    QuestionnaireItem,
-    QuestionnaireResponse,
-    SessionRun,
-    Step,
-    Study,
-)
+from hcsf.store.models import Assignment, Participant, QuestionnaireItem, Study
 from hcsf.store.participants import current_arms
+from hcsf.store.session_models import Event, QuestionnaireResponse, SessionRun, Step
 
 PARTICIPANT_COLUMNS = ("participant", "group", "skill", "assigned_at")
 SESSION_COLUMNS = export_columns.names("sessions.csv")

@@ -14,7 +14,7 @@ import re
 import sys
 from pathlib import Path
 
-from hcsf.store.models import EVENT_KINDS, SESSION_STATUSES
+from hcsf.store.base import EVENT_KINDS, SESSION_STATUSES
 from hcsf.store.step_columns import EXPORT_KEYS, STEP_COLUMNS, Column, markdown_table
 
 SESSION_COLUMNS: tuple[Column, ...] = (

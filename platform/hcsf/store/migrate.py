@@ -11,6 +11,7 @@ import os
 import re
 import sqlite3
 from datetime import UTC, datetime
+from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,18 +29,16 @@ _ASSIGNMENT = r"^{name}\s*(?::[^=]*)?=\s*(?:None|[\"']([^\"']*)[\"'])\s*$"
 _REVISION = re.compile(_ASSIGNMENT.format(name="revision"), re.MULTILINE)
 _DOWN_REVISION = re.compile(_ASSIGNMENT.format(name="down_revision"), re.MULTILINE)
 
-#: The Alembic environment and revisions, shipped in the package beside this module.
-PACKAGED_MIGRATIONS = Path(__file__).resolve().with_name("migrations")
-
 
 class DowngradeRefused(DatabaseError):
     """A downgrade would delete rows and was not confirmed."""
 
 
 def migrations_dir() -> Path:
-    """HCSF_MIGRATIONS_DIR, else the migrations shipped in the package (hcsf/store/migrations)."""
+    """HCSF_MIGRATIONS_DIR, else the packaged ones: the top-level migrations/ of the source tree,
+    carried into the wheel as the package ``hcsf.store.migrations`` (setup.py)."""
     env = os.environ.get("HCSF_MIGRATIONS_DIR")
-    return Path(env) if env else PACKAGED_MIGRATIONS
+    return Path(env) if env else Path(str(resources.files("hcsf.store.migrations")))
 
 
 def _config() -> Config:
@@ -57,7 +56,7 @@ def revision_graph() -> dict[str, str | None]:
     (a test checks the head against Alembic's own ScriptDirectory).
     """
     graph: dict[str, str | None] = {}
-    for file in sorted((migrations_dir() / "versions").glob("*.py")):
+    for file in sorted((migrations_dir() / "versions").glob("[!_]*.py")):
         source = file.read_text(encoding="utf-8")
         revision, down = _REVISION.search(source), _DOWN_REVISION.search(source)
         if revision is None or down is None or not revision.group(1):

@@ -1,23 +1,21 @@
 """SQLAlchemy models of the study database.
 
-The schema is changed only by Alembic revisions in hcsf/store/migrations/; the test suite
+The schema is changed only by Alembic revisions in migrations/ (at the top of the repository); the test suite
 checks that these models and the migrated schema agree. Constraints live here
 *and* in the schema: ranges as CHECKs, session numbers, conditions and items
 as foreign keys into the protocol tables that a study's protocol fills in.
 
 This module maps the study, its protocol tables, participants, assignments and the audit
 log: what registering and assigning a participant touch. The tables of sessions, steps,
-events, answers and the web app's accounts live in `hcsf.store.session_models` and are
-mapped on first use: ``from hcsf.store.models import SessionRun`` still works (and imports
-them then), so `hcsf participant add` and `hcsf assign` do not pay for mapping tables they
-never touch (docs/benchmarks.md, "CLI start"). `all_models()` maps every table (for
-Alembic and the schema check).
+events, answers and the web app's accounts live in `hcsf.store.session_models` (import them
+from there), so `hcsf participant add` and `hcsf assign` do not pay for mapping tables they
+never touch (docs/benchmarks.md, "CLI start"). Both map on the declarative base of
+`hcsf.store.base`. `all_models()` maps every table (for Alembic and the schema check).
 """
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
-from typing import TYPE_CHECKING
+from datetime import datetime
 
 from sqlalchemy import (
     JSON,
@@ -28,55 +26,15 @@ from sqlalchemy import (
     ForeignKeyConstraint,
     Index,
     Integer,
-    MetaData,
     String,
     Text,
     UniqueConstraint,
     func,
     text,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.orm import Mapped, mapped_column
 
-if TYPE_CHECKING:  # what the module's __getattr__ hands out, for type checkers
-    from hcsf.store.session_models import (  # noqa: F401
-        AnswerTap,
-        Event,
-        Experimenter,
-        LoginSession,
-        QuestionnaireFinish,
-        QuestionnaireResponse,
-        SessionRun,
-        Step,
-        TabletToken,
-    )
-
-NAMING = {
-    "ix": "ix_%(column_0_label)s",
-    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
-    "ck": "ck_%(table_name)s_%(constraint_name)s",
-    "fk": "fk_%(table_name)s_%(column_0_N_name)s_%(referred_table_name)s",
-    "pk": "pk_%(table_name)s",
-}
-
-SESSION_STATUSES = ("running", "completed", "aborted", "interrupted")
-EVENT_KINDS = ("out_of_track", "collision", "reset", "lap")
-ASSIGNMENT_KINDS = ("allocation", "override")
-APPEND_ONLY_TABLES = ("assignment", "audit_log")
-
-
-def utcnow() -> datetime:
-    """Now, in UTC, timezone-aware."""
-    return datetime.now(UTC)
-
-
-def sql_in(column: str, values: tuple[str, ...]) -> str:
-    """A CHECK constraint's SQL: ``column`` holds one of ``values``."""
-    return f"{column} IN ({', '.join(repr(v) for v in values)})"
-
-
-class Base(DeclarativeBase):
-    metadata = MetaData(naming_convention=NAMING)
-
+from hcsf.store.base import ASSIGNMENT_KINDS, Base, sql_in, utcnow
 
 UNRECORDED_SOURCE = "unrecorded"
 """The protocol source of a study made before the study row kept one (an older schema)."""
@@ -204,28 +162,6 @@ class AuditLog(Base):
     study_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     participant_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     detail: Mapped[dict] = mapped_column(JSON, default=dict)
-
-
-SESSION_MODELS = (
-    "SessionRun",
-    "Step",
-    "Event",
-    "QuestionnaireResponse",
-    "AnswerTap",
-    "QuestionnaireFinish",
-    "Experimenter",
-    "LoginSession",
-    "TabletToken",
-)
-"""The models `hcsf.store.session_models` holds, reachable here too (mapped on first use)."""
-
-
-def __getattr__(name: str) -> object:
-    if name in SESSION_MODELS:
-        from hcsf.store import session_models
-
-        return getattr(session_models, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def all_models() -> type[Base]:

@@ -8,8 +8,9 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from hcsf.protocol import Protocol
-from hcsf.store.models import QuestionnaireFinish, QuestionnaireResponse, SessionRun
+from hcsf.store.base import is_driven
 from hcsf.store.participants import get_participant
+from hcsf.store.session_models import QuestionnaireFinish, QuestionnaireResponse, SessionRun
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,8 @@ class SessionProgress:
 
     @property
     def driven(self) -> bool:
-        return self.status not in ("not started", "running")
+        """The session has been driven (`hcsf.store.base.is_driven`)."""
+        return is_driven(self.status)
 
 
 def participant_progress(

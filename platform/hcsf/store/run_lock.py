@@ -25,7 +25,7 @@ from pathlib import Path
 from sqlalchemy import Connection, Engine, func, select, text
 
 from hcsf.store.db import DatabaseError, describe, sqlite_path, transaction
-from hcsf.store.models import SessionRun, Step
+from hcsf.store.session_models import SessionRun, Step
 from hcsf.store.sessions import finish_session
 
 _PG_KEY = 0x4843_5346 & 0x7FFF_FFFF  # "HCSF": the first half of every advisory lock's key

@@ -8,7 +8,8 @@ from datetime import datetime
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from hcsf.store.models import Participant, SessionRun, Step
+from hcsf.store.models import Participant
+from hcsf.store.session_models import SessionRun, Step
 
 
 @dataclass(frozen=True)

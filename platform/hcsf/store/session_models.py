@@ -3,8 +3,8 @@
 Session runs, their steps and events, questionnaire answers (with the tablet's taps and
 finished questionnaires), experimenter accounts, login
 sessions and tablet links: the tables `hcsf participant add` and `hcsf assign` never touch,
-so `hcsf.store.models` maps them only when first asked for one (see its docstring). Import
-them from either module.
+kept apart from `hcsf.store.models` so that those commands never map them (see its
+docstring). Both modules map on `hcsf.store.base.Base`; neither imports the other.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import Mapped, mapped_column
 
 from hcsf.store import step_columns
-from hcsf.store.models import EVENT_KINDS, SESSION_STATUSES, Base, sql_in, utcnow
+from hcsf.store.base import EVENT_KINDS, SESSION_STATUSES, Base, sql_in, utcnow
 
 
 def _participant_session_keys() -> tuple[ForeignKeyConstraint, ForeignKeyConstraint]:

@@ -18,19 +18,10 @@ from sqlalchemy.orm import Session
 from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol
 from hcsf.store import audit
-from hcsf.store.models import (
-    EVENT_KINDS,
-    Event,
-    Participant,
-    QuestionnaireFinish,
-    QuestionnaireResponse,
-    SessionRun,
-    Study,
-    utcnow,
-)
+from hcsf.store.base import DRIVEN_STATUSES, EVENT_KINDS, RUNNING, utcnow
+from hcsf.store.models import Participant, Study
 from hcsf.store.participants import get_participant
-
-FINAL_STATUSES = ("completed", "aborted", "interrupted")
+from hcsf.store.session_models import Event, QuestionnaireFinish, QuestionnaireResponse, SessionRun
 
 
 class SessionError(HcsfError):
@@ -42,7 +33,8 @@ def driven_sessions(session: Session, participant_id: int) -> set[int]:
     return set(
         session.scalars(
             select(SessionRun.session).where(
-                SessionRun.participant_id == participant_id, SessionRun.status != "running"
+                SessionRun.participant_id == participant_id,
+                SessionRun.status.in_(DRIVEN_STATUSES),
             )
         )
     )
@@ -93,14 +85,14 @@ def finish_session(
 ) -> SessionRun:
     """Close a running session as completed, aborted or interrupted, with its driven time;
     ``reason`` (why it was aborted or interrupted) goes into the ``session_stop`` audit row."""
-    if status not in FINAL_STATUSES:
-        raise SessionError(f"status {status!r} is not one of {', '.join(FINAL_STATUSES)}")
+    if status not in DRIVEN_STATUSES:
+        raise SessionError(f"status {status!r} is not one of {', '.join(DRIVEN_STATUSES)}")
     if not duration_s >= 0:
         raise SessionError(f"driven time {duration_s!r} must be a non-negative number of seconds")
     run = session.get(SessionRun, run_id)
     if run is None:
         raise SessionError(f"no session run {run_id}")
-    if run.status != "running":
+    if run.status != RUNNING:
         raise SessionError(f"session run {run_id} is already {run.status}")
     run.status, run.duration_s, run.ended_at = status, float(duration_s), ended_at or utcnow()
     why = {"reason": reason[:500]} if reason else {}

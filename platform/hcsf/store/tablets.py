@@ -24,8 +24,10 @@ from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol
 from hcsf.store import audit
 from hcsf.store.accounts import aware, sha256
-from hcsf.store.models import Participant, SessionRun, Study, TabletToken, utcnow
+from hcsf.store.base import is_driven, utcnow
+from hcsf.store.models import Participant, Study
 from hcsf.store.participants import get_participant
+from hcsf.store.session_models import SessionRun, TabletToken
 
 TABLET_LIFETIME = timedelta(hours=3)
 """A visit's length, with room to spare: three sessions and their questionnaires."""
@@ -67,7 +69,7 @@ def open_tablet(
             SessionRun.participant_id == participant.id, SessionRun.session == number
         )
     )
-    if run is None or run.status == "running":
+    if not is_driven(None if run is None else run.status):
         state = "not started" if run is None else "still running"
         raise TabletError(
             f"the questionnaire after session {number} of {code!r} is not due: the session is {state}"

@@ -25,7 +25,7 @@ from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
 from hcsf.protocol import Item
-from hcsf.store.models import Event, SessionRun, Step
+from hcsf.store.session_models import Event, SessionRun, Step
 
 FAILURE_KINDS = ("out_of_track", "collision")
 JERK_WINDOW, JERK_ORDER = 15, 3

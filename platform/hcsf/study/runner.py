@@ -39,15 +39,15 @@ from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.controls import increment_from_absolute
 from hcsf.store import audit
 from hcsf.store.db import database_errors, explain, spare_room, transaction
-from hcsf.store.models import SessionRun
 from hcsf.store.run_lock import RunLock, driven_seconds, sweep_orphans
+from hcsf.store.session_models import SessionRun
 from hcsf.store.sessions import finish_session
 from hcsf.store.studies import ensure_study
 from hcsf.study.clock import Clock
 from hcsf.study.conditions import filter_for
 from hcsf.study.control import SessionControl
 from hcsf.study.recorder import Tick, step_row
-from hcsf.study.runtime import collector_frozen, configure_process, realtime_scheduling
+from hcsf.study.runtime import configure_process, heap_frozen, realtime_scheduling
 from hcsf.study.schedule import start_session
 from hcsf.study.telemetry import Frame
 from hcsf.study.writer import SessionWriter, WriterError
@@ -201,7 +201,7 @@ def run_session(
             try:
                 # a wall clock's one full collection comes before the countdown, not at tick 0
                 with (
-                    nullcontext() if clock.virtual else collector_frozen(),
+                    nullcontext() if clock.virtual else heap_frozen(collect_first=True),
                     nullcontext(False) if clock.virtual else realtime_scheduling() as realtime,
                 ):
                     counted = clock.countdown(countdown_s, loop.counting_down,

@@ -11,8 +11,9 @@ from __future__ import annotations
 from sqlalchemy.orm import Session
 
 from hcsf.protocol import Protocol
-from hcsf.store.models import SessionRun, Study
+from hcsf.store.models import Study
 from hcsf.store.participants import current_arms, get_participant
+from hcsf.store.session_models import SessionRun
 from hcsf.store.sessions import SessionError, driven_sessions, open_run
 
 

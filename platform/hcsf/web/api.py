@@ -28,8 +28,10 @@ from sqlalchemy import func, select
 from hcsf.errors import HcsfError
 from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
+from hcsf.store.base import utcnow
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study, utcnow
+from hcsf.store.models import AuditLog, Study
+from hcsf.store.session_models import QuestionnaireResponse, SessionRun
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.store.tablets import DeviceError, TabletError, TabletScope, new_device_id, tablet_scope
 from hcsf.web import questionnaire

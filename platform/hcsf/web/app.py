@@ -13,29 +13,26 @@ live page over a WebSocket; ``drive`` serves the drive view that feeds it a pers
 
 from __future__ import annotations
 
-import threading
+import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from pathlib import Path
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
-from fastapi.templating import Jinja2Templates
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.settings import Settings
 from hcsf.store.studies import ProtocolMismatch
+from hcsf.web import api, auth, dashboard, drive, live_routes, report, tablet
 from hcsf.web.deps import LoginRequired
 from hcsf.web.limits import BodyLimit, validation_message
-from hcsf.web.live import LiveOptions
+from hcsf.web.live import LiveHost, LiveOptions
+from hcsf.web.pages import HERE, render
 from hcsf.web.security import LoginRateLimit, SecurityHeaders, SetupLink
-
-HERE = Path(__file__).parent
-templates = Jinja2Templates(directory=HERE / "templates")
 
 SECURITY_HEADERS = {
     "X-Frame-Options": "DENY",
@@ -46,11 +43,6 @@ SECURITY_HEADERS = {
 }
 
 
-def render(request: Request, name: str, status_code: int = 200, **values: object) -> HTMLResponse:
-    """A page from templates/ with `values`."""
-    return templates.TemplateResponse(request, name, values, status_code=status_code)
-
-
 def create_app(
     settings: Settings, setup_link: SetupLink | None = None, live: LiveOptions | None = None
 ) -> FastAPI:
@@ -59,9 +51,6 @@ def create_app(
     `setup_link` is the one-time link `hcsf serve` prints when no account exists yet; `live`
     how the rig's sessions run (default: the protocol's full length, a 5 s countdown).
     """
-    from hcsf.web import api, auth, dashboard, drive, live_routes, report, tablet
-    from hcsf.web.live import LiveHost
-
     app = FastAPI(
         title="HCSF Study",
         summary="The questionnaire tablet's and the dashboard's JSON API",
@@ -133,7 +122,7 @@ def _error(request: Request, status_code: int, message: str) -> Response:
 
 @asynccontextmanager
 async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
-    app.state.live.server_thread = threading.get_native_id()  # the event loop's thread
+    app.state.live.server_loop = asyncio.get_running_loop()  # its thread relays input
     app.state.live.watch_orphans()  # runs a dead runner left running: interrupted, at once
     if app.state.live.options.warm_up:
         app.state.live.warm_up()

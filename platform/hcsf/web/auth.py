@@ -21,6 +21,7 @@ from hcsf.store.accounts import (
 )
 from hcsf.store.db import read_only, transaction
 from hcsf.web.deps import CheckedLogin, Db, client_address
+from hcsf.web.pages import render
 from hcsf.web.security import FORM_COOKIE, LOGIN_COOKIE, is_loopback, same_token
 
 router = APIRouter()
@@ -28,8 +29,6 @@ router = APIRouter()
 
 def _form_page(request: Request, name: str, status_code: int = 200, **values: object) -> Response:
     """A pre-login form page, with the double-submit cookie its form repeats."""
-    from hcsf.web.app import render
-
     form_token = request.cookies.get(FORM_COOKIE) or secrets.token_urlsafe(32)
     response = render(request, name, status_code, form_token=form_token, **values)
     response.set_cookie(FORM_COOKIE, form_token, httponly=True, samesite="strict", path="/")

@@ -21,18 +21,18 @@ from starlette.background import BackgroundTask
 
 from hcsf.errors import HcsfError
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import AuditLog, QuestionnaireResponse, SessionRun, Study
+from hcsf.store.models import AuditLog, Study
 from hcsf.store.participants import list_participants
+from hcsf.store.session_models import QuestionnaireResponse, SessionRun
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
+from hcsf.web.pages import render
 
 router = APIRouter()
 AUDIT_PAGE = 200
 
 
 def _page(request: Request, name: str, login, status_code: int = 200, **values) -> Response:
-    from hcsf.web.app import render
-
     return render(request, name, status_code, login=login, **values)
 
 

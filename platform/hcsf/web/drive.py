@@ -27,7 +27,8 @@ from starlette.websockets import WebSocketDisconnect, WebSocketState
 from hcsf.store import audit
 from hcsf.store.accounts import find_login
 from hcsf.store.db import read_only, transaction
-from hcsf.store.models import Participant, SessionRun
+from hcsf.store.models import Participant
+from hcsf.store.session_models import SessionRun
 from hcsf.web.calibration import (
     CalibrationError,
     load_calibration,
@@ -44,6 +45,7 @@ from hcsf.web.drive_messages import (
     parse_message,
     status_message,
 )
+from hcsf.web.pages import render
 from hcsf.web.security import LOGIN_COOKIE, same_token
 
 router = APIRouter()
@@ -68,8 +70,6 @@ CLOSE_DROPPED = 4408
 
 
 def _page(request: Request, name: str, login, **values) -> Response:
-    from hcsf.web.app import render
-
     return render(request, name, login=login, **values)
 
 

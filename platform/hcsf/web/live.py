@@ -21,13 +21,14 @@ when the server starts, then every ``LiveOptions.orphan_sweep_s`` seconds.
 
 from __future__ import annotations
 
-import gc
+import asyncio
 import logging
 import math
 import secrets
 import threading
 import time
-from contextlib import AbstractContextManager, nullcontext
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -38,8 +39,16 @@ from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.store import audit
 from hcsf.store.db import transaction
-from hcsf.store.models import Participant, SessionRun
+from hcsf.store.models import Participant
+from hcsf.store.session_models import SessionRun
 from hcsf.study.control import SessionControl
+from hcsf.study.runtime import (
+    RELAY_PRIORITY,
+    HeapFreeze,
+    RealtimeGrant,
+    heap_frozen,
+    this_thread_realtime,
+)
 from hcsf.study.telemetry import Frame, Publisher
 
 if TYPE_CHECKING:  # the rig, the runner and the monitor load numba and torch: only when driving
@@ -55,6 +64,8 @@ CLOSE_WAIT_S = 15.0
 """How long shutdown waits for an aborted session to store its last steps and close its run."""
 STOPPED = "stopped by the operator: the server was shut down"
 """Why a session still running when the server stops was aborted (its data is kept)."""
+REALTIME_ASK_S = 2.0
+"""How long a session waits for the server's event loop to answer its real-time request."""
 SWEEPER = "hcsf serve"
 """The actor of the audit rows of runs the server finds without a runner."""
 
@@ -192,9 +203,10 @@ class LiveHost:
         self._current: LiveSession | None = None
         self._monitors: dict[str, SafetyMonitor] = {}
         self._monitor_lock = threading.Lock()
-        self.server_thread: int | None = None
-        """The native id of the web server's event-loop thread (set by the app at its start):
-        real-time while a session runs, as the loop is (``hcsf.study.runtime``)."""
+        self.server_loop: asyncio.AbstractEventLoop | None = None
+        """The web server's event loop (set by the app at its start): its thread is put under
+        real-time scheduling while a session runs, as the loop is, by a callback on that loop
+        (``hcsf.study.runtime``: a thread sets only its own policy)."""
         self.stop_reason = STOPPED
         """Why ``close`` aborts a running session (``hcsf serve`` names the signal)."""
         self.stopped: LiveSession | None = None
@@ -284,13 +296,19 @@ class LiveHost:
                 duration_s=session.duration_s * self.options.minutes_scale,
                 started_by=actor,
             )
+            # The server's long-lived heap is frozen from here until the session thread ends,
+            # so that no collection before or during the session scans it (see _drive).
+            hold = heap_frozen()
             live._thread = threading.Thread(
-                target=self._drive, args=(live, skill, actor), name=f"hcsf-live-{code}-{number}",
-                daemon=True,
+                target=self._drive, args=(live, skill, actor, hold),
+                name=f"hcsf-live-{code}-{number}", daemon=True,
             )  # fmt: skip
             self._current = live
-            keep_server_answering()
-            live._thread.start()
+            try:
+                live._thread.start()
+            except BaseException:
+                hold.release()
+                raise
         return live
 
     def pause(self, actor: str = "dashboard") -> LiveSession:
@@ -375,8 +393,17 @@ class LiveHost:
 
     # --- the session thread ------------------------------------------------------------------
 
-    def _drive(self, live: LiveSession, skill: int, actor: str) -> None:
-        """Prepare the rig and monitor, then run the session to its end (in its own thread)."""
+    def _drive(self, live: LiveSession, skill: int, actor: str, hold: HeapFreeze) -> None:
+        """Prepare the rig and monitor, then run the session to its end (in its own thread);
+        ``hold`` (the heap frozen at the start) is released at the end, however it ends.
+
+        The runner collects once before its countdown. In the web app the heap holds the
+        modules, the monitor, the store and what every earlier session left, and one
+        collection of it holds the interpreter lock for 1-3 s (2.7 s measured with the drive
+        view rendering on 2 cores): the server's event loop stops, the drive view hears nothing
+        for over its 2 s, calls the link lost, and the session is paused in its countdown. So
+        the heap is frozen when the session starts and again, nested, once its rig is prepared:
+        that collection scans only what the session allocated (milliseconds)."""
         from hcsf.rig import EmbeddedRig, SyntheticInput
         from hcsf.study.clock import WallClock
         from hcsf.study.runner import run_session
@@ -397,13 +424,12 @@ class LiveHost:
             if live.control.aborted.is_set():  # aborted while the rig was prepared
                 live._error, live._ended = live.control.message, "aborted"
                 return
-            with self._server_realtime() as server_realtime:
+            with self._server_realtime() as server_realtime, heap_frozen():
                 self._audit(live, "live_session_start", actor, driver=live.driver,
                             skill=skill if live.input is None else None, seed=seed,
                             minutes_scale=self.options.minutes_scale,
                             server_realtime=server_realtime)  # fmt: skip
                 live.clock = WallClock(protocol.study.control_rate_hz)
-                keep_server_answering()
                 result = run_session(
                     engine, protocol, live.code, live.number, rig=rig, source=source,
                     clock=live.clock, monitor=monitor, actor=actor,
@@ -425,15 +451,30 @@ class LiveHost:
         finally:
             if rig is not None:
                 rig.close()
-            gc.unfreeze()  # also where the run never started: the heap goes back to the collector
+            hold.release()  # also where the run never started: the heap goes back to the collector
 
-    def _server_realtime(self) -> AbstractContextManager[bool]:
-        """The server's event-loop thread real-time for a session, where allowed (and known)."""
-        from hcsf.study.runtime import RELAY_PRIORITY, realtime_scheduling
+    @contextmanager
+    def _server_realtime(self) -> Iterator[bool]:
+        """The server's event-loop thread real-time for a session, where allowed (and known):
+        asked for by a callback on that loop, given back by another; yields whether granted.
 
-        if self.server_thread is None:
-            return nullcontext(False)
-        return realtime_scheduling(RELAY_PRIORITY, tid=self.server_thread)
+        Shutdown aborts a session from the loop's own thread, so the end never waits for the
+        loop: the give-back runs when the loop is free again."""
+        loop = self.server_loop
+        relay = _LoopRealtime()
+        try:
+            if loop is None:
+                raise RuntimeError("no event loop")
+            loop.call_soon_threadsafe(relay.take)
+        except RuntimeError:  # unknown, or closed
+            yield False
+            return
+        try:
+            yield relay.wait_granted(REALTIME_ASK_S)
+        finally:
+            relay.cancel()
+            with suppress(RuntimeError):  # the loop has closed: its thread ended with it
+                loop.call_soon_threadsafe(relay.give_back)
 
     def _monitor(self, rig: Rig) -> SafetyMonitor:
         """The monitor for the rig's track, loaded once per server (a file read and checks)."""
@@ -475,22 +516,38 @@ class LiveHost:
                          **detail)  # fmt: skip
 
 
-def keep_server_answering() -> None:
-    """Take the web app's long-lived heap out of the garbage collector's reach (``gc.freeze``,
-    no collection) when a session starts, and again once its rig is prepared, right before
-    its loop.
+class _LoopRealtime:
+    """The event-loop thread's real-time grant for one session: taken and given back by
+    callbacks on that thread, never set from another thread."""
 
-    The runner collects the whole heap once before its countdown (``collector_frozen``). In the
-    web app that heap holds the modules, the monitor, the store and what every earlier session
-    left, and one collection of it holds the interpreter lock for 1-3 s (2.7 s measured with
-    the drive view rendering on 2 cores; longer with each session): the server's event loop
-    stops, the drive view hears nothing for over its 2 s, calls the link lost, and the session
-    is paused in its countdown, never to run. Frozen first, that collection scans only what the
-    session itself allocated (milliseconds), and so does any collection the preparation would
-    start on its own. Garbage frozen here is freed after the session: the runner's
-    ``gc.unfreeze`` hands everything back to the collector.
-    """
-    gc.freeze()
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._grant: RealtimeGrant | None = None
+        self._cancelled = False
+        self._answered = threading.Event()
+
+    def take(self) -> None:
+        """On the loop's thread: ask for real-time scheduling, unless the session is over."""
+        with self._lock:
+            if not self._cancelled:
+                self._grant = this_thread_realtime(RELAY_PRIORITY)
+        self._answered.set()
+
+    def wait_granted(self, timeout: float) -> bool:
+        """Whether the loop's thread was granted real-time scheduling (False: not in time)."""
+        return self._answered.wait(timeout) and self._grant is not None
+
+    def cancel(self) -> None:
+        """The session is over: a ``take`` that has not run yet asks for nothing."""
+        with self._lock:
+            self._cancelled = True
+
+    def give_back(self) -> None:
+        """On the loop's thread: its old policy back (nothing if never granted)."""
+        with self._lock:
+            grant, self._grant = self._grant, None
+        if grant is not None:
+            grant.restore()
 
 
 def frame_json(frame: Frame) -> dict[str, Any]:

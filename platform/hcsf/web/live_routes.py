@@ -24,6 +24,7 @@ from hcsf.store.accounts import Login, find_login
 from hcsf.store.db import read_only
 from hcsf.web.deps import CheckedLogin, CurrentLogin
 from hcsf.web.live import LiveHost, LiveSession, frame_json
+from hcsf.web.pages import render
 from hcsf.web.security import LOGIN_COOKIE
 
 router = APIRouter()
@@ -42,8 +43,6 @@ def _host(request: Request) -> LiveHost:
 
 
 def _page(request: Request, login: Login, status_code: int = 200, **values: Any) -> Response:
-    from hcsf.web.app import render
-
     live = _host(request).current()
     protocol = request.app.state.context.protocol
     labels = {c.code: c.label for c in protocol.conditions}

@@ -26,15 +26,15 @@ from sqlalchemy import Engine, func, select
 
 from hcsf.context import AppContext
 from hcsf.store.db import read_only
-from hcsf.store.models import (
+from hcsf.store.models import Assignment, Participant
+from hcsf.store.session_models import (
     AnswerTap,
-    Assignment,
-    Participant,
     QuestionnaireFinish,
     QuestionnaireResponse,
     SessionRun,
 )
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db
+from hcsf.web.pages import render
 
 router = APIRouter()
 STATE_LENGTH = 16
@@ -157,8 +157,6 @@ def reports(request: Request) -> Reports:
 @router.get("/report")
 def report_page(request: Request, db: Db, login: CurrentLogin) -> Response:
     """Whether the report of the current data is made, being made, or failed."""
-    from hcsf.web.app import render
-
     ctx: AppContext = request.app.state.context
     state = data_state(db, ctx.protocol.study.id)
     cache = reports(request)

@@ -20,6 +20,7 @@ from hcsf.store.answers import AnswerConflict, AnswerError, QuestionnaireState
 from hcsf.store.tablets import TabletScope, new_device_id
 from hcsf.web import questionnaire
 from hcsf.web.deps import Db, Proto, Tablet
+from hcsf.web.pages import render
 from hcsf.web.security import same_token
 
 router = APIRouter(include_in_schema=False)
@@ -28,8 +29,6 @@ router = APIRouter(include_in_schema=False)
 def _page(request: Request, protocol: Protocol, scope: TabletScope, token: str,
           state: QuestionnaireState, chosen: dict[str, int] | None = None,
           status_code: int = 200, **values) -> Response:  # fmt: skip
-    from hcsf.web.app import render
-
     if state.finished and status_code == 200:
         return render(request, "tablet_done.html")
     items = protocol.questionnaire.items_for(protocol.session(scope.session).questionnaire)
