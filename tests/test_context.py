@@ -1,4 +1,4 @@
-"""AppContext: the one way the CLI (and the coming web app) builds settings, protocol and engine."""
+"""AppContext: the one way the CLI and the web app build settings, protocol and engine."""
 
 from __future__ import annotations
 

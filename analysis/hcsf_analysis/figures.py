@@ -193,7 +193,11 @@ def robustness_figures(
         return out
     for name, column, title in (
         ("out_of_track_per_min", "out_of_track_per_min", "Out-of-track incidents per minute"),
-        ("collisions_per_min_3m", "collisions_per_min_3m", "Collisions per minute (< 3 m)"),
+        (
+            "collisions_per_min_near_opponent",
+            "collisions_per_min_near_opponent",
+            "Collisions per minute (< 3 m)",
+        ),
     ):
         fig = _session_bars(metrics, column, records, title, "per minute", conditions)
         if fig is not None:

@@ -20,7 +20,7 @@ from hcsf_analysis.figures import ablation_figures
 LABELS = {
     "failures_per_min": "failures / min",
     "out_of_track_per_min": "out-of-track / min",
-    "collisions_per_min_3m": "collisions / min within 3 m",
+    "collisions_per_min_near_opponent": "collisions / min within 3 m",
     "intervention_rate": "intervention rate",
     "im_mean": "mean I.M.",
     "id_mean": "mean I.D. (intervened steps)",

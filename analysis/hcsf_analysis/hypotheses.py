@@ -33,7 +33,7 @@ SUBJECT_KIND = "hcsf"
 # measure → (metric, lower is better); Likert measures: higher is better
 _LOWER = {
     "out_of_track_per_min",
-    "collisions_per_min_3m",
+    "collisions_per_min_near_opponent",
     "failures_per_min",
     "im_mean",
     "id_mean",
@@ -61,7 +61,7 @@ _SAFETY = (
 )
 _ROBUST = (
     *_SAFETY,
-    ("robustness", "collisions_per_min_3m"),
+    ("robustness", "collisions_per_min_near_opponent"),
     ("robustness", "likert"),
     ("robustness", "likert_change"),
 )

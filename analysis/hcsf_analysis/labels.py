@@ -43,7 +43,7 @@ def stars(p: float | None) -> str:
 
 MEASURE_LABELS: dict[str, str] = {
     "out_of_track_per_min": "out-of-track incidents per minute",
-    "collisions_per_min_3m": "collisions per minute (< 3 m)",
+    "collisions_per_min_near_opponent": "collisions per minute (< 3 m)",
     "failures_per_min": "failures per minute",
     "final_lap_time": "final lap time",
     "im_mean": "average I.M.",

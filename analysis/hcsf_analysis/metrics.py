@@ -256,7 +256,7 @@ def session_metrics(
     -------
     DataFrame
         participant, session, group, condition, minutes, out_of_track_per_min,
-        collisions_per_min_3m, failures_per_min, minutes_within, im_mean,
+        collisions_per_min_near_opponent, failures_per_min, minutes_within, im_mean,
         intervention_frequency, id_mean, id_mean_intervened, jerk_mean,
         jerk_mean_intervened, final_lap_time (NaN where the export lacks the data).
     """
@@ -300,14 +300,16 @@ def session_metrics(
             "jerk_mean",
             "jerk_mean_intervened",
             "minutes_within",
-            "collisions_per_min_3m",
+            "collisions_per_min_near_opponent",
         ):
             base[col] = np.nan
     else:
         measures = measures if measures is not None else step_measures(data.steps, data.events, cfg)
         base = base.merge(_step_summary(measures), on=["participant", "session"], how="left")
         within = base["minutes_within"].where(base["minutes_within"] > 0)
-        base["collisions_per_min_3m"] = base["collision"] / within if has_events else np.nan
+        base["collisions_per_min_near_opponent"] = (
+            base["collision"] / within if has_events else np.nan
+        )
         no_steps = int(base["steps"].isna().sum())
         if no_steps:
             notes.append(f"{no_steps} session(s) have no steps: their step metrics are missing.")

@@ -81,7 +81,9 @@ class Measure:
 
 TRAJECTORY_REPEATED: tuple[Measure, ...] = (
     Measure("robustness", "out_of_track_per_min", "Out-of-track incidents per minute", True),
-    Measure("robustness", "collisions_per_min_3m", "Collisions per minute (< 3 m)", True),
+    Measure(
+        "robustness", "collisions_per_min_near_opponent", "Collisions per minute (< 3 m)", True
+    ),
     Measure("robustness", "failures_per_min", "Failures per minute", True),
     Measure("performance", "final_lap_time", "Final lap time (s)", True),
 )

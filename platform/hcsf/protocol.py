@@ -156,8 +156,13 @@ class Questionnaire(_Strict):
         return [i for i in self.items if i.metric in metrics]
 
 
+SKILL_LEVELS = (1, 2, 3, 4, 5)
+"""The levels skill_scale.toml must define, in order: the paper's scale, which the database's
+CHECK on a participant's skill mirrors (``hcsf.store.models.Participant``)."""
+
+
 class SkillLevel(_Strict):
-    level: Annotated[int, Field(ge=1, le=5)]
+    level: Annotated[int, Field(ge=SKILL_LEVELS[0], le=SKILL_LEVELS[-1])]
     text: Annotated[str, Field(min_length=1)]
 
 
@@ -167,9 +172,20 @@ class SkillScale(_Strict):
     @model_validator(mode="after")
     def _levels_one_to_five(self) -> SkillScale:
         got = [lv.level for lv in self.levels]
-        if got != [1, 2, 3, 4, 5]:
-            raise ValueError(f"levels must be 1, 2, 3, 4, 5 in order, got {got}")
+        if tuple(got) != SKILL_LEVELS:
+            raise ValueError(
+                f"levels must be {', '.join(map(str, SKILL_LEVELS))} in order, got {got}"
+            )
         return self
+
+    @property
+    def values(self) -> tuple[int, ...]:
+        """The levels, lowest first: what a participant's (or a synthetic driver's) skill may be."""
+        return tuple(lv.level for lv in self.levels)
+
+    def span(self) -> str:
+        """The scale as a person reads it in a message: "1–5"."""
+        return f"{self.levels[0].level}–{self.levels[-1].level}"
 
 
 class StudyFile(_Strict):

@@ -258,7 +258,7 @@ def test_collision_legend_shows_every_group_colour_in_both_sessions() -> None:
                 "collision": i,
                 "out_of_track_per_min": 0.1 * i,
                 "failures_per_min": 0.2 * i,
-                "collisions_per_min_3m": 0.3 * i + s,
+                "collisions_per_min_near_opponent": 0.3 * i + s,
             }
             for g in ("hcsf", "lrsf", "unassisted")
             for i in range(3)
@@ -266,12 +266,12 @@ def test_collision_legend_shows_every_group_colour_in_both_sessions() -> None:
         ]
     )
     figs = robustness_figures(metrics, [], conditions=PAPER)
-    for name in ("collisions_per_min_3m", "failures_per_min"):
+    for name in ("collisions_per_min_near_opponent", "failures_per_min"):
         shown = [t for t in figs[name].data if t.type == "bar" and t.showlegend is not False]
         colours = {
             t.marker.color
             for t in shown
-            if "collision" in t.name.lower() or name == "collisions_per_min_3m"
+            if "collision" in t.name.lower() or name == "collisions_per_min_near_opponent"
         }
         assert len(colours) == 6, name  # three groups × two session shades
         assert "SEM" in figs[name].layout.yaxis.title.text

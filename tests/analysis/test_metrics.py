@@ -50,8 +50,8 @@ def test_collisions_are_normalised_by_minutes_near_the_opponent(tmp_path: Path) 
     m = session_metrics(data, notes=notes)
     s2 = _row(m, "P01", 2)
     assert s2["minutes_within"] == pytest.approx(0.5)
-    assert s2["collisions_per_min_3m"] == pytest.approx(1 / 0.5)
-    assert np.isnan(_row(m, "P01", 1)["collisions_per_min_3m"])  # never near: undefined
+    assert s2["collisions_per_min_near_opponent"] == pytest.approx(1 / 0.5)
+    assert np.isnan(_row(m, "P01", 1)["collisions_per_min_near_opponent"])  # never near: undefined
     assert any("never came within 3 m" in n for n in notes)
 
 
@@ -69,7 +69,7 @@ def test_ticks_in_contact_count_as_near_the_opponent(tmp_path: Path) -> None:
     assert data.steps["opponent_distance"].min() == pytest.approx(-0.03)
     m = session_metrics(data)
     assert _row(m, "P01", 2)["minutes_within"] == pytest.approx(0.5)
-    assert _row(m, "P01", 2)["collisions_per_min_3m"] == pytest.approx(1 / 0.5)
+    assert _row(m, "P01", 2)["collisions_per_min_near_opponent"] == pytest.approx(1 / 0.5)
 
 
 def test_input_modification_and_difference_per_step() -> None:

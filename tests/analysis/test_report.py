@@ -75,7 +75,7 @@ def test_full_report_without_static_images(export: Path, tmp_path: Path) -> None
     assert {r["ss_type"] for r in stats if r["test"] == "mixed_anova"} == {3}
     expected = {
         "out_of_track_per_min",
-        "collisions_per_min_3m",
+        "collisions_per_min_near_opponent",
         "failures_per_min",
         "likert_robustness",
         "likert_agency",

@@ -67,7 +67,7 @@ def test_pooled_metrics_follow_the_papers_definitions() -> None:
     assert m["failures_per_min"] == pytest.approx(2 / (4.0 / 60.0))
     assert m["out_of_track_per_min"] == pytest.approx(1 / (4.0 / 60.0))
     # One collision over the 2 x 1 s spent within 3 m of the opponent.
-    assert m["collisions_per_min_3m"] == pytest.approx(1 / (2.0 / 60.0))
+    assert m["collisions_per_min_near_opponent"] == pytest.approx(1 / (2.0 / 60.0))
     assert m["intervention_rate"] == pytest.approx(30 / 120)
     assert m["im_mean"] == pytest.approx(0.5 * 30 / 120)
     # I.D. on intervened steps: the applied input did not change, so it is 0 there.

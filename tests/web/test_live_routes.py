@@ -176,7 +176,7 @@ def test_a_refused_start_says_why_and_plotly_is_served_from_the_package(live_ser
         assert early.status_code == 409 and "session 1" in early.text
         bad = client.post("/participants/P002/sessions/1/start",
                           data={"csrf": csrf_of(client), "driver": "synthetic", "skill": "9"})  # fmt: skip
-        assert bad.status_code == 409 and "skill must be 1-5" in bad.text
+        assert bad.status_code == 409 and "skill must be 1–5" in bad.text
         js = client.get("/vendor/plotly.min.js")
         assert js.status_code == 200 and js.headers["content-type"].startswith("text/javascript")
         assert len(js.content) > 1_000_000 and b"plotly.js" in js.content[:2000]

@@ -34,6 +34,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
+from hcsf.protocol import SKILL_LEVELS
 from hcsf.store.base import ASSIGNMENT_KINDS, Base, sql_in, utcnow
 
 UNRECORDED_SOURCE = "unrecorded"
@@ -106,7 +107,9 @@ class Participant(Base):
         UniqueConstraint("study_id", "code"),
         UniqueConstraint("id", "study_id"),
         Index(PARTICIPANT_CODE_NOCASE, "study_id", func.lower(text("code")), unique=True),
-        CheckConstraint("skill BETWEEN 1 AND 5", name="skill_range"),
+        CheckConstraint(
+            f"skill BETWEEN {SKILL_LEVELS[0]} AND {SKILL_LEVELS[-1]}", name="skill_range"
+        ),
     )
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     study_id: Mapped[str] = mapped_column(ForeignKey("study.id"))

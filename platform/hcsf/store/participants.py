@@ -9,8 +9,9 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
+from hcsf.protocol import SkillScale
 from hcsf.store import audit
-from hcsf.store.models import Assignment, Participant
+from hcsf.store.models import Assignment, Participant, Study
 
 CODE_MAX_LENGTH = 40
 CODE_CHARS = re.compile(r"[A-Za-z0-9_-]")
@@ -67,12 +68,21 @@ def check_code(code: str) -> str:
     raise ParticipantError(f"participant code {shown(code)} is not valid: {problem}; {CODE_RULE}")
 
 
-def check_skill(skill: int) -> int:
-    if not 1 <= skill <= 5:
+def check_skill(skill: int, scale: SkillScale) -> int:
+    """``skill``, if it is a level of the protocol's driving-experience scale."""
+    if skill not in scale.values:
         raise ParticipantError(
-            f"skill {skill} is out of range: the driving-experience scale is 1–5"
+            f"skill {skill} is out of range: the driving-experience scale is {scale.span()}"
         )
     return skill
+
+
+def study_skill_scale(session: Session, study_id: str) -> SkillScale:
+    """The skill scale of the protocol study ``study_id`` is pinned to (its skill_scale.toml)."""
+    study = session.get(Study, study_id)
+    if study is None:
+        raise ParticipantError(f"no study {study_id!r} in the database")
+    return SkillScale.model_validate(study.protocol["skill_scale"])
 
 
 def add_participant(
@@ -80,7 +90,7 @@ def add_participant(
 ) -> Participant:
     """Register a participant; a duplicate code in the study is refused."""
     check_code(code)
-    check_skill(skill)
+    check_skill(skill, study_skill_scale(session, study_id))
     same = find_participant_any_case(session, study_id, code)
     if same is not None:
         known = (

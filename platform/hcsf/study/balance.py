@@ -1,7 +1,7 @@
 """The paper's Table I: group sizes and skill per group, with a one-way ANOVA and Tukey HSD.
 
 The platform's one implementation of these two tests, used at run time (``hcsf balance``, the
-coming dashboard) wherever the platform needs them: scipy's ``f_oneway`` and ``tukey_hsd``
+dashboard's balance page) wherever the platform needs them: scipy's ``f_oneway`` and ``tukey_hsd``
 (Tukey–Kramer for unequal n). The offline reference is ``hcsf_analysis.stats``, which the
 platform may not import; tests/study/test_balance.py checks this module against the same
 published values and the same data set as tests/analysis/test_stats.py, and against it.

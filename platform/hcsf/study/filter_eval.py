@@ -43,7 +43,7 @@ FILTER_COLUMNS = (
     "minutes",
     "failures_per_min",
     "out_of_track_per_min",
-    "collisions_per_min_3m",
+    "collisions_per_min_near_opponent",
     "intervention_rate",
     "im_mean",
     "id_mean",
@@ -151,7 +151,7 @@ def pooled_metrics(
     out["failures_per_min"] = (out["out_of_track"] + out["collision"]) / out["minutes"]
     out["out_of_track_per_min"] = out["out_of_track"] / out["minutes"]
     within = out["minutes_within"].where(out["minutes_within"] > 0)
-    out["collisions_per_min_3m"] = out["collision"] / within
+    out["collisions_per_min_near_opponent"] = out["collision"] / within
     warn = warning_times(record).merge(keys, on="participant", how="inner")
     by_warning = warn.groupby(list(by), sort=True)
     out["failures_warned"] = by_warning["warned"].mean().reindex(out.index)

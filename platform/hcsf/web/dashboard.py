@@ -95,7 +95,8 @@ def register(
         level = int(skill)
     except ValueError:
         return _participants_page(request, db, protocol, login, 400, code=code,
-                                  error=f"skill {skill[:10]!r} must be a whole number 1–5")  # fmt: skip
+                                  error=f"skill {skill[:10]!r} must be a whole number "
+                                        f"{protocol.skill_scale.span()}")  # fmt: skip
     try:
         with transaction(db) as s:
             study = ensure_study(s, protocol, login.username)

@@ -270,9 +270,10 @@ class LiveHost:
 
         if driver not in DRIVERS:
             raise LiveError(f"driver must be one of {', '.join(DRIVERS)}, got {driver!r}")
-        if driver == "synthetic" and skill not in (1, 2, 3, 4, 5):
-            raise LiveError(f"a synthetic driver's skill must be 1-5, got {skill!r}")
         engine, protocol = self.context.ready_engine(), self.context.protocol
+        scale = protocol.skill_scale
+        if driver == "synthetic" and skill not in scale.values:
+            raise LiveError(f"a synthetic driver's skill must be {scale.span()}, got {skill!r}")
         with self._lock:
             busy = self.running()
             if busy is not None:
