@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import io
 import shutil
 from pathlib import Path
 
@@ -11,7 +13,7 @@ import torch
 
 from hcsf.safety.loading import OBS_LAYOUT_ID, monitor_expectation, obs_layout_hash
 from hcsf.safety.monitor import MonitorMismatchError, SafetyMonitor
-from hcsf.safety.training.checkpoint import CheckpointError, list_checkpoints
+from hcsf.safety.training.checkpoint import CheckpointError, list_checkpoints, read_checkpoint
 from hcsf.safety.training.config import load_config
 from hcsf.safety.training.logs import read_log
 from hcsf.safety.training.sac import export_monitor, train
@@ -65,6 +67,38 @@ def test_same_seed_gives_the_same_losses(tmp_path: Path) -> None:
     assert [[r[k] for k in keys] for r in la] == [[r[k] for k in keys] for r in lb]
     c = train(_tiny(seed=7), tmp_path / "c", echo=lambda _: None)
     assert [r["critic_loss"] for r in read_log(c.log_path)] != [r["critic_loss"] for r in la]
+
+
+def _fingerprint(run: Path) -> list[str]:
+    """Every checkpoint's payload (its wall-clock seconds left out), then the log without its
+    timing columns: what the same seed must reproduce to the bit."""
+    digests = []
+    for path in sorted(list_checkpoints(run / "checkpoints")):
+        payload = read_checkpoint(path)
+        payload["counters"].pop("wall_s")
+        tensors = {k: v for k, v in payload.items() if isinstance(v, torch.Tensor)}
+        rest = {k: v for k, v in payload.items() if k not in tensors}
+        blob = io.BytesIO()
+        torch.save([sorted(tensors.items()), repr(sorted(rest.items()))], blob)
+        digests.append(hashlib.sha256(blob.getvalue()).hexdigest())
+    timing = ("wall_s", "env_steps_per_s", "grad_steps_per_s")
+    rows = [
+        {k: v for k, v in r.items() if k not in timing} for r in read_log(run / "train_log.csv")
+    ]
+    return [*digests, hashlib.sha256(repr(rows).encode()).hexdigest()]
+
+
+def test_same_seed_gives_the_same_checkpoints_and_log_resumed_too(tmp_path: Path) -> None:
+    """The loop's steps (``_collect``, ``_learn``, ``_checkpoint``) draw from the generators
+    in one fixed order: two runs of one seed, each stopped and resumed, agree to the bit in
+    every checkpoint (networks, optimisers, buffer, generator states, counters) and log row."""
+    for name in ("a", "b"):
+        first = _tiny(total_env_steps=1600, checkpoint_every_env_steps=800, checkpoints_kept=5)
+        train(first, tmp_path / name, echo=lambda _: None)
+        train(_tiny(total_env_steps=2400, checkpoint_every_env_steps=800, checkpoints_kept=5),
+              tmp_path / name, resume=True, echo=lambda _: None)  # fmt: skip
+    a, b = _fingerprint(tmp_path / "a"), _fingerprint(tmp_path / "b")
+    assert len(a) == 4 and a == b  # 800, 1600, 2400 and the log
 
 
 def test_novice_warmups_train_end_to_end_and_reproducibly(tmp_path: Path) -> None:

@@ -27,7 +27,7 @@ import os
 import random
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,7 @@ from hcsf.safety.training.phases import INIT, TRAIN, WARMUP, Phases, warmup_poli
 from hcsf.safety.training.setup import open_track
 from hcsf.sim.core import BatchedRaceCore, CoreConfig
 from hcsf.sim.observation import OBS_DIM
+from hcsf.sim.track import Track
 
 ACTION_DIM = 3
 
@@ -256,13 +257,68 @@ def train(
 
 
 def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResult:
-    """The body of ``train`` (which restores torch's global settings around it)."""
+    """The body of ``train`` (which restores torch's global settings around it), in its steps:
+    build the learner, restore it from a checkpoint if asked, run the loop, save the monitor."""
+    ckpt_dir = _prepare_folder(out_dir, resume)
+    track, core_cfg, learner = _build(cfg)
+    resumed_from, refused = _restore(learner, cfg, ckpt_dir, echo) if resume else (None, [])
+    (out_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1), encoding="utf-8")
+    log = CsvLog(out_dir / "train_log.csv", learner.env_steps if resume else None)
+    obs = learner.core.reset().astype(np.float32)  # the core's generator: seeded, or restored
+    phases = Phases(cfg, cfg.n_cars, learner.rng, core_cfg.control_hz)
+    # Seeded from the run's seed and step count, so that a resumed run draws fresh novices.
+    policies = warmup_policies(cfg, learner.core.line, cfg.n_cars,
+                               seed=[cfg.seed, learner.env_steps])  # fmt: skip
+    clock = _Clock(learner.wall_before)
+    _loop(learner, cfg, obs, phases, policies, log, clock, ckpt_dir, echo)
+    _checkpoint(learner, cfg, ckpt_dir, clock.wall())
+    return _finish(learner, cfg, track.name, out_dir, clock.wall(), resumed_from, refused, echo)
+
+
+@dataclass
+class _Learner:
+    """What a checkpoint holds: the agent, its replay buffer, the simulator (its generator),
+    the phases' and minibatches' generator, and the counters."""
+
+    agent: SafetySAC
+    buffer: ReplayBuffer
+    core: BatchedRaceCore
+    rng: np.random.Generator
+    env_steps: int = 0
+    grad_steps: int = 0
+    wall_before: float = 0.0
+    """Wall-clock seconds of the runs this one resumes."""
+    counters: dict[str, int] = field(
+        default_factory=lambda: {"train_episodes": 0, "failures": 0, "episodes": 0}
+    )
+
+
+class _Clock:
+    """The run's wall-clock seconds: those it resumes plus those since this process started
+    its loop."""
+
+    def __init__(self, before: float) -> None:
+        self.before = before
+        self.start = time.perf_counter()
+
+    def wall(self, now: float | None = None) -> float:
+        return self.before + (time.perf_counter() if now is None else now) - self.start
+
+
+def _prepare_folder(out_dir: Path, resume: bool) -> Path:
+    """Make ``out_dir``; refuse one that holds a run unless resuming. Returns its checkpoints/."""
     out_dir.mkdir(parents=True, exist_ok=True)
     ckpt_dir = out_dir / "checkpoints"
     if not resume and list_checkpoints(ckpt_dir):
         raise CheckpointError(
             f"{out_dir} already holds a training run; pass --resume or choose another --out"
         )
+    return ckpt_dir
+
+
+def _build(cfg: TrainConfig) -> tuple[Track, CoreConfig, _Learner]:
+    """Seed everything, then the track, the batched simulator, the agent and its buffer (in
+    this order: each draws from the generators the ones before it seeded)."""
     seed_everything(cfg.seed, cfg.deterministic, cfg.torch_threads)
     device = pick_device(cfg.device)
     track = open_track(cfg.track)
@@ -271,176 +327,199 @@ def _run(cfg: TrainConfig, out_dir: Path, resume: bool, echo: Any) -> TrainResul
     rng = np.random.default_rng(cfg.seed + 1)  # phases and minibatches
     agent = SafetySAC(cfg, device)
     buffer = ReplayBuffer(cfg.replay_size, OBS_DIM, ACTION_DIM)
-    env_steps = grad_steps = 0
-    wall_before = 0.0
-    counters = {"train_episodes": 0, "failures": 0, "episodes": 0}
-    resumed_from, refused = None, []
+    return track, core_cfg, _Learner(agent, buffer, core, rng)
 
-    if resume:
-        loaded = load_latest_good(ckpt_dir)
-        for path, reason in loaded.refused:
-            echo(f"refused checkpoint {path.name}: {reason}")
-        p = loaded.payload
-        # Keys added since the checkpoint was written (margin shaping) take their defaults.
-        if TrainConfig().to_dict() | p["config"] != cfg.to_dict():
-            echo("note: resuming with a config that differs from the checkpoint's")
-        agent.load_state_dict(p)
-        buffer.load_ordered({k: v.numpy() for k, v in p["buffer"].items()})
-        _set_rng_state(rng, p["rng"]["phases"])
-        _set_rng_state(core.rng, p["rng"]["core"])
-        torch.set_rng_state(p["rng"]["torch"])
-        env_steps, grad_steps = int(p["env_steps"]), int(p["grad_steps"])
-        wall_before = float(p["counters"]["wall_s"])
-        counters = {k: int(p["counters"][k]) for k in counters}
-        resumed_from, refused = loaded.path, loaded.refused
-        echo(f"resumed from {loaded.path.name} at {env_steps} environment steps")
-    (out_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1), encoding="utf-8")
-    log = CsvLog(out_dir / "train_log.csv", env_steps if resume else None)
 
-    obs = core.reset().astype(np.float32)  # the core's generator: seeded, or restored
-    phases = Phases(cfg, cfg.n_cars, rng, core_cfg.control_hz)
-    # Seeded from the run's seed and step count, so that a resumed run draws fresh novices.
-    policies = warmup_policies(cfg, core.line, cfg.n_cars, seed=[cfg.seed, env_steps])
+def _restore(
+    learner: _Learner, cfg: TrainConfig, ckpt_dir: Path, echo: Any
+) -> tuple[Path, list[tuple[Path, str]]]:
+    """Load the newest good checkpoint into ``learner``: networks, optimisers, α, buffer, the
+    generators' states and the counters. Returns its path and the checkpoints refused."""
+    loaded = load_latest_good(ckpt_dir)
+    for path, reason in loaded.refused:
+        echo(f"refused checkpoint {path.name}: {reason}")
+    p = loaded.payload
+    # Keys added since the checkpoint was written (margin shaping) take their defaults.
+    if TrainConfig().to_dict() | p["config"] != cfg.to_dict():
+        echo("note: resuming with a config that differs from the checkpoint's")
+    learner.agent.load_state_dict(p)
+    learner.buffer.load_ordered({k: v.numpy() for k, v in p["buffer"].items()})
+    _set_rng_state(learner.rng, p["rng"]["phases"])
+    _set_rng_state(learner.core.rng, p["rng"]["core"])
+    torch.set_rng_state(p["rng"]["torch"])
+    learner.env_steps, learner.grad_steps = int(p["env_steps"]), int(p["grad_steps"])
+    learner.wall_before = float(p["counters"]["wall_s"])
+    learner.counters = {k: int(p["counters"][k]) for k in learner.counters}
+    echo(f"resumed from {loaded.path.name} at {learner.env_steps} environment steps")
+    return loaded.path, loaded.refused
 
-    def checkpoint() -> None:
-        payload = agent.state_dict() | {
-            "env_steps": env_steps,
-            "grad_steps": grad_steps,
-            "config": cfg.to_dict(),
-            "buffer": {
-                k: torch.from_numpy(np.ascontiguousarray(v))
-                for k, v in buffer.ordered(cfg.checkpoint_buffer_max).items()
-            },
-            "rng": {
-                "phases": _rng_state(rng),
-                "core": _rng_state(core.rng),
-                "torch": torch.get_rng_state(),
-            },
-            "counters": counters | {"wall_s": wall_before + time.perf_counter() - t_start},
-        }
-        save_checkpoint(ckpt_dir, payload, cfg.checkpoints_kept)
 
-    t_start = time.perf_counter()
-    last_ckpt_t, last_ckpt_steps = t_start, env_steps
-    window = _Window(env_steps, grad_steps)
-    bar = tqdm(
-        total=cfg.total_env_steps,
-        initial=env_steps,
-        disable=not cfg.progress_bar,
-        unit="step",
-        unit_scale=True,
-        smoothing=0.05,
-        mininterval=2.0,
-        desc="train",
-    )
-    n = cfg.n_cars
-    while env_steps < cfg.total_env_steps:
-        # 1. Every car acts according to its phase.
-        action = phases.warmup_actions(core, policies)
-        init_rows, init_act, init_q = phases.init_actions(obs, agent.q_candidates)
-        action[init_rows] = init_act
-        training = phases.phase == TRAIN
-        if training.any():
-            action[training] = agent.act(obs[training])
-        phase_before = phases.phase.copy()
-        # 2. Step the simulator; store (x, u, g', x', failed) for every car.
-        next_obs, _, terminated, _, info = core.step(action)
-        next_obs = next_obs.astype(np.float32)
-        failed = info["failure"]
-        buffer.add(obs, action.astype(np.float32), info["margin"], next_obs, failed)
-        env_steps += n
-        # 3. Phase changes; failed or stopped cars and finished training phases restart.
-        over = phases.advance(info, init_rows, init_q)
-        done = np.union1d(np.flatnonzero(terminated), over)
-        ended_train = done[phase_before[done] == TRAIN]
-        counters["train_episodes"] += ended_train.size
-        counters["failures"] += int(failed[ended_train].sum())
-        counters["episodes"] += done.size
-        window.train_episodes += ended_train.size
-        window.failures += int(failed[ended_train].sum())
-        if done.size:
-            core.reset_envs(done)
-            phases.start(done)
-            policies.reset(done)
-            next_obs = core.observe().astype(np.float32)
-        obs = next_obs
-        # 4. Learn.
-        if buffer.size >= max(cfg.learning_starts, cfg.batch_size):
-            discount = cfg.discount_at(env_steps)
-            for _ in range(cfg.grad_steps_per_batch_step):
-                window.add_update(agent.update(buffer.sample(cfg.batch_size, rng), discount))
-                grad_steps += 1
-        bar.update(n)
+def _checkpoint(learner: _Learner, cfg: TrainConfig, ckpt_dir: Path, wall_s: float) -> None:
+    """Save everything a resumed run needs, with the run's wall-clock seconds so far."""
+    payload = learner.agent.state_dict() | {
+        "env_steps": learner.env_steps,
+        "grad_steps": learner.grad_steps,
+        "config": cfg.to_dict(),
+        "buffer": {
+            k: torch.from_numpy(np.ascontiguousarray(v))
+            for k, v in learner.buffer.ordered(cfg.checkpoint_buffer_max).items()
+        },
+        "rng": {
+            "phases": _rng_state(learner.rng),
+            "core": _rng_state(learner.core.rng),
+            "torch": torch.get_rng_state(),
+        },
+        "counters": learner.counters | {"wall_s": wall_s},
+    }
+    save_checkpoint(ckpt_dir, payload, cfg.checkpoints_kept)
+
+
+def _loop(
+    learner: _Learner,
+    cfg: TrainConfig,
+    obs: np.ndarray,
+    phases: Phases,
+    policies: Any,
+    log: CsvLog,
+    clock: _Clock,
+    ckpt_dir: Path,
+    echo: Any,
+) -> None:
+    """Until ``cfg.total_env_steps`` (or the wall-clock budget): act, step, learn, log and
+    checkpoint."""
+    last_ckpt_t, last_ckpt_steps = clock.start, learner.env_steps
+    window = _Window(learner.env_steps, learner.grad_steps)
+    bar = tqdm(total=cfg.total_env_steps, initial=learner.env_steps, disable=not cfg.progress_bar,
+               unit="step", unit_scale=True, smoothing=0.05, mininterval=2.0,
+               desc="train")  # fmt: skip
+    while learner.env_steps < cfg.total_env_steps:
+        obs = _collect(learner, obs, phases, policies, window)
+        _learn(learner, cfg, window)
+        bar.update(cfg.n_cars)
         # 5. Log, checkpoint, stop on the wall-clock budget.
         now = time.perf_counter()
-        wall = wall_before + now - t_start
+        wall = clock.wall(now)
         out_of_time = cfg.max_wall_seconds > 0 and wall >= cfg.max_wall_seconds
-        if env_steps - window.env0 >= cfg.log_every_env_steps or out_of_time:
-            dt = max(now - window.t0, 1e-9)
-            fr = window.failures / window.train_episodes if window.train_episodes else float("nan")
-            row = {
-                "env_steps": env_steps,
-                "grad_steps": grad_steps,
-                "wall_s": wall,
-                "env_steps_per_s": (env_steps - window.env0) / dt,
-                "grad_steps_per_s": (grad_steps - window.grad0) / dt,
-                "failure_rate": fr,
-                "train_episodes": window.train_episodes,
-                "failures": window.failures,
-                "critic_loss": window.mean("critic_loss"),
-                "actor_loss": window.mean("actor_loss"),
-                "alpha": agent.alpha,
-                "mean_q": window.mean("mean_q"),
-                "discount": cfg.discount_at(env_steps),
-                "buffer_size": buffer.size,
-            }
+        if learner.env_steps - window.env0 >= cfg.log_every_env_steps or out_of_time:
+            row = _log_row(learner, cfg, window, now, wall)
             log.write(row)
-            bar.set_postfix(
-                steps_s=f"{row['env_steps_per_s']:.0f}",
-                fail=f"{fr:.2f}",
-                q_loss=f"{row['critic_loss']:.3g}",
-                alpha=f"{row['alpha']:.3g}",
-                refresh=False,
-            )
-            window = _Window(env_steps, grad_steps)
+            bar.set_postfix(steps_s=f"{row['env_steps_per_s']:.0f}", fail=f"{row['failure_rate']:.2f}",
+                            q_loss=f"{row['critic_loss']:.3g}", alpha=f"{row['alpha']:.3g}",
+                            refresh=False)  # fmt: skip
+            window = _Window(learner.env_steps, learner.grad_steps)
         by_time = (
             cfg.checkpoint_every_seconds > 0 and now - last_ckpt_t >= cfg.checkpoint_every_seconds
         )
         by_steps = (
             cfg.checkpoint_every_env_steps > 0
-            and env_steps - last_ckpt_steps >= cfg.checkpoint_every_env_steps
+            and learner.env_steps - last_ckpt_steps >= cfg.checkpoint_every_env_steps
         )
         if by_time or by_steps:
-            checkpoint()
-            last_ckpt_t, last_ckpt_steps = time.perf_counter(), env_steps
+            _checkpoint(learner, cfg, ckpt_dir, clock.wall())
+            last_ckpt_t, last_ckpt_steps = time.perf_counter(), learner.env_steps
         if out_of_time:
             echo(f"stopping: wall-clock budget of {cfg.max_wall_seconds:g} s reached")
             break
     bar.close()
-    checkpoint()
-    wall = wall_before + time.perf_counter() - t_start
+
+
+def _collect(
+    learner: _Learner, obs: np.ndarray, phases: Phases, policies: Any, window: _Window
+) -> np.ndarray:
+    """One batched step of every car: act by its phase, step, store the transitions, restart
+    the cars whose episode or phase ended. Returns the next observations."""
+    agent, core = learner.agent, learner.core
+    # 1. Every car acts according to its phase.
+    action = phases.warmup_actions(core, policies)
+    init_rows, init_act, init_q = phases.init_actions(obs, agent.q_candidates)
+    action[init_rows] = init_act
+    training = phases.phase == TRAIN
+    if training.any():
+        action[training] = agent.act(obs[training])
+    phase_before = phases.phase.copy()
+    # 2. Step the simulator; store (x, u, g', x', failed) for every car.
+    next_obs, _, terminated, _, info = core.step(action)
+    next_obs = next_obs.astype(np.float32)
+    failed = info["failure"]
+    learner.buffer.add(obs, action.astype(np.float32), info["margin"], next_obs, failed)
+    learner.env_steps += len(action)
+    # 3. Phase changes; failed or stopped cars and finished training phases restart.
+    over = phases.advance(info, init_rows, init_q)
+    done = np.union1d(np.flatnonzero(terminated), over)
+    ended_train = done[phase_before[done] == TRAIN]
+    learner.counters["train_episodes"] += ended_train.size
+    learner.counters["failures"] += int(failed[ended_train].sum())
+    learner.counters["episodes"] += done.size
+    window.train_episodes += ended_train.size
+    window.failures += int(failed[ended_train].sum())
+    if done.size:
+        core.reset_envs(done)
+        phases.start(done)
+        policies.reset(done)
+        next_obs = core.observe().astype(np.float32)
+    return next_obs
+
+
+def _learn(learner: _Learner, cfg: TrainConfig, window: _Window) -> None:
+    """4. The gradient steps of one batched step, once the buffer holds enough."""
+    if learner.buffer.size >= max(cfg.learning_starts, cfg.batch_size):
+        discount = cfg.discount_at(learner.env_steps)
+        for _ in range(cfg.grad_steps_per_batch_step):
+            batch = learner.buffer.sample(cfg.batch_size, learner.rng)
+            window.add_update(learner.agent.update(batch, discount))
+            learner.grad_steps += 1
+
+
+def _log_row(
+    learner: _Learner, cfg: TrainConfig, window: _Window, now: float, wall: float
+) -> dict[str, float]:
+    """One train_log.csv row: the window's rates, failure rate and mean losses."""
+    dt = max(now - window.t0, 1e-9)
+    fr = window.failures / window.train_episodes if window.train_episodes else float("nan")
+    return {
+        "env_steps": learner.env_steps,
+        "grad_steps": learner.grad_steps,
+        "wall_s": wall,
+        "env_steps_per_s": (learner.env_steps - window.env0) / dt,
+        "grad_steps_per_s": (learner.grad_steps - window.grad0) / dt,
+        "failure_rate": fr,
+        "train_episodes": window.train_episodes,
+        "failures": window.failures,
+        "critic_loss": window.mean("critic_loss"),
+        "actor_loss": window.mean("actor_loss"),
+        "alpha": learner.agent.alpha,
+        "mean_q": window.mean("mean_q"),
+        "discount": cfg.discount_at(learner.env_steps),
+        "buffer_size": learner.buffer.size,
+    }
+
+
+def _finish(
+    learner: _Learner,
+    cfg: TrainConfig,
+    track_name: str,
+    out_dir: Path,
+    wall: float,
+    resumed_from: Path | None,
+    refused: list[tuple[Path, str]],
+    echo: Any,
+) -> TrainResult:
+    """The monitor file (the final networks, or the average of the newest checkpoints) and
+    the report; the one-line summary."""
+    env_steps, grad_steps = learner.env_steps, learner.grad_steps
     monitor_path = out_dir / "monitor.safetensors"
     if cfg.monitor_average_checkpoints > 1:
-        newest = list_checkpoints(ckpt_dir)[: cfg.monitor_average_checkpoints]
+        newest = list_checkpoints(out_dir / "checkpoints")[: cfg.monitor_average_checkpoints]
         write_averaged_monitor(newest[::-1], monitor_path, echo=echo)
     else:
-        save_monitor(agent, cfg, track.name, env_steps, grad_steps, wall, monitor_path)
+        save_monitor(learner.agent, cfg, track_name, env_steps, grad_steps, wall, monitor_path)
     report = write_report(out_dir / "train_log.csv", out_dir / "report.html")
     echo(
         f"trained {env_steps} environment steps, {grad_steps} gradient steps in {wall:.0f} s; "
         f"monitor: {monitor_path}"
     )
-    return TrainResult(
-        out_dir,
-        monitor_path,
-        out_dir / "train_log.csv",
-        report,
-        env_steps,
-        grad_steps,
-        wall,
-        resumed_from,
-        refused,
-    )
+    return TrainResult(out_dir, monitor_path, out_dir / "train_log.csv", report, env_steps,
+                       grad_steps, wall, resumed_from, refused)  # fmt: skip
 
 
 def save_monitor(
