@@ -33,6 +33,7 @@ from hcsf.study.clock import VirtualClock, WallClock
 from hcsf.study.control import SessionControl
 from hcsf.study.runner import check_can_start, decide_safely, run_session
 from hcsf.study.telemetry import Publisher
+from tests.waits import wait_until
 
 SCALE = 0.02  # 6, 12 and 6 s of the protocol's 5, 10 and 5 minutes
 
@@ -237,26 +238,28 @@ def test_failures_become_events_and_resets(sqlite_engine, protocol, monitor):
 
 
 def test_pause_and_abort_from_another_thread(sqlite_engine, protocol, monitor):
-    control, frames = SessionControl(), Publisher()
+    control, frames, held = SessionControl(), Publisher(), threading.Event()
     seen: dict[str, int] = {}
 
+    def on_progress(p) -> None:  # the runner's own report: "paused" once its loop holds
+        if p.status == "paused":
+            held.set()
+
     def experimenter() -> None:
-        while (f := frames.latest()) is None or f.step < 100:
-            time.sleep(0.01)
+        wait_until(lambda: (f := frames.latest()) is not None and f.step >= 100, 60)
         control.pause()
-        time.sleep(0.1)
+        assert held.wait(30)  # the tick in progress has ended
         seen["paused_at"] = frames.published
-        time.sleep(0.4)
+        assert not control.wait_while_paused(0.4)  # paused for 0.4 s: nothing resumes it
         seen["after_pause"] = frames.published
         control.resume()
-        while frames.latest().step < 300:
-            time.sleep(0.01)
+        wait_until(lambda: frames.latest().step >= 300, 60)
         control.abort()
 
     thread = threading.Thread(target=experimenter)
     thread.start()
     r = _drive(sqlite_engine, protocol, monitor, "P001", 1, scale=1.0, control=control,
-               publish=frames)  # fmt: skip
+               publish=frames, progress=on_progress)  # fmt: skip
     thread.join()
     assert seen["paused_at"] == seen["after_pause"]  # no tick while paused
     assert r.status == "aborted" and 300 <= r.steps < 9000

@@ -171,7 +171,6 @@ def test_bad_messages_are_refused_and_counted_never_applied_and_a_second_view_is
     assert status["input"]["pushes"] == 2
     assert all(f["cue"] is None for f in frames)  # an unassisted session: never a cue
     assert live.status in ("running", "paused")  # the loop went on (paused once the view left)
-    time.sleep(0.2)
     until(lambda: live.status == "paused", 5, "the session to pause when the view left")
     assert "drive view lost its connection" in live.message
     rig.host.abort("alice", "test over")

@@ -85,10 +85,10 @@ def test_a_synthetic_session_runs_pauses_resumes_and_is_recorded(host, context):
 
     host.pause("alice")
     assert live.status == "paused"
-    time.sleep(0.2)  # the tick in progress ends
+    _until(lambda: live.progress.status == "paused")  # the loop holds: its last tick ended
     held = live.publisher.published
-    time.sleep(0.4)
-    assert live.publisher.published == held  # no tick while paused
+    assert not live.control.wait_while_paused(0.4)  # nothing resumes it for 0.4 s...
+    assert live.publisher.published == held  # ...and no tick runs meanwhile
     with pytest.raises(LiveError, match="paused already"):
         host.pause("alice")
     host.resume("alice")
@@ -156,9 +156,17 @@ def test_the_host_marks_a_run_interrupted_within_seconds_of_its_runners_death(co
         run_id = start_session(s, context.protocol, study, "P001", 1, "embedded", "t").id
     runner = _holder(context.engine, run_id)
     host = LiveHost(context, LiveOptions(orphan_sweep_s=0.2))
+    sweeps, sweep = threading.Semaphore(0), host.sweep
+
+    def counted() -> list[int]:  # the host's own sweep, counted
+        marked = sweep()
+        sweeps.release()
+        return marked
+
+    host.sweep = counted  # type: ignore[method-assign]
     try:
         host.watch_orphans()
-        time.sleep(1.0)  # five sweeps
+        assert all(sweeps.acquire(timeout=10) for _ in range(5))  # five sweeps, within 10 s each
         assert host.interrupted == []
         runner.kill()
         runner.wait()
