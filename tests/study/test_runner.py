@@ -283,16 +283,19 @@ def test_a_rig_that_stops_answering_pauses_the_session_and_keeps_its_data(
     control, frames = SessionControl(), Publisher()
     seen: dict[str, object] = {}
 
-    def rig_goes_silent() -> None:
-        while (f := frames.latest()) is None or f.step < 30:
-            time.sleep(0.01)
-        peer.set_silent(True)
-        while not control.paused:
-            time.sleep(0.01)
-        seen["message"], seen["by"] = control.message, control.paused_by
-        time.sleep(1.0)  # the writer flushes what it holds while the session is paused
+    def stored() -> int:
         with read_only(sqlite_engine) as s:
-            seen["stored"] = s.scalar(select(func.count()).select_from(Step))
+            return s.scalar(select(func.count()).select_from(Step))
+
+    def rig_goes_silent() -> None:
+        wait_until(lambda: (f := frames.latest()) is not None and f.step >= 30, 60)
+        peer.set_silent(True)
+        wait_until(lambda: control.paused, 30, "the silent rig to pause the session")
+        seen["message"], seen["by"] = control.message, control.paused_by
+        # the writer hands over what it holds while the session is paused
+        wait_until(lambda: stored() == frames.published, 30, "every tick so far stored")
+        seen["stored"] = stored()
+        with read_only(sqlite_engine) as s:
             seen["status"] = s.scalar(select(SessionRun.status))
         seen["published"] = frames.published
         peer.set_silent(False)
@@ -380,8 +383,7 @@ def test_a_live_runner_is_never_marked_interrupted(sqlite_engine, protocol, moni
 
     thread = threading.Thread(target=first)
     thread.start()
-    while frames.latest() is None:
-        time.sleep(0.01)
+    wait_until(lambda: frames.latest() is not None, 60, "the first session's first frame")
     other = _drive(sqlite_engine, protocol, monitor, "P003", 1, scale=0.005)
     with read_only(sqlite_engine) as s:
         statuses = dict(s.execute(select(SessionRun.id, SessionRun.status)).all())

@@ -18,7 +18,7 @@ from hcsf.store.db import read_only
 from hcsf.store.models import AuditLog
 from hcsf.web.calibration import load_calibration
 from hcsf.web.drive import link_of
-from hcsf.web.live import LiveError, LiveOptions
+from hcsf.web.live import LiveError, LiveOptions, frame_json
 from tests.web.conftest import PASSWORD
 from tests.web.live_rig import (
     Relay,
@@ -125,6 +125,15 @@ def _start(rig, code: str, driver: str = "person"):
     until(lambda: live.status not in ("countdown",), 180, f"session 1 of {code} to run")
     assert live.status == "running", f"session 1 of {code}: {live.status} {live.message!r}"
     return live
+
+
+def _driving(live, steer_sign: int, faster_than: float = 0.0) -> bool:
+    """The car's steering, in the loop's newest frame, is to that side, above that speed."""
+    frame = live.publisher.latest()
+    if frame is None:
+        return False
+    steer = frame.telemetry["controls"][0]
+    return steer * steer_sign > 0 and (frame_json(frame)["speed"] or 0.0) > faster_than
 
 
 def _end(rig, live) -> None:
@@ -240,13 +249,13 @@ def test_a_gamepad_steers_the_car_after_calibration(rig, browser):
     set_axes = "(a) => { window.__pad.axes = a; window.__pad.timestamp = performance.now(); }"
     page.evaluate(set_axes, [-0.6, 0, -1, 1])  # wheel 60 % to the left, full throttle
     until(lambda: _js(page, "window.hcsfDrive.source") == "wheel", 5, "the wheel to be used")
-    time.sleep(0.3)
+    until(lambda: _js(page, "window.hcsfDrive.input")[0] > 0, 5, "the wheel's steer read")
     u = _js(page, "window.hcsfDrive.input")
     assert u[0] == pytest.approx((0.6 - 0.02) / 0.98, abs=1e-6)  # dead zone 0.02 taken out
     assert u[1:] == [1, -1]
-    time.sleep(1.5)
+    until(lambda: _driving(live, steer_sign=1, faster_than=3.0), 30, "the car to pick up speed")
     page.evaluate(set_axes, [0.5, 0, 1, -1])  # to the right, braking
-    time.sleep(1.0)
+    until(lambda: _driving(live, steer_sign=-1), 30, "the loop to steer right")
     _end(rig, live)
     steps = recorded_steps(rig.engine, live.result.run_id)
     assert max(s.human_steer for s in steps) > 0 and min(s.human_steer for s in steps) < 0

@@ -12,6 +12,7 @@ from sqlalchemy import select
 from hcsf.store.db import read_only
 from hcsf.store.models import AuditLog
 from hcsf.store.session_models import AnswerTap
+from tests.waits import wait_until
 from tests.web.conftest import TIMEOUT_S, log_in
 from tests.web.test_browser import TABLET, browser  # noqa: F401  (the fixture)
 from tests.web.test_tablet import PROTOCOL, _answers, _items, drive, registered, tablet_link
@@ -88,11 +89,15 @@ def test_two_tablets_on_one_link_keep_the_last_tap_and_show_it(server, link, bro
     b.wait_for_selector(
         f'#item-{items[-1]} input[value="4"]:checked', state="attached", timeout=20_000
     )
-    time.sleep(0.5)
+
+    def older_tap_arrived() -> bool:
+        with read_only(server.engine) as s:
+            outcomes = s.execute(select(AnswerTap.item_id, AnswerTap.rating, AnswerTap.outcome))
+            return (items[-1], 1, "older") in {tuple(o) for o in outcomes}
+
+    wait_until(older_tap_arrived, 20, "tablet B's offline tap, taken as the older one")
     assert {i: r for _, i, r in _answers(server)}[items[-1]] == 4
     with read_only(server.engine) as s:
-        outcomes = s.execute(select(AnswerTap.item_id, AnswerTap.rating, AnswerTap.outcome))
-        assert (items[-1], 1, "older") in {tuple(o) for o in outcomes}
         joined = s.scalars(select(AuditLog).where(AuditLog.action == "tablet_joined")).all()
         assert len(joined) == 1  # the second tablet on the link, audited once
 
