@@ -13,6 +13,10 @@ Run with `make bench BENCH=house`, or against another tree (a baseline) with
    time of the analysis, which must differ) and with every name in ``BENCH_HOUSE_RENAMED``
    (``old=new,...``) written back under its old name, so that a renamed metric compares.
 3. the stats.json's own sha256 as it is, for the record.
+4. **a tiny training run** (the smoke configuration, 2,400 environment steps with a checkpoint
+   every 800, then resumed to 3,200): the sha256 of every checkpoint's payload but its
+   wall-clock seconds, of the log but its timing columns (`wall_s`, `env_steps_per_s`,
+   `grad_steps_per_s`), and of the monitor file's tensors.
 
 Prints and writes out/bench/house.json (or ``BENCH_HOUSE_OUT``).
 """
@@ -83,6 +87,62 @@ def stats_hash(stats: Path) -> tuple[str, str]:
     )
 
 
+TRAINING = """
+import hashlib, json, tempfile
+from pathlib import Path
+import torch
+from safetensors.torch import load_file
+import hcsf
+from hcsf.safety.training.checkpoint import list_checkpoints, read_checkpoint
+from hcsf.safety.training.config import load_config
+from hcsf.safety.training.logs import read_log
+from hcsf.safety.training.sac import train
+
+def digest(obj, h):
+    if isinstance(obj, dict):
+        for k in sorted(obj):
+            if k != "wall_s":
+                h.update(repr(k).encode())
+                digest(obj[k], h)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            digest(v, h)
+    elif isinstance(obj, torch.Tensor):
+        h.update(obj.detach().cpu().contiguous().numpy().tobytes() + repr(obj.dtype).encode())
+    else:
+        h.update(repr(obj).encode())
+
+def sha(obj):
+    h = hashlib.sha256()
+    digest(obj, h)
+    return h.hexdigest()[:16]
+
+smoke = Path(hcsf.__file__).parent / "data" / "safety" / "train_smoke.toml"
+common = dict(learning_starts=400, log_every_env_steps=400, checkpoint_every_env_steps=800,
+              checkpoints_kept=5)
+with tempfile.TemporaryDirectory() as tmp:
+    out = Path(tmp) / "run"
+    train(load_config(smoke, total_env_steps=2400, **common), out, echo=lambda _: None)
+    train(load_config(smoke, total_env_steps=3200, **common), out, resume=True, echo=lambda _: None)
+    kept = sorted(list_checkpoints(out / "checkpoints"))
+    timing = ("wall_s", "env_steps_per_s", "grad_steps_per_s")
+    rows = [{k: v for k, v in r.items() if k not in timing} for r in read_log(out / "train_log.csv")]
+    print(json.dumps({"checkpoints": [sha([read_checkpoint(p) for p in kept]), len(kept)],
+                      "log": [sha(rows), len(rows)],
+                      "monitor_tensors": sha(load_file(out / "monitor.safetensors"))}))
+"""
+
+
+def training_hashes() -> dict:
+    """Part 4, run by the tree's `hcsf` in a process of its own."""
+    path = os.pathsep.join(str(TREE / root) for root in ("platform", "analysis"))
+    done = subprocess.run([sys.executable, "-c", TRAINING], env={**os.environ, "PYTHONPATH": path},
+                          capture_output=True, text=True, timeout=1800)  # fmt: skip
+    if done.returncode != 0:
+        raise SystemExit(f"the training run failed:\n{done.stderr}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-house-") as tmp:
         work = Path(tmp)
@@ -109,6 +169,7 @@ def main() -> None:
         "renamed": RENAMED,
         "stats_sha256_comparable": comparable,
         "stats_sha256_as_is": as_is,
+        "training": training_hashes(),
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")

@@ -119,7 +119,7 @@ def drive_session(engine, protocol, monitor, track, code, number, clock, scale, 
 class GcPauses:
     """Every garbage collection while it is installed: (generation, start, seconds) on the
     monotonic clock, so that those during the ticks can be told from the runner's own one
-    before the countdown (``hcsf.study.runtime.collector_frozen``)."""
+    before the countdown (``hcsf.study.runtime.heap_frozen``)."""
 
     def __init__(self) -> None:
         self.pauses: list[tuple[int, float, float]] = []
