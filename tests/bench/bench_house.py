@@ -1,8 +1,9 @@
 """Benchmark: behaviour unchanged by a restructuring (issue 27, "one house").
 
-Run with `make bench BENCH=house`, or against another tree (a baseline) with
-`BENCH_HOUSE_TREE=/path/to/tree` (its platform/ and analysis/ go first on PYTHONPATH, so its
-`hcsf` runs). Three figures, each a hash to compare between two trees:
+Run with `make bench BENCH=house` (figures: docs/benchmarks.md, "Issue 27"), or against
+another tree (a baseline) with `BENCH_HOUSE_TREE=/path/to/tree` (its platform/ and analysis/
+go first on PYTHONPATH, so its `hcsf` runs). Four figures, each a hash to compare between two
+trees:
 
 1. **a simulated study's steps**: `hcsf simulate-study` (``BENCH_HOUSE_PARTICIPANTS`` (6)
    participants, seed 3, sessions × ``BENCH_HOUSE_SCALE`` (0.1), one worker) into a fresh
