@@ -63,3 +63,21 @@ def test_codes_are_unique_regardless_of_case(engine, study_id):
     did_you_mean = r"no participant 'P001' .*did you mean 'p001'\?"
     with pytest.raises(ParticipantError, match=did_you_mean), transaction(engine) as s:
         get_participant(s, study_id, "P001")
+
+
+@pytest.mark.parametrize("skill", [0, 6, -1])
+def test_a_skill_off_the_studys_scale_is_refused_naming_the_scale(engine, study_id, skill):
+    """The scale is the one skill_scale.toml defines, read from the study's pinned protocol."""
+    with pytest.raises(ParticipantError) as refused, transaction(engine) as s:
+        add_participant(s, study_id, "P001", skill, "t")
+    assert str(refused.value) == (
+        f"skill {skill} is out of range: the driving-experience scale is 1–5"
+    )
+    with transaction(engine) as s:
+        assert add_participant(s, study_id, "P001", 5, "t").skill == 5
+
+
+def test_a_participant_of_no_study_is_refused(engine):
+    refused = pytest.raises(ParticipantError, match="no study 'elsewhere' in the database")
+    with refused, transaction(engine) as s:
+        add_participant(s, "elsewhere", "P001", 2, "t")

@@ -79,10 +79,10 @@ def check_skill(skill: int, scale: SkillScale) -> int:
 
 def study_skill_scale(session: Session, study_id: str) -> SkillScale:
     """The skill scale of the protocol study ``study_id`` is pinned to (its skill_scale.toml)."""
-    study = session.get(Study, study_id)
-    if study is None:
+    pinned = session.scalar(select(Study.protocol).where(Study.id == study_id))  # any revision
+    if pinned is None:
         raise ParticipantError(f"no study {study_id!r} in the database")
-    return SkillScale.model_validate(study.protocol["skill_scale"])
+    return SkillScale.model_validate(pinned["skill_scale"])
 
 
 def add_participant(
