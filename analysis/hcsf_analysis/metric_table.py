@@ -52,7 +52,7 @@ class MetricRule:
 DEFAULTS: dict[str, MetricRule] = {
     "failures_per_min": MetricRule("1/min", 0.1),
     "out_of_track_per_min": MetricRule("1/min", 0.1),
-    "collisions_per_min_3m": MetricRule("1/min", 0.5),
+    "collisions_per_min_near_opponent": MetricRule("1/min", 0.5),
     "final_lap_time": MetricRule("s", 2.0),
     "im_mean": MetricRule("action", 0.05, _FILTERED),
     "intervention_frequency": MetricRule("fraction", 0.05, _FILTERED),

@@ -1,7 +1,8 @@
 """Load and validate the study protocol (study_protocol/*.toml) into typed objects.
 
-The default protocol, the paper's study, ships in the package (hcsf/data/study_protocol);
-a lab's own protocol is a copy of that folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR.
+The default protocol, the paper's study, is the top-level study_protocol/ of the source tree
+(in the wheel: the package ``hcsf.study_protocol``); a lab's own protocol is a copy of that
+folder, named by ``--protocol`` / HCSF_PROTOCOL_DIR.
 No folder is ever picked up from the working directory: once a study exists, the copy pinned
 to it in the database is the one in use (docs/protocol-format.md, "Which protocol is in use").
 
@@ -16,6 +17,7 @@ import hashlib
 import json
 import os
 import tomllib
+from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -47,7 +49,7 @@ LIKERT_UNIT = "points"
 TRAJECTORY_METRICS: dict[str, tuple[str, float, tuple[str, ...]]] = {
     "failures_per_min": ("1/min", 0.1, FILTER_KINDS),
     "out_of_track_per_min": ("1/min", 0.1, FILTER_KINDS),
-    "collisions_per_min_3m": ("1/min", 0.5, FILTER_KINDS),
+    "collisions_per_min_near_opponent": ("1/min", 0.5, FILTER_KINDS),
     "final_lap_time": ("s", 2.0, FILTER_KINDS),
     "im_mean": ("action", 0.05, ("hcsf", "lrsf")),
     "intervention_frequency": ("fraction", 0.05, ("hcsf", "lrsf")),
@@ -178,8 +180,13 @@ class Questionnaire(_Strict):
         return [i for i in self.items if i.metric in metrics]
 
 
+SKILL_LEVELS = (1, 2, 3, 4, 5)
+"""The levels skill_scale.toml must define, in order: the paper's scale, which the database's
+CHECK on a participant's skill mirrors (``hcsf.store.models.Participant``)."""
+
+
 class SkillLevel(_Strict):
-    level: Annotated[int, Field(ge=1, le=5)]
+    level: Annotated[int, Field(ge=SKILL_LEVELS[0], le=SKILL_LEVELS[-1])]
     text: Annotated[str, Field(min_length=1)]
 
 
@@ -189,9 +196,20 @@ class SkillScale(_Strict):
     @model_validator(mode="after")
     def _levels_one_to_five(self) -> SkillScale:
         got = [lv.level for lv in self.levels]
-        if got != [1, 2, 3, 4, 5]:
-            raise ValueError(f"levels must be 1, 2, 3, 4, 5 in order, got {got}")
+        if tuple(got) != SKILL_LEVELS:
+            raise ValueError(
+                f"levels must be {', '.join(map(str, SKILL_LEVELS))} in order, got {got}"
+            )
         return self
+
+    @property
+    def values(self) -> tuple[int, ...]:
+        """The levels, lowest first: what a participant's (or a synthetic driver's) skill may be."""
+        return tuple(lv.level for lv in self.levels)
+
+    def span(self) -> str:
+        """The scale as a person reads it in a message: "1–5"."""
+        return f"{self.levels[0].level}–{self.levels[-1].level}"
 
 
 class MetricAnalysis(_Strict):
@@ -348,8 +366,9 @@ def _no_duplicates(key: str, ids: list) -> None:
 
 
 def packaged_protocol_dir() -> Path:
-    """The default protocol (the paper's study), shipped as package data."""
-    return Path(__file__).resolve().parent / "data" / "study_protocol"
+    """The default protocol (the paper's study): the top-level study_protocol/ of the source
+    tree, carried into the wheel as the package ``hcsf.study_protocol`` (setup.py)."""
+    return Path(str(resources.files("hcsf.study_protocol"))).resolve()
 
 
 def default_protocol_dir() -> Path:

@@ -41,8 +41,8 @@ from hcsf.sim.drivers import SyntheticDriver
 from hcsf.sim.track_io import default_circuit
 from hcsf.store import migrate, steps
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import Step
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import Step
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
 from hcsf.study.clock import VirtualClock, WallClock
@@ -119,7 +119,7 @@ def drive_session(engine, protocol, monitor, track, code, number, clock, scale, 
 class GcPauses:
     """Every garbage collection while it is installed: (generation, start, seconds) on the
     monotonic clock, so that those during the ticks can be told from the runner's own one
-    before the countdown (``hcsf.study.runtime.collector_frozen``)."""
+    before the countdown (``hcsf.study.runtime.heap_frozen``)."""
 
     def __init__(self) -> None:
         self.pauses: list[tuple[int, float, float]] = []

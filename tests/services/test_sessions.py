@@ -9,7 +9,8 @@ from sqlalchemy import select
 from hcsf.errors import HcsfError
 from hcsf.services.sessions import check_start, listed_runs, record_run_event, sweep_interrupted
 from hcsf.store.db import read_only
-from hcsf.store.models import AuditLog, SessionRun
+from hcsf.store.models import AuditLog
+from hcsf.store.session_models import SessionRun
 from tests.store.helpers import make_run
 
 

@@ -22,8 +22,9 @@ from hcsf.safety.filters import UnassistedFilter, make_filter
 from hcsf.safety.loading import load_monitor
 from hcsf.store import migrate
 from hcsf.store.db import make_engine, read_only, transaction
-from hcsf.store.models import AuditLog, Event, SessionRun, Step
+from hcsf.store.models import AuditLog
 from hcsf.store.participants import add_participant
+from hcsf.store.session_models import Event, SessionRun, Step
 from hcsf.store.step_columns import NAMES
 from hcsf.store.studies import ensure_study
 from hcsf.study.assignment import override
@@ -32,6 +33,7 @@ from hcsf.study.control import SessionControl
 from hcsf.study.runner import decide_safely, run_session
 from hcsf.study.starts import check_can_start
 from hcsf.study.telemetry import Publisher
+from tests.waits import wait_until
 
 SCALE = 0.02  # 6, 12 and 6 s of the protocol's 5, 10 and 5 minutes
 
@@ -236,26 +238,28 @@ def test_failures_become_events_and_resets(sqlite_engine, protocol, monitor):
 
 
 def test_pause_and_abort_from_another_thread(sqlite_engine, protocol, monitor):
-    control, frames = SessionControl(), Publisher()
+    control, frames, held = SessionControl(), Publisher(), threading.Event()
     seen: dict[str, int] = {}
 
+    def on_progress(p) -> None:  # the runner's own report: "paused" once its loop holds
+        if p.status == "paused":
+            held.set()
+
     def experimenter() -> None:
-        while (f := frames.latest()) is None or f.step < 100:
-            time.sleep(0.01)
+        wait_until(lambda: (f := frames.latest()) is not None and f.step >= 100, 60)
         control.pause()
-        time.sleep(0.1)
+        assert held.wait(30)  # the tick in progress has ended
         seen["paused_at"] = frames.published
-        time.sleep(0.4)
+        assert not control.wait_while_paused(0.4)  # paused for 0.4 s: nothing resumes it
         seen["after_pause"] = frames.published
         control.resume()
-        while frames.latest().step < 300:
-            time.sleep(0.01)
+        wait_until(lambda: frames.latest().step >= 300, 60)
         control.abort()
 
     thread = threading.Thread(target=experimenter)
     thread.start()
     r = _drive(sqlite_engine, protocol, monitor, "P001", 1, scale=1.0, control=control,
-               publish=frames)  # fmt: skip
+               publish=frames, progress=on_progress)  # fmt: skip
     thread.join()
     assert seen["paused_at"] == seen["after_pause"]  # no tick while paused
     assert r.status == "aborted" and 300 <= r.steps < 9000
@@ -321,16 +325,19 @@ def test_a_plugin_killed_mid_session_pauses_it_with_its_data_and_it_resumes_by_i
     control, frames = SessionControl(), Publisher()
     seen: dict[str, object] = {}
 
-    def plugin_crashes_and_comes_back() -> None:
-        while (f := frames.latest()) is None or f.step < 30:
-            time.sleep(0.01)
-        plugin.kill()
-        while not control.paused:
-            time.sleep(0.01)
-        seen["message"], seen["by"] = control.message, control.paused_by
-        time.sleep(1.0)  # the writer flushes what it holds while the session is paused
+    def stored() -> int:
         with read_only(engine) as s:
-            seen["stored"] = s.scalar(select(func.count()).select_from(Step))
+            return s.scalar(select(func.count()).select_from(Step))
+
+    def plugin_crashes_and_comes_back() -> None:
+        wait_until(lambda: (f := frames.latest()) is not None and f.step >= 30, 60)
+        plugin.kill()
+        wait_until(lambda: control.paused, 30, "the killed plugin to pause the session")
+        seen["message"], seen["by"] = control.message, control.paused_by
+        # the writer hands over what it holds while the session is paused
+        wait_until(lambda: stored() == frames.published, 30, "every tick so far stored")
+        seen["stored"] = stored()
+        with read_only(engine) as s:
             seen["status"] = s.scalar(select(SessionRun.status))
         seen["published"] = frames.published
         plugin.start()  # nobody presses resume: the session goes on once the plugin answers
@@ -420,8 +427,7 @@ def test_a_live_runner_is_never_marked_interrupted(sqlite_engine, protocol, moni
 
     thread = threading.Thread(target=first)
     thread.start()
-    while frames.latest() is None:
-        time.sleep(0.01)
+    wait_until(lambda: frames.latest() is not None, 60, "the first session's first frame")
     other = _drive(sqlite_engine, protocol, monitor, "P003", 1, scale=0.005)
     with read_only(sqlite_engine) as s:
         statuses = dict(s.execute(select(SessionRun.id, SessionRun.status)).all())

@@ -1,6 +1,6 @@
 """The one declaration of a recorded step: each column's name, type, unit, bounds, nullability, meaning.
 
-A step is one 30 Hz control tick. The ORM model (``hcsf.store.models.Step``), the batch
+A step is one 30 Hz control tick. The ORM model (``hcsf.store.session_models.Step``), the batch
 writer (``hcsf.store.steps``), the export (``steps.parquet``), the recorder that turns a
 filter decision into a row (``hcsf.study.recorder``) and docs/data-format.md all follow this
 tuple; tests check the analysis package's step schema and the docs against it. Migrations

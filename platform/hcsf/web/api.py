@@ -30,8 +30,8 @@ from hcsf.services.overview import audit_page, study_overview
 from hcsf.services.participants import tablet_link
 from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
+from hcsf.store.base import utcnow
 from hcsf.store.db import read_only
-from hcsf.store.models import utcnow
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.store.tablets import DeviceError, TabletError, TabletScope, new_device_id, tablet_scope
 from hcsf.web.deps import Db, Proto

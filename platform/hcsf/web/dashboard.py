@@ -26,14 +26,13 @@ from hcsf.store.db import read_only
 from hcsf.store.participants import list_participants
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
+from hcsf.web.pages import render
 
 router = APIRouter()
 AUDIT_PAGE = 200
 
 
 def _page(request: Request, name: str, login, status_code: int = 200, **values) -> Response:
-    from hcsf.web.app import render
-
     return render(request, name, status_code, login=login, **values)
 
 
@@ -79,7 +78,8 @@ def register(
         level = int(skill)
     except ValueError:
         return _participants_page(request, db, protocol, login, 400, code=code,
-                                  error=f"skill {skill[:10]!r} must be a whole number 1–5")  # fmt: skip
+                                  error=f"skill {skill[:10]!r} must be a whole number "
+                                        f"{protocol.skill_scale.span()}")  # fmt: skip
     try:
         register_participant(db, protocol, code, level, login.username)
     except ProtocolMismatch:

@@ -43,6 +43,7 @@ from hcsf.web.drive_messages import (
     parse_message,
     status_message,
 )
+from hcsf.web.pages import render
 from hcsf.web.security import LOGIN_COOKIE, same_token
 
 router = APIRouter()
@@ -67,8 +68,6 @@ CLOSE_DROPPED = 4408
 
 
 def _page(request: Request, name: str, login, **values) -> Response:
-    from hcsf.web.app import render
-
     return render(request, name, login=login, **values)
 
 
