@@ -160,7 +160,7 @@ def test_session_run_refusals_are_one_line_exit_2_and_change_nothing(hcsf):
     _lab_with(hcsf, ("P001", 3, "hcsf"), ("P002", 2, None))
     before = dump(hcsf.db)
     cases = [
-        (("P001", "1"), "no live input source is available from the command line"),
+        (("P001", "1"), "no input source: pass --input wheel[:NAME]"),
         (("P001", "1", "--driver", "human"), "--driver must be synthetic:SKILL"),
         (("P001", "1", "--driver", "synthetic:3", "--rig", "carla"), "--rig must be one of"),
         (("P001", "2", "--driver", "synthetic:3"), "comes after session 1, not yet driven"),

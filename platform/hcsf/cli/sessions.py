@@ -1,8 +1,9 @@
 """`hcsf session`: drive session N of a participant on the wall clock (`run`), and list the runs.
 
-A person drives through the browser's drive view (`hcsf serve`); from the command line a
-synthetic driver drives the live loop, at the protocol's rate, on the embedded rig or Assetto
-Corsa.
+A person drives through the browser's drive view (`hcsf serve`), or from the command line with
+the wheel and pedals of this PC (`--input wheel[:NAME]`, read through SDL2, calibrated by the
+drive view's calibration); or a synthetic driver drives the live loop (`--driver
+synthetic:SKILL`); at the protocol's rate, on the embedded rig or Assetto Corsa.
 """
 
 from __future__ import annotations
@@ -28,20 +29,56 @@ group = command_group("Drive and list study sessions.")
 RIG_KINDS = ("embedded", "assetto-corsa")
 
 
-def _synthetic_skill(driver: str | None, levels: list[int]) -> int:
-    """``synthetic:3`` → 3; no driver is refused: the command line has no live input source."""
-    if driver is None:
-        raise HcsfError(
-            "no live input source is available from the command line (a person drives through "
-            "the browser drive view); pass --driver synthetic:SKILL to drive the live loop with "
-            "a synthetic driver"
-        )
+def _synthetic_skill(driver: str, levels: list[int]) -> int:
+    """``synthetic:3`` → 3."""
     level = synthetic_level(driver, levels)
     if level is None:
         raise HcsfError(
             f"--driver must be synthetic:SKILL with SKILL {levels_text(levels)}, got {driver!r}"
         )
     return level
+
+
+def _wheel_name(spec: str) -> str | None:
+    """``wheel`` → None (the first wheel), ``wheel:NAME`` → NAME; anything else is refused."""
+    kind, _, name = spec.partition(":")
+    if kind != "wheel" or (spec.endswith(":") and not name):
+        raise HcsfError(f"--input must be wheel or wheel:NAME, got {spec!r}")
+    return name or None
+
+
+def _check_source(driver: str | None, input_spec: str | None) -> None:
+    """Exactly one of --driver and --input."""
+    if driver is None and input_spec is None:
+        raise HcsfError(
+            "no input source: pass --input wheel[:NAME] to drive with this PC's wheel and pedals "
+            "or --driver synthetic:SKILL for a synthetic driver (a person also drives through "
+            "the browser drive view, `hcsf serve`)"
+        )
+    if driver is not None and input_spec is not None:
+        raise HcsfError("--driver and --input are two input sources: pass one of them")
+
+
+def _open_wheel(data_dir: Path, spec: str):
+    """The wheel of ``--input``, calibrated by the rig's stored calibration (one clear error
+    when there is none, it is damaged, SDL2 is missing or the device is not connected)."""
+    from hcsf.rig.wheel import WheelError, WheelInput
+    from hcsf.web.calibration import CalibrationError, calibration_path, load_calibration
+
+    name = _wheel_name(spec)
+    try:
+        stored = load_calibration(data_dir)
+    except CalibrationError as exc:
+        raise HcsfError(str(exc)) from None
+    if stored is None:
+        raise HcsfError(
+            f"the wheel is not calibrated ({calibration_path(data_dir)} does not exist): "
+            "calibrate it once on the drive view's /drive/calibrate (`hcsf serve`)"
+        )
+    try:
+        return WheelInput(stored.calibration, name)
+    except WheelError as exc:
+        raise HcsfError(f"--input {spec}: {exc}") from None
 
 
 @group.command("run")
@@ -52,6 +89,12 @@ def session_run(
     rig_kind: str = typer.Option("embedded", "--rig", help="embedded or assetto-corsa."),
     driver: str = typer.Option(
         None, "--driver", help="synthetic:SKILL (1-5): a synthetic driver instead of a person."
+    ),
+    input_spec: str = typer.Option(
+        None,
+        "--input",
+        help="wheel or wheel:NAME: this PC's wheel and pedals (SDL2), calibrated; NAME picks "
+        "a device by name, else the first wheel.",
     ),
     seed: int = typer.Option(0, "--seed", help="Seed of the embedded rig and synthetic driver."),
     minutes_scale: float = typer.Option(
@@ -71,7 +114,6 @@ def session_run(
     Ctrl-C or SIGTERM stops the session (status aborted, its data kept, exit 1). A rig that
     stops answering pauses it and it resumes by itself once the rig answers again.
     """
-    from hcsf.rig import SyntheticInput
     from hcsf.services.sessions import check_start, run_checked
     from hcsf.study.clock import WallClock
     from hcsf.study.control import SessionControl
@@ -79,17 +121,26 @@ def session_run(
     if rig_kind not in RIG_KINDS:
         raise HcsfError(f"--rig must be one of {', '.join(RIG_KINDS)}, got {rig_kind!r}")
     c = app_context(ctx)
-    skill = _synthetic_skill(driver, skill_levels(c.protocol))
+    _check_source(driver, input_spec)
+    skill = None if driver is None else _synthetic_skill(driver, skill_levels(c.protocol))
+    if input_spec is not None:
+        _wheel_name(input_spec)
     if not (minutes_scale > 0 and countdown >= 0):
         raise HcsfError("--minutes-scale must be > 0 and --countdown >= 0")
     engine = c.ready_engine()
     operator = c.settings.operator
     start = check_start(engine, c.protocol, code, number, operator, swept=_report_interrupted)
     condition = start.condition
-    rig = _open_rig(rig_kind, seed, ac_host, ac_track)
+    wheel = None if input_spec is None else _open_wheel(c.settings.data_dir, input_spec)
+    try:
+        rig = _open_rig(rig_kind, seed, ac_host, ac_track)
+    except BaseException:
+        if wheel is not None:
+            wheel.close()
+        raise
     try:
         safety = _session_monitor(monitor, rig.track, c.protocol.condition(condition).filter)
-        source = SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
+        source = wheel or _synthetic_source(rig, skill, number, seed)
         control = SessionControl()
         line = _ProgressLine(f"session {number} {code} [{condition}]", sys.stderr)
         _resume_on_enter(control)
@@ -105,6 +156,8 @@ def session_run(
             line.end()
     finally:
         rig.close()
+        if wheel is not None:
+            wheel.close()
     typer.echo(
         f"session {number} of {code} ({result.condition}) {result.status}: "
         f"{result.duration_s:.1f} s, {result.steps} steps, {result.laps} laps, "
@@ -115,6 +168,14 @@ def session_run(
     )
     if result.status != "completed":
         raise typer.Exit(1)
+
+
+def _synthetic_source(rig, skill: int | None, number: int, seed: int):
+    """The synthetic driver of ``skill`` in its ``number``-th session."""
+    from hcsf.rig import SyntheticInput
+
+    assert skill is not None  # _check_source: a driver when there is no wheel
+    return SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
 
 
 STOP_SIGNALS = {"SIGINT": "Ctrl-C", "SIGTERM": "SIGTERM"}
