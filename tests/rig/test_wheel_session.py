@@ -1,0 +1,104 @@
+"""`hcsf session run CODE N --input wheel` end to end: a virtual SDL wheel drives the embedded rig."""
+
+from __future__ import annotations
+
+import sqlite3
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from hcsf.cli import main
+from hcsf.rig.wheel import WheelInput
+from hcsf.web.calibration import parse_calibration, save_calibration
+from tests.rig.virtual_wheel import CALIBRATION, VirtualWheel
+
+RELEASED, PRESSED = 32767, -32768
+LEFT_LOCK, RIGHT_LOCK = -32768, 32767
+
+Hcsf = Callable[..., tuple[int, str, str]]
+
+
+@pytest.fixture
+def hcsf(tmp_path: Path, monkeypatch, capsys) -> Hcsf:
+    """`hcsf ARGS...` in-process on a fresh SQLite file and data folder: (code, stdout, stderr)."""
+    monkeypatch.setenv("HCSF_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.setenv("HCSF_DATABASE_URL", f"sqlite:///{tmp_path / 'data' / 'study.sqlite'}")
+    monkeypatch.setenv("HCSF_OPERATOR", "tester")
+
+    def run(*args: str) -> tuple[int, str, str]:
+        code = main(list(args))
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    assert run("db", "upgrade")[0] == 0
+    assert run("participant", "add", "P001", "--skill", "3")[0] == 0
+    assert run("assign", "P001", "--override", "hcsf", "--reason", "test")[0] == 0
+    return run
+
+
+@pytest.fixture
+def wheel() -> Iterator[VirtualWheel]:
+    w = VirtualWheel()
+    w.set(LEFT_LOCK, PRESSED, RELEASED)  # the person holds full left lock and full throttle
+    yield w
+    w.close()
+
+
+def _human_inputs(db: Path) -> list[tuple[float, float, float, float]]:
+    with sqlite3.connect(db) as conn:
+        return conn.execute(
+            "SELECT t, human_steer, human_throttle, human_brake FROM step ORDER BY step"
+        ).fetchall()
+
+
+def _turn_after(monkeypatch, reads: int, turn: Callable[[], None]) -> None:
+    """Have the person turn the wheel once the session has read it ``reads`` times (the real
+    read each time; the count only times the person's move to the session, not the clock)."""
+    real = WheelInput.read
+
+    def read(self: WheelInput):
+        if self.reads == reads:
+            turn()
+        return real(self)
+
+    monkeypatch.setattr(WheelInput, "read", read)
+
+
+@pytest.mark.slow
+def test_a_person_at_the_wheel_drives_the_session(
+    hcsf: Hcsf, tmp_path: Path, wheel, monkeypatch
+) -> None:
+    save_calibration(tmp_path / "data", parse_calibration(CALIBRATION), by="tester")
+    _turn_after(monkeypatch, 25, lambda: wheel.set(RIGHT_LOCK, RELEASED, PRESSED))
+    code, out, err = hcsf("session", "run", "P001", "1", "--input", "wheel:Virtual Wheel",
+                          "--minutes-scale", "0.005", "--countdown", "0")  # fmt: skip
+    assert code == 0, err
+    assert out.startswith("session 1 of P001 (unassisted) completed: 1.5 s, 45 steps")
+    steps = _human_inputs(tmp_path / "data" / "study.sqlite")
+    first, last = steps[:25], steps[25:]  # before and after the turn at the 25th read
+    assert all(st >= 0 and th >= 0 and br == 0 for _, st, th, br in first), first
+    assert any(st > 0 for _, st, _, _ in first) and any(th > 0 for _, _, th, _ in first)
+    assert all(st <= 0 and th <= 0 and br >= 0 for _, st, th, br in last)  # right, brake
+    assert any(st < 0 for _, st, _, _ in last) and any(br > 0 for _, _, _, br in last)
+
+
+def test_wheel_refusals_are_one_line_and_store_nothing(hcsf: Hcsf, tmp_path: Path, wheel) -> None:
+    run = ("session", "run", "P001", "1", "--countdown", "0")
+    cases = [
+        (("--input", "wheel"), "the wheel is not calibrated ("),
+        (("--input", "joystick"), "--input must be wheel or wheel:NAME, got 'joystick'"),
+        (("--input", "wheel", "--driver", "synthetic:2"), "--driver and --input are two"),
+        (
+            ("--input", "wheel:G29"),
+            "no input device named 'G29' is connected (devices seen: 'Virtual Wheel' (wheel))",
+        ),
+    ]
+    for i, (args, message) in enumerate(cases):
+        if i == 1:
+            save_calibration(tmp_path / "data", parse_calibration(CALIBRATION), by="tester")
+        code, out, err = hcsf(*run, *args)
+        assert code == 2 and out == "", args
+        assert err.startswith("error: ") and message in err and err.count("\n") == 1, err
+    with sqlite3.connect(tmp_path / "data" / "study.sqlite") as conn:
+        assert conn.execute("SELECT count(*) FROM session_run").fetchone() == (0,)
