@@ -102,3 +102,53 @@ def test_wheel_refusals_are_one_line_and_store_nothing(hcsf: Hcsf, tmp_path: Pat
         assert err.startswith("error: ") and message in err and err.count("\n") == 1, err
     with sqlite3.connect(tmp_path / "data" / "study.sqlite") as conn:
         assert conn.execute("SELECT count(*) FROM session_run").fetchone() == (0,)
+
+
+@pytest.mark.slow
+def test_the_wheel_drives_a_session_on_the_real_plugin(protocol_dir, tmp_path, make_plugin, wheel):
+    """The wheel's inputs reach the runner on Assetto Corsa's plugin at its 25 Hz, as on the
+    embedded rig (whether the game then takes the controls is the plugin's server-side mode)."""
+    from hcsf.protocol import load_protocol
+    from hcsf.rig import AssettoCorsaRig
+    from hcsf.sim.track_io import default_circuit
+    from hcsf.store import migrate
+    from hcsf.store.db import make_engine, transaction
+    from hcsf.store.participants import add_participant
+    from hcsf.store.studies import ensure_study
+    from hcsf.study.assignment import override
+    from hcsf.study.clock import WallClock
+    from hcsf.study.runner import run_session
+
+    toml = protocol_dir / "protocol.toml"
+    toml.write_text(toml.read_text().replace("control_rate_hz = 30", "control_rate_hz = 25"))
+    protocol = load_protocol(protocol_dir)
+    db = tmp_path / "ac.sqlite"
+    engine = make_engine(f"sqlite:///{db}")
+    migrate.upgrade(engine)
+    with transaction(engine) as s:
+        study = ensure_study(s, protocol, "t")
+        add_participant(s, study.id, "P001", 3, "t")
+        override(s, protocol, study, "P001", "hcsf", "test", "t")
+    plugin = make_plugin()
+    rig = AssettoCorsaRig(plugin.config(), track=default_circuit())
+    source = WheelInput(parse_calibration(CALIBRATION))
+    real_read = source.read
+
+    def read():  # the person turns right and brakes at the 25th read
+        if source.reads == 25:
+            wheel.set(RIGHT_LOCK, RELEASED, PRESSED)
+        return real_read()
+
+    source.read = read  # type: ignore[method-assign]
+    try:
+        r = run_session(engine, protocol, "P001", 1, rig=rig, source=source, clock=WallClock(25),
+                        monitor=None, actor="t", minutes_scale=0.005, countdown_s=0.0)  # fmt: skip
+    finally:
+        source.close()
+        rig.close()
+    assert r.status == "completed" and r.steps == 38, r
+    steps = _human_inputs(db)
+    first, last = steps[:25], steps[25:]
+    assert any(st > 0 for _, st, _, _ in first) and any(th > 0 for _, _, th, _ in first)
+    assert all(st <= 0 and th <= 0 and br >= 0 for _, st, th, br in last)
+    assert any(st < 0 for _, st, _, _ in last) and any(br > 0 for _, _, _, br in last)
