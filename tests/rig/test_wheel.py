@@ -79,15 +79,21 @@ def test_the_rig_takes_the_increment_toward_the_wheel(wheel: VirtualWheel) -> No
         source.close()
 
 
-def test_an_unplugged_wheel_holds_the_wheel_and_releases_the_throttle(wheel) -> None:
-    source = WheelInput(CAL)
+def test_an_unplugged_wheel_holds_the_wheel_and_releases_the_throttle_until_it_is_back(
+    wheel: VirtualWheel,
+) -> None:
+    source = WheelInput(CAL, retry_every=0.0)
     try:
         wheel.set(-16384, PRESSED, PRESSED)
         before = source.read()
         wheel.unplug()
         after = source.read()
         assert after[0] == before[0] and after[1] == -1.0 and after[2] == before[2]
-        assert source.detached_reads == 1 and source.reads == 2
+        assert source.detached_reads == 1 and source.reopened == 0
+        wheel.plug_in()  # the cable back in: the same name, a new SDL instance
+        wheel.set(32767, RELEASED, RELEASED)
+        assert list(source.read()) == [-1.0, -1.0, -1.0]  # right lock, pedals released
+        assert source.reopened == 1 and source.detached_reads == 1 and source.reads == 3
     finally:
         source.close()
 

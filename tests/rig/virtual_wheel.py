@@ -17,6 +17,10 @@ class VirtualWheel:
     def __init__(self) -> None:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
         self.sdl: Any = open_sdl_joysticks()
+        self.plug_in()
+
+    def plug_in(self) -> None:
+        """Attach the device (again, after ``unplug``: SDL gives it a new instance)."""
         self.index = self.sdl.SDL_JoystickAttachVirtual(
             self.sdl.SDL_JOYSTICK_TYPE_WHEEL, AXES, BUTTONS, 0
         )

@@ -5,7 +5,8 @@
 - ``EmbeddedRig``: the embedded simulator, one car and its default opponent.
 - ``AssettoCorsaRig``: Assetto Corsa through its plugin's sockets (``AcConfig``).
 - ``InputSource``: ``read`` -> absolute [steer, throttle, brake]; ``SyntheticInput``
-  (a synthetic driver of a given skill) and ``LiveInput`` (pushed by a person's device).
+  (a synthetic driver of a given skill), ``LiveInput`` (pushed by a person's device) and
+  ``WheelInput`` (the wheel and pedals of this PC through SDL2, ``hcsf.rig.wheel``).
 - ``human_action(source, state)``: the increment the rig takes, by the simulator's one
   conversion ``hcsf.sim.controls.increment_from_absolute``.
 
@@ -25,6 +26,7 @@ from hcsf.rig.base import (
 )
 from hcsf.rig.embedded import EmbeddedRig
 from hcsf.rig.inputs import LiveInput, StalePolicy, SyntheticInput, human_action
+from hcsf.rig.wheel import WheelError, WheelInput
 
 __all__ = [
     "AcConfig",
@@ -42,5 +44,7 @@ __all__ = [
     "StalePolicy",
     "SyntheticInput",
     "Telemetry",
+    "WheelError",
+    "WheelInput",
     "human_action",
 ]

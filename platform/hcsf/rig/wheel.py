@@ -15,6 +15,7 @@ the tests and ``tests/bench/bench_wheel.py`` drive one.
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -175,15 +176,20 @@ class WheelInput:
     ``WheelInput(calibration, name)`` opens the device ``name`` picks (``choose``), or the
     first wheel. ``read`` updates SDL and maps the calibrated axes. A device unplugged during
     the session reads as ``StalePolicy`` does for a silent ``LiveInput`` (wheel held, throttle
-    released, brake held), counted in ``detached_reads``. ``close`` gives the device back.
+    released, brake held), counted in ``detached_reads``; every ``retry_every`` seconds a read
+    looks for a device of the same name and goes on with it once it is back (``reopened``).
+    ``close`` gives the device back.
     """
 
     def __init__(
         self, calibration: WheelCalibration, name: str | None = None, *,
-        policy: StalePolicy | None = None,
+        policy: StalePolicy | None = None, retry_every: float = 0.5,
     ) -> None:  # fmt: skip
         self.calibration = calibration
         self.policy = policy or StalePolicy()
+        self.retry_every = retry_every
+        self._tried_at = float("-inf")
+        self.reopened = 0
         self._sdl = open_sdl_joysticks()
         try:
             self.device = choose(devices(self._sdl), name)
@@ -201,12 +207,15 @@ class WheelInput:
     def _error(self) -> str:
         return self._sdl.SDL_GetError().decode("utf-8", "replace")
 
+    def _wanted_axes(self) -> dict[str, int]:
+        """The calibration's axis of each control."""
+        cal = self.calibration
+        return {"steer": cal.steer.axis, "throttle": cal.throttle.axis, "brake": cal.brake.axis}
+
     def _check_axes(self) -> None:
         """Refuse a calibration naming an axis the device does not have."""
         n = self._sdl.SDL_JoystickNumAxes(self._js)
-        cal = self.calibration
-        wanted = {"steer": cal.steer.axis, "throttle": cal.throttle.axis, "brake": cal.brake.axis}
-        missing = {k: v for k, v in wanted.items() if v >= n}
+        missing = {k: v for k, v in self._wanted_axes().items() if v >= n}
         if missing:
             raise WheelError(
                 f"{self.device} has {n} axes; the calibration wants {missing}: "
@@ -223,13 +232,35 @@ class WheelInput:
         ]
 
     def read(self) -> NDArray[np.float64]:
-        """The calibrated positions now (the stale reading once the device is gone)."""
+        """The calibrated positions now (the stale reading while the device is gone)."""
         self.reads += 1
-        if not self._js or not self._sdl.SDL_JoystickGetAttached(self._js):
+        if self._sdl is None or not self._attached():
             self.detached_reads += 1
             return self.policy.apply(self._last)
         self._last = calibrated(self.raw_axes(), self.calibration)
         return self._last.copy()
+
+    def _attached(self) -> bool:
+        """Whether the device is there, reopening it (by name) when it came back."""
+        s = self._sdl
+        if self._js and s.SDL_JoystickGetAttached(self._js):
+            return True
+        now = time.monotonic()
+        if now - self._tried_at < self.retry_every:
+            return False
+        self._tried_at = now
+        back = [d for d in devices(s) if d.name == self.device.name]
+        js = s.SDL_JoystickOpen(back[0].index) if back else None
+        if not js:
+            return False
+        if max(self._wanted_axes().values()) >= s.SDL_JoystickNumAxes(js):
+            s.SDL_JoystickClose(js)  # a device of that name without the calibrated axes
+            return False
+        if self._js:
+            s.SDL_JoystickClose(self._js)
+        self._js, self.device = js, back[0]
+        self.reopened += 1
+        return True
 
     def reset(self) -> None:
         """Nothing to forget: the person's hands stay on the wheel across a rig reset."""
