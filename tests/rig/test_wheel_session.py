@@ -52,14 +52,14 @@ def _human_inputs(db: Path) -> list[tuple[float, float, float, float]]:
         ).fetchall()
 
 
-def _turn_after(monkeypatch, reads: int, turn: Callable[[], None]) -> None:
-    """Have the person turn the wheel once the session has read it ``reads`` times (the real
-    read each time; the count only times the person's move to the session, not the clock)."""
+def _turn_after(monkeypatch, moves: dict[int, Callable[[], None]]) -> None:
+    """Have the person make each move once the session has read the wheel that many times
+    (the real read each time; the count only times the moves to the session, not the clock)."""
     real = WheelInput.read
 
     def read(self: WheelInput):
-        if self.reads == reads:
-            turn()
+        if self.reads in moves:
+            moves[self.reads]()
         return real(self)
 
     monkeypatch.setattr(WheelInput, "read", read)
@@ -70,11 +70,14 @@ def test_a_person_at_the_wheel_drives_the_session(
     hcsf: Hcsf, tmp_path: Path, wheel, monkeypatch
 ) -> None:
     save_calibration(tmp_path / "data", parse_calibration(CALIBRATION), by="tester")
-    _turn_after(monkeypatch, 25, lambda: wheel.set(RIGHT_LOCK, RELEASED, PRESSED))
+    _turn_after(monkeypatch, {25: lambda: wheel.set(RIGHT_LOCK, RELEASED, PRESSED),
+                              40: wheel.unplug})  # fmt: skip
     code, out, err = hcsf("session", "run", "P001", "1", "--input", "wheel:Virtual Wheel",
                           "--minutes-scale", "0.005", "--countdown", "0")  # fmt: skip
     assert code == 0, err
     assert out.startswith("session 1 of P001 (unassisted) completed: 1.5 s, 45 steps")
+    assert out.rstrip().endswith("; the wheel was unplugged for 5 ticks")  # reads 41-45
+    assert err.startswith("reading the wheel 'Virtual Wheel' (wheel)\n")
     steps = _human_inputs(tmp_path / "data" / "study.sqlite")
     first, last = steps[:25], steps[25:]  # before and after the turn at the 25th read
     assert all(st >= 0 and th >= 0 and br == 0 for _, st, th, br in first), first

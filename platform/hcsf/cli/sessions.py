@@ -76,9 +76,11 @@ def _open_wheel(data_dir: Path, spec: str):
             "calibrate it once on the drive view's /drive/calibrate (`hcsf serve`)"
         )
     try:
-        return WheelInput(stored.calibration, name)
+        wheel = WheelInput(stored.calibration, name)
     except WheelError as exc:
         raise HcsfError(f"--input {spec}: {exc}") from None
+    typer.echo(f"reading the wheel {wheel.device}", err=True)
+    return wheel
 
 
 @group.command("run")
@@ -165,7 +167,9 @@ def session_run(
         f"{result.late_ticks} late ticks (run {result.run_id})"
         + (f"; {result.message}" if result.message else "")
         + (f"; {result.steps} steps kept" if result.status != "completed" else "")
-    )
+        + (f"; the wheel was unplugged for {wheel.detached_reads} ticks" if wheel and
+           wheel.detached_reads else "")
+    )  # fmt: skip
     if result.status != "completed":
         raise typer.Exit(1)
 
