@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterator
 from types import SimpleNamespace
 
@@ -127,3 +128,9 @@ def test_a_calibration_naming_an_axis_the_device_lacks_is_refused(wheel) -> None
         assert np.isfinite(again.read()).all()
     finally:
         again.close()
+
+
+def test_without_sdl2_the_error_says_how_to_install_it(monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "sdl2", None)  # as if the wheel extra were not installed
+    with pytest.raises(WheelError, match=r"the wheel input needs SDL2 .*'hcsf-study\[wheel\]'"):
+        WheelInput(CAL)
