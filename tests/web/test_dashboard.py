@@ -110,8 +110,8 @@ def test_the_audit_log_page_lists_the_newest_rows(server):
         log_in(client)
         _register(client, "P001", 3)
         page = client.get("/audit").text
-    assert page.index("participant_added") < page.index("study_created") < page.index("login")
-    assert "alice" in page
+    registered = page.index("P001 registered (skill 3) by alice")
+    assert registered < page.index("alice created the study") < page.index("alice logged in")
 
 
 def test_every_dashboard_page_needs_a_login(server):

@@ -11,6 +11,7 @@ Example::
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import UTC, date, datetime, time, timedelta
 
 from sqlalchemy import Engine, func, select
 
@@ -56,3 +57,60 @@ def audit_page(engine: Engine, limit: int) -> list[AuditLog]:
     """The newest ``limit`` audit rows, newest first."""
     with read_only(engine) as s:
         return list(s.scalars(select(AuditLog).order_by(AuditLog.id.desc()).limit(limit)).all())
+
+
+@dataclass(frozen=True)
+class AuditEntry:
+    """One audit row with its sentence and its participant's code (None: no participant)."""
+
+    row: AuditLog
+    sentence: str
+    code: str | None
+
+
+@dataclass(frozen=True)
+class AuditEntries:
+    """One page of the audit log under its filters: the entries, and whether more follow."""
+
+    entries: list[AuditEntry]
+    page: int
+    more: bool
+    kinds: list[str]
+    """Every kind the log holds (the filter's choices)."""
+
+
+def audit_entries(
+    engine: Engine,
+    protocol: Protocol,
+    *,
+    kind: str = "",
+    code: str = "",
+    day: date | None = None,
+    page: int = 1,
+    size: int = 100,
+) -> AuditEntries:
+    """Page ``page`` (from 1) of ``size`` audit rows, newest first, as sentences; only rows of
+    ``kind``, of participant ``code`` and of ``day`` (UTC) where given."""
+    from hcsf.services.audit_words import sentence
+    from hcsf.store.models import Participant
+    from hcsf.store.participants import get_participant
+
+    labels = {c.code: c.label for c in protocol.conditions}
+    query = select(AuditLog).order_by(AuditLog.id.desc())
+    with read_only(engine) as s:
+        if kind:
+            query = query.where(AuditLog.action == kind)
+        if code:
+            person = get_participant(s, protocol.study.id, code)
+            query = query.where(AuditLog.participant_id == person.id)
+        if day is not None:
+            start = datetime.combine(day, time(), UTC)
+            query = query.where(AuditLog.at >= start, AuditLog.at < start + timedelta(days=1))
+        rows = list(s.scalars(query.offset((page - 1) * size).limit(size + 1)).all())
+        ids = {r.participant_id for r in rows if r.participant_id is not None}
+        codes = dict(s.execute(select(Participant.id, Participant.code)
+                               .where(Participant.id.in_(ids))).all()) if ids else {}  # fmt: skip
+        kinds = list(s.scalars(select(AuditLog.action).distinct().order_by(AuditLog.action)))
+    entries = [AuditEntry(r, sentence(r, codes.get(r.participant_id), labels),
+                          codes.get(r.participant_id)) for r in rows[:size]]  # fmt: skip
+    return AuditEntries(entries, page, len(rows) > size, kinds)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from datetime import UTC, datetime
+from datetime import UTC, date, datetime
 from pathlib import Path
 from typing import Annotated
 
@@ -19,7 +19,8 @@ from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.background import BackgroundTask
 
 from hcsf.errors import HcsfError
-from hcsf.services.overview import audit_page, study_overview
+from hcsf.services.board import FILTERS, BoardFilterError, study_board
+from hcsf.services.overview import audit_entries, study_overview
 from hcsf.services.participants import assign, tablet_link
 from hcsf.services.participants import register as register_participant
 from hcsf.store.db import read_only
@@ -28,7 +29,7 @@ from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
 
 router = APIRouter()
-AUDIT_PAGE = 200
+AUDIT_PAGE = 100
 
 
 def _page(request: Request, name: str, login, status_code: int = 200, **values) -> Response:
@@ -47,21 +48,28 @@ def overview(request: Request, db: Db, protocol: Proto, login: CurrentLogin) -> 
 
 
 def _participants_page(
-    request: Request, db, protocol, login, status_code: int = 200, **values
+    request: Request, db, protocol, login, status_code: int = 200, show: str = "all", **values
 ) -> Response:
     from hcsf.study.balance import study_balance
 
+    try:
+        board = study_board(db, protocol, show)
+    except BoardFilterError as e:
+        board, status_code, values["error"] = study_board(db, protocol), 400, str(e)
     with read_only(db) as s:
-        people = list_participants(s, protocol.study.id)
         balance = study_balance(s, protocol)
     labels = {c.code: c.label for c in protocol.conditions}
-    return _page(request, "participants.html", login, status_code, people=people,
-                 balance=balance, labels=labels, protocol=protocol, **values)  # fmt: skip
+    return _page(request, "participants.html", login, status_code, board=board, show=show,
+                 filters=FILTERS, balance=balance, labels=labels, protocol=protocol,
+                 **values)  # fmt: skip
 
 
 @router.get("/participants")
-def participants(request: Request, db: Db, protocol: Proto, login: CurrentLogin) -> Response:
-    return _participants_page(request, db, protocol, login)
+def participants(
+    request: Request, db: Db, protocol: Proto, login: CurrentLogin, show: str = "all"
+) -> Response:
+    """The study-day board: each participant's sessions, questionnaires and next step."""
+    return _participants_page(request, db, protocol, login, show=show)
 
 
 @router.post("/participants")
@@ -105,21 +113,51 @@ def assign_participant(
 
 @router.get("/participants/{code}")
 def participant(
-    request: Request, db: Db, protocol: Proto, login: CurrentLogin, code: str, tablet: str = ""
+    request: Request,
+    db: Db,
+    protocol: Proto,
+    login: CurrentLogin,
+    code: str,
+    tablet: str = "",
+    session: int = 0,
 ) -> Response:
-    """One participant: group, the protocol's sessions and questionnaires, tablet links."""
-    from hcsf.store.participants import get_participant
+    """One participant: group, the protocol's sessions and questionnaires, tablet links (the
+    one just opened as a QR code, until its questionnaire is finished)."""
+    from hcsf.store.participants import ParticipantError, get_participant
     from hcsf.store.progress import participant_progress
 
-    with read_only(db) as s:
-        person = get_participant(s, protocol.study.id, code)
-        group = next(p.group for p in list_participants(s, protocol.study.id) if p.code == code)
-        progress = participant_progress(s, protocol, protocol.study.id, code)
+    try:
+        with read_only(db) as s:
+            person = get_participant(s, protocol.study.id, code)
+            progress = participant_progress(s, protocol, protocol.study.id, code)
+            group = next(p.group for p in list_participants(s, protocol.study.id)
+                         if p.code == code)  # fmt: skip
+    except ParticipantError as e:
+        return not_found(request, login, str(e))
     labels = {c.code: c.label for c in protocol.conditions}
     live = request.app.state.live.running()
+    handover = _handover(request, code, tablet, session, progress)
     return _page(request, "participant.html", login, person=person, group=group,
-                 progress=progress, labels=labels, tablet=tablet, due=next_due(progress),
-                 live=live)  # fmt: skip
+                 progress=progress, labels=labels, tablet=tablet, handover=handover,
+                 due=next_due(progress), live=live)  # fmt: skip
+
+
+def not_found(request: Request, login, message: str) -> Response:
+    """The 404 page, with the navigation (the login's header) and a way back."""
+    return _page(request, "error.html", login, 404, message=message, title="Not found")
+
+
+def _handover(request: Request, code: str, token: str, number: int, progress) -> dict | None:
+    """The tablet link just opened, its QR code and session; None once that questionnaire is
+    finished (or without a link)."""
+    from hcsf.web.qr import qr_svg
+
+    if not token:
+        return None
+    if any(p.number == number and p.finished for p in progress):
+        return {"finished": True, "session": number}
+    link = f"{request.base_url}t/{token}"
+    return {"finished": False, "session": number, "link": link, "qr": qr_svg(link)}
 
 
 def next_due(progress) -> int | None:
@@ -138,7 +176,8 @@ def open_tablet_link(
 ) -> Response:
     """A new tablet link for this participant's questionnaire after session `number`."""
     token = tablet_link(db, protocol, code, number, login.username)
-    return RedirectResponse(f"/participants/{code}?tablet={token}", status_code=303)
+    return RedirectResponse(f"/participants/{code}?tablet={token}&session={number}",
+                            status_code=303)  # fmt: skip
 
 
 @router.get("/export")
@@ -165,7 +204,33 @@ def export_download(db: Db, protocol: Proto, login: CheckedLogin) -> Response:
 
 
 @router.get("/audit")
-def audit_log(request: Request, db: Db, login: CurrentLogin) -> Response:
-    """The newest audit rows, newest first."""
-    rows = audit_page(db, AUDIT_PAGE)
-    return _page(request, "audit.html", login, rows=rows, limit=AUDIT_PAGE)
+def audit_log(
+    request: Request,
+    db: Db,
+    protocol: Proto,
+    login: CurrentLogin,
+    kind: str = "",
+    code: str = "",
+    day: str = "",
+    page: int = 1,
+) -> Response:
+    """The audit log as sentences, newest first, 100 a page; by kind, participant and day."""
+    filters = {"kind": kind, "code": code.strip(), "day": day}
+    try:
+        when = date.fromisoformat(day) if day else None
+    except ValueError:
+        return _audit_page(request, login, None, filters, 400,
+                           f"day {day[:20]!r} is not a date like 2026-12-22")  # fmt: skip
+    try:
+        found = audit_entries(db, protocol, kind=kind, code=filters["code"], day=when,
+                              page=max(page, 1), size=AUDIT_PAGE)  # fmt: skip
+    except HcsfError as e:
+        return _audit_page(request, login, None, filters, 400, str(e))
+    return _audit_page(request, login, found, filters)
+
+
+def _audit_page(request: Request, login, found, filters: dict, status_code: int = 200,
+                error: str = "") -> Response:  # fmt: skip
+    query = {k: v for k, v in filters.items() if v}
+    return _page(request, "audit.html", login, status_code, found=found, filters=filters,
+                 query=query, error=error, size=AUDIT_PAGE)  # fmt: skip
