@@ -28,13 +28,18 @@ def _seconds(value: object) -> str:
     return f"{float(value):.0f} s" if isinstance(value, int | float) else "?"
 
 
+def _ordinal(k: object) -> object:
+    """The stored draw index (0 for the study's first allocation) counted from 1."""
+    return k + 1 if isinstance(k, int) else k
+
+
 WORDS: dict[str, Words] = {
     "study_created": lambda r, p, g: f"{r.actor} created the study {r.study_id}",
     "protocol_changed": lambda r, p, g: f"{r.actor} changed the study's protocol",
     "protocol_adopted": lambda r, p, g: f"{r.actor} adopted a new protocol for the study",
     "participant_added": lambda r, p, g: f"{p} registered (skill {_d(r, 'skill')}) by {r.actor}",
     "assignment": lambda r, p, g: (f"{p} assigned to {g.get(str(_d(r, 'arm')), _d(r, 'arm'))} "
-                                   f"(allocation {_d(r, 'allocation_number')})"),  # fmt: skip
+                                   f"(allocation {_ordinal(_d(r, 'allocation_number'))})"),  # fmt: skip
     "assignment_override": lambda r, p, g: (
         f"{p} moved by hand to {g.get(str(_d(r, 'arm')), _d(r, 'arm'))} by {r.actor}: "
         f"{_d(r, 'reason', '')}"),  # fmt: skip
