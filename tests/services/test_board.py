@@ -99,7 +99,11 @@ def test_a_driven_session_with_no_answer_yet_opens_the_tablet_and_an_aborted_one
 
 
 def test_the_filters_show_only_their_rows_and_an_unknown_one_is_refused(study, protocol):
-    assert [r.code for r in study_board(study, protocol, "waiting").rows] == ["P001", "P002", "P003"]
+    assert [r.code for r in study_board(study, protocol, "waiting").rows] == [
+        "P001",
+        "P002",
+        "P003",
+    ]
     assert [r.code for r in study_board(study, protocol, "running").rows] == ["P004"]
     assert [r.code for r in study_board(study, protocol, "done").rows] == ["P005"]
     with pytest.raises(BoardFilterError, match="board filter 'late' is not one of all, waiting"):

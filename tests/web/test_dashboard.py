@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import io
 import zipfile
 
@@ -9,7 +10,8 @@ import httpx
 from sqlalchemy import select
 
 from hcsf.protocol import load_protocol, packaged_protocol_dir
-from hcsf.store.db import read_only
+from hcsf.store import audit
+from hcsf.store.db import read_only, transaction
 from hcsf.store.models import Assignment, AuditLog, Participant
 from tests.web.conftest import TIMEOUT_S, csrf_of, log_in
 
@@ -121,3 +123,43 @@ def test_every_dashboard_page_needs_a_login(server):
             assert response.status_code == 303 and response.headers["location"] == "/login", path
         for path in ("/participants", "/participants/P001/assign", "/export", "/logout"):
             assert client.post(path, data={"csrf": "x"}).status_code == 303, path
+
+
+def test_an_unknown_participant_is_a_404_page_with_the_navigation(server):
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
+        log_in(client)
+        _register(client, "P001", 3)
+        page = client.get("/participants/P404")
+        near = client.get("/participants/p001")
+    text, near_text = html.unescape(page.text), html.unescape(near.text)
+    assert page.status_code == 404 and "no participant 'P404'" in text
+    assert '<a href="/participants">Participants</a>' in text and "Log out" in text
+    assert near.status_code == 404 and "did you mean 'P001'?" in near_text
+
+
+def test_the_board_and_the_audit_refuse_a_bad_filter_in_one_line(server):
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
+        log_in(client)
+        _register(client, "P001", 3)
+        board = client.get("/participants", params={"show": "late"})
+        day = client.get("/audit", params={"day": "22/12/2026"})
+        who = client.get("/audit", params={"code": "P404"})
+    board_text, day_text, who_text = (html.unescape(r.text) for r in (board, day, who))
+    assert board.status_code == 400 and "board filter 'late' is not one of" in board_text
+    assert 'href="/participants/P001"' in board.text  # the whole board still shown
+    assert day.status_code == 400 and "day '22/12/2026' is not a date like" in day_text
+    assert who.status_code == 400 and "no participant 'P404'" in who_text
+
+
+def test_the_audit_pages_hold_100_rows_each(server):
+    with transaction(server.engine) as s:
+        for k in range(230):
+            audit.record(s, "login", f"user{k:03d}")
+    with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as client:
+        log_in(client)
+        first = client.get("/audit").text
+        third = client.get("/audit", params={"kind": "login", "page": 3}).text
+    assert first.count('<td class="sentence">') == 100 and 'rel="next"' in first
+    assert "alice logged in" in first and "user229 logged in" in first
+    assert third.count('<td class="sentence">') == 31 and 'rel="next"' not in third
+    assert "user000 logged in" in third and 'href="/audit?kind=login&amp;page=2"' in third

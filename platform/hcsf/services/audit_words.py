@@ -38,31 +38,42 @@ WORDS: dict[str, Words] = {
     "protocol_changed": lambda r, p, g: f"{r.actor} changed the study's protocol",
     "protocol_adopted": lambda r, p, g: f"{r.actor} adopted a new protocol for the study",
     "participant_added": lambda r, p, g: f"{p} registered (skill {_d(r, 'skill')}) by {r.actor}",
-    "assignment": lambda r, p, g: (f"{p} assigned to {g.get(str(_d(r, 'arm')), _d(r, 'arm'))} "
-                                   f"(allocation {_ordinal(_d(r, 'allocation_number'))})"),  # fmt: skip
+    "assignment": lambda r, p, g: (
+        f"{p} assigned to {g.get(str(_d(r, 'arm')), _d(r, 'arm'))} "
+        f"(allocation {_ordinal(_d(r, 'allocation_number'))})"
+    ),
     "assignment_override": lambda r, p, g: (
         f"{p} moved by hand to {g.get(str(_d(r, 'arm')), _d(r, 'arm'))} by {r.actor}: "
-        f"{_d(r, 'reason', '')}"),  # fmt: skip
-    "session_start": lambda r, p, g: (f"{p}'s {_session(r)} started "
-                                      f"({g.get(str(_d(r, 'condition')), _d(r, 'condition'))}) "
-                                      f"by {r.actor}"),  # fmt: skip
+        f"{_d(r, 'reason', '')}"
+    ),
+    "session_start": lambda r, p, g: (
+        f"{p}'s {_session(r)} started "
+        f"({g.get(str(_d(r, 'condition')), _d(r, 'condition'))}) "
+        f"by {r.actor}"
+    ),
     "session_clock_start": lambda r, p, g: f"{p}'s session clock started",
-    "session_stop": lambda r, p, g: (f"{p}'s session {_d(r, 'status')} after "
-                                     f"{_seconds(_d(r, 'duration_s'))}"),  # fmt: skip
+    "session_stop": lambda r, p, g: (
+        f"{p}'s session {_d(r, 'status')} after {_seconds(_d(r, 'duration_s'))}"
+    ),
     "session_paused": lambda r, p, g: f"{p}'s {_session(r)} paused by {r.actor}",
     "session_resumed": lambda r, p, g: f"{p}'s {_session(r)} resumed by {r.actor}",
-    "session_abort_requested": lambda r, p, g: (f"{r.actor} asked to abort {p}'s {_session(r)}: "
-                                                f"{_d(r, 'reason', '')}"),  # fmt: skip
-    "live_session_start": lambda r, p, g: (f"{r.actor} started {p}'s {_session(r)} on the rig "
-                                           f"({_d(r, 'driver')} driving)"),  # fmt: skip
+    "session_abort_requested": lambda r, p, g: (
+        f"{r.actor} asked to abort {p}'s {_session(r)}: {_d(r, 'reason', '')}"
+    ),
+    "live_session_start": lambda r, p, g: (
+        f"{r.actor} started {p}'s {_session(r)} on the rig ({_d(r, 'driver')} driving)"
+    ),
     "drive_view_lost": lambda r, p, g: f"the drive view of {p}'s {_session(r)} lost its link",
     "tablet_opened": lambda r, p, g: f"{r.actor} opened the tablet for {p}'s {_session(r)}",
     "tablet_joined": lambda r, p, g: f"another tablet joined {p}'s {_session(r)} questionnaire",
-    "answer_changed": lambda r, p, g: (f"{p} changed the answer to {_d(r, 'item')} after "
-                                       f"{_session(r)} from {_d(r, 'previous')} to "
-                                       f"{_d(r, 'rating')}"),  # fmt: skip
-    "questionnaire_answered": lambda r, p, g: (f"{p} finished the questionnaire after "
-                                               f"{_session(r)} ({_d(r, 'answers')} answers)"),  # fmt: skip
+    "answer_changed": lambda r, p, g: (
+        f"{p} changed the answer to {_d(r, 'item')} after "
+        f"{_session(r)} from {_d(r, 'previous')} to "
+        f"{_d(r, 'rating')}"
+    ),
+    "questionnaire_answered": lambda r, p, g: (
+        f"{p} finished the questionnaire after {_session(r)} ({_d(r, 'answers')} answers)"
+    ),
     "export": lambda r, p, g: f"{r.actor} exported the study",
     "rig_calibrated": lambda r, p, g: f"{r.actor} calibrated the rig ({_d(r, 'device')})",
     "experimenter_added": lambda r, p, g: f"{r.actor} added the account {_d(r, 'username')}",
