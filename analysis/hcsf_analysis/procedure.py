@@ -132,6 +132,8 @@ class ProcedureConfig:
         skips it.
     bootstrap_replicates, bootstrap_seed : int
         The participant-clustered bootstrap of the pooled Cronbach's alpha (2000, seed 0).
+    count_models : bool
+        Also model the incident measures as counts with exposure (`hcsf_analysis.counts`).
     """
 
     level: float = 0.05
@@ -141,6 +143,7 @@ class ProcedureConfig:
     reliance_sessions: tuple[int, int] | None = (1, 3)
     bootstrap_replicates: int = 2000
     bootstrap_seed: int = 0
+    count_models: bool = True
 
 
 def _record(**fields: Any) -> dict[str, Any]:

@@ -24,10 +24,12 @@ from tqdm.auto import tqdm
 
 from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
+from hcsf_analysis.counts import MODEL as COUNT_MODEL
+from hcsf_analysis.counts import OVERDISPERSED, count_records
 from hcsf_analysis.exclusions import POLICY, apply_exclusions
 from hcsf_analysis.folder import check_target, discard, staging, swap_in
 from hcsf_analysis.hypotheses import evaluate, evidence_records, prose, summary
-from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels
+from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels, measure_label
 from hcsf_analysis.load import ExportError, StudyData, load_export
 from hcsf_analysis.metric_table import NO_SECTION, MetricTable, metric_table
 from hcsf_analysis.metrics import (
@@ -39,6 +41,7 @@ from hcsf_analysis.metrics import (
 )
 from hcsf_analysis.notes import tidy
 from hcsf_analysis.procedure import (
+    RELIANCE_METRIC,
     TRAJECTORY_REPEATED,
     TRAJECTORY_SINGLE,
     ProcedureConfig,
@@ -195,8 +198,47 @@ def _options(cfg: ReportConfig) -> dict[str, Any]:
         "static_images": cfg.static,
         "bootstrap_replicates": p.bootstrap_replicates,
         "bootstrap_seed": p.bootstrap_seed,
+        "count_models": p.count_models,
         "exclusion_policy": POLICY,
     }
+
+
+def _count_pairs(p: ProcedureConfig) -> dict[str, tuple[int, int]]:
+    """The session pairs the count models compare: the repeated measures' and, when run,
+    the over-reliance check's."""
+    pairs = {"robustness": tuple(p.sessions)}
+    if p.reliance_sessions is not None:
+        pairs[RELIANCE_METRIC] = tuple(p.reliance_sessions)
+    return pairs
+
+
+def _counts_html(records: list[dict[str, Any]], names: MetricLabels) -> list[str]:
+    """The count models' interaction tests as a small table of index.html."""
+    esc = html.escape
+    rows = [r for r in records if r["test"] in ("gee_poisson", "gee_negbin")]
+    if not rows:
+        return []
+    out = [
+        "<h2>Incidents as counts</h2>",
+        f"<p>{esc(COUNT_MODEL)}; beside the ANOVA of the rates. Pearson dispersion above "
+        f"{OVERDISPERSED:g}: a negative-binomial GEE (moment α) too.</p>",
+        "<table class='counts'><tr><th>Measure</th><th>Sessions</th><th>Model</th>"
+        "<th>Wald χ² (df)</th><th>p</th><th>Dispersion</th><th>Note</th></tr>",
+    ]
+    for r in rows:
+        model = "negative binomial" if r["test"] == "gee_negbin" else "Poisson"
+        chi2 = "" if _nan(r["chi2"]) else f"{r['chi2']:.2f} ({r['df1']})"
+        p = "" if _nan(r["p"]) else f"{r['p']:.3f}"
+        disp = "" if _nan(r["dispersion"]) else f"{r['dispersion']:.2f}"
+        what = measure_label(r["metric"], r["measure"], names)
+        cells = [what, " and ".join(map(str, r["sessions"])), model, chi2, p, disp, r["note"] or ""]
+        out.append("<tr>" + "".join(f"<td>{esc(str(c))}</td>" for c in cells) + "</tr>")
+    out.append("</table>")
+    return out
+
+
+def _nan(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
 
 
 def _tables(
@@ -407,8 +449,9 @@ def _index_html(
         )
     p = cfg.procedure
     cfg_alpha = result.equivalence_alpha
+    parts.append("</table>")
+    parts += _counts_html(result.records, data.metric_labels)
     parts += [
-        "</table>",
         "<h2>Method</h2><p>",
         f"Mixed ANOVA (within: session {p.sessions[0]} vs {p.sessions[1]}; between: group) "
         f"with Type {'III' if p.ss_type == 3 else 'II'} sums of squares. When the interaction "
@@ -566,6 +609,8 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
         notes.append(NO_SECTION)
     scope = table.scope(data.conditions, _TABLE_KEYS)
     records += run_procedure(metrics, likert, cfg.procedure, notes, order, names, scope)
+    if cfg.procedure.count_models:
+        records += count_records(metrics, _count_pairs(cfg.procedure), notes, order, scope)
     records += cronbach_records(likert_items(data.responses), cfg.procedure)
     checked = assumption_note(records, names)
     if checked:

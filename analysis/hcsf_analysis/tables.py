@@ -203,6 +203,8 @@ _TESTS = {
     "tukey": "Tukey HSD",
     "difference": "Difference (the procedure's chain)",
     "tost": "Equivalence (TOST)",
+    "gee_poisson": "Counts: Poisson GEE",
+    "gee_negbin": "Counts: negative-binomial GEE",
 }
 _EFFECTS = {"group": "Group", "session": "Session", "interaction": "Group × session"}
 
@@ -229,7 +231,7 @@ def _where(r: dict[str, Any]) -> str:
     sessions = r.get("sessions") or [1, 2]
     if r["measure"].endswith("_change"):
         return f"change {sessions[0]}→{sessions[1]}"
-    if r["test"] == "mixed_anova":
+    if r["test"] in ("mixed_anova", "gee_poisson", "gee_negbin"):
         return f"{sessions[0]} and {sessions[1]}"
     return "" if r["session"] is None else str(r["session"])
 
@@ -263,6 +265,11 @@ def _display_row(r: dict[str, Any], conditions: Conditions, names: MetricLabels)
             holm = f"{_fmt_p(r.get('p_holm'))} ({r['family']}, {r.get('family_size')} tests)"
             if r.get("family_size") == 1:
                 holm = f"{_fmt_p(r['p'])} (single test in {r['family']}: not adjusted)"
+    elif r["test"] in ("gee_poisson", "gee_negbin"):
+        what = _EFFECTS["interaction"]
+        diff = ""
+        stat = "" if _missing(r["chi2"]) else f"Wald χ²({r['df1']}) = {r['chi2']:.2f}"
+        size = "" if _missing(r["dispersion"]) else f"dispersion = {r['dispersion']:.2f}"
     else:
         what = _EFFECTS.get(r.get("effect") or "", "Group")
         diff = ""
@@ -296,6 +303,7 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "df1",
     "df2",
     "F",
+    "chi2",
     "p",
     "family",
     "family_size",
@@ -310,6 +318,7 @@ RESULT_COLUMNS: tuple[str, ...] = (
     "d_ci_high",
     "normality_p",
     "variance_p",
+    "dispersion",
     "ss_type",
     "n",
     "stars",
@@ -317,7 +326,9 @@ RESULT_COLUMNS: tuple[str, ...] = (
 """results.csv's columns: every test's statistic, its Holm-adjusted p and family where it
 is a verdict's test, its effect size (η²p of an ANOVA effect; Cohen's d with its 95% CI
 for a pair), and for an ANOVA its assumption checks (Shapiro–Wilk p of the residuals,
-Brown–Forsythe p of equal variances; a note, not a gate)."""
+Brown–Forsythe p of equal variances; a note, not a gate); for a count model
+(``gee_poisson``, ``gee_negbin``) the Wald χ² of group × session with df1 and the Pearson
+dispersion of the Poisson fit."""
 
 
 def _numeric_row(r: dict[str, Any]) -> dict[str, Any]:

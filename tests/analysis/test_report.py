@@ -7,12 +7,13 @@ import re
 import shutil
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from hcsf_analysis.hypotheses import CLAIMS
 from hcsf_analysis.labels import FILTER_METRICS, LIKERT_METRICS
 from hcsf_analysis.load import load_export
-from hcsf_analysis.procedure import RECORD_KEYS
+from hcsf_analysis.procedure import RECORD_KEYS, ProcedureConfig
 from hcsf_analysis.report import ReportConfig, analyze, build_report
 from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study, write_export
 
@@ -327,3 +328,24 @@ def test_an_export_made_before_the_analysis_section_uses_the_defaults_and_says_s
     assert all(v["verdict"] != "supported" or v["kind"] == "improves" or
                all(p.get("test") in ("tost", "difference") for p in v["pieces"])
                for v in body["verdicts"])  # fmt: skip
+
+
+@pytest.mark.slow  # a whole report
+def test_the_incident_counts_are_modelled_beside_the_anova(export: Path, tmp_path: Path) -> None:
+    analyze(export, tmp_path / "r", ReportConfig(static=False, progress=False))
+    stats = json.loads((tmp_path / "r" / "stats.json").read_text(encoding="utf-8"))
+    counts = [r for r in stats["records"] if r["test"] == "gee_poisson"]
+    measures = {(r["metric"], r["measure"]) for r in counts}
+    assert {("robustness", "failures_per_min"), ("over_reliance", "failures_per_min")} <= measures
+    for r in counts:
+        assert r["model"].startswith("GEE, Poisson family") and r["effect"] == "interaction"
+        assert r["note"] or (r["chi2"] >= 0 and 0 <= r["p"] <= 1 and r["dispersion"] > 0)
+    assert stats["provenance"]["options"]["count_models"] is True
+    results = pd.read_csv(tmp_path / "r" / "tables" / "results.csv")
+    rows = results[results["test"] == "gee_poisson"]
+    assert len(rows) == len(counts) and {"chi2", "dispersion"} <= set(results.columns)
+    index = (tmp_path / "r" / "index.html").read_text(encoding="utf-8")
+    assert "Incidents as counts" in index and "Dispersion" in index
+    off = ReportConfig(static=False, progress=False, procedure=ProcedureConfig(count_models=False))
+    result = analyze(export, tmp_path / "r2", off)
+    assert not [r for r in result.records if r["test"].startswith("gee_")]

@@ -1,0 +1,110 @@
+"""Measure: the incident count models (issue 29, item 6) — their cost and their null rate.
+
+1. Report time of an 83-participant synthetic study (the paper's sizes) with and without
+   the count models, same run, static images off; best of ``--repeats``.
+2. Over ``--studies`` null-label studies (groups shuffled, sessions
+   kept, as in bench_null_verdicts.py), how often the group × session interaction is significant (p < .05)
+   for each incident measure: the mixed ANOVA of the rate vs the Poisson GEE of the count,
+   for sessions 1–2 and the over-reliance sessions 1–3.
+
+    PYTHONPATH=platform:analysis python tests/bench/bench_counts.py [--studies 40] [--steps]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import tempfile
+import time
+from collections import Counter
+from dataclasses import replace
+from datetime import UTC, datetime
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def report_seconds(count_models: bool, repeats: int) -> float:
+    """Best wall time of `build_report` on the 83-participant study (steps, 5/10/5 min)."""
+    from hcsf_analysis.procedure import ProcedureConfig
+    from hcsf_analysis.report import ReportConfig, build_report
+    from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study
+
+    data = synthetic_study(SyntheticConfig(seed=1)).to_study_data()
+    cfg = ReportConfig(static=False, progress=False)
+    cfg = replace(cfg, procedure=ProcedureConfig(count_models=count_models))
+    best = float("inf")
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            build_report(data, Path(tmp) / "report", cfg)
+            best = min(best, time.perf_counter() - t)
+    return best
+
+
+def null_rates(studies: int, steps: bool) -> tuple[Counter, Counter, Counter]:
+    """(ANOVA hits, count-model hits, count models fitted) per (metric, measure)."""
+    import numpy as np
+    import pandas as pd
+
+    from hcsf_analysis.counts import COUNT_MEASURES, count_records
+    from hcsf_analysis.metrics import session_metrics, step_measures
+    from hcsf_analysis.procedure import run_procedure
+    from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study
+
+    wanted = {m.measure for m in COUNT_MEASURES}
+    anova, gee, fitted = Counter(), Counter(), Counter()
+    for seed in range(studies):
+        minutes = (1.0, 2.0, 1.0) if steps else (5.0, 10.0, 5.0)
+        data = synthetic_study(SyntheticConfig(steps=steps, minutes=minutes, seed=seed))
+        data = data.to_study_data()
+        measures = step_measures(data.steps, data.events) if steps else None
+        metrics = session_metrics(data, measures)
+        groups = data.participants.set_index("participant")["group"]
+        rng = np.random.default_rng(seed)
+        shuffled = dict(zip(groups.index, rng.permutation(groups.to_numpy()), strict=True))
+        metrics = metrics.assign(group=metrics["participant"].map(shuffled))
+        codes = data.conditions.codes
+        for r in run_procedure(metrics, pd.DataFrame(), None, [], codes):
+            if (
+                r["measure"] in wanted
+                and r["test"] == "mixed_anova"
+                and r["effect"] == "interaction"
+            ):
+                anova[(r["metric"], r["measure"])] += r["p"] < 0.05
+        pairs = {"robustness": (1, 2), "over_reliance": (1, 3)}
+        for r in count_records(metrics, pairs, [], codes):
+            if r["test"] == "gee_poisson" and r["p"] == r["p"]:
+                fitted[(r["metric"], r["measure"])] += 1
+                gee[(r["metric"], r["measure"])] += r["p"] < 0.05
+    return anova, gee, fitted
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--studies", type=int, default=40)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--steps", action="store_true")
+    parser.add_argument("--skip-timing", action="store_true")
+    args = parser.parse_args()
+    print(f"# {datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {platform.processor() or platform.machine()}"
+          f", {os.cpu_count()} CPUs")  # fmt: skip
+    if not args.skip_timing:
+        without = report_seconds(False, args.repeats)
+        with_counts = report_seconds(True, args.repeats)
+        print(f"report, 83 participants: without count models {without:.2f} s, with "
+              f"{with_counts:.2f} s, ratio {with_counts / without:.2f}")  # fmt: skip
+    t = time.perf_counter()
+    anova, gee, fitted = null_rates(args.studies, args.steps)
+    print(f"null-label studies: {args.studies} (steps: {args.steps}), "
+          f"{time.perf_counter() - t:.0f} s")  # fmt: skip
+    print("| metric | measure | ANOVA interactions p < .05 | Poisson GEE p < .05 (fitted) |")
+    print("|---|---|---|---|")
+    for key in sorted(set(anova) | set(gee)):
+        print(f"| {key[0]} | {key[1]} | {anova[key]}/{args.studies} | "
+              f"{gee[key]}/{fitted[key]} |")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
