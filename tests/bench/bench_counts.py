@@ -25,22 +25,34 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 
 
-def report_seconds(count_models: bool, repeats: int) -> float:
-    """Best wall time of `build_report` on the 83-participant study (steps, 5/10/5 min)."""
+def report_seconds(repeats: int) -> tuple[list[float], list[float], float]:
+    """Wall times of `build_report` on the 83-participant study (steps, 5/10/5 min)
+    without and with the count models, alternating; and the best time of the count
+    models alone on the same session metrics."""
+    from hcsf_analysis.counts import count_records
+    from hcsf_analysis.metrics import session_metrics
     from hcsf_analysis.procedure import ProcedureConfig
     from hcsf_analysis.report import ReportConfig, build_report
     from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study
 
     data = synthetic_study(SyntheticConfig(seed=1)).to_study_data()
-    cfg = ReportConfig(static=False, progress=False)
-    cfg = replace(cfg, procedure=ProcedureConfig(count_models=count_models))
-    best = float("inf")
+    base = ReportConfig(static=False, progress=False)
+    times: dict[bool, list[float]] = {False: [], True: []}
     for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            t = time.perf_counter()
-            build_report(data, Path(tmp) / "report", cfg)
-            best = min(best, time.perf_counter() - t)
-    return best
+        for on in (False, True):
+            cfg = replace(base, procedure=ProcedureConfig(count_models=on))
+            with tempfile.TemporaryDirectory() as tmp:
+                t = time.perf_counter()
+                build_report(data, Path(tmp) / "report", cfg)
+                times[on].append(time.perf_counter() - t)
+    metrics = session_metrics(data)
+    pairs = {"robustness": (1, 2), "over_reliance": (1, 3)}
+    alone = float("inf")
+    for _ in range(5):
+        t = time.perf_counter()
+        count_records(metrics, pairs, [], data.conditions.codes)
+        alone = min(alone, time.perf_counter() - t)
+    return times[False], times[True], alone
 
 
 def null_rates(studies: int, steps: bool) -> tuple[Counter, Counter, Counter]:
@@ -84,17 +96,18 @@ def null_rates(studies: int, steps: bool) -> tuple[Counter, Counter, Counter]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--studies", type=int, default=40)
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--steps", action="store_true")
     parser.add_argument("--skip-timing", action="store_true")
     args = parser.parse_args()
     print(f"# {datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {platform.processor() or platform.machine()}"
           f", {os.cpu_count()} CPUs")  # fmt: skip
     if not args.skip_timing:
-        without = report_seconds(False, args.repeats)
-        with_counts = report_seconds(True, args.repeats)
-        print(f"report, 83 participants: without count models {without:.2f} s, with "
-              f"{with_counts:.2f} s, ratio {with_counts / without:.2f}")  # fmt: skip
+        without, with_counts, alone = report_seconds(args.repeats)
+        print(f"report, 83 participants, alternating: without count models "
+              f"{', '.join(f'{t:.2f}' for t in without)} s; with "
+              f"{', '.join(f'{t:.2f}' for t in with_counts)} s; best ratio "
+              f"{min(with_counts) / min(without):.2f}; count models alone {alone:.3f} s")  # fmt: skip
     t = time.perf_counter()
     anova, gee, fitted = null_rates(args.studies, args.steps)
     print(f"null-label studies: {args.studies} (steps: {args.steps}), "
