@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
 
 from hcsf.cli import main
+from hcsf_analysis.provenance import export_hash
 from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study, write_export
 
 pytestmark = pytest.mark.filterwarnings("ignore")
@@ -39,6 +41,28 @@ def test_analyze_from_the_study_database(tmp_path: Path, monkeypatch, capsys) ->
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert (tmp_path / "report" / "index.html").is_file()
+    origin = json.loads((tmp_path / "report" / "stats.json").read_text())["provenance"]
+    database = str(tmp_path / "study.sqlite")
+    assert origin["source"] == f"study database {database} (its export deleted after the analysis)"
+    code = main(["analyze", "--from-db", "--out", str(tmp_path / "kept-report"), "--no-static",
+                 "--quiet", "--keep-export", str(tmp_path / "kept")])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    origin = json.loads((tmp_path / "kept-report" / "stats.json").read_text())["provenance"]
+    assert origin["source"] == f"study database {database}"
+    assert origin["export"] == str((tmp_path / "kept").resolve())
+    assert (tmp_path / "kept" / "participants.csv").is_file()
+    assert origin["export_hash"] == export_hash(tmp_path / "kept")
+    index = (tmp_path / "kept-report" / "index.html").read_text()
+    assert str(tmp_path / "kept") in index and database in index
+
+
+def test_keep_export_without_from_db_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
+    (tmp_path / "e").mkdir()
+    code = main(["analyze", str(tmp_path / "e"), "--out", str(tmp_path / "r"), "--quiet",
+                 "--keep-export", str(tmp_path / "k")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "--keep-export goes with --from-db" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize(

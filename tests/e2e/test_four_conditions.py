@@ -130,4 +130,4 @@ def test_a_fourth_condition_runs_from_assignment_to_the_report(
     assert code == 0, err
     from_db = json.loads((tmp_path / "from-db" / "stats.json").read_text())
     assert from_db["records"] == records
-    assert from_db["provenance"]["source"] == "study database"
+    assert from_db["provenance"]["source"].startswith("study database ")

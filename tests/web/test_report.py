@@ -75,6 +75,10 @@ def test_the_report_of_the_current_data_is_made_once_and_served_from_its_folder(
         index = client.get(f"/report/{state}/index.html")
         assert index.status_code == 200 and "Analysis of" in index.text
         assert "'unsafe-inline'" in index.headers["content-security-policy"]
+        kept = server.reports / f"{state}.export"  # the export it analysed, beside it
+        origin = client.get(f"/report/{state}/stats.json").json()["provenance"]
+        assert origin["export"] == str(kept.resolve()) and (kept / "sessions.csv").is_file()
+        assert origin["source"].startswith("study database ") and "deleted" not in origin["source"]
         made = server.reports / state / "index.html"
         stamp = made.stat().st_mtime_ns
         client.post("/report", data={"csrf": csrf_of(client, "/report")})  # nothing changed

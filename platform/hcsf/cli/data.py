@@ -38,6 +38,9 @@ def analyze_command(
     no_static: bool = typer.Option(False, "--no-static", help="Skip PNG/SVG export."),
     ss_type: int = typer.Option(3, "--ss-type", help="Mixed ANOVA sums of squares: 3 or 2."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    keep_export: Path = typer.Option(
+        None, "--keep-export", help="With --from-db: write the export here and keep it."
+    ),
 ) -> None:
     """Analyse a study: statistics, tables, figures and index.html (docs/analysis.md)."""
     import tempfile
@@ -49,6 +52,8 @@ def analyze_command(
         raise HcsfError(f"--ss-type must be 2 or 3, got {ss_type}")
     if (export_dir is None) == (not from_db):
         raise HcsfError("give either EXPORT_DIR or --from-db")
+    if keep_export is not None and not from_db:
+        raise HcsfError("--keep-export goes with --from-db (an EXPORT_DIR is kept already)")
     try:  # before the analysis's imports (seconds): a wrong path is refused at once
         check_target(out, export_dir)
         if export_dir is not None:
@@ -60,11 +65,18 @@ def analyze_command(
     from hcsf_analysis.report import ReportConfig
     from hcsf_analysis.report import analyze as run_analysis
 
+    source = None
+    if from_db:
+        from hcsf.store.db import describe
+
+        c = app_context(ctx)
+        kept = "" if keep_export is not None else " (its export deleted after the analysis)"
+        source = f"study database {describe(c.ready_engine())}{kept}"
     cfg = ReportConfig(
         static=not no_static,
         progress=not quiet,
         procedure=ProcedureConfig(ss_type=ss_type),
-        source="study database" if from_db else None,
+        source=source,
         software={"hcsf": __version__},
     )
     with tempfile.TemporaryDirectory(prefix="hcsf-analyze-") as tmp:
@@ -72,9 +84,9 @@ def analyze_command(
             if from_db:
                 from hcsf.store.export import export_study
 
-                c = app_context(ctx)
+                target = keep_export if keep_export is not None else Path(tmp) / "export"
                 export_dir = export_study(c.ready_engine(), c.protocol.study.id,
-                                          Path(tmp) / "export", c.settings.operator).path  # fmt: skip
+                                          target, c.settings.operator).path  # fmt: skip
             result = run_analysis(export_dir, out, cfg)
         except (ExportError, ReportFolderError) as e:
             raise HcsfError(str(e)) from None

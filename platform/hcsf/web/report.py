@@ -5,7 +5,9 @@ as a separate process from a worker thread, so the server keeps answering while 
 statistics run and the web app never imports the analysis package. Reports are kept under
 the data folder's `reports/`, one folder per *state* of the data (a fingerprint of the
 participants, allocations, session runs and answers): asking again while nothing changed
-opens the report already made. The report's files are served only from inside its folder.
+opens the report already made. Each report keeps the export it analysed beside it
+(``reports/<state>.export``, named in its provenance with the database). The report's
+files are served only from inside its folder.
 """
 
 from __future__ import annotations
@@ -92,6 +94,10 @@ class Reports:
     def path(self, state: str) -> Path:
         return self.folder / state
 
+    def export_path(self, state: str) -> Path:
+        """The export the report of ``state`` analysed, kept beside it (its provenance)."""
+        return self.folder / f"{state}.export"
+
     def ready(self, state: str) -> bool:
         return (self.path(state) / "index.html").is_file()
 
@@ -110,12 +116,15 @@ class Reports:
 
     def _run(self, ctx: AppContext, job: Job, actor: str) -> None:
         staging = self.folder / f".{job.state}.partial"
+        export = self.export_path(job.state)
         shutil.rmtree(staging, ignore_errors=True)
+        shutil.rmtree(export, ignore_errors=True)  # left by a failed run of this state
         self.folder.mkdir(parents=True, exist_ok=True)
         command = [sys.executable, "-m", "hcsf.cli", "--db", ctx.settings.url, "--operator", actor]
         if ctx.settings.protocol_dir is not None:
             command += ["--protocol", str(ctx.settings.protocol_dir)]
-        command += ["analyze", "--from-db", "--out", str(staging), "--no-static", "--quiet"]
+        command += ["analyze", "--from-db", "--out", str(staging), "--no-static", "--quiet",
+                    "--keep-export", str(export)]  # fmt: skip
         try:
             done = subprocess.run(command, capture_output=True, text=True,
                                   timeout=REPORT_TIMEOUT_S, env=os.environ.copy())  # fmt: skip
@@ -123,9 +132,10 @@ class Reports:
                 lines = (done.stderr or done.stdout).strip().splitlines()
                 job.error = lines[-1] if lines else f"hcsf analyze exited {done.returncode}"
                 shutil.rmtree(staging, ignore_errors=True)
+                shutil.rmtree(export, ignore_errors=True)
                 return
             target = self.path(job.state)
-            if target.exists():
+            if target.exists():  # made meanwhile: the export kept is the one beside it
                 shutil.rmtree(staging, ignore_errors=True)
             else:
                 staging.rename(target)
@@ -133,14 +143,18 @@ class Reports:
         except (OSError, subprocess.SubprocessError) as e:
             job.error = f"the analysis could not run: {e}"
             shutil.rmtree(staging, ignore_errors=True)
+            shutil.rmtree(export, ignore_errors=True)
         finally:
             job.done = True
 
     def _prune(self) -> None:
-        made = sorted((p for p in self.folder.iterdir() if p.is_dir() and not p.name.startswith(".")),
+        """Keep the newest `KEPT` reports, each with the export beside it."""
+        made = sorted((p for p in self.folder.iterdir() if p.is_dir() and not p.name.startswith(".")
+                       and not p.name.endswith(".export")),
                       key=lambda p: p.stat().st_mtime, reverse=True)  # fmt: skip
         for old in made[KEPT:]:
             shutil.rmtree(old, ignore_errors=True)
+            shutil.rmtree(self.export_path(old.name), ignore_errors=True)
 
     def newest(self) -> str | None:
         """The state of the newest finished report, if any."""
