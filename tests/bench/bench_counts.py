@@ -55,7 +55,7 @@ def report_seconds(repeats: int) -> tuple[list[float], list[float], float]:
     return times[False], times[True], alone
 
 
-def null_rates(studies: int, steps: bool) -> tuple[Counter, Counter, Counter]:
+def null_rates(studies: int, steps: bool, shuffle: int = 0) -> tuple[Counter, Counter, Counter]:
     """(ANOVA hits, count-model hits, count models fitted) per (metric, measure)."""
     import numpy as np
     import pandas as pd
@@ -74,7 +74,7 @@ def null_rates(studies: int, steps: bool) -> tuple[Counter, Counter, Counter]:
         measures = step_measures(data.steps, data.events) if steps else None
         metrics = session_metrics(data, measures)
         groups = data.participants.set_index("participant")["group"]
-        rng = np.random.default_rng(seed)
+        rng = np.random.default_rng(seed if shuffle == 0 else [seed, shuffle])
         shuffled = dict(zip(groups.index, rng.permutation(groups.to_numpy()), strict=True))
         metrics = metrics.assign(group=metrics["participant"].map(shuffled))
         codes = data.conditions.codes
@@ -99,6 +99,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--steps", action="store_true")
     parser.add_argument("--skip-timing", action="store_true")
+    parser.add_argument(
+        "--shuffle",
+        type=int,
+        default=0,
+        help="0: shuffle with default_rng(seed) as bench_null_verdicts.py; else default_rng([seed, N])",
+    )
     args = parser.parse_args()
     print(f"# {datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {platform.processor() or platform.machine()}"
           f", {os.cpu_count()} CPUs")  # fmt: skip
@@ -109,8 +115,8 @@ def main() -> None:
               f"{', '.join(f'{t:.2f}' for t in with_counts)} s; best ratio "
               f"{min(with_counts) / min(without):.2f}; count models alone {alone:.3f} s")  # fmt: skip
     t = time.perf_counter()
-    anova, gee, fitted = null_rates(args.studies, args.steps)
-    print(f"null-label studies: {args.studies} (steps: {args.steps}), "
+    anova, gee, fitted = null_rates(args.studies, args.steps, args.shuffle)
+    print(f"null-label studies: {args.studies} (steps: {args.steps}, shuffle {args.shuffle}), "
           f"{time.perf_counter() - t:.0f} s")  # fmt: skip
     print("| metric | measure | ANOVA interactions p < .05 | Poisson GEE p < .05 (fitted) |")
     print("|---|---|---|---|")
