@@ -47,7 +47,13 @@ _LATEX_ESCAPES = {
 }
 
 
-_LATEX_WORDS = {"η²p": r"$\eta^2_p$", "Δ": r"$\Delta$", "η": r"$\eta$", "γ": r"$\gamma$"}
+_LATEX_WORDS = {
+    "η²p": r"$\eta^2_p$",
+    "χ²": r"$\chi^2$",
+    "Δ": r"$\Delta$",
+    "η": r"$\eta$",
+    "γ": r"$\gamma$",
+}
 
 
 def _escape(text: Any) -> str:
