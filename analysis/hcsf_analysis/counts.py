@@ -50,7 +50,10 @@ class CountMeasure:
 COUNT_MEASURES: tuple[CountMeasure, ...] = (
     CountMeasure("out_of_track_per_min", ("out_of_track",), "minutes", "Out-of-track incidents"),
     CountMeasure(
-        "collisions_per_min_near_opponent", ("collision",), "minutes_within", "Collisions near the opponent"
+        "collisions_per_min_near_opponent",
+        ("collision",),
+        "minutes_within",
+        "Collisions near the opponent",
     ),
     CountMeasure("failures_per_min", ("out_of_track", "collision"), "minutes", "Failures"),
 )
