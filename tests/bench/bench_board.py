@@ -75,8 +75,8 @@ def measure(url: str, rounds: int) -> dict[str, float]:
     from hcsf.protocol import load_protocol, packaged_protocol_dir
     from hcsf.services.board import study_board
     from hcsf.store.db import make_engine, read_only
-    from hcsf.store.session_models import SessionRun
     from hcsf.store.run_lock import RunLock
+    from hcsf.store.session_models import SessionRun
     from hcsf.web.app import create_app
     from tests.web.conftest import log_in, uvicorn_thread
 
