@@ -54,10 +54,15 @@ def _judged(
     return evidence, evaluate(evidence, conditions, table=table), notes
 
 
+SHUFFLE_STREAM = 26
+"""Labels are shuffled with a stream of their own: `synthetic_study(seed)` draws from
+``default_rng(seed)``, whose first permutation could put the groups back as they were."""
+
+
 def _shuffled(metrics: pd.DataFrame, likert: pd.DataFrame, seed: int):
     """The same study with the participants' group labels shuffled (sessions kept)."""
     groups = metrics.drop_duplicates("participant").set_index("participant")["group"]
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng([seed, SHUFFLE_STREAM])  # not the stream the study was drawn from
     new = pd.Series(rng.permutation(groups.to_numpy()), index=groups.index)
     return (
         metrics.assign(group=metrics["participant"].map(new)),

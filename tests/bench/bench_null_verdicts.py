@@ -45,7 +45,11 @@ def null_label_verdicts(seed: int, steps: bool) -> tuple[list[dict], list[dict]]
     likert = likert_scores(data.responses, data.group_of())
     groups = data.participants.set_index("participant")["group"]
     shuffled = dict(
-        zip(groups.index, np.random.default_rng(seed).permutation(groups.to_numpy()), strict=True)
+        zip(
+            groups.index,
+            np.random.default_rng([seed, 26]).permutation(groups.to_numpy()),
+            strict=True,
+        )
     )
     metrics = metrics.assign(group=metrics["participant"].map(shuffled))
     likert = likert.assign(group=likert["participant"].map(shuffled))
