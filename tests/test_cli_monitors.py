@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hcsf.cli.sessions import _session_monitor
+from hcsf.cli.session_setup import session_monitor
 from hcsf.errors import HcsfError
 from hcsf.sim.track import Track
 
@@ -20,14 +20,14 @@ def oval() -> Track:
 
 
 def test_an_unassisted_session_needs_no_monitor_of_its_track(oval: Track) -> None:
-    assert _session_monitor(None, oval, "none") is None  # Q and V are then not logged
+    assert session_monitor(None, oval, "none") is None  # Q and V are then not logged
 
 
 def test_an_assisted_session_without_a_monitor_of_its_track_is_refused_with_the_command(
     oval: Track,
 ) -> None:
     with pytest.raises(HcsfError) as refused:
-        _session_monitor(None, oval, "hcsf")
+        session_monitor(None, oval, "hcsf")
     line = str(refused.value)
     assert "\n" not in line and "no monitor for track 'test-oval'" in line
     assert "`hcsf train --track FILE`" in line and "--monitor" in line
@@ -37,7 +37,7 @@ def test_the_shipped_monitor_serves_its_own_track_whatever_the_condition() -> No
     from hcsf.sim.track_io import default_circuit
 
     for kind in ("none", "hcsf", "lrsf"):
-        assert _session_monitor(None, default_circuit(), kind) is not None
+        assert session_monitor(None, default_circuit(), kind) is not None
 
 
 def test_train_takes_a_track_file(tmp_path) -> None:

@@ -12,17 +12,19 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import typer
 
-from hcsf.cli.monitor import monitor_for
 from hcsf.cli.options import app_context, command_group, levels_text, skill_levels, synthetic_level
+from hcsf.cli.session_setup import (
+    check_source,
+    open_rig,
+    open_wheel,
+    session_monitor,
+    synthetic_source,
+    wheel_name,
+)
 from hcsf.errors import HcsfError
-
-if TYPE_CHECKING:
-    from hcsf.safety.monitor import SafetyMonitor
-    from hcsf.sim.track import Track
 
 group = command_group("Drive and list study sessions.")
 
@@ -37,50 +39,6 @@ def _synthetic_skill(driver: str, levels: list[int]) -> int:
             f"--driver must be synthetic:SKILL with SKILL {levels_text(levels)}, got {driver!r}"
         )
     return level
-
-
-def _wheel_name(spec: str) -> str | None:
-    """``wheel`` → None (the first wheel), ``wheel:NAME`` → NAME; anything else is refused."""
-    kind, _, name = spec.partition(":")
-    if kind != "wheel" or (spec.endswith(":") and not name):
-        raise HcsfError(f"--input must be wheel or wheel:NAME, got {spec!r}")
-    return name or None
-
-
-def _check_source(driver: str | None, input_spec: str | None) -> None:
-    """Exactly one of --driver and --input."""
-    if driver is None and input_spec is None:
-        raise HcsfError(
-            "no input source: pass --input wheel[:NAME] to drive with this PC's wheel and pedals "
-            "or --driver synthetic:SKILL for a synthetic driver (a person also drives through "
-            "the browser drive view, `hcsf serve`)"
-        )
-    if driver is not None and input_spec is not None:
-        raise HcsfError("--driver and --input are two input sources: pass one of them")
-
-
-def _open_wheel(data_dir: Path, spec: str):
-    """The wheel of ``--input``, calibrated by the rig's stored calibration (one clear error
-    when there is none, it is damaged, SDL2 is missing or the device is not connected)."""
-    from hcsf.rig.wheel import WheelError, WheelInput
-    from hcsf.web.calibration import CalibrationError, calibration_path, load_calibration
-
-    name = _wheel_name(spec)
-    try:
-        stored = load_calibration(data_dir)
-    except CalibrationError as exc:
-        raise HcsfError(str(exc)) from None
-    if stored is None:
-        raise HcsfError(
-            f"the wheel is not calibrated ({calibration_path(data_dir)} does not exist): "
-            "calibrate it once on the drive view's /drive/calibrate (`hcsf serve`)"
-        )
-    try:
-        wheel = WheelInput(stored.calibration, name)
-    except WheelError as exc:
-        raise HcsfError(f"--input {spec}: {exc}") from None
-    typer.echo(f"reading the wheel {wheel.device}", err=True)
-    return wheel
 
 
 @group.command("run")
@@ -123,26 +81,26 @@ def session_run(
     if rig_kind not in RIG_KINDS:
         raise HcsfError(f"--rig must be one of {', '.join(RIG_KINDS)}, got {rig_kind!r}")
     c = app_context(ctx)
-    _check_source(driver, input_spec)
+    check_source(driver, input_spec)
     skill = None if driver is None else _synthetic_skill(driver, skill_levels(c.protocol))
     if input_spec is not None:
-        _wheel_name(input_spec)
+        wheel_name(input_spec)
     if not (minutes_scale > 0 and countdown >= 0):
         raise HcsfError("--minutes-scale must be > 0 and --countdown >= 0")
     engine = c.ready_engine()
     operator = c.settings.operator
     start = check_start(engine, c.protocol, code, number, operator, swept=_report_interrupted)
     condition = start.condition
-    wheel = None if input_spec is None else _open_wheel(c.settings.data_dir, input_spec)
+    wheel = None if input_spec is None else open_wheel(c.settings.data_dir, input_spec)
     try:
-        rig = _open_rig(rig_kind, seed, ac_host, ac_track)
+        rig = open_rig(rig_kind, seed, ac_host, ac_track)
     except BaseException:
         if wheel is not None:
             wheel.close()
         raise
     try:
-        safety = _session_monitor(monitor, rig.track, c.protocol.condition(condition).filter)
-        source = wheel or _synthetic_source(rig, skill, number, seed)
+        safety = session_monitor(monitor, rig.track, c.protocol.condition(condition).filter)
+        source = wheel or synthetic_source(rig, skill, number, seed)
         control = SessionControl()
         line = _ProgressLine(f"session {number} {code} [{condition}]", sys.stderr)
         _resume_on_enter(control)
@@ -174,14 +132,6 @@ def session_run(
         raise typer.Exit(1)
 
 
-def _synthetic_source(rig, skill: int | None, number: int, seed: int):
-    """The synthetic driver of ``skill`` in its ``number``-th session."""
-    from hcsf.rig import SyntheticInput
-
-    assert skill is not None  # _check_source: a driver when there is no wheel
-    return SyntheticInput.of_skill(rig, skill, session=number - 1, seed=seed)
-
-
 STOP_SIGNALS = {"SIGINT": "Ctrl-C", "SIGTERM": "SIGTERM"}
 """The signals that stop a running session (SIGTERM: what `kill` and `systemctl stop` send)."""
 
@@ -203,38 +153,6 @@ def _stopped_by_signals(control) -> Iterator[None]:
     finally:
         for name, handler in previous.items():
             signal.signal(getattr(signal, name), handler)
-
-
-def _open_rig(kind: str, seed: int, ac_host: str, ac_track: Path | None = None):
-    """The rig of ``--rig``; a rig that cannot be reached is one clear error."""
-    from hcsf.rig import AcConfig, AssettoCorsaRig, EmbeddedRig, RigError
-    from hcsf.sim.track_io import TrackFileError, load_track
-
-    if kind == "embedded":
-        return EmbeddedRig(seed=seed)
-    try:
-        track = None if ac_track is None else load_track(ac_track)
-        return AssettoCorsaRig(AcConfig(host=ac_host), track=track)
-    except (RigError, TrackFileError) as exc:
-        raise HcsfError(f"Assetto Corsa rig: {exc}") from None
-
-
-def _session_monitor(path: Path | None, track: Track, kind: str) -> SafetyMonitor | None:
-    """The monitor of a session on ``track``: an unassisted one (kind ``none``) needs none of
-    its track (Q and V are then not logged); an assisted one without one is refused, naming
-    the command that trains one."""
-    from hcsf.safety.loading import MonitorLoadError
-
-    try:
-        return monitor_for(path, track)
-    except MonitorLoadError as exc:
-        if kind == "none":
-            return None
-        raise HcsfError(
-            f"no monitor for track {track.name!r} ({exc}): train one in the embedded simulator "
-            "with `hcsf train --track FILE` (FILE: the track as a CSV, e.g. the one the "
-            "plugin describes), export it with `hcsf export-monitor` and pass it with --monitor"
-        ) from None
 
 
 class _ProgressLine:
