@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEBIAN_PACKAGES := postgresql chromium fonts-dejavu-core texlive-latex-base texlive-latex-recommended
 
-.PHONY: run test test-fast bench lint format system-deps venv
+.PHONY: run test test-fast bench lint format system-deps venv study-day-shots
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,10 @@ test-fast: $(STAMP) system-deps
 BENCH ?= *
 bench: $(STAMP)
 	for f in tests/bench/bench_$(BENCH).py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
+
+## docs/study-day.md's images from the browser tests' screenshots (run those tests first).
+study-day-shots: $(STAMP)
+	$(BIN)/python -m tests.web.study_day_shots
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .

@@ -26,7 +26,7 @@ def test_default_protocol_is_the_papers_study(protocol):
     ]
     hcsf = protocol.condition("hcsf")
     assert (hcsf.gamma, hcsf.candidates) == (0.7, 2000)
-    assert protocol.condition("unassisted").label == "None"
+    assert protocol.condition("unassisted").label == "Unassisted"  # the paper's word
     assert "may receive AI assistance" in protocol.session(2).briefing
     assert "No assistance" in protocol.session(1).briefing
 
@@ -84,6 +84,9 @@ def _edit(directory: Path, name: str, old: str, new: str) -> None:
          "unknown metric group 'ai'"),
         ("protocol.toml", "gamma = 0.7", "gamma = 1.7", "conditions[0].gamma"),
         ("skill_scale.toml", "level = 5", "level = 6", "levels[4].level"),
+        ("protocol.toml", "drive for {duration}.", "drive for {minutes}.",
+         "sessions[0].briefing: unknown placeholder {minutes}; only {duration} is filled in"),
+        ("protocol.toml", "drive for {duration}.", "drive for {duration.", "sessions[0].briefing"),
     ],
 )  # fmt: skip
 def test_malformed_protocol_is_refused_naming_file_and_key(protocol_dir, name, old, new, message):
@@ -109,6 +112,29 @@ def test_a_missing_file_is_named(protocol_dir):
 def test_a_lab_changes_durations_without_code(protocol_dir):
     _edit(protocol_dir, "protocol.toml", "duration_min = 10", "duration_min = 12.5")
     assert load_protocol(protocol_dir).session(2).duration_s == 750
+
+
+def test_a_briefing_says_the_length_the_session_really_runs(protocol, protocol_dir):
+    first, second = protocol.session(1), protocol.session(2)
+    assert (
+        first.briefing_for()
+        == "You will drive for 5 minutes. No assistance is provided in this session."
+    )
+    assert second.briefing_for().startswith("You will drive for 10 minutes. ")
+    assert (
+        first.briefing_for(0.05)
+        == "You will drive for 15 seconds. No assistance is provided in this session."
+    )
+    assert second.briefing_for(0.15).startswith("You will drive for 1 minute 30 seconds. ")
+    _edit(protocol_dir, "protocol.toml", "drive for {duration}.", "drive for five minutes.")
+    assert (
+        load_protocol(protocol_dir)
+        .session(1)
+        .briefing_for(0.05)
+        .startswith(
+            "You will drive for five minutes."  # a lab's own words are kept as written
+        )
+    )
 
 
 def test_fingerprint_follows_content(protocol, protocol_dir):

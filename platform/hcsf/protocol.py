@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import string
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -27,6 +28,7 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    field_validator,
     model_validator,
 )
 
@@ -114,6 +116,24 @@ class Condition(_Strict):
         return self
 
 
+BRIEFING_FIELDS = ("duration",)
+"""What a briefing may name in braces: ``{duration}``, the session's length in words."""
+
+
+def duration_words(seconds: float) -> str:
+    """A session's length as a participant reads it: "5 minutes", "15 seconds", "1 minute 30 seconds"."""
+    whole = max(round(seconds), 1)
+    minutes, rest = divmod(whole, 60)
+
+    def unit(n: int, word: str) -> str:
+        return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+    parts = ([unit(minutes, "minute")] if minutes else []) + (
+        [unit(rest, "second")] if rest else []
+    )
+    return " ".join(parts)
+
+
 class Session(_Strict):
     number: Annotated[int, Field(ge=1)]
     duration_min: Annotated[float, Field(gt=0)]
@@ -121,9 +141,27 @@ class Session(_Strict):
     briefing: str = ""
     questionnaire: list[str] = []
 
+    @field_validator("briefing")
+    @classmethod
+    def _briefing_fields_known(cls, briefing: str) -> str:
+        try:
+            named = [f for _, f, _, _ in string.Formatter().parse(briefing) if f is not None]
+        except ValueError as e:
+            raise ValueError(f"{e} (write a literal brace as {{{{ or }}}})") from None
+        unknown = [f for f in named if f not in BRIEFING_FIELDS]
+        if unknown:
+            raise ValueError(
+                f"unknown placeholder {{{unknown[0]}}}; only {{duration}} is filled in"
+            )
+        return briefing
+
     @property
     def duration_s(self) -> float:
         return self.duration_min * 60.0
+
+    def briefing_for(self, minutes_scale: float = 1.0) -> str:
+        """The briefing with ``{duration}`` filled in: the length this session really runs."""
+        return self.briefing.format(duration=duration_words(self.duration_s * minutes_scale))
 
 
 class Metric(_Strict):

@@ -116,4 +116,4 @@ def test_study_balance_reads_each_participants_current_group(engine, protocol, s
         ("unassisted", 0, pytest.approx(float("nan"), nan_ok=True)),
     ]
     assert table.anova_p is None  # a group of one: no test
-    assert balance_labels(protocol) == {"hcsf": "HCSF", "lrsf": "LRSF", "unassisted": "None"}
+    assert balance_labels(protocol) == {"hcsf": "HCSF", "lrsf": "LRSF", "unassisted": "Unassisted"}

@@ -51,9 +51,12 @@ def serve(
     host: str = "127.0.0.1",
     setup: SetupLink | None = None,
     live: LiveOptions | None = None,
+    protocol_dir: Path | None = None,
 ) -> Iterator[Server]:
-    """Run create_app under uvicorn in a thread until the caller is done."""
-    settings = settings_from(database_url=db_url, protocol_dir=packaged_protocol_dir())
+    """Run create_app under uvicorn in a thread until the caller is done (on the packaged
+    protocol unless ``protocol_dir`` names a lab's own)."""
+    settings = settings_from(database_url=db_url,
+                             protocol_dir=protocol_dir or packaged_protocol_dir())  # fmt: skip
     app = create_app(settings, setup, live)
     engine = make_engine(db_url)
     try:

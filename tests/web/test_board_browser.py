@@ -42,8 +42,10 @@ def _rows(page) -> list[str]:
 
 
 def _shot(page, name: str) -> None:
+    """The page as the experimenter sees it, 1400 × 900 (docs/study-day.md shows these)."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(ARTIFACTS / name), full_page=True)
+    page.screenshot(path=str(ARTIFACTS / name))
+    assert Image.open(ARTIFACTS / name).size == (SCREEN["width"], SCREEN["height"])
 
 
 def _open_run(server, code: str, number: int) -> int:

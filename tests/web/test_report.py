@@ -44,7 +44,7 @@ def _made(client: httpx.Client, timeout_s: float = 300) -> str:
 
 
 def _state(page: str) -> str:
-    return page.split("(state <code>")[1].split("</code>")[0]
+    return page.split('<code id="report-state">')[1].split("</code>")[0]
 
 
 @pytest.mark.slow

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
@@ -47,12 +48,12 @@ def serve_command(
 
     c = app_context(ctx)
     c.protocol  # noqa: B018 - a bad protocol is refused before the port is opened
-    live, login_hint = LiveOptions(), ""
+    live, login_hint, reports = LiveOptions(), "", None
     if demo:
         if not is_loopback(host):
             raise HcsfError("--demo serves on this computer only: leave --host at 127.0.0.1")
         _check_port(host, port)  # before minutes of simulation
-        c, login_hint = _demo_context(c, participants, minutes_scale, seed, workers)
+        c, login_hint, reports = _demo_context(c, participants, minutes_scale, seed, workers)
         live = LiveOptions(minutes_scale=minutes_scale, countdown_s=3.0, warm_up=True)
     with read_only(c.ready_engine()) as s:
         accounts = has_active_account(s)
@@ -81,7 +82,7 @@ def serve_command(
     if login_hint:
         typer.echo(f"demo: open {base}/login and {login_hint}")
     sys.stdout.flush()
-    _run_server(c, host, port, setup, live)
+    _run_server(c, host, port, setup, live, reports)
 
 
 def _sweep_before_serving(c: AppContext) -> None:
@@ -101,14 +102,16 @@ def _sweep_before_serving(c: AppContext) -> None:
 
 def _demo_context(
     c: AppContext, participants: int, minutes_scale: float, seed: int, workers: int | None
-) -> tuple[AppContext, str]:
+) -> tuple[AppContext, str, Path]:
     """Simulate the demo study into a new database, analyse it, and print where it all is;
-    returns the context on the demo database and how to log in."""
+    returns the context on the demo database, how to log in and its reports folder (the
+    report just made is the one /report opens: it is kept under the state of the data)."""
     from datetime import UTC, datetime
 
     from hcsf.context import AppContext
     from hcsf.store.export import export_study
     from hcsf.study.demo import build_demo_study
+    from hcsf.web.report import data_state
     from hcsf_analysis.report import ReportConfig, analyze
 
     if not 1 <= participants <= 200:
@@ -129,14 +132,16 @@ def _demo_context(
     settings = c.settings.model_copy(update={"database_url": url})
     demo = AppContext(settings)
     export = export_study(demo.ready_engine(), demo.protocol.study.id, folder / "export", "demo")
-    report = analyze(export.path, folder / "report",
+    state = data_state(demo.ready_engine(), demo.protocol.study.id)
+    report = analyze(export.path, folder / "reports" / state,
                      ReportConfig(static=False, progress=False, software={"hcsf": __version__}))  # fmt: skip
     typer.echo(
         f"demo: {len(built.simulated)} participants simulated, {', '.join(built.waiting)} "
         "registered and waiting for a live session"
     )
     typer.echo(f"demo: analysis report {report.folder / 'index.html'}")
-    return demo, f"log in as {built.username} with the password {built.password}"
+    login = f"log in as {built.username} with the password {built.password}"
+    return demo, login, folder / "reports"
 
 
 def _check_port(host: str, port: int) -> None:
@@ -157,7 +162,7 @@ SHUTDOWN_GRACE_S = 5
 closes them and aborts the running session."""
 
 
-def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
+def _run_server(c: AppContext, host: str, port: int, setup, live, reports=None) -> None:
     """Serve until SIGINT or SIGTERM; a session they stop is closed as aborted ("stopped by
     the operator"), reported, and the command exits 1 (0 when no session was running)."""
     import signal
@@ -166,7 +171,7 @@ def _run_server(c: AppContext, host: str, port: int, setup, live) -> None:
 
     from hcsf.web.app import create_app
 
-    app = create_app(c.settings, setup, live)
+    app = create_app(c.settings, setup, live, reports)
     host_ = app.state.live
 
     class Server(uvicorn.Server):

@@ -16,23 +16,27 @@ from __future__ import annotations
 import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.settings import Settings
+from hcsf.store.accounts import Login, find_login
+from hcsf.store.db import read_only
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.web import api, auth, dashboard, drive, live_routes, report, tablet
 from hcsf.web.deps import LoginRequired
 from hcsf.web.limits import BodyLimit, validation_message
 from hcsf.web.live import LiveHost, LiveOptions
 from hcsf.web.pages import HERE, render
-from hcsf.web.security import LoginRateLimit, SecurityHeaders, SetupLink
+from hcsf.web.security import LOGIN_COOKIE, LoginRateLimit, SecurityHeaders, SetupLink
 
 SECURITY_HEADERS = {
     "X-Frame-Options": "DENY",
@@ -44,12 +48,17 @@ SECURITY_HEADERS = {
 
 
 def create_app(
-    settings: Settings, setup_link: SetupLink | None = None, live: LiveOptions | None = None
+    settings: Settings,
+    setup_link: SetupLink | None = None,
+    live: LiveOptions | None = None,
+    reports_dir: Path | None = None,
 ) -> FastAPI:
     """The app on the study database and protocol that `settings` name.
 
     `setup_link` is the one-time link `hcsf serve` prints when no account exists yet; `live`
-    how the rig's sessions run (default: the protocol's full length, a 5 s countdown).
+    how the rig's sessions run (default: the protocol's full length, a 5 s countdown);
+    `reports_dir` where the analysis reports are kept (default: the data folder's `reports/`;
+    the demo keeps its own, its first report already made).
     """
     app = FastAPI(
         title="HCSF Study",
@@ -63,7 +72,7 @@ def create_app(
     app.state.context = AppContext(settings)
     app.state.setup_link = setup_link
     app.state.login_limit = LoginRateLimit()
-    app.state.reports = report.Reports(settings.data_dir / "reports")
+    app.state.reports = report.Reports(reports_dir or settings.data_dir / "reports")
     app.state.live = LiveHost(app.state.context, live)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
     # The API (every tablet tap) and the tablet page first: a request is matched against the
@@ -114,10 +123,26 @@ def create_app(
 
 
 def _error(request: Request, status_code: int, message: str) -> Response:
-    """A refusal: JSON under /api/, the error page elsewhere."""
+    """A refusal: JSON under /api/, the error page elsewhere (with the navigation for a
+    logged-in experimenter, so that a wrong link is never a dead end)."""
     if request.url.path.startswith("/api/"):
         return JSONResponse({"detail": message}, status_code=status_code)
-    return render(request, "error.html", status_code, message=message)
+    title = "Not found" if status_code == 404 else "Refused"
+    return render(request, "error.html", status_code, message=message, title=title,
+                  login=_login_of(request))  # fmt: skip
+
+
+def _login_of(request: Request) -> Login | None:
+    """The experimenter logged in with this request's cookie, for an error page's navigation;
+    None on the tablet's pages, without a login, or when the database cannot say."""
+    token = request.cookies.get(LOGIN_COOKIE)
+    if not token or request.url.path.startswith("/t/"):
+        return None
+    try:
+        with read_only(request.app.state.context.engine) as s:
+            return find_login(s, token)
+    except (HcsfError, SQLAlchemyError):
+        return None
 
 
 @asynccontextmanager

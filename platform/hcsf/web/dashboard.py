@@ -26,7 +26,7 @@ from hcsf.services.participants import register as register_participant
 from hcsf.store.db import read_only
 from hcsf.store.participants import list_participants
 from hcsf.store.studies import ProtocolMismatch
-from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
+from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, KnownCode, Proto
 from hcsf.web.pages import render
 
 router = APIRouter()
@@ -99,7 +99,7 @@ def register(
 
 @router.post("/participants/{code}/assign")
 def assign_participant(
-    request: Request, db: Db, protocol: Proto, login: CheckedLogin, code: str
+    request: Request, db: Db, protocol: Proto, login: CheckedLogin, code: KnownCode
 ) -> Response:
     """Allocate a participant by the protocol's method (hcsf assign): concealed until done."""
     try:
@@ -123,6 +123,14 @@ def participant(
 ) -> Response:
     """One participant: group, the protocol's sessions and questionnaires, tablet links (the
     one just opened as a QR code, until its questionnaire is finished)."""
+    return _participant_page(request, db, protocol, login, code, tablet=tablet, session=session)
+
+
+def _participant_page(
+    request: Request, db, protocol, login, code: str, status_code: int = 200, error: str = "",
+    tablet: str = "", session: int = 0,
+) -> Response:  # fmt: skip
+    """The participant's page; with ``error``, a refusal shown above it (nothing written)."""
     from hcsf.store.participants import ParticipantError, get_participant
     from hcsf.store.progress import participant_progress
 
@@ -137,9 +145,9 @@ def participant(
     labels = {c.code: c.label for c in protocol.conditions}
     live = request.app.state.live.running()
     handover = _handover(request, code, tablet, session, progress)
-    return _page(request, "participant.html", login, person=person, group=group,
+    return _page(request, "participant.html", login, status_code, person=person, group=group,
                  progress=progress, labels=labels, tablet=tablet, handover=handover,
-                 due=next_due(progress), live=live)  # fmt: skip
+                 due=next_due(progress), live=live, error=error)  # fmt: skip
 
 
 def not_found(request: Request, login, message: str) -> Response:
@@ -172,10 +180,16 @@ def next_due(progress) -> int | None:
 
 @router.post("/participants/{code}/tablet/{number}")
 def open_tablet_link(
-    request: Request, db: Db, protocol: Proto, login: CheckedLogin, code: str, number: int
+    request: Request, db: Db, protocol: Proto, login: CheckedLogin, code: KnownCode, number: int
 ) -> Response:
-    """A new tablet link for this participant's questionnaire after session `number`."""
-    token = tablet_link(db, protocol, code, number, login.username)
+    """A new tablet link for this participant's questionnaire after session `number`; a
+    refusal (not driven yet, no such session) is shown on their page."""
+    try:
+        token = tablet_link(db, protocol, code, number, login.username)
+    except ProtocolMismatch:
+        raise  # the study's protocol changed under this server: 409 (app.py)
+    except HcsfError as e:
+        return _participant_page(request, db, protocol, login, code, 400, str(e))
     return RedirectResponse(f"/participants/{code}?tablet={token}&session={number}",
                             status_code=303)  # fmt: skip
 

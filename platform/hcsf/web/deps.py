@@ -104,3 +104,19 @@ Proto = Annotated[Protocol, Depends(protocol)]
 CurrentLogin = Annotated[Login, Depends(current_login)]
 CheckedLogin = Annotated[Login, Depends(checked_login)]
 Tablet = Annotated[TabletScope, Depends(tablet)]
+
+
+def known_code(code: str, login: CurrentLogin, db: Db, protocol: Proto) -> str:
+    """The path's participant code once the study has that participant (after the login, so
+    that nobody learns which codes exist); else 404, the error page with the navigation."""
+    from hcsf.store.participants import ParticipantError, get_participant
+
+    try:
+        with read_only(db) as s:
+            get_participant(s, protocol.study.id, code)
+    except ParticipantError as e:
+        raise HTTPException(404, str(e)) from None
+    return code
+
+
+KnownCode = Annotated[str, Depends(known_code)]

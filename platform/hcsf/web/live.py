@@ -290,7 +290,7 @@ class LiveHost:
                 control=SessionControl(),
                 publisher=Publisher(),
                 input=LiveInput() if driver == "person" else None,
-                briefing=session.briefing,
+                briefing=session.briefing_for(self.options.minutes_scale),
                 duration_s=session.duration_s * self.options.minutes_scale,
                 started_by=actor,
             )

@@ -22,7 +22,7 @@ from fastapi.responses import FileResponse, RedirectResponse, Response
 from hcsf.errors import HcsfError
 from hcsf.store.accounts import Login, find_login
 from hcsf.store.db import read_only
-from hcsf.web.deps import CheckedLogin, CurrentLogin
+from hcsf.web.deps import CheckedLogin, CurrentLogin, KnownCode
 from hcsf.web.live import LiveHost, LiveSession, frame_json
 from hcsf.web.pages import render
 from hcsf.web.security import LOGIN_COOKIE
@@ -54,7 +54,7 @@ def _page(request: Request, login: Login, status_code: int = 200, **values: Any)
 def start_session(
     request: Request,
     login: CheckedLogin,
-    code: str,
+    code: KnownCode,
     number: int,
     driver: Annotated[str, Form()] = "person",
     skill: Annotated[str, Form()] = "3",

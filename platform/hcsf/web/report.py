@@ -101,6 +101,10 @@ class Reports:
     def ready(self, state: str) -> bool:
         return (self.path(state) / "index.html").is_file()
 
+    def made_at(self, state: str) -> datetime:
+        """When the report of ``state`` was finished (its index.html written), in UTC."""
+        return datetime.fromtimestamp((self.path(state) / "index.html").stat().st_mtime, UTC)
+
     def start(self, ctx: AppContext, state: str, actor: str) -> Job:
         """Start the analysis of `state` unless it is made or being made; the job either way."""
         with self.lock:
@@ -175,9 +179,10 @@ def report_page(request: Request, db: Db, login: CurrentLogin) -> Response:
     state = data_state(db, ctx.protocol.study.id)
     cache = reports(request)
     job = cache.job if cache.job is not None and cache.job.state == state else None
-    newest = cache.newest()
-    return render(request, "report.html", login=login, state=state, ready=cache.ready(state),
-                  job=job, newest=newest if newest != state else None)  # fmt: skip
+    newest, ready = cache.newest(), cache.ready(state)
+    return render(request, "report.html", login=login, state=state, ready=ready, job=job,
+                  made_at=cache.made_at(state) if ready else None,
+                  newest=newest if newest != state else None)  # fmt: skip
 
 
 @router.post("/report")
