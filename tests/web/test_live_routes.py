@@ -14,7 +14,7 @@ from sqlalchemy import func, select
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 
-from hcsf.protocol import load_protocol, packaged_protocol_dir
+from hcsf.protocol import duration_words, load_protocol, packaged_protocol_dir
 from hcsf.store.accounts import add_experimenter
 from hcsf.store.db import make_engine, read_only, transaction
 from hcsf.store.models import AuditLog
@@ -90,6 +90,11 @@ def test_a_session_started_from_the_dashboard_streams_and_is_recorded(live_serve
         live_page = client.get("/live").text
         assert "P001" in live_page and 'src="/vendor/plotly.min.js"' in live_page
         assert 'id="form-abort"' in live_page and "Briefing: You will drive" in live_page
+        seconds = duration_words(
+            load_protocol(packaged_protocol_dir()).session(1).duration_s * SCALE
+        )
+        assert f"Briefing: You will drive for {seconds}." in live_page  # its real length
+        assert "Unassisted ·" in live_page and "<code>unassisted</code>" not in live_page
         assert "watch it live" in client.get("/participants/P001").text
 
         with _ws(live_server, client) as ws:

@@ -63,6 +63,12 @@ def test_serve_demo_comes_up_on_loopback_with_real_data(env, db_url, tmp_path: P
             assert "Start session 1" in waiting
             assert "P001" in client.get("/participants").text
             assert "experimenter_added" in client.get("/audit").text
+            made = client.get("/report").text  # the demo's report is the current data's
+            assert 'id="report-ready"' in made and "Make the report" not in made
+            state = re.search(r'href="/report/([0-9a-f]{16})/index\.html"', made).group(1)
+            assert (report.parent.name, report.parent.parent.name) == (state, "reports")
+            opened = client.get(f"/report/{state}/index.html")
+            assert opened.status_code == 200 and "text/html" in opened.headers["content-type"]
     finally:
         output = stop(process)
     assert "Traceback" not in output, output
