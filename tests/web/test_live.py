@@ -74,7 +74,7 @@ def _steps(context, run_id: int) -> int:
 def test_a_synthetic_session_runs_pauses_resumes_and_is_recorded(host, context):
     live = host.start("P001", 1, driver="synthetic", skill=3, actor="alice")
     assert live.input is None and live.condition == "unassisted"
-    assert live.briefing.startswith("You will drive for 30 seconds. ")  # 5 min × 0.1, not five
+    assert live.briefing.startswith("You will drive for 6 seconds. ")  # 5 min × SCALE, not five
     _until(lambda: (f := live.publisher.latest()) is not None and f.step >= 30)
     frame = live.publisher.latest()
     assert frame.value is not None and frame.wall_time > 0

@@ -82,7 +82,9 @@ def test_the_report_of_the_current_data_is_made_once_and_served_from_its_folder(
         made = server.reports / state / "index.html"
         stamp = made.stat().st_mtime_ns
         client.post("/report", data={"csrf": csrf_of(client, "/report")})  # nothing changed
-        assert 'id="report-ready"' in client.get("/report").text  # at once: no new analysis
+        again = client.get("/report").text
+        assert 'id="report-ready"' in again  # at once: no new analysis
+        assert "Make the report" not in again  # and nothing offered to make again
         assert made.stat().st_mtime_ns == stamp
         for bad in ("../../study.sqlite", "%2e%2e/%2e%2e/study.sqlite", "/etc/passwd"):
             assert client.get(f"/report/{state}/{bad}").status_code == 404
@@ -92,6 +94,6 @@ def test_the_report_of_the_current_data_is_made_once_and_served_from_its_folder(
 
             add_participant(s, PROTOCOL.study.id, "P100", 3, "tester")
         after = client.get("/report").text
-        assert _state(after) != state and "An earlier report" in after
+        assert _state(after) != state and "The last report made, of older data" in after
     with httpx.Client(base_url=server.url, timeout=TIMEOUT_S) as anonymous:
         assert anonymous.get(f"/report/{state}/index.html").status_code == 303  # login first
