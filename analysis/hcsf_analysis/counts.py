@@ -26,6 +26,7 @@ from scipy import stats as sps
 
 __all__ = [
     "COUNT_MEASURES",
+    "EQUIVALENT_RATIO",
     "OVERDISPERSED",
     "CountMeasure",
     "count_interaction",
@@ -35,6 +36,11 @@ __all__ = [
 
 OVERDISPERSED = 1.5
 """Pearson dispersion above which the negative-binomial GEE is fitted beside the Poisson."""
+
+
+EQUIVALENT_RATIO = 1.25
+"""The equivalence margin of a pair's ratio of rate ratios (the verdicts' TOST on the count
+model): within 0.8–1.25, the conventional bioequivalence band, on the log scale ±log 1.25."""
 
 
 @dataclass(frozen=True)
@@ -127,6 +133,38 @@ def _wald(result: Any, first: int) -> tuple[float, int, float]:
     return chi2, len(beta), float(sps.chi2.sf(chi2, len(beta)))
 
 
+def _pair_contrasts(
+    result: Any, names: list[str], groups: list[str], later: Any, alpha: float = 0.05
+) -> list[dict[str, Any]]:
+    """Every pair's (a before b) log ratio of rate ratios, later session / first session
+    of a over that of b, with its robust SE, two-sided Wald p and its TOST against
+    ±log `EQUIVALENT_RATIO` (the 1 − 2·alpha interval; two sessions: one column each)."""
+    beta = np.asarray(result.params)
+    cov = np.asarray(result.cov_params())
+    column = {g: names.index(f"group[{g}]:session[{later}]") for g in groups[1:]}
+    margin = float(np.log(EQUIVALENT_RATIO))
+    z_tost = float(sps.norm.ppf(1 - alpha))
+    out = []
+    for i, a in enumerate(groups):
+        for b in groups[i + 1 :]:
+            c = np.zeros(len(beta))
+            if a in column:
+                c[column[a]] += 1.0
+            if b in column:
+                c[column[b]] -= 1.0
+            est, se = float(c @ beta), float(np.sqrt(c @ cov @ c))
+            z = est / se if se > 0 else np.nan
+            p_tost = max(sps.norm.sf((est + margin) / se), sps.norm.cdf((est - margin) / se))
+            out.append(
+                {
+                    "a": a, "b": b, "log_ratio": est, "se": se, "z": z,
+                    "p": float(2 * sps.norm.sf(abs(z))), "tost_p": float(p_tost),
+                    "ci": [est - z_tost * se, est + z_tost * se], "margin": margin,
+                }
+            )  # fmt: skip
+    return out
+
+
 def _nb_alpha(y: np.ndarray, mu: np.ndarray, n_params: int) -> float:
     """Moment estimate of the negative binomial's α (Var = μ + α μ²), Cameron & Trivedi:
     Σ((y − μ)² − y) / μ² over the residual df; at least 1e-3."""
@@ -150,7 +188,10 @@ def count_interaction(frame: pd.DataFrame, order: Sequence[str] | None = None) -
     dict
         ``chi2``, ``df1``, ``p`` (Wald test, bias-reduced robust SE), ``dispersion`` (Pearson χ² / df
         of the Poisson fit), ``params`` (name → log rate-ratio), ``n`` (participants),
-        ``rows``, and when overdispersed ``nb_alpha``, ``nb_chi2``, ``nb_p``; or ``note``
+        ``rows``, ``pairs`` (each pair of groups, a before b in ``order``: ``log_ratio``, the
+        log of a's rate ratio later / first session over b's, its ``se``, ``z``, ``p``, and
+        ``tost_p`` with the 90% ``ci`` against ±``margin`` = log `EQUIVALENT_RATIO`), and when
+        overdispersed ``nb_alpha``, ``nb_chi2``, ``nb_p``; or ``note``
         (with NaN statistics) when the model cannot be fitted: fewer than two groups or
         sessions, or a group × session cell without an event.
     """
@@ -178,6 +219,10 @@ def count_interaction(frame: pd.DataFrame, order: Sequence[str] | None = None) -
     out["chi2"], out["df1"], out["p"] = _wald(result, first)
     out["dispersion"] = pearson_dispersion(y, mu, x.shape[1])
     out["params"] = dict(zip(names, np.asarray(result.params).tolist(), strict=True))
+    sessions = sorted(pd.unique(data["session"]))
+    if len(sessions) == 2:
+        present = [g for g in order if g in set(data["group"])]
+        out["pairs"] = _pair_contrasts(result, names, present, sessions[1])
     if out["dispersion"] > OVERDISPERSED:
         alpha = _nb_alpha(y, mu, x.shape[1])
         nb = _fit(data, x, sm.families.NegativeBinomial(alpha=alpha))
@@ -223,6 +268,7 @@ def _record(metric: str, m: CountMeasure, sessions: Sequence[int], fit: dict[str
             "dispersion": fit["dispersion"],
             "overdispersed": bool(fit["dispersion"] > OVERDISPERSED),
             "nb_alpha": fit.get("nb_alpha"),
+            "pairs": None if nb else fit.get("pairs"),
             "note": fit["note"],
             "stars": stars(p),
         }

@@ -53,6 +53,7 @@ import numpy as np
 import pandas as pd
 
 from hcsf_analysis.conditions import Condition, Conditions
+from hcsf_analysis.counts import EQUIVALENT_RATIO
 from hcsf_analysis.labels import (
     CORE_METRICS,
     MetricLabels,
@@ -67,6 +68,7 @@ from hcsf_analysis.stats import cohen_d_ci, holm, tost
 
 __all__ = [
     "CLAIMS",
+    "COUNT",
     "SUBJECT_KIND",
     "VERDICTS",
     "Claim",
@@ -113,14 +115,21 @@ class Claim:
     measures: tuple[tuple[str, str], ...]  # (metric, measure); change scores end in _change
 
 
+COUNT = "_count"
+"""The suffix of a piece judged on the count model (``failures_per_min_count``: the GEE of
+the failures with exposure, `hcsf_analysis.counts`) beside the ANOVA of the rate."""
+
 _SAFETY = (
     ("robustness", "failures_per_min"),
     ("robustness", "out_of_track_per_min"),
     ("robustness", "failures_per_min_change"),
+    ("robustness", "failures_per_min" + COUNT),
+    ("robustness", "out_of_track_per_min" + COUNT),
 )
 _ROBUST = (
     *_SAFETY,
     ("robustness", "collisions_per_min_near_opponent"),
+    ("robustness", "collisions_per_min_near_opponent" + COUNT),
     ("robustness", "likert"),
     ("robustness", "likert_change"),
 )
@@ -294,6 +303,69 @@ def _gated(
     return chain, _pair(records, pair, session=s2, **same)
 
 
+def _base(measure: str) -> str:
+    """The measure a piece is about: ``failures_per_min`` for ``failures_per_min_change``
+    and ``failures_per_min_count``."""
+    return measure.removesuffix("_change").removesuffix(COUNT)
+
+
+def _count_piece(
+    records: list[dict[str, Any]],
+    metric: str,
+    measure: str,
+    subject: str,
+    other: str,
+    cfg: ProcedureConfig,
+) -> list[dict[str, Any]]:
+    """The difference and TOST records of a count-model piece: the Poisson GEE's group ×
+    session Wald test as the gate, then the pair's ratio of rate ratios (session 2 / 1 of
+    the subject over the other's; log scale), and its TOST against ±log
+    `hcsf_analysis.counts.EQUIVALENT_RATIO`. Empty when no model was fitted."""
+    sessions = list(cfg.sessions)
+    fit = _find(records, test="gee_poisson", metric=metric, measure=_base(measure),
+                sessions=sessions)  # fmt: skip
+    if fit is None or fit.get("note") or not fit.get("pairs"):
+        return []
+    pair = next((q for q in fit["pairs"] if {q["a"], q["b"]} == {subject, other}), None)
+    if pair is None:
+        return []
+    sign = 1.0 if pair["a"] == subject else -1.0
+    est, lo, hi = sign * pair["log_ratio"], sign * pair["ci"][0], sign * pair["ci"][1]
+    chain = [("GEE Wald χ² of group × session", fit["p"])]
+    if fit["p"] < cfg.level:
+        chain.append(("GEE rate-ratio contrast", pair["p"]))
+    common = {
+        **dict.fromkeys(RECORD_KEYS),
+        "metric": metric,
+        "measure": measure,
+        "session": None,
+        "sessions": sessions,
+        "a": subject,
+        "b": other,
+        "diff": est,
+        "ratio": float(np.exp(est)),
+        "n": fit["n"],
+        "lower_is_better": True,
+    }
+    difference = {
+        **common,
+        "test": "difference",
+        "p": max(p for _, p in chain),
+        "chain": [{"test": t, "p": p} for t, p in chain],
+        "ci": None,
+    }
+    equivalence = {
+        **common,
+        "test": "tost",
+        "p": pair["tost_p"],
+        "margin": pair["margin"],
+        "unit": "log rate ratio",
+        "ci": [lo, hi] if sign > 0 else [hi, lo],
+        "ci_level": 1 - 2 * 0.05,
+    }
+    return [difference, equivalence]
+
+
 def _piece(
     records: list[dict[str, Any]],
     metrics: pd.DataFrame,
@@ -306,6 +378,8 @@ def _piece(
     cfg: ProcedureConfig,
 ) -> list[dict[str, Any]]:
     """The difference and TOST records of one piece (empty when it was never tested)."""
+    if measure.endswith(COUNT):
+        return _count_piece(records, metric, measure, subject, other, cfg)
     gate = _gated(records, metric, measure, {subject, other}, cfg)
     if gate is None:
         return []
@@ -340,7 +414,7 @@ def _piece(
         "n": eq["n_a"] + eq["n_b"],
         "n_a": eq["n_a"],
         "n_b": eq["n_b"],
-        "lower_is_better": measure.removesuffix("_change") in _LOWER,
+        "lower_is_better": _base(measure) in _LOWER,
     }
     difference = {
         **common,
@@ -499,6 +573,8 @@ def _carried(verdict: str, by: str, diff: dict[str, Any], eq: dict[str, Any]) ->
     if by == "difference":
         test = diff["chain"][-1]["test"]
         side = "in HCSF's favour" if verdict == "supports" else "against HCSF"
+        if diff["measure"].endswith(COUNT):
+            side += f" (ratio of rate ratios {_number(diff['ratio'])})"
         return f"{test} {side}, Holm {p_diff}{diff['stars']}"
     ci = eq["ci"]
     if ci is None or ci[0] is None or not np.isfinite(ci[0]):
@@ -506,6 +582,10 @@ def _carried(verdict: str, by: str, diff: dict[str, Any], eq: dict[str, Any]) ->
         return f"neither: difference Holm {p_diff}; {tost_text}"
     interval = f"{round(eq['ci_level'] * 100)}% CI [{_number(ci[0])}, {_number(ci[1])}]"
     margin = f"±{eq['margin']:g} {eq['unit']}"
+    if eq["measure"].endswith(COUNT):  # the log ratio of rate ratios, shown as ratios
+        ratios = f"[{_number(np.exp(ci[0]))}, {_number(np.exp(ci[1]))}]"
+        interval = f"{round(eq['ci_level'] * 100)}% CI of the ratio of rate ratios {ratios}"
+        margin = f"rate ratio within {1 / EQUIVALENT_RATIO:g}–{EQUIVALENT_RATIO:g}"
     if by == "tost":
         return f"TOST {margin}: equivalent, Holm {p_eq}, {interval}"
     return f"neither: difference Holm {p_diff}; TOST {margin} Holm {p_eq}, {interval}"

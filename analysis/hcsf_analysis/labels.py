@@ -9,8 +9,11 @@ holds them, and shows a readable form of the id only for a metric the protocol g
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from numbers import Integral, Real
+from typing import Any
 
 CORE_METRICS: tuple[str, ...] = ("robustness", "agency", "comfort", "satisfaction")
 FILTER_METRICS: tuple[str, ...] = (
@@ -53,8 +56,12 @@ MEASURE_LABELS: dict[str, str] = {
     "jerk_mean": "average jerk (all steps)",
     "jerk_mean_intervened": "average jerk (intervened steps)",
     "skill": "initial skill",
+    "out_of_track_per_min_count": "out-of-track incidents as counts (GEE rate ratio)",
+    "collisions_per_min_near_opponent_count": "collisions (< 3 m) as counts (GEE rate ratio)",
+    "failures_per_min_count": "failures as counts (GEE rate ratio)",
 }
-"""Readable names of the measures in the test records (``measure``, without ``_change``)."""
+"""Readable names of the measures in the test records (``measure``, without ``_change``;
+``<measure>_count``: a verdict's piece from the count model of that rate)."""
 
 
 OTHER_METRIC_NAMES: dict[str, str] = {
@@ -115,6 +122,25 @@ def measure_label(metric: str, measure: str, names: MetricLabels | None = None) 
     else:
         text = MEASURE_LABELS.get(base, base.replace("_", " "))
     return f"{text} (change)" if measure.endswith("_change") else text
+
+
+def whole_df(df: Any) -> Any:
+    """A degree of freedom as an int where it is a whole number (80.0 → 80), so tables and
+    CSVs print "F(2, 80)" and not "F(2.0, 80.0)"; a fractional one (Welch's 57.3) and a
+    missing one (None, NaN → None) are kept as they are."""
+    if df is None or (isinstance(df, Real) and not math.isfinite(df)):
+        return None
+    if isinstance(df, Integral) or float(df).is_integer():
+        return int(df)
+    return float(df)
+
+
+def format_df(df: Any) -> str:
+    """A degree of freedom as the tables print it: "80", or "57.3" for a fractional one."""
+    value = whole_df(df)
+    if value is None:
+        return "n/a"
+    return str(value) if isinstance(value, int) else f"{value:.1f}"
 
 
 def format_p(p: float | None) -> str:

@@ -72,8 +72,9 @@ NO_SECTION = (
 
 def table_key(metric: str, measure: str) -> str:
     """The metric table's row of a record: the questionnaire metric for a Likert score,
-    else the trajectory measure (``failures_per_min_change`` → ``failures_per_min``)."""
-    base = measure.removesuffix("_change")
+    else the trajectory measure (``failures_per_min_change`` and the count model's
+    ``failures_per_min_count`` → ``failures_per_min``)."""
+    base = measure.removesuffix("_change").removesuffix("_count")
     return metric if base == "likert" else base
 
 

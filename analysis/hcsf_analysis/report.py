@@ -29,7 +29,7 @@ from hcsf_analysis.counts import OVERDISPERSED, count_records
 from hcsf_analysis.exclusions import POLICY, apply_exclusions
 from hcsf_analysis.folder import check_target, discard, staging, swap_in
 from hcsf_analysis.hypotheses import evaluate, evidence_records, prose, summary
-from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels, measure_label
+from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels, format_df, measure_label
 from hcsf_analysis.load import ExportError, StudyData, load_export
 from hcsf_analysis.metric_table import NO_SECTION, MetricTable, metric_table
 from hcsf_analysis.metrics import (
@@ -227,7 +227,7 @@ def _counts_html(records: list[dict[str, Any]], names: MetricLabels) -> list[str
     ]
     for r in rows:
         model = "negative binomial" if r["test"] == "gee_negbin" else "Poisson"
-        chi2 = "" if _nan(r["chi2"]) else f"{r['chi2']:.2f} ({r['df1']})"
+        chi2 = "" if _nan(r["chi2"]) else f"{r['chi2']:.2f} ({format_df(r['df1'])})"
         p = "" if _nan(r["p"]) else f"{r['p']:.3f}"
         disp = "" if _nan(r["dispersion"]) else f"{r['dispersion']:.2f}"
         what = measure_label(r["metric"], r["measure"], names)

@@ -11,13 +11,17 @@ reviewer can re-run any of them in SPSS, JASP or R and compare.
 from __future__ import annotations
 
 import warnings
-from functools import lru_cache
-from itertools import combinations
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
+
+from hcsf_analysis.summary_stats import (
+    anova_from_summary,
+    tost_from_summary,
+    tukey_from_summary,
+)
 
 __all__ = [
     "assumption_checks",
@@ -31,6 +35,12 @@ __all__ = [
     "tost",
     "tukey_hsd",
 ]
+
+
+def _frame(values: Any, groups: Any) -> pd.DataFrame:
+    """The values (y) and their groups (g), rows with a missing value or group dropped."""
+    frame = pd.DataFrame({"y": np.asarray(values, dtype="float64"), "g": np.asarray(groups)})
+    return frame.dropna()
 
 
 def _ordered_levels(groups: pd.Series, order: tuple[str, ...] | None) -> list[str]:
@@ -63,22 +73,9 @@ def one_way_anova(values: Any, groups: Any) -> dict[str, float]:
     >>> round(r["F"], 3), r["df1"], r["df2"]
     (16.0, 2, 3)
     """
-    frame = pd.DataFrame({"y": np.asarray(values, dtype="float64"), "g": np.asarray(groups)})
-    frame = frame.dropna()
-    n = len(frame)
-    stats = frame.groupby("g")["y"].agg(["size", "mean"])
-    k = len(stats)
-    grand = frame["y"].mean() if n else np.nan
-    ss_b = float((stats["size"] * (stats["mean"] - grand) ** 2).sum())
-    ss_w = float(((frame["y"] - frame["g"].map(stats["mean"])) ** 2).sum())
-    df1, df2 = k - 1, n - k
-    out = {"df1": df1, "df2": df2, "F": np.nan, "p": np.nan, "np2": np.nan}
-    out.update({"ss_between": ss_b, "ss_within": ss_w, "n": n})
-    if df1 < 1 or df2 < 1 or ss_b + ss_w <= 0:
-        return out
-    f = (ss_b / df1) / (ss_w / df2) if ss_w > 0 else np.inf
-    out.update({"F": f, "p": float(sps.f.sf(f, df1, df2)), "np2": ss_b / (ss_b + ss_w)})
-    return out
+    frame = _frame(values, groups)
+    stats = frame.groupby("g")["y"].agg(["size", "mean", "std"])
+    return anova_from_summary(stats["mean"], stats["std"], stats["size"])
 
 
 def tukey_hsd(values: Any, groups: Any, order: tuple[str, ...] | None = None) -> pd.DataFrame:
@@ -101,50 +98,10 @@ def tukey_hsd(values: Any, groups: Any, order: tuple[str, ...] | None = None) ->
         ci_low, ci_high (the simultaneous 95% interval of diff, diff ± q₀.₉₅ · se / √2, as
         statsmodels' pairwise_tukeyhsd), k, and d (Cohen's d = diff / √MSE).
     """
-    frame = pd.DataFrame({"y": np.asarray(values, dtype="float64"), "g": np.asarray(groups)})
-    frame = frame.dropna()
+    frame = _frame(values, groups)
     levels = _ordered_levels(frame["g"], order)
-    stats = frame.groupby("g")["y"].agg(["size", "mean"]).reindex(levels)
-    k, n = len(levels), len(frame)
-    df = n - k
-    ss_w = float(((frame["y"] - frame["g"].map(stats["mean"])) ** 2).sum())
-    mse = ss_w / df if df > 0 else np.nan
-    rows = []
-    for a, b in combinations(levels, 2):
-        diff = stats.at[a, "mean"] - stats.at[b, "mean"]
-        se = np.sqrt(mse * (1.0 / stats.at[a, "size"] + 1.0 / stats.at[b, "size"]))
-        q = abs(diff) / se * np.sqrt(2.0) if se > 0 else (np.inf if diff else np.nan)
-        p = float(sps.studentized_range.sf(q, k, df)) if df > 0 and np.isfinite(q) else np.nan
-        if q == np.inf:
-            p = 0.0
-        half = _q_crit(k, df) * se / np.sqrt(2.0) if df > 0 else np.nan
-        rows.append(
-            {
-                "a": a,
-                "b": b,
-                "mean_a": stats.at[a, "mean"],
-                "mean_b": stats.at[b, "mean"],
-                "diff": diff,
-                "se": se,
-                "q": q,
-                "df": df,
-                "p": p,
-                "ci_low": diff - half,
-                "ci_high": diff + half,
-                "k": k,
-                "d": diff / np.sqrt(mse) if mse > 0 else np.nan,
-                "n_a": int(stats.at[a, "size"]),
-                "n_b": int(stats.at[b, "size"]),
-            }
-        )
-    columns = ["a", "b", "mean_a", "mean_b", "diff", "se", "q", "df", "p"]
-    return pd.DataFrame(rows, columns=[*columns, "ci_low", "ci_high", "k", "d", "n_a", "n_b"])
-
-
-@lru_cache(maxsize=256)
-def _q_crit(k: int, df: int, confidence: float = 0.95) -> float:
-    """The studentized range quantile of the Tukey interval (cached: one integral each)."""
-    return float(sps.studentized_range.ppf(confidence, k, df))
+    stats = frame.groupby("g")["y"].agg(["size", "mean", "std"]).reindex(levels)
+    return tukey_from_summary(levels, stats["mean"], stats["std"], stats["size"])
 
 
 def _wide(
@@ -337,34 +294,11 @@ def tost(x: Any, y: Any, margin: float, alpha: float = 0.05) -> dict[str, float]
     a = np.asarray(x, dtype="float64")
     b = np.asarray(y, dtype="float64")
     a, b = a[~np.isnan(a)], b[~np.isnan(b)]
-    out = dict.fromkeys(["diff", "se", "df", "t_lower", "t_upper", "p", "ci_low", "ci_high", "d"],
-                        np.nan)  # fmt: skip
-    out.update({"margin": float(margin), "n_a": len(a), "n_b": len(b)})
-    if len(a) < 2 or len(b) < 2:
-        return out
-    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    diff = float(a.mean() - b.mean())
-    out["diff"] = diff
-    pooled = ((len(a) - 1) * a.var(ddof=1) + (len(b) - 1) * b.var(ddof=1)) / (len(a) + len(b) - 2)
-    out["d"] = diff / np.sqrt(pooled) if pooled > 0 else np.nan
-    se = float(np.sqrt(va + vb))
-    if se == 0:
-        return out
-    df = float((va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)))
-    t_lower, t_upper = (diff + margin) / se, (diff - margin) / se
-    half = float(sps.t.ppf(1 - alpha, df)) * se
-    out.update(
-        {
-            "se": se,
-            "df": df,
-            "t_lower": t_lower,
-            "t_upper": t_upper,
-            "p": float(max(sps.t.sf(t_lower, df), sps.t.cdf(t_upper, df))),
-            "ci_low": diff - half,
-            "ci_high": diff + half,
-        }
-    )
-    return out
+    sd_a = float(a.std(ddof=1)) if len(a) > 1 else np.nan
+    sd_b = float(b.std(ddof=1)) if len(b) > 1 else np.nan
+    mean_a = float(a.mean()) if len(a) else np.nan
+    mean_b = float(b.mean()) if len(b) else np.nan
+    return tost_from_summary(mean_a, sd_a, len(a), mean_b, sd_b, len(b), margin, alpha)
 
 
 def holm(pvalues: Any) -> np.ndarray:

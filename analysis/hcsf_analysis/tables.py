@@ -14,7 +14,14 @@ import numpy as np
 import pandas as pd
 
 from hcsf_analysis.conditions import Conditions
-from hcsf_analysis.labels import MetricLabels, format_p, measure_label, upper_first
+from hcsf_analysis.labels import (
+    MetricLabels,
+    format_df,
+    format_p,
+    measure_label,
+    upper_first,
+    whole_df,
+)
 
 __all__ = [
     "CRONBACH_CAPTION",
@@ -140,7 +147,7 @@ def skill_caption(records: list[dict[str, Any]]) -> str:
     if anova is None:
         return base + "."
     return (
-        f"{base}. One-way ANOVA of skill across groups: F({anova['df1']}, {anova['df2']}) = "
+        f"{base}. One-way ANOVA of skill across groups: F({_dfs(anova)}) = "
         f"{anova['F']:.2f}, {format_p(anova['p'])}, η²p = {anova['np2']:.3f}."
     )
 
@@ -235,7 +242,7 @@ def results_caption(metric: str, ss_type: int, names: MetricLabels | None = None
 
 def _where(r: dict[str, Any]) -> str:
     sessions = r.get("sessions") or [1, 2]
-    if r["measure"].endswith("_change"):
+    if r["measure"].endswith(("_change", "_count")):  # a count piece: the rate ratio 2 / 1
         return f"change {sessions[0]}→{sessions[1]}"
     if r["test"] in ("mixed_anova", "gee_poisson", "gee_negbin"):
         return f"{sessions[0]} and {sessions[1]}"
@@ -261,7 +268,7 @@ def _display_row(r: dict[str, Any], conditions: Conditions, names: MetricLabels)
             diff += f" [{ci[0]:.3g}, {ci[1]:.3g}]"
         if r["test"] == "tukey":
             q = r.get("q")
-            stat = "" if q is None else f"q({r.get('k')}, {r['df2']}) = {q:.2f}"
+            stat = "" if q is None else f"q({r.get('k')}, {format_df(r['df2'])}) = {q:.2f}"
         elif r["test"] == "tost":
             stat = f"margin ±{r['margin']:g} {r['unit']} (90% CI)"
         else:
@@ -274,12 +281,12 @@ def _display_row(r: dict[str, Any], conditions: Conditions, names: MetricLabels)
     elif r["test"] in ("gee_poisson", "gee_negbin"):
         what = _EFFECTS["interaction"]
         diff = ""
-        stat = "" if _missing(r["chi2"]) else f"Wald χ²({r['df1']}) = {r['chi2']:.2f}"
+        stat = "" if _missing(r["chi2"]) else f"Wald χ²({format_df(r['df1'])}) = {r['chi2']:.2f}"
         size = "" if _missing(r["dispersion"]) else f"dispersion = {r['dispersion']:.2f}"
     else:
         what = _EFFECTS.get(r.get("effect") or "", "Group")
         diff = ""
-        stat = "" if _missing(r["F"]) else f"F({r['df1']}, {r['df2']}) = {r['F']:.2f}"
+        stat = "" if _missing(r["F"]) else f"F({_dfs(r)}) = {r['F']:.2f}"
         size = "" if _missing(r["np2"]) else f"η²p = {r['np2']:.3f}"
     if r.get("groups"):
         what += " (" + ", ".join(conditions.label(g) for g in r["groups"]) + ")"
@@ -337,8 +344,14 @@ Brown–Forsythe p of equal variances; a note, not a gate); for a count model
 dispersion of the Poisson fit."""
 
 
+def _dfs(r: dict[str, Any]) -> str:
+    """An F test's degrees of freedom as printed: "2, 80"."""
+    return f"{format_df(r['df1'])}, {format_df(r['df2'])}"
+
+
 def _numeric_row(r: dict[str, Any]) -> dict[str, Any]:
     row = {k: r.get(k) for k in RESULT_COLUMNS}
+    row.update({"df1": whole_df(r.get("df1")), "df2": whole_df(r.get("df2"))})
     ci, d_ci = r.get("ci") or [None, None], r.get("d_ci") or [None, None]
     row.update({"ci_low": ci[0], "ci_high": ci[1], "d_ci_low": d_ci[0], "d_ci_high": d_ci[1]})
     row["groups"] = " ".join(r["groups"]) if r.get("groups") else None
@@ -357,6 +370,9 @@ def results_table(
     """
     names = names or MetricLabels()
     rows = [r for r in records if r["test"] != "cronbach_alpha"]
-    numeric = pd.DataFrame([_numeric_row(r) for r in rows], columns=list(RESULT_COLUMNS))
+    numeric_rows = [_numeric_row(r) for r in rows]
+    numeric = pd.DataFrame(numeric_rows, columns=list(RESULT_COLUMNS))
+    for column in ("df1", "df2"):  # whole numbers stay ints ("80", not "80.0"); Welch's df not
+        numeric[column] = pd.Series([row[column] for row in numeric_rows], dtype=object)
     display = [{"Metric": r["metric"], **_display_row(r, conditions, names)} for r in rows]
     return numeric, pd.DataFrame(display)

@@ -11,8 +11,10 @@ import pandas as pd
 import pytest
 
 from hcsf_analysis.conditions import Conditions, inferred_conditions, parse_conditions
+from hcsf_analysis.counts import count_records
 from hcsf_analysis.hypotheses import (
     CLAIMS,
+    COUNT,
     adjust_families,
     combine,
     evaluate,
@@ -50,6 +52,7 @@ def _judged(
     notes: list[str] = []
     scope = table.scope(conditions, KEYS)
     records = run_procedure(metrics, likert, None, notes, conditions.codes, scope=scope)
+    records += count_records(metrics, {"robustness": (1, 2)}, notes, conditions.codes, scope)
     evidence = evidence_records(records, metrics, likert, conditions, table, None, notes)
     return evidence, evaluate(evidence, conditions, table=table), notes
 
@@ -151,14 +154,40 @@ def test_the_difference_p_is_the_largest_along_the_procedures_gates() -> None:
         assert r["p"] == max(step["p"] for step in r["chain"])
         *passed, last = r["chain"]
         assert all(step["p"] < 0.05 for step in passed)  # each gate opened the next
-        assert last["test"] == "Tukey HSD" or last["p"] >= 0.05  # else the gate that closed
+        last_pair = ("Tukey HSD", "GEE rate-ratio contrast")  # the pair's own test, or
+        assert last["test"] in last_pair or last["p"] >= 0.05  # else the gate that closed
 
 
 def test_a_planted_improvement_is_supported_by_the_difference_test() -> None:
     _, verdicts, _ = _judged(*_paper())  # failures: HCSF 0.05/min against 0.8 without a filter
     safety = _claim(verdicts, "HCSF improves safety")
     assert safety["verdict"] == "supported"
-    assert all("Tukey HSD in HCSF's favour" in p["carried_by"] for p in safety["pieces"])
+    anova = [p for p in safety["pieces"] if not p["measure"].endswith(COUNT)]
+    assert all("Tukey HSD in HCSF's favour" in p["carried_by"] for p in anova)
+
+
+def test_a_planted_count_effect_is_found_by_the_count_piece() -> None:
+    """Failures planted at 0.05/min under HCSF against 0.8 without a filter (session 2):
+    the count model's piece finds it beside the ANOVA's, with its rate ratio, in the
+    Holm family of H1."""
+    evidence, verdicts, _ = _judged(*_paper())
+    safety = _claim(verdicts, "HCSF improves safety")
+    counted = [p for p in safety["pieces"] if p["measure"].endswith(COUNT)]
+    assert [p["measure"] for p in counted] == [
+        "failures_per_min_count",
+        "out_of_track_per_min_count",
+    ]
+    for piece in counted:
+        assert piece["verdict"] == "supports" and piece["test"] == "difference"
+        assert "GEE rate-ratio contrast in HCSF's favour (ratio of rate ratios" in piece["text"]
+    failures = next(r for r in evidence if r["measure"] == "failures_per_min_count"
+                    and r["test"] == "difference" and r["claim"] == safety["claim"])  # fmt: skip
+    assert failures["ratio"] < 0.25 and failures["p_holm"] < 0.001
+    assert failures["family"] == "H1"
+    assert [step["test"] for step in failures["chain"]] == [
+        "GEE Wald χ² of group × session",
+        "GEE rate-ratio contrast",
+    ]
 
 
 def test_the_null_label_study_supports_nothing_by_absence_of_evidence() -> None:
