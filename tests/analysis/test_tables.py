@@ -190,3 +190,28 @@ def test_results_carry_holm_family_and_effect_sizes() -> None:
     assert display.iloc[1]["p (Holm, family)"] == ".010 (single test in H2: not adjusted)"
     assert display.iloc[2]["Effect / pair"] == "HCSF − LRSF (HCSF, LRSF)"
     assert numeric.iloc[2]["groups"] == "hcsf lrsf"
+
+
+def test_whole_degrees_of_freedom_print_as_integers(tmp_path: Path) -> None:
+    """results.csv and the display tables print F(2, 80), not F(2.0, 80.0); Welch's
+    fractional df keeps its decimals; a record without a df leaves the cell empty."""
+    anova = _record(metric="agency", measure="likert", test="anova", session=2, df1=2.0,
+                    df2=80.0, F=3.2, p=0.046)  # fmt: skip
+    tukey = _record(metric="agency", measure="likert", test="tukey", session=2, a="hcsf",
+                    b="lrsf", p=0.04, diff=0.4, df2=80.0, q=3.4, k=3)  # fmt: skip
+    gee = _record(metric="robustness", measure="failures_per_min", test="gee_poisson",
+                  effect="interaction", df1=2.0, chi2=7.1, p=0.03, sessions=[1, 2])  # fmt: skip
+    gee.update(dispersion=1.1)
+    tost = _record(metric="agency", measure="likert", test="tost", session=2, a="hcsf",
+                   b="lrsf", p=0.2, diff=0.1, margin=0.5, unit="points")  # fmt: skip
+    tost["df2"] = 57.34  # Welch's df, as the verdicts' TOST records carry it
+    numeric, display = results_table([anova, tukey, gee, tost], conditions=paper_conditions())
+    numeric.to_csv(tmp_path / "results.csv", index=False)
+    csv = pd.read_csv(tmp_path / "results.csv", dtype=str, keep_default_na=False)
+    assert csv["df1"].tolist() == ["2", "", "2", ""]
+    assert csv["df2"].tolist() == ["80", "80", "", "57.34"]
+    assert display["Statistic"].tolist()[:3] == [
+        "F(2, 80) = 3.20",
+        "q(3, 80) = 3.40",
+        "Wald χ²(2) = 7.10",
+    ]
