@@ -335,12 +335,20 @@ def test_over_40_null_label_studies_no_claim_is_supported_more_than_5_percent() 
     studies (the paper's effects planted, then the labels shuffled) is at most 5% (2 of
     40). docs/analysis.md, "Measured", reports the rates (bench_null_verdicts.py)."""
     supported = {c.text: 0 for c in CLAIMS}
+    count_hits: dict[tuple[str, str], int] = {}  # count pieces' significant differences
     for seed in range(40):
         metrics, likert, conditions = _frames(SyntheticConfig(steps=False, seed=seed))
-        _, verdicts, _ = _judged(*_shuffled(metrics, likert, seed), conditions)
+        evidence, verdicts, _ = _judged(*_shuffled(metrics, likert, seed), conditions)
         for v in verdicts:
             supported[v["claim"]] += v["verdict"] == "supported"
+        for r in evidence:
+            if r["test"] == "difference" and r["measure"].endswith(COUNT):
+                key = (r["claim"], r["measure"])
+                count_hits[key] = count_hits.get(key, 0) + (r["p"] < 0.05)
     assert max(supported.values()) <= 2, supported
+    # The count pieces stay within their rate: nominal 2 of 40 (unadjusted), 7 or more has
+    # probability < .005 under it.
+    assert count_hits and max(count_hits.values()) <= 6, count_hits
 
 
 def test_a_pair_the_procedure_never_compared_is_not_called_significant() -> None:

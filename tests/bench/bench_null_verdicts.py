@@ -3,8 +3,10 @@
 Null-label studies (issue 29): a synthetic study of the paper's size with the paper's
 effects planted, then the participants' group labels shuffled (sessions kept), so every
 group difference is gone. Over ``--studies`` such studies (one seed each) the script counts,
-per claim, how often the verdict is "supported", and per measure how often the mixed
-ANOVA's group × session interaction is significant (p < .05, unadjusted: the gate).
+per claim, how often the verdict is "supported", per measure how often the mixed
+ANOVA's group × session interaction is significant (p < .05, unadjusted: the gate), and per
+count piece (the GEE's rate-ratio contrast, a piece of the incident claims) how often its
+difference is significant (its chain's p < .05, unadjusted).
 
     PYTHONPATH=platform:analysis python tests/bench/bench_null_verdicts.py [--studies 40] [--steps]
 
@@ -27,9 +29,10 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def null_label_verdicts(seed: int, steps: bool) -> tuple[list[dict], list[dict]]:
-    """(procedure records, verdicts) of one null-label study."""
+    """(procedure, count and evidence records, verdicts) of one null-label study."""
     import numpy as np
 
+    from hcsf_analysis.counts import count_records
     from hcsf_analysis.hypotheses import evaluate, evidence_records
     from hcsf_analysis.labels import LIKERT_METRICS
     from hcsf_analysis.metric_table import MetricTable
@@ -57,8 +60,9 @@ def null_label_verdicts(seed: int, steps: bool) -> tuple[list[dict], list[dict]]
     keys = (*(m.measure for m in (*TRAJECTORY_REPEATED, *TRAJECTORY_SINGLE)), *LIKERT_METRICS)
     scope = table.scope(conditions, keys)
     records = run_procedure(metrics, likert, None, [], conditions.codes, scope=scope)
+    records += count_records(metrics, {"robustness": (1, 2)}, [], conditions.codes, scope)
     evidence = evidence_records(records, metrics, likert, conditions, table)
-    return records, evaluate(evidence, conditions, table=table)
+    return records + evidence, evaluate(evidence, conditions, table=table)
 
 
 def main() -> None:
@@ -74,6 +78,8 @@ def main() -> None:
     verdicts: Counter[tuple[str, str]] = Counter()
     interactions: Counter[str] = Counter()
     tested: Counter[str] = Counter()
+    count_hits: Counter[str] = Counter()  # count pieces significant (raw p of their chain)
+    count_tested: Counter[str] = Counter()
     t = time.perf_counter()
     for seed in range(args.studies):
         records, judged = null_label_verdicts(seed, args.steps)
@@ -85,6 +91,10 @@ def main() -> None:
                 name = f"{r['metric']}/{r['measure']}"
                 tested[name] += 1
                 interactions[name] += r["p"] < 0.05
+            if r["test"] == "difference" and r["measure"].endswith("_count"):
+                name = f"{r['family']} {r['measure']} ({r['claim'].split(' compared')[0]})"
+                count_tested[name] += 1
+                count_hits[name] += r["p"] < 0.05
     wall = time.perf_counter() - t
     print(f"## null-label verdicts ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
     print(
@@ -100,6 +110,10 @@ def main() -> None:
     print("|---|---|")
     for name in tested:
         print(f"| {name} | {interactions[name]}/{tested[name]} |")
+    print("| count piece | significant difference (p < .05, unadjusted chain) |")
+    print("|---|---|")
+    for name in count_tested:
+        print(f"| {name} | {count_hits[name]}/{count_tested[name]} |")
 
 
 if __name__ == "__main__":
