@@ -127,6 +127,8 @@ _IM = 'im_mean = { unit = "action", margin = 0.05, filters = ["hcsf", "lrsf"] }'
          "analysis.metrics.im_mean: margin missing (in action)"),
         (_IM, 'im_mean = { unit = "action", margin = -0.05 }',
          "analysis.metrics.im_mean: margin must be greater than 0, got -0.05"),
+        (_IM, 'im_mean = { unit = "action", margin = inf }',
+         "analysis.metrics.im_mean: margin must be finite, got inf"),
         (_IM, 'im_mean = { unit = "points", margin = 0.05 }',
          "analysis.metrics.im_mean: margin given in 'points', but im_mean is in 'action'"),
         ('agency = { unit = "points", margin = 0.5 }\n', "",

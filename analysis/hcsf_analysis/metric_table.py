@@ -14,6 +14,7 @@ note saying so.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -87,8 +88,9 @@ class MetricTable:
     declared: bool = False
 
     def rule(self, key: str) -> MetricRule:
-        """The row of ``key``; a questionnaire metric without one gets the Likert default."""
-        return self.rules.get(key) or MetricRule(LIKERT_UNIT, LIKERT_MARGIN)
+        """The row of ``key``; a metric the table leaves out gets its documented default (a
+        trajectory metric its own unit and margin, a questionnaire metric the Likert one)."""
+        return self.rules.get(key) or DEFAULTS.get(key) or MetricRule(LIKERT_UNIT, LIKERT_MARGIN)
 
     def scope(self, conditions: Conditions, keys: Iterable[str]) -> dict[str, tuple[str, ...]]:
         """Row → the condition codes it compares (those whose filter kind it lists); rows
@@ -127,6 +129,8 @@ def _rule(metric: str, row: Any) -> MetricRule:
         raise _fail(where, "margin missing or not a number")
     if not margin > 0:
         raise _fail(where, f"margin must be greater than 0, got {margin:g}")
+    if not math.isfinite(margin):  # an infinite margin would call anything equivalent
+        raise _fail(where, f"margin must be finite, got {margin:g}")
     expected = DEFAULTS[metric].unit if metric in DEFAULTS else LIKERT_UNIT
     if unit != expected:
         raise _fail(where, f"margin given in {unit!r}, but {metric} is in {expected!r}")

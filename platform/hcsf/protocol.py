@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tomllib
 from importlib import resources
@@ -254,6 +255,8 @@ def analysis_problem(analysis: AnalysisSpec, questionnaire: Questionnaire) -> st
             return f"{where}: margin missing (in {units[metric]})"
         if not row.margin > 0:
             return f"{where}: margin must be greater than 0, got {row.margin:g}"
+        if not math.isfinite(row.margin):  # an infinite margin would call anything equivalent
+            return f"{where}: margin must be finite, got {row.margin:g}"
         if row.unit != units[metric]:
             return (
                 f"{where}: margin given in {row.unit!r}, but {metric} is in {units[metric]!r}"

@@ -404,6 +404,8 @@ def _with_analysis(analysis: object) -> str:
         ({"unit": "action"}, "protocol.analysis.metrics.im_mean: margin missing or not a number"),
         ({"unit": "action", "margin": -0.1},
          "protocol.analysis.metrics.im_mean: margin must be greater than 0, got -0.1"),
+        ({"unit": "action", "margin": float("inf")},
+         "protocol.analysis.metrics.im_mean: margin must be finite, got inf"),
         ({"unit": "points", "margin": 0.1},
          "protocol.analysis.metrics.im_mean: margin given in 'points', but im_mean is in 'action'"),
         ({"unit": "action", "margin": 0.1, "filters": ["manual"]},
@@ -421,7 +423,7 @@ def test_a_malformed_metric_table_is_refused_naming_the_metric(
 
 
 def test_the_metric_table_study_json_states_is_the_one_used(tmp_path: Path) -> None:
-    from hcsf_analysis.metric_table import metric_table
+    from hcsf_analysis.metric_table import DEFAULTS, metric_table
 
     section = {"equivalence_alpha": 0.025,
                "metrics": {"agency": {"unit": "points", "margin": 0.3},
@@ -431,4 +433,6 @@ def test_the_metric_table_study_json_states_is_the_one_used(tmp_path: Path) -> N
     table = metric_table(data.study)
     assert table.declared and table.equivalence_alpha == 0.025
     assert table.rule("agency").margin == 0.3 and table.rule("comfort").margin == 0.5
+    assert table.rule("jerk_mean") == DEFAULTS["jerk_mean"]  # left out: its own default
+    assert table.rule("jerk_mean").unit == "m/s^3"
     assert table.scope(data.conditions, ["im_mean", "agency"]) == {"im_mean": ("hcsf", "lrsf")}
