@@ -436,3 +436,17 @@ def test_the_metric_table_study_json_states_is_the_one_used(tmp_path: Path) -> N
     assert table.rule("jerk_mean") == DEFAULTS["jerk_mean"]  # left out: its own default
     assert table.rule("jerk_mean").unit == "m/s^3"
     assert table.scope(data.conditions, ["im_mean", "agency"]) == {"im_mean": ("hcsf", "lrsf")}
+
+
+def test_a_session_driven_with_another_filter_than_the_group_is_noted(tmp_path: Path) -> None:
+    """P01 is in the HCSF group but drove session 2 with LRSF: the groups are compared as
+    assigned, and a note names the session, what it ran and the group."""
+    from .exports import sessions_csv
+
+    text = sessions_csv().replace("P01,2,hcsf,", "P01,2,lrsf,")
+    data = load_export(write_export(tmp_path / "e", sessions_csv=text))
+    assert (
+        "Sessions whose filter differs from the participant's group: P01 s2 ran lrsf "
+        "(group hcsf)." in data.notes
+    )
+    assert data.group_of()["P01"] == "hcsf"

@@ -202,3 +202,10 @@ def test_sessions_without_steps_are_noted_apart_from_never_near(tmp_path: Path) 
     assert np.isnan(_row(m, "P01", 3)["im_mean"])
     assert any(n.startswith("7 session(s) have no steps") for n in notes)  # 9 minus 2
     assert any(n.startswith("2 session(s) never came within 3 m") for n in notes)
+
+
+def test_without_sessions_csv_there_are_no_session_metrics_and_a_note(tmp_path: Path) -> None:
+    data = load_export(write_export(tmp_path / "e", sessions_csv=None))
+    notes: list[str] = []
+    assert session_metrics(data, notes=notes).empty
+    assert "No sessions.csv: no per-session metrics." in notes

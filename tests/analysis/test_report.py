@@ -349,3 +349,32 @@ def test_the_incident_counts_are_modelled_beside_the_anova(export: Path, tmp_pat
     off = ReportConfig(static=False, progress=False, procedure=ProcedureConfig(count_models=False))
     result = analyze(export, tmp_path / "r2", off)
     assert not [r for r in result.records if r["test"].startswith("gee_")]
+
+
+def test_a_report_without_skill_data_notes_the_skipped_group_table(tmp_path: Path) -> None:
+    data = synthetic_study(SyntheticConfig(sizes=SMALL, minutes=(1.0, 2.0, 1.0), steps=False,
+                                           seed=3)).to_study_data()  # fmt: skip
+    data.participants["skill"] = pd.NA
+    result = build_report(data, tmp_path / "r", ReportConfig(static=False, progress=False))
+    assert "No participant skill data: group-size and skill table skipped." in result.notes
+    assert not (tmp_path / "r" / "tables" / "group_sizes.csv").exists()
+
+
+def test_static_images_without_a_chromium_are_skipped_with_a_note(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No BROWSER_PATH, no chromium on PATH, none at the Debian path: one note saying where
+    it looked and what to set, and no image."""
+    import plotly.graph_objects as go
+
+    from hcsf_analysis import report
+
+    monkeypatch.delenv("BROWSER_PATH", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.setattr(report, "CHROMIUM", str(tmp_path / "no-chromium"))
+    notes: list[str] = []
+    written = report._write_static({"f": go.Figure()}, tmp_path, notes)
+    assert written == [] and not list(tmp_path.glob("f.*"))
+    assert notes == [
+        f"Static images skipped: no Chromium at {tmp_path / 'no-chromium'} (set BROWSER_PATH)."
+    ]
