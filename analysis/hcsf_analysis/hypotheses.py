@@ -14,6 +14,11 @@ by two tests (`evidence_records`):
   same values against the metric's margin in the protocol's metric table, with the
   1 − 2α (90%) CI.
 
+The incident claims (safety, robustness) also have a **count piece** per incident measure
+(``failures_per_min_count`` …, `COUNT`): the Poisson GEE of the count with exposure
+(`hcsf_analysis.counts`), its difference the group × session Wald test then the pair's ratio
+of rate ratios (session 2 / 1), its equivalence that ratio's TOST within 0.8–1.25.
+
 Both kinds of p are Holm-adjusted together within the hypothesis' family (every test of
 every claim of that hypothesis and pairing); a family of one test is not adjusted, and
 says so. A piece, with the adjusted p-values at the procedure's level:
