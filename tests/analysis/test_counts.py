@@ -140,3 +140,37 @@ def test_the_scope_limits_the_groups_and_is_recorded() -> None:
     rec = next(r for r in recs if r["measure"] == "out_of_track_per_min")
     assert rec["groups"] == ["hcsf", "lrsf"] and rec["df1"] == 1 and rec["n"] == 50
     assert rec["model"].startswith("GEE, Poisson family") and rec["exposure"] == "minutes"
+
+
+def test_each_pairs_rate_ratio_contrast_equals_statsmodels_t_test() -> None:
+    """The pair's log ratio of rate ratios (a's session 2 / 1 over b's) and its Wald p equal
+    statsmodels' formula GEE contrast of the interaction terms; the TOST's 90% CI is the
+    estimate ± z₀.₉₅ · se."""
+    data = counts_study({**NULL, ("hcsf", 2): 0.2, ("lrsf", 2): 0.35}, seed=5)
+    fit = count_interaction(data, ORDER)
+    reference = smf.gee(
+        "count ~ C(group, Treatment('hcsf')) * C(session)",
+        groups="participant",
+        data=data,
+        offset=np.log(data["exposure"]),
+        family=sm.families.Poisson(),
+        cov_struct=sm.cov_struct.Exchangeable(),
+    ).fit(cov_type="bias_reduced")
+    names = list(reference.params.index)
+    lrsf, none = (names.index(n) for n in names if ":" in n)  # interactions vs hcsf (reference)
+    pairs = {(q["a"], q["b"]): q for q in fit["pairs"]}
+    assert list(pairs) == [("hcsf", "lrsf"), ("hcsf", "unassisted"), ("lrsf", "unassisted")]
+    for pair, weights in {
+        ("hcsf", "lrsf"): {lrsf: -1.0},
+        ("lrsf", "unassisted"): {lrsf: 1.0, none: -1.0},
+    }.items():
+        contrast = np.zeros(len(names))
+        for i, w in weights.items():
+            contrast[i] = w
+        ref = reference.t_test(contrast)
+        assert pairs[pair]["log_ratio"] == pytest.approx(float(np.squeeze(ref.effect)), rel=1e-5)
+        assert pairs[pair]["p"] == pytest.approx(float(np.squeeze(ref.pvalue)), rel=1e-4)
+    hl = pairs[("hcsf", "lrsf")]
+    assert hl["log_ratio"] < 0  # HCSF's rate fell more than LRSF's
+    assert hl["ci"] == pytest.approx([hl["log_ratio"] - 1.6449 * hl["se"],
+                                      hl["log_ratio"] + 1.6449 * hl["se"]], rel=1e-4)  # fmt: skip
