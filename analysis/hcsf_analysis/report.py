@@ -24,8 +24,8 @@ from tqdm.auto import tqdm
 
 from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
+from hcsf_analysis.counts import EQUIVALENT_RATIO, OVERDISPERSED, count_records
 from hcsf_analysis.counts import MODEL as COUNT_MODEL
-from hcsf_analysis.counts import OVERDISPERSED, count_records
 from hcsf_analysis.exclusions import POLICY, apply_exclusions
 from hcsf_analysis.folder import check_target, discard, staging, swap_in
 from hcsf_analysis.hypotheses import evaluate, evidence_records, prose, summary
@@ -175,6 +175,7 @@ def _table_json(table: MetricTable) -> dict[str, Any]:
     return {
         "source": "study.json" if table.declared else "defaults (study.json states none)",
         "equivalence_alpha": table.equivalence_alpha,
+        "count_equivalent_ratio": EQUIVALENT_RATIO,  # the count pieces' TOST: 1/1.25–1.25
         "metrics": {
             key: {"unit": r.unit, "margin": r.margin, "filters": list(r.filters)}
             for key in dict.fromkeys([*table.rules, *_TABLE_KEYS])

@@ -322,6 +322,7 @@ def test_an_export_made_before_the_analysis_section_uses_the_defaults_and_says_s
     assert NO_SECTION in result.notes
     body = json.loads((tmp_path / "r" / "stats.json").read_text())
     assert body["metric_table"]["source"] == "defaults (study.json states none)"
+    assert body["metric_table"]["count_equivalent_ratio"] == 1.25
     assert body["metric_table"]["metrics"]["agency"]["margin"] == 0.5
     index = (tmp_path / "r" / "index.html").read_text()
     assert "no analysis section" in index
