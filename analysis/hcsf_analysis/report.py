@@ -24,12 +24,12 @@ from tqdm.auto import tqdm
 
 from hcsf_analysis import __version__
 from hcsf_analysis import figures as F
+from hcsf_analysis.counts import EQUIVALENT_RATIO, OVERDISPERSED, count_records
 from hcsf_analysis.counts import MODEL as COUNT_MODEL
-from hcsf_analysis.counts import OVERDISPERSED, count_records
 from hcsf_analysis.exclusions import POLICY, apply_exclusions
 from hcsf_analysis.folder import check_target, discard, staging, swap_in
 from hcsf_analysis.hypotheses import evaluate, evidence_records, prose, summary
-from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels, measure_label
+from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels, format_df, measure_label
 from hcsf_analysis.load import ExportError, StudyData, load_export
 from hcsf_analysis.metric_table import NO_SECTION, MetricTable, metric_table
 from hcsf_analysis.metrics import (
@@ -175,6 +175,7 @@ def _table_json(table: MetricTable) -> dict[str, Any]:
     return {
         "source": "study.json" if table.declared else "defaults (study.json states none)",
         "equivalence_alpha": table.equivalence_alpha,
+        "count_equivalent_ratio": EQUIVALENT_RATIO,  # the count pieces' TOST: 1/1.25–1.25
         "metrics": {
             key: {"unit": r.unit, "margin": r.margin, "filters": list(r.filters)}
             for key in dict.fromkeys([*table.rules, *_TABLE_KEYS])
@@ -227,7 +228,7 @@ def _counts_html(records: list[dict[str, Any]], names: MetricLabels) -> list[str
     ]
     for r in rows:
         model = "negative binomial" if r["test"] == "gee_negbin" else "Poisson"
-        chi2 = "" if _nan(r["chi2"]) else f"{r['chi2']:.2f} ({r['df1']})"
+        chi2 = "" if _nan(r["chi2"]) else f"{r['chi2']:.2f} ({format_df(r['df1'])})"
         p = "" if _nan(r["p"]) else f"{r['p']:.3f}"
         disp = "" if _nan(r["dispersion"]) else f"{r['dispersion']:.2f}"
         what = measure_label(r["metric"], r["measure"], names)
