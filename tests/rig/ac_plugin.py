@@ -4,7 +4,7 @@
 ``plugin/sensors_par`` of assetto_corsa_gym from ../shared (the test skips, naming the path,
 when it is absent) on free loopback ports. ``kill`` ends it as a crash would (SIGKILL),
 ``start`` starts it again on the same ports; ``log`` is what it printed (the plugin's own
-log lines included). ``stray`` sends a datagram the plugin cannot parse to its ego port.
+log lines included); ``controls`` what its vJoy applied (the stand-in event device). ``stray`` sends a datagram the plugin cannot parse to its ego port.
 """
 
 from __future__ import annotations
@@ -21,6 +21,11 @@ from tests.shared_files import shared_file
 
 GAME = Path(__file__).resolve().parent / "ac_game" / "game.py"
 PLUGIN = "peers/assetto_corsa_gym/plugin/sensors_par"
+#: The config lines docs/rig.md has a lab change: vJoy run by the plugin, which then needs
+#: the game at 100 frames per second. Every plugin of the tests runs them unless its spec's
+#: ``config`` says otherwise (``STOCK``: the plugin's config.py as shipped).
+SERVER_CONTROLS = {"vjoy_executed_by_server": True, "sampling_freq": 100}
+STOCK = {"vjoy_executed_by_server": False, "sampling_freq": 50}
 
 
 def free_ports() -> tuple[int, int, int]:
@@ -79,7 +84,7 @@ class PluginProcess:
             **self.spec,
             "root": str(self.root),
             "plugin_dir": str(self.plugin_dir),
-            "config": {**lines, **dict(self.spec.get("config", {}))},  # type: ignore[arg-type]
+            "config": {**lines, **SERVER_CONTROLS, **dict(self.spec.get("config", {}))},  # type: ignore[arg-type]
         }
         path = self.root / f"spec-{self.starts}.json"
         path.write_text(json.dumps(spec))
@@ -115,6 +120,14 @@ class PluginProcess:
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def controls(self) -> list[dict[str, float]]:
+        """Every control the plugin's vJoy applied so far (``frame``, ``steer``, ...), in order."""
+        path = self.root / "controls.jsonl"
+        if not path.exists():
+            return []
+        lines = path.read_text().splitlines()
+        return [json.loads(line) for line in lines if line.endswith("}")]
 
     def stray(self, payload: bytes = b"hello from another tool") -> None:
         """One datagram the plugin's ego thread cannot parse, from another socket."""

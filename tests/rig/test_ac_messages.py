@@ -122,8 +122,9 @@ def test_the_plugins_config_is_a_python_literal_read_without_eval(captured) -> N
     text = captured["config"].decode()
     assert text.startswith("{'version'")  # str(config.__dict__): not JSON
     config = msg.parse_config(text)
-    assert (config.sampling_freq, config.ego_sampling_freq, config.state_hz) == (50, 25, 25)
-    assert config.vjoy_executed_by_server is False
+    # the config lines of docs/rig.md (tests/rig/ac_plugin.py, SERVER_CONTROLS)
+    assert (config.sampling_freq, config.ego_sampling_freq, config.state_hz) == (100, 25, 25)
+    assert config.vjoy_executed_by_server is True
 
 
 @pytest.mark.parametrize(

@@ -130,7 +130,7 @@ def test_a_plugin_without_a_track_file_is_a_clear_error(make_plugin) -> None:
 def test_the_rate_is_the_plugins(make_plugin, ring, ego_hz: int, states_hz: float) -> None:
     plugin = make_plugin(config={"ego_sampling_freq": ego_hz})
     with connect(plugin, ring) as rig:
-        assert rig.control_hz == states_hz and rig.plugin_config.sampling_freq == 50
+        assert rig.control_hz == states_hz and rig.plugin_config.sampling_freq == 100
         rig.observe()
         first, started = rig.plugin_steps, time.monotonic()
         while time.monotonic() - started < 1.0:
@@ -140,8 +140,10 @@ def test_the_rate_is_the_plugins(make_plugin, ring, ego_hz: int, states_hz: floa
 
 
 def test_a_rate_the_plugin_cannot_keep_is_refused(make_plugin, ring) -> None:
-    plugin = make_plugin(config={"ego_sampling_freq": 30})  # 50 // 30 = 1: every frame
-    with pytest.raises(RigProtocolError, match=r"ego_sampling_freq 30 Hz does not divide.*50 per"):
+    plugin = make_plugin(config={"ego_sampling_freq": 30})  # 100 // 30 = 3: every third frame
+    with pytest.raises(
+        RigProtocolError, match=r"ego_sampling_freq 30 Hz does not divide.*33.3 per"
+    ):
         connect(plugin, ring)
 
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import typer
@@ -32,13 +33,28 @@ def serve_command(
     ),
     seed: int = typer.Option(0, "--seed", help="--demo: seed of the simulated study."),
     workers: int = typer.Option(None, "--workers", help="--demo: simulation worker processes."),
+    rig: str = typer.Option(
+        "embedded", "--rig", help="The rig sessions drive: embedded or assetto-corsa."
+    ),
+    input_spec: str = typer.Option(
+        None,
+        "--input",
+        help="wheel or wheel:NAME: a person's session reads this PC's wheel and pedals "
+        "(calibrated, SDL2) instead of the browser drive view.",
+    ),
+    ac_host: str = typer.Option("127.0.0.1", "--ac-host", help="Assetto Corsa plugin's host."),
+    ac_track: Path = typer.Option(
+        None, "--ac-track", help="Assetto Corsa: the track file (default: the plugin's track)."
+    ),
 ) -> None:
     """Serve the dashboard and the questionnaire tablet (docs/web.md).
 
     Beyond loopback (a tablet on the lab network) it refuses to start until an
     experimenter account exists; without one it prints a one-time set-up link.
     With --demo it first simulates a small study into a new database (migrated, analysed,
-    with a demo login) and serves that one, on this computer only.
+    with a demo login) and serves that one, on this computer only. With --rig assetto-corsa
+    the dashboard's sessions drive Assetto Corsa through its plugin (docs/rig.md), a person's
+    with this PC's wheel (--input wheel).
     """
     from hcsf.store.accounts import has_active_account
     from hcsf.store.db import read_only
@@ -47,7 +63,9 @@ def serve_command(
 
     c = app_context(ctx)
     c.protocol  # noqa: B018 - a bad protocol is refused before the port is opened
-    live, login_hint = LiveOptions(), ""
+    live, login_hint = _rig_options(rig, input_spec, ac_host, ac_track), ""
+    if demo and (rig != "embedded" or input_spec is not None):
+        raise HcsfError("--demo serves the embedded rig: leave out --rig and --input")
     if demo:
         if not is_loopback(host):
             raise HcsfError("--demo serves on this computer only: leave --host at 127.0.0.1")
@@ -82,6 +100,17 @@ def serve_command(
         typer.echo(f"demo: open {base}/login and {login_hint}")
     sys.stdout.flush()
     _run_server(c, host, port, setup, live)
+
+
+def _rig_options(rig: str, input_spec: str | None, ac_host: str, ac_track: Path | None):
+    """The live host's options for the served rig; a bad --rig or --input is one line."""
+    from hcsf.web.live import LiveOptions
+
+    if rig != "assetto-corsa":
+        return LiveOptions(rig=rig, wheel=input_spec)
+    from hcsf.rig import AcConfig
+
+    return LiveOptions(rig=rig, wheel=input_spec, ac=AcConfig(host=ac_host), ac_track=ac_track)
 
 
 def _sweep_before_serving(c: AppContext) -> None:

@@ -15,11 +15,19 @@ it is). What it sends, and how each is read here, never evaluated:
   length run together (``1`` and ``77`` arrive as ``177HEADER-END[...``). ``OpponentStream``
   splits them by the first payload's real extent, and reads payloads with a bounded
   ``ast.literal_eval`` (``nan`` and ``inf`` are names there: refused).
+
+What the adapter sends besides ``connect`` and ``disconnect``: one control reply per tick
+(``control_reply``), the JSON the plugin's ego server parses when its config runs vJoy on the
+server side (``vjoy_executed_by_server``): ``steer``, ``acc``, ``brake`` in [-1, 1] as its
+client sends them, the gear-shift flags, and ``server_steps``, the ``steps`` of the state the
+control answers (the plugin counts a mismatch as ``total_errors_out_of_sync``).
 """
 
 from __future__ import annotations
 
 import ast
+import json
+import math
 import re
 from typing import Annotated, Any, Literal, TypeVar
 
@@ -36,6 +44,11 @@ MAX_POLYLINE = 200_000
 #: Text messages of the ego channel (the only ones besides JSON control replies).
 CONNECT, IDENTIFIED, DISCONNECT = "connect", "identified", "disconnect"
 FRAME_MARK = b"HEADER-END"
+#: The plugin's client steers +1 to full lock right (its ``vjoy_linux.setJoy``: the X axis
+#: above its centre steers right); the platform's +1 is full lock left.
+CLIENT_STEER_SIGN = -1.0
+#: The plugin reads a reply with one ``recvfrom(1024)``.
+MAX_REPLY_DATAGRAM = 1024
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Count = Annotated[int, Field(ge=0)]
@@ -82,6 +95,7 @@ class EgoState(_Message):
     SlipAngle_fr: Finite
     SlipAngle_rl: Finite
     SlipAngle_rr: Finite
+    total_errors_out_of_sync: Count = 0  # replies whose server_steps missed (since disconnect)
 
 
 class OpponentState(_Message):
@@ -143,6 +157,29 @@ class PluginConfig(_Message):
 
 
 OPPONENTS = TypeAdapter(Annotated[list[OpponentState], Field(max_length=MAX_OPPONENTS)])
+
+
+def control_reply(controls: tuple[float, float, float], server_steps: int) -> str:
+    """The datagram that drives the car: absolute [steer, throttle, brake] for state ``server_steps``.
+
+    Every key the plugin's ``ego_server`` reads is present (a missing ``server_steps`` would end
+    its ego thread), the values are finite and in [-1, 1], the text far under its 1024 bytes.
+    """
+    steer, throttle, brake = (float(v) for v in controls)
+    if not all(math.isfinite(v) and -1.0 <= v <= 1.0 for v in (steer, throttle, brake)):
+        raise ValueError(f"controls must be finite and in [-1, 1], got {controls!r}")
+    if server_steps < 0:
+        raise ValueError(f"server_steps must be >= 0, got {server_steps}")
+    reply = {
+        "steer": round(CLIENT_STEER_SIGN * steer, 6) + 0.0,
+        "acc": round(throttle, 6),
+        "brake": round(brake, 6),
+        "enable_gear_shift": False,
+        "shift_up": False,
+        "shift_down": False,
+        "server_steps": int(server_steps),
+    }
+    return json.dumps(reply)
 
 
 class MessageError(ValueError):

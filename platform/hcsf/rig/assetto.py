@@ -11,9 +11,12 @@ adapter is tested against it, run unmodified under CPython with stand-ins for th
   refused connection is a race without them. The stream is split by
   ``ac_messages.OpponentStream`` and only the newest frame of each read is parsed.
 - ego (UDP): ``connect`` / ``identified``, then one JSON state every
-  ``sampling_freq // ego_sampling_freq`` game frames. The adapter sends nothing else but
-  ``disconnect``: the plugin reads control replies only when its config runs vJoy on the
-  server side, and any datagram it cannot parse ends its ego thread for good.
+  ``sampling_freq // ego_sampling_freq`` game frames; ``apply`` answers each state with the
+  tick's control (``ac_messages.control_reply``), which the plugin's vJoy applies. The plugin
+  reads controls only when its config runs vJoy on the server side
+  (``vjoy_executed_by_server``, with ``sampling_freq = 100``): a plugin that ignores them is
+  refused at connect. Nothing else is sent but ``connect`` and ``disconnect``: any datagram
+  the plugin cannot parse, or a control before its ``connect``, ends its ego thread for good.
 
 Stale state never reaches the filter: a state is delivered only if its ``steps`` counter
 is above every one seen since the last ``identified`` (the plugin restarts it at 0 on each
@@ -60,6 +63,16 @@ RATE_ORIGIN = "the plugin's ego_sampling_freq, plugin/sensors_par/config.py"
 OPPONENT_BUFFER = 1 << 15
 #: Bytes the ego socket buffers: a few seconds of states (2-4 kB each) across a stall.
 EGO_BUFFER = 1 << 20
+#: The config lines that make the plugin apply controls, for the line that refuses one that
+#: ignores them (docs/rig.md, "Controls reach the game").
+CONTROLS_ORIGIN = "apps/python/sensors_par/config.py"
+CONTROLS_FIX = (
+    f"set vjoy_executed_by_server = True and sampling_freq = 100 in {CONTROLS_ORIGIN} and cap "
+    "the game at 100 fps (docs/rig.md, Controls reach the game)"
+)
+#: What the car is left with when the adapter closes: wheel centred, throttle released,
+#: brake pressed (the plugin holds the last control it applied).
+RELEASED = (0.0, -1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -102,6 +115,9 @@ class AcCounters:
     opponent_rejected: int = 0  # bad opponent frames (garbled framing: stream reconnected)
     timeouts: int = 0  # observe found no fresh state in time
     reconnects: int = 0  # resets (a new ego socket)
+    controls_sent: int = 0  # control replies (one per apply on a live link)
+    controls_withheld: int = 0  # applies with no live link: nothing sent (the plugin may be new)
+    out_of_sync: int = 0  # replies the plugin found late (its total_errors_out_of_sync, summed)
     last_rejection: str = ""
     reasons: deque[str] = field(default_factory=lambda: deque(maxlen=20))
 
@@ -201,6 +217,7 @@ class AssettoCorsaRig:
         self._ever_identified = False
         self._refusal: RigProtocolError | None = None
         self._recheck = False
+        self._plugin_out_of_sync = 0
         try:
             self._probe_opponents()
             self._open_ego()
@@ -238,14 +255,20 @@ class AssettoCorsaRig:
         return self._deliver()
 
     def apply(self, action: ArrayLike) -> None:
-        """Move the controls by one increment (rate-limited, NaN refused).
+        """Move the controls by one increment (rate-limited, NaN refused) and send them.
 
-        The controls are kept as ``RigState.controls``; the plugin is sent nothing (see
-        docs/rig.md: controls reach the game through a virtual joystick, not this channel).
+        The control answers the state ``observe`` last returned (its ``steps`` as
+        ``server_steps``); the plugin's vJoy applies it. It is withheld (counted) when that
+        state is older than ``state_timeout``: the link may be gone, and a control reaching a
+        restarted plugin before its ``connect`` would end its ego thread.
         """
         self._check_open()
         a = check_action(action, 1)[0]
         self._controls = apply_increment(self._controls, a, self.control_hz)
+        if self._send_controls(self._controls):
+            self.counters.controls_sent += 1
+        else:
+            self.counters.controls_withheld += 1
 
     def reset(self) -> RigState:
         """Reset the car in AC, reconnect on a new socket, the first state after it."""
@@ -317,10 +340,13 @@ class AssettoCorsaRig:
         return (self._opp_stream.count or 0) if self._opp_expected else 0
 
     def close(self) -> None:
-        """Send ``disconnect`` and close every socket (idempotent)."""
+        """Leave the car braked, send ``disconnect`` and close every socket (idempotent)."""
         if self._closed:
             return
         self._closed = True
+        if self._ego is not None and hasattr(self, "_frame"):
+            with contextlib.suppress(RigNotResponding, ValueError):
+                self._send_controls(np.array(RELEASED))
         self._close_ego()
         self._close_opponents()
         self._management.close()
@@ -344,6 +370,15 @@ class AssettoCorsaRig:
                 f"its sampling_freq {config.sampling_freq:g} Hz: it sends a state every "
                 f"{int(config.sampling_freq // config.ego_sampling_freq)} frames, "
                 f"{config.state_hz:g} per second (plugin/sensors_par/config.py)"
+            )
+        if not config.vjoy_executed_by_server:
+            raise RigProtocolError(
+                "the plugin ignores controls (vjoy_executed_by_server is False): " + CONTROLS_FIX
+            )
+        if config.sampling_freq != 100:
+            raise RigProtocolError(
+                f"the plugin runs vJoy at sampling_freq {config.sampling_freq:g}, which its "
+                f"server-side vJoy requires at 100: {CONTROLS_FIX}"
             )
         return config
 
@@ -412,7 +447,17 @@ class AssettoCorsaRig:
         self._last_lap: int | None = None
         self._lap_start = 0.0
         self._link_steps = 0
+        self._state_at = -np.inf
         self._send_connect()
+
+    def _send_controls(self, controls: np.ndarray) -> bool:
+        """The control for the last returned state, if it is recent on a live link."""
+        fresh = time.monotonic() - self._state_at <= self.config.state_timeout
+        if self._ego is None or not self._identified or not fresh:
+            return False
+        c = (float(controls[0]), float(controls[1]), float(controls[2]))
+        self._send_text(msg.control_reply(c, self._frame.steps))
+        return True
 
     def _send_connect(self) -> None:
         self._connect_sent = time.monotonic()
@@ -443,6 +488,7 @@ class AssettoCorsaRig:
 
     def _deliver(self) -> RigState:
         """Mark the current state returned and count it."""
+        self._state_at = self._received_at
         self._returned = self._state.seq
         self.counters.delivered += 1
         return self._state
@@ -518,6 +564,11 @@ class AssettoCorsaRig:
         if not self._sequencer.fresh(state.steps):
             return None
         c.sent_by_plugin += max(state.steps - self._link_steps, 0)
+        late = state.total_errors_out_of_sync  # the plugin's count, restarted by a disconnect
+        c.out_of_sync += (
+            late - self._plugin_out_of_sync if late >= self._plugin_out_of_sync else late
+        )
+        self._plugin_out_of_sync = late
         self._link_steps = max(self._link_steps, state.steps)
         c.accepted += 1
         return state
@@ -540,7 +591,8 @@ class AssettoCorsaRig:
 
     def _accept(self, state: msg.EgoState) -> tuple[RigState, AcFrame]:
         """Push a fresh state onto the observation stack; its ``RigState``."""
-        now = time.monotonic() - self._t0
+        self._received_at = time.monotonic()
+        now = self._received_at - self._t0
         f = self._stack.update(state, self._opponents, self._controls)
         lap_completed = self._last_lap is not None and state.LapCount > self._last_lap
         if self._last_lap is None or lap_completed:
@@ -580,7 +632,7 @@ class AssettoCorsaRig:
         return rig_state, f
 
     def _send_text(self, text: str) -> None:
-        """Send a text the plugin parses (``connect``, ``disconnect``); a dead port is silence."""
+        """Send a text the plugin parses (``connect``, a control, ``disconnect``); a dead port is silence."""
         assert self._ego is not None
         try:
             self._ego.send(text.encode())

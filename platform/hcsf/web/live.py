@@ -1,10 +1,13 @@
 """The live session host: one session at a time on the served rig, driven in a background thread.
 
-``LiveHost`` (held in ``app.state.live``) starts a participant's session with the embedded rig,
-the wall clock, the protocol's condition and the packaged monitor, through the one session
-runner (``hcsf.study.runner.run_session``); the web routes pause, resume and abort it through
-its ``SessionControl`` and read its telemetry from its ``Publisher``. The web app never reaches
-into the loop: a person's device reaches it only through ``LiveSession.input`` (a ``LiveInput``).
+``LiveHost`` (held in ``app.state.live``) starts a participant's session with the served rig
+(``LiveOptions.rig``: the embedded one, or Assetto Corsa through its plugin), the wall clock,
+the protocol's condition and the packaged monitor, through the one session runner
+(``hcsf.study.runner.run_session``); the web routes pause, resume and abort it through its
+``SessionControl`` and read its telemetry from its ``Publisher``. The web app never reaches
+into the loop: a person's device reaches it only through ``LiveSession.input`` (a ``LiveInput``,
+the drive view's), or, with ``LiveOptions.wheel``, the session reads this PC's wheel itself
+(``hcsf serve --rig assetto-corsa --input wheel``: the drive view is not needed).
 
 Example::
 
@@ -53,7 +56,8 @@ from hcsf.study.runtime import (
 from hcsf.study.telemetry import Frame, Publisher
 
 if TYPE_CHECKING:  # the rig, the runner and the monitor load numba and torch: only when driving
-    from hcsf.rig import InputSource, LiveInput, Rig
+    from hcsf.rig import AcConfig, InputSource, LiveInput, Rig
+    from hcsf.rig.wheel import WheelInput
     from hcsf.safety.monitor import SafetyMonitor
     from hcsf.study.clock import WallClock
     from hcsf.study.runner import Progress, RunResult
@@ -93,8 +97,22 @@ class LiveOptions:
     the first Start does not wait for them (``hcsf serve`` does; tests need not)."""
     orphan_sweep_s: float = 2.0
     """How often the server looks for runs whose runner died (and at its start); 0: never."""
+    rig: str = "embedded"
+    """The served rig: ``embedded`` or ``assetto-corsa`` (``hcsf serve --rig``)."""
+    ac: AcConfig | None = None
+    """Assetto Corsa: the plugin's host and ports (default ``AcConfig()``, this PC)."""
+    ac_track: Path | None = None
+    """Assetto Corsa: the track file (default: the track the plugin describes)."""
+    wheel: str | None = None
+    """``wheel`` or ``wheel:NAME``: a person's session reads this PC's wheel and pedals
+    (calibrated, SDL2) instead of the drive view."""
 
     def __post_init__(self) -> None:
+        from hcsf.web.rig_setup import check_rig_kind, wheel_name
+
+        check_rig_kind(self.rig)
+        if self.wheel is not None:
+            wheel_name(self.wheel)
         if not (self.minutes_scale > 0 and math.isfinite(self.minutes_scale)):
             raise LiveError(f"minutes_scale must be a positive number, got {self.minutes_scale!r}")
         if not (self.countdown_s >= 0 and math.isfinite(self.countdown_s)):
@@ -289,7 +307,7 @@ class LiveHost:
                 driver=driver,
                 control=SessionControl(),
                 publisher=Publisher(),
-                input=LiveInput() if driver == "person" else None,
+                input=LiveInput() if driver == "person" and self.options.wheel is None else None,
                 briefing=session.briefing,
                 duration_s=session.duration_s * self.options.minutes_scale,
                 started_by=actor,
@@ -401,20 +419,25 @@ class LiveHost:
         for over its 2 s, calls the link lost, and the session is paused in its countdown. So
         the heap is frozen when the session starts and again, nested, once its rig is prepared:
         that collection scans only what the session allocated (milliseconds)."""
-        from hcsf.rig import EmbeddedRig, SyntheticInput
+        from hcsf.rig import SyntheticInput
         from hcsf.study.clock import WallClock
+        from hcsf.web.rig_setup import load_wheel, open_rig
 
-        engine, protocol = self.context.ready_engine(), self.context.protocol
+        engine, protocol, options = self.context.ready_engine(), self.context.protocol, self.options
         rig: Rig | None = None
+        wheel: WheelInput | None = None
         try:
-            seed = self.options.seed
+            seed = options.seed
             if seed is None:
                 seed = secrets.randbelow(2**31 - 1) + 1
-            rig = EmbeddedRig(seed=seed)
-            monitor = self._monitor(rig)
+            rig = open_rig(options.rig, seed, options.ac, options.ac_track)
+            monitor = self._monitor(rig, protocol.condition(live.condition).filter)
             source: InputSource
             if live.input is not None:
                 source = live.input
+            elif live.driver == "person":  # LiveOptions.wheel: this PC's wheel, not the drive view
+                assert options.wheel is not None
+                source = wheel = load_wheel(self.context.settings.data_dir, options.wheel)
             else:
                 source = SyntheticInput.of_skill(rig, skill, session=live.number - 1, seed=seed)
             if live.control.aborted.is_set():  # aborted while the rig was prepared
@@ -422,7 +445,8 @@ class LiveHost:
                 return
             with self._server_realtime() as server_realtime, heap_frozen():
                 self._audit(live, "live_session_start", actor, driver=live.driver,
-                            skill=skill if live.input is None else None, seed=seed,
+                            skill=skill if live.driver == "synthetic" else None, seed=seed,
+                            rig=options.rig, wheel=None if wheel is None else wheel.device,
                             minutes_scale=self.options.minutes_scale,
                             server_realtime=server_realtime)  # fmt: skip
                 live.clock = WallClock(protocol.study.control_rate_hz)
@@ -447,6 +471,8 @@ class LiveHost:
         finally:
             if rig is not None:
                 rig.close()
+            if wheel is not None:
+                wheel.close()
             hold.release()  # also where the run never started: the heap goes back to the collector
 
     @contextmanager
@@ -472,15 +498,19 @@ class LiveHost:
             with suppress(RuntimeError):  # the loop has closed: its thread ended with it
                 loop.call_soon_threadsafe(relay.give_back)
 
-    def _monitor(self, rig: Rig) -> SafetyMonitor:
-        """The monitor for the rig's track, loaded once per server (a file read and checks)."""
-        from hcsf.safety.loading import load_monitor, packaged_monitor
+    def _monitor(self, rig: Rig, kind: str = "none") -> SafetyMonitor | None:
+        """The monitor for the rig's track, loaded once per server (a file read and checks);
+        None for an unassisted session (``kind`` none) on a track without one, and an assisted
+        one there refused in one line (``rig_setup.session_monitor``, as `session run` does)."""
+        from hcsf.web.rig_setup import session_monitor
 
         track = rig.track  # type: ignore[attr-defined]
         with self._monitor_lock:
             if track.name not in self._monitors:
-                path = self.options.monitor or packaged_monitor()
-                self._monitors[track.name] = load_monitor(path, track)
+                monitor = session_monitor(self.options.monitor, track, kind)
+                if monitor is None:
+                    return None
+                self._monitors[track.name] = monitor
             return self._monitors[track.name]
 
     # --- helpers ------------------------------------------------------------------------------

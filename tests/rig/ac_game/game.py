@@ -18,6 +18,13 @@ Frames of the stand-in (the plugin's own reading, ``structures.py``): the track 
 0], ``AccG`` [lateral, 0, forward] in g, and the shared memory's ``heading`` is -yaw (the
 plugin sends ``yaw = -heading``).
 
+Controls (``vjoy_executed_by_server``): the plugin's ``vjoy_linux`` writes each control to
+the event device of ``event_device.py``; every report (one control applied) is a line of
+``controls.jsonl`` in the game's root: the frame, and steer, throttle, brake in [-1, 1] as
+the plugin's client sends them (the raw axis / 32767). The stand-in assumes what the
+plugin's ``vjoy_linux.setJoy`` says of the game: the X axis above its centre steers right,
+so the client's steer +1 is full lock right (the platform's +1 is full lock left).
+
 It prints ``READY`` once the plugin's sockets are open, and ``frames N`` every second.
 """
 
@@ -138,6 +145,21 @@ class Game:
         self.slow_s = float(spec.get("slow_management_s", 0.0))
         self.resets = 0
         self.info = None
+        self.frame = 0
+        self.applied = 0
+        self._controls_log = None
+
+    def log_controls_to(self, path: Path) -> None:
+        """Append each applied control to ``path`` (one JSON line each, flushed)."""
+        self._controls_log = open(path, "a", buffering=1)  # noqa: SIM115 (lives with the game)
+
+    def on_control(self, steer: int, throttle: int, brake: int) -> None:
+        """One control the plugin's vJoy applied: logged with the frame it came in."""
+        self.applied += 1
+        if self._controls_log is not None:
+            line = {"frame": self.frame, "steer": steer / 32767, "throttle": throttle / 32767}
+            line["brake"] = brake / 32767
+            self._controls_log.write(json.dumps(line) + "\n")
 
     def slow(self, value: object) -> object:
         """A management answer delayed by ``slow_management_s`` (the plugin's own threads only)."""
@@ -254,6 +276,10 @@ def main(spec_path: str) -> None:
 
     game = Game(spec)
     ac.GAME = game
+    import event_device
+
+    event_device.install(game.on_control)
+    game.log_controls_to(root / "controls.jsonl")
     import config as plugin_config  # the plugin's own config.py
 
     for name, value in spec.get("config", {}).items():  # the lab's config lines
@@ -277,6 +303,7 @@ def main(spec_path: str) -> None:
         if delay > 0:
             time.sleep(delay)
         t = frame / fps
+        game.frame = frame
         for car in (game.ego, *game.opponents):
             car.at(t, frame)
         game.write_shared_memory(frame)
