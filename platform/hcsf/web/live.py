@@ -446,7 +446,7 @@ class LiveHost:
             with self._server_realtime() as server_realtime, heap_frozen():
                 self._audit(live, "live_session_start", actor, driver=live.driver,
                             skill=skill if live.driver == "synthetic" else None, seed=seed,
-                            rig=options.rig, wheel=None if wheel is None else wheel.device,
+                            rig=options.rig, wheel=None if wheel is None else wheel.device.name,
                             minutes_scale=self.options.minutes_scale,
                             server_realtime=server_realtime)  # fmt: skip
                 live.clock = WallClock(protocol.study.control_rate_hz)
