@@ -102,6 +102,20 @@ def test_a_port_in_use_is_one_line(env):
     assert refused.stderr == f"error: cannot listen on 127.0.0.1:{port}: Address already in use\n"
 
 
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (("--rig", "gokart"), "--rig must be one of embedded, assetto-corsa, got 'gokart'"),
+        (("--input", "joystick"), "--input must be wheel or wheel:NAME, got 'joystick'"),
+        (("--demo", "--rig", "assetto-corsa"), "--demo serves the embedded rig: leave out --rig"),
+    ],
+)
+def test_a_bad_rig_or_input_is_one_line_before_serving(env, args, line):
+    refused = hcsf(env, "serve", "--port", str(free_port()), *args)
+    assert refused.returncode == 2 and refused.stdout == ""
+    assert refused.stderr.startswith(f"error: {line}") and refused.stderr.count("\n") == 1
+
+
 def test_user_add_list_disable(env):
     assert hcsf(env, "user", "add", "bob", "--password-stdin", stdin=PASSWORD).returncode == 0
     short = hcsf(env, "user", "add", "carol", "--password-stdin", stdin="short\n")
