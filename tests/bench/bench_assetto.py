@@ -2,7 +2,9 @@
 
 Run with `make bench BENCH=assetto`. The plugin is assetto_corsa_gym's ``sensors_par``, run
 unmodified behind the stand-in game of tests/rig/ac_game/ (a process of its own, the car on
-the default circuit's centre line at 15 m/s; ../shared must hold the plugin), at its default 25 Hz. This
+the default circuit's centre line at 15 m/s; ../shared must hold the plugin), at its default 25 Hz,
+with the config lines docs/rig.md has a lab set for controls (``vjoy_executed_by_server = True``,
+``sampling_freq = 100``: the game at 100 frames per second). This
 process is the lab PC: the session runner on the wall clock with a protocol at 25 Hz
 (``control_rate_hz = 25``; session 1 run under the HCSF filter with the shipped monitor), a
 synthetic driver of skill 3, a fresh SQLite file. ``BENCH_ASSETTO_MINUTES`` (5) sets the
@@ -13,7 +15,10 @@ states' ``timestamp_ac``, the plugin's ``perf_counter`` at sending, which is thi
 CLOCK_MONOTONIC as ours is, against a fitted grid: the stand-in game's frame timing and the
 plugin's own); how long ``observe`` waited for a fresh state and how old the state it
 returned was; and the states the plugin sent (its ``steps``) against those the adapter
-accepted, delivered, lost, dropped as late or duplicate, rejected.
+accepted, delivered, lost, dropped as late or duplicate, rejected; and the controls: replies
+sent, those the plugin's vJoy applied (counted on the plugin's side, by the stand-in event
+device its ``vjoy_linux`` writes to; less the release at close and one per reset, which the
+plugin's own ``reset_car`` applies), per tick, and the plugin's ``total_errors_out_of_sync``.
 Prints and writes out/bench/assetto.json.
 """
 
@@ -65,7 +70,7 @@ def main() -> None:
     from hcsf.store.participants import add_participant
     from hcsf.store.studies import ensure_study
     from hcsf.study.assignment import override
-    from hcsf.study.clock import WallClock
+    from hcsf.study.clock import clock_for
     from hcsf.study.runner import run_session
     from tests.rig.ac_plugin import PluginProcess
 
@@ -104,7 +109,7 @@ def main() -> None:
 
     rig._handle_datagram = timed_handle  # type: ignore[method-assign]
     rig.observe = timed_observe  # type: ignore[method-assign]
-    clock = WallClock(25)
+    clock = clock_for(rig, 25)  # PacedClock: the plugin's states pace the loop
     started = time.monotonic()
     try:
         source = SyntheticInput.of_skill(rig, 3, session=0, seed=0)
@@ -116,6 +121,7 @@ def main() -> None:
         rig.close()
         plugin.kill()
     c = rig.counters
+    applied = len(plugin.controls()) - 1 - c.reconnects  # less the release and the resets' own
     steps = np.array(sorted(sent))
     t = np.array([sent[k] for k in steps])  # perf_counter is CLOCK_MONOTONIC in both processes
     fit = np.polyfit(steps, t, 1)
@@ -137,6 +143,10 @@ def main() -> None:
                    "delivered": c.delivered, "lost": c.lost, "late": c.late,
                    "duplicates": c.duplicates, "rejected": c.rejected, "timeouts": c.timeouts,
                    "links": c.links},
+        "controls": {"ticks": result.steps, "sent": c.controls_sent,
+                     "withheld": c.controls_withheld, "applied_by_plugin": applied,
+                     "applied_per_tick": round(applied / max(result.steps, 1), 4),
+                     "out_of_sync": c.out_of_sync, "resets": c.reconnects},
     }  # fmt: skip
     out = REPO_ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)

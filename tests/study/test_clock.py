@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from hcsf.study.clock import VirtualClock, WallClock
+from hcsf.study.clock import PacedClock, VirtualClock, WallClock, clock_for
 
 
 class ManualTime:
@@ -106,6 +106,38 @@ def test_the_countdown_waits_its_seconds_on_the_wall_clock_and_stops_on_abort():
     assert [round(s) for s in seen] == [3, 2, 1]
     stop.set()
     assert clock.countdown(3.0, seen.append, stop) == 0.0
+
+
+def test_a_paced_clock_never_sleeps_and_follows_a_rig_that_runs_fast():
+    t = ManualTime()
+    clock = PacedClock(25, now=t, sleep=t.sleep)
+    clock.start()
+    for k in range(100):
+        clock.wait(k)  # the tick starts as soon as the rig's observe returned its state
+        t.now += 0.0399  # the rig's states come 0.1 ms early each period
+    assert t.slept == 0 and clock.late_ticks == 0
+    assert clock.lateness == pytest.approx(np.zeros(100))
+    assert clock.due(99) == pytest.approx(100.0 + 99 * 0.0399)  # the schedule follows the rig
+
+
+def test_a_paced_clock_counts_a_rig_that_falls_behind_as_late():
+    t = ManualTime()
+    clock = PacedClock(25, now=t, sleep=t.sleep)
+    clock.start()
+    for k in range(20):
+        clock.wait(k)
+        t.now += 0.040 if k != 5 else 0.140  # one state 100 ms late: 2.5 periods
+    late = clock.lateness
+    assert late[6] == pytest.approx(0.100) and late[19] == pytest.approx(0.100)
+    assert clock.late_ticks == 14 and t.slept == 0  # a rig that came back slower stays late
+
+
+def test_the_live_clock_is_paced_by_a_rig_that_says_so():
+    class Paced:
+        paces_ticks = True
+
+    assert type(clock_for(Paced(), 25)) is PacedClock
+    assert type(clock_for(object(), 30)) is WallClock
 
 
 def test_the_virtual_clock_never_waits():

@@ -75,7 +75,7 @@ def session_run(
     stops answering pauses it and it resumes by itself once the rig answers again.
     """
     from hcsf.services.sessions import check_start, run_checked
-    from hcsf.study.clock import WallClock
+    from hcsf.study.clock import clock_for
     from hcsf.study.control import SessionControl
 
     if rig_kind not in RIG_KINDS:
@@ -108,7 +108,7 @@ def session_run(
             with _stopped_by_signals(control):
                 result = run_checked(
                     engine, c.protocol, start, rig=rig, source=source,
-                    clock=WallClock(c.protocol.study.control_rate_hz), monitor=safety,
+                    clock=clock_for(rig, c.protocol.study.control_rate_hz), monitor=safety,
                     actor=c.settings.operator, minutes_scale=minutes_scale, control=control,
                     progress=line, countdown_s=countdown,
                 )  # fmt: skip

@@ -185,6 +185,9 @@ class AssettoCorsaRig:
     """
 
     rate_origin = RATE_ORIGIN
+    paces_ticks = True
+    """``observe`` waits for the plugin's next state, and a control must reach the plugin before
+    it sends the next one: the session's clock is paced by the rig (``hcsf.study.clock.PacedClock``)."""
 
     def __init__(self, config: AcConfig | None = None, track: Track | None = None) -> None:
         self.config = cfg = config or AcConfig()

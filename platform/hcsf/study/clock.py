@@ -3,8 +3,11 @@
 Tick k of a session is due at ``k / hz`` seconds of session time. ``WallClock`` sleeps until
 then on ``time.monotonic``, measuring every tick against the fixed schedule t0 + k/hz (never
 against the previous tick), so sleep errors never accumulate. A tick that starts late runs at
-once (none is skipped) and is counted. ``VirtualClock`` never sleeps: session time is simply
-k / hz, so a simulated session runs as fast as the CPU allows and repeats exactly.
+once (none is skipped) and is counted. ``PacedClock`` is the wall clock of a rig that paces
+the loop itself (Assetto Corsa: ``observe`` waits for the plugin's next state, and the control
+must answer that state before the plugin sends the next one), so it never sleeps. ``VirtualClock``
+never sleeps: session time is simply k / hz, so a simulated session runs as fast as the CPU
+allows and repeats exactly. ``clock_for(rig, hz)`` picks the live one a rig needs.
 """
 
 from __future__ import annotations
@@ -116,6 +119,33 @@ class WallClock:
     def lateness(self) -> np.ndarray:
         """Every waited tick's lateness (s), in order."""
         return np.asarray(self._lateness)
+
+
+class PacedClock(WallClock):
+    """Ticks paced by the rig: each starts as soon as it is asked for, right after the rig's
+    ``observe`` returned its next state, so the tick's control answers the state it was
+    decided on (a wall clock's sleep would send it after the rig's next state: one period late).
+
+    Lateness is measured as on ``WallClock``, against t0 + k/hz, with the schedule moved to any
+    tick that starts early (the rig's clock runs a little fast): a rig slower than its rate, or
+    a loop that cannot keep up, shows as late ticks, a rig that drifts ahead never does.
+    """
+
+    def wait(self, k: int) -> float:
+        now = self._now()
+        if now < self.due(k):
+            self._t0 = now - k * self.period
+        late = now - self.due(k)
+        self._lateness.append(late)
+        if late > self.late_after:
+            self.late_ticks += 1
+        return late
+
+
+def clock_for(rig: object, hz: float) -> WallClock:
+    """The live clock of a session on ``rig``: ``PacedClock`` for a rig whose ``paces_ticks``
+    says its ``observe`` waits for its next state (Assetto Corsa), else ``WallClock``."""
+    return PacedClock(hz) if getattr(rig, "paces_ticks", False) else WallClock(hz)
 
 
 class VirtualClock:

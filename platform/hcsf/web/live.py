@@ -420,7 +420,7 @@ class LiveHost:
         the heap is frozen when the session starts and again, nested, once its rig is prepared:
         that collection scans only what the session allocated (milliseconds)."""
         from hcsf.rig import SyntheticInput
-        from hcsf.study.clock import WallClock
+        from hcsf.study.clock import clock_for
         from hcsf.web.rig_setup import load_wheel, open_rig
 
         engine, protocol, options = self.context.ready_engine(), self.context.protocol, self.options
@@ -449,7 +449,7 @@ class LiveHost:
                             rig=options.rig, wheel=None if wheel is None else wheel.device.name,
                             minutes_scale=self.options.minutes_scale,
                             server_realtime=server_realtime)  # fmt: skip
-                live.clock = WallClock(protocol.study.control_rate_hz)
+                live.clock = clock_for(rig, protocol.study.control_rate_hz)
                 result = run_checked(
                     engine, protocol, start, rig=rig, source=source,
                     clock=live.clock, monitor=monitor, actor=actor,
