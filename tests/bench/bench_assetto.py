@@ -61,6 +61,11 @@ def percentiles(values: np.ndarray) -> dict[str, float]:
             "max_ms": round(float(ms.max()), 2)}  # fmt: skip
 
 
+def _is_release(control: dict[str, float]) -> bool:
+    """The adapter's last control at close: wheel centred, throttle released, brake pressed."""
+    return control["steer"] == 0 and control["throttle"] == -1 and control["brake"] > 0.99
+
+
 def main() -> None:
     from hcsf.rig import AssettoCorsaRig, SyntheticInput
     from hcsf.safety.loading import load_monitor
@@ -118,10 +123,17 @@ def main() -> None:
                              minutes_scale=MINUTES / 5.0, countdown_s=0.0)  # fmt: skip
     finally:
         wall = time.monotonic() - started
-        rig.close()
+        rig.close()  # sends the release: let the plugin apply it before it is killed
+        released = time.monotonic() + 2.0
+        while plugin.controls()[-1:] != [] and not _is_release(plugin.controls()[-1]):
+            if time.monotonic() > released:
+                break
+            time.sleep(0.05)
         plugin.kill()
     c = rig.counters
-    applied = len(plugin.controls()) - 1 - c.reconnects  # less the release and the resets' own
+    log = plugin.controls()
+    # less the release at close and the neutral control of each reset (the plugin's reset_car)
+    applied = len(log) - (bool(log) and _is_release(log[-1])) - c.reconnects
     steps = np.array(sorted(sent))
     t = np.array([sent[k] for k in steps])  # perf_counter is CLOCK_MONOTONIC in both processes
     fit = np.polyfit(steps, t, 1)

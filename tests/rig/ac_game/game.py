@@ -8,7 +8,8 @@ checks beside ``sys.executable``, applies the spec's config lines to the plugin'
 game's frame rate, drift-free, as AC does. The ego car follows known kinematics so that a
 test can check each field the plugin sends: a circle of signed radius (+ = left) at constant
 speed with a constant sideslip, or a straight line with constant acceleration; or, for a
-long session, a closed path (the circuit's centre line) driven at constant speed.
+long session, a closed path (the circuit's centre line) driven at constant speed; or a car
+the plugin's applied controls drive (``driven``: ``DrivenCar``).
 
 Frames of the stand-in (the plugin's own reading, ``structures.py``): the track plane is
 (X, Y) = (AC z, AC x), AC's y is up. The car's plane pose is (x, y, yaw), yaw from +X toward
@@ -131,6 +132,54 @@ class Car:
         return self.speed * math.cos(course), self.speed * math.sin(course)
 
 
+class DrivenCar(Car):
+    """A car the plugin's applied controls drive (spec ``driven``): a kinematic bicycle.
+
+    Throttle and brake (the client's [-1, 1], -1 released) accelerate and brake it; the client's
+    steer turns its front wheels, + to the right (what ``vjoy_linux.setJoy`` says of the game),
+    or to the left with ``steer_sign`` -1 (a game bound the other way, for the sign checks).
+    """
+
+    WHEELBASE, MAX_STEER, ACCEL, BRAKE = 2.7, 0.3, 4.0, 9.0
+
+    def __init__(self, spec: dict) -> None:
+        super().__init__(spec)
+        self.steer_sign = float(spec.get("steer_sign", 1.0))
+        self.controls = (0.0, -1.0, -1.0)  # the client's steer, acc, brake as last applied
+        self.v, self.heading, self.px, self.py = self.v0, self.yaw0, self.x0, self.y0
+        self.dv = 0.0
+
+    def at(self, t: float, frame: int) -> None:
+        dt = t - self.t
+        _, acc, brake = self.controls
+        self.dv = self.ACCEL * (acc + 1) / 2 - self.BRAKE * (brake + 1) / 2
+        self.v = max(self.v + self.dv * dt, 0.0)
+        self.dv = self.dv if self.v > 0 else 0.0
+        self.heading += self.rate * dt
+        self.px += self.v * math.cos(self.heading) * dt
+        self.py += self.v * math.sin(self.heading) * dt
+        super().at(t, frame)
+
+    @property
+    def rate(self) -> float:
+        delta = -self.steer_sign * self.controls[0] * self.MAX_STEER  # + = left
+        return self.v * math.tan(delta) / self.WHEELBASE
+
+    @property
+    def speed(self) -> float:
+        return self.v
+
+    @property
+    def yaw(self) -> float:
+        return self.heading
+
+    def position(self) -> tuple[float, float]:
+        return self.px, self.py
+
+    def body_accel(self) -> tuple[float, float]:
+        return self.dv, self.v * self.rate
+
+
 class Game:
     """What ``ac`` and the shared memory answer: the ego car, opponents, the track."""
 
@@ -140,7 +189,8 @@ class Game:
         self.track_config = spec.get("track_config", -1)
         self.track_length = float(spec.get("track_length", 1000.0))
         self.car_name = spec.get("car_name", "ks_standin_gt3")
-        self.ego = Car(spec.get("ego", {}))
+        ego = spec.get("ego", {})
+        self.ego = DrivenCar(ego) if ego.get("driven") else Car(ego)
         self.opponents = [Car(o) for o in spec.get("opponents", [])]
         self.slow_s = float(spec.get("slow_management_s", 0.0))
         self.resets = 0
@@ -156,6 +206,8 @@ class Game:
     def on_control(self, steer: int, throttle: int, brake: int) -> None:
         """One control the plugin's vJoy applied: logged with the frame it came in."""
         self.applied += 1
+        if isinstance(self.ego, DrivenCar):
+            self.ego.controls = (steer / 32767, throttle / 32767, brake / 32767)
         if self._controls_log is not None:
             line = {"frame": self.frame, "steer": steer / 32767, "throttle": throttle / 32767}
             line["brake"] = brake / 32767
