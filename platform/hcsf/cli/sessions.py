@@ -237,6 +237,25 @@ def session_list(ctx: typer.Context) -> None:
         )
 
 
+@group.command("replay")
+def session_replay(
+    ctx: typer.Context,
+    run_id: int = typer.Argument(..., help="The run's id (hcsf session list)."),
+    html: Path = typer.Option(..., "--html", help="The self-contained HTML file to write."),
+    overlay: int = typer.Option(None, "--with", help="A second run's id, overlaid."),
+) -> None:
+    """Write the replay of a recorded run as one HTML file that opens offline (no server)."""
+    from hcsf.files import write_atomic
+    from hcsf.web.replay import standalone_html
+
+    c = app_context(ctx)
+    runs = [run_id] if overlay is None else [run_id, overlay]
+    page = standalone_html(c.ready_engine(), c.protocol, runs)
+    write_atomic(html, page.encode("utf-8"))
+    typer.echo(f"replay of run {', '.join(map(str, runs))} written to {html} "
+               f"({len(page) / 1e6:.1f} MB; open it in a browser)")  # fmt: skip
+
+
 def _report_interrupted(run_ids: list[int]) -> None:
     """Say which runs a start found without a runner (and marked interrupted)."""
     for run_id in run_ids:

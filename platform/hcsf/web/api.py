@@ -402,3 +402,94 @@ def open_tablet_link(
         raise _refused(e) from None
     return TabletLink(token=token, path=f"/t/{token}",
                       expires_in_s=int(TABLET_LIFETIME.total_seconds()))  # fmt: skip
+
+
+# --- replay: a recorded run and its steps in windows -----------------------------------------
+
+
+class RunMeta(BaseModel):
+    id: int
+    code: str
+    session: int
+    condition: str
+    label: str = Field(description="the condition's display label")
+    status: str = Field(description="running (recorded so far), completed, aborted, interrupted")
+    rig: str
+    steps: int = Field(description="steps recorded so far")
+    duration_s: float | None
+    started_at: str
+    control_rate_hz: float
+
+
+class RunEventOut(BaseModel):
+    t: float = Field(description="session time (s)")
+    step: int = Field(description="the first recorded tick at or after t")
+    kind: str = Field(description="lap, out_of_track, collision, reset, pause, resume")
+    value: float | None = Field(description="a lap's time (s); else empty")
+
+
+class RunHeaderOut(BaseModel):
+    """A recorded run: who drove which session how, its events, and how to ask for its steps."""
+
+    run: RunMeta
+    events: list[RunEventOut]
+    columns: list[str] = Field(description="the columns of every window, in order")
+    window_max: int = Field(description="the most steps one window may ask for")
+
+
+class StepWindow(BaseModel):
+    """Steps `from` ≤ step < `to` as columns (one list per column, one value per step): time (s),
+    the person's and the applied steer/throttle/brake, V(x), λ (empty where not evaluated),
+    intervened (0/1), speed (m/s), margin (m), position x/y (m) and heading (rad, the direction
+    of travel). Empty lists beyond the recorded steps."""
+
+    run_id: int
+    from_: int = Field(alias="from")
+    to: int
+    count: int
+    columns: dict[str, list[float | int | None]]
+
+
+RunId = Annotated[int, Path(ge=1, description="a session run's id")]
+
+
+def _replay_refused(e: HcsfError) -> HTTPException:
+    from hcsf.services.replay import RunNotFound
+
+    return HTTPException(404 if isinstance(e, RunNotFound) else 400, str(e))
+
+
+@router.get("/sessions/{run_id}", responses=_problems(401, 404), tags=["dashboard"],
+            response_model=RunHeaderOut)  # fmt: skip
+def run_header(db: Db, protocol: Proto, login: Experimenter, run_id: RunId) -> JSONResponse:
+    """A recorded run of this study (also one still running) and its events; 404 for an unknown
+    run or another study's."""
+    from hcsf.services.replay import replay_header
+
+    try:
+        return JSONResponse(replay_header(db, protocol, run_id))
+    except HcsfError as e:
+        raise _replay_refused(e) from None
+
+
+@router.get("/sessions/{run_id}/steps", responses=_problems(401, 404), tags=["dashboard"],
+            response_model=StepWindow)  # fmt: skip
+def run_steps(
+    db: Db,
+    protocol: Proto,
+    login: Experimenter,
+    run_id: RunId,
+    start: Annotated[int, Query(alias="from", ge=0, description="the first step")] = 0,
+    stop: Annotated[
+        int | None,
+        Query(alias="to", ge=0, description="the step after the last (default from + 1800)"),
+    ] = None,
+) -> JSONResponse:
+    """A window of the run's stored steps as compact columns; a window beyond the recorded steps
+    is empty (a run still running gives what is recorded so far); 400 above the window cap."""
+    from hcsf.services.replay import replay_window
+
+    try:
+        return JSONResponse(replay_window(db, protocol, run_id, start, stop))
+    except HcsfError as e:
+        raise _replay_refused(e) from None

@@ -27,7 +27,7 @@ from hcsf.context import AppContext
 from hcsf.errors import HcsfError
 from hcsf.settings import Settings
 from hcsf.store.studies import ProtocolMismatch
-from hcsf.web import api, auth, dashboard, drive, live_routes, report, tablet
+from hcsf.web import api, auth, dashboard, drive, live_routes, replay, report, tablet
 from hcsf.web.deps import LoginRequired
 from hcsf.web.limits import BodyLimit, validation_message
 from hcsf.web.live import LiveHost, LiveOptions
@@ -75,6 +75,7 @@ def create_app(
     app.include_router(report.router, include_in_schema=False)
     app.include_router(live_routes.router, include_in_schema=False)
     app.include_router(drive.router, include_in_schema=False)
+    app.include_router(replay.router, include_in_schema=False)
     app.add_middleware(BodyLimit, prefix="/api/")
     app.add_middleware(SecurityHeaders, headers=SECURITY_HEADERS)  # outermost: on a 413 too
 

@@ -25,6 +25,7 @@ from hcsf.services.participants import assign, tablet_link
 from hcsf.services.participants import register as register_participant
 from hcsf.store.db import read_only
 from hcsf.store.participants import list_participants
+from hcsf.store.replay import run_ids
 from hcsf.store.studies import ProtocolMismatch
 from hcsf.web.deps import CheckedLogin, CurrentLogin, Db, Proto
 from hcsf.web.pages import render
@@ -132,6 +133,7 @@ def participant(
             progress = participant_progress(s, protocol, protocol.study.id, code)
             group = next(p.group for p in list_participants(s, protocol.study.id)
                          if p.code == code)  # fmt: skip
+            replays = run_ids(s, protocol.study.id, code)
     except ParticipantError as e:
         return not_found(request, login, str(e))
     labels = {c.code: c.label for c in protocol.conditions}
@@ -139,7 +141,7 @@ def participant(
     handover = _handover(request, code, tablet, session, progress)
     return _page(request, "participant.html", login, person=person, group=group,
                  progress=progress, labels=labels, tablet=tablet, handover=handover,
-                 due=next_due(progress), live=live)  # fmt: skip
+                 due=next_due(progress), live=live, replays=replays)  # fmt: skip
 
 
 def not_found(request: Request, login, message: str) -> Response:

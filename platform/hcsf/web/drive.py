@@ -15,10 +15,8 @@ import asyncio
 import contextlib
 import json
 import time
-from functools import lru_cache
 from typing import Any
 
-import numpy as np
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import JSONResponse, Response
 from starlette.websockets import WebSocketDisconnect, WebSocketState
@@ -45,6 +43,7 @@ from hcsf.web.drive_messages import (
 )
 from hcsf.web.pages import render
 from hcsf.web.security import LOGIN_COOKIE, same_token
+from hcsf.web.track_view import rig_geometry, rig_track
 
 router = APIRouter()
 
@@ -54,10 +53,6 @@ HEARTBEAT_S = 0.25
 """The server repeats the status at least this often, so the page can tell a silent link."""
 DROP_AFTER_S = 2.0
 """A page that sent nothing for this long (it sends every animation frame) is gone."""
-TRACK_STEP_M = 2.0
-"""Spacing of the centre-line points sent to the page."""
-ARROW_SPACING_M = 12.0
-"""Spacing of the reference path's arrowheads on the road."""
 DRIVING = ("countdown", "running")
 EDGE_TOLERANCE_M = 0.05
 """The edge distance recomputed from the pose may differ this much from the simulator's."""
@@ -138,54 +133,6 @@ async def track_json(request: Request, login: CurrentLogin) -> Response:
     """The rig's track for the renderer: centre line, widths, the reference path's arrowheads."""
     geometry = await asyncio.to_thread(rig_geometry)
     return Response(geometry, media_type="application/json", headers={"Cache-Control": "no-store"})
-
-
-@lru_cache(maxsize=1)
-def rig_track():
-    """The embedded rig's circuit (the live host drives it); loaded once, off the event loop."""
-    from hcsf.sim.track_io import default_circuit
-
-    return default_circuit()
-
-
-@lru_cache(maxsize=1)
-def rig_geometry() -> bytes:
-    """The embedded rig's circuit and its GT3's reference path, as the page's JSON."""
-    from hcsf.rig.embedded import session_config
-    from hcsf.sim.core import racing_line
-
-    track = rig_track()
-    config = session_config()
-    line = racing_line(track, config.ego, config.line_grip)
-    return json.dumps(track_geometry(track, line)).encode()
-
-
-def track_geometry(track, line, step_m: float = TRACK_STEP_M) -> dict[str, Any]:
-    """Plain lists for the page: centre line (x, y), left/right widths, heading, and the
-    reference path's arrowheads (x, y, heading, phase: +1 accelerate, -1 brake, 0 hold).
-
-    ``track`` is a ``hcsf.sim.track.Track``, ``line`` its ``RacingLine``.
-    """
-    every = max(1, round(step_m / track.ds))
-    idx = np.arange(0, track.n_points, every)
-    arrows = np.arange(0, track.n_points, max(1, round(ARROW_SPACING_M / track.ds)))
-
-    def r(a) -> list[float]:
-        return [round(float(v), 3) for v in a]
-
-    return {
-        "name": track.name,
-        "length_m": round(track.length, 2),
-        "centre": {"x": r(track.cx[idx]), "y": r(track.cy[idx])},
-        "width_left": r(track.wl[idx]),
-        "width_right": r(track.wr[idx]),
-        "heading": r(track.heading[idx]),
-        "reference": {
-            "x": r(line.x[arrows]), "y": r(line.y[arrows]),
-            "heading": r(line.heading[arrows]),
-            "phase": [int(p) for p in line.phase[arrows]],
-        },
-    }  # fmt: skip
 
 
 def failure_kind(frame) -> str | None:
