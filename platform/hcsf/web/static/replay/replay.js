@@ -462,6 +462,7 @@ function drawMap() {
     xaxis: { visible: false }, yaxis: { visible: false, scaleanchor: "x" },
   };
   const map = $("replay-map");
+  Object.assign(layout, { width: map.clientWidth, height: map.clientHeight });
   const done = state.mapReady ? Plotly.react(map, traces, layout) : Plotly.newPlot(map, traces, layout, { displaylogo: false, responsive: true });
   return done.then(() => { state.mapReady = true; });
 }

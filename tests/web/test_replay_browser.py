@@ -1,0 +1,108 @@
+"""The replay page in a real headless Chromium (Debian's, through Playwright) against a real
+uvicorn server and SQLite file, at the dashboard's 1400 × 900: reached from the participant's
+page, scrubbed to a failure (the scene and the plots' cursor on the same tick), played, with a
+second run overlaid; an unknown run is a 404 page with the navigation. The screenshot lands in
+out/web/replay.png."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from tests.web.replay_run import participant, record_run
+from tests.web.test_board_browser import SCREEN, _logged_in_page, _shot
+from tests.web.test_browser import browser  # noqa: F401 (the fixture)
+from tests.web.test_tablet import PROTOCOL
+
+pytestmark = pytest.mark.slow  # a browser, WebGL in software and plotly
+STEPS = 2400  # two windows
+FAILURE = 2100
+
+
+def until(page, condition: str, timeout_s: float = 20.0) -> None:
+    """Poll ``condition`` in the page (wait_for_function would need 'unsafe-eval': the CSP says
+    no); failing, say what the page said."""
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(condition):
+        said = page.evaluate("[window.hcsfReplay && hcsfReplay.error, "
+                             "document.getElementById('replay-loading').textContent]")  # fmt: skip
+        assert time.monotonic() < deadline, f"not within {timeout_s} s: {condition}; {said}"
+        time.sleep(0.05)
+
+
+def _errors(page) -> list[str]:
+    found: list[str] = []
+    page.on("pageerror", lambda e: found.append(str(e)))
+    page.on("console", lambda m: found.append(m.text) if m.type == "error" else None)
+    return found
+
+
+def _ready(page) -> None:
+    until(page, "window.hcsfReplay && hcsfReplay.allLoaded && hcsfReplay.plotsReady "
+                 "&& hcsfReplay.mapReady", 60)  # fmt: skip
+
+
+def test_scrubbing_to_a_failure_shows_the_same_tick_in_the_scene_and_the_plots(server, browser):  # noqa: F811
+    participant(server.engine, PROTOCOL, "P001")
+    first = record_run(server.engine, PROTOCOL, "P001", 1, STEPS, failure_at=FAILURE)
+    page = _logged_in_page(browser, server)
+    errors = _errors(page)
+    page.goto(f"{server.url}/participants/P001")
+    page.click("a[data-action=replay]")
+    page.wait_for_url(f"**/sessions/{first}/replay")
+    until(page, "window.hcsfReplay && hcsfReplay.firstFrameMs !== null", 30)
+    assert page.locator("#replay-scene").get_attribute("data-tick") == "0"
+    _ready(page)
+    failure = page.locator("#replay-events button[data-kind=out_of_track]")
+    assert failure.count() == 1 and failure.get_attribute("data-step") == str(FAILURE)
+    failure.click()
+    until(page, f"window.hcsfReplay.cursorTick === {FAILURE}")
+    scene, plots = page.locator("#replay-scene"), page.locator("#replay-plots")
+    assert (
+        scene.get_attribute("data-tick") == plots.get_attribute("data-cursor-tick") == str(FAILURE)
+    )
+    assert scene.get_attribute("data-t") == plots.get_attribute("data-cursor-t")
+    assert float(page.locator("#replay-readout").get_attribute("data-margin")) < 0
+    cursor_x = page.evaluate("document.getElementById('replay-plots').layout.shapes[0].x0")
+    assert abs(cursor_x - float(scene.get_attribute("data-t"))) < 1e-6
+    assert page.locator("#replay-timeline").input_value() == str(FAILURE)
+    _shot_at(page, "replay.png")
+    page.locator("#replay-timeline").fill("300")  # a drag of the timeline's thumb
+    until(page, "window.hcsfReplay.cursorTick === 300")
+    assert scene.get_attribute("data-tick") == "300"
+    page.select_option("#replay-speed", "4")
+    page.click("#replay-play")
+    until(page, "window.hcsfReplay.shownTick > 330")
+    page.click("#replay-play")
+    assert page.locator("#replay-play").inner_text() == "Play"
+    stopped = int(scene.get_attribute("data-tick"))
+    assert 330 < stopped < FAILURE
+    until(page, f"window.hcsfReplay.cursorTick === {stopped}")  # pausing puts the cursor there
+    assert errors == []
+
+
+def _shot_at(page, name: str) -> None:
+    page.set_viewport_size(SCREEN)
+    _shot(page, name)
+
+
+def test_a_second_run_is_overlaid_and_an_unknown_run_is_a_404_page_with_navigation(server, browser):  # noqa: F811
+    participant(server.engine, PROTOCOL, "P001")
+    first = record_run(server.engine, PROTOCOL, "P001", 1, 600)
+    third = record_run(server.engine, PROTOCOL, "P001", 2, 900, failure_at=400)
+    page = _logged_in_page(browser, server)
+    errors = _errors(page)
+    page.goto(f"{server.url}/sessions/{first}/replay?with={third}")
+    _ready(page)
+    assert page.locator("#replay-with").get_attribute("data-run") == str(third)
+    names = page.evaluate("document.getElementById('replay-plots').data.map(t => t.name)")
+    assert f"speed (km/h) (run {third})" in names
+    page.evaluate("window.hcsfReplay.seek(500)")
+    until(page, "window.hcsfReplay.cursorTick === 500")
+    _shot(page, "replay-overlay.png")
+    assert errors == []
+    missing = page.goto(f"{server.url}/sessions/{third + 50}/replay")
+    assert missing.status == 404
+    assert page.locator("nav a:has-text('Participants')").count() == 1
+    assert f"no recorded run {third + 50}" in page.locator("p.error").inner_text()
