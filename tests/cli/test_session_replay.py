@@ -72,7 +72,7 @@ def _local_only(route, asked: list[str]) -> None:
 
 
 def test_an_unknown_run_is_one_line_and_no_file(recorded, tmp_path, run_cli):
-    url, (first, second) = recorded
+    url, (_, second) = recorded
     out = tmp_path / "replay.html"
     code, _, err = run_cli("--db", url, "session", "replay", second + 10, "--html", out)
     assert code == 2

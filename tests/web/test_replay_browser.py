@@ -64,8 +64,11 @@ def test_scrubbing_to_a_failure_shows_the_same_tick_in_the_scene_and_the_plots(s
     )
     assert scene.get_attribute("data-t") == plots.get_attribute("data-cursor-t")
     assert float(page.locator("#replay-readout").get_attribute("data-margin")) < 0
-    cursor_x = page.evaluate("document.getElementById('replay-plots').layout.shapes[0].x0")
-    assert abs(cursor_x - float(scene.get_attribute("data-t"))) < 1e-6
+    cursor = page.locator("#replay-cursor")
+    assert cursor.is_visible() and cursor.get_attribute("data-tick") == str(FAILURE)
+    box, chart = cursor.bounding_box(), plots.bounding_box()
+    share = FAILURE / (STEPS - 1)  # the time axis spans the run: the cursor stands at its share
+    assert abs((box["x"] - chart["x"] - 62) / (chart["width"] - 72) - share) < 0.03
     assert page.locator("#replay-timeline").input_value() == str(FAILURE)
     _shot_at(page, "replay.png")
     page.locator("#replay-timeline").fill("300")  # a drag of the timeline's thumb

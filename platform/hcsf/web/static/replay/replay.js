@@ -10,10 +10,10 @@ import { Scene } from "../drive/scene.js";
 
 const WINDOW = 1800;           // steps per window (a minute at 30 Hz)
 const JUMP_M = 20;             // a longer move between two ticks is a reset: never interpolated
-const CURSOR_EVERY_MS = 100;   // while playing, the plots' cursor and the map's car move this often
 const REFRESH_EVERY = 4;       // the plots' lines are redrawn after this many windows arrive
 const POLL_RUNNING_MS = 3000;  // a run still running: look for new steps this often
-const MAP_EVERY = 2;           // the map draws every second tick
+const MAP_EVERY = 3;           // the map draws every third tick
+const PLOT_POINTS = 1200;      // a chart's line: at most this many buckets (its lowest and highest)
 const EVENTS = {
   lap: ["Lap", "#1a7f37"], out_of_track: ["Off track", "#b42318"], collision: ["Collision", "#d4380d"],
   reset: ["Reset", "#6e7781"], pause: ["Paused", "#9a6700"], resume: ["Resumed", "#0b5cad"],
@@ -177,10 +177,23 @@ async function main() {
   listEvents();
   state.last = performance.now();
   requestAnimationFrame(frame);
+  background();
+  await plotlyReady();  // after the first frame: the scene never waits for plotly.js
   drawMap();
   drawPlots();
-  background();
   if (state.main.meta.status === "running" && !inline) setTimeout(poll, POLL_RUNNING_MS);
+}
+
+function plotlyReady() {
+  // plotly.js: inlined in a self-contained file, else the package's copy, asked for now.
+  if (window.Plotly) return Promise.resolve();
+  return new Promise((resolve, reject) => {
+    const script = document.createElement("script");
+    script.src = "/vendor/plotly.min.js";
+    script.onload = resolve;
+    script.onerror = () => reject(new Error("plotly.js did not load"));
+    document.head.append(script);
+  });
 }
 
 function sizeOf(canvas) {
@@ -197,13 +210,12 @@ async function background() {
     if (!run) break;
     await run.load(run.next(state.pos));
     $("replay-loading").textContent = `loading… ${loadedShare()} %`;
-    if (++since >= REFRESH_EVERY) { since = 0; drawPlots(); drawMap(); }
+    if (++since >= REFRESH_EVERY && window.Plotly) { since = 0; drawPlots(); drawMap(); }
   }
   state.loading = false;
-  state.allLoaded = true;
   $("replay-loading").textContent = "";
-  drawPlots();
-  drawMap();
+  if (window.Plotly) await Promise.all([drawPlots(), drawMap()]);
+  state.allLoaded = true;
 }
 
 function loadedShare() {
@@ -241,7 +253,7 @@ function setPlaying(on) {
   state.playing = on;
   $("replay-play").textContent = on ? "Pause" : "Play";
   $("replay-play").dataset.playing = on ? "1" : "0";
-  if (!on) moveCursor(Math.floor(state.pos));
+  moveCursor(Math.floor(state.pos));
 }
 
 async function seek(tick) {
@@ -259,13 +271,19 @@ async function seek(tick) {
   if (state.pos !== tick) return null;  // a newer scrub came meanwhile
   state.scene.lookYaw = null;  // the chase camera behind the car at once, not swinging round
   drawScene();
-  await moveCursor(tick);
+  moveCursor(tick);
+  await painted();
   const ms = performance.now() - started;
   state.scrubMs.push(ms);
   state.lastScrubMs = ms;
   return ms;
 }
 state.seek = seek;
+
+function painted() {
+  // Resolves once the browser has painted what was drawn (the frame after the next one starts).
+  return new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
+}
 
 function frame(now) {
   const dt = Math.min(0.25, (now - state.last) / 1000);
@@ -283,7 +301,7 @@ function frame(now) {
     }
     drawScene();
     $("replay-timeline").value = Math.floor(state.pos);
-    if (now - (state.cursorAt || 0) > CURSOR_EVERY_MS) { state.cursorAt = now; moveCursor(Math.floor(state.pos)); }
+    moveCursor(Math.floor(state.pos));
   }
   requestAnimationFrame(frame);
 }
@@ -320,26 +338,41 @@ function clock(seconds) {
   return `${m}:${s < 10 ? "0" : ""}${s.toFixed(1)}`;
 }
 
-let cursorBusy = null;
 function moveCursor(tick) {
-  // The plots' cursor and the map's car at tick (one move at a time; the newest tick wins).
-  state.cursorWant = tick;
-  if (cursorBusy) return cursorBusy.then(() => (state.cursorTick === tick ? null : moveCursor(state.cursorWant)));
-  const main = state.main, t = main.cols.t[tick], jobs = [];
-  if (state.plotsReady) jobs.push(Plotly.relayout($("replay-plots"), { "shapes[0].x0": t, "shapes[0].x1": t }));
-  if (state.mapReady) {
-    const cars = state.runs.map((r) => { const i = Math.min(tick, r.n - 1); return [[r.cols.x[i]], [r.cols.y[i]]]; });
-    jobs.push(Plotly.restyle($("replay-map"), { x: cars.map((c) => c[0]), y: cars.map((c) => c[1]) }, state.mapCars));
+  // The plots' cursor and the map's cars at tick: elements over the charts, placed with the
+  // charts' own axes (moving them redraws no chart).
+  placeCursor(tick);
+  placeCars(tick);
+}
+
+function placeCursor(tick) {
+  const plots = $("replay-plots"), el = $("replay-cursor"), full = plots._fullLayout;
+  if (!state.plotsReady || !full) return;
+  const t = state.main.cols.t[tick], xa = full.xaxis, size = full._size;
+  const px = xa._offset + xa.l2p(t);
+  el.hidden = Number.isNaN(px) || px < size.l - 1 || px > size.l + size.w + 1;
+  Object.assign(el.style, { left: `${px - 1}px`, top: `${size.t}px`, height: `${size.h}px` });
+  el.dataset.t = plots.dataset.cursorT = t.toFixed(3);
+  el.dataset.tick = plots.dataset.cursorTick = tick;
+  state.cursorTick = tick;
+}
+
+function placeCars(tick) {
+  const map = $("replay-map"), full = map._fullLayout, box = $("replay-map-cars");
+  if (!state.mapReady || !full) return;
+  while (box.children.length < state.runs.length) {
+    const dot = document.createElement("span");
+    dot.style.background = STYLE[box.children.length].car;
+    box.append(dot);
   }
-  cursorBusy = Promise.all(jobs).then(() => {
-    cursorBusy = null;
-    if (!state.plotsReady) return;
-    const plots = $("replay-plots");
-    plots.dataset.cursorTick = tick;
-    plots.dataset.cursorT = t.toFixed(3);
-    state.cursorTick = tick;
+  state.runs.forEach((run, k) => {
+    const i = Math.min(tick, run.n - 1), dot = box.children[k], x = run.cols.x[i], y = run.cols.y[i];
+    dot.hidden = Number.isNaN(x);
+    if (dot.hidden) return;
+    dot.style.left = `${full.xaxis._offset + full.xaxis.l2p(x)}px`;
+    dot.style.top = `${full.yaxis._offset + full.yaxis.l2p(y)}px`;
+    dot.dataset.tick = i;
   });
-  return cursorBusy;
 }
 
 function listEvents() {
@@ -368,19 +401,50 @@ function listEvents() {
 
 // --- the plots and the map ----------------------------------------------------------------------
 
-function scaled(a, k) {
-  if (!k || k === 1) return a;
-  const out = new Float64Array(a.length);
-  for (let i = 0; i < a.length; i++) out[i] = a[i] * k;
-  return out;
+function series(run, key, scale, lo, hi) {
+  // Ticks lo..hi of a column for a chart: at most PLOT_POINTS buckets, each drawn by its lowest
+  // and highest value in their order (no spike is lost); NaN (not loaded) breaks the line.
+  const t = run.cols.t, y = run.cols[key], k = scale || 1, b = Math.max(1, Math.ceil((hi - lo) / PLOT_POINTS));
+  const xs = [], ys = [];
+  for (let s = lo; s < hi; s += b) {
+    let low = -1, high = -1;
+    for (let i = s; i < Math.min(hi, s + b); i++) {
+      const v = y[i];
+      if (Number.isNaN(v) || Number.isNaN(t[i])) continue;
+      if (low < 0 || v < y[low]) low = i;
+      if (high < 0 || v > y[high]) high = i;
+    }
+    if (low < 0) { xs.push(NaN); ys.push(NaN); continue; }
+    const first = Math.min(low, high), last = Math.max(low, high);
+    xs.push(t[first]); ys.push(y[first] * k);
+    if (last !== first) { xs.push(t[last]); ys.push(y[last] * k); }
+  }
+  return { x: xs, y: ys };
+}
+
+function plotTicks() {
+  // The ticks the charts show: all, or the zoomed range (then drawn in more detail).
+  const n = state.main.n, r = state.plotRange;
+  if (!r) return [0, n];
+  const lo = Math.max(0, Math.floor(r[0] * state.rate) - 2), hi = Math.min(n, Math.ceil(r[1] * state.rate) + 2);
+  return lo < hi ? [lo, hi] : [0, n];
+}
+
+function zoomed(e) {
+  if (e["xaxis.autorange"]) state.plotRange = null;
+  else if (e["xaxis.range[0]"] !== undefined) state.plotRange = [e["xaxis.range[0]"], e["xaxis.range[1]"]];
+  else if (e["xaxis.range"]) state.plotRange = e["xaxis.range"];
+  else return;
+  drawPlots();
 }
 
 function drawPlots() {
   // Seven rows on one time axis: the three inputs (the person's and the applied), V(x), λ with
-  // the intervened ticks shaded, speed, margin; events as vertical lines; shapes[0] the cursor.
+  // the intervened ticks shaded, speed, margin; events as vertical lines; the cursor over them.
   const n = ROWS.length, gap = 0.025, h = (1 - gap * (n - 1)) / n;
+  const [lo, hi] = plotTicks();
   const layout = {
-    margin: { l: 62, r: 10, t: 8, b: 36 }, showlegend: true, hovermode: false,
+    margin: { l: 62, r: 10, t: 8, b: 36 }, showlegend: true, hovermode: false, uirevision: "replay",
     legend: { orientation: "h", y: -0.04, x: 0, yanchor: "top", font: { size: 11 } },
     xaxis: { title: { text: "session time (s)" }, anchor: `y${n}` },
   };
@@ -390,33 +454,34 @@ function drawPlots() {
     layout[`yaxis${r === 0 ? "" : r + 1}`] = { title: { text: row.title, font: { size: 11 } },
       domain: [top - h, top], zeroline: Boolean(row.zero) };
     state.runs.forEach((run, k) => {
-      const style = STYLE[k], who = k === 0 ? "" : ` (run ${run.meta.id})`, x = run.cols.t;
-      const line = (y, name, colour, width, legend) => traces.push({
-        x, y, name, type: "scatter", mode: "lines", xaxis: "x", yaxis: axis, showlegend: legend,
-        line: { color: colour, width, dash: style.dash }, legendgroup: name });
+      const style = STYLE[k], who = k === 0 ? "" : ` (run ${run.meta.id})`, end = Math.min(hi, run.n);
+      const line = (key, scale, name, colour, width, legend) => traces.push({
+        ...series(run, key, scale, lo, end), name, type: "scatter", mode: "lines", xaxis: "x",
+        yaxis: axis, showlegend: legend, line: { color: colour, width, dash: style.dash }, legendgroup: name });
       if (row.person) {
-        line(run.cols[row.person], `the person's input${who}`, style.person, 1, r === 0);
-        line(run.cols[row.key], `the applied input${who}`, style.applied, 1.3, r === 0);
+        line(row.person, 1, `the person's input${who}`, style.person, 1, r === 0);
+        line(row.key, 1, `the applied input${who}`, style.applied, 1.3, r === 0);
       } else {
-        if (row.intervened && k === 0) traces.push({ x, y: run.cols.intervened, name: "intervened",
-          type: "scatter", mode: "lines", xaxis: "x", yaxis: axis, line: { width: 0, shape: "hv" },
-          fill: "tozeroy", fillcolor: "rgba(180, 35, 24, 0.22)", showlegend: true });
-        line(scaled(run.cols[row.key], row.scale), `${row.title}${who}`, style.line, 1.3, false);
+        if (row.intervened && k === 0) traces.push({ ...series(run, "intervened", 1, lo, end),
+          name: "intervened", type: "scatter", mode: "lines", xaxis: "x", yaxis: axis,
+          line: { width: 0, shape: "hv" }, fill: "tozeroy", fillcolor: "rgba(180, 35, 24, 0.22)", showlegend: true });
+        line(row.key, row.scale, `${row.title}${who}`, style.line, 1.3, false);
       }
     });
   });
-  const t = state.main.cols.t[Math.floor(state.pos)];
-  layout.shapes = [{ type: "line", xref: "x", yref: "paper", x0: t, x1: t, y0: 0, y1: 1, line: { color: "#111", width: 1.5 } }];
-  for (const e of state.main.events) {
-    const colour = (EVENTS[e.kind] || [0, "#888"])[1];
-    layout.shapes.push({ type: "line", xref: "x", yref: "paper", x0: e.t, x1: e.t, y0: 0, y1: 1,
-      line: { color: colour, width: 1, dash: e.kind === "lap" ? "dot" : "solid" } });
-  }
+  layout.shapes = state.main.events.map((e) => ({ type: "line", xref: "x", yref: "paper", x0: e.t, x1: e.t,
+    y0: 0, y1: 1, line: { color: (EVENTS[e.kind] || [0, "#888"])[1], width: 1, dash: e.kind === "lap" ? "dot" : "solid" } }));
   const plots = $("replay-plots");
-  const done = state.plotsReady ? Plotly.react(plots, traces, layout) : Plotly.newPlot(plots, traces, layout, { displaylogo: false, responsive: true });
+  const first = !state.plotsReady;
+  const done = first ? Plotly.newPlot(plots, traces, layout, { displaylogo: false }) : Plotly.react(plots, traces, layout);
   return done.then(() => {
-    if (!state.plotsReady) { state.plotsReady = true; state.plotsReadyMs = performance.now(); }
-    return moveCursor(Math.floor(state.pos));
+    if (first) {
+      state.plotsReady = true;
+      state.plotsReadyMs = performance.now();
+      plots.on("plotly_relayout", zoomed);
+      plots.on("plotly_afterplot", () => placeCursor(Math.floor(state.pos)));
+    }
+    placeCursor(Math.floor(state.pos));
   });
 }
 
@@ -449,13 +514,6 @@ function drawMap() {
     traces.push({ ...path.stepped, name: `filter intervened${who}`, type: "scatter", mode: "lines",
       line: { color: k === 0 ? "#d1242f" : "#a0522d", width: 2.4, dash: STYLE[k].dash } });
   });
-  state.mapCars = state.runs.map((_, k) => traces.length + k);
-  const tick = Math.floor(state.pos);
-  state.runs.forEach((run, k) => {
-    const i = Math.min(tick, run.n - 1);
-    traces.push({ x: [run.cols.x[i]], y: [run.cols.y[i]], name: k === 0 ? "car" : `car (run ${run.meta.id})`,
-      type: "scatter", mode: "markers", marker: { size: 11, color: STYLE[k].car, line: { color: "#fff", width: 1.5 } } });
-  });
   const layout = {
     margin: { l: 4, r: 4, t: 4, b: 4 }, hovermode: false, showlegend: true,
     legend: { x: 0, y: 1, bgcolor: "rgba(255,255,255,0.8)", font: { size: 11 } },
@@ -463,8 +521,8 @@ function drawMap() {
   };
   const map = $("replay-map");
   Object.assign(layout, { width: map.clientWidth, height: map.clientHeight });
-  const done = state.mapReady ? Plotly.react(map, traces, layout) : Plotly.newPlot(map, traces, layout, { displaylogo: false, responsive: true });
-  return done.then(() => { state.mapReady = true; });
+  const done = state.mapReady ? Plotly.react(map, traces, layout) : Plotly.newPlot(map, traces, layout, { displaylogo: false, staticPlot: true });
+  return done.then(() => { state.mapReady = true; placeCars(Math.floor(state.pos)); });
 }
 
 main().catch((err) => {
