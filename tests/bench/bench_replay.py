@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 FIRST_FRAME_GOAL_MS = 2000.0
 SCRUB_GOAL_MS = 200.0
-WINDOW = 1800  # static/replay/replay.js
+WINDOW = 900  # static/replay/replay.js
 
 
 def build(url: str, steps: int) -> int:
@@ -66,6 +66,7 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     page.goto(f"{base}/sessions/{run_id}/replay", wait_until="commit")
     _until(page, "window.hcsfReplay && hcsfReplay.firstFrameMs !== null")
     first = page.evaluate("hcsfReplay.firstFrameMs")
+    marks = page.evaluate("hcsfReplay.marks")
     windows = -(-steps // WINDOW)
     cold = []
     for w in rng.sample(range(1, windows), min(3, windows - 1)):  # not loaded yet, most likely
@@ -83,7 +84,7 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
     assert errors == [], errors
     page.close()
-    return {"first_frame_ms": first, "plots_ms": plots, "all_loaded_ms": loaded,
+    return {"first_frame_ms": first, "marks": marks, "plots_ms": plots, "all_loaded_ms": loaded,
             "cold_scrub_ms": [c for c in cold if c is not None], "warm_scrub_ms": warm,
             "heap_mb": metrics["JSHeapUsedSize"] / 1e6}  # fmt: skip
 
@@ -121,6 +122,7 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
 
     return {
         "first_frame_ms": [round(r["first_frame_ms"]) for r in runs],
+        "first_frame_stages_ms": [{k: round(v) for k, v in r["marks"].items()} for r in runs],
         "plots_drawn_ms": [round(r["plots_ms"]) for r in runs],
         "all_loaded_ms": [round(r["all_loaded_ms"]) for r in runs],
         "scrub_unloaded_ms": {"n": len(cold), "median": round(statistics.median(cold), 1),

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from datetime import datetime
 
-from sqlalchemy import func, select
+from sqlalchemy import Float, Integer, Numeric, cast, func, select, type_coerce
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
@@ -97,26 +97,38 @@ def step_window(session: Session, run_id: int, start: int, stop: int) -> dict[st
     4 digits, ``intervened`` as 0/1; empty columns beyond the recorded steps."""
     table = Step.__table__
     rows = session.execute(
-        select(*(table.c[name] for name in REPLAY_COLUMNS))
+        select(*_compact_columns(session.get_bind().dialect.name))
         .where(table.c.session_run_id == run_id, table.c.step >= start - 1, table.c.step <= stop)
         .order_by(table.c.step)
     ).all()
-    headings = _headings([r.x for r in rows], [r.y for r in rows])
-    inside = [i for i, r in enumerate(rows) if start <= r.step < stop]
-    columns: dict[str, list] = {name: [] for name in WINDOW_COLUMNS}
-    for i in inside:
-        for name, value in zip(REPLAY_COLUMNS, rows[i], strict=True):
-            columns[name].append(_compact(name, value))
-        columns["heading"].append(round(headings[i], _DIGITS))
+    read = dict(zip(REPLAY_COLUMNS, zip(*rows, strict=True), strict=True)) if rows else {}
+    if not read:
+        return {name: [] for name in WINDOW_COLUMNS}
+    headings = _headings(read["x"], read["y"])
+    steps = read["step"]
+    lo = next(i for i, k in enumerate(steps) if k >= start) if steps[-1] >= start else len(steps)
+    hi = next((i for i, k in enumerate(steps) if k >= stop), len(steps))
+    columns = {name: list(read[name][lo:hi]) for name in REPLAY_COLUMNS}
+    columns["heading"] = [round(h, _DIGITS) for h in headings[lo:hi]]
     return columns
 
 
-def _compact(name: str, value: object) -> object:
-    if value is None or name == "step":
-        return value
-    if name == "intervened":
-        return int(bool(value))
-    return round(float(value), _DIGITS)
+def _compact_columns(dialect: str) -> list:
+    """The columns as the window sends them, made so by the database (a Python loop over each
+    value took most of a window's time): numbers to 4 digits, ``intervened`` as 0/1."""
+    table = Step.__table__
+    out = []
+    for name in REPLAY_COLUMNS:
+        c = table.c[name]
+        if name == "step":
+            out.append(c)
+        elif name == "intervened":
+            out.append(cast(c, Integer).label(name))
+        elif dialect == "sqlite":
+            out.append(type_coerce(func.round(c, _DIGITS), Float).label(name))
+        else:  # PostgreSQL rounds numerics only
+            out.append(cast(func.round(cast(c, Numeric), _DIGITS), Float).label(name))
+    return out
 
 
 def _headings(xs: list[float], ys: list[float]) -> list[float]:

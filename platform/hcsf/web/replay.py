@@ -61,7 +61,7 @@ def replay_page(
     except RunNotFound as e:
         return _not_found(request, login, str(e))
     response = render(request, "replay.html", login=login, runs=runs,
-                      config=_script_json({"runs": [r["run"]["id"] for r in runs]}))  # fmt: skip
+                      config=_script_json({"runs": runs}))  # fmt: skip
     response.headers["Content-Security-Policy"] = REPLAY_PAGE_CSP
     return response
 

@@ -8,7 +8,7 @@
 // window.hcsfReplay is read by the tests and the benchmark. See docs/web.md.
 import { Scene } from "../drive/scene.js";
 
-const WINDOW = 1800;           // steps per window (a minute at 30 Hz)
+const WINDOW = 900;            // steps per window (30 s at 30 Hz)
 const JUMP_M = 20;             // a longer move between two ticks is a reset: never interpolated
 const REFRESH_EVERY = 4;       // the plots' lines are redrawn after this many windows arrive
 const POLL_RUNNING_MS = 3000;  // a run still running: look for new steps this often
@@ -126,6 +126,14 @@ class Run {
     return this.pending.get(w);
   }
 
+  take(w, win) {
+    // A window that arrived some other way (the first, asked for with the track).
+    if (!win || w >= this.windows) return;
+    this.fill(win);
+    this.loaded.add(w);
+    state.windowsLoaded++;
+  }
+
   fill(win) {
     const steps = win.columns.step;
     for (const c of this.columns) {
@@ -158,11 +166,16 @@ class Run {
 
 // --- start -------------------------------------------------------------------------------------
 
+const first = new Map();  // run id → its first window, asked for at once
+
 async function main() {
+  // The served page carries its runs' headers (#replay-config); a file carries everything.
+  state.marks = { script: performance.now() };
   const inline = $("replay-data");
   const source = inline ? new InlineSource(JSON.parse(inline.textContent)) : new ApiSource();
-  const ids = inline ? source.data.runs.map((r) => r.run.id) : JSON.parse($("replay-config").textContent).runs;
-  const [track, ...headers] = await Promise.all([source.track(), ...ids.map((id) => source.header(id))]);
+  const headers = inline ? source.data.runs : JSON.parse($("replay-config").textContent).runs;
+  const [track] = await Promise.all([source.track(), ...headers.map((h) => source.window(h.run.id, 0, WINDOW).then((w) => { first.set(h.run.id, w); }))]);
+  state.marks.fetched = performance.now();
   state.track = track;
   state.runs = headers.map((h, i) => new Run(h, source, i));
   state.main = state.runs[0];
@@ -170,7 +183,8 @@ async function main() {
   const canvas = $("replay-scene");
   state.scene = new Scene(canvas, track, sizeOf(canvas));
   new ResizeObserver(() => { const s = sizeOf(canvas); state.scene.resize(s.width, s.height); drawScene(); }).observe(canvas);
-  await Promise.all(state.runs.map((r) => r.load(0)));
+  state.marks.scene = performance.now();
+  for (const run of state.runs) run.take(0, first.get(run.meta.id));  // asked for with the track
   if (drawScene()) state.firstFrameMs = performance.now();
   else { state.scene.draw(null, null); $("replay-loading").textContent = "No step is recorded yet."; }
   controls();
