@@ -9,7 +9,14 @@ import math
 import pytest
 
 from hcsf.store.db import read_only
-from hcsf.store.replay import WINDOW_COLUMNS, RunNotFound, _headings, find_run, run_events, step_window
+from hcsf.store.replay import (
+    WINDOW_COLUMNS,
+    RunNotFound,
+    _headings,
+    find_run,
+    run_events,
+    step_window,
+)
 from tests.web.replay_run import participant, record_run
 
 
@@ -27,7 +34,9 @@ def test_a_window_holds_the_asked_steps_rounded_to_four_digits(engine, run_id):
     assert list(columns) == list(WINDOW_COLUMNS)
     assert columns["step"] == list(range(50, 70))
     assert columns["margin"][10] == -0.8 and columns["margin"][0] > 0
-    assert set(columns["intervened"]) <= {0, 1} and all(type(v) is int for v in columns["intervened"])
+    assert set(columns["intervened"]) <= {0, 1} and all(
+        type(v) is int for v in columns["intervened"]
+    )
     assert all(round(v, 4) == v for v in columns["t"] + columns["lam"] + columns["steer"])
     assert everything["step"] == list(range(120))
     assert beyond == {name: [] for name in WINDOW_COLUMNS}

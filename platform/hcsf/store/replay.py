@@ -9,7 +9,6 @@ costs the same.
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 from datetime import datetime
@@ -169,14 +168,12 @@ def run_events(session: Session, run_id: int) -> list[RunEvent]:
         if detail.get("session_run_id") == run_id and isinstance(detail.get("t"), int | float):
             found.append((float(detail["t"]), PAUSE_ACTIONS[row.action], None))
     table = Step.__table__
-    steps = session.execute(
-        select(table.c.step, table.c.t)
-        .where(table.c.session_run_id == run_id)
-        .order_by(table.c.step)
-    ).all()
-    times = [t for _, t in steps]
     out = []
     for t, kind, value in sorted(found, key=lambda e: e[0]):
-        i = min(bisect.bisect_left(times, t - 1e-6), len(steps) - 1)
-        out.append(RunEvent(round(t, 3), steps[i][0] if steps else 0, kind, value))
+        at = select(func.min(table.c.step)).where(table.c.session_run_id == run_id,
+                                                  table.c.t >= t - 1e-6)  # fmt: skip
+        last = select(func.max(table.c.step)).where(table.c.session_run_id == run_id)
+        step = session.scalar(at)
+        step = session.scalar(last) if step is None else step
+        out.append(RunEvent(round(t, 3), step or 0, kind, value))
     return out

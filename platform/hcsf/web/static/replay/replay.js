@@ -10,10 +10,10 @@ import { Scene } from "../drive/scene.js";
 
 const WINDOW = 900;            // steps per window (30 s at 30 Hz)
 const JUMP_M = 20;             // a longer move between two ticks is a reset: never interpolated
-const REFRESH_EVERY = 4;       // the plots' lines are redrawn after this many windows arrive
+const REFRESH_EVERY = 10;      // while loading, the charts are redrawn after this many windows arrive
 const POLL_RUNNING_MS = 3000;  // a run still running: look for new steps this often
 const MAP_EVERY = 3;           // the map draws every third tick
-const PLOT_POINTS = 1200;      // a chart's line: at most this many buckets (its lowest and highest)
+const PLOT_POINTS = 800;       // a chart's line: at most this many buckets (its lowest and highest)
 const EVENTS = {
   lap: ["Lap", "#1a7f37"], out_of_track: ["Off track", "#b42318"], collision: ["Collision", "#d4380d"],
   reset: ["Reset", "#6e7781"], pause: ["Paused", "#9a6700"], resume: ["Resumed", "#0b5cad"],
