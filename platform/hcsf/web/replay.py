@@ -35,6 +35,9 @@ REPLAY_PAGE_CSP = (
 """The app's policy, but plotly.js sets inline styles on its charts (styles only: no inline
 script, no eval, nothing from another origin)."""
 STATIC = HERE / "static"
+WINDOW = 900
+"""The steps of one window the page asks for (static/replay/replay.js's WINDOW): the first is
+preloaded with the page."""
 MODULES = (
     ("three.core.js", "drive/vendor/three/three.core.js", {}),
     ("three.module.js", "drive/vendor/three/three.module.js", {"./three.core.js": "three.core.js"}),
@@ -61,7 +64,7 @@ def replay_page(
     except RunNotFound as e:
         return _not_found(request, login, str(e))
     response = render(request, "replay.html", login=login, runs=runs,
-                      config=_script_json({"runs": runs}))  # fmt: skip
+                      config=_script_json({"runs": runs}), window=WINDOW)  # fmt: skip
     response.headers["Content-Security-Policy"] = REPLAY_PAGE_CSP
     return response
 

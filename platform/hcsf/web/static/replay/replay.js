@@ -8,7 +8,7 @@
 // window.hcsfReplay is read by the tests and the benchmark. See docs/web.md.
 import { Scene } from "../drive/scene.js";
 
-const WINDOW = 900;            // steps per window (30 s at 30 Hz)
+const WINDOW = 900;            // steps per window (30 s at 30 Hz; hcsf/web/replay.py's WINDOW)
 const JUMP_M = 20;             // a longer move between two ticks is a reset: never interpolated
 const REFRESH_EVERY = 10;      // while loading, the charts are redrawn after this many windows arrive
 const POLL_RUNNING_MS = 3000;  // a run still running: look for new steps this often
@@ -43,7 +43,7 @@ window.hcsfReplay = state;
 // --- where the steps come from ----------------------------------------------------------------
 
 async function getJson(url) {
-  const r = await fetch(url, { credentials: "same-origin" });
+  const r = await fetch(url, { credentials: "include" });  // as the page's preloads ask
   if (!r.ok) throw new Error(`${url}: ${r.status} ${(await r.json().catch(() => ({}))).detail || ""}`);
   return r.json();
 }
