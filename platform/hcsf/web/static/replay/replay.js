@@ -10,7 +10,6 @@ import { Scene } from "../drive/scene.js";
 
 const WINDOW = 900;            // steps per window (30 s at 30 Hz; hcsf/web/replay.py's WINDOW)
 const JUMP_M = 20;             // a longer move between two ticks is a reset: never interpolated
-const REFRESH_EVERY = 10;      // while loading, the charts are redrawn after this many windows arrive
 const POLL_RUNNING_MS = 3000;  // a run still running: look for new steps this often
 const MAP_EVERY = 3;           // the map draws every third tick
 const PLOT_POINTS = 800;       // a chart's line: at most this many buckets (its lowest and highest)
@@ -170,7 +169,7 @@ const first = new Map();  // run id → its first window, asked for at once
 
 async function main() {
   // The served page carries its runs' headers (#replay-config); a file carries everything.
-  state.marks = { script: performance.now() };
+  state.marks = { page: performance.getEntriesByType("navigation")[0]?.responseEnd, script: performance.now() };
   const inline = $("replay-data");
   const source = inline ? new InlineSource(JSON.parse(inline.textContent)) : new ApiSource();
   const headers = inline ? source.data.runs : JSON.parse($("replay-config").textContent).runs;
@@ -192,9 +191,6 @@ async function main() {
   state.last = performance.now();
   requestAnimationFrame(frame);
   background();
-  await plotlyReady();  // after the first frame: the scene never waits for plotly.js
-  drawMap();
-  drawPlots();
   if (state.main.meta.status === "running" && !inline) setTimeout(poll, POLL_RUNNING_MS);
 }
 
@@ -215,20 +211,22 @@ function sizeOf(canvas) {
 }
 
 async function background() {
-  // Every window of every run, the nearest ahead of the playhead first; the plots follow.
+  // Every window of every run, the nearest ahead of the playhead first; then the charts, drawn
+  // once with every step (plotly.js is asked for only now: its parsing and first drawing are
+  // long tasks that would hold back a scrub while the steps load).
   if (state.loading) return;
   state.loading = true;
-  let since = 0;
   for (;;) {
     const run = state.runs.find((r) => r.next(state.pos) !== null);
     if (!run) break;
     await run.load(run.next(state.pos));
     $("replay-loading").textContent = `loading… ${loadedShare()} %`;
-    if (++since >= REFRESH_EVERY && window.Plotly) { since = 0; drawPlots(); drawMap(); }
   }
   state.loading = false;
+  $("replay-loading").textContent = "drawing the charts…";
+  await plotlyReady();
+  await Promise.all([drawPlots(), drawMap()]);
   $("replay-loading").textContent = "";
-  if (window.Plotly) await Promise.all([drawPlots(), drawMap()]);
   state.allLoaded = true;
 }
 
