@@ -101,3 +101,11 @@ def open_recording(
         record_run_event(engine, protocol, code, number, "session_paused", "alice",
                          t=round(pause_at / rate, 2))  # fmt: skip
     return run_id, lock
+
+
+def append_steps(engine: Engine, protocol: Protocol, run_id: int, start: int, count: int) -> None:
+    """``count`` more ticks of a run still running, from tick ``start`` (as its runner would)."""
+    rate = protocol.study.control_rate_hz
+    with StepWriter(engine, run_id) as writer:
+        for i in range(start, start + count):
+            writer.append(step_row(i, i / rate, SPEED * i / rate, False))

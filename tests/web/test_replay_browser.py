@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from tests.web.replay_run import participant, record_run
+from tests.web.replay_run import append_steps, open_recording, participant, record_run
 from tests.web.test_board_browser import SCREEN, _logged_in_page, _shot
 from tests.web.test_browser import browser  # noqa: F401 (the fixture)
 from tests.web.test_tablet import PROTOCOL
@@ -109,3 +109,22 @@ def test_a_second_run_is_overlaid_and_an_unknown_run_is_a_404_page_with_navigati
     assert missing.status == 404
     assert page.locator("nav a:has-text('Participants')").count() == 1
     assert f"no recorded run {third + 50}" in page.locator("p.error").inner_text()
+
+
+def test_a_run_still_running_shows_what_is_recorded_and_then_what_follows(server, browser):  # noqa: F811
+    participant(server.engine, PROTOCOL, "P001")
+    run_id, lock = open_recording(server.engine, PROTOCOL, "P001", 1, 300)
+    try:
+        page = _logged_in_page(browser, server)
+        errors = _errors(page)
+        page.goto(f"{server.url}/sessions/{run_id}/replay")
+        until(page, "window.hcsfReplay && hcsfReplay.allLoaded", 60)
+        assert page.locator("#replay-head").get_attribute("data-status") == "running"
+        assert page.locator("#replay-timeline").get_attribute("max") == "299"
+        append_steps(server.engine, PROTOCOL, run_id, 300, 300)
+        until(page, "document.getElementById('replay-timeline').max === '599'", 30)
+        page.evaluate("window.hcsfReplay.seek(550)")
+        until(page, "window.hcsfReplay.shownTick === 550")
+        assert errors == []
+    finally:
+        lock.release()
