@@ -85,7 +85,10 @@ def test_bad_windows_are_refused_with_one_clear_line(client, run_id):
     backwards = client.get(f"/api/v1/sessions/{run_id}/steps", params={"from": 50, "to": 10})
     assert backwards.status_code == 400 and "before from=50" in backwards.json()["detail"]
     negative = client.get(f"/api/v1/sessions/{run_id}/steps", params={"from": -1})
-    assert negative.status_code in (400, 422) and "from" in negative.json()["detail"]
+    assert (negative.status_code, negative.json()) == (
+        422,
+        {"detail": "query.from: Input should be greater than or equal to 0"},
+    )
 
 
 def test_an_unknown_run_or_another_studys_run_is_404(server, client, run_id):

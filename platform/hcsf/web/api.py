@@ -28,6 +28,7 @@ from hcsf.errors import HcsfError
 from hcsf.services import questionnaires
 from hcsf.services.overview import audit_page, study_overview
 from hcsf.services.participants import tablet_link
+from hcsf.services.replay import RunNotFound, replay_header, replay_window
 from hcsf.store.accounts import Login, aware, find_login
 from hcsf.store.answers import ANSWER_ID, AnswerConflict, AnswerError, questionnaire_state
 from hcsf.store.base import utcnow
@@ -454,8 +455,6 @@ RunId = Annotated[int, Path(ge=1, description="a session run's id")]
 
 
 def _replay_refused(e: HcsfError) -> HTTPException:
-    from hcsf.services.replay import RunNotFound
-
     return HTTPException(404 if isinstance(e, RunNotFound) else 400, str(e))
 
 
@@ -464,8 +463,6 @@ def _replay_refused(e: HcsfError) -> HTTPException:
 def run_header(db: Db, protocol: Proto, login: Experimenter, run_id: RunId) -> JSONResponse:
     """A recorded run of this study (also one still running) and its events; 404 for an unknown
     run or another study's."""
-    from hcsf.services.replay import replay_header
-
     try:
         return JSONResponse(replay_header(db, protocol, run_id))
     except HcsfError as e:
@@ -487,8 +484,6 @@ def run_steps(
 ) -> JSONResponse:
     """A window of the run's stored steps as compact columns; a window beyond the recorded steps
     is empty (a run still running gives what is recorded so far); 400 above the window cap."""
-    from hcsf.services.replay import replay_window
-
     try:
         return JSONResponse(replay_window(db, protocol, run_id, start, stop))
     except HcsfError as e:
