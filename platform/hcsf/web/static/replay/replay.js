@@ -436,7 +436,7 @@ function series(run, key, scale, lo, hi) {
 
 function plotTicks() {
   // The ticks the charts show: all, or the zoomed range (then drawn in more detail).
-  const n = state.main.n, r = state.plotRange;
+  const n = Math.max(...state.runs.map((run) => run.n)), r = state.plotRange;
   if (!r) return [0, n];
   const lo = Math.max(0, Math.floor(r[0] * state.rate) - 2), hi = Math.min(n, Math.ceil(r[1] * state.rate) + 2);
   return lo < hi ? [lo, hi] : [0, n];
@@ -456,8 +456,8 @@ function drawPlots() {
   const n = ROWS.length, gap = 0.025, h = (1 - gap * (n - 1)) / n;
   const [lo, hi] = plotTicks();
   const layout = {
-    margin: { l: 62, r: 10, t: 8, b: 36 }, showlegend: true, hovermode: false, uirevision: "replay",
-    legend: { orientation: "h", y: -0.04, x: 0, yanchor: "top", font: { size: 11 } },
+    margin: { l: 62, r: 10, t: 30, b: 40 }, showlegend: true, hovermode: false, uirevision: "replay",
+    legend: { orientation: "h", y: 1, x: 0, yanchor: "bottom", font: { size: 11 } },
     xaxis: { title: { text: "session time (s)" }, anchor: `y${n}` },
   };
   const traces = [];
@@ -528,7 +528,7 @@ function drawMap() {
   });
   const layout = {
     margin: { l: 4, r: 4, t: 4, b: 4 }, hovermode: false, showlegend: true,
-    legend: { x: 0, y: 1, bgcolor: "rgba(255,255,255,0.8)", font: { size: 11 } },
+    legend: { x: 1, xanchor: "right", y: 1, bgcolor: "rgba(255,255,255,0.8)", font: { size: 11 } },
     xaxis: { visible: false }, yaxis: { visible: false, scaleanchor: "x" },
   };
   const map = $("replay-map");
