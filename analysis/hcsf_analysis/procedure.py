@@ -136,6 +136,9 @@ class ProcedureConfig:
         The participant-clustered bootstrap of the pooled Cronbach's alpha (2000, seed 0).
     count_models : bool
         Also model the incident measures as counts with exposure (`hcsf_analysis.counts`).
+    assumption_checks : bool
+        Add the normality and equal-variance checks to the ANOVA records (False: the
+        verdicts alone, as `hcsf power` runs thousands of studies; no test changes).
     """
 
     level: float = 0.05
@@ -146,6 +149,7 @@ class ProcedureConfig:
     bootstrap_replicates: int = 2000
     bootstrap_seed: int = 0
     count_models: bool = True
+    assumption_checks: bool = True
 
 
 def _record(**fields: Any) -> dict[str, Any]:
@@ -161,8 +165,11 @@ def _record(**fields: Any) -> dict[str, Any]:
     return rec
 
 
-def _checks(values: pd.Series, groups: pd.Series) -> dict[str, float]:
-    """The ANOVA's residual normality and equal-variance checks, as record fields."""
+def _checks(values: pd.Series, groups: pd.Series, run: bool = True) -> dict[str, float]:
+    """The ANOVA's residual normality and equal-variance checks, as record fields (none
+    when ``run`` is False)."""
+    if not run:
+        return {}
     c = assumption_checks(values, groups)
     return {"normality_p": c["normality_p"], "variance_p": c["variance_p"]}
 
@@ -262,6 +269,7 @@ def _anova_then_tukey(
     session: int | None,
     level: float,
     order: Sequence[str] | None,
+    checks: bool = True,
 ) -> list[dict[str, Any]]:
     if not _usable(values, groups):
         return []
@@ -278,7 +286,7 @@ def _anova_then_tukey(
             p=r["p"],
             np2=r["np2"],
             n=r["n"],
-            **_checks(values, groups),
+            **_checks(values, groups, checks),
         )
     ]
     if r["p"] < level:
@@ -323,10 +331,11 @@ def repeated_tests(
     table = mixed_anova(complete, "value", "session", "participant", "group", cfg.ss_type)
     # The group effect is the ANOVA of the subject means, session and interaction that of
     # the differences (Type III from difference scores): their assumptions are checked there.
+    run = cfg.assumption_checks
     checks = {
-        "group": _checks((wide[s1] + wide[s2]) / 2, wide["group"]),
-        "session": _checks(wide[s2] - wide[s1], wide["group"]),
-        "interaction": _checks(wide[s2] - wide[s1], wide["group"]),
+        "group": _checks((wide[s1] + wide[s2]) / 2, wide["group"], run),
+        "session": _checks(wide[s2] - wide[s1], wide["group"], run),
+        "interaction": _checks(wide[s2] - wide[s1], wide["group"], run),
     }
     recs = [
         _record(
@@ -361,7 +370,7 @@ def repeated_tests(
                     p=row.p,
                     np2=row.np2,
                     n=row.n,
-                    **_checks(wide[row.session], wide["group"]),
+                    **_checks(wide[row.session], wide["group"], run),
                 )
             )
             if row.p < cfg.level:
@@ -370,7 +379,7 @@ def repeated_tests(
                 )
     change = wide[s2] - wide[s1]
     recs += _anova_then_tukey(
-        change, wide["group"], metric, f"{measure}_change", None, cfg.level, order
+        change, wide["group"], metric, f"{measure}_change", None, cfg.level, order, run
     )
     return recs
 
@@ -387,7 +396,14 @@ def single_session_tests(
     cfg = cfg or ProcedureConfig()
     data = frame[frame["session"] == session].dropna(subset=["value", "group"])
     return _anova_then_tukey(
-        data["value"], data["group"], metric, measure, session, cfg.level, order
+        data["value"],
+        data["group"],
+        metric,
+        measure,
+        session,
+        cfg.level,
+        order,
+        cfg.assumption_checks,
     )
 
 

@@ -341,7 +341,7 @@ def _figures(
     return figs
 
 
-def _write_static(figs: dict[str, go.Figure], folder: Path, notes: list[str]) -> list[str]:
+def write_static(figs: dict[str, go.Figure], folder: Path, notes: list[str]) -> list[str]:
     """PNG and SVG of every figure in one browser start (plotly.io.write_images)."""
     import plotly.io as pio
 
@@ -651,7 +651,7 @@ def _build(data: StudyData, out: Path, cfg: ReportConfig, export: Path | None) -
     static: list[str] = []
     if cfg.static:
         t = stage("static images")
-        static = _write_static(figs, figures_dir, notes)
+        static = write_static(figs, figures_dir, notes)
         seconds["static"] = time.perf_counter() - t
         bar.update()
     bar.close()
