@@ -42,7 +42,7 @@ def test_help_lists_the_commands_then_the_groups_in_their_order(run_cli):
     listed = [line.split()[0] for line in out.split("Commands:")[1].splitlines() if line.strip()]
     assert code == 0
     assert listed == [
-        "version", "assign", "balance", "export", "analyze", "demo", "simulate-study", "train",
+        "version", "assign", "balance", "export", "analyze", "power", "demo", "simulate-study", "train",
         "export-monitor", "evaluate-monitor", "evaluate-filters", "serve",
         "db", "participant", "protocol", "audit", "track", "user", "session",
     ]  # fmt: skip

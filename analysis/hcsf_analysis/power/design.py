@@ -21,6 +21,7 @@ from hcsf_analysis.export_folder import ExportError
 from hcsf_analysis.hypotheses import SUBJECT_KIND
 
 __all__ = [
+    "EFFECT_MEANING",
     "Effect",
     "PowerInputError",
     "apply_effect",
@@ -29,6 +30,13 @@ __all__ = [
     "parse_effects",
     "parse_sizes",
 ]
+
+
+EFFECT_MEANING = (
+    "DELTA = mean of each HCSF condition minus mean of each compared condition in the "
+    "assisted session, in the metric's unit; the compared conditions share the pilot's mean "
+    "of them there, and in every other session all groups share the pilot's mean"
+)
 
 
 class PowerInputError(ExportError):

@@ -29,8 +29,17 @@ from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels
 from hcsf_analysis.load import StudyData
 from hcsf_analysis.metric_table import MetricTable, metric_table, table_key
 from hcsf_analysis.metrics import likert_scores, session_metrics, step_measures
+from hcsf_analysis.power.design import PowerInputError
 
-__all__ = ["CLAIM_KEYS", "MetricFit", "Pilot", "fit_metric", "fit_pilot", "read_pilot"]
+__all__ = [
+    "CLAIM_KEYS",
+    "MetricFit",
+    "Pilot",
+    "check_pilot",
+    "fit_metric",
+    "fit_pilot",
+    "read_pilot",
+]
 
 
 def _claim_keys() -> dict[str, tuple[str, ...]]:
@@ -114,6 +123,26 @@ def read_pilot(data: StudyData) -> Pilot:
     sizes = {c: int(counts.get(c, 0)) for c in data.conditions.codes}
     return Pilot(values.reset_index(drop=True), data.conditions, metric_table(data.study),
                  data.metric_labels, sizes, data.study)  # fmt: skip
+
+
+def check_pilot(pilot: Pilot, where: str, assisted_session: int = 2) -> None:
+    """Refuse a pilot without a claim's metric in the assisted session, or with a group of
+    fewer than two participants (no variance to fit), naming the first problem."""
+    small = {g: n for g, n in pilot.group_sizes.items() if n < 2}
+    if small:
+        g, n = next(iter(small.items()))
+        raise PowerInputError(
+            f"{where}: group {g!r} has {n} pilot participant{'s' if n != 1 else ''}; "
+            "a pilot needs at least 2 per group"
+        )
+    assisted = pilot.values[pilot.values["session"] == assisted_session]
+    have = set(assisted["key"])
+    for key, claims in CLAIM_KEYS.items():
+        if key not in have:
+            raise PowerInputError(
+                f"{where}: the pilot has no {key} values in session {assisted_session}, "
+                f"which the claim {claims[0]!r} needs"
+            )
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ from hcsf_analysis.report import write_static
 __all__ = [
     "CSV_COLUMNS",
     "MC_CONFIDENCE",
+    "TARGET",
+    "needed_sizes",
     "power_figure",
     "power_table",
     "preregistration",
@@ -125,6 +127,11 @@ def _needed(table: pd.DataFrame, claim: str) -> int | None:
     rows = table[(table["claim"] == claim) & (table["verdict"] == "supported")]
     enough = rows[rows["probability"] >= TARGET]
     return int(enough["participants"].min()) if not enough.empty else None
+
+
+def needed_sizes(table: pd.DataFrame) -> dict[str, int | None]:
+    """Per claim the smallest simulated N whose P(supported) ≥ `TARGET` (None: none)."""
+    return {c: _needed(table, c) for c in dict.fromkeys(table["claim"])}
 
 
 def preregistration(table: pd.DataFrame, inputs: Mapping[str, Any]) -> str:

@@ -21,6 +21,7 @@ from hcsf.cli.monitor import COMMANDS as MONITOR_COMMANDS
 from hcsf.cli.options import Group, Invocation
 from hcsf.cli.participants import COMMANDS as PARTICIPANT_COMMANDS
 from hcsf.cli.participants import group as participant_group
+from hcsf.cli.power import COMMANDS as POWER_COMMANDS
 from hcsf.cli.protocol import group as protocol_group
 from hcsf.cli.serve import COMMANDS as SERVE_COMMANDS
 from hcsf.cli.sessions import group as session_group
@@ -81,6 +82,7 @@ COMMANDS = (
     ("version", version),
     *PARTICIPANT_COMMANDS,
     *DATA_COMMANDS,
+    *POWER_COMMANDS,
     *SIMULATION_COMMANDS,
     *MONITOR_COMMANDS,
     *SERVE_COMMANDS,
