@@ -152,6 +152,15 @@ def evaluate_filters_command(
     monitor: Path = typer.Option(
         None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
     ),
+    seeds: str = typer.Option(
+        None, "--seeds", help="A-B: one evaluation per seed (instead of --seed), run as tasks."
+    ),
+    ray: str = typer.Option(
+        None,
+        "--ray",
+        help="With --seeds: run them on the Ray cluster at this address "
+        "(default: RAY_ADDRESS; none: local processes).",
+    ),
 ) -> None:
     """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
     from hcsf.services.filters import evaluate_filters
@@ -170,6 +179,11 @@ def evaluate_filters_command(
     sweep_skill = _sweep_skill(sweep_driver, scale)
     if sweep_driver != "overtaking" and not gamma_sweep:
         raise HcsfError("--sweep-driver applies only with --gamma-sweep")
+    if seeds is not None:
+        return _by_seed(ctx, seeds, ray, out, minutes, levels, drivers, monitor, gamma_sweep,
+                        sweep_skill)  # fmt: skip
+    if ray is not None:
+        raise HcsfError("--ray applies only with --seeds A-B")
     run = evaluate_filters(
         protocol, measures=step_measures, minutes=minutes, skills=levels, drivers=drivers,
         seed=seed, monitor=monitor, gamma_sweep=gamma_sweep, sweep_skill=sweep_skill,
@@ -196,6 +210,28 @@ def evaluate_filters_command(
                                       warnings=run.warnings)  # fmt: skip
         for name, text in files.items():
             typer.echo(f"wrote {write_atomic(out / name, text)}")
+
+
+def _by_seed(
+    ctx: typer.Context, seeds: str, ray: str | None, out: Path | None, minutes: float,
+    levels: list[int], drivers: int, monitor: Path | None, gamma_sweep: bool,
+    sweep_skill: int | None,
+) -> None:  # fmt: skip
+    """`evaluate-filters --seeds A-B`: one evaluation per seed as tasks, stacked by seed."""
+    from hcsf.cli.filter_seeds import SeedJob, parse_seeds, run_seeds, stacked, write_seeds
+    from hcsf_analysis import filter_report
+
+    numbers = parse_seeds(seeds)
+    folder = app_context(ctx).settings.protocol_dir
+    jobs = [SeedJob(s, str(folder) if folder else None, minutes, tuple(levels), drivers,
+                    str(monitor) if monitor else None, gamma_sweep, sweep_skill)
+            for s in numbers]  # fmt: skip
+    runs = run_seeds(jobs, ray)
+    table = stacked(runs, numbers, "sweep" if gamma_sweep else "table")
+    typer.echo(filter_report.format_table(table))
+    if out is not None:
+        for path in write_seeds(out, runs, numbers):
+            typer.echo(f"wrote {path}")
 
 
 COMMANDS = (

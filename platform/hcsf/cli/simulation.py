@@ -51,18 +51,38 @@ def simulate_study_command(
         None, "--model", help="Response model (TOML); default: the shipped one (docs/simulate.md)."
     ),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    replications: int = typer.Option(
+        None, "--replications", help="R independent studies, each its own database in --out."
+    ),
+    out: Path = typer.Option(
+        None,
+        "--out",
+        help="With --replications: a new folder for rep-001/, … and replications.csv.",
+    ),
+    ray: str = typer.Option(
+        None,
+        "--ray",
+        help="With --replications: run them on the Ray cluster at this address "
+        "(default: RAY_ADDRESS; none: local processes).",
+    ),
 ) -> None:
     """Run the whole protocol for N synthetic participants into a new study database.
 
     Registration and assignment, every session through the session runner on the virtual
     clock, and the questionnaire answers of the response model after each (docs/simulate.md).
     The database must be named (--db or HCSF_DATABASE_URL) and hold no participants yet.
+    With --replications R: R independent studies, each its own database and export in --out.
     """
     from tqdm.auto import tqdm
 
     from hcsf.study.simulate import SimulationConfig, SimulationError, prepare, run_participants
 
     c = app_context(ctx)
+    if replications is not None:
+        _replicate(c, participants, seed, minutes_scale, workers, model, replications, out, ray)
+        return
+    if out is not None or ray is not None:
+        raise SimulationError("--out and --ray apply only with --replications")
     if not c.settings.database_url:
         raise SimulationError(
             "simulate-study writes a whole synthetic study: name a new database with --db or "
@@ -98,6 +118,41 @@ def simulate_study_command(
             f"{len(failed)} participants failed ({', '.join(o.code for o in failed)}); "
             "the others are stored"
         )
+
+
+def _replicate(
+    c, participants: int, seed: int, minutes_scale: float, workers: int | None,
+    model: Path | None, replications: int, out: Path | None, ray: str | None,
+) -> None:  # fmt: skip
+    """`simulate-study --replications R --out DIR`: R studies as tasks (local or on Ray)."""
+    from hcsf.study.replications import plan, run_replication, write_summary
+    from hcsf.study.simulate import SimulationError
+    from hcsf.tasks import check_reachable, map_tasks, ray_address_of, worker_count
+
+    if out is None:
+        raise SimulationError("--replications writes a folder per study: name it with --out DIR")
+    address = ray_address_of(ray)
+    protocol_dir = c.settings.protocol_dir
+    jobs = plan(seed, replications, participants, out,
+                protocol_dir=str(protocol_dir) if protocol_dir is not None else None,
+                minutes_scale=minutes_scale, model_path=str(model) if model else None)  # fmt: skip
+    if address is not None:
+        check_reachable(address)  # before the folder is made: nothing started
+    else:
+        worker_count(workers, replications)
+    out.mkdir(parents=True, exist_ok=True)
+    outcomes = map_tasks(run_replication, jobs, workers=workers, ray_address=address)
+    summary = write_summary(out, outcomes)
+    for o in outcomes:
+        failed = f", failed {' '.join(o.failed)}" if o.failed else ""
+        typer.echo(f"{out / f'rep-{o.replication:03d}'}: seed {o.seed}, {o.participants} "
+                   f"participants, {o.sessions} sessions, {o.answers} answers{failed}")  # fmt: skip
+    where = f"Ray at {address}" if address else "local processes"
+    typer.echo(f"simulated {len(outcomes)} replications on {where}: {summary}")
+    failed = [o.replication for o in outcomes if o.failed]
+    if failed:
+        raise HcsfError(f"replications {', '.join(map(str, failed))} had failed participants "
+                        "(replications.csv names them); everything else is stored")  # fmt: skip
 
 
 COMMANDS = (("demo", demo_command), ("simulate-study", simulate_study_command))

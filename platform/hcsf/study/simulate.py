@@ -248,6 +248,14 @@ def _init_worker(cfg: SimulationConfig) -> None:
                       load_monitor(track=track), track)  # fmt: skip
 
 
+def release_worker() -> None:
+    """Dispose of this process's worker (its engine): a process that runs study after study."""
+    global _worker
+    if _worker is not None:
+        _worker.engine.dispose()  # type: ignore[attr-defined]
+        _worker = None
+
+
 def simulate_participant(person: Person) -> Outcome:
     """Every protocol session of `person` through the runner, each followed by its answers."""
     w = _worker
