@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tests.cluster.conftest import RayCluster, env
+from tests.cluster.local_cluster import RayCluster, env
 
 pytestmark = pytest.mark.slow
 

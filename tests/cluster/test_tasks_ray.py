@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.cluster.conftest import RayCluster, env
+from tests.cluster.local_cluster import RayCluster, env
 from tests.cluster.task_fns import seeded_sum
 
 pytestmark = pytest.mark.slow
