@@ -117,7 +117,17 @@ def _map_on_ray(fn: Callable[[T], R], items: Sequence[T], address: str) -> list[
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                results[index[ref]] = ray.get(ref)
+                results[index[ref]] = _result(ray, ref)
         return [results[i] for i in range(len(items))]
     finally:
         ray.shutdown()
+
+
+def _result(ray, ref):
+    """A task's result; an error the work itself raised comes back as it would locally."""
+    try:
+        return ray.get(ref)
+    except ray.exceptions.RayTaskError as e:
+        if isinstance(e.cause, Exception):
+            raise e.cause from None
+        raise

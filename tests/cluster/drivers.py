@@ -7,7 +7,7 @@ import json
 import sys
 
 from hcsf.tasks import map_tasks
-from tests.cluster.task_fns import logged_slow, seeded_sum
+from tests.cluster.task_fns import fails_on_three, logged_slow, seeded_sum
 
 
 def main(name: str, address: str, arg: str) -> None:
@@ -18,6 +18,11 @@ def main(name: str, address: str, arg: str) -> None:
     elif name == "logged":
         items = [(i, arg) for i in range(6)]
         print(json.dumps(map_tasks(logged_slow, items, ray_address=address)))
+    elif name == "failing":
+        try:
+            map_tasks(fails_on_three, list(range(int(arg))), ray_address=address)
+        except ValueError as e:  # the task's own exception, as a local run raises it
+            print(json.dumps([type(e).__name__, str(e)]))
     else:
         raise SystemExit(f"no driver {name!r}")
 

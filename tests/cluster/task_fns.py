@@ -25,3 +25,10 @@ def logged_slow(item: tuple[int, str]) -> int:
     with Path(log).open("a") as f:
         f.write(f"end {index} {os.getpid()}\n")
     return index * index
+
+
+def fails_on_three(index: int) -> int:
+    """index, or a ValueError for item 3: an error of the work itself, not of a worker."""
+    if index == 3:
+        raise ValueError("item 3 is bad")
+    return index

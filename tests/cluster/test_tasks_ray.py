@@ -63,3 +63,10 @@ def test_a_killed_worker_s_task_is_rerun_and_counted_once(
     starts = [a[1] for a in attempts if a[0] == "start"]
     assert starts.count(str(index)) == 2  # the killed attempt and its re-run
     assert sorted(a[1] for a in attempts if a[0] == "end") == [str(i) for i in range(6)]
+
+
+def test_an_error_of_the_work_itself_comes_back_as_locally(ray_cluster: RayCluster) -> None:
+    assert driver(ray_cluster, "failing", ray_cluster.address, "6") == [
+        "ValueError",
+        "item 3 is bad",
+    ]
