@@ -50,6 +50,7 @@ def test_filter_seeds_on_an_unreachable_cluster_stop_before_any_work(run_cli, tm
         (("--replications", "0", "--out", "x"), "--replications must be at least 1"),
         (("--out", "x"), "--out and --ray apply only with --replications"),
         (("--replications", "2", "--out", "x", "--ray", "nohost"), "not a cluster address"),
+        (("--replications", "2", "--out", "x", "--minutes-scale", "0"), "--minutes-scale must be"),
     ],
 )
 def test_replication_options_are_checked(run_cli, tmp_path: Path, monkeypatch, args, message):

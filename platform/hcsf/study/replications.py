@@ -23,6 +23,7 @@ from hcsf.study.simulate import (
     ACTOR,
     SimulationConfig,
     SimulationError,
+    check_config,
     prepare,
     release_worker,
     run_participants,
@@ -88,8 +89,8 @@ def plan(
     """The jobs of a batch, checked before anything runs: ``out`` must be new or empty."""
     if replications < 1:
         raise SimulationError(f"--replications must be at least 1, got {replications}")
-    if participants < 1:
-        raise SimulationError(f"--participants must be at least 1, got {participants}")
+    check_config(SimulationConfig("sqlite://", protocol_dir, seed, minutes_scale, model_path),
+                 participants)  # fmt: skip
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise SimulationError(f"--out {out}: already exists and is not an empty folder")
     folder = out.resolve()

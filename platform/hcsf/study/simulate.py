@@ -137,14 +137,20 @@ class Prepared:
 
 def prepare(cfg: SimulationConfig, n: int) -> Prepared:
     """Check the options, draw `n` participants and register and assign them (nothing driven yet)."""
+    protocol, model = check_config(cfg, n)
+    people = draw_people(protocol, model, n, cfg.seed)
+    return Prepared(cfg, people, register(cfg, protocol, people))
+
+
+def check_config(cfg: SimulationConfig, n: int) -> tuple[Protocol, ResponseModel]:
+    """The protocol and response model of a study of `n`, or the option that is wrong."""
     if n < 1:
         raise SimulationError(f"--participants must be at least 1, got {n}")
     if not (cfg.minutes_scale > 0 and np.isfinite(cfg.minutes_scale)):
         raise SimulationError(f"--minutes-scale must be a positive number, got {cfg.minutes_scale}")
     protocol = load_protocol(cfg.protocol_dir)
     _check_sessions(protocol, cfg.minutes_scale)
-    people = draw_people(protocol, _model(cfg, protocol), n, cfg.seed)
-    return Prepared(cfg, people, register(cfg, protocol, people))
+    return protocol, _model(cfg, protocol)
 
 
 def run_participants(
