@@ -79,6 +79,14 @@ def on_cluster(cpus: int, task: str, studies: int) -> dict:
         stop(cluster)
 
 
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo), else the machine type."""
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.machine()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default=DEFAULT_TASK, help="MODULE:FUNCTION of one int seed")
@@ -95,7 +103,7 @@ def main() -> None:
     same = all(r["results"] == runs[0]["results"] for r in runs)
     base = runs[0]["wall_s"]
     print(f"## Ray batch ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU; "
+    print(f"machine: {cpu_model()}, {os.cpu_count()} CPU; "
           f"task {args.task}, {args.studies} studies; results equal across runs: {same}")  # fmt: skip
     print("| cluster CPUs | wall s | per study s | speed-up | load avg before → after |")
     print("|---|---|---|---|---|")
