@@ -70,3 +70,26 @@ def test_an_address_nothing_answers_on_is_refused_before_any_task_runs(tmp_path)
 
 def _touch(path: str) -> None:
     Path(path).touch()
+
+
+def test_local_tasks_never_load_ray(modules_after):
+    loaded = modules_after(
+        "from hcsf.tasks import map_tasks\nassert map_tasks(abs, [-1, 2], workers=1) == [1, 2]"
+    )
+    assert "hcsf.tasks" in loaded and "ray" not in loaded
+
+
+def test_without_ray_installed_ray_is_named_with_its_extra(modules_after):
+    code = """
+import socket, sys
+sys.modules["ray"] = None  # as if the cluster extra were not installed
+from hcsf.tasks import TasksError, map_tasks
+listener = socket.create_server(("127.0.0.1", 0))
+try:
+    map_tasks(abs, [1], ray_address=f"127.0.0.1:{listener.getsockname()[1]}")
+except TasksError as e:
+    assert str(e) == "--ray needs the ray package: pip install 'hcsf-study[cluster]'", e
+else:
+    raise AssertionError("ran without ray")
+"""
+    modules_after(code)
