@@ -223,8 +223,9 @@ def _by_seed(
 
     numbers = parse_seeds(seeds)
     folder = app_context(ctx).settings.protocol_dir
-    jobs = [SeedJob(s, str(folder) if folder else None, minutes, tuple(levels), drivers,
-                    str(monitor) if monitor else None, gamma_sweep, sweep_skill)
+    jobs = [SeedJob(s, str(folder.resolve()) if folder else None, minutes, tuple(levels),
+                    drivers, str(monitor.resolve()) if monitor else None, gamma_sweep,
+                    sweep_skill)
             for s in numbers]  # fmt: skip
     runs = run_seeds(jobs, ray)
     table = stacked(runs, numbers, "sweep" if gamma_sweep else "table")

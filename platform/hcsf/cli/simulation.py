@@ -132,10 +132,11 @@ def _replicate(
     if out is None:
         raise SimulationError("--replications writes a folder per study: name it with --out DIR")
     address = ray_address_of(ray)
-    protocol_dir = c.settings.protocol_dir
-    jobs = plan(seed, replications, participants, out,
-                protocol_dir=str(protocol_dir) if protocol_dir is not None else None,
-                minutes_scale=minutes_scale, model_path=str(model) if model else None)  # fmt: skip
+    folder = c.settings.protocol_dir  # absolute paths: a task's working folder is its own
+    protocol_dir = str(folder.resolve()) if folder is not None else None
+    model_path = str(model.resolve()) if model is not None else None
+    jobs = plan(seed, replications, participants, out, protocol_dir=protocol_dir,
+                minutes_scale=minutes_scale, model_path=model_path)  # fmt: skip
     if address is not None:
         check_reachable(address)  # before the folder is made: nothing started
     else:
