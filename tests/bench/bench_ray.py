@@ -15,7 +15,11 @@ procedure (omnibus, SME, Tukey, equivalence, verdicts). Issue 31's goal: 2 worke
 faster than 1. Prints the figures (with the load average, which on a shared machine caps the
 ratio) and writes out/bench/ray.json.
 
-    nice python tests/bench/bench_ray.py [--task MODULE:FUNCTION] [--studies 24] [--cpus 1,2]
+    nice python tests/bench/bench_ray.py [--task MODULE:FUNCTION] [--studies 24] [--cpus 1,2,1,2]
+
+``--cpus`` lists the clusters in the order they run: alternating them (the default) spreads a
+shared machine's changing load over both; the speed-up is against the mean of the runs with
+the fewest CPUs.
 """
 
 from __future__ import annotations
@@ -79,6 +83,12 @@ def on_cluster(cpus: int, task: str, studies: int) -> dict:
         stop(cluster)
 
 
+def mean_wall(runs: list[dict], cpus: int) -> float:
+    """The mean wall seconds of the runs on ``cpus`` CPUs."""
+    walls = [r["wall_s"] for r in runs if r["cpus"] == cpus]
+    return sum(walls) / len(walls)
+
+
 def cpu_model() -> str:
     """The CPU's model name (/proc/cpuinfo), else the machine type."""
     for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -91,7 +101,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default=DEFAULT_TASK, help="MODULE:FUNCTION of one int seed")
     parser.add_argument("--studies", type=int, default=24, help="seeds 0 … N-1")
-    parser.add_argument("--cpus", default="1,2", help="the clusters' CPU counts, in order")
+    parser.add_argument("--cpus", default="1,2,1,2", help="the clusters' CPU counts, in order")
     parser.add_argument("--drive", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--address", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -101,15 +111,18 @@ def main() -> None:
         return
     runs = [on_cluster(int(c), args.task, args.studies) for c in args.cpus.split(",")]
     same = all(r["results"] == runs[0]["results"] for r in runs)
-    base = runs[0]["wall_s"]
+    base = mean_wall(runs, min(r["cpus"] for r in runs))
     print(f"## Ray batch ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
-    print(f"machine: {cpu_model()}, {os.cpu_count()} CPU; "
-          f"task {args.task}, {args.studies} studies; results equal across runs: {same}")  # fmt: skip
-    print("| cluster CPUs | wall s | per study s | speed-up | load avg before → after |")
-    print("|---|---|---|---|---|")
-    for r in runs:
-        print(f"| {r['cpus']} | {r['wall_s']:.1f} | {r['wall_s'] / args.studies:.2f} | "
+    print(f"machine: {cpu_model()}, {os.cpu_count()} CPU; task {args.task}, {args.studies} "
+          f"studies; results equal across runs: {same}")  # fmt: skip
+    print("| run | cluster CPUs | wall s | per study s | speed-up | load avg before → after |")
+    print("|---|---|---|---|---|---|")
+    for i, r in enumerate(runs, start=1):
+        print(f"| {i} | {r['cpus']} | {r['wall_s']:.1f} | {r['wall_s'] / args.studies:.2f} | "
               f"{base / r['wall_s']:.2f}× | {r['load_before']:.1f} → {r['load_after']:.1f} |")  # fmt: skip
+    for cpus in sorted({r["cpus"] for r in runs}):
+        print(f"{cpus} CPU: mean wall {mean_wall(runs, cpus):.1f} s, speed-up "
+              f"{base / mean_wall(runs, cpus):.2f}× over the fewest CPUs")  # fmt: skip
     out = ROOT / "out" / "bench"
     out.mkdir(parents=True, exist_ok=True)
     summary = {k: [{n: r[n] for n in r if n != "results"} for r in runs] for k in ("runs",)}
