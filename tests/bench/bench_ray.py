@@ -83,6 +83,28 @@ def on_cluster(cpus: int, task: str, studies: int) -> dict:
         stop(cluster)
 
 
+def spin(_: int) -> float:
+    """A fixed pure-Python loop (the calibration's unit of work); its CPU seconds."""
+    start, x = time.process_time(), 0
+    for i in range(5_000_000):
+        x += i
+    return time.process_time() - start
+
+
+def machine_parallelism() -> float:
+    """How much faster 2 processes do 4 loops than 1 process, here and now (2.0: two free
+    cores; near 1.0: the machine's other load leaves this user about one core's worth)."""
+    from multiprocessing import get_context
+
+    walls = []
+    for n in (1, 2):
+        start = time.perf_counter()
+        with get_context("spawn").Pool(n) as pool:
+            pool.map(spin, range(4))
+        walls.append(time.perf_counter() - start)
+    return walls[0] / walls[1]
+
+
 def mean_wall(runs: list[dict], cpus: int) -> float:
     """The mean wall seconds of the runs on ``cpus`` CPUs."""
     walls = [r["wall_s"] for r in runs if r["cpus"] == cpus]
@@ -109,7 +131,9 @@ def main() -> None:
     if args.drive:
         drive(args.task, args.studies, args.address)
         return
+    before = machine_parallelism()
     runs = [on_cluster(int(c), args.task, args.studies) for c in args.cpus.split(",")]
+    after = machine_parallelism()
     same = all(r["results"] == runs[0]["results"] for r in runs)
     base = mean_wall(runs, min(r["cpus"] for r in runs))
     print(f"## Ray batch ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
@@ -120,6 +144,8 @@ def main() -> None:
     for i, r in enumerate(runs, start=1):
         print(f"| {i} | {r['cpus']} | {r['wall_s']:.1f} | {r['wall_s'] / args.studies:.2f} | "
               f"{base / r['wall_s']:.2f}× | {r['load_before']:.1f} → {r['load_after']:.1f} |")  # fmt: skip
+    print(f"the machine's parallelism (2 processes against 1 on a pure loop): {before:.2f}× "
+          f"before, {after:.2f}× after")  # fmt: skip
     for cpus in sorted({r["cpus"] for r in runs}):
         print(f"{cpus} CPU: mean wall {mean_wall(runs, cpus):.1f} s, speed-up "
               f"{base / mean_wall(runs, cpus):.2f}× over the fewest CPUs")  # fmt: skip
@@ -127,7 +153,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     summary = {k: [{n: r[n] for n in r if n != "results"} for r in runs] for k in ("runs",)}
     (out / "ray.json").write_text(json.dumps({**summary, "task": args.task,
-                                              "studies": args.studies, "same": same}, indent=1))  # fmt: skip
+                                              "studies": args.studies, "same": same,
+                                              "parallelism": [before, after]}, indent=1))  # fmt: skip
     if not same:
         raise SystemExit("the runs' results differ: the same seeds must give the same results")
 
