@@ -55,14 +55,25 @@ def task_named(name: str):
     return getattr(importlib.import_module(module), function)
 
 
+def timed(item: tuple[str, int]) -> dict:
+    """Run task ``item[0]`` on seed ``item[1]``: its result, wall interval and CPU seconds."""
+    task, seed = item
+    start, cpu = time.time(), time.process_time()
+    result = task_named(task)(seed)
+    return {"result": result, "start": start, "end": time.time(),
+            "cpu_s": time.process_time() - cpu}  # fmt: skip
+
+
 def drive(task: str, studies: int, address: str) -> None:
     """The driver (inside the cluster's namespace): time the batch, print it as JSON."""
     from hcsf.tasks import map_tasks
 
     start = time.perf_counter()
-    results = map_tasks(task_named(task), list(range(studies)), ray_address=address)
+    done = map_tasks(timed, [(task, seed) for seed in range(studies)], ray_address=address)
     wall = time.perf_counter() - start
-    print(json.dumps({"wall_s": wall, "results": results}))
+    busy = sum(d["end"] - d["start"] for d in done)
+    print(json.dumps({"wall_s": wall, "results": [d["result"] for d in done],
+                      "task_cpu_s": sum(d["cpu_s"] for d in done), "concurrency": busy / wall}))  # fmt: skip
 
 
 def on_cluster(cpus: int, task: str, studies: int) -> dict:
@@ -78,6 +89,7 @@ def on_cluster(cpus: int, task: str, studies: int) -> dict:
             raise RuntimeError(done.stderr[-3000:])
         out = json.loads(done.stdout.strip().splitlines()[-1])
         return {"cpus": cpus, "wall_s": out["wall_s"], "load_before": load,
+                "task_cpu_s": out["task_cpu_s"], "concurrency": out["concurrency"],
                 "load_after": os.getloadavg()[0], "results": out["results"]}  # fmt: skip
     finally:
         stop(cluster)
@@ -139,11 +151,13 @@ def main() -> None:
     print(f"## Ray batch ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC)")
     print(f"machine: {cpu_model()}, {os.cpu_count()} CPU; task {args.task}, {args.studies} "
           f"studies; results equal across runs: {same}")  # fmt: skip
-    print("| run | cluster CPUs | wall s | per study s | speed-up | load avg before → after |")
-    print("|---|---|---|---|---|---|")
+    print("| run | cluster CPUs | wall s | per study s | speed-up | tasks' CPU s | tasks running "
+          "at once (mean) | load avg before → after |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
     for i, r in enumerate(runs, start=1):
         print(f"| {i} | {r['cpus']} | {r['wall_s']:.1f} | {r['wall_s'] / args.studies:.2f} | "
-              f"{base / r['wall_s']:.2f}× | {r['load_before']:.1f} → {r['load_after']:.1f} |")  # fmt: skip
+              f"{base / r['wall_s']:.2f}× | {r['task_cpu_s']:.0f} | {r['concurrency']:.2f} | "
+              f"{r['load_before']:.1f} → {r['load_after']:.1f} |")  # fmt: skip
     print(f"the machine's parallelism (2 processes against 1 on a pure loop): {before:.2f}× "
           f"before, {after:.2f}× after")  # fmt: skip
     for cpus in sorted({r["cpus"] for r in runs}):
