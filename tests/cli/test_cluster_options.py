@@ -55,10 +55,18 @@ def test_filter_seeds_on_an_unreachable_cluster_stop_before_any_work(run_cli, tm
 )
 def test_replication_options_are_checked(run_cli, tmp_path: Path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
-    code, _, err = run_cli("--db", f"sqlite:///{tmp_path / 's.db'}", "simulate-study",
-                           "--participants", "2", *args)  # fmt: skip
+    monkeypatch.setenv("HCSF_DATABASE_URL", f"sqlite:///{tmp_path / 's.db'}")
+    code, _, err = run_cli("simulate-study", "--participants", "2", *args)
     assert code == 2 and message in err
     assert not (tmp_path / "x").exists() and not (tmp_path / "s.db").exists()
+
+
+def test_replications_refuse_a_database_on_the_command_line(run_cli, tmp_path: Path):
+    code, _, err = run_cli("--db", f"sqlite:///{tmp_path / 's.db'}", "simulate-study",
+                           "--participants", "2", "--replications", "2",
+                           "--out", tmp_path / "reps")  # fmt: skip
+    assert code == 2 and "--db does not apply with --replications" in err
+    assert not (tmp_path / "reps").exists() and not (tmp_path / "s.db").exists()
 
 
 def test_replications_refuse_a_folder_in_use(run_cli, tmp_path: Path):

@@ -79,6 +79,9 @@ def simulate_study_command(
 
     c = app_context(ctx)
     if replications is not None:
+        if _given_on_command_line(ctx, "database_url"):
+            raise SimulationError("--db does not apply with --replications: each replication "
+                                  "writes its own DIR/rep-NNN/study.sqlite")  # fmt: skip
         _replicate(c, participants, seed, minutes_scale, workers, model, replications, out, ray)
         return
     if out is not None or ray is not None:
@@ -118,6 +121,13 @@ def simulate_study_command(
             f"{len(failed)} participants failed ({', '.join(o.code for o in failed)}); "
             "the others are stored"
         )
+
+
+def _given_on_command_line(ctx: typer.Context, name: str) -> bool:
+    """Whether the global option ``name`` was typed on this command line (not from the env)."""
+    from click.core import ParameterSource
+
+    return ctx.find_root().get_parameter_source(name) is ParameterSource.COMMANDLINE
 
 
 def _replicate(
