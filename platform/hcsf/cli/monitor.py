@@ -131,6 +131,21 @@ def _sweep_skill(driver: str, scale: list[int]) -> int | None:
     return level
 
 
+def _check_novices(novices: str, driver_mix: Path | None) -> None:
+    """A known novice family, and for ``people`` a usable mix file: else one line (exit 2)."""
+    from hcsf.sim.people import NOVICE_FAMILIES, DriverMixError, load_driver_mix
+
+    if novices not in NOVICE_FAMILIES:
+        raise HcsfError(f"--novices must be one of {', '.join(NOVICE_FAMILIES)}, got {novices!r}")
+    if driver_mix is not None and novices != "people":
+        raise HcsfError("--driver-mix applies only with --novices people")
+    if novices == "people":
+        try:
+            load_driver_mix(driver_mix)
+        except DriverMixError as exc:
+            raise HcsfError(f"--driver-mix: {exc}") from None
+
+
 def evaluate_filters_command(
     ctx: typer.Context,
     out: Path = typer.Option(None, "--out", help="Folder for filters.csv, gamma_sweep.csv, pages."),
@@ -152,6 +167,15 @@ def evaluate_filters_command(
     monitor: Path = typer.Option(
         None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
     ),
+    novices: str = typer.Option(
+        "synthetic",
+        "--novices",
+        help="Synthetic drivers' family: synthetic (last-second slips) or people (errors "
+        "that build over seconds, by --driver-mix).",
+    ),
+    driver_mix: Path = typer.Option(
+        None, "--driver-mix", help="The people family's mix per skill (TOML); default: packaged."
+    ),
 ) -> None:
     """Every condition against synthetic drivers of each skill (the paper's trajectory metrics)."""
     from hcsf.services.filters import evaluate_filters
@@ -170,10 +194,11 @@ def evaluate_filters_command(
     sweep_skill = _sweep_skill(sweep_driver, scale)
     if sweep_driver != "overtaking" and not gamma_sweep:
         raise HcsfError("--sweep-driver applies only with --gamma-sweep")
+    _check_novices(novices, driver_mix)
     run = evaluate_filters(
         protocol, measures=step_measures, minutes=minutes, skills=levels, drivers=drivers,
         seed=seed, monitor=monitor, gamma_sweep=gamma_sweep, sweep_skill=sweep_skill,
-        progress=lambda line: typer.echo(line, err=True),
+        progress=lambda line: typer.echo(line, err=True), novices=novices, driver_mix=driver_mix,
     )  # fmt: skip
     if gamma_sweep:
         run.meta["sweep driver"] = sweep_driver + (

@@ -193,6 +193,18 @@ def skill_profile(skill: int, session: int = 0) -> SkillProfile:
     )
 
 
+def novice_gains(p: SkillProfile) -> FollowerGains:
+    """The line follower's tuning for a synthetic person: aggressiveness feeds throttle in
+    with lock and lifts less off line; the reaction delay reads speed and curvature later."""
+    return FollowerGains(
+        lock_throttle=1.3 + 0.7 * p.aggressiveness,
+        drift_lift=0.4 * (1.0 - p.aggressiveness),
+        throttle_gain=0.5 + 0.5 * p.aggressiveness,
+        speed_preview=0.25 + p.reaction_delay,
+        feedforward_time=0.15 + 0.5 * p.reaction_delay,
+    )
+
+
 class SyntheticDriver(Driver):
     """A synthetic human: line following with delay, noise, late braking and odd passes.
 
@@ -235,13 +247,7 @@ class SyntheticDriver(Driver):
         self.dt = 1.0 / control_hz
         self.rng = np.random.default_rng(seed)
         p = self.profile
-        self.gains = FollowerGains(
-            lock_throttle=1.3 + 0.7 * p.aggressiveness,
-            drift_lift=0.4 * (1.0 - p.aggressiveness),
-            throttle_gain=0.5 + 0.5 * p.aggressiveness,
-            speed_preview=0.25 + p.reaction_delay,
-            feedforward_time=0.15 + 0.5 * p.reaction_delay,
-        )
+        self.gains = novice_gains(p)
         self.passer = OvertakingDriver(line, engage=45.0)
         self.delay_steps = max(round(p.reaction_delay / self.dt), 0)
         # Per-tick constants of ``act`` (the same values it computed every tick before).
@@ -301,7 +307,7 @@ class SyntheticDriver(Driver):
         shift = np.where(oddly, odd, shift)
         cap = np.where(oddly, np.inf, cap)
         scale = p.speed_scale * off_line_speed(shift)
-        target = follow(self.line, view, shift, scale, cap, self.gains, self.late * braking)
+        target = self._follow(view, shift, scale, cap, self.late * braking)
         # Steering wobble: an Ornstein-Uhlenbeck process with a ~1 s time constant.
         self.noise += -self.noise * self.dt + self._noise_gain * self._spread(
             self.rng.standard_normal(self.n_personas)
@@ -317,3 +323,8 @@ class SyntheticDriver(Driver):
         limit = self._limit
         self.out = self.out + _clip(delayed - self.out, -limit, limit)
         return self.out.copy()
+
+    def _follow(self, view: CarView, shift: Array, scale: Array, cap: Array, late: Array) -> Array:
+        """The line follower's absolute inputs for this tick's aims: the hook where a driver
+        family (``hcsf.sim.people``) adds errors that build over seconds."""
+        return follow(self.line, view, shift, scale, cap, self.gains, late)

@@ -14,7 +14,7 @@ paper and their report are the analysis package's too (``hcsf_analysis.filter_re
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 
@@ -26,6 +26,7 @@ from hcsf.safety.filters import SafetyFilter, make_filter
 from hcsf.safety.monitor import SafetyMonitor
 from hcsf.sim.core import CoreConfig, racing_line
 from hcsf.sim.drivers import OvertakingDriver, SyntheticDriver
+from hcsf.sim.people import PeopleMix, make_novice
 from hcsf.sim.track import Track
 from hcsf.study.conditions import filter_for, filter_params
 from hcsf.study.simulated_drive import DriveRecord, drive
@@ -206,6 +207,8 @@ def simulate_filters(
     seed: int = 0,
     session_index: int = 1,
     progress: Progress | None = None,
+    novices: str = "synthetic",
+    mixes: Mapping[int, PeopleMix] | None = None,
 ) -> FilterRun:
     """``filters.csv``: one row per condition × skill (`FILTER_COLUMNS`, `FILTER_EXTRA_COLUMNS`),
     and ``warnings.csv`` (`hcsf.study.warning_windows`): on the drives of the unassisted
@@ -217,7 +220,9 @@ def simulate_filters(
     drivers' 0-based session (1: the paper's second session, a little practice behind them).
     The design is paired: driver k of every condition is the same synthetic person (the
     same random draws) starting behind an opponent at the same gap, so conditions differ
-    only by their filter and what it makes of the drive.
+    only by their filter and what it makes of the drive. ``novices`` picks the driver family
+    (`hcsf.sim.people.NOVICE_FAMILIES`: today's ``synthetic`` slips, or ``people`` whose
+    errors build over seconds, by the skill's mix in ``mixes``).
     """
     if drivers < 1:
         raise ValueError("drivers must be >= 1")
@@ -232,9 +237,11 @@ def simulate_filters(
         ]
         filters = [conditions[c.condition]() for c in cars]
         persona = [k for _ in conditions for k in range(drivers)]
-        driver = SyntheticDriver(
+        driver = make_novice(
+            novices,
             line,
             skill,
+            mixes,
             n_cars=len(cars),
             session=session_index,
             seed=seed * 101 + skill,
@@ -292,6 +299,8 @@ def gamma_sweep(
     seed: int = 0,
     skill: int | None = None,
     drivers: int = 1,
+    novices: str = "synthetic",
+    mixes: Mapping[int, PeopleMix] | None = None,
 ) -> pd.DataFrame:
     """``gamma_sweep.csv``: a driver drives ``minutes`` through HCSF at each γ.
 
@@ -302,6 +311,7 @@ def gamma_sweep(
     identically, so the rows differ only by what γ changes. I.D. here is the mean over all
     steps (as ``ablation.csv`` of the export format defines it). Extra columns:
     ``intervention_rate``, ``failures_per_min``, ``minutes`` (driven at that γ, all drivers).
+    ``novices`` and ``mixes`` pick the synthetic people's family as in `simulate_filters`.
     """
     line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
     people = 1 if skill is None else drivers
@@ -314,9 +324,11 @@ def gamma_sweep(
     if skill is None:
         driver: OvertakingDriver | SyntheticDriver = OvertakingDriver(line)
     else:
-        driver = SyntheticDriver(
+        driver = make_novice(
+            novices,
             line,
             skill,
+            mixes,
             n_cars=len(cars),
             session=1,
             seed=seed,
