@@ -56,10 +56,9 @@ def evaluate_filters(
     ``driver_mix``, default the packaged one; hcsf.sim.people)."""
     from hcsf.safety.loading import load_monitor, packaged_monitor
     from hcsf.safety.shaping import monitor_shaping
+    from hcsf.sim.people import load_driver_mix
     from hcsf.sim.track_io import default_circuit
     from hcsf.study import filter_eval
-
-    from hcsf.sim.people import load_driver_mix
 
     kinds = {c.code: c.filter for c in protocol.conditions}
     mixes = load_driver_mix(driver_mix) if novices == "people" else None

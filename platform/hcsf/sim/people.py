@@ -254,3 +254,25 @@ class PeopleDriver(SyntheticDriver):
         steer = target[:, 0] * (1.0 - loss) + yank
         target[:, 0] = np.minimum(np.maximum(steer, -1.0), 1.0)
         return target
+
+
+#: The novice families a simulated study can draw its drivers from: today's slips, or people.
+NOVICE_FAMILIES = ("synthetic", "people")
+
+
+def make_novice(
+    family: str,
+    line: RacingLine,
+    skill: int,
+    mixes: Mapping[int, PeopleMix] | None = None,
+    **kwargs: object,
+) -> SyntheticDriver:
+    """A novice of ``family`` (`NOVICE_FAMILIES`): ``synthetic`` is today's `SyntheticDriver`
+    (the same draws, the same steps), ``people`` a `PeopleDriver` with its skill's mix from
+    ``mixes`` (default: the packaged file's). ``kwargs`` go to the driver."""
+    if family == "synthetic":
+        return SyntheticDriver(line, skill, **kwargs)  # type: ignore[arg-type]
+    if family == "people":
+        mix = (mixes if mixes is not None else load_driver_mix())[skill]
+        return PeopleDriver(line, skill, mix=mix, **kwargs)  # type: ignore[arg-type]
+    raise ValueError(f"novice family must be one of {', '.join(NOVICE_FAMILIES)}, got {family!r}")
