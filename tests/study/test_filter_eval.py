@@ -247,10 +247,30 @@ def test_cli_gamma_sweep_with_synthetic_drivers_says_who_drove(
         (("--gamma-sweep", "--sweep-driver", "human"), "--sweep-driver must be overtaking or"),
         (("--gamma-sweep", "--sweep-driver", "synthetic:7"), "--sweep-driver must be"),
         (("--sweep-driver", "synthetic:1"), "--sweep-driver applies only with --gamma-sweep"),
+        (("--novices", "robots"), "--novices must be one of synthetic, people"),
+        (("--driver-mix", "mix.toml"), "--driver-mix applies only with --novices people"),
     ],
 )
 def test_cli_refuses_bad_options(run_cli, args, message) -> None:
     code, _, err = run_cli("evaluate-filters", *args)  # refused before any monitor loads
+    assert code == 2
+    assert message in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("mix", "message"),
+    [
+        (
+            "[skill.1]\ncorners = { clean = 0.5, late_brake = 0.4 }\n",
+            "skill 1's corner mix sums to 0.9, not 1",
+        ),
+        ("[skill.1]\ncorners = { clean = 1.0 }\n", "skill 2 has no mix"),
+    ],
+)
+def test_cli_refuses_a_driver_mix_that_cannot_be_used(run_cli, tmp_path, mix, message) -> None:
+    path = tmp_path / "mix.toml"
+    path.write_text(mix, encoding="utf-8")
+    code, _, err = run_cli("evaluate-filters", "--novices", "people", "--driver-mix", path)
     assert code == 2
     assert message in err and err.count("\n") == 1
 
