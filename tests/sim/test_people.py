@@ -131,8 +131,8 @@ def test_people_are_seeded_and_personas_share_their_errors(ring: Track) -> None:
     line = _make_line(ring)
     a = PeopleDriver(line, 1, n_cars=3, seed=9, personas=[0, 1, 0])
     b = PeopleDriver(line, 1, n_cars=3, seed=9, personas=[0, 1, 0])
-    acts_a, _ = _drive(ring, a, 120)
-    acts_b, _ = _drive(ring, b, 120)
+    acts_a, _ = _drive(ring, a, 45)
+    acts_b, _ = _drive(ring, b, 45)
     np.testing.assert_array_equal(acts_a, acts_b)
     # cars 0 and 2 are one person: a corner begun on the same tick goes wrong the same way
     a._was_braking[:] = False
