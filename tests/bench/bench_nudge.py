@@ -71,6 +71,7 @@ class RecordingHCSF(HCSFFilter):
         for c in range(3):
             swaps[c, c] = probe.u_fb[c]
         q_swap = self.monitor.np_critic.min_rows(probe.base, swaps.astype(F32))
+        row["distance"] = float(np.linalg.norm(probe.u_fb - u_human))
         for c, name in enumerate(CHANNELS):
             row[f"alone_{name}"] = bool(q_swap[c] >= threshold)
             row[f"gap_{name}"] = abs(float(probe.u_fb[c] - u_human[c]))
@@ -110,9 +111,15 @@ def summary(rows: pd.DataFrame) -> dict[str, float]:
         "lam_linear_median": float(rows["lam_linear"].median()),
         "short_median": float((rows["threshold"] - rows["q_h"]).median()),
         "room_median": float((rows["v"] - rows["threshold"]).median()),
+        "distance_median": float(rows["distance"].median()),
     }
+    safe = rows[rows["v"] > 0]
+    out["lam_median_v_pos"] = float(safe["lam"].median())
+    out["lam_eq_1_v_pos"] = float((safe["lam"] >= 1.0).mean())
+    out["lam_linear_median_v_pos"] = float(safe["lam_linear"].median())
     for x in PROFILE_LAMBDAS:
         out[f"reach_{x:g}"] = float(rows[f"reach_{x:g}"].median())
+        out[f"reach_{x:g}_v_pos"] = float(safe[f"reach_{x:g}"].median())
     for name in CHANNELS:
         out[f"alone_{name}"] = float(rows[f"alone_{name}"].mean())
         out[f"gap_{name}"] = float(rows[f"gap_{name}"].median())

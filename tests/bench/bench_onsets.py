@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from hcsf.safety.filters import make_filter
+from hcsf.sim.controls import increment_from_absolute
 from hcsf.sim.core import BatchedRaceCore, CoreConfig, racing_line
 from hcsf.sim.people import NOVICE_FAMILIES, DriverMixError, load_driver_mix, make_novice
 from hcsf.sim.track_io import default_circuit
@@ -28,21 +29,21 @@ from hcsf.study.failure_onsets import allowed_speed, failure_onsets, onset_summa
 from hcsf.study.simulated_drive import drive
 
 
-def act_cost_us(family: str, skill: int, cars: int, mixes: dict, ticks: int = 600) -> float:
-    """Mean microseconds per ``act`` call of a ``family`` driver on ``cars`` cars."""
+def act_cost_us(family: str, skill: int, cars: int, mixes: dict, ticks: int = 1500) -> float:
+    """Microseconds per ``act`` call of a ``family`` driver on ``cars`` cars: the median over
+    ``ticks`` ticks (robust to a shared machine's load spikes)."""
     track = default_circuit()
     core = BatchedRaceCore(track, cars, CoreConfig(max_episode_steps=None), seed=0)
     core.reset(seed=0)
     driver = make_novice(family, core.line, skill, mixes, n_cars=cars, session=1, seed=1)
-    zero = np.zeros((cars, 3))
-    spent = 0.0
+    spent = []
     for _ in range(ticks):
         view = core.view()
         start = time.perf_counter()
-        driver.act(view)
-        spent += time.perf_counter() - start
-        core.step(zero)
-    return spent / ticks * 1e6
+        out = driver.act(view)
+        spent.append(time.perf_counter() - start)
+        core.step(increment_from_absolute(out, core.controls[:cars]))
+    return float(np.median(spent)) * 1e6
 
 
 def main() -> int:
@@ -53,12 +54,19 @@ def main() -> int:
     parser.add_argument("--skills", default="1,2,3")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--driver-mix", default=None)
+    parser.add_argument("--cost-only", action="store_true", help="only the per-tick cost")
     args = parser.parse_args()
     try:
         mixes = load_driver_mix(args.driver_mix)
     except DriverMixError as exc:
         print(f"driver mix: {exc}", file=sys.stderr)
         return 2
+    if args.cost_only:
+        for cars in (8, 64):
+            for family in NOVICE_FAMILIES:
+                cost = act_cost_us(family, 1, cars, mixes)
+                print(f"act on {cars} cars, {family}: {cost:.0f} µs per tick", flush=True)
+        return 0
     track = default_circuit()
     line = racing_line(track, CoreConfig().ego, CoreConfig().line_grip)
     limit = allowed_speed(track)

@@ -209,16 +209,16 @@ class PeopleDriver(SyntheticDriver):
     def _draw_corner(self, braking: Array) -> None:
         """At each new braking zone: this corner's kind and size (two draws per person)."""
         u = self.error_rng.random((2, self.n_personas))
-        kind = self._spread(np.searchsorted(self._cumulative, u[0], side="right"))
-        size = self._spread(0.6 + 0.8 * u[1]) * self.mix.severity
         new = braking & ~self._was_braking
         self._was_braking = braking
-        self.error_kind = np.where(new, kind, self.error_kind)
-        self.corner_kind = np.where(new, kind, self.corner_kind)
-        self.error_size = np.where(new, size, self.error_size)
-        self.error_time = np.where(new, 0.0, self.error_time + self.dt)
-        self.drift = np.where(new, 0.0, self.drift)
-        self.error_kind = np.where(self.error_time < EPISODE_S, self.error_kind, CLEAN)
+        self.error_time += self.dt
+        if new.any():
+            kind = self._spread(np.searchsorted(self._cumulative, u[0], side="right"))
+            self.error_kind[new] = self.corner_kind[new] = kind[new]
+            self.error_size[new] = self._spread(0.6 + 0.8 * u[1])[new] * self.mix.severity
+            self.error_time[new] = 0.0
+            self.drift[new] = 0.0
+        self.error_kind[self.error_time >= EPISODE_S] = CLEAN
 
     def _lock_loss(self, view: CarView) -> Array:
         """Share of the steering lock withheld (understeer, overcorrect), per car; starts the
@@ -239,7 +239,9 @@ class PeopleDriver(SyntheticDriver):
         """The line follower's inputs with this corner's error added to the aims."""
         braking = self.in_brake
         self._draw_corner(braking)
-        kind, size = self.error_kind, self.error_size
+        if not self.error_kind.any() and not self.flip_time.any():  # every car clean
+            return super()._follow(view, shift, scale, cap, late)
+        kind, size = self.error_kind.copy(), self.error_size
         loss = self._lock_loss(view)
         wide = (kind == UNDERSTEER) | (kind == OVERCORRECT)
         hot = np.where(kind == HOT_ENTRY, HOT_ENTRY_SPEED * size, 0.0)
