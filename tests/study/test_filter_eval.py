@@ -261,7 +261,8 @@ def test_cli_refuses_bad_options(run_cli, args, message) -> None:
     ("mix", "message"),
     [
         (
-            "[skill.1]\ncorners = { clean = 0.5, late_brake = 0.4 }\n",
+            "[skill.1]\ncorners = { clean = 0.5, late_brake = 0.4 }\n"
+            + "".join(f"[skill.{k}]\ncorners = {{ clean = 1.0 }}\n" for k in (2, 3, 4, 5)),
             "skill 1's corner mix sums to 0.9, not 1",
         ),
         ("[skill.1]\ncorners = { clean = 1.0 }\n", "skill 2 has no mix"),
