@@ -205,6 +205,19 @@ def test_cli_writes_filters_csv_and_page(run_cli, smoke_monitor, tmp_path) -> No
     assert "share_far" in stdout and "Warning windows" in (out / "filters.html").read_text()
 
 
+@pytest.mark.slow  # simulated driving
+def test_cli_drives_the_people_family_when_asked(run_cli, smoke_monitor, tmp_path) -> None:
+    out = tmp_path / "eval"
+    code, _, err = run_cli(
+        "evaluate-filters", "--monitor", smoke_monitor, "--minutes", "0.05", "--skills", "1",
+        "--drivers", "1", "--novices", "people", "--out", out,
+    )  # fmt: skip
+    assert code == 0, err
+    rows = pd.read_csv(out / "filters.csv")
+    assert rows["condition"].tolist() == ["hcsf", "lrsf", "unassisted"]
+    assert "novices" in (out / "filters.html").read_text(encoding="utf-8")
+
+
 @pytest.mark.slow  # minutes of simulated driving
 def test_cli_gamma_sweep_writes_the_ablation(run_cli, smoke_monitor, tmp_path) -> None:
     out = tmp_path / "sweep"
