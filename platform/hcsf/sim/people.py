@@ -19,9 +19,10 @@ hcsf/data/driver_mix.toml, validated by `load_driver_mix`):
 Every size is scaled by the skill's ``severity`` and by a per-corner draw in [0.6, 1.4]; an
 error lasts at most ``EPISODE_S`` seconds. The steering wobble is scaled by the skill's
 ``slip_noise``; the mix may also set the family's ``aggressiveness`` (power with lock) and
-``hand_rate`` (how fast the wheel turns) in place of the skill profile's. The family draws from a stream of its own (seeded from ``seed``), two numbers
-per person every tick, so its random numbers never depend on how any car drives, and
-`SyntheticDriver`'s own draws are exactly those it makes alone.
+``hand_rate`` (how fast the wheel turns) in place of the skill profile's. The family draws
+from a stream of its own (seeded from ``seed``), two numbers per person every tick, so its
+random numbers never depend on how any car drives, and `SyntheticDriver`'s own draws are
+exactly those it makes alone.
 """
 
 from __future__ import annotations
