@@ -25,6 +25,8 @@ class SeedJob:
     monitor: str | None = None
     gamma_sweep: bool = False
     sweep_skill: int | None = None
+    novices: str = "synthetic"
+    driver_mix: str | None = None
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -52,7 +54,8 @@ def evaluate_seed(job: SeedJob) -> FilterEvaluation:
         load_protocol(job.protocol_dir), measures=step_measures, minutes=job.minutes,
         skills=list(job.skills), drivers=job.drivers, seed=job.seed,
         monitor=Path(job.monitor) if job.monitor else None, gamma_sweep=job.gamma_sweep,
-        sweep_skill=job.sweep_skill,
+        sweep_skill=job.sweep_skill, novices=job.novices,
+        driver_mix=Path(job.driver_mix) if job.driver_mix else None,
     )  # fmt: skip
 
 

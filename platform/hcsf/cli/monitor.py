@@ -131,6 +131,21 @@ def _sweep_skill(driver: str, scale: list[int]) -> int | None:
     return level
 
 
+def _check_novices(novices: str, driver_mix: Path | None) -> None:
+    """A known novice family, and for ``people`` a usable mix file: else one line (exit 2)."""
+    from hcsf.sim.people import NOVICE_FAMILIES, DriverMixError, load_driver_mix
+
+    if novices not in NOVICE_FAMILIES:
+        raise HcsfError(f"--novices must be one of {', '.join(NOVICE_FAMILIES)}, got {novices!r}")
+    if driver_mix is not None and novices != "people":
+        raise HcsfError("--driver-mix applies only with --novices people")
+    if novices == "people":
+        try:
+            load_driver_mix(driver_mix)
+        except DriverMixError as exc:
+            raise HcsfError(f"--driver-mix: {exc}") from None
+
+
 def evaluate_filters_command(
     ctx: typer.Context,
     out: Path = typer.Option(None, "--out", help="Folder for filters.csv, gamma_sweep.csv, pages."),
@@ -151,6 +166,15 @@ def evaluate_filters_command(
     ),
     monitor: Path = typer.Option(
         None, "--monitor", help="Monitor file; default: the monitor shipped with the package."
+    ),
+    novices: str = typer.Option(
+        "synthetic",
+        "--novices",
+        help="Synthetic drivers' family: synthetic (last-second slips) or people (errors "
+        "that build over seconds, by --driver-mix).",
+    ),
+    driver_mix: Path = typer.Option(
+        None, "--driver-mix", help="The people family's mix per skill (TOML); default: packaged."
     ),
     seeds: str = typer.Option(
         None, "--seeds", help="A-B: one evaluation per seed (instead of --seed), run as tasks."
@@ -179,15 +203,16 @@ def evaluate_filters_command(
     sweep_skill = _sweep_skill(sweep_driver, scale)
     if sweep_driver != "overtaking" and not gamma_sweep:
         raise HcsfError("--sweep-driver applies only with --gamma-sweep")
+    _check_novices(novices, driver_mix)
     if seeds is not None:
         return _by_seed(ctx, seeds, ray, out, minutes, levels, drivers, monitor, gamma_sweep,
-                        sweep_skill)  # fmt: skip
+                        sweep_skill, novices, driver_mix)  # fmt: skip
     if ray is not None:
         raise HcsfError("--ray applies only with --seeds A-B")
     run = evaluate_filters(
         protocol, measures=step_measures, minutes=minutes, skills=levels, drivers=drivers,
         seed=seed, monitor=monitor, gamma_sweep=gamma_sweep, sweep_skill=sweep_skill,
-        progress=lambda line: typer.echo(line, err=True),
+        progress=lambda line: typer.echo(line, err=True), novices=novices, driver_mix=driver_mix,
     )  # fmt: skip
     if gamma_sweep:
         run.meta["sweep driver"] = sweep_driver + (
@@ -215,7 +240,7 @@ def evaluate_filters_command(
 def _by_seed(
     ctx: typer.Context, seeds: str, ray: str | None, out: Path | None, minutes: float,
     levels: list[int], drivers: int, monitor: Path | None, gamma_sweep: bool,
-    sweep_skill: int | None,
+    sweep_skill: int | None, novices: str, driver_mix: Path | None,
 ) -> None:  # fmt: skip
     """`evaluate-filters --seeds A-B`: one evaluation per seed as tasks, stacked by seed."""
     from hcsf.cli.filter_seeds import SeedJob, parse_seeds, run_seeds, stacked, write_seeds
@@ -225,7 +250,7 @@ def _by_seed(
     folder = app_context(ctx).settings.protocol_dir
     jobs = [SeedJob(s, str(folder.resolve()) if folder else None, minutes, tuple(levels),
                     drivers, str(monitor.resolve()) if monitor else None, gamma_sweep,
-                    sweep_skill)
+                    sweep_skill, novices, str(driver_mix.resolve()) if driver_mix else None)
             for s in numbers]  # fmt: skip
     runs = run_seeds(jobs, ray)
     table = stacked(runs, numbers, "sweep" if gamma_sweep else "table")
