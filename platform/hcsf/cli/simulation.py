@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import typer
@@ -79,7 +80,7 @@ def simulate_study_command(
 
     c = app_context(ctx)
     if replications is not None:
-        if _given_on_command_line(ctx, "database_url"):
+        if _db_on_command_line(ctx):
             raise SimulationError("--db does not apply with --replications: each replication "
                                   "writes its own DIR/rep-NNN/study.sqlite")  # fmt: skip
         _replicate(c, participants, seed, minutes_scale, workers, model, replications, out, ray)
@@ -123,11 +124,12 @@ def simulate_study_command(
         )
 
 
-def _given_on_command_line(ctx: typer.Context, name: str) -> bool:
-    """Whether the global option ``name`` was typed on this command line (not from the env)."""
-    from click.core import ParameterSource
+def _db_on_command_line(ctx: typer.Context) -> bool:
+    """Whether ``--db`` was typed on this command line (not only set in HCSF_DATABASE_URL)."""
+    from hcsf.cli.options import Invocation
 
-    return ctx.find_root().get_parameter_source(name) is ParameterSource.COMMANDLINE
+    given = ctx.ensure_object(Invocation).options[0]
+    return given is not None and given != os.environ.get("HCSF_DATABASE_URL")
 
 
 def _replicate(
