@@ -58,6 +58,24 @@ def _until(page, condition: str, timeout_s: float = 120.0) -> None:
         time.sleep(0.02)
 
 
+REQUESTS = """performance.getEntriesByType("resource").filter((e) => e.name.includes("/steps?"))
+  .map((e) => { const q = new URL(e.name).searchParams;
+    return { steps: q.get("to") - q.get("from"), wait: e.responseStart - e.requestStart,
+             total: e.responseEnd - e.startTime }; })"""
+"""Each window request of the page: its steps, the server's wait (request sent to the first byte
+of the answer) and its whole time (queued, sent, answered, read)."""
+
+
+def _by_size(requests: list[dict]) -> dict:
+    """Median wait and whole time of the page's window requests, by their number of steps."""
+    out = {}
+    for size in sorted({r["steps"] for r in requests}):
+        rs = [r for r in requests if r["steps"] == size]
+        out[str(size)] = {"n": len(rs), "wait_ms": round(statistics.median(r["wait"] for r in rs), 1),
+                          "total_ms": round(statistics.median(r["total"] for r in rs), 1)}  # fmt: skip
+    return out
+
+
 def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> dict:
     """One fresh page: first frame, plots, all loaded; scrubs while loading and after; heap."""
     page = context.new_page()
@@ -68,17 +86,19 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     first = page.evaluate("hcsfReplay.firstFrameMs")
     marks = page.evaluate("hcsfReplay.marks")
     windows = -(-steps // WINDOW)
-    cold = []
+    cold, parts = [], []
     for w in rng.sample(range(1, windows), min(3, windows - 1)):  # not loaded yet, most likely
         if page.evaluate(f"hcsfReplay.main.loaded.has({w})"):
             continue
         tick = w * WINDOW + rng.randrange(WINDOW)
         cold.append(page.evaluate(f"hcsfReplay.seek({tick})"))
+        parts.append(page.evaluate("hcsfReplay.lastPartMs ?? null"))
     _until(page, "hcsfReplay.allLoaded && hcsfReplay.plotsReady && hcsfReplay.mapReady")
     loaded = page.evaluate("performance.now()")
     plots = page.evaluate("hcsfReplay.plotsReadyMs")
     time.sleep(0.5)
     warm = [page.evaluate(f"hcsfReplay.seek({rng.randrange(steps)})") for _ in range(scrubs)]
+    requests = page.evaluate(REQUESTS)
     cdp = context.new_cdp_session(page)
     cdp.send("Performance.enable")
     metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
@@ -86,6 +106,8 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     page.close()
     return {"first_frame_ms": first, "marks": marks, "plots_ms": plots, "all_loaded_ms": loaded,
             "cold_scrub_ms": [c for c in cold if c is not None], "warm_scrub_ms": warm,
+            "cold_part_ms": [p for c, p in zip(cold, parts, strict=True) if c is not None and p],
+            "requests": requests,
             "heap_mb": metrics["JSHeapUsedSize"] / 1e6}  # fmt: skip
 
 
@@ -116,6 +138,7 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
         browser.close()
     cold = [ms for r in runs for ms in r["cold_scrub_ms"]]
     warm = [ms for r in runs for ms in r["warm_scrub_ms"]]
+    parts = [ms for r in runs for ms in r["cold_part_ms"]]
 
     def p95(xs: list[float]) -> float:
         return sorted(xs)[max(0, round(0.95 * len(xs)) - 1)]
@@ -127,6 +150,9 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
         "all_loaded_ms": [round(r["all_loaded_ms"]) for r in runs],
         "scrub_unloaded_ms": {"n": len(cold), "median": round(statistics.median(cold), 1),
                               "max": round(max(cold), 1)} if cold else None,
+        "scrub_unloaded_part_arrived_ms": {"n": len(parts), "median": round(statistics.median(parts), 1),
+                                           "max": round(max(parts), 1)} if parts else None,
+        "window_requests": _by_size([q for r in runs for q in r["requests"]]),
         "scrub_loaded_ms": {"n": len(warm), "median": round(statistics.median(warm), 1),
                             "p95": round(p95(warm), 1), "max": round(max(warm), 1)},
         "heap_mb": [round(r["heap_mb"], 1) for r in runs],

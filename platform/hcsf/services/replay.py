@@ -18,7 +18,14 @@ from sqlalchemy import Engine
 from hcsf.errors import HcsfError
 from hcsf.protocol import Protocol
 from hcsf.store.db import read_only
-from hcsf.store.replay import WINDOW_COLUMNS, RunNotFound, find_run, run_events, step_window
+from hcsf.store.replay import (
+    WINDOW_COLUMNS,
+    RunNotFound,
+    check_run,
+    find_run,
+    run_events,
+    step_window,
+)
 
 __all__ = ["RunNotFound", "WindowError", "replay_bundle", "replay_header", "replay_window"]
 
@@ -70,7 +77,7 @@ def replay_window(
     (a run still running gives what is recorded so far)."""
     start, stop = check_window(start, stop)
     with read_only(engine) as s:
-        find_run(s, protocol.study.id, run_id)
+        check_run(s, protocol.study.id, run_id)
         columns = step_window(s, run_id, start, stop)
     return {"run_id": run_id, "from": start, "to": stop, "count": len(columns["step"]),
             "columns": columns}  # fmt: skip

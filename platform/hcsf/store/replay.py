@@ -81,6 +81,16 @@ def find_run(session: Session, study_id: str, run_id: int) -> RunHeader:
                      run.duration_s, run.started_at)  # fmt: skip
 
 
+def check_run(session: Session, study_id: str, run_id: int) -> None:
+    """RunNotFound unless run ``run_id`` is study ``study_id``'s: a window's check, one lookup by
+    key (``find_run`` also counts the run's steps, a scan of them all)."""
+    found = session.scalar(
+        select(SessionRun.id).where(SessionRun.id == run_id, SessionRun.study_id == study_id)
+    )
+    if found is None:
+        raise RunNotFound(f"no recorded run {run_id} in study {study_id!r}")
+
+
 def run_ids(session: Session, study_id: str, code: str) -> dict[int, int]:
     """Session number → run id of participant ``code``'s recorded runs."""
     rows = session.execute(

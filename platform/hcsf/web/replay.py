@@ -36,8 +36,10 @@ REPLAY_PAGE_CSP = (
 script, no eval, nothing from another origin)."""
 STATIC = HERE / "static"
 WINDOW = 900
-"""The steps of one window the page asks for (static/replay/replay.js's WINDOW): the first is
-preloaded with the page."""
+"""The steps of one window the page asks for (static/replay/replay.js's WINDOW)."""
+FIRST = 90
+"""The steps preloaded with the page (static/replay/replay.js's FIRST: three seconds): a small
+request, drawn while the scene is built; the first whole window follows in the background."""
 MODULES = (
     ("three.core.js", "drive/vendor/three/three.core.js", {}),
     ("three.module.js", "drive/vendor/three/three.module.js", {"./three.core.js": "three.core.js"}),
@@ -64,7 +66,7 @@ def replay_page(
     except RunNotFound as e:
         return _not_found(request, login, str(e))
     response = render(request, "replay.html", login=login, runs=runs,
-                      config=_script_json({"runs": runs}), window=WINDOW)  # fmt: skip
+                      config=_script_json({"runs": runs}), first=FIRST)  # fmt: skip
     response.headers["Content-Security-Policy"] = REPLAY_PAGE_CSP
     return response
 

@@ -1,14 +1,17 @@
 // The replay of a recorded run (templates/replay_body.html): the drive view's scene (scene.js,
 // imported, not copied) drawn from the stored steps; play and pause at 0.25–4×; a timeline to
 // scrub; plotly plots on one time axis with a cursor at the tick shown; a top-down map of the
-// path coloured by intervention. Steps come in windows of WINDOW ticks: the first first, the rest
-// in the background, and a scrub to a place not loaded yet asks for its window at once. They come
+// path coloured by intervention. Steps come in windows of WINDOW ticks: a few seconds (FIRST)
+// first, drawn at once, then every window in the background; a scrub to a place not loaded yet
+// asks for the few seconds around it (NEAR each side), draws them, then its window. They come
 // from /api/v1/sessions/{id}/steps, or from the data a self-contained file carries
 // (#replay-data). A second run (?with=RUN_ID) is overlaid: the orange car, dashed lines.
 // window.hcsfReplay is read by the tests and the benchmark. See docs/web.md.
 import { Scene } from "../drive/scene.js";
 
 const WINDOW = 900;            // steps per window (30 s at 30 Hz; hcsf/web/replay.py's WINDOW)
+const FIRST = 90;              // the steps asked for with the page (hcsf/web/replay.py's FIRST)
+const NEAR = 45;               // a scrub to a place not loaded: this many ticks each side first
 const JUMP_M = 20;             // a longer move between two ticks is a reset: never interpolated
 const POLL_RUNNING_MS = 3000;  // a run still running: look for new steps this often
 const MAP_EVERY = 3;           // the map draws every third tick
@@ -83,6 +86,7 @@ class Run {
     this.cols = {};
     this.loaded = new Set();
     this.pending = new Map();
+    this.parts = new Map();
     this.update(header);
   }
 
@@ -125,12 +129,18 @@ class Run {
     return this.pending.get(w);
   }
 
-  take(w, win) {
-    // A window that arrived some other way (the first, asked for with the track).
-    if (!win || w >= this.windows) return;
-    this.fill(win);
-    this.loaded.add(w);
-    state.windowsLoaded++;
+  part(tick) {
+    // The few seconds around tick (NEAR each side), for a scrub to draw before its window comes.
+    if (tick >= this.n || this.has(tick)) return Promise.resolve();
+    const from = Math.max(0, tick - NEAR), to = Math.min(this.n, tick + NEAR + 1);
+    if (!this.parts.has(from)) {
+      const job = this.source.window(this.meta.id, from, to).then((win) => {
+        this.fill(win);
+        this.parts.delete(from);
+      });
+      this.parts.set(from, job);
+    }
+    return this.parts.get(from);
   }
 
   fill(win) {
@@ -173,8 +183,10 @@ async function main() {
   const inline = $("replay-data");
   const source = inline ? new InlineSource(JSON.parse(inline.textContent)) : new ApiSource();
   const headers = inline ? source.data.runs : JSON.parse($("replay-config").textContent).runs;
-  const [track] = await Promise.all([source.track(), ...headers.map((h) => source.window(h.run.id, 0, WINDOW).then((w) => { first.set(h.run.id, w); }))]);
-  state.marks.fetched = performance.now();
+  // The first few seconds (preloaded with the page) arrive while the scene is built.
+  const firsts = Promise.all(headers.map((h) => source.window(h.run.id, 0, FIRST).then((w) => { first.set(h.run.id, w); })));
+  const track = await source.track();
+  state.marks.track = performance.now();
   state.track = track;
   state.runs = headers.map((h, i) => new Run(h, source, i));
   state.main = state.runs[0];
@@ -183,7 +195,9 @@ async function main() {
   state.scene = new Scene(canvas, track, sizeOf(canvas));
   new ResizeObserver(() => { const s = sizeOf(canvas); state.scene.resize(s.width, s.height); drawScene(); }).observe(canvas);
   state.marks.scene = performance.now();
-  for (const run of state.runs) run.take(0, first.get(run.meta.id));  // asked for with the track
+  await firsts;
+  state.marks.fetched = performance.now();
+  for (const run of state.runs) run.fill(first.get(run.meta.id));  // its window comes in the background
   if (drawScene()) state.firstFrameMs = performance.now();
   else { state.scene.draw(null, null); $("replay-loading").textContent = "No step is recorded yet."; }
   controls();
@@ -277,8 +291,11 @@ async function seek(tick) {
   state.pos = tick;
   $("replay-timeline").value = tick;
   if (!main.has(tick)) {
+    // The few seconds around tick first (a small request, drawn at once), then its window.
     $("replay-loading").textContent = "loading this part…";
-    await Promise.all(state.runs.map((r) => r.load(Math.floor(tick / WINDOW))));
+    await Promise.all(state.runs.map((r) => r.part(tick)));
+    state.lastPartMs = performance.now() - started;
+    for (const r of state.runs) r.load(Math.floor(tick / WINDOW));
   }
   if (state.pos !== tick) return null;  // a newer scrub came meanwhile
   state.scene.lookYaw = null;  // the chase camera behind the car at once, not swinging round
