@@ -128,3 +128,43 @@ def test_a_run_still_running_shows_what_is_recorded_and_then_what_follows(server
         assert errors == []
     finally:
         lock.release()
+
+
+def test_a_scrub_to_a_part_not_loaded_shows_its_tick_before_the_window_arrives(server, browser):  # noqa: F811
+    # Three windows; the third (ticks 1800–2699) is held back at the network until released, so
+    # the scrub to 2000 can only be drawn from the few seconds it asks for first.
+    participant(server.engine, PROTOCOL, "P001")
+    run_id = record_run(server.engine, PROTOCOL, "P001", 1, 2700, failure_at=2000)
+    page = _logged_in_page(browser, server)
+    errors = _errors(page)
+    asked, held = [], []
+
+    def steps(route) -> None:
+        url = route.request.url
+        asked.append(url.split("?")[1])
+        if "from=1800&to=2700" in url:
+            held.append(route)
+        else:
+            route.continue_()
+
+    page.route("**/api/v1/sessions/*/steps?*", steps)
+    page.goto(f"{server.url}/sessions/{run_id}/replay")
+    until(page, "window.hcsfReplay && hcsfReplay.firstFrameMs !== null", 30)
+    assert asked[0] == "from=0&to=90"  # the first frame waits for three seconds, not a window
+    page.evaluate("void hcsfReplay.seek(2000)")
+    until(page, "window.hcsfReplay.shownTick === 2000")
+    assert page.evaluate("hcsfReplay.main.loaded.has(2)") is False
+    assert "from=1955&to=2046" in asked  # 45 ticks each side of the scrub
+    scene, readout = page.locator("#replay-scene"), page.locator("#replay-readout")
+    assert scene.get_attribute("data-tick") == readout.get_attribute("data-tick") == "2000"
+    assert scene.get_attribute("data-t") == f"{2000 / 30:.3f}"
+    assert float(readout.get_attribute("data-margin")) < 0  # the failure's tick, drawn
+    assert page.locator("#replay-timeline").input_value() == "2000"
+    until(page, "window.hcsfReplay.main.pending.has(2)")  # and then its window was asked for
+    for route in held:
+        route.continue_()
+    _ready(page)
+    page.evaluate("hcsfReplay.seek(2000)")
+    until(page, "window.hcsfReplay.cursorTick === 2000")
+    assert page.locator("#replay-plots").get_attribute("data-cursor-t") == f"{2000 / 30:.3f}"
+    assert errors == []
