@@ -92,13 +92,19 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
             continue
         tick = w * WINDOW + rng.randrange(WINDOW)
         cold.append(page.evaluate(f"hcsfReplay.seek({tick})"))
-        parts.append(page.evaluate("hcsfReplay.lastPartMs ?? null"))
+        parts.append(
+            page.evaluate("[hcsfReplay.lastPartMs ?? null, hcsfReplay.lastDrawnMs ?? null]")
+        )
     _until(page, "hcsfReplay.allLoaded && hcsfReplay.plotsReady && hcsfReplay.mapReady")
     loaded = page.evaluate("performance.now()")
     plots = page.evaluate("hcsfReplay.plotsReadyMs")
     time.sleep(0.5)
     warm = [page.evaluate(f"hcsfReplay.seek({rng.randrange(steps)})") for _ in range(scrubs)]
     requests = page.evaluate(REQUESTS)
+    tracks = page.evaluate(
+        'performance.getEntriesByType("resource").filter((e) => '
+        'e.name.endsWith("/track.json")).length'
+    )
     cdp = context.new_cdp_session(page)
     cdp.send("Performance.enable")
     metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
@@ -106,8 +112,9 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     page.close()
     return {"first_frame_ms": first, "marks": marks, "plots_ms": plots, "all_loaded_ms": loaded,
             "cold_scrub_ms": [c for c in cold if c is not None], "warm_scrub_ms": warm,
-            "cold_part_ms": [p for c, p in zip(cold, parts, strict=True) if c is not None and p],
-            "requests": requests,
+            "cold_part_ms": [p[0] for c, p in zip(cold, parts, strict=True) if c is not None and p[0]],
+            "cold_drawn_ms": [p[1] for c, p in zip(cold, parts, strict=True) if c is not None and p[1]],
+            "requests": requests, "tracks": tracks,
             "heap_mb": metrics["JSHeapUsedSize"] / 1e6}  # fmt: skip
 
 
@@ -137,8 +144,10 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
         runs = [one_load(context, base, run_id, steps, scrubs, rng) for _ in range(loads)]
         browser.close()
     cold = [ms for r in runs for ms in r["cold_scrub_ms"]]
+    page_tracks = [r["tracks"] for r in runs]
     warm = [ms for r in runs for ms in r["warm_scrub_ms"]]
     parts = [ms for r in runs for ms in r["cold_part_ms"]]
+    drawn = [ms for r in runs for ms in r["cold_drawn_ms"]]
 
     def p95(xs: list[float]) -> float:
         return sorted(xs)[max(0, round(0.95 * len(xs)) - 1)]
@@ -152,6 +161,9 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
                               "max": round(max(cold), 1)} if cold else None,
         "scrub_unloaded_part_arrived_ms": {"n": len(parts), "median": round(statistics.median(parts), 1),
                                            "max": round(max(parts), 1)} if parts else None,
+        "scrub_unloaded_drawn_ms": {"n": len(drawn), "median": round(statistics.median(drawn), 1),
+                                    "max": round(max(drawn), 1)} if drawn else None,
+        "track_requests": page_tracks,
         "window_requests": _by_size([q for r in runs for q in r["requests"]]),
         "scrub_loaded_ms": {"n": len(warm), "median": round(statistics.median(warm), 1),
                             "p95": round(p95(warm), 1), "max": round(max(warm), 1)},

@@ -233,6 +233,7 @@ async function background() {
   for (;;) {
     const run = state.runs.find((r) => r.next(state.pos) !== null);
     if (!run) break;
+    while (state.scrubbing) await state.scrubbing;  // a scrub's few seconds go first
     await run.load(run.next(state.pos));
     $("replay-loading").textContent = `loading… ${loadedShare()} %`;
   }
@@ -283,24 +284,38 @@ function setPlaying(on) {
 }
 
 async function seek(tick) {
-  // Show tick: its window first if it is not loaded; resolves, with the milliseconds it took,
-  // once the scene, the plots' cursor and the map show it.
+  // Show tick; resolves, with the milliseconds it took, once the scene, the plots' cursor and the
+  // map show it (null when a newer scrub came meanwhile). A tick not loaded yet: the few seconds
+  // around it first (a small request), drawn, and only then its window; the background asks for
+  // nothing meanwhile (the server answers the part sooner, the frame is painted sooner).
   const started = performance.now();
   const main = state.main;
   tick = Math.max(0, Math.min(main.n - 1, Math.round(tick)));
   state.pos = tick;
   $("replay-timeline").value = tick;
-  if (!main.has(tick)) {
-    // The few seconds around tick first (a small request, drawn at once), then its window.
+  if (main.has(tick)) return show(tick, started);
+  let release;
+  const scrub = new Promise((resolve) => { release = resolve; });
+  state.scrubbing = scrub;
+  try {
     $("replay-loading").textContent = "loading this part…";
     await Promise.all(state.runs.map((r) => r.part(tick)));
     state.lastPartMs = performance.now() - started;
+    return await show(tick, started);
+  } finally {
+    if (state.scrubbing === scrub) state.scrubbing = null;
+    release();
     for (const r of state.runs) r.load(Math.floor(tick / WINDOW));
   }
+}
+
+async function show(tick, started) {
+  // Draw tick (if it is still the one asked for) and wait for the browser to paint it.
   if (state.pos !== tick) return null;  // a newer scrub came meanwhile
   state.scene.lookYaw = null;  // the chase camera behind the car at once, not swinging round
   drawScene();
   moveCursor(tick);
+  state.lastDrawnMs = performance.now() - started;
   await painted();
   const ms = performance.now() - started;
   state.scrubMs.push(ms);
