@@ -7,8 +7,15 @@ measures the time to the first frame (navigation start to the scene drawn at tic
 plotly.js, three.js, the run's header and its first window), to the plots drawn, and to every
 window loaded; then scrubs to ``--scrubs`` random places, first while the rest is still loading
 (each one a window not yet there: fetched, then drawn) and then with everything loaded: the time
-from the scrub to the scene, the plots' cursor and the map all showing that tick. The page's
-memory is the JS heap (CDP Performance.getMetrics) once everything is loaded.
+from the scrub to the scene, the plots' cursor and the map all showing that tick; an unloaded
+scrub is also split (the few seconds around the tick arrived, drawn, then painted: the total).
+Each window request's server wait and whole time come from the page's resource timing, by its
+number of steps. The page's memory is the JS heap (CDP Performance.getMetrics) once everything
+is loaded.
+
+Against another tree (the code before a change), in the same run:
+``PYTHONPATH=/tmp/base/platform .venv/bin/python tests/bench/bench_replay.py`` (the served
+code is the tree's; this script and the recorded run are this checkout's).
 
     .venv/bin/python tests/bench/bench_replay.py [--steps 18000] [--loads 3] [--scrubs 20]
 """

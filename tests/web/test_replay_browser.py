@@ -1,7 +1,8 @@
 """The replay page in a real headless Chromium (Debian's, through Playwright) against a real
 uvicorn server and SQLite file, at the dashboard's 1400 × 900: reached from the participant's
 page, scrubbed to a failure (the scene and the plots' cursor on the same tick), played, with a
-second run overlaid; an unknown run is a 404 page with the navigation. The screenshot lands in
+second run overlaid; a scrub into a window held back at the network drawn from the few seconds
+around it; an unknown run is a 404 page with the navigation. The screenshot lands in
 out/web/replay.png."""
 
 from __future__ import annotations
