@@ -7,8 +7,15 @@ measures the time to the first frame (navigation start to the scene drawn at tic
 plotly.js, three.js, the run's header and its first window), to the plots drawn, and to every
 window loaded; then scrubs to ``--scrubs`` random places, first while the rest is still loading
 (each one a window not yet there: fetched, then drawn) and then with everything loaded: the time
-from the scrub to the scene, the plots' cursor and the map all showing that tick. The page's
-memory is the JS heap (CDP Performance.getMetrics) once everything is loaded.
+from the scrub to the scene, the plots' cursor and the map all showing that tick; an unloaded
+scrub is also split (the few seconds around the tick arrived, drawn, then painted: the total).
+Each window request's server wait and whole time come from the page's resource timing, by its
+number of steps. The page's memory is the JS heap (CDP Performance.getMetrics) once everything
+is loaded.
+
+Against another tree (the code before a change), in the same run:
+``PYTHONPATH=/tmp/base/platform .venv/bin/python tests/bench/bench_replay.py`` (the served
+code is the tree's; this script and the recorded run are this checkout's).
 
     .venv/bin/python tests/bench/bench_replay.py [--steps 18000] [--loads 3] [--scrubs 20]
 """
@@ -58,6 +65,24 @@ def _until(page, condition: str, timeout_s: float = 120.0) -> None:
         time.sleep(0.02)
 
 
+REQUESTS = """performance.getEntriesByType("resource").filter((e) => e.name.includes("/steps?"))
+  .map((e) => { const q = new URL(e.name).searchParams;
+    return { steps: q.get("to") - q.get("from"), wait: e.responseStart - e.requestStart,
+             total: e.responseEnd - e.startTime }; })"""
+"""Each window request of the page: its steps, the server's wait (request sent to the first byte
+of the answer) and its whole time (queued, sent, answered, read)."""
+
+
+def _by_size(requests: list[dict]) -> dict:
+    """Median wait and whole time of the page's window requests, by their number of steps."""
+    out = {}
+    for size in sorted({r["steps"] for r in requests}):
+        rs = [r for r in requests if r["steps"] == size]
+        out[str(size)] = {"n": len(rs), "wait_ms": round(statistics.median(r["wait"] for r in rs), 1),
+                          "total_ms": round(statistics.median(r["total"] for r in rs), 1)}  # fmt: skip
+    return out
+
+
 def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> dict:
     """One fresh page: first frame, plots, all loaded; scrubs while loading and after; heap."""
     page = context.new_page()
@@ -68,17 +93,25 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     first = page.evaluate("hcsfReplay.firstFrameMs")
     marks = page.evaluate("hcsfReplay.marks")
     windows = -(-steps // WINDOW)
-    cold = []
+    cold, parts = [], []
     for w in rng.sample(range(1, windows), min(3, windows - 1)):  # not loaded yet, most likely
         if page.evaluate(f"hcsfReplay.main.loaded.has({w})"):
             continue
         tick = w * WINDOW + rng.randrange(WINDOW)
         cold.append(page.evaluate(f"hcsfReplay.seek({tick})"))
+        parts.append(
+            page.evaluate("[hcsfReplay.lastPartMs ?? null, hcsfReplay.lastDrawnMs ?? null]")
+        )
     _until(page, "hcsfReplay.allLoaded && hcsfReplay.plotsReady && hcsfReplay.mapReady")
     loaded = page.evaluate("performance.now()")
     plots = page.evaluate("hcsfReplay.plotsReadyMs")
     time.sleep(0.5)
     warm = [page.evaluate(f"hcsfReplay.seek({rng.randrange(steps)})") for _ in range(scrubs)]
+    requests = page.evaluate(REQUESTS)
+    tracks = page.evaluate(
+        'performance.getEntriesByType("resource").filter((e) => '
+        'e.name.endsWith("/track.json")).length'
+    )
     cdp = context.new_cdp_session(page)
     cdp.send("Performance.enable")
     metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
@@ -86,6 +119,9 @@ def one_load(context, base: str, run_id: int, steps: int, scrubs: int, rng) -> d
     page.close()
     return {"first_frame_ms": first, "marks": marks, "plots_ms": plots, "all_loaded_ms": loaded,
             "cold_scrub_ms": [c for c in cold if c is not None], "warm_scrub_ms": warm,
+            "cold_part_ms": [p[0] for c, p in zip(cold, parts, strict=True) if c is not None and p[0]],
+            "cold_drawn_ms": [p[1] for c, p in zip(cold, parts, strict=True) if c is not None and p[1]],
+            "requests": requests, "tracks": tracks,
             "heap_mb": metrics["JSHeapUsedSize"] / 1e6}  # fmt: skip
 
 
@@ -115,7 +151,10 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
         runs = [one_load(context, base, run_id, steps, scrubs, rng) for _ in range(loads)]
         browser.close()
     cold = [ms for r in runs for ms in r["cold_scrub_ms"]]
+    page_tracks = [r["tracks"] for r in runs]
     warm = [ms for r in runs for ms in r["warm_scrub_ms"]]
+    parts = [ms for r in runs for ms in r["cold_part_ms"]]
+    drawn = [ms for r in runs for ms in r["cold_drawn_ms"]]
 
     def p95(xs: list[float]) -> float:
         return sorted(xs)[max(0, round(0.95 * len(xs)) - 1)]
@@ -127,6 +166,12 @@ def measure(url: str, run_id: int, steps: int, loads: int, scrubs: int) -> dict:
         "all_loaded_ms": [round(r["all_loaded_ms"]) for r in runs],
         "scrub_unloaded_ms": {"n": len(cold), "median": round(statistics.median(cold), 1),
                               "max": round(max(cold), 1)} if cold else None,
+        "scrub_unloaded_part_arrived_ms": {"n": len(parts), "median": round(statistics.median(parts), 1),
+                                           "max": round(max(parts), 1)} if parts else None,
+        "scrub_unloaded_drawn_ms": {"n": len(drawn), "median": round(statistics.median(drawn), 1),
+                                    "max": round(max(drawn), 1)} if drawn else None,
+        "track_requests": page_tracks,
+        "window_requests": _by_size([q for r in runs for q in r["requests"]]),
         "scrub_loaded_ms": {"n": len(warm), "median": round(statistics.median(warm), 1),
                             "p95": round(p95(warm), 1), "max": round(max(warm), 1)},
         "heap_mb": [round(r["heap_mb"], 1) for r in runs],
