@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEBIAN_PACKAGES := postgresql chromium fonts-dejavu-core texlive-latex-base texlive-latex-recommended
 
-.PHONY: run test test-fast bench lint format system-deps venv
+.PHONY: run test test-fast bench reproduce lint format system-deps venv
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,11 @@ test-fast: $(STAMP) system-deps
 BENCH ?= *
 bench: $(STAMP)
 	for f in tests/bench/bench_$(BENCH).py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
+
+## Rerun every deterministic closed-loop figure quoted in docs/ (docs/reproduce.toml) and compare
+## with its block: make reproduce ONLY=filters-seed0 runs one, WRITE=1 regenerates the blocks.
+reproduce: $(STAMP)
+	$(BIN)/python tests/bench/reproduce.py $(if $(ONLY),--only $(ONLY)) $(if $(WRITE),--write)
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .
