@@ -183,11 +183,12 @@ def same(quoted: str, new: str, tolerance: str | float) -> bool:
         return quoted == new
     if not (NUMBER.match(quoted) and NUMBER.match(new)):
         return False
+    return abs(_value(quoted) - _value(new)) <= float(tolerance)
 
-    def value(text: str) -> float:
-        return float(text.replace(",", "").replace("%", "").replace("−", "-"))
 
-    return abs(value(quoted) - value(new)) <= float(tolerance)
+def _value(text: str) -> float:
+    """A quoted number as a float: thousands commas, a percent sign, a minus sign (−) read."""
+    return float(text.replace(",", "").replace("%", "").replace("−", "-"))
 
 
 def compare(figure: Figure, doc: str, quoted: str, new: str) -> tuple[bool, str]:
@@ -209,11 +210,9 @@ def compare(figure: Figure, doc: str, quoted: str, new: str) -> tuple[bool, str]
 
 
 def replace_block(text: str, name: str, body: str) -> str:
-    """The doc's text with block ``name`` holding ``body``."""
-    start, end = f"<!-- reproduce:{name} -->\n", f"<!-- /reproduce:{name} -->"
-    head, rest = text.split(start, 1)
-    _, tail = rest.split(end, 1)
-    return head + start + body + end + tail
+    """The doc's text with block ``name`` (its marks alone on their lines) holding ``body``."""
+    match = next(m for m in BLOCK.finditer(text) if m["name"] == name)
+    return text[: match.start("body")] + body + text[match.end("body") :]
 
 
 # ---------------------------------------------------------------------------- rendering
