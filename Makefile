@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEBIAN_PACKAGES := postgresql chromium fonts-dejavu-core texlive-latex-base texlive-latex-recommended
 
-.PHONY: run test test-fast bench lint format system-deps venv study-day-shots
+.PHONY: run test test-fast bench reproduce lint format system-deps venv study-day-shots
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,11 @@ bench: $(STAMP)
 ## docs/study-day.md's images from the browser tests' screenshots (run those tests first).
 study-day-shots: $(STAMP)
 	$(BIN)/python -m tests.web.study_day_shots
+
+## Rerun every deterministic closed-loop figure quoted in docs/ (docs/reproduce.toml) and compare
+## with its block: make reproduce ONLY=filters-seed0 runs one, WRITE=1 regenerates the blocks.
+reproduce: $(STAMP)
+	$(BIN)/python tests/bench/reproduce.py $(if $(ONLY),--only $(ONLY)) $(if $(WRITE),--write)
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check .
