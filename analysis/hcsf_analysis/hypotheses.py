@@ -50,7 +50,7 @@ a kind the claim needs (or when the export declares no kinds) it is "not testabl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -255,6 +255,27 @@ def piece_values(
     return value.rename("value").reset_index()
 
 
+PairValues = Callable[[str, str, str, str], tuple[np.ndarray, np.ndarray]]
+"""(metric, measure, subject, other) → the two groups' piece values (`piece_values`'s
+values of each), for a caller that holds them as arrays (`hcsf power`'s studies)."""
+
+
+def _pair_values(
+    metrics: pd.DataFrame,
+    likert: pd.DataFrame,
+    metric: str,
+    measure: str,
+    subject: str,
+    other: str,
+    cfg: ProcedureConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The subject's and the other group's values of a piece, from the frames."""
+    values = piece_values(metrics, likert, metric, measure, cfg)
+    x = values.loc[values["group"] == subject, "value"].to_numpy(float)
+    y = values.loc[values["group"] == other, "value"].to_numpy(float)
+    return x, y
+
+
 def _find(records: list[dict[str, Any]], **keys: Any) -> dict[str, Any] | None:
     return next((r for r in records if all(r.get(k) == v for k, v in keys.items())), None)
 
@@ -381,6 +402,7 @@ def _piece(
     other: str,
     table: MetricTable,
     cfg: ProcedureConfig,
+    arrays: PairValues | None = None,
 ) -> list[dict[str, Any]]:
     """The difference and TOST records of one piece (empty when it was never tested)."""
     if measure.endswith(COUNT):
@@ -389,9 +411,10 @@ def _piece(
     if gate is None:
         return []
     chain, tukey = gate
-    values = piece_values(metrics, likert, metric, measure, cfg)
-    x = values.loc[values["group"] == subject, "value"].to_numpy(float)
-    y = values.loc[values["group"] == other, "value"].to_numpy(float)
+    if arrays is None:
+        x, y = _pair_values(metrics, likert, metric, measure, subject, other, cfg)
+    else:
+        x, y = arrays(metric, measure, subject, other)
     if not len(x) or not len(y):
         return []  # one of the pair has no values: the piece is not tested
     rule = table.rule(table_key(metric, measure))
@@ -457,6 +480,7 @@ def evidence_records(
     table: MetricTable | None = None,
     cfg: ProcedureConfig | None = None,
     notes: list[str] | None = None,
+    arrays: PairValues | None = None,
 ) -> list[dict[str, Any]]:
     """One difference and one TOST record per piece of every claim and pairing, with its
     ``family`` (the hypothesis), ``family_size`` and Holm-adjusted ``p_holm``.
@@ -473,6 +497,9 @@ def evidence_records(
     cfg : ProcedureConfig, optional
     notes : list of str, optional
         Receives a line for each family that holds a single test (not adjusted).
+    arrays : PairValues, optional
+        The pieces' values from elsewhere than ``metrics`` and ``likert`` (which it then
+        replaces): the same values, held as arrays (`hcsf_analysis.power.fast`).
     """
     table = table or MetricTable()
     cfg = cfg or ProcedureConfig()
@@ -486,7 +513,7 @@ def evidence_records(
                 if _not_applicable(table, conditions, metric, measure, other):
                     continue
                 found = _piece(records, metrics, likert, metric, measure, subject.code,
-                               other.code, table, cfg)  # fmt: skip
+                               other.code, table, cfg, arrays)  # fmt: skip
                 for rec in found:
                     rec.update({"family": family, "claim": claim.text})
                 out += found

@@ -25,6 +25,7 @@ from hcsf_analysis.hypotheses import evaluate, evidence_records
 from hcsf_analysis.labels import LIKERT_METRICS, MetricLabels
 from hcsf_analysis.metric_table import MetricTable, table_key
 from hcsf_analysis.power.design import Effect, apply_effect, group_sizes
+from hcsf_analysis.power.fast import NotMirrored, fast_records, pair_values
 from hcsf_analysis.power.pilot import CLAIM_KEYS, MetricFit
 from hcsf_analysis.procedure import ProcedureConfig, run_procedure
 
@@ -93,31 +94,55 @@ def _roster(n: int, conditions: Conditions) -> pd.DataFrame:
     return pd.DataFrame({"participant": [f"S{i + 1:04d}" for i in range(n)], "group": groups})
 
 
-def _draw(fit: MetricFit, roster: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
-    """One metric's values: participant × session rows where the pilot has the cell."""
+@dataclass(frozen=True)
+class SimulatedStudy:
+    """One simulated study as arrays: the roster (participants in id order) and, per
+    metric, its sessions and a participant × session array (NaN where the pilot has no
+    such cell)."""
+
+    participants: np.ndarray
+    groups: np.ndarray
+    values: dict[str, tuple[tuple[int, ...], np.ndarray]]
+
+
+def _draw(fit: MetricFit, groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One metric's values: participant × session (its sessions sorted), NaN where the
+    pilot has no cell of the participant's group and that session."""
     sessions = sorted({s for _, s in fit.means})
-    n = len(roster)
+    n = len(groups)
     person = rng.normal(0.0, np.sqrt(fit.participant), n)
     noise = rng.normal(0.0, np.sqrt(fit.residual + fit.session), (n, len(sessions)))
+    means = np.array([[fit.means.get((g, s), np.nan) for s in sessions] for g in groups])
+    return means.reshape(n, len(sessions)) + person[:, None] + noise
+
+
+def simulate_study(spec: PowerSpec, n: int, rng: np.random.Generator) -> SimulatedStudy:
+    """One study of ``n``: every claim metric of the spec drawn in `CLAIM_KEYS` order."""
+    roster = _roster(n, spec.conditions)
     groups = roster["group"].to_numpy()
-    rows = []
-    for j, s in enumerate(sessions):
-        mean = np.array([fit.means.get((g, s), np.nan) for g in groups])
-        value = mean + person + noise[:, j]
-        rows.append(pd.DataFrame({**roster, "session": s, "value": value}))
+    values = {}
+    for key in (k for k in CLAIM_KEYS if k in spec.fits):
+        sessions = tuple(sorted({s for _, s in spec.fits[key].means}))
+        values[key] = (sessions, _draw(spec.fits[key], groups, rng))
+    return SimulatedStudy(roster["participant"].to_numpy(), groups, values)
+
+
+def _long(study: SimulatedStudy, key: str) -> pd.DataFrame:
+    """One metric's values as participant × session rows, where it has a value."""
+    sessions, values = study.values[key]
+    roster = {"participant": study.participants, "group": study.groups}
+    rows = [pd.DataFrame({**roster, "session": s, "value": values[:, j]})
+            for j, s in enumerate(sessions)]  # fmt: skip
     frame = pd.concat(rows, ignore_index=True)
     return frame.dropna(subset=["value"])
 
 
-def simulate_frames(
-    spec: PowerSpec, n: int, rng: np.random.Generator
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(session metrics, Likert scores) of one study of ``n``, shaped as the report's."""
-    roster = _roster(n, spec.conditions)
+def study_frames(study: SimulatedStudy) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(session metrics, Likert scores) of a simulated study, shaped as the report's."""
     wide: pd.DataFrame | None = None
     likert = []
-    for key in (k for k in CLAIM_KEYS if k in spec.fits):
-        values = _draw(spec.fits[key], roster, rng)
+    for key in study.values:
+        values = _long(study, key)
         if key in LIKERT_METRICS:
             likert.append(values.rename(columns={"value": "score"}).assign(metric=key))
             continue
@@ -127,6 +152,13 @@ def simulate_frames(
     metrics = pd.DataFrame() if wide is None else wide.sort_values(["participant", "session"])
     scores = pd.concat(likert, ignore_index=True) if likert else pd.DataFrame()
     return metrics.reset_index(drop=True), scores
+
+
+def simulate_frames(
+    spec: PowerSpec, n: int, rng: np.random.Generator
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(session metrics, Likert scores) of one study of ``n``, shaped as the report's."""
+    return study_frames(simulate_study(spec, n, rng))
 
 
 def _test_name(rec: dict[str, Any]) -> str | None:
@@ -141,16 +173,12 @@ def _test_name(rec: dict[str, Any]) -> str | None:
     return None
 
 
-def analyse(
-    spec: PowerSpec, metrics: pd.DataFrame, likert: pd.DataFrame
+def _named(
+    spec: PowerSpec, records: list[dict[str, Any]], evidence: list[dict[str, Any]]
 ) -> tuple[dict[str, str], dict[str, bool]]:
-    """The claims' verdicts and the omnibus tests' significance of one study's frames."""
-    cfg, conditions, table = spec.procedure, spec.conditions, spec.table
-    notes: list[str] = []
-    scope = table.scope(conditions, CLAIM_KEYS)
-    records = run_procedure(metrics, likert, cfg, notes, conditions.codes, spec.names, scope)
-    evidence = evidence_records(records, metrics, likert, conditions, table, cfg, notes)
-    verdicts = evaluate(evidence, conditions, spec.names, table, cfg.level)
+    """(claim → verdict, omnibus test → significant) from a study's records and evidence."""
+    cfg = spec.procedure
+    verdicts = evaluate(evidence, spec.conditions, spec.names, spec.table, cfg.level)
     named = {f"{v['hypothesis']}: {v['claim']}": v["verdict"] for v in verdicts}
     significant = {
         name: bool(r["p"] < cfg.level)
@@ -160,8 +188,44 @@ def analyse(
     return named, significant
 
 
+def analyse(
+    spec: PowerSpec, metrics: pd.DataFrame, likert: pd.DataFrame
+) -> tuple[dict[str, str], dict[str, bool]]:
+    """The claims' verdicts and the omnibus tests' significance of one study's frames,
+    by the report's own functions (the reference the fast path is held to)."""
+    cfg, conditions, table = spec.procedure, spec.conditions, spec.table
+    notes: list[str] = []
+    scope = table.scope(conditions, CLAIM_KEYS)
+    records = run_procedure(metrics, likert, cfg, notes, conditions.codes, spec.names, scope)
+    evidence = evidence_records(records, metrics, likert, conditions, table, cfg, notes)
+    return _named(spec, records, evidence)
+
+
+def analyse_fast(spec: PowerSpec, study: SimulatedStudy) -> tuple[dict[str, str], dict[str, bool]]:
+    """The same as `analyse` of the study's frames, on its arrays (`power.fast`); a study
+    that path does not mirror goes through `analyse`."""
+    cfg, conditions, table = spec.procedure, spec.conditions, spec.table
+    scope = table.scope(conditions, CLAIM_KEYS)
+    try:
+        records = fast_records(study, cfg, conditions.codes, scope)
+    except NotMirrored:
+        return analyse(spec, *study_frames(study))
+    empty = pd.DataFrame()
+    evidence = evidence_records(records, empty, empty, conditions, table, cfg, [],
+                                pair_values(study, cfg))  # fmt: skip
+    return _named(spec, records, evidence)
+
+
 def run_study(task: StudyTask) -> StudyOutcome:
     """Simulate and analyse one study (the function `hcsf power` maps over its tasks)."""
+    rng = np.random.default_rng(task.seed)
+    study = simulate_study(task.spec, task.participants, rng)
+    verdicts, significant = analyse_fast(task.spec, study)
+    return StudyOutcome(task.participants, task.index, verdicts, significant)
+
+
+def run_study_reference(task: StudyTask) -> StudyOutcome:
+    """One study through the report's path on frames (`analyse`): the fast path's check."""
     rng = np.random.default_rng(task.seed)
     metrics, likert = simulate_frames(task.spec, task.participants, rng)
     verdicts, significant = analyse(task.spec, metrics, likert)
