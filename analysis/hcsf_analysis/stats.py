@@ -19,6 +19,8 @@ from scipy import stats as sps
 
 from hcsf_analysis.summary_stats import (
     anova_from_summary,
+    f_sf,
+    t_ppf,
     tost_from_summary,
     tukey_from_summary,
 )
@@ -125,7 +127,7 @@ def _effect(source: str, ss: float, df1: int, ss_err: float, df2: int) -> dict[s
     out["np2"] = ss / (ss + ss_err) if ss + ss_err > 0 else np.nan
     if df1 >= 1 and df2 >= 1 and ss_err > 0:
         f = (ss / df1) / (ss_err / df2)
-        out.update({"F": f, "p": float(sps.f.sf(f, df1, df2))})
+        out.update({"F": f, "p": f_sf(f, df1, df2)})
     return out
 
 
@@ -333,7 +335,7 @@ def cohen_d_ci(d: float, n_a: int, n_b: int, confidence: float = 0.95) -> tuple[
     if not np.isfinite(d) or n_a < 2 or n_b < 2:
         return np.nan, np.nan
     se = np.sqrt((n_a + n_b) / (n_a * n_b) + d**2 / (2 * (n_a + n_b)))
-    crit = float(sps.t.ppf(0.5 + confidence / 2, n_a + n_b - 2))
+    crit = t_ppf(0.5 + confidence / 2, n_a + n_b - 2)
     return float(d - crit * se), float(d + crit * se)
 
 

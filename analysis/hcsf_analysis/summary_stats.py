@@ -24,11 +24,15 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy import special
 from scipy import stats as sps
 
 __all__ = [
     "TUKEY_COLUMNS",
     "anova_from_summary",
+    "f_sf",
+    "t_cdf",
+    "t_ppf",
     "tost_from_summary",
     "tukey_from_summary",
     "welch_from_summary",
@@ -39,6 +43,29 @@ TUKEY_COLUMNS: tuple[str, ...] = (
     "ci_low", "ci_high", "k", "d", "n_a", "n_b",
 )  # fmt: skip
 """The columns of a Tukey table (`tukey_from_summary`, `hcsf_analysis.stats.tukey_hsd`)."""
+
+
+def f_sf(f: float, df1: float, df2: float) -> float:
+    """scipy.stats.f.sf(f, df1, df2) without its per-call argument handling: the same
+    `scipy.special.fdtrc` it calls, so the same number, in a fraction of the time (a
+    simulated study of `hcsf power` runs hundreds of these)."""
+    if np.isnan(f) or not (df1 > 0 and df2 > 0):
+        return float(sps.f.sf(f, df1, df2))
+    return 0.0 if f == np.inf else float(special.fdtrc(df1, df2, f))
+
+
+def t_cdf(t: float, df: float) -> float:
+    """scipy.stats.t.cdf(t, df) as `f_sf` is f.sf: its own `scipy.special.stdtr`."""
+    if not (np.isfinite(t) and df > 0 and np.isfinite(df)):
+        return float(sps.t.cdf(t, df))
+    return float(special.stdtr(df, t))
+
+
+def t_ppf(q: float, df: float) -> float:
+    """scipy.stats.t.ppf(q, df) as `f_sf` is f.sf: its own `scipy.special.stdtrit`."""
+    if not (0 < q < 1 and df > 0 and np.isfinite(df)):
+        return float(sps.t.ppf(q, df))
+    return float(special.stdtrit(df, q))
 
 
 def _arrays(means: Any, sds: Any, ns: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -76,7 +103,7 @@ def anova_from_summary(means: Any, sds: Any, ns: Any) -> dict[str, float]:
     if df1 < 1 or df2 < 1 or ss_b + ss_w <= 0:
         return out
     f = (ss_b / df1) / (ss_w / df2) if ss_w > 0 else np.inf
-    out.update({"F": f, "p": float(sps.f.sf(f, df1, df2)), "np2": ss_b / (ss_b + ss_w)})
+    out.update({"F": f, "p": f_sf(f, df1, df2), "np2": ss_b / (ss_b + ss_w)})
     return out
 
 
@@ -156,7 +183,7 @@ def welch_from_summary(
         return out
     df = float((va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1)))
     t = diff / se
-    out.update({"se": se, "df": df, "t": t, "p": float(2 * sps.t.sf(abs(t), df))})
+    out.update({"se": se, "df": df, "t": t, "p": 2 * t_cdf(-abs(t), df)})
     return out
 
 
@@ -185,12 +212,12 @@ def tost_from_summary(
         return out
     diff, se, df = welch["diff"], welch["se"], welch["df"]
     t_lower, t_upper = (diff + margin) / se, (diff - margin) / se
-    half = float(sps.t.ppf(1 - alpha, df)) * se
+    half = t_ppf(1 - alpha, df) * se
     out.update(
         {
             "t_lower": t_lower,
             "t_upper": t_upper,
-            "p": float(max(sps.t.sf(t_lower, df), sps.t.cdf(t_upper, df))),
+            "p": max(t_cdf(-t_lower, df), t_cdf(t_upper, df)),
             "ci_low": diff - half,
             "ci_high": diff + half,
         }

@@ -24,7 +24,6 @@ from itertools import combinations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy import stats as sps
 
 from hcsf_analysis.hypotheses import PairValues
 from hcsf_analysis.labels import CORE_METRICS, FILTER_METRICS
@@ -35,7 +34,7 @@ from hcsf_analysis.procedure import (
     TRAJECTORY_SINGLE,
     ProcedureConfig,
 )
-from hcsf_analysis.summary_stats import _q_crit, _ss_within, anova_from_summary
+from hcsf_analysis.summary_stats import _q_crit, _ss_within, anova_from_summary, f_sf
 
 if TYPE_CHECKING:  # simulate.py imports this module
     from hcsf_analysis.power.simulate import SimulatedStudy
@@ -56,49 +55,58 @@ def _record(**fields: Any) -> dict[str, Any]:
 
 
 def _summaries(
-    y: np.ndarray, g: np.ndarray, levels: Sequence[str]
+    y: np.ndarray, g: np.ndarray, levels: Sequence[int]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each level's mean, SD (n − 1; NaN for one value) and n."""
-    means, sds, ns = [], [], []
-    for level in levels:
-        v = y[g == level]
-        means.append(v.mean())
-        sds.append(v.std(ddof=1) if len(v) > 1 else np.nan)
-        ns.append(len(v))
-    return np.array(means), np.array(sds), np.array(ns, dtype="float64")
+    """Each level's mean, SD (n − 1; NaN for one value) and n; ``g`` holds level numbers."""
+    size = int(g.max()) + 1 if len(g) else 0
+    count = np.bincount(g, minlength=size).astype("float64")
+    mean = np.bincount(g, weights=y, minlength=size) / np.where(count > 0, count, 1.0)
+    ss = np.bincount(g, weights=(y - mean[g]) ** 2, minlength=size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.where(count > 1, np.sqrt(ss / (count - 1)), np.nan)
+    at = list(levels)
+    return mean[at], sd[at], count[at]
+
+
+def _present(g: np.ndarray) -> list[int]:
+    """The levels with values, in number order (the codes sorted, as pandas groups)."""
+    return np.flatnonzero(np.bincount(g)).tolist() if len(g) else []
 
 
 def _anova(y: np.ndarray, g: np.ndarray) -> dict[str, float]:
     """`stats.one_way_anova` of values without NaN (levels sorted, as pandas groups)."""
-    return anova_from_summary(*_summaries(y, g, sorted(set(g))))
+    return anova_from_summary(*_summaries(y, g, _present(g)))
 
 
 def _usable(y: np.ndarray, g: np.ndarray) -> bool:
     """At least two groups and one residual degree of freedom (`procedure._usable`)."""
-    k = len(set(g))
+    k = len(_present(g))
     return k >= 2 and len(y) - k >= 1
 
 
 def _effect(ss: float, df1: int, ss_err: float, df2: int) -> float:
     """The p of an effect of the mixed ANOVA (`stats._effect`; NaN when it has none)."""
     if df1 >= 1 and df2 >= 1 and ss_err > 0:
-        return float(sps.f.sf((ss / df1) / (ss_err / df2), df1, df2))
+        return f_sf((ss / df1) / (ss_err / df2), df1, df2)
     return np.nan
 
 
 class _Study:
     """One study's records in the making, its Tukey pairs waiting for their p."""
 
-    def __init__(self, cfg: ProcedureConfig, order: Sequence[str]) -> None:
-        self.cfg, self.order = cfg, list(order)
+    def __init__(self, cfg: ProcedureConfig, groups: np.ndarray, order: Sequence[str]) -> None:
+        self.cfg, self.codes = cfg, sorted(set(groups.tolist()))
+        self.levels = np.searchsorted(self.codes, groups)  # each participant's level number
+        self.order = [self.codes.index(c) for c in order if c in self.codes]
         self.records: list[dict[str, Any]] = []
         self.pending: list[tuple[dict[str, Any], float, int, int]] = []
 
     def tukey(self, y: np.ndarray, g: np.ndarray, metric: str, measure: str,
               session: int | None) -> None:  # fmt: skip
         """Tukey–Kramer pairs in protocol order, as `summary_stats.tukey_from_summary`."""
-        present = set(g)
-        levels = [c for c in self.order if c in present] + sorted(present - set(self.order))
+        present = _present(g)
+        levels = [c for c in self.order if c in present]
+        levels += [c for c in present if c not in levels]
         m, s, n = _summaries(y, g, levels)
         k = len(levels)
         df = int(n.sum()) - k
@@ -109,7 +117,7 @@ class _Study:
             q = abs(diff) / se * np.sqrt(2.0) if se > 0 else (np.inf if diff else np.nan)
             half = _q_crit(k, df) * se / np.sqrt(2.0) if df > 0 else np.nan
             rec = _record(metric=metric, measure=measure, test="tukey", session=session,
-                          a=levels[i], b=levels[j], df2=df, diff=float(diff),
+                          a=self.codes[levels[i]], b=self.codes[levels[j]], df2=df, diff=float(diff),
                           ci=[float(diff - half), float(diff + half)])  # fmt: skip
             self.records.append(rec)
             self.pending.append((rec, float(q), k, df))
@@ -135,9 +143,8 @@ class _Study:
         a_m, a_d = _anova(mean, g), _anova(d, g)
         k, n = a_d["df1"] + 1, a_d["n"]
         ss_err_w = a_d["ss_within"] / 2.0
-        levels = sorted(set(g))
-        sizes = np.array([(g == lv).sum() for lv in levels], dtype="float64")
-        unweighted = float(np.mean([d[g == lv].mean() for lv in levels]))
+        means, _, sizes = _summaries(d, g, _present(g))
+        unweighted = float(means.mean())
         ss_session = unweighted**2 / (float((1.0 / sizes).sum()) / k**2) / 2.0
         effects = (
             ("group", _effect(2.0 * a_m["ss_between"], k - 1, 2.0 * a_m["ss_within"], n - k)),
@@ -187,13 +194,13 @@ def _scope_mask(study: SimulatedStudy, key: str, scope: dict[str, Sequence[str]]
 
 
 def _complete(
-    study: SimulatedStudy, key: str, cfg: ProcedureConfig, mask: np.ndarray
+    run: _Study, study: SimulatedStudy, key: str, mask: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sessions 1 and 2 of the participants with both, and their groups."""
-    s1, s2 = cfg.sessions
+    """Sessions 1 and 2 of the participants with both, and their level numbers."""
+    s1, s2 = run.cfg.sessions
     y1, y2 = _column(study, key, s1), _column(study, key, s2)
     keep = mask & ~np.isnan(y1) & ~np.isnan(y2)
-    return y1[keep], y2[keep], study.groups[keep]
+    return y1[keep], y2[keep], run.levels[keep]
 
 
 def _single(
@@ -202,7 +209,7 @@ def _single(
     session = run.cfg.assisted_session
     y = _column(study, key, session)
     keep = mask & ~np.isnan(y)
-    run.anova_then_tukey(y[keep], study.groups[keep], metric, measure, session)
+    run.anova_then_tukey(y[keep], run.levels[keep], metric, measure, session)
 
 
 def _has_values(study: SimulatedStudy, key: str) -> bool:
@@ -219,11 +226,11 @@ def fast_records(
     check, no count models), in its order; `NotMirrored` where this path does not mirror."""
     if cfg.ss_type != 3 or cfg.reliance_sessions is not None or cfg.count_models:
         raise NotMirrored("only the Type III procedure without reliance check or counts")
-    run = _Study(cfg, order)
+    run = _Study(cfg, study.groups, order)
     for m in TRAJECTORY_REPEATED:
         if not _has_values(study, m.measure):
             continue
-        y1, y2, g = _complete(study, m.measure, cfg, _scope_mask(study, m.measure, scope))
+        y1, y2, g = _complete(run, study, m.measure, _scope_mask(study, m.measure, scope))
         if not run.repeated(y1, y2, g, m.metric, m.measure):
             raise NotMirrored(f"{m.measure}: no usable sessions {cfg.sessions}")
     for m in TRAJECTORY_SINGLE:
@@ -235,7 +242,7 @@ def fast_records(
             continue
         mask = _scope_mask(study, metric, scope)
         if metric in CORE_METRICS:
-            run.repeated(*_complete(study, metric, cfg, mask), metric, "likert")
+            run.repeated(*_complete(run, study, metric, mask), metric, "likert")
         else:
             _single(run, study, metric, metric, "likert", mask)
     return run.finish()

@@ -29,7 +29,22 @@ from hcsf_analysis.power.fast import NotMirrored, fast_records, pair_values
 from hcsf_analysis.power.pilot import CLAIM_KEYS, MetricFit
 from hcsf_analysis.procedure import ProcedureConfig, run_procedure
 
-__all__ = ["POWER_PROCEDURE", "PowerSpec", "StudyOutcome", "StudyTask", "run_study", "study_tasks"]
+__all__ = [
+    "BATCH",
+    "POWER_PROCEDURE",
+    "PowerSpec",
+    "StudyBatch",
+    "StudyOutcome",
+    "StudyTask",
+    "run_batch",
+    "run_study",
+    "study_batches",
+    "study_tasks",
+]
+
+BATCH = 50
+"""Studies per mapped task (`study_batches`): a study takes tens of milliseconds, so one
+task per study would spend its time in pickling and scheduling."""
 
 POWER_PROCEDURE = ProcedureConfig(
     reliance_sessions=None, count_models=False, assumption_checks=False
@@ -87,6 +102,20 @@ def study_tasks(spec: PowerSpec, sizes: Sequence[int], studies: int, seed: int) 
         for j, n in enumerate(sizes)
         for k in range(studies)
     ]
+
+
+@dataclass(frozen=True)
+class StudyBatch:
+    """Consecutive studies of a run, mapped as one task (their spec pickled once)."""
+
+    tasks: tuple[StudyTask, ...]
+
+
+def study_batches(tasks: Sequence[StudyTask], size: int = BATCH) -> list[StudyBatch]:
+    """The tasks in order, ``size`` at a time (each study keeps its own seed)."""
+    if size < 1:
+        raise ValueError(f"a batch needs at least one study, got {size}")
+    return [StudyBatch(tuple(tasks[i : i + size])) for i in range(0, len(tasks), size)]
 
 
 def _roster(n: int, conditions: Conditions) -> pd.DataFrame:
@@ -230,3 +259,8 @@ def run_study_reference(task: StudyTask) -> StudyOutcome:
     metrics, likert = simulate_frames(task.spec, task.participants, rng)
     verdicts, significant = analyse(task.spec, metrics, likert)
     return StudyOutcome(task.participants, task.index, verdicts, significant)
+
+
+def run_batch(batch: StudyBatch) -> list[StudyOutcome]:
+    """`run_study` of each study of a batch, in order (what `hcsf power` maps)."""
+    return [run_study(task) for task in batch.tasks]

@@ -47,7 +47,7 @@ def power_command(
         raise HcsfError(str(e)) from None
     from hcsf.tasks import map_tasks, worker_count
     from hcsf_analysis.power.run import finish, prepare
-    from hcsf_analysis.power.simulate import run_study
+    from hcsf_analysis.power.simulate import run_batch, study_batches
 
     if workers is not None:
         worker_count(workers, 1)  # a bad count is refused before the pilot is read
@@ -59,7 +59,9 @@ def power_command(
         f"{len(plan.tasks)} studies ({studies} per size: {participants}) from a pilot of "
         f"{sum(plan.pilot.group_sizes.values())} participants"
     )
-    outcomes = map_tasks(run_study, plan.tasks, workers=workers, ray_address=ray or None)
+    batches = map_tasks(run_batch, study_batches(plan.tasks), workers=workers,
+                        ray_address=ray or None)  # fmt: skip
+    outcomes = [o for batch in batches for o in batch]
     result = finish(plan, outcomes, out, not no_static, {"hcsf": __version__})
     for claim, n in result.needed.items():
         typer.echo(f"{claim}: {'80% at N = ' + str(n) if n else '80% not reached'}")
