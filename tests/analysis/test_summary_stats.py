@@ -11,6 +11,9 @@ from scipy import stats as sps
 from hcsf_analysis.stats import one_way_anova, tost
 from hcsf_analysis.summary_stats import (
     anova_from_summary,
+    f_sf,
+    t_cdf,
+    t_ppf,
     tost_from_summary,
     tukey_from_summary,
     welch_from_summary,
@@ -97,3 +100,15 @@ def test_a_raw_anova_and_its_summary_agree_on_constant_and_single_value_groups()
     raw = one_way_anova(frame["y"], frame["g"])
     summary = anova_from_summary([2.0, 5.0], [1.0, np.nan], [3, 1])
     assert raw["F"] == pytest.approx(summary["F"]) and raw["df2"] == summary["df2"] == 2
+
+
+def test_the_f_and_t_tails_are_scipy_stats_own_numbers() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        f, d1, d2 = rng.exponential(3.0), int(rng.integers(1, 6)), int(rng.integers(1, 300))
+        t, df, q = rng.normal(0.0, 4.0), rng.uniform(0.5, 300.0), rng.uniform(0.001, 0.999)
+        assert f_sf(f, d1, d2) == float(sps.f.sf(f, d1, d2))
+        assert t_cdf(t, df) == float(sps.t.cdf(t, df))
+        assert t_ppf(q, df) == float(sps.t.ppf(q, df))
+    assert f_sf(np.inf, 2, 10) == 0.0
+    assert np.isnan(f_sf(np.nan, 2, 10)) and np.isnan(t_cdf(1.0, 0.0))

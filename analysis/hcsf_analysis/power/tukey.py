@@ -7,9 +7,10 @@ tolerance 1e-11) per value: a third of a simulated study's time. Here the same i
 
 with s = √(χ²_ν / ν), runs as one fixed Gauss–Legendre product rule for many q at once
 (6 panels × 16 nodes in z over [−8.5, 8.5], 6 × 16 in s between the 1e-16 quantiles of
-its distribution). It agrees with scipy to about 1e-13 for k = 2 … 6 and ν = 2 … 500
-(tests/analysis/power/test_tukey.py), far below anything a verdict at level .05 could
-tell apart. The report (`hcsf analyze`) keeps scipy's.
+its distribution). It agrees with scipy (whose own absolute tolerance is 1e-11) to
+1e-12 for k = 2 … 6 and ν = 9 … 500, and to 1e-10 at ν = 2 (tests/analysis/power/
+test_tukey.py): far below anything a verdict at level .05 could tell apart. The report
+(`hcsf analyze`) keeps scipy's.
 """
 
 from __future__ import annotations
