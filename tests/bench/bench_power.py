@@ -5,6 +5,10 @@
    ``--workers 2``, run as `nice -n 10 hcsf power ...` (the machine is shared: the load
    average before and after is printed). The goal is 1,000 studies × 4 sizes ≤ 5 min; with
    fewer studies the time of 1,000 is extrapolated from the CPU seconds per study.
+   Before and after in the same run: ``--reference`` studies of 83 (seeded as the run's)
+   analysed in this process by the report's path on frames (`run_study_reference`, the
+   per-study procedure `hcsf power` ran before issue 31's speed-up) and by the fast path
+   on arrays (`run_study`, what `hcsf power` runs now): CPU seconds per study of each.
 2. ``--paper``: a pilot of the paper's size (29, 29, 25 participants, 5/10/5 min) and the
    N at which each claim is supported with probability ≥ 80% (sizes 30 … 200).
 
@@ -27,6 +31,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from hcsf_analysis.power.run import prepare
+from hcsf_analysis.power.simulate import run_study, run_study_reference
 from hcsf_analysis.synthetic import SyntheticConfig, synthetic_study, write_export
 
 REPO = Path(__file__).resolve().parents[2]
@@ -57,11 +63,27 @@ def _run(pilot: Path, out: Path, sizes: str, studies: int, workers: int, effects
     return wall, cpu, before, os.getloadavg(), done.stdout
 
 
+def _per_study(pilot: Path, studies: int) -> dict[str, float]:
+    """CPU s per study of N = 83 by the report's path and by the fast path, in-process."""
+    tasks = prepare(pilot, "83", studies + 1, 2026, []).tasks
+    run_study(tasks[0]), run_study_reference(tasks[0])  # caches and imports: not counted
+    out = {}
+    for name, fn in (("report_path", run_study_reference), ("fast_path", run_study)):
+        t = time.process_time()
+        outcomes = [fn(task) for task in tasks[1:]]
+        out[f"{name}_cpu_s_per_study"] = round((time.process_time() - t) / studies, 4)
+        out.setdefault("outcomes", outcomes)
+        out["same_verdicts"] = out["outcomes"] == outcomes
+    del out["outcomes"]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--studies", type=int, default=1000)
     ap.add_argument("--sizes", default="30,45,60,83")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--reference", type=int, default=5, help="Studies timed on both paths.")
     ap.add_argument("--paper", action="store_true", help="Also the paper-sized pilot's N.")
     ap.add_argument("--paper-studies", type=int, default=200)
     ap.add_argument("--paper-sizes", default="30,45,60,83,120,160,200")
@@ -73,6 +95,9 @@ def main() -> None:
         t = time.perf_counter()
         pilot = _pilot(root / "pilot", {"hcsf": 8, "lrsf": 8, "unassisted": 8})
         print(f"pilot (8 per group) written in {time.perf_counter() - t:.1f} s")
+        if args.reference:
+            print(json.dumps({"reference_studies": args.reference,
+                              **_per_study(pilot, args.reference)}))  # fmt: skip
         n_sizes = len(args.sizes.split(","))
         wall, cpu, before, after, _ = _run(pilot, root / "out", args.sizes, args.studies,
                                            args.workers, [])  # fmt: skip
