@@ -4,7 +4,8 @@
 metric, the group × session means and the variance components by a mixed model;
 `design.py` holds the study sizes, the assumed effects (``--effect``) and the checks of
 the inputs; `simulate.py` draws one study of a size from the fit and runs on it the
-analysis of `hcsf analyze` (procedure → evidence → verdicts); `summary.py` turns the
+analysis of `hcsf analyze` (procedure → evidence → verdicts; `fast.py` runs the
+procedure on the study's arrays, `tukey.py` its Tukey p-values vectorised); `summary.py` turns the
 studies' verdicts into power.csv, power.json, the figure and the preregistration text.
 """
 

@@ -3,10 +3,11 @@
 A study of N participants has the groups of `design.group_sizes`; each participant gets,
 per metric, a participant effect ~ N(0, participant variance) and per session a residual
 ~ N(0, residual variance) around the cell mean of their group and session, in every
-session where the pilot has that cell. The study's session metrics and Likert scores go
-through the report's own functions in memory: `run_procedure` (omnibus → simple main
-effects → Tukey), `evidence_records` (difference and TOST, Holm per family) and `evaluate`
-(the claims' verdicts). Each study draws from its own seed, a child of
+session where the pilot has that cell (`simulate_study`, as arrays; `study_frames` shapes
+them as the report's frames). `run_study` analyses the arrays by `power.fast` (the
+report's procedure on arrays) and the report's own `evidence_records` (difference and
+TOST, Holm per family) and `evaluate` (the claims' verdicts); `run_study_reference` runs
+the report's `run_procedure` on the frames instead, the check the fast path is held to. Each study draws from its own seed, a child of
 ``SeedSequence(seed)`` fixed by its place in the run, so the verdicts do not depend on how
 many workers run them.
 """
