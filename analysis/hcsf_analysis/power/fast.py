@@ -101,8 +101,9 @@ class _Study:
         self.records: list[dict[str, Any]] = []
         self.pending: list[tuple[dict[str, Any], float, int, int]] = []
 
-    def tukey(self, y: np.ndarray, g: np.ndarray, metric: str, measure: str,
-              session: int | None) -> None:  # fmt: skip
+    def tukey(
+        self, y: np.ndarray, g: np.ndarray, metric: str, measure: str, session: int | None
+    ) -> None:
         """Tukey–Kramer pairs in protocol order, as `summary_stats.tukey_from_summary`."""
         present = _present(g)
         levels = [c for c in self.order if c in present]
@@ -116,25 +117,36 @@ class _Study:
             se = np.sqrt(mse * (1.0 / n[i] + 1.0 / n[j]))
             q = abs(diff) / se * np.sqrt(2.0) if se > 0 else (np.inf if diff else np.nan)
             half = _q_crit(k, df) * se / np.sqrt(2.0) if df > 0 else np.nan
-            rec = _record(metric=metric, measure=measure, test="tukey", session=session,
-                          a=self.codes[levels[i]], b=self.codes[levels[j]], df2=df, diff=float(diff),
-                          ci=[float(diff - half), float(diff + half)])  # fmt: skip
+            rec = _record(
+                metric=metric,
+                measure=measure,
+                test="tukey",
+                session=session,
+                a=self.codes[levels[i]],
+                b=self.codes[levels[j]],
+                df2=df,
+                diff=float(diff),
+                ci=[float(diff - half), float(diff + half)],
+            )
             self.records.append(rec)
             self.pending.append((rec, float(q), k, df))
 
-    def anova_then_tukey(self, y: np.ndarray, g: np.ndarray, metric: str, measure: str,
-                         session: int | None) -> None:  # fmt: skip
+    def anova_then_tukey(
+        self, y: np.ndarray, g: np.ndarray, metric: str, measure: str, session: int | None
+    ) -> None:
         """`procedure._anova_then_tukey`."""
         if not _usable(y, g):
             return
         r = _anova(y, g)
-        self.records.append(_record(metric=metric, measure=measure, test="anova",
-                                    session=session, p=float(r["p"])))  # fmt: skip
+        self.records.append(
+            _record(metric=metric, measure=measure, test="anova", session=session, p=float(r["p"]))
+        )
         if r["p"] < self.cfg.level:
             self.tukey(y, g, metric, measure, session)
 
-    def repeated(self, y1: np.ndarray, y2: np.ndarray, g: np.ndarray, metric: str,
-                 measure: str) -> bool:  # fmt: skip
+    def repeated(
+        self, y1: np.ndarray, y2: np.ndarray, g: np.ndarray, metric: str, measure: str
+    ) -> bool:
         """`procedure.repeated_tests` on complete participants (False: not usable)."""
         s1, s2 = self.cfg.sessions
         if not _usable(y2, g):
@@ -152,13 +164,17 @@ class _Study:
             ("interaction", _effect(a_d["ss_between"] / 2.0, k - 1, ss_err_w, n - k)),
         )
         for effect, p in effects:
-            self.records.append(_record(metric=metric, measure=measure, test="mixed_anova",
-                                        effect=effect, p=p))  # fmt: skip
+            self.records.append(
+                _record(metric=metric, measure=measure, test="mixed_anova", effect=effect, p=p)
+            )
         if effects[2][1] < self.cfg.level:
             for session, y in ((s1, y1), (s2, y2)):
                 r = _anova(y, g)
-                self.records.append(_record(metric=metric, measure=measure, test="sme",
-                                            session=session, p=float(r["p"])))  # fmt: skip
+                self.records.append(
+                    _record(
+                        metric=metric, measure=measure, test="sme", session=session, p=float(r["p"])
+                    )
+                )
                 if r["p"] < self.cfg.level:
                     self.tukey(y, g, metric, measure, session)
         self.anova_then_tukey(d, g, metric, f"{measure}_change", None)
