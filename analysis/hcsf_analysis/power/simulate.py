@@ -7,9 +7,10 @@ session where the pilot has that cell (`simulate_study`, as arrays; `study_frame
 them as the report's frames). `run_study` analyses the arrays by `power.fast` (the
 report's procedure on arrays) and the report's own `evidence_records` (difference and
 TOST, Holm per family) and `evaluate` (the claims' verdicts); `run_study_reference` runs
-the report's `run_procedure` on the frames instead, the check the fast path is held to. Each study draws from its own seed, a child of
-``SeedSequence(seed)`` fixed by its place in the run, so the verdicts do not depend on how
-many workers run them.
+the report's `run_procedure` on the frames instead, the check the fast path is held to.
+Each study draws from its own seed, a child of ``SeedSequence(seed)`` fixed by its place
+in the run, so the verdicts do not depend on how many workers run them (nor on how the
+studies are batched into tasks: `study_batches`).
 """
 
 from __future__ import annotations
