@@ -374,7 +374,7 @@ def test_static_images_without_a_chromium_are_skipped_with_a_note(
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setattr(report, "CHROMIUM", str(tmp_path / "no-chromium"))
     notes: list[str] = []
-    written = report._write_static({"f": go.Figure()}, tmp_path, notes)
+    written = report.write_static({"f": go.Figure()}, tmp_path, notes)
     assert written == [] and not list(tmp_path.glob("f.*"))
     assert notes == [
         f"Static images skipped: no Chromium at {tmp_path / 'no-chromium'} (set BROWSER_PATH)."
