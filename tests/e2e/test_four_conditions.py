@@ -118,8 +118,8 @@ def test_a_fourth_condition_runs_from_assignment_to_the_report(
 
     # HCSF is found by its filter kind: each HCSF condition is judged against each comparator.
     for name in (
-        "H1 (HCSF vs None)",
-        "H1 (HCSF (gamma 0.9) vs None)",
+        "H1 (HCSF vs Unassisted)",
+        "H1 (HCSF (gamma 0.9) vs Unassisted)",
         "H2 (HCSF (gamma 0.9) vs LRSF)",
     ):
         assert f"{name}:" in out
