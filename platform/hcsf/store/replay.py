@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from datetime import datetime
 
 from sqlalchemy import Float, Integer, Numeric, cast, func, select, type_coerce
 from sqlalchemy.orm import Session
 
 from hcsf.errors import HcsfError
 from hcsf.store.models import AuditLog, Participant
+from hcsf.store.runs import RunRow
 from hcsf.store.session_models import Event, SessionRun, Step
 
 REPLAY_COLUMNS: tuple[str, ...] = (
@@ -40,21 +40,6 @@ class RunNotFound(HcsfError):
 
 
 @dataclass(frozen=True)
-class RunHeader:
-    """What a replay shows about its run before any step."""
-
-    id: int
-    code: str
-    session: int
-    condition: str
-    status: str
-    rig: str
-    steps: int
-    duration_s: float | None
-    started_at: datetime
-
-
-@dataclass(frozen=True)
 class RunEvent:
     """One marked moment: ``kind`` (lap, out_of_track, collision, reset, pause, resume) at ``t``,
     the first recorded tick at or after it (``step``) and the event's value (a lap's time)."""
@@ -65,7 +50,7 @@ class RunEvent:
     value: float | None
 
 
-def find_run(session: Session, study_id: str, run_id: int) -> RunHeader:
+def find_run(session: Session, study_id: str, run_id: int) -> RunRow:
     """The run ``run_id`` of study ``study_id`` with its recorded step count; RunNotFound when it
     does not exist or belongs to another study."""
     row = session.execute(
@@ -77,8 +62,8 @@ def find_run(session: Session, study_id: str, run_id: int) -> RunHeader:
         raise RunNotFound(f"no recorded run {run_id} in study {study_id!r}")
     run, code = row
     steps = session.scalar(select(func.count()).where(Step.session_run_id == run_id)) or 0
-    return RunHeader(run.id, code, run.session, run.condition, run.status, run.rig, int(steps),
-                     run.duration_s, run.started_at)  # fmt: skip
+    return RunRow(run.id, code, run.session, run.condition, run.status, run.rig, int(steps),
+                  run.duration_s, run.started_at)  # fmt: skip
 
 
 def check_run(session: Session, study_id: str, run_id: int) -> None:
