@@ -45,12 +45,15 @@ def power_command(
         check_export_folder(pilot)
     except ExportError as e:
         raise HcsfError(str(e)) from None
-    from hcsf.tasks import map_tasks, worker_count
+    from hcsf.tasks import check_reachable, map_tasks, ray_address_of, worker_count
     from hcsf_analysis.power.run import finish, prepare
     from hcsf_analysis.power.simulate import run_batch, study_batches
 
     if workers is not None:
         worker_count(workers, 1)  # a bad count is refused before the pilot is read
+    address = ray_address_of(ray)
+    if address is not None:
+        check_reachable(address)  # an unreachable cluster is refused before the pilot is fitted
     try:
         plan = prepare(pilot, participants, studies, seed, effect)
     except ExportError as e:
@@ -60,7 +63,7 @@ def power_command(
         f"{sum(plan.pilot.group_sizes.values())} participants"
     )
     batches = map_tasks(run_batch, study_batches(plan.tasks), workers=workers,
-                        ray_address=ray or None)  # fmt: skip
+                        ray_address=address)  # fmt: skip
     outcomes = [o for batch in batches for o in batch]
     result = finish(plan, outcomes, out, not no_static, {"hcsf": __version__})
     for claim, n in result.needed.items():

@@ -90,3 +90,15 @@ def test_a_pilot_with_a_group_of_one_is_refused(tmp_path: Path, capsys):
 
 def test_a_missing_pilot_folder_is_refused(tmp_path: Path, capsys):
     assert "does not exist" in _refused(capsys, tmp_path / "nowhere", tmp_path / "out")
+
+
+def test_an_unreachable_cluster_is_refused_before_the_pilot_is_fitted(
+    pilot_export: Path, tmp_path: Path, capsys
+):
+    import socket
+
+    with socket.socket() as s:  # a loopback port nothing listens on (bound, then released)
+        s.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{s.getsockname()[1]}"
+    err = _refused(capsys, pilot_export, tmp_path / "out", "--ray", address)
+    assert f"--ray {address}: no Ray cluster answers" in err
